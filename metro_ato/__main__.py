@@ -1,0 +1,4 @@
+"""`python -m metro_ato ...`."""
+from metro_ato.cli.main import main
+
+raise SystemExit(main())

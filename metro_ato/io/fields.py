@@ -1,0 +1,96 @@
+"""Strict reading of parsed YAML/JSON documents with messages naming file, field and value."""
+from __future__ import annotations
+
+import math
+from typing import Any, Iterable
+
+from metro_ato.errors import DataFileError
+
+MISSING = object()
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, (int, float)) and not isinstance(value, bool)
+
+
+class Fields:
+    """A mapping inside a document at `prefix` (for messages: 'speed_limits[2].from')."""
+
+    def __init__(self, path: str, data: Any, prefix: str = "") -> None:
+        self.path, self.prefix = path, prefix
+        if not isinstance(data, dict):
+            raise DataFileError(path, prefix or "<document>", _show(data), "a mapping of fields")
+        self.data = data
+
+    def name(self, key: str) -> str:
+        return f"{self.prefix}.{key}" if self.prefix else key
+
+    def error(self, key: str, value: Any, allowed: str) -> DataFileError:
+        return DataFileError(self.path, self.name(key), value, allowed)
+
+    def only(self, allowed: Iterable[str]) -> None:
+        allowed = set(allowed)
+        for key in self.data:
+            if key not in allowed:
+                raise self.error(str(key), "<unknown field>",
+                                 "one of the known fields: " + ", ".join(sorted(allowed)))
+
+    def has(self, key: str) -> bool:
+        return key in self.data and self.data[key] is not None
+
+    def raw(self, key: str, default: Any = MISSING) -> Any:
+        if key not in self.data or self.data[key] is None:
+            if default is MISSING:
+                raise self.error(key, "<missing>", "a value (the field is required)")
+            return default
+        return self.data[key]
+
+    def sub(self, key: str) -> "Fields":
+        return Fields(self.path, self.raw(key), self.name(key))
+
+    def string(self, key: str, default: Any = MISSING) -> str:
+        value = self.raw(key, default)
+        if not isinstance(value, str) or not value.strip():
+            raise self.error(key, _show(value), "a non-empty string")
+        return value
+
+    def number(self, key: str, default: Any = MISSING, *, low: float | None = None,
+               high: float | None = None, strict_low: bool = False) -> float:
+        value = self.raw(key, default)
+        return check_number(self.path, self.name(key), value, low=low, high=high,
+                            strict_low=strict_low)
+
+    def items(self, key: str, default: Any = MISSING) -> list[Any]:
+        value = self.raw(key, default)
+        if not isinstance(value, list):
+            raise self.error(key, _show(value), "a list")
+        return value
+
+    def choice(self, key: str, allowed: Iterable[str], default: Any = MISSING) -> str:
+        allowed = list(allowed)
+        value = self.raw(key, default)
+        if value not in allowed:
+            raise self.error(key, _show(value), "one of " + ", ".join(repr(a) for a in allowed))
+        return value
+
+
+def check_number(path: str, field: str, value: Any, *, low: float | None = None,
+                 high: float | None = None, strict_low: bool = False) -> float:
+    """A finite number within [low, high] (or (low, high] when strict_low)."""
+    if isinstance(value, str) and value.strip().lower() in ("nan", "inf", "-inf", "infinity"):
+        value = float(value)
+    if not _is_number(value):
+        raise DataFileError(path, field, _show(value), "a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise DataFileError(path, field, value, "a finite number (not NaN or infinite)")
+    if low is not None and (value <= low if strict_low else value < low):
+        raise DataFileError(path, field, value, f"a number {'>' if strict_low else '>='} {low:g}")
+    if high is not None and value > high:
+        raise DataFileError(path, field, value, f"a number <= {high:g}")
+    return value
+
+
+def _show(value: Any) -> Any:
+    text = repr(value)
+    return value if len(text) <= 80 else f"<{type(value).__name__} of {len(value)} items>"

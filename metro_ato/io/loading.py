@@ -1,0 +1,81 @@
+"""Load lines and trains by file type; the Qingdao interval is the default everywhere."""
+from __future__ import annotations
+
+import json
+from importlib import resources
+from pathlib import Path
+
+import yaml
+
+from metro_ato.errors import DataFileError, ParameterError
+from metro_ato.io import project_yaml, ttobench
+from metro_ato.model.line import Line
+from metro_ato.model.vehicle import Vehicle
+
+_DATA = resources.files("metro_ato") / "data"
+DEFAULT_LINE = str(_DATA / "qingdao_l6_line.yaml")
+DEFAULT_TRAIN = str(_DATA / "qingdao_l6_train.yaml")
+
+
+def _read(path: str):
+    p = Path(path)
+    if not p.is_file():
+        raise DataFileError(path, "<file>", "<not found>", "an existing, readable file")
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise DataFileError(path, "<file>", f"<unreadable: {exc}>", "a UTF-8 text file") from None
+    suffix = p.suffix.lower()
+    if suffix == ".json":
+        try:
+            return "json", json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise DataFileError(path, f"<line {exc.lineno}, column {exc.colno}>",
+                                f"<invalid JSON: {exc.msg}>", "valid JSON") from None
+    if suffix in (".yaml", ".yml"):
+        try:
+            return "yaml", yaml.safe_load(text)
+        except yaml.YAMLError as exc:
+            mark = getattr(exc, "problem_mark", None)
+            where = f"<line {mark.line + 1}, column {mark.column + 1}>" if mark else "<document>"
+            raise DataFileError(path, where, f"<invalid YAML: {getattr(exc, 'problem', exc)}>",
+                                "valid YAML") from None
+    raise DataFileError(path, "<file name>", p.suffix or "<no extension>",
+                        "a .yaml/.yml project file or a .json TTOBench file")
+
+
+def load_line(path: str | None = None) -> Line:
+    """A whole line from a project YAML or TTOBench track JSON file."""
+    path = path or DEFAULT_LINE
+    kind, data = _read(path)
+    if kind == "json":
+        return ttobench.track_from_document(path, data)
+    return project_yaml.line_from_document(path, data)
+
+
+def load_train(path: str | None = None, regenerative_braking: bool = True) -> Vehicle:
+    """A train from a project YAML or TTOBench train JSON file."""
+    path = path or DEFAULT_TRAIN
+    kind, data = _read(path)
+    try:
+        if kind == "json":
+            return ttobench.train_from_document(path, data, regenerative_braking)
+        return project_yaml.train_from_document(path, data)
+    except ParameterError as exc:  # a model-level check (e.g. an envelope) failed
+        raise DataFileError(path, exc.field, exc.value, exc.allowed) from None
+
+
+def load_interval(line_path: str | None = None, from_stop: int | None = None,
+                  to_stop: int | None = None) -> Line:
+    """The stop-to-stop interval `from_stop` -> `to_stop` (default: first to next stop)."""
+    line = load_line(line_path)
+    n = len(line.stations)
+    first = 0 if from_stop is None else from_stop
+    last = first + 1 if to_stop is None else to_stop
+    if not (0 <= first < n) or not (0 <= last < n) or last <= first:
+        raise DataFileError(line_path or DEFAULT_LINE, "stops", f"<from {first} to {last}>",
+                            f"stop indices with 0 <= from < to <= {n - 1} "
+                            f"(the file has {n} stops)")
+    if first == 0 and last == n - 1:
+        return line
+    return line.interval(first, last)

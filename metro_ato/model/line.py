@@ -1,0 +1,185 @@
+"""The line: gradients, speed limits, stations, curves and tunnels over distance (Sec. 2, 6).
+
+Positions are metres from the start of the line; gradients are per mille, positive uphill in
+the direction of travel; speed limits are m/s. Every profile is piecewise constant with
+section starts `starts_m` (the first at 0) and ends at `Line.length_m`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from metro_ato.errors import ParameterError, require
+
+
+@dataclass(frozen=True)
+class PiecewiseConstant:
+    """values[i] holds on [starts_m[i], starts_m[i+1]); the last value up to the line end."""
+
+    starts_m: tuple[float, ...]
+    values: tuple[float, ...]
+
+    def __post_init__(self) -> None:
+        owner = "PiecewiseConstant"
+        require(len(self.starts_m) >= 1 and len(self.starts_m) == len(self.values), "starts_m",
+                self.starts_m, "one start per value, at least one section", owner)
+        require(self.starts_m[0] == 0.0, "starts_m[0]", self.starts_m[0], "0", owner)
+        require(all(b > a for a, b in zip(self.starts_m, self.starts_m[1:])), "starts_m",
+                self.starts_m, "strictly increasing positions", owner)
+        require(all(math.isfinite(v) for v in self.values), "values", self.values,
+                "finite numbers", owner)
+
+    @cached_property
+    def _starts(self) -> np.ndarray:
+        return np.asarray(self.starts_m, dtype=float)
+
+    @cached_property
+    def _values(self) -> np.ndarray:
+        return np.asarray(self.values, dtype=float)
+
+    def at(self, position_m: ArrayLike) -> np.ndarray:
+        index = np.searchsorted(self._starts, np.asarray(position_m, dtype=float), side="right")
+        return self._values[np.clip(index - 1, 0, len(self.values) - 1)]
+
+    def minimum_over(self, start_m: ArrayLike, end_m: ArrayLike) -> np.ndarray:
+        """Smallest value on each closed interval [start_m, end_m] (vectorised)."""
+        lo = np.searchsorted(self._starts, np.asarray(start_m, dtype=float), side="right") - 1
+        hi = np.searchsorted(self._starts, np.asarray(end_m, dtype=float), side="right") - 1
+        lo, hi = np.clip(lo, 0, None), np.clip(hi, 0, None)
+        # Section counts are small (tens): a running-minimum table would be overkill.
+        out = np.empty(np.broadcast(lo, hi).shape)
+        for idx in np.ndindex(out.shape):
+            out[idx] = self._values[lo[idx]: hi[idx] + 1].min()
+        return out
+
+    def shifted(self, offset_m: float, length_m: float) -> "PiecewiseConstant":
+        """The part on [offset_m, offset_m + length_m], re-based to start at 0."""
+        starts = np.asarray(self.starts_m)
+        keep = (starts > offset_m) & (starts < offset_m + length_m)
+        new_starts = [0.0] + [float(s - offset_m) for s in starts[keep]]
+        new_values = [float(self.at(offset_m))] + [float(v) for v in
+                                                   np.asarray(self.values)[keep]]
+        return PiecewiseConstant(tuple(new_starts), tuple(new_values))
+
+
+@dataclass(frozen=True)
+class Station:
+    name: str
+    position_m: float
+
+
+@dataclass(frozen=True)
+class CurveSection:
+    """A curve from `start_m` to `end_m`; radius varies linearly in curvature (clothoid) from
+    `radius_start_m` to `radius_end_m`; +-inf is straight; the sign gives the hand."""
+
+    start_m: float
+    end_m: float
+    radius_start_m: float
+    radius_end_m: float
+
+
+@dataclass(frozen=True)
+class Tunnel:
+    start_m: float
+    length_m: float
+    cross_section_m2: float
+
+
+@dataclass(frozen=True)
+class Line:
+    """A line or one stop-to-stop interval of it."""
+
+    name: str
+    length_m: float
+    gradients_permille: PiecewiseConstant
+    speed_limits_mps: PiecewiseConstant
+    stations: tuple[Station, ...]
+    curves: tuple[CurveSection, ...] = ()
+    tunnels: tuple[Tunnel, ...] = ()
+    source: str = ""
+
+    def __post_init__(self) -> None:
+        owner = "Line"
+        require(math.isfinite(self.length_m) and self.length_m > 0, "length_m", self.length_m,
+                "a finite length > 0", owner)
+        for name in ("gradients_permille", "speed_limits_mps"):
+            last = getattr(self, name).starts_m[-1]
+            require(last < self.length_m, f"{name}.starts_m[-1]", last,
+                    f"a position < the line length {self.length_m:g} m", owner)
+        require(all(v > 0 for v in self.speed_limits_mps.values), "speed_limits_mps",
+                self.speed_limits_mps.values, "speed limits > 0", owner)
+        require(all(abs(g) <= 100.0 for g in self.gradients_permille.values),
+                "gradients_permille", self.gradients_permille.values,
+                "gradients within +-100 per mille", owner)
+        positions = [st.position_m for st in self.stations]
+        require(len(positions) >= 2, "stations", len(positions), "at least two stations", owner)
+        require(all(b > a for a, b in zip(positions, positions[1:])), "stations", positions,
+                "strictly increasing positions", owner)
+        require(positions[0] >= 0.0 and positions[-1] <= self.length_m + 1e-9, "stations",
+                positions, f"positions within [0, {self.length_m:g}] m", owner)
+
+    def gradient_permille_at(self, position_m: ArrayLike) -> np.ndarray:
+        return self.gradients_permille.at(position_m)
+
+    def speed_limit_mps_at(self, position_m: ArrayLike) -> np.ndarray:
+        return self.speed_limits_mps.at(position_m)
+
+    def curvature_per_m_at(self, position_m: ArrayLike) -> np.ndarray:
+        """|1/R| at each position (0 on straight track); clothoids interpolate curvature."""
+        s = np.asarray(position_m, dtype=float)
+        out = np.zeros_like(s)
+        for c in self.curves:
+            inside = (s >= c.start_m) & (s < c.end_m)
+            if not np.any(inside):
+                continue
+            k0, k1 = 1.0 / c.radius_start_m, 1.0 / c.radius_end_m
+            frac = (s[inside] - c.start_m) / max(c.end_m - c.start_m, 1e-12)
+            out[inside] = np.abs(k0 + (k1 - k0) * frac)
+        return out
+
+    def tunnel_cross_section_m2_at(self, position_m: ArrayLike) -> np.ndarray:
+        """Cross section of the tunnel at each position, NaN in the open."""
+        s = np.asarray(position_m, dtype=float)
+        out = np.full_like(s, np.nan)
+        for t in self.tunnels:
+            out[(s >= t.start_m) & (s < t.start_m + t.length_m)] = t.cross_section_m2
+        return out
+
+    @cached_property
+    def climb_m(self) -> float:
+        """Height gained from start to end [m] (positive uphill)."""
+        g = self.gradients_permille
+        ends = list(g.starts_m[1:]) + [self.length_m]
+        return float(sum((e - s) * v / 1000.0 for s, e, v in zip(g.starts_m, ends, g.values)))
+
+    def interval(self, from_stop: int, to_stop: int) -> "Line":
+        """The stop-to-stop interval from station `from_stop` to `to_stop`, re-based to 0."""
+        n = len(self.stations)
+        if not (0 <= from_stop < n and 0 <= to_stop < n and from_stop < to_stop):
+            raise ParameterError("from_stop/to_stop", (from_stop, to_stop),
+                                 f"stop indices 0 <= from < to <= {n - 1}", self.name)
+        start = self.stations[from_stop].position_m
+        end = self.stations[to_stop].position_m
+        length = end - start
+        curves = tuple(
+            CurveSection(max(c.start_m, start) - start, min(c.end_m, end) - start,
+                         c.radius_start_m, c.radius_end_m)
+            for c in self.curves if c.end_m > start and c.start_m < end)
+        tunnels = tuple(
+            Tunnel(max(t.start_m, start) - start,
+                   min(t.start_m + t.length_m, end) - max(t.start_m, start), t.cross_section_m2)
+            for t in self.tunnels if t.start_m + t.length_m > start and t.start_m < end)
+        stations = tuple(Station(st.name, st.position_m - start)
+                         for st in self.stations[from_stop: to_stop + 1])
+        return Line(
+            name=f"{self.name} [{self.stations[from_stop].name} -> {self.stations[to_stop].name}]",
+            length_m=length,
+            gradients_permille=self.gradients_permille.shifted(start, length),
+            speed_limits_mps=self.speed_limits_mps.shifted(start, length),
+            stations=(stations[0], stations[-1]),
+            curves=curves, tunnels=tunnels, source=self.source)

@@ -1,0 +1,143 @@
+"""EBI curve, warning speed limit and safety speed limit (paper Sec. 4.1, Fig. 7-9).
+
+1. Fixed limit V_L(s): the line's speed limits.
+2. EBD(s): the emergency braking curve, the highest speed from which the emergency brake
+   (stage 3) keeps the train under V_L everywhere ahead (backward integration from every
+   limit drop).
+3. EBI(s) (Fig. 7): the highest speed v at s such that, when the emergency brake is commanded
+   there, stage 1 (full traction for `traction_cutoff_s`) and stage 2 (coasting for
+   `brake_build_up_s`) keep v <= EBD, after which stage 3 follows EBD. Stages 1-2 ignore the
+   Davis resistance (it only helps), gradients count with their sign.
+4. Warning limit (Fig. 8): the single mass point ignores the train length, so every point of
+   the EBI curve is held for one train length before and after: W(s) = min EBI on
+   [s - L, s + L]. A higher limit thus starts once the whole train has passed the lower zone and
+   a lower limit is met one train length early.
+5. Safety limit = W: every profile must stay under it.
+All curves are sampled on a uniform grid; `SpeedCurve.at` reads the smaller neighbour, so a
+sampled curve never reads above the true one at a step.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike
+from scipy.ndimage import minimum_filter1d
+
+from metro_ato.errors import require
+from metro_ato.model.dynamics import gradient_force_n
+from metro_ato.model.line import Line
+from metro_ato.model.vehicle import Vehicle
+
+
+@dataclass(frozen=True)
+class SpeedCurve:
+    """A speed limit sampled on an increasing grid; conservative read-out between samples."""
+
+    s_m: np.ndarray
+    v_mps: np.ndarray
+
+    def at(self, position_m: ArrayLike) -> np.ndarray:
+        s = np.asarray(position_m, dtype=float)
+        k = np.clip(np.searchsorted(self.s_m, s, side="right") - 1, 0, len(self.s_m) - 2)
+        on_grid = np.isclose(s, self.s_m[k], rtol=0.0, atol=1e-9)
+        pair_min = np.minimum(self.v_mps[k], self.v_mps[k + 1])
+        return np.where(on_grid, self.v_mps[k], pair_min)
+
+
+@dataclass(frozen=True)
+class SafetyLimits:
+    fixed: SpeedCurve       # V_L
+    emergency_braking: SpeedCurve  # EBD
+    ebi: SpeedCurve         # EBI
+    warning: SpeedCurve     # W, with the train-length buffers
+    train_length_m: float
+
+    @property
+    def safety(self) -> SpeedCurve:
+        """The limit every profile must stay under (= the warning limit)."""
+        return self.warning
+
+
+def _fixed_limit_on_grid(line: Line, grid: np.ndarray) -> np.ndarray:
+    """V_L at grid points, taking the smaller side where a limit changes inside a cell."""
+    upper = np.append(grid[1:], grid[-1])
+    lower = np.insert(grid[:-1], 0, grid[0])
+    left = line.speed_limits_mps.minimum_over(grid, upper)
+    right = line.speed_limits_mps.minimum_over(lower, grid)
+    return np.minimum(left, right)
+
+
+def _emergency_braking_curve(vehicle: Vehicle, line: Line, grid: np.ndarray,
+                             fixed: np.ndarray) -> np.ndarray:
+    """EBD by backward integration of the emergency brake, d(v^2/2)/ds = -(a_e + g_eff)."""
+    brake = vehicle.emergency_brake
+    grade = gradient_force_n(vehicle, line, grid) / vehicle.effective_mass_kg
+    ebd = fixed.copy()
+    for k in range(len(grid) - 2, -1, -1):
+        ds = grid[k + 1] - grid[k]
+        v_next = ebd[k + 1]
+        decel = float(brake.deceleration_at(v_next)) + 0.5 * (grade[k] + grade[k + 1])
+        if decel <= 0.0:  # a downhill steeper than the brake: nothing can be gained
+            reachable = v_next
+        else:
+            reachable = math.sqrt(v_next * v_next + 2.0 * decel * ds)
+        ebd[k] = min(fixed[k], reachable)
+    return ebd
+
+
+def _ebi_curve(vehicle: Vehicle, line: Line, grid: np.ndarray, ebd: np.ndarray,
+               step_s: float, iterations: int) -> np.ndarray:
+    """EBI by bisection on the trigger speed at every grid point at once (Fig. 7, stages 1-2)."""
+    brake = vehicle.emergency_brake
+    m_eff = vehicle.effective_mass_kg
+    t1, t2 = brake.traction_cutoff_s, brake.brake_build_up_s
+    n_steps = max(1, int(math.ceil((t1 + t2) / step_s)))
+    dt = (t1 + t2) / n_steps if t1 + t2 > 0 else 0.0
+
+    def stays_under(v0: np.ndarray) -> np.ndarray:
+        s, v = grid.copy(), v0.copy()
+        ok = v <= ebd + 1e-12
+        for i in range(n_steps):
+            grade = gradient_force_n(vehicle, line, s)
+            traction = vehicle.traction.force_n(v) if (i + 0.5) * dt < t1 else 0.0
+            a = (traction - grade) / m_eff
+            s = s + v * dt + 0.5 * a * dt * dt
+            v = np.maximum(v + a * dt, 0.0)
+            ebd_here = np.interp(s, grid, ebd)  # the last limit holds past the stop
+            ok &= v <= ebd_here + 1e-12
+        return ok
+
+    lo = np.zeros_like(grid)
+    hi = ebd.copy()
+    good_hi = stays_under(hi)
+    lo[good_hi] = hi[good_hi]
+    for _ in range(iterations):
+        mid = 0.5 * (lo + hi)
+        ok = stays_under(mid)
+        lo = np.where(ok, mid, lo)
+        hi = np.where(ok | good_hi, hi, mid)
+    return lo
+
+
+def compute_safety_limits(vehicle: Vehicle, line: Line, grid_step_m: float = 1.0,
+                          stage_step_s: float = 0.05, bisection_iterations: int = 30,
+                          train_length_m: float | None = None) -> SafetyLimits:
+    """EBI, warning and safety speed limits of `vehicle` on `line` (Sec. 4.1)."""
+    require(math.isfinite(grid_step_m) and 0 < grid_step_m <= 10, "grid_step_m", grid_step_m,
+            "a step in (0, 10] m", "compute_safety_limits")
+    length = (vehicle.length_m or 0.0) if train_length_m is None else train_length_m
+    require(math.isfinite(length) and length >= 0, "train_length_m", length, "a length >= 0",
+            "compute_safety_limits")
+    n = int(math.ceil(line.length_m / grid_step_m))
+    grid = np.linspace(0.0, line.length_m, n + 1)
+    fixed = _fixed_limit_on_grid(line, grid)
+    ebd = _emergency_braking_curve(vehicle, line, grid, fixed)
+    ebi = _ebi_curve(vehicle, line, grid, ebd, stage_step_s, bisection_iterations)
+    step = grid[1] - grid[0]
+    half_window = int(math.ceil(length / step - 1e-9))
+    warning = minimum_filter1d(ebi, size=2 * half_window + 1, mode="nearest")
+    return SafetyLimits(fixed=SpeedCurve(grid, fixed), emergency_braking=SpeedCurve(grid, ebd),
+                        ebi=SpeedCurve(grid, ebi), warning=SpeedCurve(grid, warning),
+                        train_length_m=length)

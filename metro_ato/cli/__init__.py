@@ -1,0 +1,1 @@
+"""Command-line interface: `python -m metro_ato <command> ...`."""

@@ -1,0 +1,97 @@
+"""Arguments and helpers shared by the sub-commands."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from metro_ato.errors import MetroAtoError
+from metro_ato.io import load_interval, load_train
+from metro_ato.model.line import Line
+from metro_ato.model.vehicle import Vehicle
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """--line/--train/--from-stop/--to-stop, used by every command that needs an interval."""
+    parser.add_argument("--line", metavar="FILE",
+                        help="line file: project YAML or TTOBench track JSON (default: Qingdao)")
+    parser.add_argument("--train", metavar="FILE",
+                        help="train file: project YAML or TTOBench train JSON (default: Qingdao)")
+    parser.add_argument("--from-stop", type=non_negative_int, metavar="I",
+                        help="index of the departure stop (default 0)")
+    parser.add_argument("--to-stop", type=non_negative_int, metavar="J",
+                        help="index of the arrival stop (default I + 1)")
+    parser.add_argument("--no-regen", action="store_true",
+                        help="TTOBench trains: dissipative (pneumatic) braking only")
+
+
+def load_scenario(args: argparse.Namespace) -> tuple[Vehicle, Line]:
+    line = load_interval(args.line, args.from_stop, args.to_stop)
+    vehicle = load_train(args.train, regenerative_braking=not args.no_regen)
+    return vehicle, line
+
+
+def non_negative_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is negative: expected an integer >= 0")
+    return value
+
+
+def positive_int(text: str) -> int:
+    value = non_negative_int(text)
+    if value == 0:
+        raise argparse.ArgumentTypeError("0 is not allowed: expected a positive integer")
+    return value
+
+
+def positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value <= 0:
+        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a finite number > 0")
+    return value
+
+
+def _jsonable(value: Any) -> Any:
+    if isinstance(value, np.ndarray):
+        return [_jsonable(x) for x in value.tolist()]
+    if isinstance(value, (np.floating, float)):
+        v = float(value)
+        return v if math.isfinite(v) else None
+    if isinstance(value, np.integer):
+        return int(value)
+    if isinstance(value, dict):
+        return {k: _jsonable(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_jsonable(v) for v in value]
+    return value
+
+
+def write_json(path: str, payload: dict[str, Any]) -> None:
+    out = Path(path)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        tmp = out.with_suffix(out.suffix + ".tmp")
+        tmp.write_text(json.dumps(_jsonable(payload), indent=1) + "\n", encoding="utf-8")
+        tmp.replace(out)
+    except OSError as exc:
+        raise MetroAtoError(f"cannot write {path}: {exc.strerror or exc}") from None
+
+
+def prepare_output(path: str) -> Path:
+    out = Path(path)
+    try:
+        out.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise MetroAtoError(f"cannot create the folder of {path}: {exc.strerror or exc}") from None
+    return out

@@ -1,0 +1,1 @@
+"""Plots (matplotlib, Agg backend): an edge like the loaders, never used by the core."""

@@ -7,6 +7,8 @@ resistance, 600/R N per kN of weight; the paper ignores curves) and tunnel w_s =
 """
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike
 
@@ -19,6 +21,9 @@ CURVE_RESISTANCE_M = 600.0  # w_r [per mille of weight] = 600 / R[m]
 
 def gradient_force_n(vehicle: Vehicle, line: Line, position_m: ArrayLike) -> np.ndarray:
     """w_i = m g sin(theta), theta = atan(gradient / 1000) (Eq. 8); > 0 uphill."""
+    if isinstance(position_m, float):
+        grade = float(line.gradient_permille_at(position_m))
+        return vehicle.mass_kg * GRAVITY_MPS2 * math.sin(math.atan(grade / 1000.0))
     theta = np.arctan(line.gradient_permille_at(position_m) / 1000.0)
     return vehicle.mass_kg * GRAVITY_MPS2 * np.sin(theta)
 
@@ -26,6 +31,8 @@ def gradient_force_n(vehicle: Vehicle, line: Line, position_m: ArrayLike) -> np.
 def line_resistance_n(vehicle: Vehicle, line: Line, position_m: ArrayLike,
                       speed_mps: ArrayLike) -> np.ndarray:
     """R_c = w_i + w_r + w_s (Eq. 7)."""
+    if isinstance(position_m, float) and not line.curves and not line.tunnels:
+        return gradient_force_n(vehicle, line, position_m)
     s = np.asarray(position_m, dtype=float)
     v = np.asarray(speed_mps, dtype=float)
     force = gradient_force_n(vehicle, line, s)

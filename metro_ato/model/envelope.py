@@ -6,6 +6,7 @@ power limit (TTOBench trains), and a table of (speed, force) points. All take sp
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from typing import Protocol
@@ -57,6 +58,13 @@ class PiecewisePolynomialEnvelope:
         return self.breakpoints_mps[-1]
 
     def force_n(self, speed_mps: ArrayLike) -> np.ndarray:
+        if isinstance(speed_mps, float):  # scalar fast path for step-by-step simulation
+            v = min(max(speed_mps, 0.0), self.max_speed_mps)
+            i = bisect.bisect_left(self.breakpoints_mps, v, 1, len(self.breakpoints_mps) - 1) - 1
+            total = 0.0
+            for c in reversed(self.coefficients[i]):
+                total = total * v + c
+            return total
         v = _clip_speed(speed_mps, self.max_speed_mps)
         piece = np.searchsorted(self.breakpoints_mps[1:-1], v, side="left")
         out = np.zeros_like(v)
@@ -90,6 +98,10 @@ class PowerLimitedEnvelope:
         return self.top_speed_mps
 
     def force_n(self, speed_mps: ArrayLike) -> np.ndarray:
+        if isinstance(speed_mps, float):
+            v = min(max(speed_mps, 0.0), self.top_speed_mps)
+            limit = self.max_force_n if v <= 0.0 else min(self.max_force_n, self.max_power_w / v)
+            return limit + self.extra_force_n
         v = _clip_speed(speed_mps, self.top_speed_mps)
         with np.errstate(divide="ignore"):
             power_limited = np.where(v > 0.0, self.max_power_w / np.maximum(v, 1e-12), np.inf)

@@ -6,6 +6,7 @@ section starts `starts_m` (the first at 0) and ends at `Line.length_m`.
 """
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass
 from functools import cached_property
@@ -42,6 +43,8 @@ class PiecewiseConstant:
         return np.asarray(self.values, dtype=float)
 
     def at(self, position_m: ArrayLike) -> np.ndarray:
+        if isinstance(position_m, float):  # scalar fast path
+            return self.values[max(bisect.bisect_right(self.starts_m, position_m) - 1, 0)]
         index = np.searchsorted(self._starts, np.asarray(position_m, dtype=float), side="right")
         return self._values[np.clip(index - 1, 0, len(self.values) - 1)]
 
@@ -49,11 +52,11 @@ class PiecewiseConstant:
         """Smallest value on each closed interval [start_m, end_m] (vectorised)."""
         lo = np.searchsorted(self._starts, np.asarray(start_m, dtype=float), side="right") - 1
         hi = np.searchsorted(self._starts, np.asarray(end_m, dtype=float), side="right") - 1
-        lo, hi = np.clip(lo, 0, None), np.clip(hi, 0, None)
-        # Section counts are small (tens): a running-minimum table would be overkill.
-        out = np.empty(np.broadcast(lo, hi).shape)
-        for idx in np.ndindex(out.shape):
-            out[idx] = self._values[lo[idx]: hi[idx] + 1].min()
+        lo, hi = np.broadcast_arrays(np.clip(lo, 0, None), np.clip(hi, 0, None))
+        out = self._values[lo].astype(float)
+        for j, value in enumerate(self.values):  # few sections: loop over them, not points
+            covered = (lo <= j) & (hi >= j)
+            out = np.where(covered, np.minimum(out, value), out)
         return out
 
     def shifted(self, offset_m: float, length_m: float) -> "PiecewiseConstant":

@@ -33,6 +33,8 @@ class DavisResistance:
             _finite_at_least("DavisResistance", name, getattr(self, name), 0.0, strict=False)
 
     def force_n(self, speed_mps: ArrayLike) -> np.ndarray:
+        if isinstance(speed_mps, float):
+            return self.r0_n + (self.r1_n_per_mps + self.r2_n_per_mps2 * speed_mps) * speed_mps
         v = np.asarray(speed_mps, dtype=float)
         return self.r0_n + self.r1_n_per_mps * v + self.r2_n_per_mps2 * v * v
 

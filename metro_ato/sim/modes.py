@@ -16,12 +16,7 @@ from typing import Sequence
 import numpy as np
 
 from metro_ato.errors import require
-from metro_ato.model.dynamics import (
-    acceleration_mps2,
-    max_braking_force_n,
-    max_traction_force_n,
-    total_resistance_n,
-)
+from metro_ato.model.dynamics import total_resistance_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 
@@ -81,20 +76,34 @@ class Run:
 
 
 def _forces(vehicle: Vehicle, line: Line, phase: Phase, s: float, v: float,
-            cruise_v: float) -> tuple[float, float]:
-    """(traction, braking) [N] held over the next step."""
+            cruise_v: float) -> tuple[float, float, float]:
+    """(traction, braking, resistance) [N] held over the next step."""
+    resist = float(total_resistance_n(vehicle, line, s, v))
+    m_eff = vehicle.effective_mass_kg
+
+    def traction_max() -> float:
+        force = float(vehicle.traction.force_n(v))
+        if vehicle.max_acceleration_mps2 is not None:
+            force = min(force, max(vehicle.max_acceleration_mps2 * m_eff + resist, 0.0))
+        return force
+
+    def braking_max() -> float:
+        force = float(vehicle.braking.force_n(v))
+        if vehicle.max_deceleration_mps2 is not None:
+            force = min(force, max(vehicle.max_deceleration_mps2 * m_eff - resist, 0.0))
+        return force
+
     if phase.mode == Mode.TRACTION:
-        return phase.mu * float(max_traction_force_n(vehicle, line, s, v)), 0.0
+        return phase.mu * traction_max(), 0.0, resist
     if phase.mode in (Mode.BRAKE, Mode.EMERGENCY):
-        return 0.0, phase.mu * float(max_braking_force_n(vehicle, line, s, v))
+        return 0.0, phase.mu * braking_max(), resist
     if phase.mode == Mode.CRUISE:
         # Hold cruise_v: cancel the resistance and close a small speed error in one second.
-        need = (float(total_resistance_n(vehicle, line, s, v))
-                + vehicle.effective_mass_kg * (cruise_v - v) / 1.0)
+        need = resist + m_eff * (cruise_v - v) / 1.0
         if need >= 0.0:
-            return min(need, float(max_traction_force_n(vehicle, line, s, v))), 0.0
-        return 0.0, min(-need, float(max_braking_force_n(vehicle, line, s, v)))
-    return 0.0, 0.0
+            return min(need, traction_max()), 0.0, resist
+        return 0.0, min(-need, braking_max()), resist
+    return 0.0, 0.0, resist
 
 
 def _first_crossing(s: float, v: float, a: float, dt: float, phase: Phase,
@@ -139,8 +148,8 @@ def simulate_phases(vehicle: Vehicle, line: Line, phases: Sequence[Phase], dt_s:
     stopped, message = False, "phases exhausted"
     while True:
         phase = phases[index]
-        ft, fb = _forces(vehicle, line, phase, s, v, cruise_v)
-        a = float(acceleration_mps2(vehicle, line, s, v, ft, fb))
+        ft, fb, resist = _forces(vehicle, line, phase, s, v, cruise_v)
+        a = (ft - fb - resist) / vehicle.effective_mass_kg  # Eq. 1
         if v <= 0.0 and a < 0.0:  # standing still: resistance cannot push the train back
             a, fb = 0.0, 0.0
         rows.append((t, s, v, a, ft, fb, int(phase.mode)))

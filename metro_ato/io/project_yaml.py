@@ -230,14 +230,25 @@ def train_from_document(path: str, data: Any) -> Vehicle:
     brake = EmergencyBrake()
     if doc.has("emergency_brake"):
         eb = doc.sub("emergency_brake")
-        eb.only(("deceleration", "traction_cutoff", "brake_build_up"))
+        eb.only(("deceleration", "traction_cutoff", "brake_build_up", "deceleration_table"))
         if "time" not in u or "acceleration" not in u:
             raise doc.error("units", "<missing time or acceleration>",
                             "'time: s' and 'acceleration: m/s^2' for emergency_brake")
+        table = []
+        for i, raw in enumerate(eb.items("deceleration_table", [])):
+            name = eb.name(f"deceleration_table[{i}]")
+            if not isinstance(raw, list) or len(raw) != 2:
+                raise DataFileError(path, name, raw, "a [speed, deceleration] pair")
+            table.append((check_number(path, name + "[0]", raw[0], low=0.0) * vk,
+                          check_number(path, name + "[1]", raw[1], low=0.0, strict_low=True)))
+        if table and any(b[0] <= a[0] for a, b in zip(table, table[1:])):
+            raise eb.error("deceleration_table", eb.raw("deceleration_table"),
+                           "speeds strictly increasing")
         brake = EmergencyBrake(
             deceleration_mps2=eb.number("deceleration", low=0.0, strict_low=True),
             traction_cutoff_s=eb.number("traction_cutoff", low=0.0),
-            brake_build_up_s=eb.number("brake_build_up", low=0.0))
+            brake_build_up_s=eb.number("brake_build_up", low=0.0),
+            deceleration_table=tuple(table))
     tunnel = []
     for i, raw in enumerate(doc.items("tunnel_resistance", [])):
         t = Fields(path, raw, f"tunnel_resistance[{i}]")
@@ -248,7 +259,9 @@ def train_from_document(path: str, data: Any) -> Vehicle:
         name=doc.string("name"),
         mass_kg=doc.number("mass", low=0.0, strict_low=True) * u["mass"],
         rotary_mass_factor=doc.number("rotary_mass_factor", low=0.0, high=0.99),
-        length_m=doc.number("length", low=0.0, strict_low=True) * u["length"],
+        # `length: null` says the length is unknown (no train-length buffers); absent is an error
+        length_m=(None if "length" in doc.data and doc.data["length"] is None
+                  else doc.number("length", low=0.0, strict_low=True) * u["length"]),
         max_speed_mps=top, davis=resistance,
         traction=_envelope(doc, "traction", u, top), braking=_envelope(doc, "braking", u, top),
         max_acceleration_mps2=limits.get("max_acceleration"),

@@ -1,0 +1,96 @@
+"""Line/vehicle data server node: loads a line interval and a train, publishes them latched.
+
+Parameters (msg_config/line_data_server.yaml): line_file, train_file ('' = the Qingdao
+interval and train), from_stop, to_stop (-1 = from_stop + 1), regenerative_braking. A
+parameter change reloads the data and publishes it again; a bad file is rejected (the
+parameter change fails with the loader's message) and the last good data keep being served.
+"""
+from __future__ import annotations
+
+import sys
+
+import numpy as np
+import rclpy
+from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
+from rclpy.node import Node
+from std_msgs.msg import String
+
+from metro_ato.errors import MetroAtoError
+from metro_ato.io import load_interval, load_train
+from metro_ato.io.documents import dump, line_to_document, train_to_document
+from metro_ato.nodes.messages import table_msg
+from metro_ato.nodes.qos import publisher
+from metro_ato.nodes.runtime import run_node
+from metro_ato.safety import compute_safety_limits
+
+NAME = "line_data_server"
+DATA_PARAMETERS = ("line_file", "train_file", "from_stop", "to_stop", "regenerative_braking")
+
+
+class LineDataServer(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NAME, **kwargs)
+        stop_range = [IntegerRange(from_value=-1, to_value=100_000, step=1)]
+        self.declare_parameter("line_file", "", ParameterDescriptor(
+            description="project YAML or TTOBench track JSON; empty: the Qingdao interval"))
+        self.declare_parameter("train_file", "", ParameterDescriptor(
+            description="project YAML or TTOBench train JSON; empty: the Qingdao train"))
+        self.declare_parameter("from_stop", 0, ParameterDescriptor(
+            description="index of the departure stop", integer_range=[
+                IntegerRange(from_value=0, to_value=100_000, step=1)]))
+        self.declare_parameter("to_stop", -1, ParameterDescriptor(
+            description="index of the arrival stop; -1: from_stop + 1", integer_range=stop_range))
+        self.declare_parameter("regenerative_braking", True, ParameterDescriptor(
+            description="TTOBench trains: include the regenerative brake"))
+        self._line_pub = publisher(self, "line/description")
+        self._vehicle_pub = publisher(self, "line/vehicle")
+        self._limit_pub = publisher(self, "line/safety_limit")
+        self.published_count = 0
+        values = {p: self.get_parameter(p).value for p in DATA_PARAMETERS}
+        self._current = self._load(values)  # a bad start-up file is fatal: raise
+        self._publish(self._current)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    def _load(self, values: dict):
+        to_stop = values["to_stop"] if values["to_stop"] >= 0 else None
+        line = load_interval(values["line_file"] or None, values["from_stop"], to_stop)
+        vehicle = load_train(values["train_file"] or None,
+                             regenerative_braking=bool(values["regenerative_braking"]))
+        limits = compute_safety_limits(vehicle, line)
+        return line, vehicle, limits
+
+    def _publish(self, data) -> None:
+        line, vehicle, limits = data
+        self._line_pub.publish(String(data=dump(line_to_document(line))))
+        self._vehicle_pub.publish(String(data=dump(train_to_document(vehicle))))
+        rows = np.column_stack([limits.fixed.s_m, limits.fixed.v_mps, limits.ebi.v_mps,
+                                limits.safety.v_mps])
+        self._limit_pub.publish(table_msg("line/safety_limit", rows))
+        self.published_count += 1
+        self.get_logger().info(f"serving {line.name} ({line.length_m:.0f} m) with {vehicle.name}")
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        values = {p: self.get_parameter(p).value for p in DATA_PARAMETERS}
+        changed = False
+        for p in params:
+            if p.name in values:
+                values[p.name] = p.value
+                changed = True
+        if not changed:
+            return SetParametersResult(successful=True)
+        try:
+            data = self._load(values)
+        except MetroAtoError as exc:
+            self.get_logger().error(f"keeping the current data: {exc}")
+            return SetParametersResult(successful=False, reason=str(exc))
+        self._current = data
+        self._publish(data)
+        return SetParametersResult(successful=True)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(LineDataServer, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

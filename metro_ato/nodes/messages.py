@@ -1,0 +1,83 @@
+"""Conversions between std_msgs messages and core values, following the topic contract.
+
+Float64MultiArray tables: dim[0] rows, dim[1] columns labelled with the field names joined by
+",". `table_from_msg` checks the layout and the values and raises MessageError (the node logs
+it and keeps running) on anything malformed.
+"""
+from __future__ import annotations
+
+import json
+import math
+from typing import Any, Sequence
+
+import numpy as np
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+from metro_ato.errors import MetroAtoError
+from metro_ato.nodes.contract import topic
+
+
+class MessageError(MetroAtoError):
+    """A received message that does not follow the contract."""
+
+
+def table_msg(topic_name: str, rows: np.ndarray | Sequence[Sequence[float]]) -> Float64MultiArray:
+    fields = topic(topic_name).fields
+    data = np.asarray(rows, dtype=float)
+    if data.ndim == 1:
+        data = data.reshape(1, -1)
+    if data.shape[1] != len(fields):
+        raise MessageError(f"{topic_name}: {data.shape[1]} columns, the contract has "
+                           f"{len(fields)} ({', '.join(fields)})")
+    msg = Float64MultiArray()
+    n, k = data.shape
+    msg.layout.dim = [MultiArrayDimension(label="rows", size=n, stride=n * k),
+                      MultiArrayDimension(label=",".join(fields), size=k, stride=k)]
+    msg.layout.data_offset = 0
+    msg.data = data.ravel().tolist()
+    return msg
+
+
+def table_from_msg(topic_name: str, msg: Float64MultiArray, *,
+                   allow_non_finite: Sequence[str] = ()) -> np.ndarray:
+    """The rows of a table message as an (n, k) array, validated against the contract."""
+    fields = topic(topic_name).fields
+    dims = list(msg.layout.dim)
+    if len(dims) != 2 or dims[1].label != ",".join(fields):
+        labels = [d.label for d in dims]
+        raise MessageError(f"{topic_name}: layout labels {labels} are not allowed: expected "
+                           f"['rows', {','.join(fields)!r}]")
+    n, k = int(dims[0].size), int(dims[1].size)
+    if k != len(fields) or msg.layout.data_offset != 0 or len(msg.data) != n * k or n < 1:
+        raise MessageError(f"{topic_name}: shape {n}x{k} with {len(msg.data)} values and offset "
+                           f"{msg.layout.data_offset} is not allowed: expected rows x "
+                           f"{len(fields)} values, offset 0")
+    data = np.asarray(msg.data, dtype=float).reshape(n, k)
+    check = [i for i, f in enumerate(fields) if f not in allow_non_finite]
+    if not np.all(np.isfinite(data[:, check])):
+        bad = [fields[i] for i in check if not np.all(np.isfinite(data[:, i]))]
+        raise MessageError(f"{topic_name}: non-finite values in {', '.join(bad)} are not allowed")
+    return data
+
+
+def record(topic_name: str, row: np.ndarray) -> dict[str, float]:
+    return dict(zip(topic(topic_name).fields, (float(x) for x in row)))
+
+
+def json_msg(payload: dict[str, Any]) -> String:
+    def clean(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None
+        return v
+    return String(data=json.dumps({k: clean(v) for k, v in payload.items()}))
+
+
+def json_from_msg(topic_name: str, msg: String) -> dict[str, Any]:
+    try:
+        value = json.loads(msg.data)
+    except json.JSONDecodeError as exc:
+        raise MessageError(f"{topic_name}: invalid JSON ({exc.msg})") from None
+    if not isinstance(value, dict):
+        raise MessageError(f"{topic_name}: JSON {type(value).__name__} is not allowed: "
+                           "expected an object")
+    return value

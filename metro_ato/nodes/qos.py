@@ -1,0 +1,37 @@
+"""rclpy QoS profiles and publisher/subscription helpers built from the topic contract."""
+from __future__ import annotations
+
+from importlib import import_module
+
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from metro_ato.nodes.contract import QosSpec, TopicSpec, topic
+
+_RELIABILITY = {"reliable": ReliabilityPolicy.RELIABLE, "best_effort": ReliabilityPolicy.BEST_EFFORT}
+_DURABILITY = {"volatile": DurabilityPolicy.VOLATILE,
+               "transient_local": DurabilityPolicy.TRANSIENT_LOCAL}
+_HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP_ALL}
+
+
+def qos_profile(spec: QosSpec, depth: int | None = None) -> QoSProfile:
+    return QoSProfile(reliability=_RELIABILITY[spec.reliability],
+                      durability=_DURABILITY[spec.durability], history=_HISTORY[spec.history],
+                      depth=spec.depth if depth is None else depth)
+
+
+def message_class(type_name: str):
+    """`std_msgs/msg/Float64MultiArray` -> the Python message class."""
+    package, _, name = type_name.split("/")
+    return getattr(import_module(f"{package}.msg"), name)
+
+
+def publisher(node: Node, name: str):
+    spec: TopicSpec = topic(name)
+    return node.create_publisher(message_class(spec.type_name), spec.name, qos_profile(spec.qos))
+
+
+def subscription(node: Node, name: str, callback, *, raw: bool = False, depth: int | None = None):
+    spec: TopicSpec = topic(name)
+    return node.create_subscription(message_class(spec.type_name), spec.name, callback,
+                                    qos_profile(spec.qos, depth), raw=raw)

@@ -1,0 +1,74 @@
+# metro_ato topic contract, version 1.
+#
+# Names without a leading slash are relative: a graph started in namespace /train1 uses
+# /train1/train/state; /clock is global. Types are std_msgs (plus rosgraph_msgs/Clock).
+# Every Float64MultiArray is a table: layout.dim[0] = rows (label "rows", size n,
+# stride n*k), layout.dim[1] = columns (label = the field names joined by ",", size k,
+# stride k), data_offset 0, data row-major. `fields` below lists the columns, with units in the
+# names. String payloads are YAML (documents) or JSON (status, events).
+version: 1
+qos:
+  latched: {reliability: reliable, durability: transient_local, history: keep_last, depth: 1}
+  stream: {reliability: reliable, durability: volatile, history: keep_last, depth: 100}
+  clock: {reliability: reliable, durability: volatile, history: keep_last, depth: 100}
+topics:
+  line/description:
+    type: std_msgs/msg/String
+    qos: latched
+    publisher: line_data_server
+    payload: "YAML line document (format metro_ato.line/1, SI units) of the interval"
+  line/vehicle:
+    type: std_msgs/msg/String
+    qos: latched
+    publisher: line_data_server
+    payload: "YAML train document (format metro_ato.train/1, SI units)"
+  line/safety_limit:
+    type: std_msgs/msg/Float64MultiArray
+    qos: latched
+    publisher: line_data_server
+    fields: [s_m, fixed_mps, ebi_mps, safety_mps]
+  plan/request:
+    type: std_msgs/msg/Float64
+    qos: stream
+    publisher: external
+    payload: "requested trip time [s]; replaces the planner's trip_time_s parameter"
+  plan/progress:
+    type: std_msgs/msg/Float64MultiArray
+    qos: stream
+    publisher: profile_planner
+    fields: [iteration, evaluations, best_fitness, wall_time_s]
+  plan/status:
+    type: std_msgs/msg/String
+    qos: latched
+    publisher: profile_planner
+    payload: 'JSON {"state": waiting|planning|ready|failed, "message", "method", "trip_time_s", ...}'
+  plan/profile:
+    type: std_msgs/msg/Float64MultiArray
+    qos: latched
+    publisher: profile_planner
+    fields: [t_s, s_m, v_mps, a_mps2, mode]
+  train/depart:
+    type: std_msgs/msg/Empty
+    qos: latched
+    publisher: launcher
+    payload: "the train may leave the platform once it has a profile"
+  train/state:
+    type: std_msgs/msg/Float64MultiArray
+    qos: stream
+    publisher: train_plant
+    fields: [step, t_s, s_m, v_mps, a_mps2, a_applied_mps2, traction_n, braking_n, emergency]
+  train/command:
+    type: std_msgs/msg/Float64MultiArray
+    qos: stream
+    publisher: tracking_controller
+    fields: [step, t_s, a_cmd_mps2, v_ref_mps, s_ref_m, safe_hold]
+  train/status:
+    type: std_msgs/msg/String
+    qos: latched
+    publisher: train_plant
+    payload: 'JSON {"state": waiting|running|arrived|stopped, "t_s", "s_m", "message"}'
+  /clock:
+    type: rosgraph_msgs/msg/Clock
+    qos: clock
+    publisher: train_plant
+    payload: "simulated time, one message per plant step"

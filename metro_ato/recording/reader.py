@@ -159,7 +159,7 @@ class RecordingReader:
             self.warnings.append(
                 f"{self.path}: truncated recording: no footer/summary (the recorder did not "
                 f"finish, e.g. it was killed); reading the {self.readable_bytes} bytes of "
-                f"complete records, the last {lost} bytes (an unfinished chunk) are lost")
+                f"complete records; the last {lost} bytes (an unfinished record) are lost")
         if not header_ok:
             self.warnings.append(f"{self.path}: no complete header record: the file holds "
                                  "no messages")
@@ -193,7 +193,8 @@ class RecordingReader:
         """Every record in file order (chunks opened), stopping cleanly at a truncated end."""
         with _open(self.path) as stream:
             source = _BoundedReader(stream, self.readable_bytes)
-            reader = StreamReader(source, skip_magic=False, record_size_limit=None)
+            reader = StreamReader(source, skip_magic=False, validate_crcs=True,
+                                  record_size_limit=None)
             iterator = reader.records
             while True:
                 try:

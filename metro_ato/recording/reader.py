@@ -23,12 +23,20 @@ from mcap.records import Channel, Header, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
+try:
+    from zstandard import ZstdError
+except ImportError:   # pragma: no cover - mcap then cannot read zstd chunks at all
+    class ZstdError(Exception):
+        pass
+
 from metro_ato.errors import MetroAtoError
 from metro_ato.recording.qos import QosSpec, parse_offered_qos
 
 MAGIC = b"\x89MCAP0\r\n"
 _OPCODE_HEADER, _OPCODE_FOOTER = 0x01, 0x02
 _FOOTER_RECORD_BYTES = 1 + 8 + 20
+# what reading a damaged record raises (CRC mismatch is a ValueError; lz4 raises RuntimeError)
+_DAMAGE_ERRORS = (McapError, ValueError, RuntimeError, struct.error, EOFError, ZstdError)
 
 
 class TruncatedRecordingWarning(UserWarning):
@@ -158,8 +166,9 @@ class RecordingReader:
             lost = self.file_bytes - self.readable_bytes
             self.warnings.append(
                 f"{self.path}: truncated recording: no footer/summary (the recorder did not "
-                f"finish, e.g. it was killed); reading the {self.readable_bytes} bytes of "
-                f"complete records; the last {lost} bytes (an unfinished record) are lost")
+                f"finish, e.g. it was killed); reading up to the last complete record "
+                f"({self.readable_bytes} of {self.file_bytes} bytes); messages the recorder "
+                "still held in its open chunk were never written")
         if not header_ok:
             self.warnings.append(f"{self.path}: no complete header record: the file holds "
                                  "no messages")
@@ -206,7 +215,7 @@ class RecordingReader:
                         raise MetroAtoError(f"{self.path}: ends inside a record although it "
                                             "has a footer: the file is damaged") from None
                     return
-                except (McapError, ValueError, RuntimeError, struct.error) as error:
+                except _DAMAGE_ERRORS as error:
                     self.warnings.append(f"{self.path}: damaged record after "
                                          f"{self.readable_bytes - source._left} bytes "
                                          f"({type(error).__name__}: {error}); reading stopped")

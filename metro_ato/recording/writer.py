@@ -38,13 +38,20 @@ MESSAGE_ENCODING = "cdr"
 LIBRARY = f"metro_ato-recording/{__version__}"
 COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
                 "none": CompressionType.NONE}
-# Measured by scripts/bench_recording.py (10 ms control loop: state, command, clock): ~93 B of
-# chunk records per message, so 48 KiB close a chunk about every 530 messages (~1 s at 500 msg/s).
+# Measured by scripts/bench_recording.py (10 ms control loop: state, command, clock): 112 B of
+# chunk records per message, so 48 KiB close a chunk every ~440 messages (0.9 s at 500 msg/s).
 DEFAULT_CHUNK_SIZE_BYTES = 48 * 1024
 DEFAULT_MAX_CHUNK_AGE_S = 1.0
 _MESSAGE_RECORD_OVERHEAD_BYTES = 31   # opcode, length, channel, sequence, log and publish time
 _VALID_CDR_IDS = {b"\x00\x00", b"\x00\x01", b"\x00\x02", b"\x00\x03"}  # CDR/PL_CDR, BE/LE
 _UINT64_MAX = 2**64 - 1
+
+
+def _checked_ns(topic: str, name: str, value: object) -> int:
+    if isinstance(value, int) and not isinstance(value, bool) and 0 <= value <= _UINT64_MAX:
+        return int(value)
+    raise MetroAtoError(f"message on {topic!r}: {name} = {value!r} is not allowed: expected "
+                        "an integer number of ns in [0, 2^64)")
 
 
 class _DirectFile:
@@ -200,37 +207,50 @@ class Rosbag2McapWriter:
         if info is None:
             raise MetroAtoError(f"topic {topic!r} is not registered: call add_topic first "
                                 f"(registered: {', '.join(sorted(self._topics)) or 'none'})")
-        payload = bytes(data) if not isinstance(data, bytes) else data
-        if len(payload) < 4 or payload[:2] not in _VALID_CDR_IDS:
+        payload = data if type(data) is bytes else bytes(data)
+        if payload[:2] not in _VALID_CDR_IDS or len(payload) < 4:
             raise MetroAtoError(
                 f"message on {topic!r}: {len(payload)} bytes starting {payload[:4].hex() or '-'}"
                 " is not allowed: expected serialized CDR with its 4-byte encapsulation header "
                 "(as delivered by a raw=True subscription)")
-        publish_time_ns = log_time_ns if publish_time_ns is None else publish_time_ns
-        for name, value in (("log_time_ns", log_time_ns), ("publish_time_ns", publish_time_ns)):
-            if not isinstance(value, int) or isinstance(value, bool) or not 0 <= value <= _UINT64_MAX:
-                raise MetroAtoError(f"message on {topic!r}: {name} = {value!r} is not allowed: "
-                                    "expected an integer number of ns in [0, 2^64)")
-        with self._exclusive():
-            count = self._sequences[topic] + 1
-            seq = count if sequence is None else sequence
-            if not isinstance(seq, int) or isinstance(seq, bool) or not 0 <= seq < 2**32:
-                raise MetroAtoError(f"message on {topic!r}: sequence = {seq!r} is not "
-                                    "allowed: expected an integer in [0, 2^32)")
-            if self._open_chunk_messages == 0:
-                self._open_chunk_since = self._clock()
-            self._mcap.add_message(info.channel_id, log_time_ns, payload, publish_time_ns, seq)
-            self._sequences[topic] = count
-            self._counts[topic] += 1
-            self._message_count += 1
-            self._open_chunk_messages += 1
-            self._open_chunk_bytes += len(payload) + _MESSAGE_RECORD_OVERHEAD_BYTES
-            self._start_ns = log_time_ns if self._start_ns is None else min(self._start_ns,
-                                                                            log_time_ns)
-            self._end_ns = log_time_ns if self._end_ns is None else max(self._end_ns,
-                                                                        log_time_ns)
-            if self._open_chunk_bytes >= self.chunk_size_bytes or self._chunk_is_old():
-                self._close_chunk()
+        if publish_time_ns is None:
+            publish_time_ns = log_time_ns
+        if not (type(log_time_ns) is int and type(publish_time_ns) is int
+                and 0 <= log_time_ns <= _UINT64_MAX and 0 <= publish_time_ns <= _UINT64_MAX):
+            log_time_ns, publish_time_ns = (_checked_ns(topic, "log_time_ns", log_time_ns),
+                                            _checked_ns(topic, "publish_time_ns",
+                                                        publish_time_ns))
+        with self._lock:   # inlined _exclusive(): this is the hot path
+            self._busy_thread = threading.get_ident()
+            try:
+                self._check_open()
+                count = self._sequences[topic] + 1
+                if sequence is None:
+                    sequence = count
+                elif type(sequence) is not int or not 0 <= sequence < 2**32:
+                    raise MetroAtoError(f"message on {topic!r}: sequence = {sequence!r} is "
+                                        "not allowed: expected an integer in [0, 2^32)")
+                if not self._open_chunk_messages:
+                    self._open_chunk_since = self._clock()
+                self._mcap.add_message(info.channel_id, log_time_ns, payload, publish_time_ns,
+                                       sequence)
+                self._sequences[topic] = count
+                self._counts[topic] = count
+                self._message_count += 1
+                self._open_chunk_messages += 1
+                self._open_chunk_bytes += len(payload) + _MESSAGE_RECORD_OVERHEAD_BYTES
+                if self._start_ns is None or log_time_ns < self._start_ns:
+                    self._start_ns = log_time_ns
+                if self._end_ns is None or log_time_ns > self._end_ns:
+                    self._end_ns = log_time_ns
+                if self._open_chunk_bytes >= self.chunk_size_bytes or (
+                        self.max_chunk_age_s is not None
+                        and self._clock() - self._open_chunk_since >= self.max_chunk_age_s):
+                    self._close_chunk()
+            finally:
+                self._busy_thread = None
+                if self._close_requested:
+                    self._finish()
 
     @contextmanager
     def _exclusive(self, check_open: bool = True) -> Iterator[None]:

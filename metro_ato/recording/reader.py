@@ -198,7 +198,7 @@ class RecordingReader:
         return len(MAGIC) + 9 + length <= size
 
     # -- records ------------------------------------------------------------------------------
-    def _records(self) -> Iterator[Any]:
+    def records(self) -> Iterator[Any]:
         """Every record in file order (chunks opened), stopping cleanly at a truncated end."""
         with _open(self.path) as stream:
             source = _BoundedReader(stream, self.readable_bytes)
@@ -256,7 +256,7 @@ class RecordingReader:
         total = chunks = 0
         with _open(self.path) as stream:   # count chunks without opening them
             chunks = self._count_chunks(stream)
-        for record in self._records():
+        for record in self.records():
             if isinstance(record, Message):
                 counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
                 total += 1
@@ -313,7 +313,7 @@ class RecordingReader:
         schemas: dict[int, Schema] = {}
         channels: dict[int, Channel] = {}
         decoders: dict[int, Callable[[bytes], Any] | None] = {}
-        for record in self._records():
+        for record in self.records():
             if isinstance(record, Schema):
                 schemas[record.id] = record
             elif isinstance(record, Channel):

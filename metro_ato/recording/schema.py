@@ -43,7 +43,7 @@ class TypeDefinition:
     type_name: str       # canonical `pkg/msg/Type`, the schema name rosbag2 writes
     schema_text: str     # the full `ros2msg` text with every nested type
     type_hash: str       # `RIHS01_...` from `<Type>.json`
-    msg_path: Path       # the root `.msg` file
+    msg_path: Path | None   # the root `.msg` file (None: taken from a recording)
     dependencies: tuple[str, ...]  # nested types in the order they appear, as `pkg/Type`
 
     @property

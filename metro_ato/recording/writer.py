@@ -30,7 +30,7 @@ from mcap.writer import CompressionType, Writer
 
 from metro_ato import __version__
 from metro_ato.errors import MetroAtoError, require
-from metro_ato.recording.qos import QosSpec, format_offered_qos
+from metro_ato.recording.qos import QosSpec, format_offered_qos, parse_offered_qos
 from metro_ato.recording.schema import TypeDefinition, canonical_type_name, type_definition
 
 PROFILE = "ros2"
@@ -153,11 +153,13 @@ class Rosbag2McapWriter:
 
     # -- topics -------------------------------------------------------------------------------
     def add_topic(self, topic: str, type_name: str,
-                  offered_qos: QosSpec | Iterable[QosSpec] = (),
+                  offered_qos: QosSpec | Iterable[QosSpec] | str = (),
                   definition: TypeDefinition | None = None) -> TopicInfo:
         """Register `topic` of `type_name` (e.g. `std_msgs/msg/String`); returns its TopicInfo.
 
-        `offered_qos` are the profiles its publishers offered (one QosSpec or several).
+        `offered_qos` are the profiles its publishers offered (one QosSpec or several), or
+        an `offered_qos_profiles` YAML text kept verbatim (e.g. copied from another recording).
+        `definition` overrides the schema looked up from the installed `.msg` files.
         Registering the same topic again with the same type returns the existing channel.
         """
         if not isinstance(topic, str) or not topic.startswith("/") or topic.endswith("/") \
@@ -165,8 +167,13 @@ class Rosbag2McapWriter:
             raise MetroAtoError(f"topic {topic!r} is not allowed: expected an absolute ROS name "
                                 "such as '/train/state'")
         canonical = canonical_type_name(type_name)
-        profiles = (offered_qos,) if isinstance(offered_qos, QosSpec) else tuple(offered_qos)
-        qos_text = format_offered_qos(profiles)
+        if isinstance(offered_qos, str):
+            profiles = parse_offered_qos(offered_qos, f"topic {topic}: offered_qos")
+            qos_text = offered_qos
+        else:
+            profiles = ((offered_qos,) if isinstance(offered_qos, QosSpec)
+                        else tuple(offered_qos))
+            qos_text = format_offered_qos(profiles)
         with self._exclusive():
             existing = self._topics.get(topic)
             if existing is not None:

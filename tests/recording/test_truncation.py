@@ -9,17 +9,18 @@ import warnings
 from pathlib import Path
 
 import pytest
-from mcap.reader import make_reader
-from mcap.records import Message
-from mcap.stream_reader import breakup_chunk
-from mcap.records import Chunk
 from mcap.data_stream import ReadDataStream
+from mcap.reader import make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import breakup_chunk
+from rosbags.highlevel import AnyReader, AnyReaderError
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.recording import (
     Rosbag2McapWriter,
     TruncatedRecordingWarning,
     read_recording,
+    recover_recording,
     summarize_recording,
 )
 
@@ -207,3 +208,34 @@ def test_missing_file_and_directory(tmp_path):
     summary = summarize_recording(partial_magic)
     assert summary.truncated and summary.message_count == 0
     assert os.path.getsize(partial_magic) == summary.file_bytes == 4
+
+
+def test_recovered_file_opens_in_rosbags_with_the_same_messages(small_chunk_recording,
+                                                                tmp_path):
+    path, everything = small_chunk_recording
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(path.read_bytes()[:path.stat().st_size // 2])
+    with pytest.raises(AnyReaderError, match="end magic"):   # rosbags needs the footer
+        with AnyReader([cut]) as reader:
+            list(reader.messages())
+    recovered = tmp_path / "recovered.mcap"
+    source_summary = recover_recording(cut, recovered)
+    assert source_summary.truncated
+    summary = summarize_recording(recovered)
+    assert not summary.truncated and summary.message_count == source_summary.message_count > 0
+    original = {t.topic: t for t in summarize_recording(path).topics.values()}
+    for topic, info in summary.topics.items():
+        assert info.offered_qos == original[topic].offered_qos
+        assert info.type_hash == original[topic].type_hash
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedRecordingWarning)
+        ours = [(m.topic, m.log_time_ns, m.sequence, m.data) for m in read_recording(cut)]
+    assert [(m.topic, m.log_time_ns, m.sequence, m.data)
+            for m in read_recording(recovered)] == ours
+    with AnyReader([recovered]) as reader:
+        theirs = [(c.topic, t) for c, t, raw in reader.messages()
+                  if reader.deserialize(raw, c.msgtype) is not None]
+    assert theirs == [(topic, time) for topic, time, _, _ in ours]
+    assert theirs == everything[:len(theirs)]
+    with pytest.raises(MetroAtoError, match="into itself"):
+        recover_recording(recovered, recovered, overwrite=True)

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import tempfile
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +25,13 @@ from rclpy.serialization import serialize_message
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from metro_ato.recording import QosSpec, Rosbag2McapWriter, read_recording, summarize_recording
+from metro_ato.recording import (
+    QosSpec,
+    Rosbag2McapWriter,
+    TruncatedRecordingWarning,
+    read_recording,
+    summarize_recording,
+)
 from metro_ato.recording.writer import DEFAULT_CHUNK_SIZE_BYTES, DEFAULT_MAX_CHUNK_AGE_S
 
 REPO = Path(__file__).resolve().parents[1]
@@ -58,23 +65,37 @@ def open_writer(path: Path, **options) -> Rosbag2McapWriter:
     return writer
 
 
-def bench_write(path: Path, stream: list[list[tuple[str, bytes]]], **options) -> dict:
-    start = time.perf_counter()
-    writer = open_writer(path, **options)
-    for step, messages in enumerate(stream):
-        for topic, data in messages:
-            writer.write(topic, data, step * STEP_NS + 150_000, step * STEP_NS)
-    writer.close()
-    elapsed = time.perf_counter() - start
+def median_of(repeats: int, run) -> tuple[float, object]:
+    """Median wall time of `repeats` runs of run() (the machine is shared), and the last result."""
+    times, result = [], None
+    for _ in range(repeats):
+        start = time.perf_counter()
+        result = run()
+        times.append(time.perf_counter() - start)
+    return float(np.median(times)), result
+
+
+def bench_write(path: Path, stream: list[list[tuple[str, bytes]]], repeats: int,
+                **options) -> dict:
+    def run() -> Rosbag2McapWriter:
+        writer = open_writer(path, **options)
+        for step, messages in enumerate(stream):
+            for topic, data in messages:
+                writer.write(topic, data, step * STEP_NS + 150_000, step * STEP_NS)
+        writer.close()
+        return writer
+
+    elapsed, writer = median_of(repeats, run)
     count = writer.message_count
     return {"messages": count, "write_msgs_per_s": count / elapsed,
             "bytes_per_msg": path.stat().st_size / count, "chunks": writer.chunk_count}
 
 
-def bench_read(path: Path) -> dict:
-    start = time.perf_counter()
-    count = sum(1 for _ in read_recording(path))
-    read_s = time.perf_counter() - start
+def bench_read(path: Path, repeats: int) -> dict:
+    read_s, count = median_of(repeats, lambda: sum(1 for _ in read_recording(path)))
+    raw_s, raw_count = median_of(repeats, lambda: sum(
+        1 for _ in read_recording(path, decode=False)))
+    assert raw_count == count
     start = time.perf_counter()
     summary = summarize_recording(path)
     summary_s = time.perf_counter() - start
@@ -86,7 +107,8 @@ def bench_read(path: Path) -> dict:
                             if reader.deserialize(raw, c.msgtype) is not None)
     rosbags_s = time.perf_counter() - start
     assert rosbags_count == count
-    return {"read_msgs_per_s": count / read_s, "summary_ms": summary_s * 1e3,
+    return {"read_msgs_per_s": count / read_s, "raw_read_msgs_per_s": count / raw_s,
+            "summary_ms": summary_s * 1e3,
             "rosbags_msgs_per_s": count / rosbags_s}
 
 
@@ -128,7 +150,9 @@ def measure_sigkill(rate: float, kill_after_s: float, directory: Path, index: in
     if lines:
         written = int(lines[-1].split()[0])
     summary = summarize_recording(path)
-    readable = sum(1 for _ in read_recording(path)) if summary.truncated else -1
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", TruncatedRecordingWarning)   # expected here
+        readable = sum(1 for _ in read_recording(path)) if summary.truncated else -1
     lost = written - readable
     return {"killed_after_s": kill_after_s, "written": written, "readable": readable,
             "lost": lost, "lost_s": lost / rate, "truncated": summary.truncated}
@@ -138,13 +162,12 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=20000, help="control steps (3 msgs each)")
     parser.add_argument("--kills", type=int, default=3, help="SIGKILL trials at 500 msg/s")
-    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--seed", type=int, default=1, help="seed of the kill times")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs (median reported)")
     parser.add_argument("--no-write", action="store_true", help="do not update BENCHMARKS.md")
     parser.add_argument("--kill-child", nargs=2, metavar=("PATH", "RATE"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.kill_child:
-        import warnings
-        warnings.simplefilter("ignore")
         kill_child(args.kill_child[0], float(args.kill_child[1]))
         return 0
     rng = np.random.default_rng(args.seed)
@@ -154,12 +177,13 @@ def main() -> int:
         directory = Path(tmp)
         for compression in ("zstd", "lz4", "none"):
             path = directory / f"run_{compression}.mcap"
-            result = bench_write(path, stream, compression=compression)
-            result.update(bench_read(path))
+            result = bench_write(path, stream, args.repeats, compression=compression)
+            result.update(bench_read(path, args.repeats))
             rows.append((compression, result))
-            print(f"{compression:5s} write {result['write_msgs_per_s']:9.0f} msg/s  read+decode "
-                  f"{result['read_msgs_per_s']:8.0f} msg/s  rosbags {result['rosbags_msgs_per_s']:8.0f}"
-                  f" msg/s  {result['bytes_per_msg']:6.1f} B/msg  {result['chunks']} chunks  "
+            print(f"{compression:5s} write {result['write_msgs_per_s']:7.0f} msg/s  read+decode "
+                  f"{result['read_msgs_per_s']:6.0f}  raw read {result['raw_read_msgs_per_s']:6.0f}"
+                  f"  rosbags {result['rosbags_msgs_per_s']:6.0f} msg/s  "
+                  f"{result['bytes_per_msg']:5.1f} B/msg  {result['chunks']} chunks  "
                   f"summary {result['summary_ms']:.1f} ms")
         per_msg = chunk_record_bytes_per_msg(stream)
         per_chunk = DEFAULT_CHUNK_SIZE_BYTES / per_msg
@@ -179,17 +203,20 @@ def main() -> int:
 def write_section(rows, per_msg, per_chunk, kills, args) -> None:
     lines = [BEGIN, "## Recording (metro_ato.recording)", "",
              f"`.venv/bin/python scripts/bench_recording.py --steps {args.steps} --kills "
-             f"{args.kills} --seed {args.seed}` on {platform.machine()} / Python "
+             f"{args.kills} --seed {args.seed} --repeats {args.repeats}` (median of the repeats) on {platform.machine()} / Python "
              f"{platform.python_version()} (2 shared cores). Stream: a 10 ms control loop, per step "
              "`/clock` (rosgraph_msgs/Clock), `/train/state` (Float64MultiArray, 8 labelled values) "
              f"and `/train/command` (4 values): {rows[0][1]['messages']} messages, pre-serialized. "
-             "Write = `Rosbag2McapWriter.write` + close; read = `read_recording` with mcap_ros2 "
-             "decoding; rosbags = `AnyReader` read + deserialize.", "",
-             "| compression | write msg/s | read+decode msg/s | rosbags msg/s | bytes/msg | chunks |",
-             "|---|---:|---:|---:|---:|---:|"]
+             "Write = `Rosbag2McapWriter.write` + close; read+decode = `read_recording` with "
+             "mcap_ros2 decoding; raw read = `read_recording(decode=False)` (what a replayer "
+             "needs); rosbags = `AnyReader` read + deserialize, for reference.", "",
+             "| compression | write msg/s | read+decode msg/s | raw read msg/s | rosbags msg/s "
+             "| bytes/msg | chunks |",
+             "|---|---:|---:|---:|---:|---:|---:|"]
     for name, r in rows:
         lines.append(f"| {name} | {r['write_msgs_per_s']:.0f} | {r['read_msgs_per_s']:.0f} | "
-                     f"{r['rosbags_msgs_per_s']:.0f} | {r['bytes_per_msg']:.1f} | {r['chunks']} |")
+                     f"{r['raw_read_msgs_per_s']:.0f} | {r['rosbags_msgs_per_s']:.0f} | "
+                     f"{r['bytes_per_msg']:.1f} | {r['chunks']} |")
     lines += ["", f"Chunk sizing: {per_msg:.1f} bytes of chunk records per message, so the default "
               f"{DEFAULT_CHUNK_SIZE_BYTES // 1024} KiB chunk closes every {per_chunk:.0f} messages "
               f"({per_chunk / 500:.2f} s at 500 msg/s); a chunk is also closed when its first "

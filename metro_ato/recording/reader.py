@@ -306,8 +306,10 @@ class RecordingReader:
             self.readable_bytes, self.file_bytes, tuple(self.warnings))
 
     # -- messages -----------------------------------------------------------------------------
-    def messages(self, topics: Iterable[str] | None = None) -> Iterator[RecordedMessage]:
-        """Decoded messages in file order, optionally only those on `topics`."""
+    def messages(self, topics: Iterable[str] | None = None,
+                 decode: bool = True) -> Iterator[RecordedMessage]:
+        """Messages in file order, optionally only those on `topics`; `decode=False` leaves
+        `msg` None (a replayer republishing the raw bytes needs no decoding)."""
         wanted = None if topics is None else ({topics} if isinstance(topics, str) else
                                               set(topics))
         schemas: dict[int, Schema] = {}
@@ -326,7 +328,9 @@ class RecordingReader:
                 if wanted is not None and channel.topic not in wanted:
                     continue
                 schema = schemas.get(channel.schema_id)
-                if channel.id not in decoders:
+                if not decode:
+                    decoders[channel.id] = None
+                elif channel.id not in decoders:
                     decoders[channel.id] = self._decoder(channel, schema)
                 decoder = decoders[channel.id]
                 yield RecordedMessage(
@@ -365,11 +369,11 @@ def summarize_recording(path: str | os.PathLike) -> RecordingSummary:
     return RecordingReader(path).summary()
 
 
-def read_recording(path: str | os.PathLike,
-                   topics: Iterable[str] | None = None) -> Iterator[RecordedMessage]:
-    """Iterate the decoded messages of a recording; warns (TruncatedRecordingWarning) and reads
-    up to the last complete record when the file is truncated."""
+def read_recording(path: str | os.PathLike, topics: Iterable[str] | None = None,
+                   decode: bool = True) -> Iterator[RecordedMessage]:
+    """Iterate the (decoded) messages of a recording; warns (TruncatedRecordingWarning) and
+    reads up to the last complete record when the file is truncated."""
     reader = RecordingReader(path)
     if reader.truncated:
         warnings.warn(reader.warnings[0], TruncatedRecordingWarning, stacklevel=2)
-    return reader.messages(topics)
+    return reader.messages(topics, decode)

@@ -240,3 +240,11 @@ print(m.topic, m.msg.data, "rclpy" in sys.modules)
                          timeout=60)
     assert out.returncode == 0, out.stderr
     assert out.stdout.split() == ["/flag", "True", "False"]
+
+
+def test_raw_reading_without_decoding(recording):
+    path, _ = recording
+    raw = list(read_recording(path, topics=["/train/state"], decode=False))
+    decoded = list(read_recording(path, topics=["/train/state"]))
+    assert len(raw) == STEPS and all(m.msg is None for m in raw)
+    assert [m.data for m in raw] == [m.data for m in decoded]

@@ -56,12 +56,14 @@ topics:
     type: std_msgs/msg/Float64MultiArray
     qos: stream
     publisher: train_plant
-    fields: [step, t_s, s_m, v_mps, a_mps2, a_applied_mps2, traction_n, braking_n, emergency]
+    fields: [step, t_s, s_m, v_mps, a_mps2, traction_n, braking_n, actuator_mps2, s_measured_m,
+             v_measured_mps, emergency]
   train/command:
     type: std_msgs/msg/Float64MultiArray
     qos: stream
     publisher: tracking_controller
-    fields: [step, t_s, a_cmd_mps2, v_ref_mps, s_ref_m, safe_hold]
+    fields: [step, t_s, a_cmd_mps2, s_ref_m, v_ref_mps, status]
+    payload: "status: 0 ok, 1 saturated, 2 invalid input (safe brake), 3 holding at the platform"
   train/status:
     type: std_msgs/msg/String
     qos: latched

@@ -9,6 +9,7 @@ from pathlib import Path
 import yaml
 
 from metro_ato.errors import DataFileError
+from metro_ato.recording.qos import QosSpec
 
 
 def contract_path() -> Path:
@@ -24,14 +25,6 @@ def contract_path() -> Path:
         return installed
     raise DataFileError("msg_config/topics.yaml", "<file>", "<not found>",
                         "the topic contract beside the package or in share/metro_ato")
-
-
-@dataclass(frozen=True)
-class QosSpec:
-    reliability: str   # reliable | best_effort
-    durability: str    # volatile | transient_local
-    history: str       # keep_last | keep_all
-    depth: int
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,155 @@
+"""Profile planner node: plans a reference profile for the served interval and trip time.
+
+Parameters (msg_config/profile_planner.yaml): method (rr-abc), trip_time_s, seed, budget
+(0: the method's default), speed_limit (safety | line). A trip time on `plan/request`
+replaces the parameter. Planning runs in a worker thread so the node keeps answering; progress
+goes to `plan/progress`, the result to `plan/profile` (latched) and the outcome to
+`plan/status` (latched JSON).
+"""
+from __future__ import annotations
+
+import sys
+import threading
+import time
+
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node
+
+from metro_ato.errors import MetroAtoError
+from metro_ato.nodes.inbox import ScenarioInbox
+from metro_ato.nodes.messages import json_msg, table_msg
+from metro_ato.nodes.qos import publisher, subscription
+from metro_ato.nodes.runtime import run_node
+from metro_ato.planning.api import METHODS, check_method, plan
+from metro_ato.planning.problem import SPEED_LIMIT_KINDS, PlanningProblem
+from metro_ato.profile import PROFILE_FIELDS
+
+NAME = "profile_planner"
+
+
+class ProfilePlanner(Node):
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NAME, **kwargs)
+        self.declare_parameter("method", "rr-abc", ParameterDescriptor(
+            description="planning method: " + ", ".join(METHODS)))
+        self.declare_parameter("trip_time_s", 147.0, ParameterDescriptor(
+            description="planned running time of the interval [s]",
+            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=100_000.0)]))
+        self.declare_parameter("seed", 1, ParameterDescriptor(
+            description="seed of the planner's random generator",
+            integer_range=[IntegerRange(from_value=1, to_value=2**31 - 1, step=1)]))
+        self.declare_parameter("budget", 0, ParameterDescriptor(
+            description="fitness evaluations (0: the method's default)",
+            integer_range=[IntegerRange(from_value=0, to_value=10_000_000, step=1)]))
+        self.declare_parameter("speed_limit", "safety", ParameterDescriptor(
+            description="limit to plan under: " + ", ".join(SPEED_LIMIT_KINDS)))
+        check_method(self.get_parameter("method").value)
+        self._profile_pub = publisher(self, "plan/profile")
+        self._status_pub = publisher(self, "plan/status")
+        self._progress_pub = publisher(self, "plan/progress")
+        self._lock = threading.Lock()
+        self._worker: threading.Thread | None = None
+        self._scenario = None
+        self._trip_time_s = float(self.get_parameter("trip_time_s").value)
+        self.result = None
+        self.plans_done = 0
+        self._publish_status("waiting", "waiting for the line and train data")
+        self._inbox = ScenarioInbox(self, self._on_scenario)
+        self._request_sub = subscription(self, "plan/request", self._on_request)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+
+    # -- inputs -------------------------------------------------------------------------------
+    def _on_scenario(self, vehicle, line) -> None:
+        self._scenario = (vehicle, line)
+        self._start()
+
+    def _on_request(self, msg) -> None:
+        value = float(msg.data)
+        if not np.isfinite(value) or value <= 0:
+            self.get_logger().error(f"plan/request: trip time {value!r} is not allowed: "
+                                    "expected a finite time > 0 s")
+            return
+        self._trip_time_s = value
+        self._start()
+
+    def _on_set_parameters(self, params) -> SetParametersResult:
+        for p in params:
+            if p.name == "method":
+                try:
+                    check_method(p.value)
+                except MetroAtoError as exc:
+                    return SetParametersResult(successful=False, reason=str(exc))
+            if p.name == "speed_limit" and p.value not in SPEED_LIMIT_KINDS:
+                return SetParametersResult(successful=False, reason=(
+                    f"speed_limit = {p.value!r} is not allowed: expected one of "
+                    + ", ".join(SPEED_LIMIT_KINDS)))
+            if p.name == "trip_time_s":
+                self._trip_time_s = float(p.value)
+        return SetParametersResult(successful=True)
+
+    # -- planning -----------------------------------------------------------------------------
+    def _start(self) -> None:
+        if self._scenario is None:
+            return
+        with self._lock:
+            if self._worker is not None and self._worker.is_alive():
+                self._pending = True
+                return
+            self._pending = False
+            self._worker = threading.Thread(target=self._run, daemon=True,
+                                            name="profile-planner")
+            self._worker.start()
+
+    def busy(self) -> bool:
+        return self._worker is not None and self._worker.is_alive()
+
+    def _run(self) -> None:
+        vehicle, line = self._scenario
+        method = self.get_parameter("method").value
+        trip = self._trip_time_s
+        self._publish_status("planning", f"{method} for {trip:g} s", method=method,
+                             trip_time_s=trip)
+        start = time.perf_counter()
+
+        def progress(iteration: int, evaluations: int, best: float) -> None:
+            self._progress_pub.publish(table_msg("plan/progress", [
+                iteration, evaluations, best, time.perf_counter() - start]))
+
+        try:
+            problem = PlanningProblem(vehicle, line, trip,
+                                      speed_limit=self.get_parameter("speed_limit").value)
+            budget = int(self.get_parameter("budget").value) or None
+            rng = np.random.default_rng(int(self.get_parameter("seed").value))
+            result = plan(problem, method=method, rng=rng, budget=budget, callback=progress)
+        except MetroAtoError as exc:
+            self.get_logger().error(f"planning failed: {exc}")
+            self._publish_status("failed", str(exc), method=method, trip_time_s=trip)
+            return
+        profile = result.profile
+        rows = np.column_stack([getattr(profile, f) for f in PROFILE_FIELDS])
+        self._profile_pub.publish(table_msg("plan/profile", rows))
+        self.result = result
+        self.plans_done += 1
+        self._publish_status(
+            "ready", result.message, method=method, trip_time_s=trip,
+            running_time_s=result.running_time_s, energy_kJ=result.energy_j / 1e3,
+            evaluations=result.nfev, wall_time_s=result.wall_time_s, success=result.success)
+        if getattr(self, "_pending", False):
+            self._start()
+
+    def _publish_status(self, state: str, message: str, **extra) -> None:
+        self._status_pub.publish(json_msg({"state": state, "message": message, **extra}))
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ProfilePlanner, sys.argv if args is None else args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

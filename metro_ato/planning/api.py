@@ -1,0 +1,165 @@
+"""One entry point over every planning method: `plan(problem, method=..., rng=..., ...)`.
+
+Methods are a plain registry (`METHODS`); each returns the same frozen `PlanResult` with
+scipy's field names (x, fun, success, message, nit, nfev) and the domain fields. The
+population methods share one evaluation budget rule, so a comparison is one loop.
+"""
+from __future__ import annotations
+
+import difflib
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any, Callable
+
+import numpy as np
+
+from metro_ato.errors import ParameterError
+from metro_ato.metrics import average_jerk_mps3, traction_energy_j
+from metro_ato.planning.bee_colony import ABC_SETTINGS, RR_ABC_SETTINGS, bee_colony
+from metro_ato.planning.cruise import solve_cruise
+from metro_ato.planning.decoding import decode, profile_arrays
+from metro_ato.planning.fitness import Objective, score
+from metro_ato.planning.ga import GaSettings, genetic_algorithm
+from metro_ato.planning.optimal import solve_optimal
+from metro_ato.planning.problem import PlanningProblem
+from metro_ato.planning.search import Callback
+from metro_ato.profile import SpeedProfile
+
+DEFAULT_BUDGET = 1500
+OPTIMAL_GAP_TARGET = 0.01
+
+
+@dataclass(frozen=True, eq=False)
+class PlanResult:
+    x: np.ndarray | None          # decision vector in the unit cube (None: optimal)
+    fun: float                    # fitness of Eq. 18 [J]
+    success: bool
+    message: str
+    nit: int
+    nfev: int
+    method: str
+    profile: SpeedProfile
+    traction_n: np.ndarray        # per profile sample (the last is 0)
+    energy_j: float
+    running_time_s: float
+    time_error_s: float           # T_D - T_R (Eq. 14)
+    avg_jerk_mps3: float
+    peak_jerk_mps3: float
+    wall_time_s: float
+    lower_bound_j: float | None = None
+    history: tuple[tuple[int, float], ...] = ()   # (nfev, best fitness [J])
+    details: dict[str, Any] = field(default_factory=dict)
+
+
+def _population(search: Callable, settings_default):
+    def run(problem, rng, budget, callback, **options):
+        if rng is None:
+            raise ParameterError("rng", None, "a numpy.random.Generator (randomness is injected)",
+                                 "plan")
+        try:
+            settings = replace(settings_default, **options)
+        except TypeError as exc:
+            raise ParameterError("options", sorted(options), f"fields of "
+                                 f"{type(settings_default).__name__}: {exc}", "plan") from None
+        objective = Objective(problem, budget or DEFAULT_BUDGET)
+        scale = problem.track.energy_scale_j
+        inner = None if callback is None else (lambda it, nf, best: callback(it, nf, best * scale))
+        out = search(objective, rng, settings, inner)
+        history = tuple((nf, best * scale) for nf, best in out.history)
+        return out.x, out.nit, out.nfev, out.message, history, None, {}
+    return run
+
+
+def _cruise(problem, rng, budget, callback, **options):
+    _no_options("cruise", options)
+    x, nfev = solve_cruise(problem)
+    return x, 1, nfev, "uniform cruise speed bisected to the trip time", (), None, {}
+
+
+def _optimal(problem, rng, budget, callback, **options):
+    sol = solve_optimal(problem, **options)
+    details = {"multiplier_j_per_s": sol.multiplier_j_per_s, "levels": sol.levels,
+               "refinement_change": sol.refinement_change, "e": sol.e, "a": sol.a_mps2,
+               "mode": sol.mode}
+    gap = sol.energy_j / sol.lower_bound_j - 1.0
+    msg = (f"dynamic program: gap {100 * gap:.3f} % to its dual bound, E grid of {sol.levels} "
+           f"levels (last refinement moved the energy {100 * sol.refinement_change:.3f} %)")
+    return None, sol.solves, sol.solves, msg, (), sol.lower_bound_j, details
+
+
+def _no_options(method: str, options: dict) -> None:
+    if options:
+        raise ParameterError("options", sorted(options), f"no options for method {method}",
+                             "plan")
+
+
+METHODS: dict[str, Callable] = {
+    "rr-abc": _population(bee_colony, RR_ABC_SETTINGS),
+    "abc": _population(bee_colony, ABC_SETTINGS),
+    "ga": _population(genetic_algorithm, GaSettings()),
+    "cruise": _cruise,
+    "optimal": _optimal,
+}
+
+
+def check_method(method: str) -> None:
+    if method not in METHODS:
+        close = difflib.get_close_matches(str(method), list(METHODS), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParameterError("method", method, "one of " + ", ".join(METHODS) + hint, "plan")
+
+
+def plan(problem: PlanningProblem, method: str = "rr-abc", rng: np.random.Generator | None = None,
+         budget: int | None = None, callback: Callback = None, **options: Any) -> PlanResult:
+    """Plan a speed profile for `problem` with `method` (see METHODS)."""
+    check_method(method)
+    if budget is not None and (not isinstance(budget, (int, np.integer)) or budget < 1):
+        raise ParameterError("budget", budget, "a positive integer number of evaluations", "plan")
+    problem.check_trip_time()
+    start = time.perf_counter()
+    x, nit, nfev, message, history, bound, details = METHODS[method](
+        problem, rng, budget, callback, **options)
+    wall = time.perf_counter() - start
+    track = problem.track
+    if x is not None:
+        batch, modes = decode(problem, x[None, :], modes=True)
+        e, a, mode = batch.e[0], batch.a_mps2[0], modes[0]
+        fun = float(score(problem, x[None, :]).fitness_j[0])
+        peak = float(batch.peak_jerk_mps3[0])
+    else:
+        e, a, mode = details.pop("e"), details.pop("a"), details.pop("mode")
+        fun = float("nan")
+        peak = float("nan")
+    arrays = profile_arrays(track, e, a, mode)
+    v = arrays["v_mps"]
+    resist = track.resistance(np.arange(track.n_cells), v[:-1])
+    traction = np.append(np.maximum(track.m_eff_kg * (a + resist), 0.0), 0.0)
+    energy = traction_energy_j(arrays["s_m"], traction)
+    running = float(arrays["t_s"][-1])
+    if x is None:
+        fun = energy
+        dt = np.diff(arrays["t_s"])
+        width = 0.5 * (dt[:-1] + dt[1:])
+        peak = float(np.max(np.abs(np.diff(a)) / width))
+    error = problem.trip_time_s - running
+    pen = problem.penalties
+    if bound is not None:
+        gap = energy / bound - 1.0
+        success = gap <= OPTIMAL_GAP_TARGET and abs(error) <= pen.max_time_error_s
+    else:
+        success = abs(error) <= pen.max_time_error_s and peak <= pen.max_jerk_mps3
+        if not success:
+            message += (f"; constraint missed: |T_error| = {abs(error):.2f} s (max "
+                        f"{pen.max_time_error_s:g}), peak jerk {peak:.2f} m/s^3 (max "
+                        f"{pen.max_jerk_mps3:g})")
+    meta = {"method": method, "trip_time_s": problem.trip_time_s,
+            "speed_limit": problem.speed_limit, "line": problem.line.name,
+            "train": problem.vehicle.name}
+    profile = SpeedProfile.from_arrays(arrays, **meta)
+    return PlanResult(x=None if x is None else np.array(x), fun=fun, success=bool(success),
+                      message=message, nit=int(nit), nfev=int(nfev), method=method,
+                      profile=profile, traction_n=traction, energy_j=energy,
+                      running_time_s=running, time_error_s=error,
+                      avg_jerk_mps3=average_jerk_mps3(arrays["t_s"], arrays["a_mps2"]),
+                      peak_jerk_mps3=peak, wall_time_s=wall, lower_bound_j=bound,
+                      history=history, details=details)

@@ -1,0 +1,77 @@
+"""Fitness of Eq. 18, f = E + R_t + R_com, for a whole population at once.
+
+E is the traction work (Eq. 11-13). The penalties (Eq. 15 and 17) are Gaussian-shaped in the
+error and scaled by the energy of the fastest profile E_ref (see `Penalties`): as printed in
+the paper they are of order 1 against E of order 1e5 kJ and would not constrain anything.
+Exponents are capped and continued linearly, so hopeless candidates (a stall, a trip ten times
+too long) stay ordered and finite.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from metro_ato.planning.decoding import Batch, Encoding, decode
+from metro_ato.planning.problem import Penalties, PlanningProblem
+
+EXPONENT_CAP = 30.0
+
+
+def _gaussian_penalty(x2: np.ndarray, rho: float) -> np.ndarray:
+    """exp(rho x^2) - 1, continued linearly past rho x^2 = EXPONENT_CAP."""
+    z = rho * x2
+    capped = np.minimum(z, EXPONENT_CAP)
+    return np.expm1(capped) + np.exp(EXPONENT_CAP) * np.maximum(z - EXPONENT_CAP, 0.0)
+
+
+def punctuality_penalty_j(time_error_s: np.ndarray, penalties: Penalties,
+                          energy_scale_j: float) -> np.ndarray:
+    """R_t (Eq. 15) for T_error = T_D - T_R (Eq. 14)."""
+    x = np.asarray(time_error_s, dtype=float) / penalties.max_time_error_s
+    return energy_scale_j * _gaussian_penalty(x * x, penalties.punctuality_rho)
+
+
+def comfort_penalty_j(peak_jerk_mps3: np.ndarray, penalties: Penalties,
+                      energy_scale_j: float) -> np.ndarray:
+    """R_com (Eq. 17): zero below f J_d, 10 E_ref at J_d (with the default rho)."""
+    free = penalties.comfort_free_fraction * penalties.max_jerk_mps3
+    x = np.maximum(np.asarray(peak_jerk_mps3, dtype=float) - free, 0.0) / (
+        penalties.max_jerk_mps3 - free)
+    return energy_scale_j * _gaussian_penalty(x * x, penalties.comfort_rho)
+
+
+@dataclass(frozen=True)
+class Scored:
+    fitness_j: np.ndarray
+    batch: Batch
+
+
+def score(problem: PlanningProblem, u: np.ndarray) -> Scored:
+    """Decode the population u (P, D) and return its fitness [J] (Eq. 18)."""
+    batch = decode(problem, u)
+    scale = problem.track.energy_scale_j
+    r_t = punctuality_penalty_j(problem.trip_time_s - batch.time_s, problem.penalties, scale)
+    r_c = comfort_penalty_j(batch.peak_jerk_mps3, problem.penalties, scale)
+    return Scored(batch.energy_j + r_t + r_c, batch)
+
+
+class Objective:
+    """Counts evaluations against a budget; what every search method calls."""
+
+    def __init__(self, problem: PlanningProblem, budget: int) -> None:
+        self.problem = problem
+        self.budget = int(budget)
+        self.nfev = 0
+        self.dim = Encoding.for_track(problem.track).dim
+
+    @property
+    def remaining(self) -> int:
+        return self.budget - self.nfev
+
+    def __call__(self, u: np.ndarray) -> np.ndarray:
+        """Fitness of u (P, D) in units of E_ref (so 1/(1+f) of Eq. 21 discriminates)."""
+        u = np.atleast_2d(u)
+        self.nfev += u.shape[0]
+        return score(self.problem, u).fitness_j / self.problem.track.energy_scale_j
+

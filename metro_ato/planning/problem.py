@@ -1,0 +1,229 @@
+"""The planning problem: one interval, one trip time, one speed limit (paper Sec. 3-4).
+
+The train model is discretised over distance on a uniform grid s_0 = 0 < ... < s_n = L. In
+cell k the acceleration a_k is constant, so E = v^2 / 2 changes linearly,
+E_{k+1} = E_k + a_k ds, and the cell takes 2 ds / (v_k + v_{k+1}) (exact for constant a). The
+forces are held at their value at the start of the cell, as `metro_ato.sim` holds them over a
+time step: traction F_k = m(1+gamma) a_k + R(s_k, v_k) when positive, braking otherwise, and
+the traction work is E = sum F_k ds (Eq. 11-13). Every planner (heuristic and exact) plans on
+this same grid, with the same envelopes and the same speed limit.
+
+`Track` holds what every evaluation needs, tabulated once: the speed cap at each grid point
+(the smaller limit of the two adjacent cells, so a cell whose speed is monotone between its
+ends never crosses the limit inside), the braking curves towards every limit drop and the stop,
+and the acceleration tables of the traction, braking and resistance forces.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cached_property
+
+import numpy as np
+
+from metro_ato.errors import InfeasibleError, require
+from metro_ato.model.dynamics import line_resistance_n
+from metro_ato.model.line import Line
+from metro_ato.model.vehicle import Vehicle
+from metro_ato.safety.limits import SpeedCurve, compute_safety_limits
+
+SPEED_LIMIT_KINDS = ("safety", "line")
+TABLE_STEP_MPS = 0.01
+
+
+@dataclass(frozen=True)
+class Penalties:
+    """Punctuality and comfort penalties of the fitness (Eq. 14-18), in units of `energy_scale`.
+
+    R_t = E_ref (exp(rho_t (T_error / T_E)^2) - 1): smooth, about 1.2 % of E_ref at 1 s and
+    10 E_ref at T_E = 6 s, so no energy saving (at most E_ref) can pay for an error of T_E.
+    R_com = E_ref (exp(rho_c x^2) - 1) with x = max(0, J_peak - f J_d) / ((1 - f) J_d): zero
+    below f J_d and 10 E_ref at J_d, so the peak jerk J_peak stays below J_d.
+    """
+
+    max_time_error_s: float = 6.0          # T_E
+    max_jerk_mps3: float = 1.0             # J_d (Table 2)
+    punctuality_rho: float = math.log(11.0)
+    comfort_rho: float = math.log(11.0)
+    comfort_free_fraction: float = 0.9     # f: no comfort penalty below f J_d
+
+    def __post_init__(self) -> None:
+        owner = "Penalties"
+        for name in ("max_time_error_s", "max_jerk_mps3", "punctuality_rho", "comfort_rho"):
+            value = getattr(self, name)
+            require(math.isfinite(value) and value > 0, name, value, "a number > 0", owner)
+        require(0.0 <= self.comfort_free_fraction < 1.0, "comfort_free_fraction",
+                self.comfort_free_fraction, "a fraction in [0, 1)", owner)
+
+
+@dataclass(frozen=True, eq=False)
+class PlanningProblem:
+    """Run `line` (one interval, stop to stop) with `vehicle` in `trip_time_s` (T_D)."""
+
+    vehicle: Vehicle
+    line: Line
+    trip_time_s: float
+    speed_limit: str = "safety"        # "safety": Sec. 4.1 safety limit; "line": fixed limits
+    step_m: float = 5.0                # ds of the distance grid
+    start_speed_mps: float = 0.0
+    end_speed_mps: float = 0.0
+    penalties: Penalties = field(default_factory=Penalties)
+    braking_margin: float = 0.97       # heuristic braking curves use this share of F_b,max
+
+    def __post_init__(self) -> None:
+        owner = "PlanningProblem"
+        require(self.speed_limit in SPEED_LIMIT_KINDS, "speed_limit", self.speed_limit,
+                " or ".join(SPEED_LIMIT_KINDS), owner)
+        require(math.isfinite(self.step_m) and 0.5 <= self.step_m <= 50.0, "step_m",
+                self.step_m, "a grid step in [0.5, 50] m", owner)
+        require(math.isfinite(self.trip_time_s) and self.trip_time_s > 0, "trip_time_s",
+                self.trip_time_s, "a trip time > 0 s", owner)
+        for name in ("start_speed_mps", "end_speed_mps"):
+            value = getattr(self, name)
+            require(math.isfinite(value) and 0.0 <= value <= 2.0, name, value,
+                    "a crawling speed in [0, 2] m/s", owner)
+        require(0.5 <= self.braking_margin <= 1.0, "braking_margin", self.braking_margin,
+                "a share in [0.5, 1]", owner)
+
+    @cached_property
+    def track(self) -> "Track":
+        return Track(self)
+
+    def check_trip_time(self) -> None:
+        """Raise InfeasibleError when T_D is below the minimum running time on the grid."""
+        minimum = self.track.minimum_running_time_s
+        if self.trip_time_s < minimum:
+            raise InfeasibleError(
+                f"trip time {self.trip_time_s:g} s is below the minimum running time "
+                f"{minimum:.2f} s of {self.vehicle.name} on {self.line.name} under the "
+                f"{self.speed_limit} speed limit: choose a trip time >= {minimum:.2f} s")
+
+
+class Track:
+    """Grid, limits and force tables of a problem (accelerations in m/s^2 per unit mass)."""
+
+    def __init__(self, problem: PlanningProblem) -> None:
+        vehicle, line = problem.vehicle, problem.line
+        self.problem = problem
+        n = max(4, int(math.ceil(line.length_m / problem.step_m)))
+        self.s_m = np.linspace(0.0, line.length_m, n + 1)
+        self.ds_m = float(self.s_m[1] - self.s_m[0])
+        self.n_cells = n
+        self.m_eff_kg = vehicle.effective_mass_kg
+        limits = compute_safety_limits(vehicle, line)
+        self.limit_curve: SpeedCurve = (limits.safety if problem.speed_limit == "safety"
+                                        else limits.fixed)
+        self.limits = limits
+        self.cap_mps = self._cap_on_grid(self.limit_curve, vehicle.max_speed_mps)
+        self.cap_mps[0] = max(self.cap_mps[0], problem.start_speed_mps)
+        speeds = np.arange(0.0, vehicle.max_speed_mps + 3 * TABLE_STEP_MPS, TABLE_STEP_MPS)
+        davis = vehicle.davis.force_n(speeds)
+        m = self.m_eff_kg
+        self.trac_tab = (vehicle.traction.force_n(np.minimum(speeds, vehicle.max_speed_mps))
+                         - davis) / m
+        self.brake_tab = (vehicle.braking.force_n(np.minimum(speeds, vehicle.max_speed_mps))
+                          + davis) / m
+        self.davis_tab = davis / m
+        static = line_resistance_n(vehicle, line, self.s_m, np.zeros_like(self.s_m))
+        quad = line_resistance_n(vehicle, line, self.s_m, np.ones_like(self.s_m)) - static
+        self.static = static / m
+        self.quad = quad / m
+        self.a_max = vehicle.max_acceleration_mps2
+        self.d_max = vehicle.max_deceleration_mps2
+        self.brake_curve_e = self._braking_curve(1.0)
+        self.service_curve_e = self._braking_curve(problem.braking_margin)
+
+    @staticmethod
+    def _cap_on_grid_points(curve: SpeedCurve, grid: np.ndarray, ds: float) -> np.ndarray:
+        fine = np.linspace(0.0, grid[-1], int(math.ceil(grid[-1] / min(0.5, ds / 4))) + 1)
+        values = curve.at(fine)
+        idx = np.clip(np.searchsorted(grid, fine, side="right") - 1, 0, len(grid) - 2)
+        cell_min = np.full(len(grid) - 1, np.inf)
+        np.minimum.at(cell_min, idx, values)
+        cap = np.empty(len(grid))
+        cap[0] = cell_min[0]
+        cap[-1] = cell_min[-1]
+        cap[1:-1] = np.minimum(cell_min[:-1], cell_min[1:])
+        return cap
+
+    def _cap_on_grid(self, curve: SpeedCurve, top_speed_mps: float) -> np.ndarray:
+        return np.minimum(self._cap_on_grid_points(curve, self.s_m, self.ds_m), top_speed_mps)
+
+    def _lookup(self, table: np.ndarray, v: np.ndarray) -> np.ndarray:
+        x = v * (1.0 / TABLE_STEP_MPS)
+        i = np.minimum(x.astype(np.int64), len(table) - 2)
+        f = x - i
+        return table[i] + f * (table[i + 1] - table[i])
+
+    def resistance(self, k, v: np.ndarray) -> np.ndarray:
+        """R(s_k, v) / m_eff."""
+        return self._lookup(self.davis_tab, v) + self.static[k] + self.quad[k] * v * v
+
+    def traction_accel(self, k, v: np.ndarray) -> np.ndarray:
+        """Net acceleration under full traction at grid point k."""
+        a = self._lookup(self.trac_tab, v) - self.static[k] - self.quad[k] * v * v
+        return a if self.a_max is None else np.minimum(a, self.a_max)
+
+    def braking_decel(self, k, v: np.ndarray) -> np.ndarray:
+        """Net deceleration (> 0) under full braking at grid point k."""
+        resist = self.resistance(k, v)
+        d = self._lookup(self.brake_tab, v) + self.static[k] + self.quad[k] * v * v
+        return d if self.d_max is None else np.maximum(np.minimum(d, self.d_max), resist)
+
+    def _braking_curve(self, share: float) -> np.ndarray:
+        """Highest E_k from which braking with `share` of F_b,max (forces held at the cell
+        start) keeps v under the cap and reaches the end speed at the stop."""
+        cap_e = 0.5 * self.cap_mps ** 2
+        e = np.empty(self.n_cells + 1)
+        e[-1] = 0.5 * self.problem.end_speed_mps ** 2
+        ds = self.ds_m
+        for k in range(self.n_cells - 1, -1, -1):
+            guess = e[k + 1]
+            for _ in range(4):  # E_k - ds d(v_k) = E_{k+1}, solved by fixed point
+                v = np.sqrt(np.array([2.0 * guess]))
+                resist = float(self.resistance(k, v)[0])
+                decel = resist + share * (float(self.braking_decel(k, v)[0]) - resist)
+                guess = e[k + 1] + ds * decel
+            e[k] = min(cap_e[k], guess)
+        return e
+
+    @cached_property
+    def ceiling_e(self) -> np.ndarray:
+        """Fastest profile on the grid: full traction, capped by the full-braking curve."""
+        e = np.empty(self.n_cells + 1)
+        e[0] = 0.5 * self.problem.start_speed_mps ** 2
+        for k in range(self.n_cells):
+            v = np.sqrt(np.array([2.0 * e[k]]))
+            e[k + 1] = min(e[k] + self.ds_m * float(self.traction_accel(k, v)[0]),
+                           self.brake_curve_e[k + 1])
+        return e
+
+    @cached_property
+    def minimum_running_time_s(self) -> float:
+        v = np.sqrt(2.0 * np.maximum(self.ceiling_e, 0.0))
+        if np.any(v[1:-1] <= 1e-6):
+            raise InfeasibleError(f"{self.problem.vehicle.name} stalls on "
+                                  f"{self.problem.line.name}: no profile reaches the stop")
+        return float(np.sum(2.0 * self.ds_m / (v[:-1] + v[1:])))
+
+    @cached_property
+    def sections(self) -> list[tuple[int, int, float]]:
+        """Speed-limit sections of the line as (first cell, end cell, top cap [m/s])."""
+        starts = [s for s in self.problem.line.speed_limits_mps.starts_m if s < self.s_m[-1]]
+        cells = sorted({int(round(s / self.ds_m)) for s in starts} | {0})
+        cells = [c for c in cells if c < self.n_cells]
+        bounds = cells + [self.n_cells]
+        out = []
+        for a, b in zip(bounds[:-1], bounds[1:]):
+            if b > a:
+                out.append((a, b, float(np.max(self.cap_mps[a:b + 1]))))
+        return out
+
+    @cached_property
+    def energy_scale_j(self) -> float:
+        """E_ref of the penalties: the traction work of the fastest profile."""
+        e = self.ceiling_e
+        v = np.sqrt(2.0 * np.maximum(e, 0.0))
+        a = np.diff(e) / self.ds_m
+        force = self.m_eff_kg * (a + self.resistance(np.arange(self.n_cells), v[:-1]))
+        return float(np.sum(np.maximum(force, 0.0)) * self.ds_m)

@@ -1,0 +1,95 @@
+"""`plan`: plan an energy-efficient speed profile for one interval (Sec. 4, Figs. 15-18)."""
+from __future__ import annotations
+
+import argparse
+import difflib
+import sys
+
+import numpy as np
+
+from metro_ato.cli.common import (add_scenario_arguments, load_scenario, positive_float,
+                                  positive_int, write_json)
+from metro_ato.planning import METHODS, PlanningProblem, plan
+
+HELP = "plan a speed profile (rr-abc, abc, ga, cruise or the exact optimum)"
+
+
+def _method(text: str) -> str:
+    if text in METHODS:
+        return text
+    close = difflib.get_close_matches(text, list(METHODS), n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else ""
+    raise argparse.ArgumentTypeError(
+        f"unknown method {text!r}: choose one of {', '.join(METHODS)}{hint}")
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    parser.add_argument("--trip-time", type=positive_float, required=True, metavar="T",
+                        help="planned running time T_D [s]")
+    parser.add_argument("--method", type=_method, default="rr-abc", metavar="NAME",
+                        help="one of " + ", ".join(METHODS) + " (default rr-abc)")
+    parser.add_argument("--seed", type=positive_int, default=1,
+                        help="seed of the random generator (default 1)")
+    parser.add_argument("--budget", type=positive_int, metavar="N",
+                        help="fitness evaluations of the population methods (default 1500)")
+    parser.add_argument("--speed-limit", choices=("safety", "line"), default="safety",
+                        help="plan under the safety limit (default) or the fixed line limits")
+    parser.add_argument("--json", metavar="OUT", required=True, help="write the profile here")
+    parser.add_argument("--plot", metavar="OUT.png", help="speed and energy over distance")
+    parser.add_argument("--quiet", action="store_true", help="no progress lines")
+
+
+def _progress(quiet: bool):
+    if quiet:
+        return None
+
+    def show(nit: int, nfev: int, best_j: float) -> None:
+        if nit == 1 or nit % 5 == 0:
+            print(f"  iteration {nit:4d}  evaluations {nfev:6d}  best fitness {best_j / 1e3:12.1f}"
+                  " kJ", flush=True)
+    return show
+
+
+def run(args: argparse.Namespace) -> int:
+    vehicle, line = load_scenario(args)
+    problem = PlanningProblem(vehicle, line, args.trip_time, speed_limit=args.speed_limit)
+    problem.check_trip_time()
+    print(f"planning {line.name}, {line.length_m:.0f} m, T = {args.trip_time:g} s with "
+          f"{args.method} (minimum running time {problem.track.minimum_running_time_s:.2f} s "
+          f"under the {args.speed_limit} limit)", flush=True)
+    result = plan(problem, args.method, rng=np.random.default_rng(args.seed),
+                  budget=args.budget, callback=_progress(args.quiet))
+    p = result.profile
+    payload = {
+        "method": result.method, "trip_time_s": args.trip_time,
+        "running_time_s": result.running_time_s, "time_error_s": result.time_error_s,
+        "energy_kJ": result.energy_j / 1e3, "avg_jerk_mps3": result.avg_jerk_mps3,
+        "peak_jerk_mps3": result.peak_jerk_mps3, "evaluations": result.nfev,
+        "iterations": result.nit, "wall_time_s": result.wall_time_s,
+        "fitness_kJ": result.fun / 1e3, "success": result.success, "message": result.message,
+        "seed": args.seed, "speed_limit": args.speed_limit, "line": line.name,
+        "train": vehicle.name,
+        "s_m": p.s_m, "t_s": p.t_s, "v_mps": p.v_mps, "a_mps2": p.a_mps2,
+        "mode": p.mode.astype(int), "traction_n": result.traction_n,
+    }
+    if result.lower_bound_j is not None:
+        payload["lower_bound_kJ"] = result.lower_bound_j / 1e3
+    if result.x is not None:
+        payload["decision_vector"] = result.x
+    write_json(args.json, payload)
+    print(f"energy    {result.energy_j / 1e3:.1f} kJ, running time {result.running_time_s:.2f} s "
+          f"(error {result.time_error_s:+.2f} s), jerk avg {result.avg_jerk_mps3:.3f} / peak "
+          f"{result.peak_jerk_mps3:.2f} m/s^3")
+    if result.lower_bound_j is not None:
+        print(f"bound     {result.lower_bound_j / 1e3:.1f} kJ "
+              f"(gap {100 * (result.energy_j / result.lower_bound_j - 1):.3f} %)")
+    print(f"run       {result.nfev} evaluations, {result.wall_time_s:.2f} s; {result.message}")
+    print(f"wrote     {args.json}")
+    if args.plot:
+        from metro_ato.viz.plan_plot import plot_plan
+        plot_plan(problem, result, args.plot)
+        print(f"wrote     {args.plot}")
+    if not result.success:
+        print("warning: " + result.message, file=sys.stderr)
+    return 0

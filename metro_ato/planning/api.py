@@ -25,7 +25,7 @@ from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
 from metro_ato.profile import SpeedProfile
 
-DEFAULT_BUDGET = 1500
+DEFAULT_BUDGET = 2000
 OPTIMAL_GAP_TARGET = 0.01
 
 

@@ -101,21 +101,30 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     e = np.full(p, 0.5 * problem.start_speed_mps ** 2)
     a_prev = np.zeros(p)
     persist = np.zeros(p, dtype=bool)
-    e_all = np.empty((p, n + 1))
-    a_all = np.empty((p, n))
-    mode_all = np.empty((p, n), dtype=np.int8) if modes else None
-    e_all[:, 0] = e
+    # Rows per cell (contiguous writes); transposed at the end.
+    e_rows = np.empty((n + 1, p))
+    a_rows = np.empty((n, p))
+    mode_rows = np.empty((n, p), dtype=np.int8) if modes else None
+    e_rows[0] = e
     sec_of = np.empty(n, dtype=np.int64)
     last_of = np.zeros(n, dtype=bool)
     for i, (a, b, _) in enumerate(track.sections):
         sec_of[a:b] = i
         last_of[b - 1] = True
+    target_rows = np.ascontiguousarray(target.T)
+    coast_rows = np.ascontiguousarray(coast_cell.T)
+    x2_rows = np.ascontiguousarray(x2.T)
     two_j = 2.0 * jerk
     look_s = float(np.median(track.braking_decel(np.arange(n), track.cap_mps[:-1]))) / jerk
+    look_cells = look_s / ds
+    pad = int(np.ceil(float(np.max(look_cells)) * float(np.max(curve_v)))) + 2
+    curve_v_ahead = np.concatenate([curve_v, np.full(pad, curve_v[-1])])
     tables = np.stack([track.trac_tab, track.brake_tab, track.davis_tab])
     static = track.static.tolist()
     quad = track.quad.tolist()
     has_quad = bool(np.any(track.quad != 0.0))
+    curve_l = curve.tolist()
+    curve_vl = curve_v.tolist()
     inv_step = 1.0 / TABLE_STEP_MPS
     a_max = np.inf if track.a_max is None else track.a_max
     d_max = np.inf if track.d_max is None else track.d_max
@@ -130,38 +139,40 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         a_tr = np.minimum(row[0] - line_r, a_max)
         d_br = np.maximum(np.minimum(row[1] + line_r, d_max), resist)
         d_srv = resist + share * (d_br - resist)
-        dt = ds / np.maximum(v, TIME_FLOOR_SPEED_MPS)
-        jdt = jerk * dt
+        jdt = jerk * ds / np.maximum(v, TIME_FLOOR_SPEED_MPS)
+        jdt2 = jdt * jdt
         # Look ahead along the curve by the time a jerk-limited brake onset takes, so a train
         # riding a limit starts braking before the curve bends down, not at the bend.
-        ahead = np.minimum(k + (v * look_s * (1.0 / ds)).astype(np.int64), n)
-        err = np.minimum(target[:, sec], curve_v[ahead]) - v
+        ahead = curve_v_ahead[k + (v * look_cells).astype(np.int64)]
+        err = np.minimum(target_rows[sec], ahead) - v
         # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
-        reach = np.sqrt(jdt * jdt + two_j * np.abs(err)) - jdt
+        reach = np.sqrt(jdt2 + two_j * np.abs(err)) - jdt
         drive = np.minimum(np.maximum(np.copysign(reach, err), -d_srv), a_tr)
-        own = k >= coast_cell[:, sec]
-        coasting = own | persist
-        want = np.where(coasting, -resist, drive)
-        slope = (curve[k + 1] - curve[k]) / ds
-        gap = np.maximum(curve_v[k] - v, 0.0)
-        want = np.minimum(want, slope + np.sqrt(jdt * jdt + two_j * gap) - jdt)
+        own = coast_rows[sec] <= k
+        want = np.where(own | persist, -resist, drive)
+        slope = (curve_l[k + 1] - curve_l[k]) / ds
+        gap = np.maximum(curve_vl[k] - v, 0.0)
+        want = np.minimum(want, np.sqrt(jdt2 + two_j * gap) + (slope - jdt))
         acc = np.minimum(np.maximum(want, a_prev - jdt), a_prev + jdt)
         acc = np.minimum(np.maximum(acc, -d_br), a_tr)
-        e_next = np.minimum(e + ds * acc, curve[k + 1])
+        e_next = np.minimum(e + ds * acc, curve_l[k + 1])
         if k < n - 1:
             e_next = np.maximum(e_next, MIN_E)
-        hit = e_next >= curve[k + 1] - 1e-9
-        acc = (e_next - e) / ds
+        acc = (e_next - e) * (1.0 / ds)
         if modes:
             force = acc + resist
-            mode_all[:, k] = np.where(
+            mode_rows[k] = np.where(
                 force > 1e-6, np.where(acc > 1e-4, Mode.TRACTION, Mode.CRUISE),
                 np.where(force < -1e-6, Mode.BRAKE, Mode.COAST))
-        persist = (persist | (own & x2[:, sec] & last_of[k])) & ~hit
-        a_all[:, k] = acc
+        if last_of[k]:
+            persist = persist | (own & x2_rows[sec])
+        persist = persist & (e_next < curve_l[k + 1] - 1e-9)  # the curve ends a coast
+        a_rows[k] = acc
         a_prev = acc
         e = e_next
-        e_all[:, k + 1] = e
+        e_rows[k + 1] = e
+    e_all, a_all = e_rows.T, a_rows.T
+    mode_all = mode_rows.T if modes else None
     batch = _summarise(track, e_all, a_all)
     return (batch, mode_all) if modes else batch
 

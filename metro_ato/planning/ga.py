@@ -43,14 +43,17 @@ def _sbx(p1: np.ndarray, p2: np.ndarray, eta: float, prob: float,
     cross = (rng.random((p1.shape[0], 1)) < prob) & (rng.random(p1.shape) < 0.5)
     c1 = 0.5 * ((1 + beta) * p1 + (1 - beta) * p2)
     c2 = 0.5 * ((1 - beta) * p1 + (1 + beta) * p2)
-    return np.where(cross, c1, p1), np.where(cross, c2, p2)
+    return (np.clip(np.where(cross, c1, p1), 0.0, 1.0),
+            np.clip(np.where(cross, c2, p2), 0.0, 1.0))
 
 
 def _polynomial_mutation(x: np.ndarray, eta: float, rate: float,
                          rng: np.random.Generator) -> np.ndarray:
     u = rng.random(x.shape)
-    lo = (2.0 * u + (1.0 - 2.0 * u) * (1.0 - x) ** (eta + 1.0)) ** (1.0 / (eta + 1.0)) - 1.0
-    hi = 1.0 - (2.0 * (1.0 - u) + 2.0 * (u - 0.5) * x ** (eta + 1.0)) ** (1.0 / (eta + 1.0))
+    power = 1.0 / (eta + 1.0)
+    # Each branch is only used where its base is >= 0; the clip keeps the other one finite.
+    lo = np.maximum(2.0 * u + (1.0 - 2.0 * u) * (1.0 - x) ** (eta + 1.0), 0.0) ** power - 1.0
+    hi = 1.0 - np.maximum(2.0 * (1.0 - u) + 2.0 * (u - 0.5) * x ** (eta + 1.0), 0.0) ** power
     delta = np.where(u < 0.5, lo, hi)
     mutate = rng.random(x.shape) < rate / x.shape[1]
     return np.clip(np.where(mutate, x + delta, x), 0.0, 1.0)

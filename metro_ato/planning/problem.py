@@ -64,7 +64,7 @@ class PlanningProblem:
     line: Line
     trip_time_s: float
     speed_limit: str = "safety"        # "safety": Sec. 4.1 safety limit; "line": fixed limits
-    step_m: float = 5.0                # ds of the distance grid
+    step_m: float = 10.0               # ds of the distance grid
     start_speed_mps: float = 0.0
     end_speed_mps: float = 0.0
     penalties: Penalties = field(default_factory=Penalties)

@@ -1,0 +1,125 @@
+"""What every tracking controller shares: the protocol, the command it returns, its output
+bounds, and a scalar look-up of the reference at the control step.
+
+Controllers are pure: no clocks, no logging. `step(t_s, s_m, v_mps, reference)` gets the
+measured position and speed and returns a `Command`; a NaN or infinite input returns the safe
+command (full service brake) with status `STATUS_INVALID_INPUT`.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple, Protocol
+
+import numpy as np
+
+from metro_ato.errors import ParameterError, require
+from metro_ato.plant.tables import TrainTables
+from metro_ato.profile import SpeedProfile
+
+STATUS_OK = "ok"
+STATUS_SATURATED = "saturated"
+STATUS_INVALID_INPUT = "invalid-input"
+STATUS_HOLD = "hold"  # stopped at the platform: holding brake
+
+
+def at_platform(t_s: float, s_m: float, v_mps: float, reference: "ReferenceTable",
+                window_m: float, standstill_mps: float) -> bool:
+    """The stopping logic shared by all controllers: once the reference has ended, a train
+    (almost) at rest within `window_m` of the stop is held by the brake instead of creeping
+    towards the last centimetres; a train stopped further away keeps tracking."""
+    return (t_s >= reference.end_time_s and v_mps <= standstill_mps
+            and abs(s_m - reference.stop_m) <= window_m)
+
+
+class Command(NamedTuple):
+    a_cmd_mps2: float   # commanded acceleration a_t (Eq. 28), force per nominal effective mass
+    status: str
+
+
+class ReferenceTable:
+    """A reference resampled on a uniform time grid, read in O(1) with plain floats.
+
+    `at(t)` gives (s, v, a): s and v interpolated, a held over the step (as the profile
+    stores it); before the start the first sample, after the end the stop at standstill.
+    The table does not check its values: a controller checks what it reads.
+    """
+
+    __slots__ = ("dt_s", "_inv", "_s", "_v", "_a", "_n", "end_time_s", "stop_m")
+
+    def __init__(self, s_m: list[float], v_mps: list[float], a_mps2: list[float],
+                 dt_s: float) -> None:
+        require(math.isfinite(dt_s) and dt_s > 0, "dt_s", dt_s, "a step > 0 s",
+                "ReferenceTable")
+        n = len(s_m)
+        if n < 2 or len(v_mps) != n or len(a_mps2) != n:
+            raise ParameterError("s_m/v_mps/a_mps2", (n, len(v_mps), len(a_mps2)),
+                                 "equal lengths of at least 2", "ReferenceTable")
+        self.dt_s, self._inv = dt_s, 1.0 / dt_s
+        self._s, self._v, self._a = list(s_m), list(v_mps), list(a_mps2)
+        self._n = n
+        self.end_time_s = (n - 1) * dt_s
+        self.stop_m = self._s[-1]
+
+    @classmethod
+    def from_profile(cls, profile: SpeedProfile, dt_s: float) -> "ReferenceTable":
+        t0 = float(profile.t_s[0])
+        grid = t0 + np.arange(0.0, profile.running_time_s + 0.5 * dt_s, dt_s)
+        s, v, a = profile.at_time(grid)
+        v, a = v.copy(), a.copy()
+        v[-1], a[-1] = 0.0, 0.0
+        return cls(s.tolist(), v.tolist(), a.tolist(), dt_s)
+
+    def at(self, t_s: float) -> tuple[float, float, float]:
+        x = t_s * self._inv
+        if x <= 0.0:
+            return self._s[0], self._v[0], self._a[0]
+        i = int(x)
+        if i >= self._n - 1:
+            return self.stop_m, 0.0, 0.0
+        f = x - i
+        s0, v0 = self._s[i], self._v[i]
+        return s0 + f * (self._s[i + 1] - s0), v0 + f * (self._v[i + 1] - v0), self._a[i]
+
+
+class Controller(Protocol):
+    name: str
+
+    def reset(self) -> None: ...
+
+    def step(self, t_s: float, s_m: float, v_mps: float,
+             reference: ReferenceTable) -> Command: ...
+
+
+def check_gain(owner: str, name: str, value: float, strict: bool = False) -> None:
+    """A finite gain >= 0 (or > 0 when `strict`)."""
+    ok = isinstance(value, (int, float)) and math.isfinite(value) and (
+        value > 0 if strict else value >= 0)
+    require(ok, name, value, f"a finite number {'>' if strict else '>='} 0", owner)
+
+
+def check_limits(owner: str, max_command_mps2: float, min_command_mps2: float) -> None:
+    check_gain(owner, "max_command_mps2", max_command_mps2, strict=True)
+    require(math.isfinite(min_command_mps2) and min_command_mps2 < 0, "min_command_mps2",
+            min_command_mps2, "a finite braking command < 0 m/s^2", owner)
+
+
+def check_actuator(owner: str, delay_s: float, lag_s: float, dt_s: float) -> None:
+    """The nominal actuator a controller compensates (Eq. 28): T_d >= 0, tau > 0."""
+    require(isinstance(delay_s, (int, float)) and math.isfinite(delay_s) and delay_s >= 0,
+            "delay_s", delay_s, "a transport delay T_d >= 0 s", owner)
+    require(isinstance(lag_s, (int, float)) and math.isfinite(lag_s) and lag_s > 0, "lag_s",
+            lag_s, "a lag time constant tau > 0 s", owner)
+    require(isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and 0 < dt_s <= 1, "dt_s",
+            dt_s, "a control step in (0, 1] s", owner)
+
+
+def command_limits(envelope: TrainTables, s_m: float, v_mps: float, u_max: float,
+                   u_min: float) -> tuple[float, float]:
+    """The command range the nominal drive can deliver at (s, v): F_t,max / (m(1+gamma)) and
+    -F_b,max / (m(1+gamma)) (Eq. 2, 4, 29), inside [u_min, u_max]."""
+    m = envelope.effective_mass_kg
+    if v_mps < 0.0:
+        v_mps = 0.0
+    hi = envelope.max_traction_n(s_m, v_mps) / m
+    lo = -envelope.max_braking_n(s_m, v_mps) / m
+    return (hi if hi < u_max else u_max), (lo if lo > u_min else u_min)

@@ -1,0 +1,139 @@
+"""Reference + controller + plant -> time series and the KPIs of Table 9.
+
+Step k: the controller reads the measured state at t_k and the reference, the plant applies
+the command over [t_k, t_k+1). Samples follow `metro_ato.metrics`: s, v at t_k; a, forces and
+command on [t_k, t_k+1). The trip ends when, past the reference's end, the train has stood
+still for `dwell_s`; the arrival time is the start of that final standstill and the series
+is cut there. A train that never settles ends at `max_overrun_s` past the reference.
+The controller starts `lead_s` (default: the plant's delay T_d) before the timetabled
+departure at t = 0: the ATO knows its schedule and the delay, so the traction command is sent
+that much earlier; nothing it sends before t = 0 reaches the wheels before t = 0.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from metro_ato.control.base import (
+    STATUS_INVALID_INPUT,
+    STATUS_OK,
+    STATUS_SATURATED,
+    Controller,
+    ReferenceTable,
+)
+from metro_ato.control.reference import profile_energy_j
+from metro_ato.errors import require
+from metro_ato.metrics import RunKpis, run_kpis
+from metro_ato.plant.train_plant import TrainPlant
+from metro_ato.profile import SpeedProfile
+from metro_ato.safety.limits import SpeedCurve
+
+
+@dataclass(frozen=True, eq=False)
+class TrackingResult:
+    controller: str
+    t_s: np.ndarray
+    s_m: np.ndarray
+    v_mps: np.ndarray
+    a_mps2: np.ndarray
+    a_cmd_mps2: np.ndarray
+    traction_n: np.ndarray
+    braking_n: np.ndarray
+    s_ref_m: np.ndarray
+    v_ref_mps: np.ndarray
+    kpis: RunKpis
+    reference_energy_kJ: float
+    stopped: bool
+    saturated_steps: int
+    invalid_input_steps: int
+    meta: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def energy_excess_pct(self) -> float:
+        return 100.0 * (self.kpis.energy_kJ / self.reference_energy_kJ - 1.0)
+
+    def summary(self) -> dict[str, Any]:
+        k = self.kpis
+        return {
+            "controller": self.controller,
+            "arrival_time_error_s": k.arrival_time_error_s,
+            "running_time_s": k.running_time_s,
+            "energy_kJ": k.energy_kJ,
+            "reference_energy_kJ": self.reference_energy_kJ,
+            "energy_excess_pct": self.energy_excess_pct,
+            "avg_jerk_mps3": k.avg_jerk_mps3,
+            "p95_jerk_mps3": k.p95_abs_jerk_mps3,
+            "avg_speed_error_mps": k.avg_speed_error_mps,
+            "max_speed_error_mps": k.max_speed_error_mps,
+            "stop_error_m": k.stop_error_m,
+            "min_safety_margin_mps": k.min_safety_margin_mps,
+            "stopped": self.stopped,
+            "saturated_steps": self.saturated_steps,
+            "invalid_input_steps": self.invalid_input_steps,
+        }
+
+
+def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainPlant, *,
+                    limit: SpeedCurve | None = None, dwell_s: float = 2.0,
+                    max_overrun_s: float = 60.0,
+                    reference: ReferenceTable | None = None,
+                    lead_s: float | None = None) -> TrackingResult:
+    """Track `profile` from standstill at its start; see the module docstring."""
+    require(math.isfinite(dwell_s) and dwell_s >= 0, "dwell_s", dwell_s, "a time >= 0 s",
+            "run_closed_loop")
+    require(math.isfinite(max_overrun_s) and max_overrun_s >= 0, "max_overrun_s",
+            max_overrun_s, "a time >= 0 s", "run_closed_loop")
+    dt = plant.params.dt_s
+    lead = plant.params.delay_s if lead_s is None else lead_s
+    require(math.isfinite(lead) and 0 <= lead <= plant.params.delay_s + 1e-12, "lead_s", lead,
+            f"a lead in [0, T_d = {plant.params.delay_s:g}] s", "run_closed_loop")
+    lead_steps = int(round(lead / dt))
+    ref = reference or ReferenceTable.from_profile(profile, dt)
+    controller.reset()
+    state = plant.reset(s0_m=float(profile.s_m[0]), v0_mps=float(profile.v_mps[0]))
+    t_end = ref.end_time_s
+    n_max = int(math.ceil((t_end + max_overrun_s) / dt)) + 1 + lead_steps
+    dwell_steps = max(1, int(round(dwell_s / dt)))
+    ts, ss, vs, acc, cmd, trac, brk, sref, vref = ([] for _ in range(9))
+    saturated = invalid = 0
+    still, stopped = 0, False
+    step_ctrl, step_plant, ref_at = controller.step, plant.step, ref.at
+    for k in range(-lead_steps, n_max - lead_steps):
+        t = k * dt
+        s, v = state.s_m, state.v_mps
+        c = step_ctrl(t, state.s_measured_m, state.v_measured_mps, ref)
+        if k < 0:
+            state = step_plant(c.a_cmd_mps2)
+            continue
+        if c.status != STATUS_OK:
+            saturated += c.status == STATUS_SATURATED
+            invalid += c.status == STATUS_INVALID_INPUT
+        state = step_plant(c.a_cmd_mps2)
+        r = ref_at(t)
+        ts.append(t), ss.append(s), vs.append(v), sref.append(r[0]), vref.append(r[1])
+        acc.append(state.a_mps2), cmd.append(c.a_cmd_mps2)
+        trac.append(state.traction_n), brk.append(state.braking_n)
+        if t >= t_end and v <= 0.0 and state.v_mps <= 0.0:
+            still += 1
+            if still >= dwell_steps:
+                stopped = True
+                break
+        else:
+            still = 0
+    end = len(ts) - still if stopped else len(ts) - 1
+    end = max(end, 1)
+    arrays = [np.asarray(x[: end + 1], dtype=float) for x in
+              (ts, ss, vs, acc, cmd, trac, brk, sref, vref)]
+    t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a = arrays
+    a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
+    kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,
+                    stop_position_m=ref.stop_m,
+                    limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
+    ref_energy = profile_energy_j(profile, plant.nominal_tables) / 1e3
+    return TrackingResult(controller.name, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,
+                          kpis, ref_energy, stopped, saturated, invalid,
+                          {"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s,
+                           "dt_s": dt})

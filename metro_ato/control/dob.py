@@ -1,0 +1,78 @@
+"""Disturbance observer (paper Sec. 5.3, Eq. 53-57, Fig. 13).
+
+The nominal actuator G_n(s) = exp(-T_n s)/(tau_n s + 1) (Eq. 54) turns the commands into the
+expected control acceleration a_n; the disturbance is what the measured motion does beyond
+it, d = dv/dt - a_n (Eq. 31), seen through a low-pass Q(s):
+
+    d_hat = Q(s) [s v - G_n(s) u]                          (Eq. 55-56)
+
+Q(s) = 1/(T_q s + 1)^2 (the paper leaves Q open; "Q(s) = 1" in Eq. 57 is the ideal case):
+second order so that speed noise is not differentiated into the estimate. With G_n = G the
+estimate is exact up to the filter lag; a model error biases it as Eq. 57 says. The delay of
+G_n is an exact delay line here (the observer has the command history). At standstill the
+train is held by its brake, so nothing is learnt there: the estimate is frozen.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from metro_ato.control.base import check_actuator, check_gain
+from metro_ato.plant.actuator import DelayLine, lag_factor
+
+
+@dataclass(frozen=True)
+class DisturbanceObserverParams:
+    delay_s: float = 0.5        # T_n
+    lag_s: float = 0.1          # tau_n
+    filter_s: float = 0.4       # T_q of Q(s)
+    dt_s: float = 0.01
+    standstill_mps: float = 0.05
+
+    def __post_init__(self) -> None:
+        owner = "DisturbanceObserverParams"
+        check_actuator(owner, self.delay_s, self.lag_s, self.dt_s)
+        check_gain(owner, "filter_s", self.filter_s, strict=True)
+        check_gain(owner, "standstill_mps", self.standstill_mps)
+
+
+class DisturbanceObserver:
+    """`update(u_applied, v_measured) -> d_hat` once per step, after the command is known."""
+
+    __slots__ = ("params", "_delay", "_a_lag", "_a_q", "_an", "_vf", "_af", "_d1", "_d",
+                 "_started")
+
+    def __init__(self, params: DisturbanceObserverParams = DisturbanceObserverParams()) -> None:
+        self.params = params
+        self._delay = DelayLine(params.delay_s, params.dt_s)
+        self._a_lag = lag_factor(params.lag_s, params.dt_s)
+        self._a_q = 1.0 - math.exp(-params.dt_s / params.filter_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self._delay.reset(0.0)
+        self._an = self._vf = self._af = self._d1 = self._d = 0.0
+        self._started = False
+
+    @property
+    def estimate_mps2(self) -> float:
+        return self._d
+
+    def update(self, u_mps2: float, v_mps: float) -> float:
+        p = self.params
+        # a_n: the command through the nominal delay and lag (what acts on the train now).
+        self._an += self._a_lag * (self._delay.push(u_mps2) - self._an)
+        aq = self._a_q
+        if v_mps <= p.standstill_mps or not self._started:
+            # Held (or just started): restart the filters as if the train followed a_n.
+            self._af = self._an
+            self._vf = v_mps - self._an * p.dt_s / aq
+            self._started = True
+            return self._d
+        # Q(s) s v and Q(s) a_n from the filter states before their update (exact for ramps).
+        d1 = (v_mps - self._vf) * aq / p.dt_s - self._af
+        self._vf += aq * (v_mps - self._vf)
+        self._af += aq * (self._an - self._af)
+        self._d1 = d1
+        self._d += aq * (d1 - self._d)
+        return self._d

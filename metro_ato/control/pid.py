@@ -1,0 +1,114 @@
+"""PID speed controller with position correction, reference-acceleration feed-forward and
+anti-windup: the baseline of Table 9.
+
+    u = a_r(t + T_ff) + k_p e_v + k_i int(e_v) + k_d de_v/dt + k_x e_s,
+    e_v = v_r(t) - v,  e_s = s_r(t) - s
+
+The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
+known actuator delay is given that much); the position term stops the train at the platform.
+Anti-windup by conditional integration: the integral stops while the output saturates in the
+direction of the error (against the nominal envelope when given), and its contribution is clamped to `integral_limit_mps2`. The
+derivative is of the filtered speed error. At the platform the shared stopping logic
+(`at_platform`) holds the brake. Gains come from the tuning procedure of
+`metro_ato.control.tuning` (docs/CONTROL.md), not from the paper, which gives none.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from metro_ato.control.base import (
+    STATUS_HOLD,
+    STATUS_INVALID_INPUT,
+    STATUS_OK,
+    STATUS_SATURATED,
+    Command,
+    ReferenceTable,
+    at_platform,
+    check_gain,
+    check_limits,
+    command_limits,
+)
+from metro_ato.errors import require
+from metro_ato.plant.tables import TrainTables
+
+
+@dataclass(frozen=True)
+class PIDParams:
+    kp_per_s: float = 1.0
+    ki_per_s2: float = 0.1
+    kd: float = 0.0
+    kx_per_s2: float = 0.1
+    feedforward_preview_s: float = 0.0
+    derivative_filter_s: float = 0.5
+    integral_limit_mps2: float = 0.4
+    max_command_mps2: float = 1.2
+    min_command_mps2: float = -1.2
+    dt_s: float = 0.01
+    standstill_mps: float = 0.05
+    hold_window_m: float = 0.3        # stopping logic shared with the SMCs
+    hold_brake_mps2: float = -0.5
+
+    def __post_init__(self) -> None:
+        owner = "PIDParams"
+        for name in ("kp_per_s", "ki_per_s2", "kd", "kx_per_s2", "feedforward_preview_s",
+                     "integral_limit_mps2"):
+            check_gain(owner, name, getattr(self, name))
+        check_gain(owner, "derivative_filter_s", self.derivative_filter_s, strict=True)
+        check_limits(owner, self.max_command_mps2, self.min_command_mps2)
+        require(math.isfinite(self.dt_s) and 0 < self.dt_s <= 1, "dt_s", self.dt_s,
+                "a control step in (0, 1] s", owner)
+        check_gain(owner, "standstill_mps", self.standstill_mps)
+        check_gain(owner, "hold_window_m", self.hold_window_m)
+        require(math.isfinite(self.hold_brake_mps2) and
+                self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
+                self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
+
+
+class PIDController:
+    """Baseline tracking controller; `step` returns the commanded acceleration."""
+
+    name = "pid"
+
+    def __init__(self, params: PIDParams = PIDParams(),
+                 envelope: TrainTables | None = None) -> None:
+        self.params = params
+        self.envelope = envelope
+        self._alpha_d = 1.0 - math.exp(-params.dt_s / params.derivative_filter_s)
+        self.reset()
+
+    def reset(self) -> None:
+        self._integral = 0.0
+        self._ev_prev: float | None = None
+        self._dev = 0.0
+
+    def step(self, t_s: float, s_m: float, v_mps: float,
+             reference: ReferenceTable) -> Command:
+        p = self.params
+        sr, vr, _ = reference.at(t_s)
+        a_ff = reference.at(t_s + p.feedforward_preview_s)[2]
+        if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
+                t_s - t_s) != 0.0:
+            return Command(p.min_command_mps2, STATUS_INVALID_INPUT)
+        if at_platform(t_s, s_m, v_mps, reference, p.hold_window_m, p.standstill_mps):
+            return Command(p.hold_brake_mps2, STATUS_HOLD)
+        ev = vr - v_mps
+        if self._ev_prev is not None:
+            self._dev += self._alpha_d * ((ev - self._ev_prev) / p.dt_s - self._dev)
+        self._ev_prev = ev
+        ki_int = p.ki_per_s2 * self._integral
+        u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * (sr - s_m)
+        u_max, u_min = p.max_command_mps2, p.min_command_mps2
+        if self.envelope is not None:
+            u_max, u_min = command_limits(self.envelope, s_m, v_mps, u_max, u_min)
+        status = STATUS_OK
+        if u > u_max:
+            u, status = u_max, STATUS_SATURATED
+        elif u < u_min:
+            u, status = u_min, STATUS_SATURATED
+        if not (status == STATUS_SATURATED and (ev > 0) == (u > 0)):
+            self._integral += ev * p.dt_s
+            if p.ki_per_s2 > 0.0:
+                cap = p.integral_limit_mps2 / p.ki_per_s2
+                self._integral = min(max(self._integral, -cap), cap)
+        return Command(u, status)

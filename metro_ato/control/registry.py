@@ -1,0 +1,67 @@
+"""The four controllers by name (a plain dict of factories, with helpful failures)."""
+from __future__ import annotations
+
+import difflib
+from dataclasses import replace
+from typing import Any, Callable
+
+from metro_ato.control.base import Controller
+from metro_ato.control.dob import DisturbanceObserver, DisturbanceObserverParams
+from metro_ato.control.pid import PIDController, PIDParams
+from metro_ato.control.smc import TerminalSlidingModeController, TerminalSlidingModeParams
+from metro_ato.errors import ParameterError
+from metro_ato.plant.tables import TrainTables
+
+# Defaults from the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md).
+TUNED_SMC = TerminalSlidingModeParams()
+TUNED_PID = PIDParams()
+TUNED_DOB = DisturbanceObserverParams()
+
+
+def _smc(adaptive: bool, dob: bool) -> Callable[..., Controller]:
+    def build(delay_s: float, lag_s: float, dt_s: float = 0.01,
+              envelope: TrainTables | None = None, **overrides: Any) -> Controller:
+        dob_over = {k[4:]: overrides.pop(k) for k in list(overrides) if k.startswith("dob_")}
+        params = replace(TUNED_SMC, delay_s=delay_s, lag_s=lag_s, dt_s=dt_s, adaptive=adaptive,
+                         **_checked(TerminalSlidingModeParams, overrides))
+        observer = None
+        if dob:
+            observer = DisturbanceObserver(replace(
+                TUNED_DOB, delay_s=delay_s, lag_s=lag_s, dt_s=dt_s,
+                **_checked(DisturbanceObserverParams, dob_over)))
+        return TerminalSlidingModeController(params, observer, envelope=envelope)
+    return build
+
+
+def _pid(delay_s: float, lag_s: float, dt_s: float = 0.01, envelope: TrainTables | None = None,
+         **overrides: Any) -> Controller:
+    return PIDController(replace(TUNED_PID, dt_s=dt_s, **_checked(PIDParams, overrides)),
+                         envelope=envelope)
+
+
+def _checked(cls: type, overrides: dict[str, Any]) -> dict[str, Any]:
+    fields = cls.__dataclass_fields__
+    for key in overrides:
+        if key not in fields:
+            raise ParameterError(key, overrides[key], f"a field of {cls.__name__}: "
+                                 + ", ".join(fields), "make_controller")
+    return overrides
+
+
+CONTROLLERS: dict[str, Callable[..., Controller]] = {
+    "atsmc-dob": _smc(adaptive=True, dob=True),
+    "atsmc": _smc(adaptive=True, dob=False),
+    "stsmc": _smc(adaptive=False, dob=False),
+    "pid": _pid,
+}
+
+
+def make_controller(name: str, delay_s: float, lag_s: float, dt_s: float = 0.01,
+                    envelope: TrainTables | None = None, **overrides: Any) -> Controller:
+    """A controller for a plant with nominal delay T_d = `delay_s` and lag tau = `lag_s`;
+    `envelope` (the nominal train's tables) bounds its commands by the drive's limits."""
+    if name not in CONTROLLERS:
+        close = difflib.get_close_matches(name, list(CONTROLLERS), n=1)
+        hint = f" (did you mean {close[0]!r}?)" if close else ""
+        raise ParameterError("controller", name, "one of " + ", ".join(CONTROLLERS) + hint)
+    return CONTROLLERS[name](delay_s, lag_s, dt_s, envelope, **overrides)

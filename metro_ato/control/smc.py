@@ -1,0 +1,206 @@
+"""Terminal sliding mode tracking controllers: STSMC, ATSMC (Eq. 35-52) and ATSMC+DOB
+(Eq. 53-57), one class whose variants differ by parameters, not by copies.
+
+Errors at the predicted time t + T_d (Eq. 35, predictor of `metro_ato.control.predictor`,
+which is how the Pade model of Eq. 32-34 compensates the delay):
+    e1 = x - x_r,  e2 = v - v_r,   de1/dt = e2,  de2/dt = a_c + d - dv_r/dt       (Eq. 36)
+Nonsingular terminal sliding surface, p, q positive odd, 1 < p/q < 2:
+    s_m = beta e1 + e2^(p/q)                                                    (Eq. 37)
+Control, with e2^r read as sign(e2)|e2|^r (p, q odd make the paper's power odd):
+    u = a_ff - d_hat - (q/p) beta e2^(2 - p/q) - k sat(s_m / phi)             (Eq. 44-48, 52)
+a_ff = dv_r/dt read tau beyond t + T_d (inverts the lag on the known reference). With this u,
+ds_m/dt = -(p/q)|e2|^(p/q-1) (k sat(s_m/phi) + d_hat - d): s_m reaches the boundary layer in
+finite time when k > |d - d_hat| (Eq. 46-47), then e1, e2 go to zero in finite time on the
+surface (the terminal property).
+Disturbance estimate d_hat (d = -(a + b v + c v^2) - W, Eq. 30):
+    STSMC:      d_hat = 0 (k must cover the whole resistance, D_max)
+    ATSMC:      d_hat = -(a_hat + b_hat v + c_hat v^2), adapted by Eq. 51:
+                da_hat/dt = -l7 g s_m, db_hat/dt = -l8 g s_m v, dc_hat/dt = -l9 g s_m v^2,
+                g = (p/q)|e2|^(p/q-1) (sign convention of this code: u adds +a_hat)
+    ATSMC+DOB:  d_hat = DOB estimate (Eq. 53-57) plus the adapted part for what it misses.
+
+Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
+- q1..q3 are not put into u as in Eq. 45: that inverts the non-minimum-phase Pade zero and
+  is unstable; they drive the predictor instead (same model, stable use). q1..q6 are not
+  adapted: the paper itself takes T_d and tau as known constants (Sec. 5.1).
+- W(t) (the grade) is not differentiated (its derivatives are impulses at gradient changes);
+  the adapted constant a_hat absorbs it, the DOB estimates it directly.
+- Fractional powers are linear inside |e2| < `power_band_mps` (continuous at the band edge):
+  |e2|^(2 - p/q) has an infinite slope at 0, which a sampled loop turns into chattering.
+- With the nominal envelope given, the command is clipped to what the drive can deliver at
+  the predicted state; otherwise the observer would read the saturation as a disturbance and
+  wind up (a DOB needs the true input).
+- Stopping logic (not in the paper): past the end of the reference, a train at rest within
+  `hold_window_m` of the stop gets the holding brake instead of creeping on.
+- Adaptation uses projection onto bounds and stops at standstill (the brake holds the train,
+  there is nothing to learn).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from metro_ato.control.base import (
+    STATUS_HOLD,
+    STATUS_INVALID_INPUT,
+    STATUS_OK,
+    STATUS_SATURATED,
+    Command,
+    ReferenceTable,
+    at_platform,
+    check_actuator,
+    check_gain,
+    check_limits,
+    command_limits,
+)
+from metro_ato.control.dob import DisturbanceObserver
+from metro_ato.control.predictor import PadePredictor
+from metro_ato.errors import require
+from metro_ato.plant.tables import TrainTables
+
+
+@dataclass(frozen=True)
+class TerminalSlidingModeParams:
+    delay_s: float = 0.5              # nominal T_d (Eq. 28)
+    lag_s: float = 0.1                # nominal tau
+    dt_s: float = 0.01
+    beta_per_s: float = 0.5           # Eq. 37
+    p: int = 7                        # Eq. 37, positive odd
+    q: int = 5
+    switching_gain_mps2: float = 0.3  # k (Eq. 44)
+    boundary_layer: float = 0.3       # phi (Eq. 52), in units of s_m
+    power_band_mps: float = 0.05
+    adaptive: bool = False
+    adaptation_rates: tuple[float, float, float] = (0.02, 0.0, 0.0)  # l7, l8, l9 (Eq. 51)
+    a_hat_bounds_mps2: tuple[float, float] = (-0.5, 0.5)
+    b_hat_bounds_per_s: tuple[float, float] = (-0.02, 0.02)
+    c_hat_bounds_per_m: tuple[float, float] = (-0.002, 0.002)
+    predict: bool = True              # Pade predictor (Eq. 32-34); False: no compensation
+    max_command_mps2: float = 1.2
+    min_command_mps2: float = -1.2
+    standstill_mps: float = 0.05
+    hold_window_m: float = 0.3        # stopping logic: hold the brake within this of the stop
+    hold_brake_mps2: float = -0.5
+
+    def __post_init__(self) -> None:
+        owner = "TerminalSlidingModeParams"
+        check_actuator(owner, self.delay_s, self.lag_s, self.dt_s)
+        check_gain(owner, "beta_per_s", self.beta_per_s, strict=True)
+        for name in ("p", "q"):
+            value = getattr(self, name)
+            require(isinstance(value, int) and value > 0 and value % 2 == 1, name, value,
+                    "a positive odd integer", owner)
+        require(1.0 < self.p / self.q < 2.0, "p/q", f"{self.p}/{self.q}",
+                "a ratio strictly between 1 and 2 (Eq. 37)", owner)
+        check_gain(owner, "switching_gain_mps2", self.switching_gain_mps2)
+        check_gain(owner, "boundary_layer", self.boundary_layer, strict=True)
+        check_gain(owner, "power_band_mps", self.power_band_mps, strict=True)
+        require(len(self.adaptation_rates) == 3, "adaptation_rates", self.adaptation_rates,
+                "three rates (l7, l8, l9)", owner)
+        for i, rate in enumerate(self.adaptation_rates):
+            check_gain(owner, f"adaptation_rates[{i}]", rate)
+        for name in ("a_hat_bounds_mps2", "b_hat_bounds_per_s", "c_hat_bounds_per_m"):
+            lo, hi = getattr(self, name)
+            require(math.isfinite(lo) and math.isfinite(hi) and lo <= 0.0 <= hi, name,
+                    (lo, hi), "finite bounds (low <= 0 <= high)", owner)
+        check_limits(owner, self.max_command_mps2, self.min_command_mps2)
+        check_gain(owner, "standstill_mps", self.standstill_mps)
+        check_gain(owner, "hold_window_m", self.hold_window_m)
+        require(math.isfinite(self.hold_brake_mps2) and
+                self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
+                self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
+
+
+def _sig(x: float, power: float, band: float) -> float:
+    """sign(x)|x|^power, linear inside |x| < band."""
+    ax = x if x >= 0.0 else -x
+    if ax < band:
+        return x * band ** (power - 1.0)
+    y = ax ** power
+    return y if x >= 0.0 else -y
+
+
+class TerminalSlidingModeController:
+    """STSMC / ATSMC / ATSMC+DOB (see the module docstring); `observer` makes it +DOB."""
+
+    def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
+                 observer: DisturbanceObserver | None = None, name: str | None = None,
+                 envelope: TrainTables | None = None) -> None:
+        self.params = params
+        self.observer = observer
+        self.envelope = envelope
+        self.name = name or ("atsmc-dob" if observer else "atsmc" if params.adaptive
+                             else "stsmc")
+        self._predictor = PadePredictor(params.delay_s if params.predict else 0.0,
+                                        params.lag_s, params.dt_s)
+        r = params.p / params.q
+        self._r, self._r_eq, self._c_eq = r, 2.0 - r, params.q / params.p
+        self._band_g = params.power_band_mps ** (r - 1.0)
+        self.reset()
+
+    def reset(self) -> None:
+        self._predictor.reset()
+        if self.observer is not None:
+            self.observer.reset()
+        self._u_prev = 0.0
+        self.a_hat = self.b_hat = self.c_hat = 0.0
+        self.surface = 0.0
+
+    def step(self, t_s: float, s_m: float, v_mps: float,
+             reference: ReferenceTable) -> Command:
+        p = self.params
+        horizon = p.delay_s if p.predict else 0.0
+        sr, vr, _ = reference.at(t_s + horizon)
+        a_ff = reference.at(t_s + horizon + p.lag_s)[2]
+        if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
+                t_s - t_s) != 0.0:
+            return Command(p.min_command_mps2, STATUS_INVALID_INPUT)
+        d_hat = 0.0
+        if self.observer is not None:
+            d_hat = self.observer.update(self._u_prev, v_mps)
+        if at_platform(t_s + horizon, s_m, v_mps, reference, p.hold_window_m,
+                       p.standstill_mps):
+            self._predictor.update(p.hold_brake_mps2)
+            self._u_prev = p.hold_brake_mps2
+            return Command(p.hold_brake_mps2, STATUS_HOLD)
+        if p.adaptive:
+            d_hat -= self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps
+        # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
+        s_pred, v_pred = self._predictor.predict(
+            s_m, v_mps, d_hat if v_mps > p.standstill_mps else 0.0)
+        if v_pred < 0.0:
+            v_pred = 0.0
+        if s_pred < s_m:
+            s_pred = s_m
+        e1, e2 = s_pred - sr, v_pred - vr
+        band = p.power_band_mps
+        surface = p.beta_per_s * e1 + _sig(e2, self._r, band)
+        sat = surface / p.boundary_layer
+        sat = 1.0 if sat > 1.0 else -1.0 if sat < -1.0 else sat
+        u = (a_ff - d_hat - self._c_eq * p.beta_per_s * _sig(e2, self._r_eq, band)
+             - p.switching_gain_mps2 * sat)
+        u_max, u_min = p.max_command_mps2, p.min_command_mps2
+        if self.envelope is not None:  # what the drive can deliver when the command acts
+            u_max, u_min = command_limits(self.envelope, s_pred, v_pred, u_max, u_min)
+        status = STATUS_OK
+        if u > u_max:
+            u, status = u_max, STATUS_SATURATED
+        elif u < u_min:
+            u, status = u_min, STATUS_SATURATED
+        if p.adaptive and v_mps > p.standstill_mps and status == STATUS_OK:
+            ae2 = e2 if e2 >= 0.0 else -e2
+            g = self._r * (self._band_g if ae2 < band else ae2 ** (self._r - 1.0))
+            step = g * surface * p.dt_s
+            l7, l8, l9 = p.adaptation_rates
+            lo, hi = p.a_hat_bounds_mps2
+            self.a_hat = min(max(self.a_hat - l7 * step, lo), hi)
+            if l8:
+                lo, hi = p.b_hat_bounds_per_s
+                self.b_hat = min(max(self.b_hat - l8 * step * v_mps, lo), hi)
+            if l9:
+                lo, hi = p.c_hat_bounds_per_m
+                self.c_hat = min(max(self.c_hat - l9 * step * v_mps * v_mps, lo), hi)
+        self.surface = surface
+        self._predictor.update(u)
+        self._u_prev = u
+        return Command(u, status)

@@ -1,0 +1,98 @@
+"""Scalar look-up tables of the train model for step loops in plain Python floats.
+
+The vectorised functions of `metro_ato.model.dynamics` cost tens of microseconds per scalar
+call; a 10 ms control loop at 1000x real time has ~10 us per step for everything. So the
+envelopes F_t,max(v), F_b,max(v) (Eq. 2, 4) are tabulated over speed (linear interpolation,
+`speed_step_mps`), and the line resistance R_c (Eq. 7-8) is stored per unit mass as a
+piecewise-constant function of position with exact breakpoints at gradient and tunnel
+boundaries. Curves vary continuously (clothoids): on lines with curves the pieces are
+additionally cut every `curve_step_m` and take the value at their midpoint.
+"""
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+from metro_ato.errors import require
+from metro_ato.model.dynamics import line_resistance_n
+from metro_ato.model.line import Line
+from metro_ato.model.vehicle import Vehicle
+
+
+class TrainTables:
+    """Fast scalar forces of `vehicle` on `line` [N]; `mass_scale` and `resistance_scale`
+    give a train that differs from the nominal one (model mismatch of the plant)."""
+
+    def __init__(self, vehicle: Vehicle, line: Line, speed_step_mps: float = 0.01,
+                 curve_step_m: float = 1.0, mass_scale: float = 1.0,
+                 resistance_scale: float = 1.0) -> None:
+        require(math.isfinite(speed_step_mps) and speed_step_mps > 0, "speed_step_mps",
+                speed_step_mps, "a step > 0 m/s", "TrainTables")
+        self.vehicle, self.line = vehicle, line
+        self.mass_kg = vehicle.mass_kg * mass_scale
+        self.inv_step = 1.0 / speed_step_mps
+        speeds = np.arange(0.0, vehicle.max_speed_mps + 2 * speed_step_mps, speed_step_mps)
+        self._trac = vehicle.traction.force_n(speeds).tolist()
+        self._brake = vehicle.braking.force_n(speeds).tolist()
+        self._last = len(speeds) - 2
+        d = vehicle.davis
+        self.r0_n = d.r0_n * resistance_scale
+        self.r1_n_per_mps = d.r1_n_per_mps * resistance_scale
+        self.r2_n_per_mps2 = d.r2_n_per_mps2 * resistance_scale
+        cuts = set(line.gradients_permille.starts_m)
+        for t in line.tunnels:
+            cuts.update((t.start_m, t.start_m + t.length_m))
+        if line.curves:
+            cuts.update(np.arange(0.0, line.length_m, curve_step_m).tolist())
+            for c in line.curves:
+                cuts.update((c.start_m, c.end_m))
+        starts = np.array(sorted(x for x in cuts if 0.0 <= x < line.length_m))
+        ends = np.append(starts[1:], line.length_m)
+        probe = 0.5 * (starts + ends) if line.curves else starts
+        static = line_resistance_n(vehicle, line, probe, np.zeros_like(probe))
+        quad = line_resistance_n(vehicle, line, probe, np.ones_like(probe)) - static
+        self._starts = starts.tolist()
+        # Gradient and curve resistance scale with the (true) mass; tunnel drag does not.
+        self._static_per_kg = (static / vehicle.mass_kg).tolist()
+        self._quad = (quad * resistance_scale).tolist()
+        self.a_max = vehicle.max_acceleration_mps2
+        self.d_max = vehicle.max_deceleration_mps2
+        self.effective_mass_kg = self.mass_kg * (1.0 + vehicle.rotary_mass_factor)
+
+    def _interp(self, table: list[float], v: float) -> float:
+        x = (v if v > 0.0 else 0.0) * self.inv_step
+        i = int(x)
+        if i >= self._last:
+            i = self._last
+        f = x - i
+        if f > 1.0:
+            f = 1.0
+        return table[i] + f * (table[i + 1] - table[i])
+
+    def resistance_n(self, s: float, v: float) -> float:
+        """R_b(v) + R_c(s, v) (Eq. 6-8) of this (possibly mismatched) train."""
+        k = bisect.bisect_right(self._starts, s) - 1
+        if k < 0:
+            k = 0
+        return (self.r0_n + self.r1_n_per_mps * v + self.r2_n_per_mps2 * v * v
+                + self.mass_kg * self._static_per_kg[k] + self._quad[k] * v * v)
+
+    def max_traction_n(self, s: float, v: float, resistance_n: float | None = None) -> float:
+        """F_t,max(v) (Eq. 2), capped so the net acceleration stays <= max_acceleration_mps2."""
+        force = self._interp(self._trac, v)
+        if self.a_max is not None:
+            r = self.resistance_n(s, v) if resistance_n is None else resistance_n
+            cap = self.a_max * self.effective_mass_kg + r
+            force = min(force, cap) if cap > 0.0 else 0.0
+        return force
+
+    def max_braking_n(self, s: float, v: float, resistance_n: float | None = None) -> float:
+        """F_b,max(v) (Eq. 4), capped so the net deceleration stays <= max_deceleration_mps2."""
+        force = self._interp(self._brake, v)
+        if self.d_max is not None:
+            r = self.resistance_n(s, v) if resistance_n is None else resistance_n
+            cap = self.d_max * self.effective_mass_kg - r
+            force = min(force, cap) if cap > 0.0 else 0.0
+        return force

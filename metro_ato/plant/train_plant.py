@@ -1,0 +1,181 @@
+"""The train as the controllers see it (paper Sec. 5.1, Eq. 27-31).
+
+    dx/dt = v,    m(1+gamma) dv/dt = F_u - R_b(v) - R_c(x)                      (Eq. 27)
+    da_c/dt = -(1/tau) a_c + (1/tau) a_t(t - T_d)                                (Eq. 28)
+    F_u = m_n(1+gamma_n) a_c, saturated by F_t,max(v) and F_b,max(v)              (Eq. 29)
+    dv/dt = a_c + d(t),  d = -(R_b + R_c)/(m(1+gamma))  (+ a random gust)        (Eq. 30-31)
+
+The drive turns the commanded acceleration a_t into a force with the *nominal* effective mass
+m_n(1+gamma_n); the train that moves has the true mass, rotary mass and resistance, so a model
+mismatch shows up as a disturbance. Composition, no subclassing: tables of the model
+(`TrainTables`), a `DelayLine`, an exact ZOH lag and a constant-acceleration step (as
+`metro_ato.sim.simulate_phases`). The train never rolls backwards: at standstill a braking
+command, or a traction force below the resistance, holds it in place.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+from metro_ato.errors import ParameterError, require
+from metro_ato.model.line import Line
+from metro_ato.model.vehicle import Vehicle
+from metro_ato.plant.actuator import DelayLine, lag_factor
+from metro_ato.plant.tables import TrainTables
+
+_NOISE_BLOCK = 4096
+
+
+class TrainState(NamedTuple):
+    """State after a plant step: true values, the forces applied over the step, and what the
+    sensors report (`*_measured_*`, noisy when the plant has measurement noise)."""
+
+    t_s: float
+    s_m: float
+    v_mps: float
+    a_mps2: float           # true acceleration over the last step
+    traction_n: float
+    braking_n: float
+    actuator_mps2: float    # a_c, the lagged, delayed command (before saturation)
+    s_measured_m: float
+    v_measured_mps: float
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Actuator, mismatch and noise of the plant. Percentages are true-minus-nominal."""
+
+    delay_s: float = 0.5                  # T_d (Eq. 28)
+    lag_s: float = 0.1                    # tau (Eq. 28); 0: no lag
+    dt_s: float = 0.01                    # fixed step = control step
+    mass_error_pct: float = 0.0
+    rotary_mass_error_pct: float = 0.0
+    resistance_error_pct: float = 0.0     # Davis resistance and tunnel drag
+    speed_noise_std_mps: float = 0.0
+    position_noise_std_m: float = 0.0
+    disturbance_std_mps2: float = 0.0     # random gust: Ornstein-Uhlenbeck acceleration
+    disturbance_correlation_s: float = 5.0
+    speed_table_step_mps: float = 0.01
+
+    def __post_init__(self) -> None:
+        owner = "PlantParams"
+
+        def finite(name: str, low: float, strict: bool = False, high: float = math.inf) -> None:
+            value = getattr(self, name)
+            ok = isinstance(value, (int, float)) and math.isfinite(value) and (
+                value > low if strict else value >= low) and value <= high
+            bound = f"{'>' if strict else '>='} {low:g}" + (
+                f" and <= {high:g}" if math.isfinite(high) else "")
+            require(ok, name, value, f"a finite number {bound}", owner)
+
+        finite("delay_s", 0.0, high=10.0)
+        finite("lag_s", 0.0, high=10.0)
+        finite("dt_s", 0.0, strict=True, high=1.0)
+        finite("mass_error_pct", -50.0, high=100.0)
+        finite("rotary_mass_error_pct", -100.0, high=400.0)
+        finite("resistance_error_pct", -100.0, high=400.0)
+        finite("speed_noise_std_mps", 0.0)
+        finite("position_noise_std_m", 0.0)
+        finite("disturbance_std_mps2", 0.0)
+        finite("disturbance_correlation_s", 0.0, strict=True)
+        finite("speed_table_step_mps", 0.0, strict=True)
+
+    @property
+    def needs_rng(self) -> bool:
+        return (self.speed_noise_std_mps > 0 or self.position_noise_std_m > 0
+                or self.disturbance_std_mps2 > 0)
+
+
+class TrainPlant:
+    """Fixed-step, deterministic plant: `reset()` then `step(a_cmd_mps2) -> TrainState`."""
+
+    def __init__(self, vehicle: Vehicle, line: Line, params: PlantParams = PlantParams(),
+                 rng: np.random.Generator | None = None) -> None:
+        if params.needs_rng and rng is None:
+            raise ParameterError("rng", None, "a numpy Generator when the plant has noise or a "
+                                 "random disturbance", "TrainPlant")
+        self.vehicle, self.line, self.params = vehicle, line, params
+        self.true = TrainTables(vehicle, line, params.speed_table_step_mps,
+                                mass_scale=1.0 + params.mass_error_pct / 100.0,
+                                resistance_scale=1.0 + params.resistance_error_pct / 100.0)
+        self.nominal_tables = TrainTables(vehicle, line, params.speed_table_step_mps)
+        gamma = vehicle.rotary_mass_factor * (1.0 + params.rotary_mass_error_pct / 100.0)
+        self._m_true = self.true.mass_kg * (1.0 + gamma)
+        self._m_nominal = vehicle.effective_mass_kg
+        self._delay = DelayLine(params.delay_s, params.dt_s)
+        self._alpha = lag_factor(params.lag_s, params.dt_s)
+        self._ou = math.exp(-params.dt_s / params.disturbance_correlation_s)
+        self._ou_gain = params.disturbance_std_mps2 * math.sqrt(1.0 - self._ou ** 2)
+        self._rng = rng
+        self.reset()
+
+    def reset(self, s0_m: float = 0.0, v0_mps: float = 0.0,
+              rng: np.random.Generator | None = None) -> TrainState:
+        """Back to standstill (or (s0, v0)) at t = 0 with an empty actuator; a new `rng`
+        replaces the old one (same seed, same run)."""
+        require(math.isfinite(s0_m) and math.isfinite(v0_mps) and v0_mps >= 0.0, "v0_mps",
+                v0_mps, "a finite speed >= 0", "TrainPlant.reset")
+        if rng is not None:
+            self._rng = rng
+        self._t, self._s, self._v, self._a = 0.0, float(s0_m), float(v0_mps), 0.0
+        self._ac = 0.0
+        self._gust = 0.0
+        self._delay.reset(0.0)
+        self._noise: list[float] = []
+        self._k = 0
+        self.state = TrainState(0.0, self._s, self._v, 0.0, 0.0, 0.0, 0.0, self._s, self._v)
+        return self.state
+
+    def _normal(self) -> float:
+        if self._k >= len(self._noise):
+            self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+            self._k = 0
+        x = self._noise[self._k]
+        self._k += 1
+        return x
+
+    def step(self, a_cmd_mps2: float) -> TrainState:
+        """Apply the commanded acceleration a_t for one step; a non-finite command brakes
+        at full force (fail safe)."""
+        p = self.params
+        dt = p.dt_s
+        u = a_cmd_mps2
+        if not (u == u and -1e9 < u < 1e9):
+            u = -1e9
+        ac = self._ac + self._alpha * (self._delay.push(u) - self._ac)
+        self._ac = ac
+        s, v = self._s, self._v
+        tables = self.true
+        resistance = tables.resistance_n(s, v)
+        force = ac * self._m_nominal
+        if force >= 0.0:
+            traction = min(force, tables.max_traction_n(s, v, resistance))
+            braking = 0.0
+        else:
+            traction = 0.0
+            braking = min(-force, tables.max_braking_n(s, v, resistance))
+        a = (traction - braking - resistance) / self._m_true
+        if p.disturbance_std_mps2 > 0.0:
+            self._gust = self._ou * self._gust + self._ou_gain * self._normal()
+            a += self._gust
+        if v <= 0.0 and a < 0.0:  # held at standstill: nothing pulls it backwards
+            a, v = 0.0, 0.0
+        v_end = v + a * dt
+        if v_end < 0.0:  # stops inside the step: cut at the standstill
+            stop = -v / a
+            s += v * stop + 0.5 * a * stop * stop
+            v_end = 0.0
+        else:
+            s += v * dt + 0.5 * a * dt * dt
+        self._t += dt
+        self._s, self._v, self._a = s, v_end, a
+        s_meas, v_meas = s, v_end
+        if p.position_noise_std_m > 0.0:
+            s_meas += p.position_noise_std_m * self._normal()
+        if p.speed_noise_std_mps > 0.0:
+            v_meas += p.speed_noise_std_mps * self._normal()
+        self.state = TrainState(self._t, s, v_end, a, traction, braking, ac, s_meas, v_meas)
+        return self.state

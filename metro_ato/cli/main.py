@@ -14,6 +14,7 @@ from metro_ato.errors import MetroAtoError
 
 COMMANDS = {
     "line": "metro_ato.cli.line",
+    "track": "metro_ato.cli.track",
 }
 
 

@@ -36,6 +36,14 @@ class Command(NamedTuple):
     status: str
 
 
+def make_command(a_cmd_mps2: float, status: str) -> Command:
+    """Command(a, status) without the Python-level NamedTuple constructor (3x cheaper)."""
+    return _new_tuple(Command, (a_cmd_mps2, status))
+
+
+_new_tuple = tuple.__new__
+
+
 class ReferenceTable:
     """A reference resampled on a uniform time grid, read in O(1) with plain floats.
 
@@ -68,6 +76,23 @@ class ReferenceTable:
         v, a = v.copy(), a.copy()
         v[-1], a[-1] = 0.0, 0.0
         return cls(s.tolist(), v.tolist(), a.tolist(), dt_s)
+
+    def preview(self, t_s: float, ahead_s: float) -> tuple[float, float, float]:
+        """(s(t), v(t), a(t + ahead_s)) in one look-up: the state to track and the
+        acceleration to feed forward through a lag."""
+        last = self._n - 1
+        y = (t_s + ahead_s) * self._inv
+        j = int(y) if y > 0.0 else 0
+        a = self._a[j] if j < last else 0.0
+        x = t_s * self._inv
+        if x <= 0.0:
+            return self._s[0], self._v[0], a
+        i = int(x)
+        if i >= last:
+            return self.stop_m, 0.0, a
+        f = x - i
+        s0, v0 = self._s[i], self._v[i]
+        return s0 + f * (self._s[i + 1] - s0), v0 + f * (self._v[i + 1] - v0), a
 
     def at(self, t_s: float) -> tuple[float, float, float]:
         x = t_s * self._inv
@@ -111,6 +136,36 @@ def check_actuator(owner: str, delay_s: float, lag_s: float, dt_s: float) -> Non
             lag_s, "a lag time constant tau > 0 s", owner)
     require(isinstance(dt_s, (int, float)) and math.isfinite(dt_s) and 0 < dt_s <= 1, "dt_s",
             dt_s, "a control step in (0, 1] s", owner)
+
+
+class CommandRange:
+    """command_limits() tabulated over speed for envelopes without net limits (the common
+    case), so a controller reads its bounds in a few float operations."""
+
+    __slots__ = ("envelope", "hi", "lo", "inv_step", "last", "tabulated")
+
+    def __init__(self, envelope: TrainTables) -> None:
+        self.envelope = envelope
+        trac, brake, self.inv_step, self.last = envelope.speed_tables()
+        m = envelope.effective_mass_kg
+        self.hi = [f / m for f in trac]
+        self.lo = [-f / m for f in brake]
+        self.tabulated = not envelope.has_net_limits
+
+    def at(self, s_m: float, v_mps: float, u_max: float, u_min: float) -> tuple[float, float]:
+        if not self.tabulated:
+            return command_limits(self.envelope, s_m, v_mps, u_max, u_min)
+        x = (v_mps if v_mps > 0.0 else 0.0) * self.inv_step
+        i = int(x)
+        if i >= self.last:
+            i = self.last
+        f = x - i
+        if f > 1.0:
+            f = 1.0
+        hi, lo = self.hi, self.lo
+        h = hi[i] + f * (hi[i + 1] - hi[i])
+        b = lo[i] + f * (lo[i + 1] - lo[i])
+        return (h if h < u_max else u_max), (b if b > u_min else u_min)
 
 
 def command_limits(envelope: TrainTables, s_m: float, v_mps: float, u_max: float,

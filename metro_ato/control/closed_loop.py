@@ -97,25 +97,25 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     t_end = ref.end_time_s
     n_max = int(math.ceil((t_end + max_overrun_s) / dt)) + 1 + lead_steps
     dwell_steps = max(1, int(round(dwell_s / dt)))
-    ts, ss, vs, acc, cmd, trac, brk, sref, vref = ([] for _ in range(9))
+    states, commands = [], []
     saturated = invalid = 0
     still, stopped = 0, False
-    step_ctrl, step_plant, ref_at = controller.step, plant.step, ref.at
-    for k in range(-lead_steps, n_max - lead_steps):
+    step_ctrl, step_plant = controller.step, plant.step
+    keep_state, keep_command = states.append, commands.append
+    for k in range(-lead_steps, 0):  # commands sent ahead of the departure
+        c = step_ctrl(k * dt, state.s_measured_m, state.v_measured_mps, ref)
+        state = step_plant(c.a_cmd_mps2)
+    keep_state(state)
+    for k in range(n_max):
         t = k * dt
-        s, v = state.s_m, state.v_mps
         c = step_ctrl(t, state.s_measured_m, state.v_measured_mps, ref)
-        if k < 0:
-            state = step_plant(c.a_cmd_mps2)
-            continue
-        if c.status != STATUS_OK:
+        if c.status is not STATUS_OK:
             saturated += c.status == STATUS_SATURATED
             invalid += c.status == STATUS_INVALID_INPUT
+        v = state.v_mps
+        keep_command(c.a_cmd_mps2)
         state = step_plant(c.a_cmd_mps2)
-        r = ref_at(t)
-        ts.append(t), ss.append(s), vs.append(v), sref.append(r[0]), vref.append(r[1])
-        acc.append(state.a_mps2), cmd.append(c.a_cmd_mps2)
-        trac.append(state.traction_n), brk.append(state.braking_n)
+        keep_state(state)  # the state at t_k+1 and the forces applied over [t_k, t_k+1)
         if t >= t_end and v <= 0.0 and state.v_mps <= 0.0:
             still += 1
             if still >= dwell_steps:
@@ -123,16 +123,22 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
                 break
         else:
             still = 0
-    end = len(ts) - still if stopped else len(ts) - 1
+    cols = np.array(list(zip(*states)), dtype=float).T  # 4x faster than from the tuples
+    before, after = cols[:-1], cols[1:]
+    t_all = np.arange(len(before)) * dt
+    end = len(before) - still if stopped else len(before) - 1
     end = max(end, 1)
-    arrays = [np.asarray(x[: end + 1], dtype=float) for x in
-              (ts, ss, vs, acc, cmd, trac, brk, sref, vref)]
-    t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a = arrays
+    sl = slice(0, end + 1)
+    t_a, s_a, v_a = t_all[sl], before[sl, 1], before[sl, 2]
+    a_a, tr_a, br_a = after[sl, 3].copy(), after[sl, 4].copy(), after[sl, 5].copy()
+    cmd_a = np.asarray(commands[: end + 1], dtype=float)
+    sr_a, vr_a, _ = profile.at_time(t_a + float(profile.t_s[0]))
+    vr_a = np.where(t_a >= t_end, 0.0, vr_a)
     a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
     kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,
                     stop_position_m=ref.stop_m,
                     limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
-    ref_energy = profile_energy_j(profile, plant.nominal_tables) / 1e3
+    ref_energy = profile_energy_j(profile, plant.vehicle, plant.line) / 1e3
     return TrackingResult(controller.name, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,
                           kpis, ref_energy, stopped, saturated, invalid,
                           {"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s,

@@ -40,13 +40,17 @@ class DisturbanceObserver:
     """`update(u_applied, v_measured) -> d_hat` once per step, after the command is known."""
 
     __slots__ = ("params", "_delay", "_a_lag", "_a_q", "_an", "_vf", "_af", "_d1", "_d",
-                 "_started")
+                 "_started", "_push", "_gain", "_rest", "_still")
 
     def __init__(self, params: DisturbanceObserverParams = DisturbanceObserverParams()) -> None:
         self.params = params
         self._delay = DelayLine(params.delay_s, params.dt_s)
         self._a_lag = lag_factor(params.lag_s, params.dt_s)
         self._a_q = 1.0 - math.exp(-params.dt_s / params.filter_s)
+        self._push = self._delay.push
+        self._gain = self._a_q / params.dt_s       # Q(s) s on samples
+        self._rest = params.dt_s / self._a_q
+        self._still = params.standstill_mps
         self.reset()
 
     def reset(self) -> None:
@@ -59,20 +63,23 @@ class DisturbanceObserver:
         return self._d
 
     def update(self, u_mps2: float, v_mps: float) -> float:
-        p = self.params
+        """Feed the command applied over the last step and the speed measured now."""
         # a_n: the command through the nominal delay and lag (what acts on the train now).
-        self._an += self._a_lag * (self._delay.push(u_mps2) - self._an)
+        an = self._an + self._a_lag * (self._push(u_mps2) - self._an)
+        self._an = an
         aq = self._a_q
-        if v_mps <= p.standstill_mps or not self._started:
+        if v_mps <= self._still or not self._started:
             # Held (or just started): restart the filters as if the train followed a_n.
-            self._af = self._an
-            self._vf = v_mps - self._an * p.dt_s / aq
+            self._af = an
+            self._vf = v_mps - an * self._rest
             self._started = True
             return self._d
         # Q(s) s v and Q(s) a_n from the filter states before their update (exact for ramps).
-        d1 = (v_mps - self._vf) * aq / p.dt_s - self._af
-        self._vf += aq * (v_mps - self._vf)
-        self._af += aq * (self._an - self._af)
+        vf, af = self._vf, self._af
+        d1 = (v_mps - vf) * self._gain - af
+        self._vf = vf + aq * (v_mps - vf)
+        self._af = af + aq * (an - af)
         self._d1 = d1
-        self._d += aq * (d1 - self._d)
-        return self._d
+        d = self._d + aq * (d1 - self._d)
+        self._d = d
+        return d

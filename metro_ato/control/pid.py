@@ -27,6 +27,7 @@ from metro_ato.control.base import (
     at_platform,
     check_gain,
     check_limits,
+    make_command,
     command_limits,
 )
 from metro_ato.errors import require
@@ -85,13 +86,12 @@ class PIDController:
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command:
         p = self.params
-        sr, vr, _ = reference.at(t_s)
-        a_ff = reference.at(t_s + p.feedforward_preview_s)[2]
+        sr, vr, a_ff = reference.preview(t_s, p.feedforward_preview_s)
         if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
                 t_s - t_s) != 0.0:
-            return Command(p.min_command_mps2, STATUS_INVALID_INPUT)
+            return make_command(p.min_command_mps2, STATUS_INVALID_INPUT)
         if at_platform(t_s, s_m, v_mps, reference, p.hold_window_m, p.standstill_mps):
-            return Command(p.hold_brake_mps2, STATUS_HOLD)
+            return make_command(p.hold_brake_mps2, STATUS_HOLD)
         ev = vr - v_mps
         if self._ev_prev is not None:
             self._dev += self._alpha_d * ((ev - self._ev_prev) / p.dt_s - self._dev)
@@ -111,4 +111,4 @@ class PIDController:
             if p.ki_per_s2 > 0.0:
                 cap = p.integral_limit_mps2 / p.ki_per_s2
                 self._integral = min(max(self._integral, -cap), cap)
-        return Command(u, status)
+        return make_command(u, status)

@@ -57,21 +57,43 @@ class PadePredictor:
     def update(self, u: float) -> None:
         """Advance one step with the command `u` issued now."""
         dt = self.dt_s
-        self._z += self._a_lag * (u - self._z)
-        self._y += self._a_pade_pole * (u - self._y)
-        w = 2.0 * self._y - u if self.delay_s > 0 else u
-        self._zd += self._a_lag * (w - self._zd)
+        a_lag = self._a_lag
+        z = self._z + a_lag * (u - self._z)
+        y = self._y + self._a_pade_pole * (u - self._y)
+        w = 2.0 * y - u if self.delay_s > 0 else u
+        zd = self._zd + a_lag * (w - self._zd)
+        self._z, self._y, self._zd = z, y, zd
         # Integrals of both branches as the plant integrates (the new a_c held over the step).
-        z, zd = self._z, self._zd
-        self._sn += (self._vn + 0.5 * z * dt) * dt
-        self._sd += (self._vd + 0.5 * zd * dt) * dt
-        self._vn += z * dt
-        self._vd += zd * dt
+        vn, vd = self._vn, self._vd
+        self._sn += (vn + 0.5 * z * dt) * dt
+        self._sd += (vd + 0.5 * zd * dt) * dt
+        self._vn = vn + z * dt
+        self._vd = vd + zd * dt
+
+    def advance(self, u: float, s_m: float, v_mps: float,
+                d_hat_mps2: float) -> tuple[float, float]:
+        """update(u) then predict(s, v, d_hat) in one call (the controller's step)."""
+        dt = self.dt_s
+        a_lag = self._a_lag
+        z = self._z + a_lag * (u - self._z)
+        y = self._y + self._a_pade_pole * (u - self._y)
+        w = 2.0 * y - u if self.delay_s > 0 else u
+        zd = self._zd + a_lag * (w - self._zd)
+        self._z, self._y, self._zd = z, y, zd
+        vn, vd = self._vn, self._vd
+        sn = self._sn + (vn + 0.5 * z * dt) * dt
+        sd = self._sd + (vd + 0.5 * zd * dt) * dt
+        vn += z * dt
+        vd += zd * dt
+        self._sn, self._sd, self._vn, self._vd = sn, sd, vn, vd
+        T = self.delay_s
+        return (s_m + v_mps * T + (sn - sd - vd * T) + 0.5 * d_hat_mps2 * T * T,
+                v_mps + (vn - vd) + d_hat_mps2 * T)
 
     def predict(self, s_m: float, v_mps: float, d_hat_mps2: float) -> tuple[float, float]:
         """(s, v) expected at t + T_d from the measured (s, v) and a disturbance estimate."""
         T = self.delay_s
-        v_pred = v_mps + (self._vn - self._vd) + d_hat_mps2 * T
-        s_pred = (s_m + v_mps * T + (self._sn - self._sd - self._vd * T)
-                  + 0.5 * d_hat_mps2 * T * T)
+        vd = self._vd
+        v_pred = v_mps + (self._vn - vd) + d_hat_mps2 * T
+        s_pred = s_m + v_mps * T + (self._sn - self._sd - vd * T) + 0.5 * d_hat_mps2 * T * T
         return s_pred, v_pred

@@ -19,6 +19,7 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError, require
 from metro_ato.metrics import traction_energy_j
+from metro_ato.model.dynamics import total_resistance_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.tables import TrainTables
@@ -230,14 +231,13 @@ def coast_reference(vehicle: Vehicle, line: Line, trip_time_s: float,
         "smoothing_s": params.smoothing_s})
 
 
-def profile_traction_n(profile: SpeedProfile, tables: TrainTables) -> np.ndarray:
+def profile_traction_n(profile: SpeedProfile, vehicle: Vehicle, line: Line) -> np.ndarray:
     """The traction force [N] the nominal train needs to follow `profile` (0 when braking)."""
-    m = tables.effective_mass_kg
-    force = np.array([m * a + tables.resistance_n(s, v) for s, v, a in
-                      zip(profile.s_m.tolist(), profile.v_mps.tolist(), profile.a_mps2.tolist())])
+    force = (vehicle.effective_mass_kg * profile.a_mps2
+             + total_resistance_n(vehicle, line, profile.s_m, profile.v_mps))
     return np.maximum(force, 0.0)
 
 
-def profile_energy_j(profile: SpeedProfile, tables: TrainTables) -> float:
+def profile_energy_j(profile: SpeedProfile, vehicle: Vehicle, line: Line) -> float:
     """Traction energy of the reference itself (Eq. 11-13), the benchmark of Table 9."""
-    return traction_energy_j(profile.s_m, profile_traction_n(profile, tables))
+    return traction_energy_j(profile.s_m, profile_traction_n(profile, vehicle, line))

@@ -12,10 +12,18 @@ from metro_ato.control.smc import TerminalSlidingModeController, TerminalSliding
 from metro_ato.errors import ParameterError
 from metro_ato.plant.tables import TrainTables
 
-# Defaults from the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md).
 TUNED_SMC = TerminalSlidingModeParams()
 TUNED_PID = PIDParams()
 TUNED_DOB = DisturbanceObserverParams()
+# Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
+# regenerate with `python scripts/bench_tracking.py --tune`). "preview_factor" scales the PID's
+# feed-forward preview with T_d + tau.
+TUNED: dict[str, dict[str, Any]] = {
+    "pid": {},
+    "stsmc": {},
+    "atsmc": {},
+    "atsmc-dob": {},
+}
 
 
 def _smc(adaptive: bool, dob: bool) -> Callable[..., Controller]:
@@ -64,4 +72,7 @@ def make_controller(name: str, delay_s: float, lag_s: float, dt_s: float = 0.01,
         close = difflib.get_close_matches(name, list(CONTROLLERS), n=1)
         hint = f" (did you mean {close[0]!r}?)" if close else ""
         raise ParameterError("controller", name, "one of " + ", ".join(CONTROLLERS) + hint)
-    return CONTROLLERS[name](delay_s, lag_s, dt_s, envelope, **overrides)
+    from metro_ato.control.tuning import to_overrides  # noqa: PLC0415 (cycle)
+    merged = dict(to_overrides(name, TUNED[name], delay_s, lag_s))
+    merged.update(overrides)
+    return CONTROLLERS[name](delay_s, lag_s, dt_s, envelope, **merged)

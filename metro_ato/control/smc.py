@@ -45,13 +45,14 @@ from metro_ato.control.base import (
     STATUS_INVALID_INPUT,
     STATUS_OK,
     STATUS_SATURATED,
-    Command,
     ReferenceTable,
     at_platform,
     check_actuator,
     check_gain,
+    Command,
+    CommandRange,
     check_limits,
-    command_limits,
+    make_command,
 )
 from metro_ato.control.dob import DisturbanceObserver
 from metro_ato.control.predictor import PadePredictor
@@ -111,7 +112,7 @@ class TerminalSlidingModeParams:
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
 
 
-def _sig(x: float, power: float, band: float) -> float:
+def sig_power(x: float, power: float, band: float) -> float:
     """sign(x)|x|^power, linear inside |x| < band."""
     ax = x if x >= 0.0 else -x
     if ax < band:
@@ -123,19 +124,32 @@ def _sig(x: float, power: float, band: float) -> float:
 class TerminalSlidingModeController:
     """STSMC / ATSMC / ATSMC+DOB (see the module docstring); `observer` makes it +DOB."""
 
+    __slots__ = ("params", "observer", "envelope", "_range", "name", "_horizon", "_predictor",
+                 "_r", "_k", "_a_only", "_l7", "_a_lo", "_a_hi", "_u_prev", "a_hat", "b_hat",
+                 "c_hat", "surface")
+
     def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
                  observer: DisturbanceObserver | None = None, name: str | None = None,
                  envelope: TrainTables | None = None) -> None:
         self.params = params
         self.observer = observer
         self.envelope = envelope
+        self._range = CommandRange(envelope) if envelope is not None else None
         self.name = name or ("atsmc-dob" if observer else "atsmc" if params.adaptive
                              else "stsmc")
-        self._predictor = PadePredictor(params.delay_s if params.predict else 0.0,
-                                        params.lag_s, params.dt_s)
+        self._horizon = params.delay_s if params.predict else 0.0
+        self._predictor = PadePredictor(self._horizon, params.lag_s, params.dt_s)
         r = params.p / params.q
-        self._r, self._r_eq, self._c_eq = r, 2.0 - r, params.q / params.p
-        self._band_g = params.power_band_mps ** (r - 1.0)
+        self._r = r
+        band = params.power_band_mps
+        # Constants of the step loop, unpacked once per step.
+        self._k = (params.beta_per_s, r, 2.0 - r, params.q / params.p * params.beta_per_s,
+                   band, band ** (r - 1.0), band ** (1.0 - r), params.switching_gain_mps2,
+                   1.0 / params.boundary_layer, params.standstill_mps, params.max_command_mps2,
+                   params.min_command_mps2, params.adaptive, params.dt_s)
+        l7, l8, l9 = params.adaptation_rates
+        self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
+        self._a_lo, self._a_hi = params.a_hat_bounds_mps2
         self.reset()
 
     def reset(self) -> None:
@@ -148,59 +162,90 @@ class TerminalSlidingModeController:
 
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command:
-        p = self.params
-        horizon = p.delay_s if p.predict else 0.0
-        sr, vr, _ = reference.at(t_s + horizon)
-        a_ff = reference.at(t_s + horizon + p.lag_s)[2]
+        (beta, r, r_eq, c_eq, band, band_r, band_eq, k_sw, inv_phi, still, u_max, u_min,
+         adaptive, dt) = self._k
+        horizon = self._horizon
+        t_pred = t_s + horizon
+        sr, vr, a_ff = reference.preview(t_pred, self.params.lag_s)
         if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
                 t_s - t_s) != 0.0:
-            return Command(p.min_command_mps2, STATUS_INVALID_INPUT)
-        d_hat = 0.0
-        if self.observer is not None:
-            d_hat = self.observer.update(self._u_prev, v_mps)
-        if at_platform(t_s + horizon, s_m, v_mps, reference, p.hold_window_m,
-                       p.standstill_mps):
-            self._predictor.update(p.hold_brake_mps2)
-            self._u_prev = p.hold_brake_mps2
-            return Command(p.hold_brake_mps2, STATUS_HOLD)
-        if p.adaptive:
+            return make_command(u_min, STATUS_INVALID_INPUT)
+        observer = self.observer
+        u_prev = self._u_prev
+        d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
+        if (t_pred >= reference.end_time_s and v_mps <= still
+                and at_platform(t_pred, s_m, v_mps, reference, self.params.hold_window_m,
+                                still)):
+            self._predictor.update(u_prev)
+            self._u_prev = self.params.hold_brake_mps2
+            return make_command(self._u_prev, STATUS_HOLD)
+        if adaptive:
             d_hat -= self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
-        s_pred, v_pred = self._predictor.predict(
-            s_m, v_mps, d_hat if v_mps > p.standstill_mps else 0.0)
+        # The command sent last step is now in flight; then predict over T_d.
+        s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps,
+                                                 d_hat if v_mps > still else 0.0)
         if v_pred < 0.0:
             v_pred = 0.0
         if s_pred < s_m:
             s_pred = s_m
         e1, e2 = s_pred - sr, v_pred - vr
-        band = p.power_band_mps
-        surface = p.beta_per_s * e1 + _sig(e2, self._r, band)
-        sat = surface / p.boundary_layer
+        ae2 = e2 if e2 >= 0.0 else -e2
+        if ae2 < band:  # linear band of the fractional powers
+            pow_r, pow_eq = e2 * band_r, e2 * band_eq
+        else:
+            pow_r, pow_eq = ae2 ** r, ae2 ** r_eq
+            if e2 < 0.0:
+                pow_r, pow_eq = -pow_r, -pow_eq
+        surface = beta * e1 + pow_r
+        sat = surface * inv_phi
         sat = 1.0 if sat > 1.0 else -1.0 if sat < -1.0 else sat
-        u = (a_ff - d_hat - self._c_eq * p.beta_per_s * _sig(e2, self._r_eq, band)
-             - p.switching_gain_mps2 * sat)
-        u_max, u_min = p.max_command_mps2, p.min_command_mps2
-        if self.envelope is not None:  # what the drive can deliver when the command acts
-            u_max, u_min = command_limits(self.envelope, s_pred, v_pred, u_max, u_min)
+        u = a_ff - d_hat - c_eq * pow_eq - k_sw * sat
+        if self._range is not None:  # what the drive can deliver when the command acts
+            rng = self._range
+            if rng.tabulated:  # CommandRange.at, inlined
+                x = (v_pred if v_pred > 0.0 else 0.0) * rng.inv_step
+                i = int(x)
+                if i >= rng.last:
+                    i = rng.last
+                f = x - i
+                if f > 1.0:
+                    f = 1.0
+                hi, lo = rng.hi, rng.lo
+                h = hi[i] + f * (hi[i + 1] - hi[i])
+                b = lo[i] + f * (lo[i + 1] - lo[i])
+                if h < u_max:
+                    u_max = h
+                if b > u_min:
+                    u_min = b
+            else:
+                u_max, u_min = rng.at(s_pred, v_pred, u_max, u_min)
         status = STATUS_OK
         if u > u_max:
             u, status = u_max, STATUS_SATURATED
         elif u < u_min:
             u, status = u_min, STATUS_SATURATED
-        if p.adaptive and v_mps > p.standstill_mps and status == STATUS_OK:
-            ae2 = e2 if e2 >= 0.0 else -e2
-            g = self._r * (self._band_g if ae2 < band else ae2 ** (self._r - 1.0))
-            step = g * surface * p.dt_s
-            l7, l8, l9 = p.adaptation_rates
-            lo, hi = p.a_hat_bounds_mps2
-            self.a_hat = min(max(self.a_hat - l7 * step, lo), hi)
-            if l8:
-                lo, hi = p.b_hat_bounds_per_s
-                self.b_hat = min(max(self.b_hat - l8 * step * v_mps, lo), hi)
-            if l9:
-                lo, hi = p.c_hat_bounds_per_m
-                self.c_hat = min(max(self.c_hat - l9 * step * v_mps * v_mps, lo), hi)
+        if adaptive and v_mps > still and status is STATUS_OK:
+            step = r * (band_r if ae2 < band else ae2 ** (r - 1.0)) * surface * dt
+            if self._a_only:
+                a_hat = self.a_hat - self._l7 * step
+                self.a_hat = self._a_lo if a_hat < self._a_lo else (
+                    self._a_hi if a_hat > self._a_hi else a_hat)
+            else:
+                self._adapt(step, v_mps)
         self.surface = surface
-        self._predictor.update(u)
         self._u_prev = u
-        return Command(u, status)
+        return make_command(u, status)
+
+    def _adapt(self, step: float, v_mps: float) -> None:
+        """Eq. 51 with projection onto the bounds; `step` = g s_m dt."""
+        p = self.params
+        l7, l8, l9 = p.adaptation_rates
+        lo, hi = p.a_hat_bounds_mps2
+        self.a_hat = min(max(self.a_hat - l7 * step, lo), hi)
+        if l8:
+            lo, hi = p.b_hat_bounds_per_s
+            self.b_hat = min(max(self.b_hat - l8 * step * v_mps, lo), hi)
+        if l9:
+            lo, hi = p.c_hat_bounds_per_m
+            self.c_hat = min(max(self.c_hat - l9 * step * v_mps * v_mps, lo), hi)

@@ -61,6 +61,19 @@ class TrainTables:
         self.d_max = vehicle.max_deceleration_mps2
         self.effective_mass_kg = self.mass_kg * (1.0 + vehicle.rotary_mass_factor)
 
+    @property
+    def has_net_limits(self) -> bool:
+        """True when the envelopes depend on position (net acceleration limits)."""
+        return self.a_max is not None or self.d_max is not None
+
+    def speed_tables(self) -> tuple[list[float], list[float], float, int]:
+        """(traction table, braking table, 1/step, last index) for inlined look-ups."""
+        return self._trac, self._brake, self.inv_step, self._last
+
+    def line_tables(self) -> tuple[list[float], list[float], list[float]]:
+        """(piece starts, static resistance per kg, v^2 coefficient) for inlined look-ups."""
+        return self._starts, self._static_per_kg, self._quad
+
     def _interp(self, table: list[float], v: float) -> float:
         x = (v if v > 0.0 else 0.0) * self.inv_step
         i = int(x)

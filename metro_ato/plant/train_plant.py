@@ -15,6 +15,7 @@ command, or a traction force below the resistance, holds it in place.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -110,6 +111,17 @@ class TrainPlant:
         self._ou = math.exp(-params.dt_s / params.disturbance_correlation_s)
         self._ou_gain = params.disturbance_std_mps2 * math.sqrt(1.0 - self._ou ** 2)
         self._rng = rng
+        # Flattened tables and constants for the step loop.
+        self._trac, self._brake, self._inv_step, self._last = self.true.speed_tables()
+        self._starts, static_per_kg, self._quad = self.true.line_tables()
+        self._static_n = [x * self.true.mass_kg for x in static_per_kg]
+        self._r0, self._r1, self._r2 = (self.true.r0_n, self.true.r1_n_per_mps,
+                                        self.true.r2_n_per_mps2)
+        self._net_limits = self.true.has_net_limits
+        self._inv_m_true = 1.0 / self._m_true
+        self._dt = params.dt_s
+        self._gusty = params.disturbance_std_mps2 > 0.0
+        self._noisy = params.speed_noise_std_mps > 0.0 or params.position_noise_std_m > 0.0
         self.reset()
 
     def reset(self, s0_m: float = 0.0, v0_mps: float = 0.0,
@@ -139,43 +151,82 @@ class TrainPlant:
 
     def step(self, a_cmd_mps2: float) -> TrainState:
         """Apply the commanded acceleration a_t for one step; a non-finite command brakes
-        at full force (fail safe)."""
-        p = self.params
-        dt = p.dt_s
+        at full force (fail safe). Written out in plain floats: it runs every 10 ms."""
         u = a_cmd_mps2
         if not (u == u and -1e9 < u < 1e9):
             u = -1e9
-        ac = self._ac + self._alpha * (self._delay.push(u) - self._ac)
+        # Transport delay T_d (DelayLine.push, inlined).
+        line = self._delay
+        buf, size, i = line._buf, line._size, line._i
+        buf[i] = u
+        j = i - line._n
+        if j < 0:
+            j += size
+        delayed = buf[j]
+        if line._frac:
+            kk = j - 1 if j > 0 else size - 1
+            delayed += line._frac * (buf[kk] - delayed)
+        line._i = i + 1 if i + 1 < size else 0
+        ac = self._ac + self._alpha * (delayed - self._ac)
         self._ac = ac
         s, v = self._s, self._v
         tables = self.true
-        resistance = tables.resistance_n(s, v)
+        # R_b + R_c of the true train (TrainTables.resistance_n, inlined).
+        k = bisect_right(self._starts, s) - 1
+        if k < 0:
+            k = 0
+        resistance = (self._r0 + (self._r1 + (self._r2 + self._quad[k]) * v) * v
+                      + self._static_n[k])
         force = ac * self._m_nominal
+        x = (v if v > 0.0 else 0.0) * self._inv_step
+        i = int(x)
+        if i >= self._last:
+            i = self._last
+        f = x - i
+        if f > 1.0:
+            f = 1.0
         if force >= 0.0:
-            traction = min(force, tables.max_traction_n(s, v, resistance))
+            if self._net_limits:
+                cap = tables.max_traction_n(s, v, resistance)
+            else:
+                tr = self._trac
+                cap = tr[i] + f * (tr[i + 1] - tr[i])
+            traction = force if force < cap else cap
             braking = 0.0
         else:
+            if self._net_limits:
+                cap = tables.max_braking_n(s, v, resistance)
+            else:
+                br = self._brake
+                cap = br[i] + f * (br[i + 1] - br[i])
             traction = 0.0
-            braking = min(-force, tables.max_braking_n(s, v, resistance))
-        a = (traction - braking - resistance) / self._m_true
-        if p.disturbance_std_mps2 > 0.0:
+            braking = -force if -force < cap else cap
+        a = (traction - braking - resistance) * self._inv_m_true
+        if self._gusty:
             self._gust = self._ou * self._gust + self._ou_gain * self._normal()
             a += self._gust
         if v <= 0.0 and a < 0.0:  # held at standstill: nothing pulls it backwards
             a, v = 0.0, 0.0
+        dt = self._dt
         v_end = v + a * dt
         if v_end < 0.0:  # stops inside the step: cut at the standstill
             stop = -v / a
             s += v * stop + 0.5 * a * stop * stop
             v_end = 0.0
         else:
-            s += v * dt + 0.5 * a * dt * dt
+            s += (v + 0.5 * a * dt) * dt
         self._t += dt
         self._s, self._v, self._a = s, v_end, a
         s_meas, v_meas = s, v_end
-        if p.position_noise_std_m > 0.0:
-            s_meas += p.position_noise_std_m * self._normal()
-        if p.speed_noise_std_mps > 0.0:
-            v_meas += p.speed_noise_std_mps * self._normal()
-        self.state = TrainState(self._t, s, v_end, a, traction, braking, ac, s_meas, v_meas)
-        return self.state
+        if self._noisy:
+            p = self.params
+            if p.position_noise_std_m > 0.0:
+                s_meas += p.position_noise_std_m * self._normal()
+            if p.speed_noise_std_mps > 0.0:
+                v_meas += p.speed_noise_std_mps * self._normal()
+        self.state = state = _new_tuple(TrainState, (self._t, s, v_end, a, traction, braking,
+                                                      ac, s_meas, v_meas))
+        return state
+
+
+_new_tuple = tuple.__new__  # TrainState(...) without the slow Python-level constructor

@@ -1,0 +1,145 @@
+"""`track`: run a tracking controller against the delayed train (Sec. 5, 6.4-6.5, Table 9)."""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+
+from metro_ato.cli.common import add_scenario_arguments, load_scenario, non_negative_int, \
+    positive_float, write_json
+from metro_ato.control.closed_loop import run_closed_loop
+from metro_ato.control.reference import coast_reference
+from metro_ato.control.registry import CONTROLLERS, make_controller
+from metro_ato.errors import MetroAtoError
+from metro_ato.plant.train_plant import PlantParams, TrainPlant
+from metro_ato.profile import SpeedProfile
+from metro_ato.safety.limits import compute_safety_limits
+
+HELP = "track a reference profile with a controller against a delayed train (Table 9)"
+
+
+def _non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a finite number >= 0")
+    return value
+
+
+def _percent(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or not -50.0 <= value <= 100.0:
+        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a percentage in "
+                                         "[-50, 100]")
+    return value
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    add_scenario_arguments(parser)
+    ref = parser.add_mutually_exclusive_group(required=True)
+    ref.add_argument("--profile", metavar="PLAN.json",
+                     help="reference profile JSON (arrays t_s, s_m, v_mps, a_mps2, mode)")
+    ref.add_argument("--trip-time", type=positive_float, metavar="T",
+                     help="build a coast-mode reference with running time T s")
+    parser.add_argument("--controller", required=True, choices=list(CONTROLLERS))
+    parser.add_argument("--delay", type=_non_negative_float, default=0.5, metavar="T_d",
+                        help="transport delay of the train [s] (default 0.5)")
+    parser.add_argument("--lag", type=positive_float, default=0.1, metavar="TAU",
+                        help="lag time constant of the train [s] (default 0.1)")
+    parser.add_argument("--mass-error", type=_percent, default=0.0, metavar="PCT",
+                        help="true mass minus nominal, in per cent")
+    parser.add_argument("--resistance-error", type=_percent, default=0.0, metavar="PCT",
+                        help="true Davis resistance minus nominal, in per cent")
+    parser.add_argument("--rotary-mass-error", type=_percent, default=0.0, metavar="PCT")
+    parser.add_argument("--noise", type=_non_negative_float, default=0.0, metavar="STD",
+                        help="speed measurement noise, standard deviation [m/s]")
+    parser.add_argument("--position-noise", type=_non_negative_float, default=0.0,
+                        metavar="STD", help="position measurement noise [m]")
+    parser.add_argument("--disturbance", type=_non_negative_float, default=0.0, metavar="STD",
+                        help="random gust acceleration, standard deviation [m/s^2]")
+    parser.add_argument("--seed", type=non_negative_int, default=0, metavar="S")
+    parser.add_argument("--dt", type=positive_float, default=0.01, metavar="S",
+                        help="control and plant step [s] (default 0.01)")
+    parser.add_argument("--json", required=True, metavar="OUT", help="write KPIs and series")
+    parser.add_argument("--plot", metavar="OUT.png", help="draw the run like Figs. 19-22")
+
+
+def load_profile(path: str) -> SpeedProfile:
+    """A planner's JSON: the profile arrays at the top level or under "profile"."""
+    try:
+        data = json.loads(Path(path).read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise MetroAtoError(f"cannot read {path}: {exc.strerror or exc}") from None
+    except json.JSONDecodeError as exc:
+        raise MetroAtoError(f"{path} is not valid JSON: {exc}") from None
+    if isinstance(data, dict) and isinstance(data.get("profile"), dict):
+        data = data["profile"]
+    if not isinstance(data, dict):
+        raise MetroAtoError(f"{path}: expected an object with arrays t_s, s_m, v_mps, a_mps2, "
+                            "mode")
+    try:
+        return SpeedProfile.from_arrays(data, source=path)
+    except MetroAtoError as exc:
+        raise MetroAtoError(f"{path}: {exc}") from None
+
+
+def run(args: argparse.Namespace) -> int:
+    vehicle, line = load_scenario(args)
+    limits = compute_safety_limits(vehicle, line)
+    if args.profile:
+        profile = load_profile(args.profile)
+        if abs(profile.s_m[-1] - line.length_m) > 1.0:
+            raise MetroAtoError(f"{args.profile}: the profile ends at {profile.s_m[-1]:.2f} m, "
+                                f"not at the stop of {line.name} ({line.length_m:.2f} m)")
+    else:
+        profile = coast_reference(vehicle, line, args.trip_time, limit=limits.safety)
+    params = PlantParams(delay_s=args.delay, lag_s=args.lag, dt_s=args.dt,
+                         mass_error_pct=args.mass_error,
+                         resistance_error_pct=args.resistance_error,
+                         rotary_mass_error_pct=args.rotary_mass_error,
+                         speed_noise_std_mps=args.noise,
+                         position_noise_std_m=args.position_noise,
+                         disturbance_std_mps2=args.disturbance)
+    plant = TrainPlant(vehicle, line, params, np.random.default_rng(args.seed))
+    controller = make_controller(args.controller, args.delay, args.lag, args.dt,
+                                 envelope=plant.nominal_tables)
+    result = run_closed_loop(profile, controller, plant, limit=limits.safety)
+    summary = result.summary()
+    print(f"controller  {result.controller} on {line.name}, T_d {args.delay:g} s, "
+          f"tau {args.lag:g} s")
+    print(f"reference   {profile.meta.get('method', 'profile')}, "
+          f"{profile.running_time_s:.2f} s, {result.reference_energy_kJ:.0f} kJ")
+    print(f"arrival     {summary['arrival_time_error_s']:+.2f} s (T_D - T_R), "
+          f"stop error {summary['stop_error_m']:+.3f} m, "
+          f"{'stopped' if result.stopped else 'NOT stopped'}")
+    print(f"energy      {summary['energy_kJ']:.0f} kJ ({summary['energy_excess_pct']:+.2f} % "
+          "vs reference)")
+    print(f"speed error {summary['avg_speed_error_mps']:.4f} m/s average, "
+          f"{summary['max_speed_error_mps']:.3f} m/s max")
+    print(f"jerk        {summary['avg_jerk_mps3']:.4f} m/s^3 average, "
+          f"{summary['p95_jerk_mps3']:.3f} m/s^3 p95; safety margin "
+          f"{summary['min_safety_margin_mps']:.2f} m/s")
+    write_json(args.json, dict(summary, line=line.name, train=vehicle.name,
+                               delay_s=args.delay, lag_s=args.lag, dt_s=args.dt,
+                               mass_error_pct=args.mass_error,
+                               resistance_error_pct=args.resistance_error,
+                               noise_std_mps=args.noise, seed=args.seed,
+                               reference=dict(profile.meta),
+                               t_s=result.t_s, s_m=result.s_m, v_mps=result.v_mps,
+                               v_ref_mps=result.v_ref_mps, s_ref_m=result.s_ref_m,
+                               a_mps2=result.a_mps2, a_cmd_mps2=result.a_cmd_mps2))
+    print(f"wrote       {args.json}")
+    if args.plot:
+        from metro_ato.viz.track_plot import plot_tracking
+        plot_tracking([result], args.plot, title=f"{result.controller}, T_d {args.delay:g} s, "
+                      f"tau {args.lag:g} s")
+        print(f"wrote       {args.plot}")
+    return 0 if result.stopped else 1

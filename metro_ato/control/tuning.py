@@ -1,0 +1,117 @@
+"""The tuning procedure every controller goes through (docs/CONTROL.md).
+
+Random search (log-uniform where a gain spans decades) over a controller's gains, each
+candidate scored on *tuning* scenarios that differ from the evaluation ones of Tables 8-9
+(another trip time, other delay pairs), so no controller is fitted to the benchmark. The
+score is the mean over scenarios of the five indices of Table 9, each divided by its target:
+
+    score = |T_err|/0.5 s + E_excess/1 % + jerk/0.04 m/s^3 + e_v/0.05 m/s + |stop|/0.1 m
+
+plus 100 for a trip that does not end at standstill. The same budget, seed and scenarios
+are used for all four controllers. The result becomes the registry's defaults
+(`metro_ato.control.registry.TUNED`); `scripts/bench_tracking.py --tune` reruns it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from metro_ato.control.closed_loop import TrackingResult, run_closed_loop
+from metro_ato.control.registry import make_controller
+from metro_ato.model.line import Line
+from metro_ato.model.vehicle import Vehicle
+from metro_ato.plant.train_plant import PlantParams, TrainPlant
+from metro_ato.profile import SpeedProfile
+
+TUNING_PAIRS = ((0.6, 0.15), (1.1, 0.35))   # (T_d, tau), none of Table 8's
+TUNING_TRIP_TIME_S = 160.0                 # evaluation: 153 s
+
+# name -> {parameter: (low, high, "log" | "lin" | list of choices)}
+SEARCH_SPACES: dict[str, dict[str, tuple]] = {
+    "pid": {"kp_per_s": (0.1, 4.0, "log"), "ki_per_s2": (0.002, 1.0, "log"),
+            "kd": (0.0, 1.0, "lin"), "kx_per_s2": (0.005, 1.0, "log"),
+            "preview_factor": (0.0, 1.5, "lin")},
+    "stsmc": {"beta_per_s": (0.05, 2.0, "log"), "switching_gain_mps2": (0.05, 1.0, "log"),
+              "boundary_layer": (0.02, 1.0, "log"), "pq": ((7, 5), (5, 3), (9, 7), (11, 7)),
+              "power_band_mps": (0.005, 0.2, "log")},
+}
+SEARCH_SPACES["atsmc"] = dict(SEARCH_SPACES["stsmc"], a_rate=(0.002, 0.5, "log"))
+SEARCH_SPACES["atsmc-dob"] = dict(SEARCH_SPACES["atsmc"], dob_filter_s=(0.1, 1.5, "log"))
+
+
+def score(result: TrackingResult) -> float:
+    """Sum of the Table 9 indices over their targets (lower is better)."""
+    k = result.kpis
+    value = (abs(k.arrival_time_error_s) / 0.5 + max(result.energy_excess_pct, 0.0) / 1.0
+             + k.avg_jerk_mps3 / 0.04 + k.avg_speed_error_mps / 0.05
+             + abs(k.stop_error_m) / 0.1)
+    return value + (0.0 if result.stopped else 100.0)
+
+
+def to_overrides(name: str, sample: dict[str, Any], delay_s: float,
+                 lag_s: float) -> dict[str, Any]:
+    """Search-space sample -> make_controller keyword overrides."""
+    out = dict(sample)
+    if "pq" in out:
+        out["p"], out["q"] = out.pop("pq")
+    if "a_rate" in out:
+        out["adaptation_rates"] = (out.pop("a_rate"), 0.0, 0.0)
+    if "dob_filter_s" in out:
+        out["dob_filter_s"] = out.pop("dob_filter_s")
+    if "preview_factor" in out:
+        out["feedforward_preview_s"] = out.pop("preview_factor") * (delay_s + lag_s)
+    return out
+
+
+def _draw(space: dict[str, tuple], rng: np.random.Generator) -> dict[str, Any]:
+    sample: dict[str, Any] = {}
+    for key, spec in space.items():
+        if isinstance(spec[0], tuple):
+            sample[key] = spec[int(rng.integers(len(spec)))]
+        elif spec[2] == "log":
+            sample[key] = float(math.exp(rng.uniform(math.log(spec[0]), math.log(spec[1]))))
+        else:
+            sample[key] = float(rng.uniform(spec[0], spec[1]))
+    return sample
+
+
+@dataclass(frozen=True)
+class TuningResult:
+    name: str
+    best: dict[str, Any]
+    best_score: float
+    evaluations: int
+
+
+def evaluate(name: str, sample: dict[str, Any], vehicle: Vehicle, line: Line,
+             profile: SpeedProfile, pairs: Sequence[tuple[float, float]]) -> float:
+    scores = []
+    for delay_s, lag_s in pairs:
+        plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay_s, lag_s=lag_s))
+        ctrl = make_controller(name, delay_s, lag_s, envelope=plant.nominal_tables,
+                               **to_overrides(name, sample, delay_s, lag_s))
+        scores.append(score(run_closed_loop(profile, ctrl, plant)))
+    return float(np.mean(scores))
+
+
+def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
+         rng: np.random.Generator, budget: int = 120,
+         pairs: Sequence[tuple[float, float]] = TUNING_PAIRS,
+         progress: Callable[[int, float], None] | None = None) -> TuningResult:
+    """Random search of `budget` candidates (the current defaults are candidate 0)."""
+    space = SEARCH_SPACES[name]
+    best, best_score = {}, evaluate(name, {}, vehicle, line, profile, pairs)
+    for i in range(budget):
+        sample = _draw(space, rng)
+        try:
+            value = evaluate(name, sample, vehicle, line, profile, pairs)
+        except ValueError:  # an invalid combination (rejected by the parameter checks)
+            continue
+        if value < best_score:
+            best, best_score = sample, value
+        if progress is not None:
+            progress(i, best_score)
+    return TuningResult(name, best, best_score, budget + 1)

@@ -5,7 +5,8 @@
 # Every Float64MultiArray is a table: layout.dim[0] = rows (label "rows", size n,
 # stride n*k), layout.dim[1] = columns (label = the field names joined by ",", size k,
 # stride k), data_offset 0, data row-major. `fields` below lists the columns, with units in the
-# names. String payloads are YAML (documents) or JSON (status, events).
+# names. String payloads are YAML (documents) or JSON (status, events). `subscribers` are the
+# nodes that subscribe in the default graph (/clock: every node on sim time but the plant).
 version: 1
 qos:
   latched: {reliability: reliable, durability: transient_local, history: keep_last, depth: 1}
@@ -16,61 +17,73 @@ topics:
     type: std_msgs/msg/String
     qos: latched
     publisher: line_data_server
+    subscribers: [profile_planner, tracking_controller, train_plant, recorder]
     payload: "YAML line document (format metro_ato.line/1, SI units) of the interval"
   line/vehicle:
     type: std_msgs/msg/String
     qos: latched
     publisher: line_data_server
+    subscribers: [profile_planner, tracking_controller, train_plant, recorder]
     payload: "YAML train document (format metro_ato.train/1, SI units)"
   line/safety_limit:
     type: std_msgs/msg/Float64MultiArray
     qos: latched
     publisher: line_data_server
+    subscribers: [recorder]
     fields: [s_m, fixed_mps, ebi_mps, safety_mps]
   plan/request:
     type: std_msgs/msg/Float64
     qos: stream
     publisher: external
+    subscribers: [profile_planner, recorder]
     payload: "requested trip time [s]; replaces the planner's trip_time_s parameter"
   plan/progress:
     type: std_msgs/msg/Float64MultiArray
     qos: stream
     publisher: profile_planner
+    subscribers: [recorder]
     fields: [iteration, evaluations, best_fitness, wall_time_s]
   plan/status:
     type: std_msgs/msg/String
     qos: latched
     publisher: profile_planner
+    subscribers: [launcher, recorder]
     payload: 'JSON {"state": waiting|planning|ready|failed, "message", "method", "trip_time_s", ...}'
   plan/profile:
     type: std_msgs/msg/Float64MultiArray
     qos: latched
     publisher: profile_planner
+    subscribers: [tracking_controller, train_plant, recorder]
     fields: [t_s, s_m, v_mps, a_mps2, mode]
   train/depart:
     type: std_msgs/msg/Empty
     qos: latched
     publisher: launcher
+    subscribers: [train_plant, recorder]
     payload: "the train may leave the platform once it has a profile"
   train/state:
     type: std_msgs/msg/Float64MultiArray
     qos: stream
     publisher: train_plant
+    subscribers: [tracking_controller, recorder]
     fields: [step, t_s, s_m, v_mps, a_mps2, traction_n, braking_n, actuator_mps2, s_measured_m,
              v_measured_mps, emergency]
   train/command:
     type: std_msgs/msg/Float64MultiArray
     qos: stream
     publisher: tracking_controller
+    subscribers: [train_plant, recorder]
     fields: [step, t_s, a_cmd_mps2, s_ref_m, v_ref_mps, status]
     payload: "status: 0 ok, 1 saturated, 2 invalid input (safe brake), 3 holding at the platform"
   train/status:
     type: std_msgs/msg/String
     qos: latched
     publisher: train_plant
+    subscribers: [launcher, recorder]
     payload: 'JSON {"state": waiting|running|arrived|stopped, "t_s", "s_m", "message"}'
   /clock:
     type: rosgraph_msgs/msg/Clock
     qos: clock
     publisher: train_plant
+    subscribers: [recorder, line_data_server, profile_planner, tracking_controller, launcher]
     payload: "simulated time, one message per plant step"

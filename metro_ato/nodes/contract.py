@@ -34,6 +34,7 @@ class TopicSpec:
     qos_name: str
     qos: QosSpec
     publisher: str
+    subscribers: tuple[str, ...] = ()
     fields: tuple[str, ...] = ()
 
 
@@ -49,6 +50,7 @@ def load_contract() -> dict[str, TopicSpec]:
                                 "one of " + ", ".join(qos))
         topics[name] = TopicSpec(name=name, type_name=spec["type"], qos_name=spec["qos"],
                                  qos=qos[spec["qos"]], publisher=spec["publisher"],
+                                 subscribers=tuple(spec.get("subscribers", ())),
                                  fields=tuple(spec.get("fields", ())))
     return topics
 

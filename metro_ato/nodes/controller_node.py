@@ -23,7 +23,7 @@ from metro_ato.control.base import (
 from metro_ato.control.registry import CONTROLLERS, make_controller
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
-from metro_ato.nodes.messages import MessageError, record, table_from_msg, table_msg
+from metro_ato.nodes.messages import MessageError, RowCodec
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.tables import TrainTables
@@ -51,6 +51,12 @@ class TrackingControllerNode(Node):
         self.lag_s = float(self.get_parameter("lag_s").value)
         make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s)  # fail fast on bad input
         self._command_pub = publisher(self, "train/command")
+        # Measurements may be NaN (a failed sensor): the controller brakes and reports it.
+        self._state_codec = RowCodec("train/state",
+                                     allow_non_finite=("s_measured_m", "v_measured_mps"))
+        self._command_codec = RowCodec("train/command")
+        fields = self._state_codec.fields
+        self._s_index, self._v_index = fields.index("s_measured_m"), fields.index("v_measured_mps")
         self.controller = None
         self.reference: ReferenceTable | None = None
         self._tables: TrainTables | None = None
@@ -79,19 +85,17 @@ class TrackingControllerNode(Node):
         if self.controller is None:
             return
         try:
-            state = record("train/state", table_from_msg(
-                "train/state", msg, allow_non_finite=("s_measured_m", "v_measured_mps"))[0])
+            row = self._state_codec.decode(msg)
         except MessageError as exc:
             self.rejected += 1
             self.get_logger().error(f"ignored: {exc}")
             return
-        t = state["t_s"]
-        command = self.controller.step(t, state["s_measured_m"], state["v_measured_mps"],
-                                       self.reference)
+        step, t = row[0], row[1]
+        command = self.controller.step(t, row[self._s_index], row[self._v_index], self.reference)
         s_ref, v_ref, _ = self.reference.at(t)
         a_cmd = command.a_cmd_mps2 if math.isfinite(command.a_cmd_mps2) else -1e9
-        self._command_pub.publish(table_msg("train/command", [
-            state["step"], t, a_cmd, s_ref, v_ref, STATUS_CODES.get(command.status, 2)]))
+        self._command_pub.publish(self._command_codec.encode((
+            step, t, a_cmd, s_ref, v_ref, STATUS_CODES.get(command.status, 2))))
         self.answered += 1
 
 

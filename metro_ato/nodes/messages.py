@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import math
+from array import array
 from typing import Any, Sequence
 
 import numpy as np
@@ -58,6 +59,46 @@ def table_from_msg(topic_name: str, msg: Float64MultiArray, *,
         bad = [fields[i] for i in check if not np.all(np.isfinite(data[:, i]))]
         raise MessageError(f"{topic_name}: non-finite values in {', '.join(bad)} are not allowed")
     return data
+
+
+class RowCodec:
+    """Fast one-row tables for the 100 Hz topics (state, command): a prebuilt layout, plain
+    floats, the same checks as `table_from_msg`."""
+
+    def __init__(self, topic_name: str, allow_non_finite: Sequence[str] = ()) -> None:
+        self.topic_name = topic_name
+        self.fields = topic(topic_name).fields
+        self._label = ",".join(self.fields)
+        self._k = len(self.fields)
+        self._check = [i for i, f in enumerate(self.fields) if f not in allow_non_finite]
+        self._dims = [MultiArrayDimension(label="rows", size=1, stride=self._k),
+                      MultiArrayDimension(label=self._label, size=self._k, stride=self._k)]
+
+    def encode(self, values: Sequence[float]) -> Float64MultiArray:
+        if len(values) != self._k:
+            raise MessageError(f"{self.topic_name}: {len(values)} values, the contract has "
+                               f"{self._k} ({self._label})")
+        msg = Float64MultiArray()
+        msg.layout.dim = self._dims
+        msg.data = array("d", values)
+        return msg
+
+    def decode(self, msg: Float64MultiArray) -> list[float]:
+        dims = msg.layout.dim
+        data = msg.data
+        if (len(dims) != 2 or dims[1].label != self._label or dims[0].size != 1
+                or dims[1].size != self._k or len(data) != self._k or msg.layout.data_offset):
+            if len(dims) == 2 and dims[0].size > 1:
+                raise MessageError(f"{self.topic_name}: {dims[0].size} rows are not allowed: "
+                                   "expected one")
+            return table_from_msg(self.topic_name, msg)[0].tolist()  # its precise message
+        row = data.tolist()
+        for i in self._check:
+            x = row[i]
+            if x - x != 0.0:  # NaN or infinite
+                raise MessageError(f"{self.topic_name}: {self.fields[i]} = {x} is not allowed: "
+                                   "expected a finite number")
+        return row
 
 
 def record(topic_name: str, row: np.ndarray) -> dict[str, float]:

@@ -22,7 +22,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
-from metro_ato.nodes.messages import MessageError, json_msg, table_from_msg, table_msg
+from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
@@ -65,6 +65,8 @@ class TrainPlantNode(Node):
         self._dwell_steps = max(1, int(round(self.get_parameter("dwell_s").value
                                              / self.params.dt_s)))
         self._state_pub = publisher(self, "train/state")
+        self._state_codec = RowCodec("train/state")
+        self._command_codec = RowCodec("train/command")
         self._status_pub = publisher(self, "train/status")
         self._clock_pub = publisher(self, "/clock")
         self.plant: TrainPlant | None = None
@@ -132,7 +134,7 @@ class TrainPlantNode(Node):
         if not self.departed or self.finished:
             return
         try:
-            row = table_from_msg("train/command", msg)[0]
+            row = self._command_codec.decode(msg)
         except MessageError as exc:
             self.rejected += 1
             self.get_logger().error(f"ignored: {exc}")
@@ -182,9 +184,9 @@ class TrainPlantNode(Node):
         clock = ClockMsg()
         clock.clock.sec, clock.clock.nanosec = divmod(sim_ns, 1_000_000_000)
         self._clock_pub.publish(clock)
-        self._state_pub.publish(table_msg("train/state", [
+        self._state_pub.publish(self._state_codec.encode((
             self.k, t, st.s_m, st.v_mps, st.a_mps2, st.traction_n, st.braking_n,
-            st.actuator_mps2, st.s_measured_m, st.v_measured_mps, 0.0]))
+            st.actuator_mps2, st.s_measured_m, st.v_measured_mps, 0.0)))
 
     def _finish(self, outcome: str, message: str) -> None:
         self.finished = True

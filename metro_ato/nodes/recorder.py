@@ -38,13 +38,13 @@ class Recorder(Node):
                                         chunk_size_bytes=self.get_parameter(
                                             "chunk_size_bytes").value)
         self.received: dict[str, int] = {}
-        self._subscriptions = []
+        self._raw_subs = []
         for spec in load_contract().values():
             name = self.resolve_topic_name(spec.name)
             self.writer.add_topic(name, spec.type_name, spec.qos)
             self.received[name] = 0
             depth = 1 if spec.qos.durability == "transient_local" else RECORD_DEPTH
-            self._subscriptions.append(self.create_subscription(
+            self._raw_subs.append(self.create_subscription(
                 message_class(spec.type_name), name, self._callback(name),
                 qos_profile(spec.qos, depth=max(depth, spec.qos.depth)), raw=True))
 

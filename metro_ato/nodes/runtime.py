@@ -15,6 +15,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.task import Future
 
 from metro_ato.errors import MetroAtoError
 
@@ -31,15 +32,23 @@ def make_executor(kind: str, context: Context):
 
 
 def spin_until(executor, done: Callable[[], bool], timeout_s: float | None,
-               context: Context, step_s: float = 0.05) -> bool:
-    """Spin until `done()` (True), the timeout or the context's end (False)."""
+               context: Context, step_s: float = 0.05, future: Future | None = None) -> bool:
+    """Spin until `done()` (True), the timeout or the context's end (False).
+
+    With a `future` that is completed when `done()` turns true, the executor spins in C++
+    until then (`spin_until_future_complete`), returning to Python every `step_s` only: the
+    per-event Python overhead of a `spin_once` loop was a third of a lockstep step here.
+    """
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     while context.ok() and not done():
         if deadline is not None and time.monotonic() > deadline:
             return False
         try:
-            executor.spin_once(timeout_sec=step_s)
-        except (ExternalShutdownException, KeyboardInterrupt):
+            if future is not None:
+                executor.spin_until_future_complete(future, timeout_sec=step_s)
+            else:
+                executor.spin_once(timeout_sec=step_s)
+        except ExternalShutdownException:
             return done()
     return done()
 

@@ -1,0 +1,211 @@
+"""The node graph in one process: build, wait until matched, depart, run, close.
+
+`Scenario` holds every option of a run; `node_parameters` turns it into each node's ROS
+parameters (the same for one process and for `--processes`). `GraphRun` owns the nodes and the
+executor of one process; `Launcher` is the small node that sends `train/depart` and watches
+`plan/status` and `train/status`.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+from typing import Any
+
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.task import Future
+from std_msgs.msg import Empty
+
+from metro_ato.errors import MetroAtoError
+from metro_ato.nodes.contract import load_contract
+from metro_ato.nodes.messages import MessageError, json_from_msg
+from metro_ato.nodes.qos import publisher, subscription
+from metro_ato.nodes.runtime import make_executor, spin_until
+
+NODE_MODULES = {
+    "recorder": ("metro_ato.nodes.recorder", "Recorder"),
+    "line_data_server": ("metro_ato.nodes.line_server", "LineDataServer"),
+    "profile_planner": ("metro_ato.nodes.planner_node", "ProfilePlanner"),
+    "tracking_controller": ("metro_ato.nodes.controller_node", "TrackingControllerNode"),
+    "train_plant": ("metro_ato.nodes.plant_node", "TrainPlantNode"),
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    line_file: str = ""
+    train_file: str = ""
+    from_stop: int = 0
+    to_stop: int = -1
+    regenerative_braking: bool = True
+    trip_time_s: float = 147.0
+    method: str = "rr-abc"
+    budget: int = 0
+    speed_limit: str = "safety"
+    controller: str = "atsmc-dob"
+    delay_s: float = 0.8
+    lag_s: float = 0.2
+    dt_s: float = 0.01
+    mass_error_pct: float = 0.0
+    resistance_error_pct: float = 0.0
+    speed_noise_std_mps: float = 0.0
+    seed: int = 1
+    rate: float = 0.0
+    namespace: str = ""
+
+    def as_dict(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, dict[str, Any]]:
+    """Each node's ROS parameters for `scenario` (the plant is the clock: no sim time)."""
+    sim = {"use_sim_time": True}
+    params = {
+        "line_data_server": {**sim, "line_file": scenario.line_file,
+                             "train_file": scenario.train_file,
+                             "from_stop": scenario.from_stop, "to_stop": scenario.to_stop,
+                             "regenerative_braking": scenario.regenerative_braking},
+        "profile_planner": {**sim, "method": scenario.method,
+                            "trip_time_s": float(scenario.trip_time_s), "seed": scenario.seed,
+                            "budget": scenario.budget, "speed_limit": scenario.speed_limit},
+        "tracking_controller": {**sim, "controller": scenario.controller,
+                                "dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
+                                "lag_s": scenario.lag_s},
+        "train_plant": {"dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
+                        "lag_s": scenario.lag_s, "mass_error_pct": scenario.mass_error_pct,
+                        "resistance_error_pct": scenario.resistance_error_pct,
+                        "speed_noise_std_mps": scenario.speed_noise_std_mps,
+                        "seed": scenario.seed, "rate": float(scenario.rate)},
+    }
+    if output_mcap is not None:
+        params["recorder"] = {**sim, "output": output_mcap}
+    return params
+
+
+class Launcher(Node):
+    """Sends the departure and keeps the last plan and train status."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__("launcher", **kwargs)
+        self.plan_status: dict[str, Any] = {}
+        self.train_status: dict[str, Any] = {}
+        self.finished = Future()  # done when the trip ends or planning fails
+        self._depart_pub = publisher(self, "train/depart")
+        self._subs = [subscription(self, "plan/status", self._on_plan),
+                      subscription(self, "train/status", self._on_train)]
+
+    def _on_plan(self, msg) -> None:
+        try:
+            self.plan_status = json_from_msg("plan/status", msg)
+        except MessageError as exc:
+            self.get_logger().error(str(exc))
+            return
+        if self.plan_status.get("state") == "failed" and not self.finished.done():
+            self.finished.set_result("plan-failed")
+
+    def _on_train(self, msg) -> None:
+        try:
+            self.train_status = json_from_msg("train/status", msg)
+        except MessageError as exc:
+            self.get_logger().error(str(exc))
+            return
+        state = self.train_status.get("state")
+        if state in ("arrived", "overrun") and not self.finished.done():
+            self.finished.set_result(state)
+
+    def depart(self) -> None:
+        self._depart_pub.publish(Empty())
+
+    def unmatched(self, expected_nodes: set[str]) -> list[str]:
+        """Contract links not yet matched, as 'topic: what is missing' (empty: all matched)."""
+        missing = []
+        for spec in load_contract().values():
+            name = self.resolve_topic_name(spec.name)
+            wanted_pub = spec.publisher in expected_nodes
+            subs = [s for s in spec.subscribers if s in expected_nodes or s == "launcher"]
+            if wanted_pub and self.count_publishers(name) < 1:
+                missing.append(f"{name}: no publisher")
+            if self.count_subscribers(name) < len(subs):
+                missing.append(f"{name}: {self.count_subscribers(name)} of {len(subs)} "
+                               "subscribers")
+        return missing
+
+
+def build_node(name: str, context: Context, parameters: dict[str, Any], namespace: str):
+    module_name, class_name = NODE_MODULES[name]
+    from importlib import import_module
+    cls = getattr(import_module(module_name), class_name)
+    overrides = [Parameter(k, value=v) for k, v in parameters.items()]
+    return cls(context=context, namespace=namespace or "/", parameter_overrides=overrides)
+
+
+class GraphRun:
+    """Every node of a scenario in one process, on one executor."""
+
+    def __init__(self, scenario: Scenario, context: Context, output_mcap: str | None,
+                 executor_kind: str = "events", nodes: tuple[str, ...] | None = None) -> None:
+        self.scenario, self.context = scenario, context
+        self.executor = make_executor(executor_kind, context)
+        self.nodes: dict[str, Node] = {}
+        params = node_parameters(scenario, output_mcap)
+        wanted = nodes or tuple(NODE_MODULES)
+        try:
+            for name in NODE_MODULES:  # the recorder first: it must not miss anything
+                if name in wanted and name in params:
+                    self.nodes[name] = build_node(name, context, params[name],
+                                                  scenario.namespace)
+            self.launcher = Launcher(context=context, namespace=scenario.namespace or "/",
+                                     parameter_overrides=[Parameter("use_sim_time", value=True)])
+        except BaseException:
+            self.close()
+            raise
+        for node in [*self.nodes.values(), self.launcher]:
+            self.executor.add_node(node)
+
+    def spin_until(self, done, timeout_s: float | None, future=None, step_s=0.05) -> bool:
+        return spin_until(self.executor, done, timeout_s, self.context, step_s, future)
+
+    def wait_until_matched(self, timeout_s: float = 20.0) -> list[str]:
+        expected = set(self.nodes)
+        self.spin_until(lambda: not self.launcher.unmatched(expected), timeout_s)
+        return self.launcher.unmatched(expected)
+
+    def run_trip(self, plan_timeout_s: float = 300.0, trip_timeout_s: float = 3600.0,
+                 progress=None) -> str:
+        """Depart, then spin until the train arrives, the plan fails or a timeout."""
+        missing = self.wait_until_matched()
+        if missing:
+            raise MetroAtoError("the graph did not connect: " + "; ".join(missing))
+        self.launcher.depart()
+        deadline = time.monotonic() + plan_timeout_s
+        last_report = 0.0
+
+        def done() -> bool:
+            nonlocal last_report
+            plan_state = self.launcher.plan_status.get("state")
+            train_state = self.launcher.train_status.get("state")
+            if progress is not None and time.monotonic() - last_report > 1.0:
+                last_report = time.monotonic()
+                progress(self.launcher.plan_status, self.launcher.train_status)
+            if plan_state == "failed" or train_state in ("arrived", "overrun"):
+                return True
+            return train_state != "running" and time.monotonic() > deadline
+
+        self.spin_until(done, plan_timeout_s + trip_timeout_s, future=self.launcher.finished,
+                        step_s=0.25)
+        if self.launcher.plan_status.get("state") == "failed":
+            return "plan-failed"
+        return self.launcher.train_status.get("state") or "timeout"
+
+    def close(self) -> None:
+        """Finish the recording first, then destroy every node."""
+        recorder = self.nodes.get("recorder")
+        if recorder is not None:
+            recorder.close()
+        if hasattr(self, "executor"):
+            self.executor.shutdown()
+        for node in list(self.nodes.values()) + [getattr(self, "launcher", None)]:
+            if node is not None:
+                node.destroy_node()
+        self.nodes.clear()

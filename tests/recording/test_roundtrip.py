@@ -248,3 +248,57 @@ def test_raw_reading_without_decoding(recording):
     decoded = list(read_recording(path, topics=["/train/state"]))
     assert len(raw) == STEPS and all(m.msg is None for m in raw)
     assert [m.data for m in raw] == [m.data for m in decoded]
+
+
+def test_writer_rejects_bad_input_with_clear_errors(tmp_path):
+    path = tmp_path / "run.mcap"
+    clock_bytes = serialized("/clock", 1)[1]
+    with Rosbag2McapWriter(path) as writer:
+        writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+        cases = [
+            (lambda: writer.write("/clok", clock_bytes, 1), r"'/clok' is not registered.*/clock"),
+            (lambda: writer.write("/clock", b"\x01\x02", 1), r"2 bytes starting 0102.*CDR"),
+            (lambda: writer.write("/clock", b"{\"sec\": 1}", 1), r"starting 7b22.*CDR"),
+            (lambda: writer.write("/clock", clock_bytes, -1), r"log_time_ns = -1"),
+            (lambda: writer.write("/clock", clock_bytes, 1.5), r"log_time_ns = 1.5"),
+            (lambda: writer.write("/clock", clock_bytes, 1, 2**64), r"publish_time_ns = 1844"),
+            (lambda: writer.write("/clock", clock_bytes, 1, sequence=-3), r"sequence = -3"),
+            (lambda: writer.add_topic("clock", "rosgraph_msgs/msg/Clock"), r"absolute ROS name"),
+            (lambda: writer.add_topic("/clock", "std_msgs/msg/String"),
+             r"already recorded as rosgraph_msgs/msg/Clock"),
+            (lambda: writer.add_topic("/x", "std_msgs/msg/Strin"), r"did you mean"),
+        ]
+        for action, message in cases:
+            with pytest.raises(MetroAtoError, match=message):
+                action()
+        writer.write("/clock", bytearray(clock_bytes), 3)        # bytes-like data is fine
+        assert writer.add_topic("/clock", "rosgraph_msgs/Clock").channel_id == 1
+    assert summarize_recording(path).counts == {"/clock": 1}     # nothing bad was written
+    with pytest.raises(MetroAtoError, match="already exists"):
+        Rosbag2McapWriter(path)
+    with pytest.raises(MetroAtoError, match="does not exist"):
+        Rosbag2McapWriter(tmp_path / "missing" / "run.mcap")
+    for options, field in (({"chunk_size_bytes": 10}, "chunk_size_bytes"),
+                           ({"compression": "gzip"}, "compression"),
+                           ({"max_chunk_age_s": 0}, "max_chunk_age_s")):
+        with pytest.raises(MetroAtoError, match=f"Rosbag2McapWriter.{field}"):
+            Rosbag2McapWriter(tmp_path / "other.mcap", **options)
+
+
+def test_age_trigger_closes_chunks_of_a_slow_stream(tmp_path):
+    now = {"t": 0.0}
+    writer = Rosbag2McapWriter(tmp_path / "slow.mcap", clock=lambda: now["t"])
+    writer.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    for step in range(12):                     # one message every 0.3 s: far below 48 KiB
+        writer.write("/clock", serialized("/clock", step)[1], step)
+        now["t"] += 0.3
+    # a chunk closes at the first write >= 1 s after its first message: messages 1-5 (0-1.2 s)
+    # and 6-10 (1.5-2.7 s); 11 and 12 wait in the open chunk
+    assert writer.chunk_count == 2 and writer.durable_message_count == 10
+    assert not writer.flush_if_due()           # the open chunk is only 0.6 s old
+    now["t"] += 5.0
+    assert writer.flush_if_due() and writer.durable_message_count == 12
+    assert not writer.flush_if_due()
+    writer.close()
+    assert not writer.flush_if_due()
+

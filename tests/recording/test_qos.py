@@ -116,3 +116,33 @@ def test_replay_falls_back_to_defaults_on_mixed_or_unknown_offers():
     assert replay_qos([]) == QosSpec("reliable", "volatile", 10, "keep_last")
     unknown = QosSpec("best_effort", "volatile", 0, "unknown")
     assert replay_qos([unknown]) == QosSpec("best_effort", "volatile", 10, "keep_last")
+
+
+def test_same_data_as_the_independent_rosbags_writer(tmp_path):
+    """rosbags' own rosbag2 MCAP writer (version 9) serializes the same QoS to the same YAML
+    data (its key order differs: it sorts keys; rosbag2 and we keep the rmw field order)."""
+    from mcap.reader import make_reader
+    from rosbags.interfaces import (Qos, QosDurability, QosHistory, QosLiveliness,
+                                    QosReliability, QosTime)
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    infinite = QosTime(9223372036, 854775807)
+    profiles = {"/latched": LATCHED, "/stream": QosSpec("best_effort", "volatile", 5)}
+    with Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        for topic, spec in profiles.items():
+            qos = Qos(QosHistory[spec.history.upper()], spec.depth,
+                      QosReliability[spec.reliability.upper()],
+                      QosDurability[spec.durability.upper()], infinite, infinite,
+                      QosLiveliness.AUTOMATIC, infinite, False)
+            writer.add_connection(topic, "std_msgs/msg/String",
+                                  typestore=get_typestore(Stores.ROS2_JAZZY),
+                                  offered_qos_profiles=[qos])
+    (path,) = (tmp_path / "bag").glob("*.mcap")
+    with open(path, "rb") as stream:
+        channels = make_reader(stream).get_summary().channels.values()
+    for channel in channels:
+        theirs = channel.metadata["offered_qos_profiles"]
+        ours = format_offered_qos([profiles[channel.topic]])
+        assert yaml.safe_load(theirs) == yaml.safe_load(ours)
+        assert parse_offered_qos(theirs) == (profiles[channel.topic],)

@@ -118,6 +118,28 @@ def chunk_record_bytes_per_msg(stream: list[list[tuple[str, bytes]]]) -> float:
     return float(np.mean(sizes))
 
 
+def memory_growth(path: Path, small: int, large: int) -> dict:
+    """Python memory the writer holds after `small` and after `large` messages (tracemalloc):
+    what a long run (issue 6: 1-hour shuttle service) accumulates per message."""
+    import tracemalloc
+    payloads = step_messages(7)
+    tracemalloc.start()
+    writer = open_writer(path)
+    held = {}
+    for index in range(large):
+        topic, data = payloads[index % 3]
+        writer.write(topic, data, index * 3_333_333)
+        if index + 1 in (small, large):
+            held[index + 1] = tracemalloc.get_traced_memory()[0]
+    chunks = writer.chunk_count
+    writer.close()
+    tracemalloc.stop()
+    growth = (held[large] - held[small]) / (large - small)
+    return {"small": small, "large": large, "held_small_kib": held[small] / 1024,
+            "held_large_kib": held[large] / 1024, "bytes_per_msg": growth,
+            "bytes_per_chunk": (held[large] - held[small]) / max(chunks, 1), "chunks": chunks}
+
+
 def kill_child(path: str, rate: float) -> None:
     """Subprocess: write the stream at `rate` msg/s, print `written durable` per message."""
     writer = open_writer(Path(path))
@@ -189,6 +211,10 @@ def main() -> int:
         per_chunk = DEFAULT_CHUNK_SIZE_BYTES / per_msg
         print(f"chunk content {per_msg:.1f} B/msg -> {per_chunk:.0f} msgs per "
               f"{DEFAULT_CHUNK_SIZE_BYTES // 1024} KiB chunk ({per_chunk / 500:.2f} s at 500 msg/s)")
+        memory = memory_growth(directory / "long.mcap", 20_000, 200_000)
+        print(f"memory held after {memory['small']} msgs: {memory['held_small_kib']:.0f} KiB, "
+              f"after {memory['large']}: {memory['held_large_kib']:.0f} KiB "
+              f"({memory['bytes_per_msg']:.2f} B/msg, {memory['chunks']} chunks)")
         kills = [measure_sigkill(500.0, float(rng.uniform(2.0, 4.0)), directory, i)
                  for i in range(args.kills)]
         for k in kills:
@@ -196,11 +222,11 @@ def main() -> int:
                   f"readable {k['readable']}, lost {k['lost']} ({k['lost_s']:.2f} s), "
                   f"truncated={k['truncated']}")
     if not args.no_write:
-        write_section(rows, per_msg, per_chunk, kills, args)
+        write_section(rows, per_msg, per_chunk, memory, kills, args)
     return 0
 
 
-def write_section(rows, per_msg, per_chunk, kills, args) -> None:
+def write_section(rows, per_msg, per_chunk, memory, kills, args) -> None:
     lines = [BEGIN, "## Recording (metro_ato.recording)", "",
              f"`.venv/bin/python scripts/bench_recording.py --steps {args.steps} --kills "
              f"{args.kills} --seed {args.seed} --repeats {args.repeats}` (median of the repeats) on {platform.machine()} / Python "
@@ -217,10 +243,18 @@ def write_section(rows, per_msg, per_chunk, kills, args) -> None:
         lines.append(f"| {name} | {r['write_msgs_per_s']:.0f} | {r['read_msgs_per_s']:.0f} | "
                      f"{r['raw_read_msgs_per_s']:.0f} | {r['rosbags_msgs_per_s']:.0f} | "
                      f"{r['bytes_per_msg']:.1f} | {r['chunks']} |")
-    lines += ["", f"Chunk sizing: {per_msg:.1f} bytes of chunk records per message, so the default "
+    hourly = ", ".join(f"{name} {r['bytes_per_msg'] * 300 * 3600 / 1e6:.0f} MB" for name, r in rows)
+    lines += ["", f"File size per simulated hour of this stream (3 topics at 100 Hz = 300 msg/s): "
+              f"{hourly}.", "", f"Chunk sizing: {per_msg:.1f} bytes of chunk records per message, so the default "
               f"{DEFAULT_CHUNK_SIZE_BYTES // 1024} KiB chunk closes every {per_chunk:.0f} messages "
               f"({per_chunk / 500:.2f} s at 500 msg/s); a chunk is also closed when its first "
               f"message is {DEFAULT_MAX_CHUNK_AGE_S:.0f} s old.", "",
+              f"Memory (tracemalloc) held by a writer after {memory['small']} messages: "
+              f"{memory['held_small_kib']:.0f} KiB; after {memory['large']}: "
+              f"{memory['held_large_kib']:.0f} KiB, i.e. {memory['bytes_per_msg']:.2f} bytes per "
+              f"message ({memory['bytes_per_chunk']:.0f} bytes per chunk: the chunk index kept for "
+              "the summary). At 300 msg/s of simulated time, one simulated hour adds "
+              f"{memory['bytes_per_msg'] * 300 * 3600 / 1024:.0f} KiB.", "",
               "SIGKILL of a subprocess writing 500 msg/s (defaults), then `read_recording`:", "",
               "| killed after s | written | readable | lost | lost s |", "|---:|---:|---:|---:|---:|"]
     for k in kills:

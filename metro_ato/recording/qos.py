@@ -79,6 +79,32 @@ class QosSpec:
         """Late subscribers get the last messages (reliable + transient local)."""
         return self.durability == "transient_local"
 
+    @classmethod
+    def from_rmw(cls, reliability: int | str, durability: int | str, depth: int,
+                 history: int | str) -> "QosSpec":
+        """From rmw enum values (rclpy's ReliabilityPolicy etc. are IntEnums of them) or names;
+        e.g. `QosSpec.from_rmw(q.reliability, q.durability, q.depth, q.history)`."""
+        def name(value: int | str, by_int: dict[int, str], field: str) -> str:
+            if isinstance(value, str):
+                return value.lower()
+            if isinstance(value, int) and value in by_int:
+                return by_int[int(value)]
+            raise MetroAtoError(f"QoS {field} = {value!r} is not allowed: expected an rmw enum "
+                                f"value in {sorted(by_int)} or one of the names")
+        return cls(name(reliability, _RELIABILITY_BY_INT, "reliability"),
+                   name(durability, _DURABILITY_BY_INT, "durability"), int(depth),
+                   name(history, _HISTORY_BY_INT, "history"))
+
+    @property
+    def rmw_values(self) -> tuple[int, int, int, int]:
+        """(reliability, durability, depth, history) as rmw enum values, for rclpy's
+        QoSProfile(reliability=..., durability=..., depth=..., history=...)."""
+        def value(name: str, by_int: dict[int, str]) -> int:
+            return next(k for k, v in by_int.items() if v == name)
+        return (value(self.reliability, _RELIABILITY_BY_INT),
+                value(self.durability, _DURABILITY_BY_INT), self.depth,
+                value(self.history, _HISTORY_BY_INT))
+
 
 def _dump_duration(key: str, sec: int, nsec: int) -> list[str]:
     return [f"  {key}:", f"    sec: {sec}", f"    nsec: {nsec}"]

@@ -146,3 +146,24 @@ def test_same_data_as_the_independent_rosbags_writer(tmp_path):
         ours = format_offered_qos([profiles[channel.topic]])
         assert yaml.safe_load(theirs) == yaml.safe_load(ours)
         assert parse_offered_qos(theirs) == (profiles[channel.topic],)
+
+
+def test_conversion_to_and_from_rclpy_profiles():
+    from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
+                           qos_profile_sensor_data)
+    latched = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    spec = QosSpec.from_rmw(latched.reliability, latched.durability, latched.depth,
+                            latched.history)
+    assert spec == LATCHED
+    sensor = qos_profile_sensor_data
+    assert QosSpec.from_rmw(sensor.reliability, sensor.durability, sensor.depth,
+                            sensor.history) == QosSpec("best_effort", "volatile", 5)
+    reliability, durability, depth, history = replay_qos([spec]).rmw_values
+    rebuilt = QoSProfile(reliability=ReliabilityPolicy(reliability),
+                         durability=DurabilityPolicy(durability), depth=depth,
+                         history=HistoryPolicy(history))
+    assert rebuilt == latched
+    assert QosSpec.from_rmw(2, 2, 0, 3) == QosSpec("best_effort", "volatile", 0, "unknown")
+    with pytest.raises(MetroAtoError, match="reliability = 9"):
+        QosSpec.from_rmw(9, 1, 1, 1)

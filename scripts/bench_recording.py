@@ -229,8 +229,9 @@ def main() -> int:
 def write_section(rows, per_msg, per_chunk, memory, kills, args) -> None:
     lines = [BEGIN, "## Recording (metro_ato.recording)", "",
              f"`.venv/bin/python scripts/bench_recording.py --steps {args.steps} --kills "
-             f"{args.kills} --seed {args.seed} --repeats {args.repeats}` (median of the repeats) on {platform.machine()} / Python "
-             f"{platform.python_version()} (2 shared cores). Stream: a 10 ms control loop, per step "
+             f"{args.kills} --seed {args.seed} --repeats {args.repeats}` (median of the "
+             f"repeats) on {platform.machine()} / Python {platform.python_version()} "
+             "(2 shared cores). Stream: a 10 ms control loop, per step "
              "`/clock` (rosgraph_msgs/Clock), `/train/state` (Float64MultiArray, 8 labelled values) "
              f"and `/train/command` (4 values): {rows[0][1]['messages']} messages, pre-serialized. "
              "Write = `Rosbag2McapWriter.write` + close; read+decode = `read_recording` with "
@@ -245,7 +246,8 @@ def write_section(rows, per_msg, per_chunk, memory, kills, args) -> None:
                      f"{r['bytes_per_msg']:.1f} | {r['chunks']} |")
     hourly = ", ".join(f"{name} {r['bytes_per_msg'] * 300 * 3600 / 1e6:.0f} MB" for name, r in rows)
     lines += ["", f"File size per simulated hour of this stream (3 topics at 100 Hz = 300 msg/s): "
-              f"{hourly}.", "", f"Chunk sizing: {per_msg:.1f} bytes of chunk records per message, so the default "
+              f"{hourly}.", "",
+              f"Chunk sizing: {per_msg:.1f} bytes of chunk records per message, so the default "
               f"{DEFAULT_CHUNK_SIZE_BYTES // 1024} KiB chunk closes every {per_chunk:.0f} messages "
               f"({per_chunk / 500:.2f} s at 500 msg/s); a chunk is also closed when its first "
               f"message is {DEFAULT_MAX_CHUNK_AGE_S:.0f} s old.", "",

@@ -18,7 +18,8 @@ from .samples import TOPICS
 
 # What Fast DDS discovery reported for a std_msgs/msg/String publisher on this machine
 # (rclpy Node.get_publishers_info_by_topic(...).topic_type_hash, rclpy 9.1.2, kilted wheels).
-STRING_HASH_FROM_DISCOVERY = "RIHS01_df668c740482bbd48fb39d76a70dfd4bd59db1288021743503259e948f6b1a18"
+STRING_HASH_FROM_DISCOVERY = ("RIHS01_df668c740482bbd48fb39d76a70dfd4b"
+                              "d59db1288021743503259e948f6b1a18")
 
 
 def _parts(schema_text: str) -> list[tuple[str, str]]:

@@ -6,12 +6,13 @@
 # stride n*k), layout.dim[1] = columns (label = the field names joined by ",", size k,
 # stride k), data_offset 0, data row-major. `fields` below lists the columns, with units in the
 # names. String payloads are YAML (documents) or JSON (status, events). `subscribers` are the
-# nodes that subscribe in the default graph (/clock: every node on sim time but the plant).
+# nodes that subscribe in the default graph. /clock drives every node but the plant (which
+# publishes it); in one process the nodes share the launcher's /clock subscription.
 version: 1
 qos:
   latched: {reliability: reliable, durability: transient_local, history: keep_last, depth: 1}
-  stream: {reliability: reliable, durability: volatile, history: keep_last, depth: 100}
-  clock: {reliability: reliable, durability: volatile, history: keep_last, depth: 100}
+  stream: {reliability: reliable, durability: volatile, history: keep_last, depth: 10}
+  clock: {reliability: reliable, durability: volatile, history: keep_last, depth: 10}
 topics:
   line/description:
     type: std_msgs/msg/String
@@ -75,6 +76,12 @@ topics:
     subscribers: [train_plant, recorder]
     fields: [step, t_s, a_cmd_mps2, s_ref_m, v_ref_mps, status]
     payload: "status: 0 ok, 1 saturated, 2 invalid input (safe brake), 3 holding at the platform"
+  control/status:
+    type: std_msgs/msg/String
+    qos: latched
+    publisher: tracking_controller
+    subscribers: [recorder]
+    payload: 'JSON {"controller", "dt_s", "delay_s", "lag_s", "state": waiting|ready, "message"}'
   train/status:
     type: std_msgs/msg/String
     qos: latched
@@ -85,5 +92,5 @@ topics:
     type: rosgraph_msgs/msg/Clock
     qos: clock
     publisher: train_plant
-    subscribers: [recorder, line_data_server, profile_planner, tracking_controller, launcher]
+    subscribers: [recorder, launcher]
     payload: "simulated time, one message per plant step"

@@ -23,7 +23,7 @@ from metro_ato.control.base import (
 from metro_ato.control.registry import CONTROLLERS, make_controller
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
-from metro_ato.nodes.messages import MessageError, RowCodec
+from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.tables import TrainTables
@@ -51,6 +51,7 @@ class TrackingControllerNode(Node):
         self.lag_s = float(self.get_parameter("lag_s").value)
         make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s)  # fail fast on bad input
         self._command_pub = publisher(self, "train/command")
+        self._status_pub = publisher(self, "control/status")
         # Measurements may be NaN (a failed sensor): the controller brakes and reports it.
         self._state_codec = RowCodec("train/state",
                                      allow_non_finite=("s_measured_m", "v_measured_mps"))
@@ -65,6 +66,7 @@ class TrackingControllerNode(Node):
         self._scenario = ScenarioInbox(self, self._on_scenario)
         self._profiles = ProfileInbox(self, self._on_profile)
         self._state_sub = subscription(self, "train/state", self._on_state)
+        self._publish_status("waiting", "waiting for line data and a profile")
 
     def _on_scenario(self, vehicle, line) -> None:
         self._tables = TrainTables(vehicle, line)
@@ -80,6 +82,12 @@ class TrackingControllerNode(Node):
         self.controller = make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s,
                                           envelope=self._tables)
         self.controller.reset()
+        self._publish_status("ready", f"tracking a {self.reference.end_time_s:.1f} s profile")
+
+    def _publish_status(self, state: str, message: str) -> None:
+        self._status_pub.publish(json_msg({
+            "state": state, "message": message, "controller": self.name_, "dt_s": self.dt_s,
+            "delay_s": self.delay_s, "lag_s": self.lag_s}))
 
     def _on_state(self, msg) -> None:
         if self.controller is None:

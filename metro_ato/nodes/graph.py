@@ -140,6 +140,21 @@ def build_node(name: str, context: Context, parameters: dict[str, Any], namespac
     return cls(context=context, namespace=namespace or "/", parameter_overrides=overrides)
 
 
+def share_sim_time(owner: Node, nodes: list[Node]) -> None:
+    """Drive the ROS clocks of `nodes` from `owner`'s /clock subscription.
+
+    Every node on sim time subscribes to /clock by itself; in one process that multiplied the
+    cost of a lockstep step (each extra /clock reader cost ~90 us per step here, more than the
+    plant and the controller together). The nodes keep `use_sim_time = true` and their clocks
+    keep following /clock; only the subscription is shared. rclpy has no public handle on a
+    node's time source, hence `_time_source` (pinned rclpy; tests/graph cover it).
+    """
+    source = owner._time_source
+    for node in nodes:
+        node._time_source.detach_node()   # drops the node's own /clock subscription
+        source.attach_clock(node.get_clock())
+
+
 class GraphRun:
     """Every node of a scenario in one process, on one executor."""
 
@@ -157,6 +172,8 @@ class GraphRun:
                                                   scenario.namespace)
             self.launcher = Launcher(context=context, namespace=scenario.namespace or "/",
                                      parameter_overrides=[Parameter("use_sim_time", value=True)])
+            share_sim_time(self.launcher, [n for n in self.nodes.values()
+                                           if n.get_parameter("use_sim_time").value])
         except BaseException:
             self.close()
             raise

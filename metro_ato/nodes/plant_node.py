@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 
 import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
@@ -20,6 +21,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from metro_ato.control.base import ReferenceTable
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
@@ -69,6 +71,7 @@ class TrainPlantNode(Node):
         self._command_codec = RowCodec("train/command")
         self._status_pub = publisher(self, "train/status")
         self._clock_pub = publisher(self, "/clock")
+        self._clock_msg = ClockMsg()
         self.plant: TrainPlant | None = None
         self.profile = None
         self.departed = False
@@ -114,16 +117,19 @@ class TrainPlantNode(Node):
             return
         dt = self.params.dt_s
         self.departed = True
+        self.wall_departed_s = time.perf_counter()
         self._lead_steps = int(round(self.params.delay_s / dt))
-        self._t_end = self.profile.running_time_s
+        self._t_end = ReferenceTable.from_profile(self.profile, dt).end_time_s
         overrun = float(self.get_parameter("max_overrun_s").value)
-        self._n_max = int(math.ceil((self._t_end + overrun) / dt)) + 1
+        self._n_max = int(math.ceil((self._t_end + overrun) / dt)) + 1 + self._lead_steps
         self.k = -self._lead_steps
         state = self.plant.reset(s0_m=float(self.profile.s_m[0]),
                                  v0_mps=float(self.profile.v_mps[0]))
         self._record(state)
         self.outcome = "running"
-        self._publish_status("running", "departed")
+        self._publish_status("running", "departed", **{
+            k: getattr(self.params, k) for k in ("dt_s", "delay_s", "lag_s", "mass_error_pct",
+                                                 "resistance_error_pct", "speed_noise_std_mps")})
         if self._rate > 0:
             period = dt / self._rate
             self._timer = self.create_timer(period, self._on_tick,
@@ -181,7 +187,7 @@ class TrainPlantNode(Node):
         dt = self.params.dt_s
         t = self.k * dt
         sim_ns = int(round((self.k + self._lead_steps) * dt * 1e9))
-        clock = ClockMsg()
+        clock = self._clock_msg  # reused: publish() serialises at once
         clock.clock.sec, clock.clock.nanosec = divmod(sim_ns, 1_000_000_000)
         self._clock_pub.publish(clock)
         self._state_pub.publish(self._state_codec.encode((
@@ -190,6 +196,7 @@ class TrainPlantNode(Node):
 
     def _finish(self, outcome: str, message: str) -> None:
         self.finished = True
+        self.wall_finished_s = time.perf_counter()
         self.outcome = outcome
         if self._timer is not None:
             self._timer.cancel()

@@ -8,6 +8,7 @@ time too, because message-info callbacks crash under EventsExecutor (ROS2_NOTES.
 """
 from __future__ import annotations
 
+import struct
 import sys
 
 from rcl_interfaces.msg import ParameterDescriptor
@@ -20,7 +21,8 @@ from metro_ato.nodes.runtime import run_node
 from metro_ato.recording import Rosbag2McapWriter
 
 NAME = "recorder"
-RECORD_DEPTH = 10_000
+RECORD_DEPTH = 1000  # 10000 made every delivery 30 % slower here; 1000 costs nothing
+_CLOCK = struct.Struct("<iI")
 
 
 class Recorder(Node):
@@ -38,6 +40,7 @@ class Recorder(Node):
                                         chunk_size_bytes=self.get_parameter(
                                             "chunk_size_bytes").value)
         self.received: dict[str, int] = {}
+        self._latest_clock_ns = [-1]
         self._raw_subs = []
         for spec in load_contract().values():
             name = self.resolve_topic_name(spec.name)
@@ -54,6 +57,23 @@ class Recorder(Node):
 
     def _callback(self, name: str):
         writer, clock, received = self.writer, self.get_clock(), self.received
+        sim_time = self.get_parameter("use_sim_time").value
+        latest = self._latest_clock_ns
+        if name == "/clock" and sim_time:
+            def on_clock(data: bytes) -> None:
+                # The receive time on sim time is the clock just received: parse the CDR
+                # (4-byte header, int32 sec, uint32 nanosec) instead of asking the time source.
+                sec, nsec = _CLOCK.unpack_from(data, 4)
+                latest[0] = sec * 1_000_000_000 + nsec
+                writer.write(name, data, latest[0], latest[0])
+                received[name] += 1
+            return on_clock
+        if sim_time:
+            def on_message_sim(data: bytes) -> None:
+                now = latest[0] if latest[0] >= 0 else clock.now().nanoseconds
+                writer.write(name, data, now, now)
+                received[name] += 1
+            return on_message_sim
 
         def on_message(data: bytes) -> None:
             now = clock.now().nanoseconds

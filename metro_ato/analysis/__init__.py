@@ -1,0 +1,1 @@
+"""Analysis of runs: tracking KPIs from a state log, and reports from MCAP recordings."""

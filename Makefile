@@ -17,7 +17,7 @@ $(STAMP): requirements.txt setup.py
 	touch $(STAMP)
 
 run: setup
-	$(PY) -m metro_ato line --json out/line.json --plot out/line.png
+	$(PY) scripts/run_ato.py --out out/run --overwrite
 
 test: setup
 	$(PY) -m pytest -q tests

@@ -21,7 +21,7 @@ from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.contract import load_contract
 from metro_ato.nodes.messages import MessageError, json_from_msg
 from metro_ato.nodes.qos import publisher, subscription
-from metro_ato.nodes.runtime import make_executor, spin_until
+from metro_ato.nodes.runtime import SliceWaker, make_executor, spin_until
 
 NODE_MODULES = {
     "recorder": ("metro_ato.nodes.recorder", "Recorder"),
@@ -91,6 +91,7 @@ class Launcher(Node):
         self.plan_status: dict[str, Any] = {}
         self.train_status: dict[str, Any] = {}
         self.finished = Future()  # done when the trip ends or planning fails
+        self.waker = SliceWaker(self)
         self._depart_pub = publisher(self, "train/depart")
         self._subs = [subscription(self, "plan/status", self._on_plan),
                       subscription(self, "train/status", self._on_train)]
@@ -103,6 +104,7 @@ class Launcher(Node):
             return
         if self.plan_status.get("state") == "failed" and not self.finished.done():
             self.finished.set_result("plan-failed")
+            self.waker.wake()
 
     def _on_train(self, msg) -> None:
         try:
@@ -113,6 +115,7 @@ class Launcher(Node):
         state = self.train_status.get("state")
         if state in ("arrived", "overrun") and not self.finished.done():
             self.finished.set_result(state)
+            self.waker.wake()
 
     def depart(self) -> None:
         self._depart_pub.publish(Empty())
@@ -180,8 +183,9 @@ class GraphRun:
         for node in [*self.nodes.values(), self.launcher]:
             self.executor.add_node(node)
 
-    def spin_until(self, done, timeout_s: float | None, future=None, step_s=0.05) -> bool:
-        return spin_until(self.executor, done, timeout_s, self.context, step_s, future)
+    def spin_until(self, done, timeout_s: float | None, fast: bool = False) -> bool:
+        waker = self.launcher.waker if fast else None
+        return spin_until(self.executor, done, timeout_s, self.context, 0.05, waker)
 
     def wait_until_matched(self, timeout_s: float = 20.0) -> list[str]:
         expected = set(self.nodes)
@@ -189,7 +193,7 @@ class GraphRun:
         return self.launcher.unmatched(expected)
 
     def run_trip(self, plan_timeout_s: float = 300.0, trip_timeout_s: float = 3600.0,
-                 progress=None) -> str:
+                 progress=None, stop=None) -> str:
         """Depart, then spin until the train arrives, the plan fails or a timeout."""
         missing = self.wait_until_matched()
         if missing:
@@ -205,12 +209,18 @@ class GraphRun:
             if progress is not None and time.monotonic() - last_report > 1.0:
                 last_report = time.monotonic()
                 progress(self.launcher.plan_status, self.launcher.train_status)
-            if plan_state == "failed" or train_state in ("arrived", "overrun"):
+            if plan_state == "failed" or train_state in ("arrived", "overrun") or stop:
                 return True
             return train_state != "running" and time.monotonic() > deadline
 
-        self.spin_until(done, plan_timeout_s + trip_timeout_s, future=self.launcher.finished,
-                        step_s=0.25)
+        # While the planner works in its thread, spin in Python (EventsExecutor's C++ spin holds
+        # the GIL and would starve it); once the train runs, spin in C++ slices.
+        planner = self.nodes.get("profile_planner")
+        self.spin_until(lambda: done() or self.launcher.train_status.get("state") == "running"
+                        and not (planner is not None and planner.busy()), plan_timeout_s)
+        self.spin_until(done, trip_timeout_s, fast=True)
+        if stop:
+            return "interrupted"
         if self.launcher.plan_status.get("state") == "failed":
             return "plan-failed"
         return self.launcher.train_status.get("state") or "timeout"

@@ -32,25 +32,69 @@ def make_executor(kind: str, context: Context):
 
 
 def spin_until(executor, done: Callable[[], bool], timeout_s: float | None,
-               context: Context, step_s: float = 0.05, future: Future | None = None) -> bool:
+               context: Context, step_s: float = 0.05, waker: "SliceWaker | None" = None) -> bool:
     """Spin until `done()` (True), the timeout or the context's end (False).
 
-    With a `future` that is completed when `done()` turns true, the executor spins in C++
-    until then (`spin_until_future_complete`), returning to Python every `step_s` only: the
-    per-event Python overhead of a `spin_once` loop was a third of a lockstep step here.
+    With a `waker`, the executor spins in C++ (`spin_until_future_complete`) for slices that
+    the waker's steady timer ends every `step_s`, instead of returning to Python after every
+    event: the per-event overhead of a `spin_once` loop was a third of a lockstep step here.
+    (EventsExecutor's own timeout is not a way out: it never returns while events keep
+    coming, so a busy graph would ignore Ctrl-C until the trip ended.)
     """
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
     while context.ok() and not done():
         if deadline is not None and time.monotonic() > deadline:
             return False
         try:
-            if future is not None:
-                executor.spin_until_future_complete(future, timeout_sec=step_s)
+            if waker is not None:
+                executor.spin_until_future_complete(waker.new_slice())
             else:
                 executor.spin_once(timeout_sec=step_s)
         except ExternalShutdownException:
             return done()
     return done()
+
+
+class SliceWaker:
+    """A steady-clock timer on `node` that ends the current spin slice every `period_s`;
+    `wake()` ends it at once (e.g. when the trip has finished)."""
+
+    def __init__(self, node, period_s: float = 0.2) -> None:
+        from rclpy.clock import Clock, ClockType
+        self._future: Future | None = None
+        self._timer = node.create_timer(period_s, self.wake,
+                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def new_slice(self) -> Future:
+        self._future = Future()
+        return self._future
+
+    def wake(self) -> None:
+        if self._future is not None and not self._future.done():
+            self._future.set_result(True)
+
+
+class StopRequest:
+    """SIGINT/SIGTERM set a flag (no exception inside executor callbacks); loops check it."""
+
+    def __init__(self) -> None:
+        self.signal_name: str | None = None
+        self._previous = {}
+
+    def __enter__(self) -> "StopRequest":
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            self._previous[sig] = signal.signal(sig, self._handle)
+        return self
+
+    def _handle(self, signum, _frame) -> None:
+        self.signal_name = signal.Signals(signum).name
+
+    def __exit__(self, *exc) -> None:
+        for sig, handler in self._previous.items():
+            signal.signal(sig, handler)
+
+    def __bool__(self) -> bool:
+        return self.signal_name is not None
 
 
 def run_node(node_class, argv: list[str], executor_kind: str = "events") -> int:

@@ -1,0 +1,98 @@
+"""Command-line options of `scripts/run_ato.py`, validated into a `Scenario`."""
+from __future__ import annotations
+
+import argparse
+import os
+
+from metro_ato.cli.common import non_negative_int, positive_float, positive_int
+from metro_ato.nodes.graph import Scenario
+
+CONTROLLERS = ("atsmc-dob", "atsmc", "stsmc", "pid")
+METHODS = ("rr-abc", "abc", "ga", "cruise", "optimal")
+
+
+def non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not (value >= 0 and value < float("inf")):
+        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a finite number >= 0")
+    return value
+
+
+def percent(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not -50.0 <= value <= 100.0:
+        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a percentage in "
+                                         "[-50, 100]")
+    return value
+
+
+def domain_id(text: str) -> int:
+    value = non_negative_int(text)
+    if value > 101:
+        raise argparse.ArgumentTypeError(f"{value} is not allowed: expected a ROS domain id "
+                                         "in [0, 101]")
+    return value
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="run_ato.py", description="Run the metro_ato node graph for one trip: line data "
+        "server, profile planner, tracking controller, delayed train plant and recorder.")
+    p.add_argument("--line", default="", help="line file (default: the Qingdao interval)")
+    p.add_argument("--train", default="", help="train file (default: the Qingdao train)")
+    p.add_argument("--from-stop", type=non_negative_int, default=0, metavar="I")
+    p.add_argument("--to-stop", type=non_negative_int, default=None, metavar="J")
+    p.add_argument("--no-regen", action="store_true", help="TTOBench trains: no regen brake")
+    p.add_argument("--trip-time", type=positive_float, default=147.0, metavar="T",
+                   help="planned running time [s] (default 147)")
+    p.add_argument("--method", choices=METHODS, default="rr-abc")
+    p.add_argument("--budget", type=positive_int, default=None, help="planner evaluations")
+    p.add_argument("--speed-limit", choices=("safety", "line"), default="safety")
+    p.add_argument("--controller", choices=CONTROLLERS, default="atsmc-dob")
+    p.add_argument("--delay", type=non_negative_float, default=0.8, metavar="T_d",
+                   help="transport delay [s] (default 0.8)")
+    p.add_argument("--lag", type=non_negative_float, default=0.2, metavar="tau",
+                   help="actuator lag [s] (default 0.2)")
+    p.add_argument("--mass-error", type=percent, default=0.0, metavar="PCT")
+    p.add_argument("--resistance-error", type=percent, default=0.0, metavar="PCT")
+    p.add_argument("--noise", type=non_negative_float, default=0.0, metavar="STD",
+                   help="speed measurement noise [m/s]")
+    p.add_argument("--seed", type=positive_int, default=1)
+    p.add_argument("--domain-id", type=domain_id, default=None,
+                   help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
+    p.add_argument("--namespace", default="", help="namespace of the train's topics")
+    p.add_argument("--out", default="out/run", help="output folder (default out/run)")
+    p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/run.mcap")
+    p.add_argument("--rate", type=non_negative_float, default=0.0,
+                   help="0: lockstep as fast as possible (default); r: r x real time")
+    p.add_argument("--processes", action="store_true", help="one process per node")
+    p.add_argument("--executor", choices=("events", "single"), default="events",
+                   help="executor of the one-process graph (default events: ~10x faster)")
+    p.add_argument("--no-plots", action="store_true")
+    return p
+
+
+def scenario_from(args: argparse.Namespace) -> Scenario:
+    if args.to_stop is not None and args.to_stop <= args.from_stop:
+        raise SystemExit(f"error: --to-stop {args.to_stop} is not allowed: expected a stop "
+                         f"after --from-stop {args.from_stop}")
+    if args.namespace and not args.namespace.strip("/").replace("_", "").replace(
+            "/", "").isalnum():
+        raise SystemExit(f"error: --namespace {args.namespace!r} is not allowed: expected "
+                         "letters, digits, '_' and '/'")
+    return Scenario(
+        line_file=os.path.abspath(args.line) if args.line else "",
+        train_file=os.path.abspath(args.train) if args.train else "",
+        from_stop=args.from_stop, to_stop=-1 if args.to_stop is None else args.to_stop,
+        regenerative_braking=not args.no_regen, trip_time_s=args.trip_time,
+        method=args.method, budget=args.budget or 0, speed_limit=args.speed_limit,
+        controller=args.controller, delay_s=args.delay, lag_s=args.lag,
+        mass_error_pct=args.mass_error, resistance_error_pct=args.resistance_error,
+        speed_noise_std_mps=args.noise, seed=args.seed, rate=args.rate,
+        namespace=("/" + args.namespace.strip("/")) if args.namespace else "")

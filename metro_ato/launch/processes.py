@@ -1,0 +1,66 @@
+"""`--processes`: every node in its own Python process, started with `--ros-args`.
+
+Each node gets its parameters from one generated parameter file (`OUT/params.yaml`, keys
+`/**/<node>`), the namespace by `-r __ns:=...` and the domain by ROS_DOMAIN_ID. The launcher
+keeps an in-process `Launcher` node to wait for the matches, send the departure and watch the
+status; at the end (or on Ctrl-C) it sends SIGINT to every child, which finishes its work (the
+recorder its MCAP file) and exits; a child that does not exit in time is killed.
+"""
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+
+from metro_ato.nodes.graph import NODE_MODULES, Scenario, node_parameters
+
+STOP_TIMEOUT_S = 20.0
+
+
+def write_params_file(scenario: Scenario, output_mcap: str | None, path: Path) -> Path:
+    params = node_parameters(scenario, output_mcap)
+    doc = {f"/**/{name}": {"ros__parameters": values} for name, values in params.items()}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    return path
+
+
+def start_nodes(scenario: Scenario, output_mcap: str | None, params_file: Path,
+                domain: int, log_dir: Path) -> dict[str, subprocess.Popen]:
+    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
+    children: dict[str, subprocess.Popen] = {}
+    for name, (module, _cls) in NODE_MODULES.items():
+        if name == "recorder" and output_mcap is None:
+            continue
+        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file)]
+        if scenario.namespace:
+            cmd += ["-r", f"__ns:={scenario.namespace}"]
+        log = open(log_dir / f"{name}.log", "w")
+        children[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                          start_new_session=True)
+        log.close()
+    return children
+
+
+def stop_nodes(children: dict[str, subprocess.Popen]) -> dict[str, int]:
+    """SIGINT to all (the recorder last, so it records everything the others send), then wait."""
+    order = [n for n in children if n != "recorder"] + [n for n in children if n == "recorder"]
+    codes = {}
+    for name in order:
+        proc = children[name]
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+        try:
+            codes[name] = proc.wait(timeout=STOP_TIMEOUT_S)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            codes[name] = proc.wait()
+    return codes
+
+
+def dead_children(children: dict[str, subprocess.Popen]) -> list[str]:
+    return [f"{name} (exit {p.returncode})" for name, p in children.items()
+            if p.poll() is not None]

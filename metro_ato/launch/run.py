@@ -1,0 +1,209 @@
+"""One trip through the node graph: set up, run, shut down, report (`scripts/run_ato.py`).
+
+Exit status: 0 the train arrived; 1 the run failed (planning failed, no arrival, a node
+died); 2 bad input (arguments, files, a trip time below the minimum); 130 interrupted. On
+Ctrl-C or SIGTERM the recording is finished before the process exits.
+"""
+from __future__ import annotations
+
+import json
+import os
+import platform
+import signal
+import sys
+import time
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+from metro_ato import __version__
+from metro_ato.errors import MetroAtoError
+
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class Interrupted(Exception):
+    pass
+
+
+def _raise_interrupted(signum, _frame):
+    raise Interrupted(signal.Signals(signum).name)
+
+
+def versions() -> dict[str, str]:
+    out = {"metro_ato": __version__, "python": platform.python_version()}
+    for dist in ("rclpy", "ros-kilted-rclpy", "numpy", "scipy", "mcap", "mcap-ros2-support"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def precheck(scenario) -> float:
+    """Load the data and check the trip time before any node starts: a clear error now."""
+    from metro_ato.io import load_interval, load_train
+    from metro_ato.planning.problem import PlanningProblem
+    line = load_interval(scenario.line_file or None, scenario.from_stop,
+                         None if scenario.to_stop < 0 else scenario.to_stop)
+    vehicle = load_train(scenario.train_file or None,
+                         regenerative_braking=scenario.regenerative_braking)
+    problem = PlanningProblem(vehicle, line, scenario.trip_time_s,
+                              speed_limit=scenario.speed_limit)
+    problem.check_trip_time()
+    return line.length_m
+
+
+def _progress_printer(graph):
+    def show(plan: dict, train: dict) -> None:
+        plant = graph.nodes.get("train_plant")
+        if train.get("state") == "running" and plant is not None and plant.plant is not None:
+            st = plant.plant.state
+            print(f"  running  t = {plant.k * plant.params.dt_s:7.1f} s  s = {st.s_m:7.1f} m  "
+                  f"v = {st.v_mps * 3.6:5.1f} km/h", flush=True)
+        elif plan:
+            print(f"  planner  {plan.get('state')}: {plan.get('message', '')}", flush=True)
+    return show
+
+
+def run_in_process(scenario, mcap: Path, domain: int, executor: str) -> dict[str, Any]:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    from metro_ato.nodes.graph import GraphRun
+    from metro_ato.nodes.runtime import StopRequest
+
+    context = Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    graph = None
+    info: dict[str, Any] = {"mode": "one process", "executor": executor}
+    try:
+        graph = GraphRun(scenario, context, str(mcap), executor_kind=executor)
+        with StopRequest() as stop:
+            info["outcome"] = graph.run_trip(progress=_progress_printer(graph), stop=stop)
+            if stop:
+                info["message"] = f"stopped by {stop.signal_name}"
+        plant = graph.nodes["train_plant"]
+        if getattr(plant, "wall_finished_s", None):
+            trip_wall = plant.wall_finished_s - plant.wall_departed_s
+            info["trip_wall_s"] = trip_wall
+            info["real_time_factor"] = plant.k * plant.params.dt_s / trip_wall
+        info["published"] = {"train/state": plant.k + plant._lead_steps + 1}
+        info["recorded"] = dict(graph.nodes["recorder"].received)
+        info["plan"] = graph.launcher.plan_status
+    except (Interrupted, KeyboardInterrupt) as exc:
+        info["outcome"] = "interrupted"
+        info["message"] = str(exc) or "SIGINT"
+    finally:
+        if graph is not None:
+            graph.close()   # finishes the MCAP first
+        if context.ok():
+            rclpy.shutdown(context=context)
+    return info
+
+
+def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any]:
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from rclpy.signals import SignalHandlerOptions
+
+    from metro_ato.launch.processes import (
+        dead_children,
+        start_nodes,
+        stop_nodes,
+        write_params_file,
+    )
+    from metro_ato.nodes.graph import Launcher
+    from metro_ato.nodes.runtime import StopRequest, make_executor, spin_until
+
+    params = write_params_file(scenario, str(mcap), out / "params.yaml")
+    logs = out / "logs"
+    logs.mkdir(exist_ok=True)
+    info: dict[str, Any] = {"mode": "processes", "params_file": str(params)}
+    context = Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    children = {}
+    launcher = executor = None
+    try:
+        launcher = Launcher(context=context, namespace=scenario.namespace or "/",
+                            parameter_overrides=[Parameter("use_sim_time", value=True)])
+        executor = make_executor("events", context)
+        executor.add_node(launcher)
+        children = start_nodes(scenario, str(mcap), params, domain, logs)
+        expected = set(children)
+        ok = spin_until(executor, lambda: not launcher.unmatched(expected) or
+                        bool(dead_children(children)), 60.0, context)
+        if not ok or dead_children(children):
+            missing = "; ".join(launcher.unmatched(expected) + dead_children(children))
+            raise MetroAtoError(f"the graph did not connect: {missing} (logs in {logs})")
+        launcher.depart()
+        start = time.perf_counter()
+        with StopRequest() as stop:
+            spin_until(executor, lambda: launcher.finished.done() or bool(
+                dead_children(children)) or bool(stop), 4000.0, context, 0.25)
+        if stop:
+            info["outcome"], info["message"] = "interrupted", f"stopped by {stop.signal_name}"
+        else:
+            info["outcome"] = (launcher.finished.result() if launcher.finished.done()
+                               else "node died: " + ", ".join(dead_children(children)))
+        info["wall_s"] = time.perf_counter() - start
+        info["plan"] = launcher.plan_status
+    except (Interrupted, KeyboardInterrupt) as exc:
+        info["outcome"] = "interrupted"
+        info["message"] = str(exc) or "SIGINT"
+    finally:
+        info["exit_codes"] = stop_nodes(children)
+        if executor is not None:
+            executor.shutdown()
+        if launcher is not None:
+            launcher.destroy_node()
+        if context.ok():
+            rclpy.shutdown(context=context)
+    return info
+
+
+def main(argv: list[str] | None = None) -> int:
+    from metro_ato.launch.options import build_parser, scenario_from
+    from metro_ato.launch.summary import finish_run
+
+    args = build_parser().parse_args(argv)
+    scenario = scenario_from(args)
+    os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    out = Path(args.out)
+    mcap = out / "run.mcap"
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        if mcap.exists():
+            if not args.overwrite:
+                raise MetroAtoError(f"{mcap} exists: pass --overwrite to replace it, or choose "
+                                    "another --out")
+            mcap.unlink()
+        precheck(scenario)
+    except MetroAtoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except OSError as exc:
+        print(f"error: {out}: {exc.strerror}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    domain = args.domain_id if args.domain_id is not None else int(
+        os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+    print(f"metro_ato {__version__}: {scenario.method} plan for {scenario.trip_time_s:g} s, "
+          f"{scenario.controller} with T_d {scenario.delay_s:g} s, tau {scenario.lag_s:g} s, "
+          f"domain {domain}, {'processes' if args.processes else 'one process'}", flush=True)
+    started = time.perf_counter()
+    try:
+        try:
+            if args.processes:
+                info = run_processes(scenario, mcap, domain, out)
+            else:
+                info = run_in_process(scenario, mcap, domain, args.executor)
+        except MetroAtoError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return EXIT_FAILED
+        info["total_wall_s"] = time.perf_counter() - started
+        return finish_run(scenario, args, info, mcap, out, versions())
+    finally:
+        signal.signal(signal.SIGTERM, previous)

@@ -1,0 +1,66 @@
+"""After a run: KPIs from the recording, the KPI table, `summary.json` and the plots."""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from metro_ato.errors import MetroAtoError
+
+KPI_ROWS = (("arrival_time_error_s", "arrival time error", "s", 2),
+            ("energy_kJ", "traction energy", "kJ", 0),
+            ("reference_energy_kJ", "reference energy", "kJ", 0),
+            ("energy_excess_pct", "energy above reference", "%", 2),
+            ("avg_jerk_mps3", "average jerk", "m/s^3", 4),
+            ("avg_speed_error_mps", "average speed error", "m/s", 4),
+            ("max_speed_error_mps", "max speed error", "m/s", 3),
+            ("stop_error_m", "stop error", "m", 3),
+            ("min_safety_margin_mps", "min margin to safety limit", "m/s", 3))
+
+
+def kpi_table(kpis: dict[str, Any]) -> str:
+    lines = [f"  {'KPI':<28}{'value':>14}  unit"]
+    for key, label, unit, digits in KPI_ROWS:
+        if key in kpis and kpis[key] is not None:
+            lines.append(f"  {label:<28}{kpis[key]:>14.{digits}f}  {unit}")
+    return "\n".join(lines)
+
+
+def finish_run(scenario, args, info: dict[str, Any], mcap: Path, out: Path,
+               versions: dict[str, str]) -> int:
+    from metro_ato.analysis.recorded_run import load_recorded_run
+    from metro_ato.analysis.report import tracking_result
+    from metro_ato.launch.run import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
+
+    outcome = info.get("outcome", "unknown")
+    summary: dict[str, Any] = {"outcome": outcome, "scenario": scenario.as_dict(),
+                               "run": {k: v for k, v in info.items() if k != "plan"},
+                               "plan": info.get("plan", {}), "versions": versions,
+                               "recording": str(mcap)}
+    result = None
+    if mcap.exists():
+        try:
+            run = load_recorded_run(str(mcap))
+            summary["recording_counts"] = run.counts
+            summary["recording_warnings"] = run.warnings
+            if run.states.size and run.profile is not None:
+                result = tracking_result(run)
+                summary["kpis"] = result.summary()
+        except MetroAtoError as exc:
+            summary["report_error"] = str(exc)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    if result is not None:
+        print(kpi_table(summary["kpis"]))
+        if not args.no_plots:
+            from metro_ato.viz.track_plot import plot_tracking
+            plot_tracking([result], str(out / "tracking.png"),
+                          title=f"{scenario.controller} on a {scenario.method} profile "
+                          f"({scenario.trip_time_s:g} s)", energy=True)
+    rtf = info.get("real_time_factor")
+    if rtf:
+        print(f"  trip ran at {rtf:.1f}x real time ({info['trip_wall_s']:.2f} s wall)")
+    print(f"outcome: {outcome}; wrote {mcap}, {out / 'summary.json'}"
+          + ("" if args.no_plots or result is None else f", {out / 'tracking.png'}"))
+    if outcome == "interrupted":
+        return EXIT_INTERRUPTED
+    return EXIT_OK if outcome == "arrived" else EXIT_FAILED

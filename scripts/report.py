@@ -1,0 +1,50 @@
+#!/usr/bin/env python3
+"""KPIs and plots of a recorded run from the MCAP file alone.
+
+Usage: report.py RUN.mcap [--json OUT] [--plot OUT.png]
+"""
+import argparse
+import json
+import sys
+import warnings
+
+from metro_ato.errors import MetroAtoError
+
+
+def main() -> int:
+    p = argparse.ArgumentParser(prog="report.py", description=__doc__.splitlines()[0])
+    p.add_argument("recording")
+    p.add_argument("--json", metavar="OUT")
+    p.add_argument("--plot", metavar="OUT.png")
+    args = p.parse_args()
+    from metro_ato.analysis.recorded_run import load_recorded_run
+    from metro_ato.analysis.report import tracking_result
+    from metro_ato.launch.summary import kpi_table
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            run = load_recorded_run(args.recording)
+        for w in run.warnings:
+            print(f"warning: {w}", file=sys.stderr)
+        result = tracking_result(run)
+    except MetroAtoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    kpis = result.summary()
+    arrived = any(s.get("state") == "arrived" for s in run.train_status)
+    print(f"{args.recording}: {result.controller}, "
+          + ("arrived" if arrived else "no arrival recorded (partial trip)")
+          + (", truncated recording" if run.truncated else ""))
+    print(kpi_table(kpis))
+    if args.json:
+        with open(args.json, "w") as f:
+            json.dump({"truncated": run.truncated, "warnings": run.warnings,
+                       "counts": run.counts, **kpis}, f, indent=1)
+    if args.plot:
+        from metro_ato.viz.track_plot import plot_tracking
+        plot_tracking([result], args.plot, title=args.recording, energy=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

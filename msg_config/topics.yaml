@@ -11,8 +11,8 @@
 version: 1
 qos:
   latched: {reliability: reliable, durability: transient_local, history: keep_last, depth: 1}
-  stream: {reliability: reliable, durability: volatile, history: keep_last, depth: 10}
-  clock: {reliability: reliable, durability: volatile, history: keep_last, depth: 10}
+  stream: {reliability: reliable, durability: volatile, history: keep_all, depth: 1000}
+  clock: {reliability: reliable, durability: volatile, history: keep_all, depth: 1000}
 topics:
   line/description:
     type: std_msgs/msg/String

@@ -7,6 +7,7 @@ import numpy as np
 
 from metro_ato.analysis.recorded_run import RecordedRun, load_recorded_run
 from metro_ato.analysis.tracking import summarize_tracking, trailing_standstill
+from metro_ato.control.base import ReferenceTable
 from metro_ato.control.closed_loop import TrackingResult
 from metro_ato.errors import MetroAtoError
 from metro_ato.safety.limits import SpeedCurve
@@ -25,7 +26,8 @@ def tracking_result(run: RecordedRun) -> TrackingResult:
     n = min(len(trip) - 1, len(commands))
     states = np.column_stack([trip[: n + 1, i] for i in (1, 2, 3, 4, 5, 6)])
     arrived = any(s.get("state") == "arrived" for s in run.train_status)
-    still = trailing_standstill(states, dt, run.profile.running_time_s) if arrived else 0
+    t_end = ReferenceTable.from_profile(run.profile, dt).end_time_s  # as the plant counts it
+    still = trailing_standstill(states, dt, t_end) if arrived else 0
     limit = None
     if run.safety_limit is not None:
         limit = SpeedCurve(run.safety_limit[:, 0].copy(), run.safety_limit[:, 3].copy())

@@ -219,11 +219,28 @@ class GraphRun:
         self.spin_until(lambda: done() or self.launcher.train_status.get("state") == "running"
                         and not (planner is not None and planner.busy()), plan_timeout_s)
         self.spin_until(done, trip_timeout_s, fast=True)
+        self.drain()
         if stop:
             return "interrupted"
         if self.launcher.plan_status.get("state") == "failed":
             return "plan-failed"
         return self.launcher.train_status.get("state") or "timeout"
+
+    def drain(self, quiet_s: float = 0.3, timeout_s: float = 5.0) -> None:
+        """Spin until the recorder has received nothing new for `quiet_s` (what the nodes sent
+        last, e.g. the final state after the arrival status, is still on its way)."""
+        recorder = self.nodes.get("recorder")
+        if recorder is None:
+            return
+        deadline = time.monotonic() + timeout_s
+        last, quiet_since = -1, time.monotonic()
+        while time.monotonic() < deadline and self.context.ok():
+            self.executor.spin_once(timeout_sec=0.02)
+            total = sum(recorder.received.values())
+            if total != last:
+                last, quiet_since = total, time.monotonic()
+            elif time.monotonic() - quiet_since >= quiet_s:
+                return
 
     def close(self) -> None:
         """Finish the recording first, then destroy every node."""

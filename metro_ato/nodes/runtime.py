@@ -115,6 +115,15 @@ def run_node(node_class, argv: list[str], executor_kind: str = "events") -> int:
         executor.add_node(node)
         while context.ok() and not stop["now"] and not getattr(node, "exit_requested", False):
             executor.spin_once(timeout_sec=0.1)
+        if hasattr(node, "received"):  # a recorder: take in what is still on its way
+            last, quiet_since, deadline = -1, time.monotonic(), time.monotonic() + 5.0
+            while context.ok() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.02)
+                total = sum(node.received.values())
+                if total != last:
+                    last, quiet_since = total, time.monotonic()
+                elif time.monotonic() - quiet_since > 0.3:
+                    break
         return 0
     except MetroAtoError as exc:
         print(f"error: {exc}", file=sys.stderr)

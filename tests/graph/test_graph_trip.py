@@ -1,0 +1,129 @@
+"""A whole trip through the node graph in one process (issue 5): KPIs, recording, contract."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from metro_ato.analysis.recorded_run import load_recorded_run
+from metro_ato.analysis.report import tracking_result
+from metro_ato.nodes.contract import load_contract
+from tests.graph.conftest import release_domain_id, reserve_domain_id
+
+
+@pytest.fixture(scope="module")
+def default_trip(tmp_path_factory):
+    """The default scenario (RR-ABC, ATSMC+DOB, T_d 0.8 s, tau 0.2 s) through the graph."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    from metro_ato.nodes.graph import GraphRun, Scenario
+
+    domain = reserve_domain_id()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    mcap = tmp_path_factory.mktemp("trip") / "run.mcap"
+    graph = GraphRun(Scenario(), context, str(mcap))
+    try:
+        outcome = graph.run_trip()
+        plant, controller = graph.nodes["train_plant"], graph.nodes["tracking_controller"]
+        info = {"outcome": outcome, "received": dict(graph.nodes["recorder"].received),
+                "states_published": plant.k + plant._lead_steps + 1,
+                "commands_published": controller.answered,
+                "plan_status": dict(graph.launcher.plan_status)}
+        # the running graph against the contract, while it still runs
+        contract = {}
+        for spec in load_contract().values():
+            name = graph.launcher.resolve_topic_name(spec.name)
+            pubs = graph.launcher.get_publishers_info_by_topic(name)
+            subs = graph.launcher.get_subscriptions_info_by_topic(name)
+            contract[spec.name] = ({p.node_name for p in pubs}, {s.node_name for s in subs},
+                                   {p.topic_type for p in pubs + subs})
+        info["graph"] = contract
+    finally:
+        graph.close()
+        rclpy.shutdown(context=context)
+        release_domain_id(domain)
+    return mcap, info
+
+
+def test_trip_arrives(default_trip):
+    _, info = default_trip
+    assert info["outcome"] == "arrived"
+    assert info["plan_status"]["state"] == "ready"
+    assert info["plan_status"]["method"] == "rr-abc"
+
+
+def test_graph_kpis_equal_the_core_closed_loop(default_trip):
+    """Lockstep is exact: the recorded trip's KPIs are the core closed loop's, digit for digit."""
+    from metro_ato.control.closed_loop import run_closed_loop
+    from metro_ato.control.registry import make_controller
+    from metro_ato.plant.tables import TrainTables
+    from metro_ato.plant.train_plant import PlantParams, TrainPlant
+    from metro_ato.safety import compute_safety_limits
+
+    mcap, _ = default_trip
+    run = load_recorded_run(str(mcap))
+    graph = tracking_result(run).summary()
+    v, line, profile = run.vehicle, run.line, run.profile
+    plant = TrainPlant(v, line, PlantParams(delay_s=0.8, lag_s=0.2, dt_s=0.01))
+    controller = make_controller("atsmc-dob", 0.8, 0.2, 0.01, envelope=TrainTables(v, line))
+    core = run_closed_loop(profile, controller, plant,
+                           limit=compute_safety_limits(v, line).safety).summary()
+    for key in ("energy_kJ", "avg_speed_error_mps", "max_speed_error_mps", "stop_error_m",
+                "avg_jerk_mps3", "arrival_time_error_s", "running_time_s",
+                "min_safety_margin_mps"):
+        assert graph[key] == pytest.approx(core[key], rel=1e-12, abs=1e-12), key
+
+
+def test_recording_holds_every_message(default_trip):
+    mcap, info = default_trip
+    run = load_recorded_run(str(mcap))
+    received = info["received"]
+    assert run.counts == {t: n for t, n in received.items() if n}  # file == what arrived
+    assert received["/train/state"] == info["states_published"]
+    assert received["/clock"] == info["states_published"]
+    assert received["/train/command"] == info["commands_published"]
+    for latched in ("/line/description", "/line/vehicle", "/line/safety_limit", "/plan/profile",
+                    "/train/depart"):
+        assert received[latched] == 1
+    steps = run.states[:, 0]
+    assert np.array_equal(steps, np.arange(steps[0], steps[0] + len(steps)))  # no gap
+    assert not run.truncated and not run.warnings
+
+
+def test_recording_reads_back_with_mcap_ros2_and_rosbags(default_trip):
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+    from rosbags.highlevel import AnyReader
+    from rosbags.typesys import Stores, get_typestore
+
+    mcap, info = default_trip
+    with open(mcap, "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        states = [m.data for _, ch, _, m in reader.iter_decoded_messages(
+            topics=["/train/state"])]
+        header = reader.get_header()
+    assert header.profile == "ros2"
+    assert len(states) == info["states_published"]
+    with AnyReader([mcap], default_typestore=get_typestore(Stores.ROS2_KILTED)) as bag:
+        conns = [c for c in bag.connections if c.topic == "/train/state"]
+        rows = [bag.deserialize(raw, c.msgtype).data for c, _, raw in bag.messages(conns)]
+        counts = {c.topic: c.msgcount for c in bag.connections}
+    assert len(rows) == len(states)
+    np.testing.assert_array_equal(np.asarray(rows[100]), np.asarray(states[100]))
+    assert counts["/clock"] == info["states_published"]
+
+
+def test_running_graph_matches_the_contract(default_trip):
+    _, info = default_trip
+    type_names = {"std_msgs/msg/Float64MultiArray", "std_msgs/msg/String",
+                  "std_msgs/msg/Float64", "std_msgs/msg/Empty", "rosgraph_msgs/msg/Clock"}
+    for spec in load_contract().values():
+        pubs, subs, types = info["graph"][spec.name]
+        assert types == {spec.type_name} and spec.type_name in type_names
+        if spec.publisher == "external":
+            assert pubs == set()
+        else:
+            assert pubs == {spec.publisher}, spec.name
+        assert set(spec.subscribers) <= subs, spec.name

@@ -13,6 +13,7 @@ from typing import Callable
 
 import rclpy
 from rclpy.context import Context
+from rclpy.exceptions import ParameterException
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
@@ -127,6 +128,9 @@ def run_node(node_class, argv: list[str], executor_kind: str = "events") -> int:
         return 0
     except MetroAtoError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    except ParameterException as exc:  # a value outside a declared range, a wrong type
+        print(f"error: {node_class.__name__}: {exc}", file=sys.stderr)
         return 2
     finally:
         if hasattr(node, "close"):

@@ -7,9 +7,10 @@ and prints it. Usage: .venv/bin/python scripts/bench_core.py
 from __future__ import annotations
 
 import platform
-import re
 import time
 from pathlib import Path
+
+from benchmarks_md import write_section
 
 from metro_ato.io import load_interval, load_line, load_train
 from metro_ato.safety import compute_safety_limits
@@ -66,13 +67,7 @@ def main() -> None:
         f"({len(run.t_s)} steps, {0.01 / (us_per_step * 1e-6):.0f}x real time).",
     ])
     print(text)
-    path = REPO / "BENCHMARKS.md"
-    current = path.read_text() if path.exists() else "# Benchmarks\n"
-    block = f"<!-- core:begin -->\n{text}\n<!-- core:end -->"
-    pattern = re.compile(r"<!-- core:begin -->.*?<!-- core:end -->", re.S)
-    updated = pattern.sub(lambda _: block, current) if pattern.search(current) \
-        else current.rstrip() + "\n\n" + block + "\n"
-    path.write_text(updated)
+    write_section("core", text)
 
 
 if __name__ == "__main__":

@@ -10,10 +10,11 @@ from __future__ import annotations
 import argparse
 import os
 import platform
-import re
 import tempfile
 import time
 from pathlib import Path
+
+from benchmarks_md import write_section
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -96,13 +97,7 @@ def main() -> None:
         f"Best graph run: {best[0]:.1f}x real time (target >= 30x, goal 50x).",
     ])
     print(text)
-    path = REPO / "BENCHMARKS.md"
-    current = path.read_text() if path.exists() else "# Benchmarks\n"
-    block = f"<!-- graph:begin -->\n{text}\n<!-- graph:end -->"
-    pattern = re.compile(r"<!-- graph:begin -->.*?<!-- graph:end -->", re.S)
-    updated = pattern.sub(lambda _: block, current) if pattern.search(current) \
-        else current.rstrip() + "\n\n" + block + "\n"
-    path.write_text(updated)
+    write_section("graph", text)
 
 
 if __name__ == "__main__":

@@ -34,8 +34,9 @@ from metro_ato.recording import (
 )
 from metro_ato.recording.writer import DEFAULT_CHUNK_SIZE_BYTES, DEFAULT_MAX_CHUNK_AGE_S
 
+from benchmarks_md import write_section
+
 REPO = Path(__file__).resolve().parents[1]
-BEGIN, END = "<!-- recording:begin -->", "<!-- recording:end -->"
 STEP_NS = 10_000_000
 TOPICS = {"/clock": ("rosgraph_msgs/msg/Clock", QosSpec("best_effort", "volatile", 1)),
           "/train/state": ("std_msgs/msg/Float64MultiArray", QosSpec(depth=1)),
@@ -227,7 +228,7 @@ def main() -> int:
 
 
 def write_section(rows, per_msg, per_chunk, memory, kills, args) -> None:
-    lines = [BEGIN, "## Recording (metro_ato.recording)", "",
+    lines = ["## Recording (metro_ato.recording)", "",
              f"`.venv/bin/python scripts/bench_recording.py --steps {args.steps} --kills "
              f"{args.kills} --seed {args.seed} --repeats {args.repeats}` (median of the "
              f"repeats) on {platform.machine()} / Python {platform.python_version()} "
@@ -262,17 +263,7 @@ def write_section(rows, per_msg, per_chunk, memory, kills, args) -> None:
     for k in kills:
         lines.append(f"| {k['killed_after_s']:.2f} | {k['written']} | {k['readable']} | "
                      f"{k['lost']} | {k['lost_s']:.2f} |")
-    lines.append(END)
-    section = "\n".join(lines)
-    target = REPO / "BENCHMARKS.md"
-    text = target.read_text() if target.exists() else ""
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        text = head + section + rest.split(END, 1)[1]
-    else:
-        text = (text.rstrip() + "\n\n" if text.strip() else "") + section + "\n"
-    target.write_text(text)
-    print(f"wrote {target}")
+    write_section("recording", "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -25,6 +25,13 @@ setup(
     entry_points={
         "console_scripts": [
             "metro_ato = metro_ato.cli.main:main",
+            "line_data_server = metro_ato.nodes.line_server:main",
+            "profile_planner = metro_ato.nodes.planner_node:main",
+            "tracking_controller = metro_ato.nodes.controller_node:main",
+            "train_plant = metro_ato.nodes.plant_node:main",
+            "recorder = metro_ato.nodes.recorder:main",
+            "run_ato = metro_ato.launch.run:main",
+            "replay = metro_ato.launch.replay:main",
         ],
     },
 )

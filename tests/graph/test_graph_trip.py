@@ -127,3 +127,49 @@ def test_running_graph_matches_the_contract(default_trip):
         else:
             assert pubs == {spec.publisher}, spec.name
         assert set(spec.subscribers) <= subs, spec.name
+
+
+def _trip(tmp, scenario, domain_offset=0):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    from metro_ato.nodes.graph import GraphRun
+
+    domain = reserve_domain_id()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    graph = GraphRun(scenario, context, str(tmp / "run.mcap"))
+    try:
+        outcome = graph.run_trip()
+        plant = graph.nodes["train_plant"]
+        wall = plant.wall_finished_s - plant.wall_departed_s
+    finally:
+        graph.close()
+        rclpy.shutdown(context=context)
+        release_domain_id(domain)
+    return outcome, wall, load_recorded_run(str(tmp / "run.mcap"))
+
+
+def test_lockstep_is_deterministic(default_trip, tmp_path):
+    """The same inputs give the same recording: every state and command, bit for bit."""
+    from metro_ato.nodes.graph import Scenario
+
+    mcap, _ = default_trip
+    first = load_recorded_run(str(mcap))
+    outcome, _, second = _trip(tmp_path, Scenario())
+    assert outcome == "arrived"
+    assert second.counts == first.counts
+    np.testing.assert_array_equal(second.states, first.states)
+    np.testing.assert_array_equal(second.commands, first.commands)
+    assert second.profile.as_dict() == first.profile.as_dict()
+
+
+def test_real_time_rate_paces_the_plant(tmp_path):
+    """--rate 25: the 147 s trip takes about 147 / 25 s of wall time."""
+    from metro_ato.nodes.graph import Scenario
+
+    outcome, wall, run = _trip(tmp_path, Scenario(method="cruise", rate=25.0))
+    assert outcome == "arrived"
+    simulated = (run.states[-1, 0] - run.states[0, 0]) * 0.01
+    assert simulated / 25.0 * 0.95 < wall < simulated / 25.0 * 1.25

@@ -17,11 +17,11 @@ from metro_ato.planning.search import Callback, Progress, SearchOutcome, outcome
 
 @dataclass(frozen=True)
 class GaSettings:
-    population: int = 40
+    population: int = 20
     crossover_prob: float = 0.9
     eta_crossover: float = 15.0
-    eta_mutation: float = 20.0
-    mutation_rate: float = 1.0   # expected mutated genes per child
+    eta_mutation: float = 5.0
+    mutation_rate: float = 2.0   # expected mutated genes per child
     elites: int = 2
 
     def __post_init__(self) -> None:

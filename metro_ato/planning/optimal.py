@@ -10,9 +10,11 @@ cap and the stop, which yields the partial braking or traction that rides a spee
 
 The policy is then driven forward from the true start state (no grid snapping), so the
 returned profile is a feasible trajectory of the model; lambda is bisected until its running
-time meets T_D. The dual value V_0(E_0) - lambda T_D is the lower bound stated with it; it is
-a bound of the discretised problem (E levels, interpolation), so the solver also refines the
-E grid until the energy moves by less than `tolerance` and reports both changes.
+time meets T_D. The dual value V_0(E_0) - lambda T_D is the lower bound stated with it. It is
+exact weak duality only for the interpolated program: linear interpolation of V can err either
+way, so the bound is an estimate, not a certificate (it can even exceed the driven profile's
+energy by a few 1e-4). The solver therefore also refines the E grid until the energy moves by
+less than `tolerance`, and reports both figures.
 No jerk limit applies here: the optimum bounds the jerk-limited heuristics from below.
 """
 from __future__ import annotations
@@ -183,5 +185,5 @@ def solve_optimal(problem: PlanningProblem, levels: int = 400, tolerance: float 
             break
     e, acc, mode, energy, time = path
     return OptimalSolution(e=e, a_mps2=acc, mode=mode, energy_j=energy, time_s=time,
-                           lower_bound_j=min(dual, energy), multiplier_j_per_s=lam,
+                           lower_bound_j=dual, multiplier_j_per_s=lam,
                            levels=m, refinement_change=change, solves=solves)

@@ -1,0 +1,42 @@
+"""The exact optimum: an oracle for every heuristic, monotone in the trip time, converged."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from metro_ato.planning import PlanningProblem, plan
+
+
+def test_optimum_is_never_worse_than_any_heuristic(plans_150, qingdao):
+    vehicle, line, _ = qingdao
+    for method in ("rr-abc", "abc", "ga", "cruise"):
+        r = plans_150[method]
+        # Compare at the heuristic's own running time (it may be a little early or late).
+        same_time = plan(PlanningProblem(vehicle, line, r.running_time_s), "optimal")
+        assert same_time.energy_j <= r.energy_j * (1 + 1e-4), method
+
+
+def test_energy_falls_as_trip_time_grows(qingdao):
+    vehicle, line, _ = qingdao
+    energies = [plan(PlanningProblem(vehicle, line, t), "optimal").energy_j
+                for t in (146.0, 150.0, 156.0, 165.0)]
+    assert all(a > b for a, b in zip(energies, energies[1:]))
+
+
+def test_optimum_meets_the_time_and_states_its_gap(plans_150, problem_150):
+    r = plans_150["optimal"]
+    assert r.running_time_s <= problem_150.trip_time_s + 1e-9
+    assert problem_150.trip_time_s - r.running_time_s < 0.3
+    assert r.lower_bound_j is not None
+    assert abs(r.energy_j / r.lower_bound_j - 1) <= 0.01
+    assert r.details["refinement_change"] < 1e-3
+
+
+def test_refined_grid_agrees(problem_150, plans_150):
+    fine = plan(problem_150, "optimal", levels=1600, max_levels=1600)
+    assert fine.energy_j == pytest.approx(plans_150["optimal"].energy_j, rel=1e-3)
+
+
+def test_coast_mode_saves_against_cruising(plans_150):
+    assert plans_150["rr-abc"].energy_j < plans_150["cruise"].energy_j
+    assert plans_150["optimal"].energy_j < plans_150["cruise"].energy_j

@@ -90,6 +90,13 @@ def curve_on(history, grid):
     return np.where(idx >= 0, best[np.maximum(idx, 0)], np.nan)
 
 
+def equal_time_gap(result) -> float:
+    """Energy above the optimum planned for the heuristic's own running time [%] (a late
+    arrival saves energy, so the gap at T_D alone would flatter it)."""
+    problem = qingdao(round(result.running_time_s, 3))
+    return 100 * (result.energy_j / plan(problem, "optimal").energy_j - 1)
+
+
 def run_seeds(problem, seeds, budget):
     return {m: [plan(problem, m, rng=np.random.default_rng(s), budget=budget)
                 for s in range(1, seeds + 1)] for m in HEURISTICS}
@@ -98,7 +105,8 @@ def run_seeds(problem, seeds, budget):
 def convergence_figure(runs, optimum_j, budget, path):
     from metro_ato.viz.figures import new_figure, save
     fig, (ax,) = new_figure(1, 4.5)
-    grid = np.linspace(1, budget, 200)
+    first = max(r.history[0][0] for results in runs.values() for r in results)
+    grid = np.linspace(first, budget, 200)
     colours = {"rr-abc": "tab:red", "abc": "tab:blue", "ga": "tab:green"}
     for method, results in runs.items():
         curves = np.array([curve_on(r.history, grid) for r in results]) / 1e6
@@ -188,8 +196,12 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
         optimum[t] = opt
         for r in (rr, opt):
             gap = 100 * (r.energy_j / opt.energy_j - 1)
+            shown = (f"{gap:+.2f} %" if r is rr else
+                     f"bound {opt.lower_bound_j / 1e3:,.0f} kJ "
+                     f"({100 * (opt.energy_j / opt.lower_bound_j - 1):+.3f} %)")
+            same = f"{equal_time_gap(r):+.2f} %" if r is rr else "-"
             rows.append([f"{t:g}", r.method, f"{r.running_time_s:.2f}", f"{r.energy_j / 1e3:,.0f}",
-                         f"{r.avg_jerk_mps3:.3f}", f"{r.time_error_s:+.2f}", f"{gap:+.2f} %",
+                         f"{r.avg_jerk_mps3:.3f}", f"{r.time_error_s:+.2f}", shown, same,
                          f"{r.wall_time_s:.2f}"])
             say(f"Table 6  T={t:g} {r.method}: {r.energy_j / 1e3:,.0f} kJ, {r.running_time_s:.2f} s,"
                 f" gap {gap:+.2f} %, {r.wall_time_s:.2f} s wall")
@@ -197,7 +209,8 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
            f"T = 141 s cannot be run: `{infeasible_note}`. In its place: the minimum-time "
            "row (the fastest profile on the grid, which has no freedom left) and T = 145 s.", ""]
     md += table(["T_D [s]", "method", "T_R [s]", "energy [kJ]", "avg jerk [m/s^3]",
-                 "T_error [s]", "gap to optimum", "wall [s]"], rows)
+                 "T_error [s]", "gap to optimum (optimal: its dual bound)",
+                 "gap at its own T_R", "wall [s]"], rows)
     opt_e = {t: o.energy_j for t, o in optimum.items()}
     falls = all(opt_e[a] > opt_e[b] for a, b in zip(sorted(opt_e), sorted(opt_e)[1:]))
     md += ["", f"Energy falls as the trip time grows (optimum): "
@@ -239,10 +252,12 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
     for t, runs in all_runs.items():
         for m, results in runs.items():
             gaps = [100 * (r.energy_j / optimum[t].energy_j - 1) for r in results]
+            same = [equal_time_gap(r) for r in results]
             errs = [abs(r.time_error_s) for r in results]
             funs = [r.fun for r in results]
             rows.append([f"{t:g}", m, f"{np.median(funs) / 1e3:,.0f}",
                          f"{np.median(gaps):+.2f} %", f"{max(gaps):+.2f} %",
+                         f"{np.median(same):+.2f} % / {max(same):+.2f} %",
                          f"{max(errs):.2f}", f"{max(r.peak_jerk_mps3 for r in results):.2f}",
                          f"{np.median([r.wall_time_s for r in results]):.2f}"])
             say(f"T={t:g} {m}: median fitness {np.median(funs) / 1e3:,.0f} kJ, median gap "
@@ -253,7 +268,7 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
            f"Each method: {seeds} seeds, {budget} evaluations, tuned on T = 150 s "
            "(docs/PLANNING.md). Gap = energy above the exact optimum at the same T_D.", ""]
     md += table(["T_D [s]", "method", "median fitness [kJ]", "median gap", "worst gap",
-                 "worst abs T_error [s]", "worst peak jerk [m/s^3]", "median wall [s]"], rows)
+                 "gap at own T_R (median / worst)", "worst abs T_error [s]", "worst peak jerk [m/s^3]", "median wall [s]"], rows)
     abc_final = float(np.median([r.fun for r in coast_runs["abc"]]))
     reach = []
     for r in coast_runs["rr-abc"]:

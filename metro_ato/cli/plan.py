@@ -32,7 +32,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=positive_int, default=1,
                         help="seed of the random generator (default 1)")
     parser.add_argument("--budget", type=positive_int, metavar="N",
-                        help="fitness evaluations of the population methods (default 1500)")
+                        help="fitness evaluations of the population methods (default 2000)")
     parser.add_argument("--speed-limit", choices=("safety", "line"), default="safety",
                         help="plan under the safety limit (default) or the fixed line limits")
     parser.add_argument("--json", metavar="OUT", required=True, help="write the profile here")
@@ -48,6 +48,7 @@ def _progress(quiet: bool):
         if nit == 1 or nit % 5 == 0:
             print(f"  iteration {nit:4d}  evaluations {nfev:6d}  best fitness {best_j / 1e3:12.1f}"
                   " kJ", flush=True)
+    # (optimal: one line per Lagrange multiplier tried, with that profile's energy)
     return show
 
 

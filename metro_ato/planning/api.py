@@ -77,7 +77,12 @@ def _cruise(problem, rng, budget, callback, **options):
 
 
 def _optimal(problem, rng, budget, callback, **options):
-    sol = solve_optimal(problem, **options)
+    allowed = ("levels", "tolerance", "max_levels", "time_tol_s", "max_solves")
+    unknown = sorted(set(options) - set(allowed))
+    if unknown:
+        raise ParameterError("options", unknown, "options of optimal: " + ", ".join(allowed),
+                             "plan")
+    sol = solve_optimal(problem, callback=callback, **options)
     details = {"multiplier_j_per_s": sol.multiplier_j_per_s, "levels": sol.levels,
                "refinement_change": sol.refinement_change, "e": sol.e, "a": sol.a_mps2,
                "mode": sol.mode}
@@ -113,7 +118,8 @@ def plan(problem: PlanningProblem, method: str = "rr-abc", rng: np.random.Genera
          budget: int | None = None, callback: Callback = None, **options: Any) -> PlanResult:
     """Plan a speed profile for `problem` with `method` (see METHODS)."""
     check_method(method)
-    if budget is not None and (not isinstance(budget, (int, np.integer)) or budget < 1):
+    if budget is not None and (isinstance(budget, bool)
+                               or not isinstance(budget, (int, np.integer)) or budget < 1):
         raise ParameterError("budget", budget, "a positive integer number of evaluations", "plan")
     problem.check_trip_time()
     start = time.perf_counter()

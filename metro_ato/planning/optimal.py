@@ -24,12 +24,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from metro_ato.errors import InfeasibleError
+from metro_ato.errors import InfeasibleError, require
 from metro_ato.planning.problem import PlanningProblem, Track
 from metro_ato.sim.modes import Mode
 
 BIG = 1e30
-ACTIONS = (Mode.TRACTION, Mode.CRUISE, Mode.COAST, Mode.BRAKE)
 
 
 @dataclass(frozen=True)
@@ -134,7 +133,7 @@ def _forward(track: Track, levels, values, lam: float, e0: float, e_end: float):
 
 
 def _solve_levels(problem: PlanningProblem, m_levels: int, time_tol_s: float,
-                  max_solves: int):
+                  max_solves: int, callback=None, done: int = 0):
     track = problem.track
     tops = np.maximum(track.brake_curve_e, 1e-9)
     levels = tops[:, None] * np.linspace(0.0, 1.0, m_levels)[None, :]
@@ -152,6 +151,8 @@ def _solve_levels(problem: PlanningProblem, m_levels: int, time_tol_s: float,
         path = _forward(track, levels, values, lam, e0, e_end)
         solves += 1
         t = path[4]
+        if callback is not None:  # progress: (solve, solve, energy of this multiplier's path)
+            callback(done + solves, done + solves, path[3])
         if t <= target:
             dual = float(np.interp(e0, levels[0], values[0])) - lam * target
             if best is None or path[3] < best[0][3] or t >= best[0][4]:
@@ -171,13 +172,18 @@ def _solve_levels(problem: PlanningProblem, m_levels: int, time_tol_s: float,
 
 def solve_optimal(problem: PlanningProblem, levels: int = 400, tolerance: float = 1e-3,
                   max_levels: int = 1600, time_tol_s: float = 0.05,
-                  max_solves: int = 40) -> OptimalSolution:
-    """Energy optimum of `problem` on its grid, refined until converged (see module doc)."""
+                  max_solves: int = 40, callback=None) -> OptimalSolution:
+    """Energy optimum of `problem` on its grid, refined until converged (see module doc).
+    `callback(solve, solve, energy_j)` is called after every multiplier tried."""
+    require(isinstance(levels, int) and levels >= 50, "levels", levels, "an integer >= 50",
+            "solve_optimal")
     problem.check_trip_time()
-    (path, dual, lam), solves, m = _solve_levels(problem, levels, time_tol_s, max_solves)
+    (path, dual, lam), solves, m = _solve_levels(problem, levels, time_tol_s, max_solves,
+                                                 callback)
     change = math.nan
     while 2 * m <= max_levels:
-        (path2, dual2, lam2), more, m2 = _solve_levels(problem, 2 * m, time_tol_s, max_solves)
+        (path2, dual2, lam2), more, m2 = _solve_levels(problem, 2 * m, time_tol_s, max_solves,
+                                                       callback, solves)
         solves += more
         change = abs(path2[3] - path[3]) / path2[3]
         path, dual, lam, m = path2, dual2, lam2, m2

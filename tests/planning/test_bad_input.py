@@ -38,6 +38,8 @@ def test_randomness_is_injected_and_options_checked(problem_150):
         plan(problem_150, "ga", rng=np.random.default_rng(1), colony=3)
     with pytest.raises(ParameterError, match="options"):
         plan(problem_150, "cruise", speed=3)
+    with pytest.raises(ParameterError, match="options of optimal: levels"):
+        plan(problem_150, "optimal", grid=3)
 
 
 def test_problem_fields_are_validated(qingdao):

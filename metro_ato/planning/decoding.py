@@ -15,7 +15,9 @@ Driving law per grid cell, for every candidate at once (numpy over the populatio
   never above a_curve + sqrt(2 j (v_curve - v)) so the train meets the service braking curve
   (`braking_margin` of F_b,max, down to every limit drop and the stop) with jerk j; then the
   jerk limit |a_k - a_{k-1}| <= j dt and the envelopes; finally E_{k+1} is clamped under the
-  service curve, so the profile never crosses the cap and stops at the end.
+  service curve, so the profile never crosses the cap and stops at the end. In drive mode the
+  cruise speed is also capped by the curve a braking-onset time (d / j) ahead, so a train
+  riding a limit starts braking before the curve bends down instead of at the bend.
 The jerk limit is part of the decoding: instant mode switches would give unbounded jerk. The
 jerk of the result is measured afterwards and penalised (Eq. 17) where it exceeds the limit.
 """

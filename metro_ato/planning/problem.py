@@ -35,7 +35,7 @@ TABLE_STEP_MPS = 0.01
 class Penalties:
     """Punctuality and comfort penalties of the fitness (Eq. 14-18), in units of `energy_scale`.
 
-    R_t = E_ref (exp(rho_t (T_error / T_E)^2) - 1): smooth, about 1.2 % of E_ref at 1 s and
+    R_t = E_ref (exp(rho_t (T_error / T_E)^2) - 1): smooth, about 6.9 % of E_ref at 1 s and
     10 E_ref at T_E = 6 s, so no energy saving (at most E_ref) can pay for an error of T_E.
     R_com = E_ref (exp(rho_c x^2) - 1) with x = max(0, J_peak - f J_d) / ((1 - f) J_d): zero
     below f J_d and 10 E_ref at J_d, so the peak jerk J_peak stays below J_d.

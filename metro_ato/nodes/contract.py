@@ -9,6 +9,7 @@ from pathlib import Path
 import yaml
 
 from metro_ato.errors import DataFileError
+from metro_ato.recording.qos import QosSpec
 
 
 def contract_path() -> Path:
@@ -27,20 +28,13 @@ def contract_path() -> Path:
 
 
 @dataclass(frozen=True)
-class QosSpec:
-    reliability: str   # reliable | best_effort
-    durability: str    # volatile | transient_local
-    history: str       # keep_last | keep_all
-    depth: int
-
-
-@dataclass(frozen=True)
 class TopicSpec:
     name: str              # relative (no leading slash) or absolute
     type_name: str         # e.g. std_msgs/msg/Float64MultiArray
     qos_name: str
     qos: QosSpec
     publisher: str
+    subscribers: tuple[str, ...] = ()
     fields: tuple[str, ...] = ()
 
 
@@ -56,6 +50,7 @@ def load_contract() -> dict[str, TopicSpec]:
                                 "one of " + ", ".join(qos))
         topics[name] = TopicSpec(name=name, type_name=spec["type"], qos_name=spec["qos"],
                                  qos=qos[spec["qos"]], publisher=spec["publisher"],
+                                 subscribers=tuple(spec.get("subscribers", ())),
                                  fields=tuple(spec.get("fields", ())))
     return topics
 

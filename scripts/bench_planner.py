@@ -25,8 +25,6 @@ from metro_ato.errors import InfeasibleError  # noqa: E402
 from metro_ato.io import load_interval, load_train  # noqa: E402
 from metro_ato.planning import PlanningProblem, plan  # noqa: E402
 from metro_ato.planning.api import DEFAULT_BUDGET  # noqa: E402
-from metro_ato.planning.bee_colony import ABC_SETTINGS, RR_ABC_SETTINGS  # noqa: E402
-from metro_ato.planning.ga import GaSettings  # noqa: E402
 from metro_ato.sim import minimum_running_time_s  # noqa: E402
 from metro_ato.safety import compute_safety_limits  # noqa: E402
 
@@ -60,25 +58,60 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 # --------------------------------------------------------------------------- tuning
 def tune(seeds: int, budget: int) -> None:
-    """Median final fitness over `seeds` at T = 150 s (a trip time not used for evaluation)."""
+    """Median final fitness at T = 150 s (a trip time not used for evaluation), seeds 100+.
+
+    Round one: grids from the settings before tuning; round two (8 seeds): one change at a
+    time around round one's winners and at the grids' edges. Every run spells out its full
+    base, so the printout does not depend on the current defaults."""
     problem = qingdao(150.0)
-    grids = {
-        "rr-abc": (RR_ABC_SETTINGS, {"n_sources": [20, 40], "dims_per_move": [2, 3, 4],
-                                     "elite_size": [0, 4]}),
-        "abc": (ABC_SETTINGS, {"n_sources": [10, 20, 40], "limit": [15, 30, 60]}),
-        "ga": (GaSettings(), {"population": [20, 40, 80], "eta_mutation": [5.0, 20.0],
-                              "mutation_rate": [1.0, 2.0]}),
+    before = {
+        "rr-abc": dict(n_sources=20, limit=30, dims_per_move=3, chaotic_mirror_init=True,
+                       onlooker_radius=True, radius_offset=0.1, elite_size=4, elite_pull=1.5,
+                       max_scouts=1),
+        "abc": dict(n_sources=20, limit=30, dims_per_move=1, chaotic_mirror_init=False,
+                    onlooker_radius=False, elite_size=0, max_scouts=1),
+        "ga": dict(population=40, crossover_prob=0.9, eta_crossover=15.0, eta_mutation=20.0,
+                   mutation_rate=1.0, elites=2),
     }
-    for method, (base, grid) in grids.items():
-        say(f"\n### {method} (base {base})")
+    grids = {
+        "rr-abc": {"n_sources": [20, 40], "dims_per_move": [2, 3, 4], "elite_size": [0, 4]},
+        "abc": {"n_sources": [10, 20, 40], "limit": [15, 30, 60]},
+        "ga": {"population": [20, 40, 80], "eta_mutation": [5.0, 20.0],
+               "mutation_rate": [1.0, 2.0]},
+    }
+
+    def score(method, options, count):
+        funs = [plan(problem, method, rng=np.random.default_rng(100 + s), budget=budget,
+                     **options).fun / 1e6 for s in range(count)]
+        return f"{np.median(funs):.2f} | {max(funs):.2f}"
+
+    for method, grid in grids.items():
+        say(f"\n#### round one: {method} (base {before[method]})")
         say("| " + " | ".join(grid) + " | median fitness [MJ] | worst [MJ] |")
         say("|" + "---|" * (len(grid) + 2))
         for combo in itertools.product(*grid.values()):
-            options = dict(zip(grid, combo))
-            funs = [plan(problem, method, rng=np.random.default_rng(100 + s), budget=budget,
-                         **options).fun / 1e6 for s in range(seeds)]
-            say("| " + " | ".join(str(v) for v in combo)
-                + f" | {np.median(funs):.2f} | {max(funs):.2f} |")
+            options = {**before[method], **dict(zip(grid, combo))}
+            say("| " + " | ".join(str(v) for v in combo) + f" | {score(method, options, seeds)} |")
+    winners = {
+        "rr-abc": {**before["rr-abc"], "n_sources": 40, "dims_per_move": 4},
+        "ga": {**before["ga"], "population": 20, "eta_mutation": 5.0, "mutation_rate": 2.0},
+        "abc": {**before["abc"], "n_sources": 10, "limit": 60},
+    }
+    changes = {
+        "rr-abc": [{}, {"limit": 15}, {"limit": 60}, {"max_scouts": 3}, {"elite_size": 8},
+                   {"radius_offset": 0.3}, {"elite_pull": 1.0}],
+        "ga": [{}, {"mutation_rate": 3.0}, {"mutation_rate": 4.0}, {"mutation_rate": 5.0},
+               {"mutation_rate": 6.0}, {"eta_mutation": 2.0}, {"population": 30},
+               {"eta_crossover": 5.0}],
+        "abc": [{}, {"limit": 100}, {"n_sources": 5}],
+    }
+    say("\n#### round two (8 seeds)")
+    say("| method | setting changed | median fitness [MJ] | worst [MJ] |")
+    say("|---|---|---|---|")
+    for method, variants in changes.items():
+        for change in variants:
+            options = {**winners[method], **change}
+            say(f"| {method} | {change or winners[method]} | {score(method, options, 8)} |")
 
 
 # --------------------------------------------------------------------------- benchmark
@@ -269,18 +302,22 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
            "(docs/PLANNING.md). Gap = energy above the exact optimum at the same T_D.", ""]
     md += table(["T_D [s]", "method", "median fitness [kJ]", "median gap", "worst gap",
                  "gap at own T_R (median / worst)", "worst abs T_error [s]", "worst peak jerk [m/s^3]", "median wall [s]"], rows)
-    abc_final = float(np.median([r.fun for r in coast_runs["abc"]]))
-    reach = []
-    for r in coast_runs["rr-abc"]:
-        hit = [nf for nf, best in r.history if best <= abc_final]
-        reach.append(hit[0] if hit else np.inf)
-    med_reach = float(np.median(reach))
-    rr_final = float(np.median([r.fun for r in coast_runs["rr-abc"]]))
-    beats = rr_final < min(abc_final, float(np.median([r.fun for r in coast_runs["ga"]])))
-    md += ["", f"At 147 s RR-ABC's median final fitness {'beats' if beats else 'does NOT beat'} "
-           f"ABC's and GA's; RR-ABC reaches ABC's median final fitness ({abc_final / 1e3:,.0f} kJ)"
-           f" after a median of {med_reach:.0f} evaluations (ABC: {budget}).", ""]
-    say(md[-2])
+    md.append("")
+    for t, runs in all_runs.items():
+        finals = {m: float(np.median([r.fun for r in runs[m]])) for m in HEURISTICS}
+        reach = []
+        for r in runs["rr-abc"]:
+            hit = [nf for nf, best in r.history if best <= finals["abc"]]
+            reach.append(hit[0] if hit else np.inf)
+        others = [m for m in ("abc", "ga") if finals["rr-abc"] >= finals[m]]
+        verdict = ("beats ABC's and GA's" if not others else
+                   "does NOT beat " + " and ".join(f"{m.upper()}'s" for m in others))
+        md.append(f"At {t:g} s RR-ABC's median final fitness ({finals['rr-abc'] / 1e3:,.0f} kJ) "
+                  f"{verdict} (ABC {finals['abc'] / 1e3:,.0f}, GA {finals['ga'] / 1e3:,.0f} kJ); "
+                  f"RR-ABC reaches ABC's median final fitness after a median of "
+                  f"{np.median(reach):.0f} evaluations (ABC: {budget}).")
+        say(md[-1])
+    md.append("")
     say(f"RR-ABC default run ({DEFAULT_BUDGET} evaluations) wall times above; see the table.")
 
     # TTOBench ------------------------------------------------------------------------

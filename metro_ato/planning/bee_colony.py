@@ -53,8 +53,8 @@ class BeeColonySettings:
         require(self.max_scouts >= 1, "max_scouts", self.max_scouts, ">= 1", owner)
 
 
-ABC_SETTINGS = BeeColonySettings(n_sources=10, limit=60)
-RR_ABC_SETTINGS = BeeColonySettings(n_sources=40, limit=30, dims_per_move=4,
+ABC_SETTINGS = BeeColonySettings(n_sources=5, limit=60)
+RR_ABC_SETTINGS = BeeColonySettings(n_sources=40, limit=60, dims_per_move=4,
                                     chaotic_mirror_init=True, onlooker_radius=True,
                                     elite_size=4)
 

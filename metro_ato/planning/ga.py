@@ -21,7 +21,7 @@ class GaSettings:
     crossover_prob: float = 0.9
     eta_crossover: float = 15.0
     eta_mutation: float = 5.0
-    mutation_rate: float = 2.0   # expected mutated genes per child
+    mutation_rate: float = 5.0   # expected mutated genes per child
     elites: int = 2
 
     def __post_init__(self) -> None:

@@ -13,7 +13,7 @@ returned profile is a feasible trajectory of the model; lambda is bisected until
 time meets T_D. The dual value V_0(E_0) - lambda T_D is the lower bound stated with it. It is
 exact weak duality only for the interpolated program: linear interpolation of V can err either
 way, so the bound is an estimate, not a certificate (it can even exceed the driven profile's
-energy by a few 1e-4). The solver therefore also refines the E grid until the energy moves by
+energy by 0.2 % on TTOBench). The solver therefore also refines the E grid until the energy moves by
 less than `tolerance`, and reports both figures.
 No jerk limit applies here: the optimum bounds the jerk-limited heuristics from below.
 """

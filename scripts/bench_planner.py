@@ -27,8 +27,8 @@ from metro_ato.planning import PlanningProblem, plan  # noqa: E402
 from metro_ato.planning.api import DEFAULT_BUDGET  # noqa: E402
 from metro_ato.sim import minimum_running_time_s  # noqa: E402
 from metro_ato.safety import compute_safety_limits  # noqa: E402
+from benchmarks_md import write_section  # noqa: E402
 
-BEGIN, END = "<!-- planner:begin -->", "<!-- planner:end -->"
 TTOBENCH = Path("/work/shared/data/ttobench")
 MS_EETC_KJ = 13175.0
 HEURISTICS = ("rr-abc", "abc", "ga")
@@ -177,18 +177,6 @@ def profiles_figure(problem, results, path):
     for a in (ax, axe):
         a.grid(alpha=0.3)
     save(fig, str(path))
-
-
-def write_section(lines: list[str], path: Path) -> None:
-    body = "\n".join([BEGIN] + lines + [END])
-    text = path.read_text(encoding="utf-8") if path.exists() else ""
-    if BEGIN in text and END in text:
-        head, rest = text.split(BEGIN, 1)
-        _, tail = rest.split(END, 1)
-        text = head + body + tail
-    else:
-        text = (text.rstrip() + "\n\n" if text.strip() else "") + body + "\n"
-    path.write_text(text, encoding="utf-8")
 
 
 def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
@@ -342,7 +330,7 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
     say(f"TTOBench: optimum {opt.energy_j / 1e3:,.1f} kJ ({diff:+.3f} % vs ms-eetc) in "
         f"{opt.wall_time_s:.2f} s wall / {cpu:.2f} s CPU; RR-ABC {rr.energy_j / 1e3:,.1f} kJ")
     md += ["", f"Benchmark run time: {time.perf_counter() - started:.0f} s.", ""]
-    write_section(md, out)
+    write_section("planner", "\n".join(md), out)
     say(f"wrote {out}")
 
 

@@ -218,7 +218,9 @@ class GraphRun:
         planner = self.nodes.get("profile_planner")
         self.spin_until(lambda: done() or self.launcher.train_status.get("state") == "running"
                         and not (planner is not None and planner.busy()), plan_timeout_s)
-        self.spin_until(done, trip_timeout_s, fast=True)
+        # Real-time mode is paced by the plant's own steady timer: under it, EventsExecutor's C++
+        # spin never returned to Python (the slice timer starved), so it spins in Python.
+        self.spin_until(done, trip_timeout_s, fast=self.scenario.rate == 0)
         self.drain()
         if stop:
             return "interrupted"

@@ -112,8 +112,10 @@ class TrainPlantNode(Node):
         if self.departed or not getattr(self, "_depart_requested", False):
             return
         if self.plant is None or self.profile is None:
-            self._publish_status("waiting", "departure requested: waiting for "
-                                 + ("line data" if self.plant is None else "a profile"))
+            # Logged, not published: whether the profile or the departure comes first is a
+            # race, and the recording of a lockstep run must not depend on it.
+            self.get_logger().info("departure requested: waiting for "
+                                   + ("line data" if self.plant is None else "a profile"))
             return
         dt = self.params.dt_s
         self.departed = True
@@ -155,7 +157,10 @@ class TrainPlantNode(Node):
         self._advance(a_cmd)
 
     def _on_tick(self) -> None:
-        if not self.finished:
+        """Real time: catch up with the wall clock (a late tick takes several steps, each with
+        the latest command), so the pace holds even when ticks are late."""
+        due = int((time.perf_counter() - self.wall_departed_s) * self._rate / self.params.dt_s)
+        while not self.finished and self.k + self._lead_steps < due:
             command = self._command_for_step
             self._advance(self._last_command if command is None else command)
             self._command_for_step = None

@@ -29,7 +29,8 @@ from metro_ato.sim import minimum_running_time_s  # noqa: E402
 from metro_ato.safety import compute_safety_limits  # noqa: E402
 from benchmarks_md import write_section  # noqa: E402
 
-TTOBENCH = Path("/work/shared/data/ttobench")
+TTOBENCH = next(p / "shared" / "data" / "ttobench" for p in [ROOT, *ROOT.parents]
+                if (p / "shared" / "data" / "ttobench").is_dir())
 MS_EETC_KJ = 13175.0
 HEURISTICS = ("rr-abc", "abc", "ga")
 

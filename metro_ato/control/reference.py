@@ -7,8 +7,9 @@ The ceiling is min(v_cruise, safety limit - margin), lowered ahead of each drop 
 curve at `brake_mu`, so cruising on it brakes in time for a lower limit. The trip time is
 met by bisection on the coast start (coast mode, Sec. 4.2) and, when even the earliest coast
 is too fast, on the cruise speed with no coasting (cruise mode). The acceleration is then
-smoothed with a moving average of `smoothing_s` (jerk <= |da| / smoothing_s, a comfortable
-shape, Eq. 16-17) and integrated again, so s, v and a stay consistent.
+driving force is smoothed with a moving average of `smoothing_s` (jerk <= |dF| / (m
+smoothing_s), a comfortable shape, Eq. 16-17) and the train is driven again with it, so s, v
+and a stay consistent and feasible; gradient changes still step the acceleration.
 """
 from __future__ import annotations
 
@@ -51,6 +52,9 @@ class CoastReferenceParams:
             value = getattr(self, name)
             require(math.isfinite(value) and 0 < value <= 0.1, name, value,
                     "a step in (0, 0.1] s", owner)
+
+
+STOP_TOLERANCE_M = 0.01  # the reference stops this close to the station
 
 
 class _Driver:
@@ -104,23 +108,30 @@ class _Driver:
 
     def brake_speed_at(self, s: float) -> float:
         x = s / self.brake_ds
+        if x <= 0.0:
+            return self.brake_curve[0]
         k = int(x)
         if k >= len(self.brake_curve) - 1:
             return 0.0
         f = x - k
         return self.brake_curve[k] + f * (self.brake_curve[k + 1] - self.brake_curve[k])
 
-    def drive(self, v_cruise: float, coast_start_m: float) -> tuple[list, list, list, list]:
-        """(t, s, v, a) lists; a[j] acts on [t_j, t_j+1)."""
+    def drive(self, v_cruise: float, coast_start_m: float,
+              brake_offset_m: float = 0.0) -> tuple[list, list, list, list]:
+        """(t, s, v, a) lists; a[j] acts on [t_j, t_j+1). The brake starts where the speed
+        meets the braking curve shifted `brake_offset_m` towards the start."""
         p, tb, m = self.params, self.tables, self.m_eff
         dt = p.raw_step_s
         self.set_cruise_speed(v_cruise)
         t, s, v = 0.0, 0.0, 0.0
         ts, ss, vs, as_ = [], [], [], []
-        mode = Mode.TRACTION
+        mode, switch = Mode.TRACTION, None
+        curve = self.brake_speed_at
         for _ in range(int(3600.0 / dt)):
             r = tb.resistance_n(s, v)
-            if mode != Mode.BRAKE and s > 1.0 and v >= self.brake_speed_at(s):
+            if switch is not None:
+                mode, switch = switch, None
+            elif mode != Mode.BRAKE and s > 1.0 and v >= curve(s + brake_offset_m):
                 mode = Mode.BRAKE
             elif mode in (Mode.TRACTION, Mode.CRUISE) and s >= coast_start_m:
                 mode = Mode.COAST
@@ -144,41 +155,63 @@ class _Driver:
                     break  # stalled while coasting: this coast start is too early
                 a = 0.0
             ts.append(t), ss.append(s), vs.append(v), as_.append(a)
+            step = dt
+            if mode != Mode.BRAKE:  # cut the step where the brake or the coast begins
+                s1, v1 = s + (v + 0.5 * a * dt) * dt, v + a * dt
+                g0, g1 = v - curve(s + brake_offset_m), v1 - curve(s1 + brake_offset_m)
+                if s1 > 1.0 and g1 >= 0.0 > g0:
+                    step, switch = dt * g0 / (g0 - g1), Mode.BRAKE
+                elif mode != Mode.COAST and s < coast_start_m <= s1 and v > 0.0:
+                    gap = coast_start_m - s
+                    step = 2.0 * gap / (v + math.sqrt(max(v * v + 2.0 * a * gap, 0.0)))
+                    switch = Mode.COAST
             if mode == Mode.BRAKE and v + a * dt <= 0.0:
                 tau = -v / a if a < 0 else dt
                 s += v * tau + 0.5 * a * tau * tau
                 t += tau
                 ts.append(t), ss.append(s), vs.append(0.0), as_.append(0.0)
                 return ts, ss, vs, as_
-            s += v * dt + 0.5 * a * dt * dt
-            v = max(v + a * dt, 0.0)
-            t += dt
+            s += (v + 0.5 * a * step) * step
+            v = max(v + a * step, 0.0)
+            t += step
         raise InfeasibleError(f"the reference run did not reach the stop (at {s:.1f} m)")
 
 
-def _smooth(t: list, s: list, v: list, a: list, params: CoastReferenceParams,
-            length_m: float) -> tuple[np.ndarray, ...]:
-    """Resample a on the output step, moving-average it, integrate back to (t, s, v, a)."""
+def _smooth(driver: _Driver, t: list, s: list, v: list, a: list,
+            params: CoastReferenceParams) -> tuple[np.ndarray, ...]:
+    """Moving-average the driving force (not the acceleration: a gradient change is a step in
+    acceleration the brake cannot smooth) and drive the train again with it."""
     dt = params.output_step_s
+    tb, m = driver.tables, driver.m_eff
     t_raw = np.asarray(t)
-    grid = np.arange(0.0, t_raw[-1], dt)
-    k = np.clip(np.searchsorted(t_raw, grid, side="right") - 1, 0, len(a) - 1)
-    acc = np.asarray(a)[k]
+    force = [m * ai + tb.resistance_n(si, vi) for si, vi, ai in zip(s, v, a)]
+    # Cell averages of the piecewise-constant force on the output grid (impulse kept).
+    impulse = np.concatenate([[0.0], np.cumsum(np.asarray(force[:-1]) * np.diff(t_raw))])
+    grid = np.arange(0.0, t_raw[-1] + dt, dt)
+    cell = np.diff(np.interp(grid, t_raw, impulse)) / dt
     width = max(1, int(round(params.smoothing_s / dt)))
-    acc = np.convolve(np.concatenate([acc, np.zeros(width)]), np.ones(width) / width)[
-        : len(acc) + width]
-    # Integrate exactly for piecewise-constant acceleration, as the plant does.
-    vel = np.concatenate([[0.0], np.cumsum(acc) * dt])
-    acc = np.append(acc, 0.0)
-    end = len(vel) - 1
-    while end > 1 and vel[end - 1] <= 1e-9:
-        end -= 1
-    vel, acc = np.maximum(vel[: end + 1], 0.0), acc[: end + 1].copy()
-    vel[-1], acc[-1] = 0.0, 0.0
-    pos = np.concatenate([[0.0], np.cumsum(vel[:-1] * dt + 0.5 * acc[:-1] * dt * dt)])
-    scale = length_m / pos[-1]  # removes the few centimetres of the discrete brake switch
-    times = np.arange(len(vel)) * dt
-    return times, pos * scale, vel * scale, acc * scale
+    smooth = np.convolve(np.concatenate([cell, np.zeros(width)]), np.ones(width) / width)[
+        : len(cell) + width].tolist()
+    ts, ss, vs, as_ = [0.0], [0.0], [0.0], []
+    tk = sk = vk = 0.0
+    for k, f in enumerate(smooth):
+        ak = (f - tb.resistance_n(sk, vk)) / m
+        if vk <= 0.0 and ak < 0.0:
+            ak = 0.0
+        if vk + ak * dt < 0.0 or (k > len(smooth) // 2 and vk + ak * dt <= 0.0):
+            step = -vk / ak if ak < 0.0 else dt
+            as_.append(ak)
+            sk += vk * step + 0.5 * ak * step * step
+            tk += step
+            ts.append(tk), ss.append(sk), vs.append(0.0)
+            break
+        as_.append(ak)
+        sk += (vk + 0.5 * ak * dt) * dt
+        vk += ak * dt
+        tk += dt
+        ts.append(tk), ss.append(sk), vs.append(vk)
+    as_.append(0.0)
+    return np.asarray(ts), np.asarray(ss), np.asarray(vs), np.asarray(as_)
 
 
 def coast_reference(vehicle: Vehicle, line: Line, trip_time_s: float,
@@ -204,23 +237,48 @@ def coast_reference(vehicle: Vehicle, line: Line, trip_time_s: float,
             f"trip_time_s = {trip_time_s:g} s is too short for a reference at "
             f"traction_mu {params.traction_mu:g}: the fastest takes "
             f"{fastest + params.smoothing_s:.2f} s")
-    lo, hi = 0.0, line.length_m  # coast start: earlier = slower
-    if run_time(driver.v_top, lo) >= goal:
-        v_c, mode = driver.v_top, "coast"
-        for _ in range(26):
-            mid = 0.5 * (lo + hi)
-            lo, hi = (mid, hi) if run_time(v_c, mid) >= goal else (lo, mid)
-        coast = lo
-    else:
-        v_lo, v_hi, coast, mode = 0.5, driver.v_top, line.length_m, "cruise"
-        if run_time(v_lo, coast) < goal:
+    def solve(goal: float) -> tuple[float, float, str]:
+        """(cruise speed, coast start, mode) of the raw run that takes `goal`."""
+        lo, hi = 0.0, line.length_m  # coast start: earlier = slower
+        if run_time(driver.v_top, lo) >= goal:
+            for _ in range(26):
+                mid = 0.5 * (lo + hi)
+                lo, hi = (mid, hi) if run_time(driver.v_top, mid) >= goal else (lo, mid)
+            return driver.v_top, lo, "coast"
+        v_lo, v_hi = 0.5, driver.v_top
+        if run_time(v_lo, line.length_m) < goal:
             raise InfeasibleError(f"trip_time_s = {trip_time_s:g} s is too long for a reference")
         for _ in range(26):
             mid = 0.5 * (v_lo + v_hi)
-            v_lo, v_hi = (mid, v_hi) if run_time(mid, coast) >= goal else (v_lo, mid)
-        v_c = v_hi
-    t, s, v, a = driver.drive(v_c, coast)
-    times, pos, vel, acc = _smooth(t, s, v, a, params, line.length_m)
+            v_lo, v_hi = (mid, v_hi) if run_time(mid, line.length_m) >= goal else (v_lo, mid)
+        return v_hi, line.length_m, "cruise"
+
+    def smoothed(v_c: float, coast: float) -> tuple:
+        """The smoothed run, its brake start moved until it stops at the station."""
+        best, offset, slope, last = None, 0.0, 1.4, None  # secant on the brake offset
+        for _ in range(10):
+            raw = driver.drive(v_c, coast, offset)
+            out = _smooth(driver, *raw, params)
+            miss = out[1][-1] - line.length_m
+            if best is None or abs(miss) < abs(best[0]):
+                best = (miss, raw, out)
+            if abs(miss) <= STOP_TOLERANCE_M:
+                break
+            if last is not None and abs(miss - last[1]) > 1e-6:
+                slope = min(max(-(miss - last[1]) / (offset - last[0]), 0.5), 3.0)
+            last = (offset, miss)
+            offset += miss / slope
+        if abs(best[0]) > 10 * STOP_TOLERANCE_M:
+            raise InfeasibleError(f"the smoothed reference misses the stop by {best[0]:.3f} m")
+        return best[1], best[2]
+
+    for _ in range(3):  # the smoothing changes the running time a little: correct the goal
+        v_c, coast, mode = solve(goal)
+        (t, s, _, _), (times, pos, vel, acc) = smoothed(v_c, coast)
+        late = times[-1] - trip_time_s
+        if abs(late) <= 0.02:
+            break
+        goal -= late
     modes = np.full(len(times), int(Mode.CRUISE), dtype=np.int8)
     modes[acc > 1e-4] = int(Mode.TRACTION)
     modes[times >= np.interp(coast, s, t)] = int(Mode.COAST)

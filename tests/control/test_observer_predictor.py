@@ -1,0 +1,67 @@
+"""The disturbance observer (Eq. 53-57) and the Pade predictor (Eq. 32-34) against the plant."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from metro_ato.control import DisturbanceObserver, DisturbanceObserverParams
+from metro_ato.control.predictor import PadePredictor, pade_coefficients
+from metro_ato.model.dynamics import total_resistance_n
+from metro_ato.plant import PlantParams, TrainPlant
+
+
+def test_pade_coefficients_of_eq_34():
+    q1, q2, q3 = pade_coefficients(1.0, 0.3)  # lambda = 2
+    assert (q1, q2, q3) == pytest.approx((0.15, 0.8, 0.5))
+
+
+def test_predictor_is_exact_for_slow_commands_and_close_after_steps(scenario):
+    vehicle, line, _ = scenario
+    delay, lag = 1.0, 0.3
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=0.0, lag_s=0.0))
+    pred = PadePredictor(delay, lag, 0.01)
+    # a kinematic plant: the commands through the exact delay and lag
+    from metro_ato.plant.actuator import DelayLine, lag_factor
+    line_, alpha = DelayLine(delay, 0.01), lag_factor(lag, 0.01)
+    ac = s = v = 0.0
+    preds, truth = [], []
+    commands = [0.5] * 1500 + [-0.3] * 1500
+    for u in commands:
+        preds.append(pred.predict(s, v, 0.0))
+        truth.append((s, v))
+        pred.update(u)
+        ac += alpha * (line_.push(u) - ac)
+        s += (v + 0.5 * ac * 0.01) * 0.01
+        v += ac * 0.01
+    n = 100
+    err = np.array([(p[0] - t[0], p[1] - t[1]) for p, t in zip(preds[:-n], truth[n:])])
+    assert np.max(np.abs(err[1000:1400, 1])) < 1e-8   # steady command: speed exact,
+    assert np.max(np.abs(err[1000:1400, 0])) < 5e-3   # distance within half a step
+    assert np.max(np.abs(err[:, 1])) < 0.1  # after a 0.8 m/s^2 step: the Pade error, transient
+    assert plant is not None
+
+
+def test_observer_recovers_the_resistance_on_a_grade(scenario):
+    vehicle, line, _ = scenario
+    delay, lag = 0.8, 0.2
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag))
+    dob = DisturbanceObserver(DisturbanceObserverParams(delay_s=delay, lag_s=lag,
+                                                        filter_s=0.4))
+    plant.reset(s0_m=500.0, v0_mps=15.0)  # on the 10 per mille climb
+    u_prev, est = 0.0, 0.0
+    for k in range(1500):
+        u = 0.25 + 0.05 * np.sin(0.5 * k * 0.01)
+        est = dob.update(u_prev, plant.state.v_mps)
+        plant.step(u)
+        u_prev = u
+    st = plant.state
+    true_d = -float(total_resistance_n(vehicle, line, st.s_m, st.v_mps)) / \
+        vehicle.effective_mass_kg
+    assert est == pytest.approx(true_d, abs=2e-3)
+
+
+def test_observer_is_frozen_at_standstill():
+    dob = DisturbanceObserver(DisturbanceObserverParams(delay_s=0.0, lag_s=0.1))
+    for _ in range(300):
+        est = dob.update(-1.0, 0.0)  # braking while held: no motion, nothing to learn
+    assert est == 0.0

@@ -2,7 +2,8 @@
 
 Random search (log-uniform where a gain spans decades) over a controller's gains, each
 candidate scored on *tuning* scenarios that differ from the evaluation ones of Tables 8-9
-(another trip time, other delay pairs), so no controller is fitted to the benchmark. The
+(another trip time, other delay pairs, one with speed noise), so no controller is fitted to
+the benchmark. The
 score is the mean over scenarios of the five indices of Table 9, each divided by its target:
 
     score = |T_err|/0.5 s + E_excess/1 % + jerk/0.04 m/s^3 + e_v/0.05 m/s + |stop|/0.1 m
@@ -26,7 +27,10 @@ from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.profile import SpeedProfile
 
-TUNING_PAIRS = ((0.6, 0.15), (1.1, 0.35))   # (T_d, tau), none of Table 8's
+# (T_d, tau, speed noise std): none of Table 8's pairs; one noisy case so that a gain set
+# that amplifies measurement noise (chattering, jerk) loses.
+TUNING_CASES = ((0.6, 0.15, 0.0), (1.1, 0.35, 0.01))
+TUNING_PAIRS = tuple((d, tau) for d, tau, _ in TUNING_CASES)
 TUNING_TRIP_TIME_S = 160.0                 # evaluation: 153 s
 
 # name -> {parameter: (low, high, "log" | "lin" | list of choices)}
@@ -87,10 +91,12 @@ class TuningResult:
 
 
 def evaluate(name: str, sample: dict[str, Any], vehicle: Vehicle, line: Line,
-             profile: SpeedProfile, pairs: Sequence[tuple[float, float]]) -> float:
+             profile: SpeedProfile, cases: Sequence[tuple[float, float, float]]) -> float:
     scores = []
-    for delay_s, lag_s in pairs:
-        plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay_s, lag_s=lag_s))
+    for delay_s, lag_s, noise in cases:
+        plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay_s, lag_s=lag_s,
+                                                      speed_noise_std_mps=noise),
+                           np.random.default_rng(99))
         ctrl = make_controller(name, delay_s, lag_s, envelope=plant.nominal_tables,
                                **to_overrides(name, sample, delay_s, lag_s))
         scores.append(score(run_closed_loop(profile, ctrl, plant)))
@@ -99,15 +105,15 @@ def evaluate(name: str, sample: dict[str, Any], vehicle: Vehicle, line: Line,
 
 def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
          rng: np.random.Generator, budget: int = 120,
-         pairs: Sequence[tuple[float, float]] = TUNING_PAIRS,
+         cases: Sequence[tuple[float, float, float]] = TUNING_CASES,
          progress: Callable[[int, float], None] | None = None) -> TuningResult:
     """Random search of `budget` candidates (the current defaults are candidate 0)."""
     space = SEARCH_SPACES[name]
-    best, best_score = {}, evaluate(name, {}, vehicle, line, profile, pairs)
+    best, best_score = {}, evaluate(name, {}, vehicle, line, profile, cases)
     for i in range(budget):
         sample = _draw(space, rng)
         try:
-            value = evaluate(name, sample, vehicle, line, profile, pairs)
+            value = evaluate(name, sample, vehicle, line, profile, cases)
         except ValueError:  # an invalid combination (rejected by the parameter checks)
             continue
         if value < best_score:

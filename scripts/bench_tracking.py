@@ -1,0 +1,254 @@
+#!/usr/bin/env python3
+"""Regenerate the tracking section of BENCHMARKS.md (issue 4; paper Sec. 6.4-6.5).
+
+Table 8 (ATSMC+DOB for the four (T_d, tau) pairs), Table 9 (all four controllers on the
+153 s coast reference, every pair), robustness (mass +-10 %, resistance +-20 %, noise, gusts),
+closed-loop speed, and figures like Figs. 19-23 under docs/figures/track_*.png.
+
+    python scripts/bench_tracking.py            # full run, a minute or so
+    python scripts/bench_tracking.py --quick    # two delay pairs, fewer cases
+    python scripts/bench_tracking.py --tune     # rerun the tuning procedure first (slow)
+"""
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
+from metro_ato.control.reference import coast_reference, profile_energy_j
+from metro_ato.control.tuning import TUNING_CASES, TUNING_TRIP_TIME_S, tune
+from metro_ato.io import load_interval, load_train
+from metro_ato.metrics import average_jerk_mps3
+from metro_ato.plant import PlantParams, TrainPlant
+from metro_ato.safety import compute_safety_limits
+
+REPO = Path(__file__).resolve().parents[1]
+PAIRS = ((0.5, 0.1), (0.8, 0.2), (1.0, 0.3), (1.2, 0.4))
+NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
+BEGIN, END = "<!-- tracking:begin -->", "<!-- tracking:end -->"
+TARGETS = {"avg_speed_error_mps": 0.05, "stop_error_m": 0.1, "arrival_time_error_s": 0.5,
+           "energy_excess_pct": 1.0, "avg_jerk_mps3": 0.04}
+INDICES = (("arrival_time_error_s", "arrival time error [s]", "{:+.2f}", True),
+           ("energy_kJ", "total traction energy [kJ]", "{:,.0f}", False),
+           ("energy_excess_pct", "energy vs reference [%]", "{:+.2f}", False),
+           ("avg_jerk_mps3", "average jerk [m/s^3]", "{:.4f}", False),
+           ("avg_speed_error_mps", "average speed error [m/s]", "{:.4f}", False),
+           ("max_speed_error_mps", "max speed error [m/s]", "{:.3f}", False),
+           ("stop_error_m", "stop error [m]", "{:+.3f}", True),
+           ("p95_jerk_mps3", "p95 jerk [m/s^3]", "{:.3f}", False),
+           ("min_safety_margin_mps", "smallest safety margin [m/s]", "{:.2f}", None))
+
+
+def run(scenario, profile, name, delay, lag, seed=1, **plant_kwargs):
+    vehicle, line, limits = scenario
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag, **plant_kwargs),
+                       np.random.default_rng(seed))
+    ctrl = make_controller(name, delay, lag, envelope=plant.nominal_tables)
+    return run_closed_loop(profile, ctrl, plant, limit=limits.safety)
+
+
+def meets(summary: dict) -> dict[str, bool]:
+    return {k: abs(summary[k]) <= v if k != "energy_excess_pct" else summary[k] <= v
+            for k, v in TARGETS.items()}
+
+
+def table8(results: dict) -> list[str]:
+    lines = ["### Table 8: ATSMC+DOB under the four fixed delays",
+             "", "| T_d [s] | tau [s] | avg speed error [m/s] | max speed error [m/s] | "
+             "stop error [m] | arrival error [s] | energy vs ref [%] | avg jerk [m/s^3] | "
+             "targets |", "|---|---|---|---|---|---|---|---|---|"]
+    for (d, tau), res in results.items():
+        s = res["atsmc-dob"].summary()
+        ok = meets(s)
+        lines.append(f"| {d:g} | {tau:g} | {s['avg_speed_error_mps']:.4f} | "
+                     f"{s['max_speed_error_mps']:.3f} | {s['stop_error_m']:+.3f} | "
+                     f"{s['arrival_time_error_s']:+.2f} | {s['energy_excess_pct']:+.2f} | "
+                     f"{s['avg_jerk_mps3']:.4f} | "
+                     f"{'all met' if all(ok.values()) else 'missed: ' + ', '.join(k for k, v in ok.items() if not v)} |")
+    return lines
+
+
+def table9(results: dict, ref_energy_kj: float) -> tuple[list[str], list[str]]:
+    lines, misses = [], []
+    for (d, tau), res in results.items():
+        lines += ["", f"#### T_d = {d:g} s, tau = {tau:g} s (reference {ref_energy_kj:,.0f} kJ)",
+                  "", "| index | " + " | ".join(NAMES) + " |", "|---|" + "---|" * len(NAMES)]
+        for key, label, fmt, absolute in INDICES:
+            vals = {n: res[n].summary()[key] for n in NAMES}
+            if absolute is None:
+                best = max(vals, key=lambda n: vals[n])
+            else:
+                best = min(vals, key=lambda n: abs(vals[n]) if absolute else vals[n])
+            cells = [("**" + fmt.format(vals[n]) + "**") if n == best else fmt.format(vals[n])
+                     for n in NAMES]
+            lines.append(f"| {label} | " + " | ".join(cells) + " |")
+            if key in ("arrival_time_error_s", "energy_kJ", "avg_jerk_mps3",
+                       "avg_speed_error_mps", "stop_error_m") and best != "atsmc-dob":
+                score = (lambda n: abs(vals[n])) if absolute else (lambda n: vals[n])
+                if score(best) < score("atsmc-dob") - 1e-12:
+                    misses.append(f"T_d {d:g}/tau {tau:g}: {label}: {best} "
+                                  f"{fmt.format(vals[best])} vs ATSMC+DOB "
+                                  f"{fmt.format(vals['atsmc-dob'])}")
+    return lines, misses
+
+
+def speed(scenario, profile, repeats: int) -> list[str]:
+    vehicle, line, _ = scenario
+    lines = ["| controller | wall x real time | CPU x real time | per step (CPU) [us] |",
+             "|---|---|---|---|"]
+    for name in NAMES:
+        plant = TrainPlant(vehicle, line, PlantParams(delay_s=1.0, lag_s=0.3, dt_s=0.01))
+        ctrl = make_controller(name, 1.0, 0.3, envelope=plant.nominal_tables)
+        ref = ReferenceTable.from_profile(profile, 0.01)
+        wall = cpu = np.inf
+        for _ in range(repeats):
+            w0, c0 = time.perf_counter(), time.process_time()
+            res = run_closed_loop(profile, ctrl, plant, reference=ref)
+            wall = min(wall, time.perf_counter() - w0)
+            cpu = min(cpu, time.process_time() - c0)
+        steps = len(res.t_s) + int(round(1.0 / 0.01))
+        sim = res.kpis.running_time_s
+        lines.append(f"| {name} | {sim / wall:.0f}x | {sim / cpu:.0f}x | "
+                     f"{cpu / steps * 1e6:.1f} |")
+    return lines
+
+
+def figures(results: dict, robust: dict, fig_dir: Path) -> list[str]:
+    from metro_ato.viz.track_plot import plot_tracking
+    written = []
+    pairs = list(results)
+    for i in range(0, len(pairs), 2):
+        for (d, tau) in pairs[i:i + 2]:
+            path = fig_dir / f"track_fig19_20_delay_{d:g}_{tau:g}.png"
+            plot_tracking([results[(d, tau)]["atsmc-dob"]], str(path),
+                          title=f"ATSMC+DOB, T_d {d:g} s, tau {tau:g} s (Figs. 19-20)")
+            written.append(path)
+    key = (0.8, 0.2) if (0.8, 0.2) in results else pairs[0]
+    res = results[key]
+    for fig, names, title in (
+            ("track_fig21_atsmc_vs_dob.png", ("atsmc", "atsmc-dob"), "ATSMC vs ATSMC+DOB"),
+            ("track_fig22_pid_vs_dob.png", ("pid", "atsmc-dob"), "PID vs ATSMC+DOB"),
+            ("track_stsmc_vs_dob.png", ("stsmc", "atsmc-dob"), "STSMC vs ATSMC+DOB")):
+        path = fig_dir / fig
+        plot_tracking([res[n] for n in names], str(path),
+                      title=f"{title}, T_d {key[0]:g} s, tau {key[1]:g} s (Fig. 21-22)")
+        written.append(path)
+    path = fig_dir / "track_fig23_energy.png"
+    plot_tracking([res[n] for n in NAMES], str(path), energy=True,
+                  title=f"all controllers, T_d {key[0]:g} s, tau {key[1]:g} s (Fig. 23)")
+    written.append(path)
+    if robust:
+        path = fig_dir / "track_robustness_dob.png"
+        plot_tracking([robust[c]["atsmc-dob"] for c in robust], str(path),
+                      title="ATSMC+DOB under model mismatch and noise")
+        written.append(path)
+    return written
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="two delay pairs, fewer cases")
+    parser.add_argument("--tune", action="store_true", help="rerun the tuning procedure")
+    parser.add_argument("--budget", type=int, default=80, help="tuning candidates (--tune)")
+    parser.add_argument("--benchmarks", default=str(REPO / "BENCHMARKS.md"))
+    parser.add_argument("--figures", default=str(REPO / "docs" / "figures"))
+    args = parser.parse_args(argv)
+    t_start = time.perf_counter()
+    vehicle, line = load_train(), load_interval()
+    limits = compute_safety_limits(vehicle, line)
+    scenario = (vehicle, line, limits)
+    if args.tune:
+        tuning_ref = coast_reference(vehicle, line, TUNING_TRIP_TIME_S, limit=limits.safety)
+        for name in NAMES:
+            r = tune(name, vehicle, line, tuning_ref, np.random.default_rng(2020),
+                     budget=args.budget)
+            print(f"tuned {name}: score {r.best_score:.3f} with {r.best}")
+        print("copy these into metro_ato/control/registry.py TUNED, then rerun")
+    profile = coast_reference(vehicle, line, 153.0, limit=limits.safety)
+    ref_energy = profile_energy_j(profile, vehicle, line) / 1e3
+    ref_jerk = average_jerk_mps3(profile.t_s, profile.a_mps2)
+    print(f"reference: {profile.meta['method']}, {profile.running_time_s:.2f} s, "
+          f"{ref_energy:,.0f} kJ, average jerk {ref_jerk:.4f} m/s^3, coast from "
+          f"{profile.meta['coast_start_m']:.0f} m")
+    pairs = PAIRS[::3] if args.quick else PAIRS
+    results = {}
+    for d, tau in pairs:
+        results[(d, tau)] = {n: run(scenario, profile, n, d, tau) for n in NAMES}
+        for n in NAMES:
+            s = results[(d, tau)][n].summary()
+            print(f"T_d {d:g} tau {tau:g} {n:10s} e_v {s['avg_speed_error_mps']:.4f} "
+                  f"max {s['max_speed_error_mps']:.3f} stop {s['stop_error_m']:+.3f} "
+                  f"arr {s['arrival_time_error_s']:+.2f} E {s['energy_excess_pct']:+.2f} % "
+                  f"jerk {s['avg_jerk_mps3']:.4f} margin {s['min_safety_margin_mps']:.2f}")
+    cases = {"mass +10 %": {"mass_error_pct": 10.0}, "mass -10 %": {"mass_error_pct": -10.0},
+             "resistance +20 %": {"resistance_error_pct": 20.0},
+             "resistance -20 %": {"resistance_error_pct": -20.0},
+             "speed noise 0.02 m/s": {"speed_noise_std_mps": 0.02},
+             "gusts 0.01 m/s^2": {"disturbance_std_mps2": 0.01}}
+    if args.quick:
+        cases = {k: cases[k] for k in ("mass +10 %", "resistance +20 %", "speed noise 0.02 m/s")}
+    robust = {c: {n: run(scenario, profile, n, 0.8, 0.2, **kw) for n in NAMES}
+              for c, kw in cases.items()}
+    rob_lines = ["| case (T_d 0.8 s, tau 0.2 s) | controller | avg speed error [m/s] | "
+                 "max speed error [m/s] | stop error [m] | arrival error [s] | "
+                 "energy vs ref [%] | avg jerk [m/s^3] |", "|---|---|---|---|---|---|---|---|"]
+    for c, res in robust.items():
+        for n in NAMES:
+            s = res[n].summary()
+            rob_lines.append(f"| {c} | {n} | {s['avg_speed_error_mps']:.4f} | "
+                             f"{s['max_speed_error_mps']:.3f} | {s['stop_error_m']:+.3f} | "
+                             f"{s['arrival_time_error_s']:+.2f} | {s['energy_excess_pct']:+.2f} "
+                             f"| {s['avg_jerk_mps3']:.4f} |")
+            print(rob_lines[-1])
+    speed_lines = speed(scenario, profile, 2 if args.quick else 3)
+    print("\n".join(speed_lines))
+    fig_dir = Path(args.figures)
+    written = figures(results, robust, fig_dir)
+    t8 = table8(results)
+    t9, misses = table9(results, ref_energy)
+    print("\n".join(t8))
+    print("ATSMC+DOB not first on:", misses or "none")
+    rel = lambda p: p.relative_to(REPO) if p.is_relative_to(REPO) else p  # noqa: E731
+    section = [
+        BEGIN, "## Tracking control (issue 4; paper Sec. 6.4-6.5, Tables 8-9)", "",
+        "Generated by `python scripts/bench_tracking.py" + (" --quick" if args.quick else "")
+        + "`; do not edit by hand. Qingdao Line 6 Zhuomashan -> Heluobu (2045 m), nominal "
+        "train (339.6 t, gamma 0.08), 10 ms control and plant step, controllers with the "
+        "defaults of `metro_ato/control/registry.py` (tuned on "
+        f"{TUNING_TRIP_TIME_S:g} s and (T_d, tau, speed noise) = "
+        + ", ".join(f"({d:g}, {t:g}, {n:g})" for d, t, n in TUNING_CASES)
+        + ", not on the evaluation cases; docs/CONTROL.md).", "",
+        f"Reference: {profile.meta['method']} built by `metro_ato.control.reference` "
+        f"(traction mu 0.9, brake mu 0.85, coast from {profile.meta['coast_start_m']:.0f} m), "
+        f"running time {profile.running_time_s:.2f} s, traction energy {ref_energy:,.0f} kJ, "
+        f"average jerk {ref_jerk:.4f} m/s^3. Arrival error is T_D - T_R (> 0 early); "
+        "stop error is final position minus the stop (> 0 overshoot). Targets: average speed "
+        "error <= 0.05 m/s, |stop error| <= 0.1 m, |arrival error| <= 0.5 s, energy <= 1 % "
+        "above the reference, average jerk <= 0.04 m/s^3.", "",
+        *t8, "", "### Table 9: all controllers on the 153 s reference (best in bold)", *t9, "",
+        "ATSMC+DOB not first on a Table 9 index: "
+        + ("none." if not misses else ""), *[f"- {m}" for m in misses], "",
+        "### Robustness (unknown to the controllers)", "", *rob_lines, "",
+        "### Closed-loop speed (10 ms step, T_d 1.0 s, tau 0.3 s, whole run incl. KPIs)", "",
+        *speed_lines, "", "Figures: " + ", ".join(f"`{rel(p)}`" for p in written) + ".",
+        f"Benchmark wall time: {time.perf_counter() - t_start:.0f} s.", END]
+    bench = Path(args.benchmarks)
+    text = bench.read_text(encoding="utf-8") if bench.exists() else ""
+    block = "\n".join(section)
+    if BEGIN in text and END in text:
+        text = re.sub(re.escape(BEGIN) + ".*?" + re.escape(END), lambda _: block, text,
+                      flags=re.S)
+    else:
+        text = (text.rstrip() + "\n\n" if text.strip() else "") + block + "\n"
+    bench.write_text(text, encoding="utf-8")
+    print(f"wrote {bench} and {len(written)} figures in {time.perf_counter() - t_start:.0f} s")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -154,7 +154,8 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two delay pairs, fewer cases")
     parser.add_argument("--tune", action="store_true", help="rerun the tuning procedure")
-    parser.add_argument("--budget", type=int, default=80, help="tuning candidates (--tune)")
+    parser.add_argument("--budget", type=int, default=80, help="random candidates (--tune)")
+    parser.add_argument("--refine", type=int, default=40, help="local steps (--tune)")
     parser.add_argument("--benchmarks", default=str(REPO / "BENCHMARKS.md"))
     parser.add_argument("--figures", default=str(REPO / "docs" / "figures"))
     args = parser.parse_args(argv)
@@ -166,7 +167,7 @@ def main(argv=None) -> int:
         tuning_ref = coast_reference(vehicle, line, TUNING_TRIP_TIME_S, limit=limits.safety)
         for name in NAMES:
             r = tune(name, vehicle, line, tuning_ref, np.random.default_rng(2020),
-                     budget=args.budget)
+                     budget=args.budget, refine=args.refine)
             print(f"tuned {name}: score {r.best_score:.3f} with {r.best}")
         print("copy these into metro_ato/control/registry.py TUNED, then rerun")
     profile = coast_reference(vehicle, line, 153.0, limit=limits.safety)

@@ -3,8 +3,8 @@
 Step k: the controller reads the measured state at t_k and the reference, the plant applies
 the command over [t_k, t_k+1). Samples follow `metro_ato.metrics`: s, v at t_k; a, forces and
 command on [t_k, t_k+1). The trip ends when, past the reference's end, the train has stood
-still for `dwell_s`; the arrival time is the start of that final standstill and the series
-is cut there. A train that never settles ends at `max_overrun_s` past the reference.
+still for `dwell_s`; the arrival time is the start of that final standstill (which may come
+before the reference's end: an early arrival) and the series is cut there. A train that never settles ends at `max_overrun_s` past the reference.
 The controller starts `lead_s` (default: the plant's delay T_d) before the timetabled
 departure at t = 0: the ATO knows its schedule and the delay, so the traction command is sent
 that much earlier; nothing it sends before t = 0 reaches the wheels before t = 0.
@@ -80,8 +80,9 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
                     limit: SpeedCurve | None = None, dwell_s: float = 2.0,
                     max_overrun_s: float = 60.0,
                     reference: ReferenceTable | None = None,
-                    lead_s: float | None = None) -> TrackingResult:
-    """Track `profile` from standstill at its start; see the module docstring."""
+                    lead_s: float | None = None, stop_m: float | None = None) -> TrackingResult:
+    """Track `profile` from standstill at its start; see the module docstring. The stop
+    error is measured against `stop_m` (default: the last station of the plant's line)."""
     require(math.isfinite(dwell_s) and dwell_s >= 0, "dwell_s", dwell_s, "a time >= 0 s",
             "run_closed_loop")
     require(math.isfinite(max_overrun_s) and max_overrun_s >= 0, "max_overrun_s",
@@ -99,7 +100,7 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     dwell_steps = max(1, int(round(dwell_s / dt)))
     states, commands = [], []
     saturated = invalid = 0
-    still, stopped = 0, False
+    still, stopped, moved = 0, False, False
     step_ctrl, step_plant = controller.step, plant.step
     keep_state, keep_command = states.append, commands.append
     for k in range(-lead_steps, 0):  # commands sent ahead of the departure
@@ -116,13 +117,13 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
         keep_command(c.a_cmd_mps2)
         state = step_plant(c.a_cmd_mps2)
         keep_state(state)  # the state at t_k+1 and the forces applied over [t_k, t_k+1)
-        if t >= t_end and v <= 0.0 and state.v_mps <= 0.0:
-            still += 1
-            if still >= dwell_steps:
+        if v <= 0.0 and state.v_mps <= 0.0:
+            still += 1  # at rest: counts once the train has departed
+            if still >= dwell_steps and t >= t_end and moved:
                 stopped = True
                 break
         else:
-            still = 0
+            still, moved = 0, True
     cols = np.array(list(zip(*states)), dtype=float).T  # 4x faster than from the tuples
     before, after = cols[:-1], cols[1:]
     t_all = np.arange(len(before)) * dt
@@ -136,7 +137,8 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     vr_a = np.where(t_a >= t_end, 0.0, vr_a)
     a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
     kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,
-                    stop_position_m=ref.stop_m,
+                    stop_position_m=(plant.line.stations[-1].position_m if stop_m is None
+                                     else stop_m),
                     limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
     ref_energy = profile_energy_j(profile, plant.vehicle, plant.line) / 1e3
     return TrackingResult(controller.name, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,

@@ -27,7 +27,6 @@ from metro_ato.control.base import (
     at_platform,
     check_gain,
     check_limits,
-    make_command,
     command_limits,
 )
 from metro_ato.errors import require
@@ -89,9 +88,9 @@ class PIDController:
         sr, vr, a_ff = reference.preview(t_s, p.feedforward_preview_s)
         if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
                 t_s - t_s) != 0.0:
-            return make_command(p.min_command_mps2, STATUS_INVALID_INPUT)
+            return _new(Command, (p.min_command_mps2, STATUS_INVALID_INPUT))
         if at_platform(t_s, s_m, v_mps, reference, p.hold_window_m, p.standstill_mps):
-            return make_command(p.hold_brake_mps2, STATUS_HOLD)
+            return _new(Command, (p.hold_brake_mps2, STATUS_HOLD))
         ev = vr - v_mps
         if self._ev_prev is not None:
             self._dev += self._alpha_d * ((ev - self._ev_prev) / p.dt_s - self._dev)
@@ -111,4 +110,7 @@ class PIDController:
             if p.ki_per_s2 > 0.0:
                 cap = p.integral_limit_mps2 / p.ki_per_s2
                 self._integral = min(max(self._integral, -cap), cap)
-        return make_command(u, status)
+        return _new(Command, (u, status))
+
+
+_new = tuple.__new__  # Command(...) without the slow NamedTuple constructor

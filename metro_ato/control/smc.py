@@ -52,7 +52,6 @@ from metro_ato.control.base import (
     Command,
     CommandRange,
     check_limits,
-    make_command,
 )
 from metro_ato.control.dob import DisturbanceObserver
 from metro_ato.control.predictor import PadePredictor
@@ -126,7 +125,7 @@ class TerminalSlidingModeController:
 
     __slots__ = ("params", "observer", "envelope", "_range", "name", "_horizon", "_predictor",
                  "_r", "_k", "_a_only", "_l7", "_a_lo", "_a_hi", "_u_prev", "a_hat", "b_hat",
-                 "c_hat", "surface")
+                 "c_hat", "surface", "_lag")
 
     def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
                  observer: DisturbanceObserver | None = None, name: str | None = None,
@@ -138,6 +137,7 @@ class TerminalSlidingModeController:
         self.name = name or ("atsmc-dob" if observer else "atsmc" if params.adaptive
                              else "stsmc")
         self._horizon = params.delay_s if params.predict else 0.0
+        self._lag = params.lag_s
         self._predictor = PadePredictor(self._horizon, params.lag_s, params.dt_s)
         r = params.p / params.q
         self._r = r
@@ -166,10 +166,10 @@ class TerminalSlidingModeController:
          adaptive, dt) = self._k
         horizon = self._horizon
         t_pred = t_s + horizon
-        sr, vr, a_ff = reference.preview(t_pred, self.params.lag_s)
+        sr, vr, a_ff = reference.preview(t_pred, self._lag)
         if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
                 t_s - t_s) != 0.0:
-            return make_command(u_min, STATUS_INVALID_INPUT)
+            return _new(Command, (u_min, STATUS_INVALID_INPUT))
         observer = self.observer
         u_prev = self._u_prev
         d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
@@ -178,7 +178,7 @@ class TerminalSlidingModeController:
                                 still)):
             self._predictor.update(u_prev)
             self._u_prev = self.params.hold_brake_mps2
-            return make_command(self._u_prev, STATUS_HOLD)
+            return _new(Command, (self._u_prev, STATUS_HOLD))
         if adaptive:
             d_hat -= self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
@@ -235,7 +235,7 @@ class TerminalSlidingModeController:
                 self._adapt(step, v_mps)
         self.surface = surface
         self._u_prev = u
-        return make_command(u, status)
+        return _new(Command, (u, status))
 
     def _adapt(self, step: float, v_mps: float) -> None:
         """Eq. 51 with projection onto the bounds; `step` = g s_m dt."""
@@ -249,3 +249,6 @@ class TerminalSlidingModeController:
         if l9:
             lo, hi = p.c_hat_bounds_per_m
             self.c_hat = min(max(self.c_hat - l9 * step * v_mps * v_mps, lo), hi)
+
+
+_new = tuple.__new__  # Command(...) without the slow NamedTuple constructor

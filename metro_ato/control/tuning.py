@@ -1,6 +1,7 @@
 """The tuning procedure every controller goes through (docs/CONTROL.md).
 
-Random search (log-uniform where a gain spans decades) over a controller's gains, each
+Random search (log-uniform where a gain spans decades) over a controller's gains, then a
+local (1+1) refinement around the best, each
 candidate scored on *tuning* scenarios that differ from the evaluation ones of Tables 8-9
 (another trip time, other delay pairs, one with speed noise), so no controller is fitted to
 the benchmark. The
@@ -103,13 +104,32 @@ def evaluate(name: str, sample: dict[str, Any], vehicle: Vehicle, line: Line,
     return float(np.mean(scores))
 
 
+def _perturb(space: dict[str, tuple], sample: dict[str, Any], sigma: float,
+             rng: np.random.Generator) -> dict[str, Any]:
+    """A neighbour of `sample`: log-normal steps for gains, a changed choice now and then."""
+    out = dict(sample)
+    for key, spec in space.items():
+        if isinstance(spec[0], tuple):
+            if rng.random() < 0.15:
+                out[key] = spec[int(rng.integers(len(spec)))]
+            continue
+        lo, hi, kind = spec
+        if kind == "log":
+            value = out[key] * math.exp(sigma * rng.normal())
+        else:
+            value = out[key] + sigma * (hi - lo) * 0.5 * rng.normal()
+        out[key] = float(min(max(value, lo), hi))
+    return out
+
+
 def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
-         rng: np.random.Generator, budget: int = 120,
+         rng: np.random.Generator, budget: int = 80, refine: int = 40,
          cases: Sequence[tuple[float, float, float]] = TUNING_CASES,
          progress: Callable[[int, float], None] | None = None) -> TuningResult:
-    """Random search of `budget` candidates (the current defaults are candidate 0)."""
+    """Random search of `budget` candidates (log-uniform), then `refine` steps of a (1+1)
+    local search around the best (log-normal steps, halved after 8 failures in a row)."""
     space = SEARCH_SPACES[name]
-    best, best_score = {}, evaluate(name, {}, vehicle, line, profile, cases)
+    best, best_score = {}, math.inf
     for i in range(budget):
         sample = _draw(space, rng)
         try:
@@ -120,4 +140,19 @@ def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
             best, best_score = sample, value
         if progress is not None:
             progress(i, best_score)
-    return TuningResult(name, best, best_score, budget + 1)
+    sigma, fails = 0.4, 0
+    for i in range(refine):
+        sample = _perturb(space, best, sigma, rng)
+        try:
+            value = evaluate(name, sample, vehicle, line, profile, cases)
+        except ValueError:
+            continue
+        if value < best_score:
+            best, best_score, fails = sample, value, 0
+        else:
+            fails += 1
+            if fails >= 8:
+                sigma, fails = sigma / 2.0, 0
+        if progress is not None:
+            progress(budget + i, best_score)
+    return TuningResult(name, best, best_score, budget + refine)

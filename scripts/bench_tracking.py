@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
-from metro_ato.control.reference import coast_reference, profile_energy_j
+from metro_ato.control.reference import coast_reference, profile_energy_j, profile_traction_n
 from metro_ato.control.tuning import TUNING_CASES, TUNING_TRIP_TIME_S, tune
 from metro_ato.io import load_interval, load_train
 from metro_ato.metrics import average_jerk_mps3
@@ -118,7 +118,7 @@ def speed(scenario, profile, repeats: int) -> list[str]:
     return lines
 
 
-def figures(results: dict, robust: dict, fig_dir: Path) -> list[str]:
+def figures(results: dict, robust: dict, fig_dir: Path, reference_work) -> list[str]:
     from metro_ato.viz.track_plot import plot_tracking
     written = []
     pairs = list(results)
@@ -140,6 +140,7 @@ def figures(results: dict, robust: dict, fig_dir: Path) -> list[str]:
         written.append(path)
     path = fig_dir / "track_fig23_energy.png"
     plot_tracking([res[n] for n in NAMES], str(path), energy=True,
+                  reference_work=reference_work,
                   title=f"all controllers, T_d {key[0]:g} s, tau {key[1]:g} s (Fig. 23)")
     written.append(path)
     if robust:
@@ -209,7 +210,9 @@ def main(argv=None) -> int:
     speed_lines = speed(scenario, profile, 2 if args.quick else 3)
     print("\n".join(speed_lines))
     fig_dir = Path(args.figures)
-    written = figures(results, robust, fig_dir)
+    force = profile_traction_n(profile, vehicle, line)
+    work = np.concatenate([[0.0], np.cumsum(force[:-1] * np.diff(profile.s_m))])
+    written = figures(results, robust, fig_dir, (profile.t_s, work))
     t8 = table8(results)
     t9, misses = table9(results, ref_energy)
     print("\n".join(t8))

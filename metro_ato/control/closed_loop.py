@@ -12,6 +12,7 @@ that much earlier; nothing it sends before t = 0 reaches the wheels before t = 0
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -27,7 +28,7 @@ from metro_ato.control.base import (
 from metro_ato.control.reference import profile_energy_j
 from metro_ato.errors import require
 from metro_ato.metrics import RunKpis, run_kpis
-from metro_ato.plant.train_plant import TrainPlant
+from metro_ato.plant.train_plant import TrainPlant, TrainState
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import SpeedCurve
 
@@ -98,41 +99,44 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     t_end = ref.end_time_s
     n_max = int(math.ceil((t_end + max_overrun_s) / dt)) + 1 + lead_steps
     dwell_steps = max(1, int(round(dwell_s / dt)))
-    states, commands = [], []
+    states, commands = array("d"), array("d")  # flat float buffers, read back zero-copy
     saturated = invalid = 0
     still, stopped, moved = 0, False, False
     step_ctrl, step_plant = controller.step, plant.step
-    keep_state, keep_command = states.append, commands.append
+    keep_state, keep_command = states.extend, commands.append
     for k in range(-lead_steps, 0):  # commands sent ahead of the departure
         c = step_ctrl(k * dt, state.s_measured_m, state.v_measured_mps, ref)
         state = step_plant(c.a_cmd_mps2)
     keep_state(state)
+    # Tuple indices rather than field names in the hot loop: TrainState is (t, s, v, a,
+    # traction, braking, a_c, s_measured, v_measured), Command is (a_cmd, status).
     for k in range(n_max):
         t = k * dt
-        c = step_ctrl(t, state.s_measured_m, state.v_measured_mps, ref)
-        if c.status is not STATUS_OK:
-            saturated += c.status == STATUS_SATURATED
-            invalid += c.status == STATUS_INVALID_INPUT
-        v = state.v_mps
-        keep_command(c.a_cmd_mps2)
-        state = step_plant(c.a_cmd_mps2)
+        c = step_ctrl(t, state[7], state[8], ref)
+        u, status = c
+        if status is not STATUS_OK:
+            saturated += status == STATUS_SATURATED
+            invalid += status == STATUS_INVALID_INPUT
+        v = state[2]
+        keep_command(u)
+        state = step_plant(u)
         keep_state(state)  # the state at t_k+1 and the forces applied over [t_k, t_k+1)
-        if v <= 0.0 and state.v_mps <= 0.0:
+        if v <= 0.0 and state[2] <= 0.0:
             still += 1  # at rest: counts once the train has departed
             if still >= dwell_steps and t >= t_end and moved:
                 stopped = True
                 break
         else:
             still, moved = 0, True
-    cols = np.array(list(zip(*states)), dtype=float).T  # 4x faster than from the tuples
+    cols = np.frombuffer(states, dtype=float).reshape(-1, len(TrainState._fields))
     before, after = cols[:-1], cols[1:]
     t_all = np.arange(len(before)) * dt
     end = len(before) - still if stopped else len(before) - 1
     end = max(end, 1)
     sl = slice(0, end + 1)
-    t_a, s_a, v_a = t_all[sl], before[sl, 1], before[sl, 2]
+    t_a, s_a, v_a = t_all[sl], before[sl, 1].copy(), before[sl, 2].copy()
     a_a, tr_a, br_a = after[sl, 3].copy(), after[sl, 4].copy(), after[sl, 5].copy()
-    cmd_a = np.asarray(commands[: end + 1], dtype=float)
+    cmd_a = np.frombuffer(commands, dtype=float)[: end + 1].copy()
     sr_a, vr_a, _ = profile.at_time(t_a + float(profile.t_s[0]))
     vr_a = np.where(t_a >= t_end, 0.0, vr_a)
     a_a[-1] = tr_a[-1] = br_a[-1] = 0.0

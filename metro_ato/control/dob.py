@@ -65,7 +65,18 @@ class DisturbanceObserver:
     def update(self, u_mps2: float, v_mps: float) -> float:
         """Feed the command applied over the last step and the speed measured now."""
         # a_n: the command through the nominal delay and lag (what acts on the train now).
-        an = self._an + self._a_lag * (self._push(u_mps2) - self._an)
+        line = self._delay  # DelayLine.push, inlined (the observer runs every step)
+        buf, size, i = line._buf, line._size, line._i
+        buf[i] = u_mps2
+        j = i - line._n
+        if j < 0:
+            j += size
+        delayed = buf[j]
+        if line._frac:
+            k = j - 1 if j > 0 else size - 1
+            delayed += line._frac * (buf[k] - delayed)
+        line._i = i + 1 if i + 1 < size else 0
+        an = self._an + self._a_lag * (delayed - self._an)
         self._an = an
         aq = self._a_q
         if v_mps <= self._still or not self._started:

@@ -21,8 +21,6 @@ state, discretised so that its low-frequency delay is exactly T_d; the lag is ex
 """
 from __future__ import annotations
 
-import math
-
 from metro_ato.plant.actuator import lag_factor
 
 

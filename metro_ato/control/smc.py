@@ -111,15 +111,6 @@ class TerminalSlidingModeParams:
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
 
 
-def sig_power(x: float, power: float, band: float) -> float:
-    """sign(x)|x|^power, linear inside |x| < band."""
-    ax = x if x >= 0.0 else -x
-    if ax < band:
-        return x * band ** (power - 1.0)
-    y = ax ** power
-    return y if x >= 0.0 else -y
-
-
 class TerminalSlidingModeController:
     """STSMC / ATSMC / ATSMC+DOB (see the module docstring); `observer` makes it +DOB."""
 

@@ -11,8 +11,10 @@ from metro_ato.viz.figures import new_figure, save
 
 
 def plot_tracking(results: Sequence[TrackingResult], path: str, title: str = "",
-                  energy: bool = False) -> None:
-    """One run or several (compared): speed, speed error, acceleration (+ energy)."""
+                  energy: bool = False,
+                  reference_work: tuple[np.ndarray, np.ndarray] | None = None) -> None:
+    """One run or several (compared): speed, speed error, acceleration (+ cumulative traction
+    energy, with the reference's `(t_s, work_j)` when given, as Fig. 23)."""
     rows = 4 if energy else 3
     fig, axes = new_figure(rows, 2.6)
     first = results[0]
@@ -28,6 +30,10 @@ def plot_tracking(results: Sequence[TrackingResult], path: str, title: str = "",
             work = np.concatenate([[0.0], np.cumsum(np.maximum(r.traction_n[:-1], 0.0)
                                                     * np.diff(r.s_m))]) / 1e6
             axes[3].plot(r.t_s, work, lw=1.0, label=f"{label} {work[-1]:.1f} MJ")
+    if energy and reference_work is not None:
+        t_ref, work_ref = reference_work
+        axes[3].plot(t_ref, work_ref / 1e6, "k--", lw=1.0,
+                     label=f"reference {work_ref[-1] / 1e6:.1f} MJ")
     axes[0].set_ylabel("speed [km/h]")
     axes[1].set_ylabel("speed error [m/s]")
     axes[2].set_ylabel("acceleration [m/s^2]")

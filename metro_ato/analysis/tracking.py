@@ -23,11 +23,12 @@ from metro_ato.safety.limits import SpeedCurve
 
 
 def trailing_standstill(states: np.ndarray, dt_s: float, t_end_s: float) -> int:
-    """Steps at the end of the log with v = 0 before and after, past the reference's end."""
+    """Steps at the end of the log with v = 0 before and after: the final standstill, which
+    may begin before the reference's end `t_end_s` (an early arrival counts as early)."""
     v = states[:, 2]
     still = 0
     for k in range(len(states) - 2, -1, -1):
-        if k * dt_s >= t_end_s and v[k] <= 0.0 and v[k + 1] <= 0.0:
+        if v[k] <= 0.0 and v[k + 1] <= 0.0:
             still += 1
         else:
             break
@@ -53,7 +54,7 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
     vr_a = np.where(t_a >= t_end, 0.0, vr_a)
     a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
     kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,
-                    stop_position_m=reference.stop_m,
+                    stop_position_m=line.stations[-1].position_m,  # the station, not the plan
                     limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
     ref_energy = profile_energy_j(profile, vehicle, line) / 1e3
     return TrackingResult(controller, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,

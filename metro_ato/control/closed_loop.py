@@ -25,9 +25,8 @@ from metro_ato.control.base import (
     Controller,
     ReferenceTable,
 )
-from metro_ato.control.reference import profile_energy_j
 from metro_ato.errors import require
-from metro_ato.metrics import RunKpis, run_kpis
+from metro_ato.metrics import RunKpis
 from metro_ato.plant.train_plant import TrainPlant, TrainState
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import SpeedCurve
@@ -81,9 +80,9 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
                     limit: SpeedCurve | None = None, dwell_s: float = 2.0,
                     max_overrun_s: float = 60.0,
                     reference: ReferenceTable | None = None,
-                    lead_s: float | None = None, stop_m: float | None = None) -> TrackingResult:
+                    lead_s: float | None = None) -> TrackingResult:
     """Track `profile` from standstill at its start; see the module docstring. The stop
-    error is measured against `stop_m` (default: the last station of the plant's line)."""
+    error is measured against the last station of the plant's line."""
     require(math.isfinite(dwell_s) and dwell_s >= 0, "dwell_s", dwell_s, "a time >= 0 s",
             "run_closed_loop")
     require(math.isfinite(max_overrun_s) and max_overrun_s >= 0, "max_overrun_s",
@@ -129,23 +128,10 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
         else:
             still, moved = 0, True
     cols = np.frombuffer(states, dtype=float).reshape(-1, len(TrainState._fields))
-    before, after = cols[:-1], cols[1:]
-    t_all = np.arange(len(before)) * dt
-    end = len(before) - still if stopped else len(before) - 1
-    end = max(end, 1)
-    sl = slice(0, end + 1)
-    t_a, s_a, v_a = t_all[sl], before[sl, 1].copy(), before[sl, 2].copy()
-    a_a, tr_a, br_a = after[sl, 3].copy(), after[sl, 4].copy(), after[sl, 5].copy()
-    cmd_a = np.frombuffer(commands, dtype=float)[: end + 1].copy()
-    sr_a, vr_a, _ = profile.at_time(t_a + float(profile.t_s[0]))
-    vr_a = np.where(t_a >= t_end, 0.0, vr_a)
-    a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
-    kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,
-                    stop_position_m=(plant.line.stations[-1].position_m if stop_m is None
-                                     else stop_m),
-                    limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
-    ref_energy = profile_energy_j(profile, plant.vehicle, plant.line) / 1e3
-    return TrackingResult(controller.name, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,
-                          kpis, ref_energy, stopped, saturated, invalid,
-                          {"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s,
-                           "dt_s": dt})
+    # The KPIs as the recorded-run report computes them (one implementation for both).
+    from metro_ato.analysis.tracking import summarize_tracking  # noqa: PLC0415 (import cycle)
+    return summarize_tracking(
+        controller.name, cols, np.frombuffer(commands, dtype=float), profile, plant.vehicle,
+        plant.line, dt, stopped=stopped, still=still if stopped else 0, limit=limit,
+        saturated=saturated, invalid=invalid,
+        meta={"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s, "dt_s": dt})

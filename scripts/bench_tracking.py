@@ -99,7 +99,8 @@ def table9(results: dict, ref_energy_kj: float) -> tuple[list[str], list[str]]:
 
 def speed(scenario, profile, repeats: int) -> list[str]:
     vehicle, line, _ = scenario
-    lines = ["| controller | wall x real time | CPU x real time | per step (CPU) [us] |",
+    lines = ["Best of the repeats; CPU = process time (the machine's 2 cores are shared).", "",
+             "| controller | wall x real time | CPU x real time | per step (CPU) [us] |",
              "|---|---|---|---|"]
     for name in NAMES:
         plant = TrainPlant(vehicle, line, PlantParams(delay_s=1.0, lag_s=0.3, dt_s=0.01))
@@ -207,7 +208,7 @@ def main(argv=None) -> int:
                              f"{s['arrival_time_error_s']:+.2f} | {s['energy_excess_pct']:+.2f} "
                              f"| {s['avg_jerk_mps3']:.4f} |")
             print(rob_lines[-1])
-    speed_lines = speed(scenario, profile, 2 if args.quick else 3)
+    speed_lines = speed(scenario, profile, 2 if args.quick else 5)
     print("\n".join(speed_lines))
     fig_dir = Path(args.figures)
     force = profile_traction_n(profile, vehicle, line)

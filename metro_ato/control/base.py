@@ -80,19 +80,21 @@ class ReferenceTable:
     def preview(self, t_s: float, ahead_s: float) -> tuple[float, float, float]:
         """(s(t), v(t), a(t + ahead_s)) in one look-up: the state to track and the
         acceleration to feed forward through a lag."""
+        inv = self._inv
         last = self._n - 1
-        y = (t_s + ahead_s) * self._inv
+        y = (t_s + ahead_s) * inv
         j = int(y) if y > 0.0 else 0
         a = self._a[j] if j < last else 0.0
-        x = t_s * self._inv
-        if x <= 0.0:
-            return self._s[0], self._v[0], a
+        x = t_s * inv
         i = int(x)
-        if i >= last:
-            return self.stop_m, 0.0, a
-        f = x - i
-        s0, v0 = self._s[i], self._v[i]
-        return s0 + f * (self._s[i + 1] - s0), v0 + f * (self._v[i + 1] - v0), a
+        if 0 <= i < last and x >= 0.0:
+            f = x - i
+            s, v = self._s, self._v
+            s0, v0 = s[i], v[i]
+            return s0 + f * (s[i + 1] - s0), v0 + f * (v[i + 1] - v0), a
+        if x < 0.0:
+            return self._s[0], self._v[0], a
+        return self.stop_m, 0.0, a
 
     def at(self, t_s: float) -> tuple[float, float, float]:
         x = t_s * self._inv
@@ -142,7 +144,8 @@ class CommandRange:
     """command_limits() tabulated over speed for envelopes without net limits (the common
     case), so a controller reads its bounds in a few float operations."""
 
-    __slots__ = ("envelope", "hi", "lo", "inv_step", "last", "tabulated")
+    __slots__ = ("envelope", "hi", "lo", "inv_step", "last", "tabulated", "safe_hi",
+                 "safe_lo")
 
     def __init__(self, envelope: TrainTables) -> None:
         self.envelope = envelope
@@ -151,6 +154,21 @@ class CommandRange:
         self.hi = [f / m for f in trac]
         self.lo = [-f / m for f in brake]
         self.tabulated = not envelope.has_net_limits
+        # Inside (safe_lo, safe_hi) every speed allows the command: no look-up needed.
+        self.safe_hi = min(self.hi) if self.tabulated else 0.0
+        self.safe_lo = max(self.lo) if self.tabulated else 0.0
+
+    def clip(self, u: float, s_m: float, v_mps: float, u_max: float,
+             u_min: float) -> tuple[float, bool]:
+        """(u clipped to the range at (s, v) and [u_min, u_max], whether it was clipped)."""
+        if self.safe_lo < u < self.safe_hi and u_min < u < u_max:
+            return u, False
+        hi, lo = self.at(s_m, v_mps, u_max, u_min)
+        if u > hi:
+            return hi, True
+        if u < lo:
+            return lo, True
+        return u, False
 
     def at(self, s_m: float, v_mps: float, u_max: float, u_min: float) -> tuple[float, float]:
         if not self.tabulated:

@@ -27,7 +27,7 @@ from metro_ato.control.base import (
     at_platform,
     check_gain,
     check_limits,
-    command_limits,
+    CommandRange,
 )
 from metro_ato.errors import require
 from metro_ato.plant.tables import TrainTables
@@ -74,6 +74,7 @@ class PIDController:
                  envelope: TrainTables | None = None) -> None:
         self.params = params
         self.envelope = envelope
+        self._range = CommandRange(envelope) if envelope is not None else None
         self._alpha_d = 1.0 - math.exp(-params.dt_s / params.derivative_filter_s)
         self.reset()
 
@@ -86,8 +87,7 @@ class PIDController:
              reference: ReferenceTable) -> Command:
         p = self.params
         sr, vr, a_ff = reference.preview(t_s, p.feedforward_preview_s)
-        if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
-                t_s - t_s) != 0.0:
+        if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
             return _new(Command, (p.min_command_mps2, STATUS_INVALID_INPUT))
         if at_platform(t_s, s_m, v_mps, reference, p.hold_window_m, p.standstill_mps):
             return _new(Command, (p.hold_brake_mps2, STATUS_HOLD))
@@ -98,10 +98,12 @@ class PIDController:
         ki_int = p.ki_per_s2 * self._integral
         u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * (sr - s_m)
         u_max, u_min = p.max_command_mps2, p.min_command_mps2
-        if self.envelope is not None:
-            u_max, u_min = command_limits(self.envelope, s_m, v_mps, u_max, u_min)
         status = STATUS_OK
-        if u > u_max:
+        if self._range is not None:
+            u, clipped = self._range.clip(u, s_m, v_mps, u_max, u_min)
+            if clipped:
+                status = STATUS_SATURATED
+        elif u > u_max:
             u, status = u_max, STATUS_SATURATED
         elif u < u_min:
             u, status = u_min, STATUS_SATURATED

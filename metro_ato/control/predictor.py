@@ -31,21 +31,28 @@ def pade_coefficients(delay_s: float, lag_s: float) -> tuple[float, float, float
 
 
 class PadePredictor:
-    """State of the commands in flight through delay T_d and lag tau (nominal values)."""
+    """State of the commands in flight through delay T_d and lag tau (nominal values).
 
-    __slots__ = ("delay_s", "dt_s", "_a_lag", "_a_pade_pole", "_z", "_y", "_zd", "_vn",
-                 "_vd", "_sn", "_sd")
+    States: the lag output z (undelayed branch), the Pade pole y and the lag output z_d of
+    the delayed branch, and two running differences, D_v = V_lag - V_pade and
+    P = S_lag - S_pade - V_pade T_d, which stay bounded (no growing integrals).
+    """
+
+    __slots__ = ("delay_s", "dt_s", "_a_lag", "_a_pade_pole", "_pade", "_z", "_y", "_zd",
+                 "_dv", "_p", "_c")
 
     def __init__(self, delay_s: float, lag_s: float, dt_s: float) -> None:
         self.delay_s, self.dt_s = delay_s, dt_s
         self._a_lag = lag_factor(lag_s, dt_s)
         # Discrete pole whose branch delays slow inputs by exactly T_d (ZOH would give T_d - dt).
         self._a_pade_pole = 1.0 if delay_s <= 0 else 1.0 / (1.0 + 0.5 * delay_s / dt_s)
+        self._pade = delay_s > 0
+        # dt, dt^2/2, dt T_d, T_d, T_d^2/2
+        self._c = (dt_s, 0.5 * dt_s * dt_s, dt_s * delay_s, delay_s, 0.5 * delay_s * delay_s)
         self.reset()
 
     def reset(self) -> None:
-        self._z = self._y = self._zd = 0.0
-        self._vn = self._vd = self._sn = self._sd = 0.0
+        self._z = self._y = self._zd = self._dv = self._p = 0.0
 
     @property
     def actuator_ahead_mps2(self) -> float:
@@ -54,44 +61,45 @@ class PadePredictor:
 
     def update(self, u: float) -> None:
         """Advance one step with the command `u` issued now."""
-        dt = self.dt_s
+        dt, half_dt2, dt_t, _, _ = self._c
         a_lag = self._a_lag
         z = self._z + a_lag * (u - self._z)
-        y = self._y + self._a_pade_pole * (u - self._y)
-        w = 2.0 * y - u if self.delay_s > 0 else u
+        if self._pade:
+            y = self._y + self._a_pade_pole * (u - self._y)
+            self._y = y
+            w = 2.0 * y - u
+        else:
+            w = u
         zd = self._zd + a_lag * (w - self._zd)
-        self._z, self._y, self._zd = z, y, zd
-        # Integrals of both branches as the plant integrates (the new a_c held over the step).
-        vn, vd = self._vn, self._vd
-        self._sn += (vn + 0.5 * z * dt) * dt
-        self._sd += (vd + 0.5 * zd * dt) * dt
-        self._vn = vn + z * dt
-        self._vd = vd + zd * dt
+        self._z, self._zd = z, zd
+        # Both branches integrated as the plant integrates (the new a_c held over the step):
+        # S += V dt + a dt^2/2, V += a dt, for the difference of the branches.
+        e = z - zd
+        self._p += self._dv * dt + half_dt2 * e - dt_t * zd
+        self._dv += e * dt
+
+    def predict(self, s_m: float, v_mps: float, d_hat_mps2: float) -> tuple[float, float]:
+        """(s, v) expected at t + T_d from the measured (s, v) and a disturbance estimate."""
+        _, _, _, T, half_t2 = self._c
+        return (s_m + v_mps * T + self._p + half_t2 * d_hat_mps2,
+                v_mps + self._dv + d_hat_mps2 * T)
 
     def advance(self, u: float, s_m: float, v_mps: float,
                 d_hat_mps2: float) -> tuple[float, float]:
         """update(u) then predict(s, v, d_hat) in one call (the controller's step)."""
-        dt = self.dt_s
+        dt, half_dt2, dt_t, T, half_t2 = self._c
         a_lag = self._a_lag
         z = self._z + a_lag * (u - self._z)
-        y = self._y + self._a_pade_pole * (u - self._y)
-        w = 2.0 * y - u if self.delay_s > 0 else u
+        if self._pade:
+            y = self._y + self._a_pade_pole * (u - self._y)
+            self._y = y
+            w = 2.0 * y - u
+        else:
+            w = u
         zd = self._zd + a_lag * (w - self._zd)
-        self._z, self._y, self._zd = z, y, zd
-        vn, vd = self._vn, self._vd
-        sn = self._sn + (vn + 0.5 * z * dt) * dt
-        sd = self._sd + (vd + 0.5 * zd * dt) * dt
-        vn += z * dt
-        vd += zd * dt
-        self._sn, self._sd, self._vn, self._vd = sn, sd, vn, vd
-        T = self.delay_s
-        return (s_m + v_mps * T + (sn - sd - vd * T) + 0.5 * d_hat_mps2 * T * T,
-                v_mps + (vn - vd) + d_hat_mps2 * T)
-
-    def predict(self, s_m: float, v_mps: float, d_hat_mps2: float) -> tuple[float, float]:
-        """(s, v) expected at t + T_d from the measured (s, v) and a disturbance estimate."""
-        T = self.delay_s
-        vd = self._vd
-        v_pred = v_mps + (self._vn - vd) + d_hat_mps2 * T
-        s_pred = s_m + v_mps * T + (self._sn - self._sd - vd * T) + 0.5 * d_hat_mps2 * T * T
-        return s_pred, v_pred
+        self._z, self._zd = z, zd
+        e = z - zd
+        p = self._p + self._dv * dt + half_dt2 * e - dt_t * zd
+        dv = self._dv + e * dt
+        self._p, self._dv = p, dv
+        return s_m + v_mps * T + p + half_t2 * d_hat_mps2, v_mps + dv + d_hat_mps2 * T

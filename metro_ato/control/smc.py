@@ -158,8 +158,7 @@ class TerminalSlidingModeController:
         horizon = self._horizon
         t_pred = t_s + horizon
         sr, vr, a_ff = reference.preview(t_pred, self._lag)
-        if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
-                t_s - t_s) != 0.0:
+        if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
             return _new(Command, (u_min, STATUS_INVALID_INPUT))
         observer = self.observer
         u_prev = self._u_prev
@@ -171,7 +170,8 @@ class TerminalSlidingModeController:
             self._u_prev = self.params.hold_brake_mps2
             return _new(Command, (self._u_prev, STATUS_HOLD))
         if adaptive:
-            d_hat -= self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps
+            d_hat -= self.a_hat if self._a_only else (
+                self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps)
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
         # The command sent last step is now in flight; then predict over T_d.
         s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps,
@@ -192,30 +192,19 @@ class TerminalSlidingModeController:
         sat = surface * inv_phi
         sat = 1.0 if sat > 1.0 else -1.0 if sat < -1.0 else sat
         u = a_ff - d_hat - c_eq * pow_eq - k_sw * sat
-        if self._range is not None:  # what the drive can deliver when the command acts
-            rng = self._range
-            if rng.tabulated:  # CommandRange.at, inlined
-                x = (v_pred if v_pred > 0.0 else 0.0) * rng.inv_step
-                i = int(x)
-                if i >= rng.last:
-                    i = rng.last
-                f = x - i
-                if f > 1.0:
-                    f = 1.0
-                hi, lo = rng.hi, rng.lo
-                h = hi[i] + f * (hi[i + 1] - hi[i])
-                b = lo[i] + f * (lo[i + 1] - lo[i])
-                if h < u_max:
-                    u_max = h
-                if b > u_min:
-                    u_min = b
+        rng = self._range
+        if rng is not None:  # what the drive can deliver when the command acts
+            if rng.safe_lo < u < rng.safe_hi and u_min < u < u_max:
+                status = STATUS_OK  # inside the envelope at every speed: no look-up
             else:
-                u_max, u_min = rng.at(s_pred, v_pred, u_max, u_min)
-        status = STATUS_OK
-        if u > u_max:
+                u, clipped = rng.clip(u, s_pred, v_pred, u_max, u_min)
+                status = STATUS_SATURATED if clipped else STATUS_OK
+        elif u > u_max:
             u, status = u_max, STATUS_SATURATED
         elif u < u_min:
             u, status = u_min, STATUS_SATURATED
+        else:
+            status = STATUS_OK
         if adaptive and v_mps > still and status is STATUS_OK:
             step = r * (band_r if ae2 < band else ae2 ** (r - 1.0)) * surface * dt
             if self._a_only:

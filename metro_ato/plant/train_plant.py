@@ -133,6 +133,7 @@ class TrainPlant:
         if rng is not None:
             self._rng = rng
         self._t, self._s, self._v, self._a = 0.0, float(s0_m), float(v0_mps), 0.0
+        self._steps = 0
         self._ac = 0.0
         self._gust = 0.0
         self._delay.reset(0.0)
@@ -215,7 +216,8 @@ class TrainPlant:
             v_end = 0.0
         else:
             s += (v + 0.5 * a * dt) * dt
-        self._t += dt
+        self._steps += 1
+        self._t = self._steps * dt  # no drift from summing dt
         self._s, self._v, self._a = s, v_end, a
         s_meas, v_meas = s, v_end
         if self._noisy:

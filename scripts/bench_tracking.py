@@ -242,14 +242,13 @@ def main(argv=None) -> int:
         "the reference in the traction phases drives slower and can use less traction "
         "energy than the reference itself, so this index rewards under-tracking; ATSMC+DOB "
         "stays within a fraction of a per cent of the reference's energy. *Speed error at "
-        "short delays*: the STSMC gains found by the same search are more aggressive; they "
-        "win at small delays and lose at long ones and under speed noise (see robustness). "
-        "ATSMC+DOB's own search, which includes a noisy tuning case, chose a wide boundary "
-        "layer and a slow observer filter: a little accuracy traded for noise robustness. "
-        "*Stop error and arrival*: differences of millimetres to a few centimetres and "
-        "tenths of a second, all inside the targets, decided by the last metre of the "
-        "stop. *Jerk at the shortest delay*: the PID moves the actuator less because it "
-        "corrects less.", "",
+        "the short delays*: the gains the same search found for STSMC and PID are more "
+        "aggressive; they can win at small delays, lose at the long ones and multiply the "
+        "jerk under speed noise (robustness table). ATSMC+DOB's own search, which includes "
+        "a noisy tuning case, chose a wide boundary layer and a slow observer filter: a "
+        "little accuracy traded for noise robustness. *Stop error and arrival*: "
+        "differences of millimetres to a few centimetres and hundredths of a second, all "
+        "inside the targets, decided by the last metre of the stop.", "",
         "### Robustness (unknown to the controllers)", "", *rob_lines, "",
         "### Closed-loop speed (10 ms step, T_d 1.0 s, tau 0.3 s, whole run incl. KPIs)", "",
         *speed_lines, "", "Figures: " + ", ".join(f"`{rel(p)}`" for p in written) + ".",

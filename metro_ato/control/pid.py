@@ -4,7 +4,8 @@ anti-windup: the baseline of Table 9.
     u = a_r(t + T_ff) + k_p e_v + k_i int(e_v) + k_d de_v/dt + k_x e_s,
     e_v = v_r(t) - v,  e_s = s_r(t) - s
 
-The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
+A position deficit beyond `catch_up_limit_m` is clipped (a bounded catch-up after a
+saturation, as in the SMCs). The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
 known actuator delay is given that much); the position term stops the train at the platform.
 Anti-windup by conditional integration: the integral stops while the output saturates in the
 direction of the error (against the nominal envelope when given), and its contribution is clamped to `integral_limit_mps2`. The
@@ -46,6 +47,7 @@ class PIDParams:
     min_command_mps2: float = -1.2
     dt_s: float = 0.01
     standstill_mps: float = 0.05
+    catch_up_limit_m: float = 0.5     # a deficit beyond this is made up at a bounded speed
     hold_window_m: float = 0.3        # stopping logic shared with the SMCs
     hold_brake_mps2: float = -0.5
 
@@ -60,6 +62,7 @@ class PIDParams:
                 "a control step in (0, 1] s", owner)
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
+        check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
                 self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
@@ -96,7 +99,10 @@ class PIDController:
             self._dev += self._alpha_d * ((ev - self._ev_prev) / p.dt_s - self._dev)
         self._ev_prev = ev
         ki_int = p.ki_per_s2 * self._integral
-        u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * (sr - s_m)
+        es = sr - s_m
+        if es > p.catch_up_limit_m:  # far behind: catch up without overspeeding
+            es = p.catch_up_limit_m
+        u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * es
         u_max, u_min = p.max_command_mps2, p.min_command_mps2
         status = STATUS_OK
         if self._range is not None:

@@ -18,16 +18,16 @@ TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
 # regenerate with `python scripts/bench_tracking.py --tune`). "preview_factor" scales the PID's
 # feed-forward preview with T_d + tau.
-TUNED: dict[str, dict[str, Any]] = {  # tuning scores 2.979, 3.109, 2.751, 2.013
-    "pid": {"kp_per_s": 0.2716, "ki_per_s2": 0.04066, "kd": 0.7182, "kx_per_s2": 0.01454,
-            "preview_factor": 1.114},
-    "stsmc": {"beta_per_s": 0.2759, "switching_gain_mps2": 0.2623, "boundary_layer": 0.1115,
-              "pq": (7, 5), "power_band_mps": 0.007970},
+TUNED: dict[str, dict[str, Any]] = {  # tuning scores 3.906, 4.239, 2.782, 2.039
+    "pid": {"kp_per_s": 0.4281, "ki_per_s2": 0.002213, "kd": 0.6673, "kx_per_s2": 0.4111,
+            "preview_factor": 0.9832},
+    "stsmc": {"beta_per_s": 1.294, "switching_gain_mps2": 0.5182, "boundary_layer": 0.08453,
+              "pq": (11, 7), "power_band_mps": 0.09046},
     "atsmc": {"beta_per_s": 0.2351, "switching_gain_mps2": 0.1720, "boundary_layer": 0.1466,
               "pq": (9, 7), "power_band_mps": 0.005, "a_rate": 0.2936},
-    "atsmc-dob": {"beta_per_s": 0.09828, "switching_gain_mps2": 0.3194, "boundary_layer": 0.9802,
-                  "pq": (11, 7), "power_band_mps": 0.1076, "a_rate": 0.01175,
-                  "dob_filter_s": 0.3202},
+    "atsmc-dob": {"beta_per_s": 0.1053, "switching_gain_mps2": 0.2977, "boundary_layer": 0.9402,
+                  "pq": (11, 7), "power_band_mps": 0.1096, "a_rate": 0.01247,
+                  "dob_filter_s": 0.3582},
 }
 
 

@@ -30,6 +30,9 @@ Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
 - With the nominal envelope given, the command is clipped to what the drive can deliver at
   the predicted state; otherwise the observer would read the saturation as a disturbance and
   wind up (a DOB needs the true input).
+- A position deficit beyond `catch_up_limit_m` is clipped in s_m: after a long saturation
+  (a reference at the envelope) the train catches up at a bounded speed excess instead of
+  overspeeding towards the safety limit. Being ahead is never clipped (slowing is safe).
 - Stopping logic (not in the paper): past the end of the reference, a train at rest within
   `hold_window_m` of the stop gets the holding brake instead of creeping on.
 - Adaptation uses projection onto bounds and stops at standstill (the brake holds the train,
@@ -79,6 +82,7 @@ class TerminalSlidingModeParams:
     max_command_mps2: float = 1.2
     min_command_mps2: float = -1.2
     standstill_mps: float = 0.05
+    catch_up_limit_m: float = 0.5     # a deficit beyond this is made up at a bounded speed
     hold_window_m: float = 0.3        # stopping logic: hold the brake within this of the stop
     hold_brake_mps2: float = -0.5
 
@@ -106,6 +110,7 @@ class TerminalSlidingModeParams:
         check_limits(owner, self.max_command_mps2, self.min_command_mps2)
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
+        check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
                 self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
@@ -137,7 +142,8 @@ class TerminalSlidingModeController:
         self._k = (params.beta_per_s, r, 2.0 - r, params.q / params.p * params.beta_per_s,
                    band, band ** (r - 1.0), band ** (1.0 - r), params.switching_gain_mps2,
                    1.0 / params.boundary_layer, params.standstill_mps, params.max_command_mps2,
-                   params.min_command_mps2, params.adaptive, params.dt_s)
+                   params.min_command_mps2, params.adaptive, params.dt_s,
+                   params.catch_up_limit_m)
         l7, l8, l9 = params.adaptation_rates
         self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
@@ -154,7 +160,7 @@ class TerminalSlidingModeController:
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command:
         (beta, r, r_eq, c_eq, band, band_r, band_eq, k_sw, inv_phi, still, u_max, u_min,
-         adaptive, dt) = self._k
+         adaptive, dt, e1_max) = self._k
         horizon = self._horizon
         t_pred = t_s + horizon
         sr, vr, a_ff = reference.preview(t_pred, self._lag)
@@ -181,6 +187,8 @@ class TerminalSlidingModeController:
         if s_pred < s_m:
             s_pred = s_m
         e1, e2 = s_pred - sr, v_pred - vr
+        if e1 < -e1_max:  # far behind (after a saturation): catch up without overspeeding
+            e1 = -e1_max
         ae2 = e2 if e2 >= 0.0 else -e2
         if ae2 < band:  # linear band of the fractional powers
             pow_r, pow_eq = e2 * band_r, e2 * band_eq

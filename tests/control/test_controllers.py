@@ -135,3 +135,20 @@ def test_reset_restores_the_initial_behaviour(scenario, reference_153, name):
     ctrl.reset()
     again = [ctrl.step(k * 0.01, 0.0, 0.0, ref).a_cmd_mps2 for k in range(200)]
     assert first == again
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_large_position_deficit_is_caught_up_at_a_bounded_rate(reference_153, name):
+    """10 m or 2 m behind gives the same command: the catch-up does not grow without bound
+    (a reference at the envelope must not push the train over the safety limit later)."""
+    ref = ReferenceTable.from_profile(reference_153, 0.01)
+    commands = []
+    for behind in (2.0, 10.0):
+        ctrl = make_controller(name, 0.8, 0.2)
+        s_ref, v_ref, _ = ref.at(60.0)
+        commands.append(ctrl.step(60.0, s_ref - behind, v_ref, ref).a_cmd_mps2)
+    assert commands[0] == pytest.approx(commands[1], abs=1e-12)
+    ahead = make_controller(name, 0.8, 0.2)
+    s_ref, v_ref, _ = ref.at(60.0)
+    # ahead is never clipped: further ahead brakes harder
+    assert ahead.step(60.0, s_ref + 10.0, v_ref, ref).a_cmd_mps2 < commands[0]

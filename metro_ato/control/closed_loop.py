@@ -3,8 +3,8 @@
 Step k: the controller reads the measured state at t_k and the reference, the plant applies
 the command over [t_k, t_k+1). Samples follow `metro_ato.metrics`: s, v at t_k; a, forces and
 command on [t_k, t_k+1). The trip ends when, past the reference's end, the train has stood
-still for `dwell_s`; the arrival time is the start of that final standstill and the series
-is cut there. A train that never settles ends at `max_overrun_s` past the reference.
+still for `dwell_s`; the arrival time is the start of that final standstill (which may come
+before the reference's end: an early arrival) and the series is cut there. A train that never settles ends at `max_overrun_s` past the reference.
 The controller starts `lead_s` (default: the plant's delay T_d) before the timetabled
 departure at t = 0: the ATO knows its schedule and the delay, so the traction command is sent
 that much earlier; nothing it sends before t = 0 reaches the wheels before t = 0.
@@ -12,6 +12,7 @@ that much earlier; nothing it sends before t = 0 reaches the wheels before t = 0
 from __future__ import annotations
 
 import math
+from array import array
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -24,10 +25,9 @@ from metro_ato.control.base import (
     Controller,
     ReferenceTable,
 )
-from metro_ato.control.reference import profile_energy_j
 from metro_ato.errors import require
-from metro_ato.metrics import RunKpis, run_kpis
-from metro_ato.plant.train_plant import TrainPlant
+from metro_ato.metrics import RunKpis
+from metro_ato.plant.train_plant import TrainPlant, TrainState
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import SpeedCurve
 
@@ -81,7 +81,8 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
                     max_overrun_s: float = 60.0,
                     reference: ReferenceTable | None = None,
                     lead_s: float | None = None) -> TrackingResult:
-    """Track `profile` from standstill at its start; see the module docstring."""
+    """Track `profile` from standstill at its start; see the module docstring. The stop
+    error is measured against the last station of the plant's line."""
     require(math.isfinite(dwell_s) and dwell_s >= 0, "dwell_s", dwell_s, "a time >= 0 s",
             "run_closed_loop")
     require(math.isfinite(max_overrun_s) and max_overrun_s >= 0, "max_overrun_s",
@@ -97,49 +98,40 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     t_end = ref.end_time_s
     n_max = int(math.ceil((t_end + max_overrun_s) / dt)) + 1 + lead_steps
     dwell_steps = max(1, int(round(dwell_s / dt)))
-    states, commands = [], []
+    states, commands = array("d"), array("d")  # flat float buffers, read back zero-copy
     saturated = invalid = 0
-    still, stopped = 0, False
+    still, stopped, moved = 0, False, False
     step_ctrl, step_plant = controller.step, plant.step
-    keep_state, keep_command = states.append, commands.append
+    keep_state, keep_command = states.extend, commands.append
     for k in range(-lead_steps, 0):  # commands sent ahead of the departure
         c = step_ctrl(k * dt, state.s_measured_m, state.v_measured_mps, ref)
         state = step_plant(c.a_cmd_mps2)
     keep_state(state)
+    # Tuple indices rather than field names in the hot loop: TrainState is (t, s, v, a,
+    # traction, braking, a_c, s_measured, v_measured), Command is (a_cmd, status).
     for k in range(n_max):
         t = k * dt
-        c = step_ctrl(t, state.s_measured_m, state.v_measured_mps, ref)
-        if c.status is not STATUS_OK:
-            saturated += c.status == STATUS_SATURATED
-            invalid += c.status == STATUS_INVALID_INPUT
-        v = state.v_mps
-        keep_command(c.a_cmd_mps2)
-        state = step_plant(c.a_cmd_mps2)
+        c = step_ctrl(t, state[7], state[8], ref)
+        u, status = c
+        if status is not STATUS_OK:
+            saturated += status == STATUS_SATURATED
+            invalid += status == STATUS_INVALID_INPUT
+        v = state[2]
+        keep_command(u)
+        state = step_plant(u)
         keep_state(state)  # the state at t_k+1 and the forces applied over [t_k, t_k+1)
-        if t >= t_end and v <= 0.0 and state.v_mps <= 0.0:
-            still += 1
-            if still >= dwell_steps:
+        if v <= 0.0 and state[2] <= 0.0:
+            still += 1  # at rest: counts once the train has departed
+            if still >= dwell_steps and t >= t_end and moved:
                 stopped = True
                 break
         else:
-            still = 0
-    cols = np.array(list(zip(*states)), dtype=float).T  # 4x faster than from the tuples
-    before, after = cols[:-1], cols[1:]
-    t_all = np.arange(len(before)) * dt
-    end = len(before) - still if stopped else len(before) - 1
-    end = max(end, 1)
-    sl = slice(0, end + 1)
-    t_a, s_a, v_a = t_all[sl], before[sl, 1], before[sl, 2]
-    a_a, tr_a, br_a = after[sl, 3].copy(), after[sl, 4].copy(), after[sl, 5].copy()
-    cmd_a = np.asarray(commands[: end + 1], dtype=float)
-    sr_a, vr_a, _ = profile.at_time(t_a + float(profile.t_s[0]))
-    vr_a = np.where(t_a >= t_end, 0.0, vr_a)
-    a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
-    kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,
-                    stop_position_m=ref.stop_m,
-                    limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
-    ref_energy = profile_energy_j(profile, plant.vehicle, plant.line) / 1e3
-    return TrackingResult(controller.name, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,
-                          kpis, ref_energy, stopped, saturated, invalid,
-                          {"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s,
-                           "dt_s": dt})
+            still, moved = 0, True
+    cols = np.frombuffer(states, dtype=float).reshape(-1, len(TrainState._fields))
+    # The KPIs as the recorded-run report computes them (one implementation for both).
+    from metro_ato.analysis.tracking import summarize_tracking  # noqa: PLC0415 (import cycle)
+    return summarize_tracking(
+        controller.name, cols, np.frombuffer(commands, dtype=float), profile, plant.vehicle,
+        plant.line, dt, stopped=stopped, still=still if stopped else 0, limit=limit,
+        saturated=saturated, invalid=invalid,
+        meta={"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s, "dt_s": dt})

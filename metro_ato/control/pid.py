@@ -4,7 +4,8 @@ anti-windup: the baseline of Table 9.
     u = a_r(t + T_ff) + k_p e_v + k_i int(e_v) + k_d de_v/dt + k_x e_s,
     e_v = v_r(t) - v,  e_s = s_r(t) - s
 
-The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
+A position deficit beyond `catch_up_limit_m` is clipped (a bounded catch-up after a
+saturation, as in the SMCs). The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
 known actuator delay is given that much); the position term stops the train at the platform.
 Anti-windup by conditional integration: the integral stops while the output saturates in the
 direction of the error (against the nominal envelope when given), and its contribution is clamped to `integral_limit_mps2`. The
@@ -27,8 +28,7 @@ from metro_ato.control.base import (
     at_platform,
     check_gain,
     check_limits,
-    make_command,
-    command_limits,
+    CommandRange,
 )
 from metro_ato.errors import require
 from metro_ato.plant.tables import TrainTables
@@ -47,6 +47,7 @@ class PIDParams:
     min_command_mps2: float = -1.2
     dt_s: float = 0.01
     standstill_mps: float = 0.05
+    catch_up_limit_m: float = 0.5     # a deficit beyond this is made up at a bounded speed
     hold_window_m: float = 0.3        # stopping logic shared with the SMCs
     hold_brake_mps2: float = -0.5
 
@@ -61,6 +62,7 @@ class PIDParams:
                 "a control step in (0, 1] s", owner)
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
+        check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
                 self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
@@ -75,6 +77,7 @@ class PIDController:
                  envelope: TrainTables | None = None) -> None:
         self.params = params
         self.envelope = envelope
+        self._range = CommandRange(envelope) if envelope is not None else None
         self._alpha_d = 1.0 - math.exp(-params.dt_s / params.derivative_filter_s)
         self.reset()
 
@@ -87,22 +90,26 @@ class PIDController:
              reference: ReferenceTable) -> Command:
         p = self.params
         sr, vr, a_ff = reference.preview(t_s, p.feedforward_preview_s)
-        if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
-                t_s - t_s) != 0.0:
-            return make_command(p.min_command_mps2, STATUS_INVALID_INPUT)
+        if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
+            return _new(Command, (p.min_command_mps2, STATUS_INVALID_INPUT))
         if at_platform(t_s, s_m, v_mps, reference, p.hold_window_m, p.standstill_mps):
-            return make_command(p.hold_brake_mps2, STATUS_HOLD)
+            return _new(Command, (p.hold_brake_mps2, STATUS_HOLD))
         ev = vr - v_mps
         if self._ev_prev is not None:
             self._dev += self._alpha_d * ((ev - self._ev_prev) / p.dt_s - self._dev)
         self._ev_prev = ev
         ki_int = p.ki_per_s2 * self._integral
-        u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * (sr - s_m)
+        es = sr - s_m
+        if es > p.catch_up_limit_m:  # far behind: catch up without overspeeding
+            es = p.catch_up_limit_m
+        u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * es
         u_max, u_min = p.max_command_mps2, p.min_command_mps2
-        if self.envelope is not None:
-            u_max, u_min = command_limits(self.envelope, s_m, v_mps, u_max, u_min)
         status = STATUS_OK
-        if u > u_max:
+        if self._range is not None:
+            u, clipped = self._range.clip(u, s_m, v_mps, u_max, u_min)
+            if clipped:
+                status = STATUS_SATURATED
+        elif u > u_max:
             u, status = u_max, STATUS_SATURATED
         elif u < u_min:
             u, status = u_min, STATUS_SATURATED
@@ -111,4 +118,7 @@ class PIDController:
             if p.ki_per_s2 > 0.0:
                 cap = p.integral_limit_mps2 / p.ki_per_s2
                 self._integral = min(max(self._integral, -cap), cap)
-        return make_command(u, status)
+        return _new(Command, (u, status))
+
+
+_new = tuple.__new__  # Command(...) without the slow NamedTuple constructor

@@ -30,6 +30,9 @@ Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
 - With the nominal envelope given, the command is clipped to what the drive can deliver at
   the predicted state; otherwise the observer would read the saturation as a disturbance and
   wind up (a DOB needs the true input).
+- A position deficit beyond `catch_up_limit_m` is clipped in s_m: after a long saturation
+  (a reference at the envelope) the train catches up at a bounded speed excess instead of
+  overspeeding towards the safety limit. Being ahead is never clipped (slowing is safe).
 - Stopping logic (not in the paper): past the end of the reference, a train at rest within
   `hold_window_m` of the stop gets the holding brake instead of creeping on.
 - Adaptation uses projection onto bounds and stops at standstill (the brake holds the train,
@@ -52,7 +55,6 @@ from metro_ato.control.base import (
     Command,
     CommandRange,
     check_limits,
-    make_command,
 )
 from metro_ato.control.dob import DisturbanceObserver
 from metro_ato.control.predictor import PadePredictor
@@ -80,6 +82,7 @@ class TerminalSlidingModeParams:
     max_command_mps2: float = 1.2
     min_command_mps2: float = -1.2
     standstill_mps: float = 0.05
+    catch_up_limit_m: float = 0.5     # a deficit beyond this is made up at a bounded speed
     hold_window_m: float = 0.3        # stopping logic: hold the brake within this of the stop
     hold_brake_mps2: float = -0.5
 
@@ -107,18 +110,10 @@ class TerminalSlidingModeParams:
         check_limits(owner, self.max_command_mps2, self.min_command_mps2)
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
+        check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
                 self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
-
-
-def sig_power(x: float, power: float, band: float) -> float:
-    """sign(x)|x|^power, linear inside |x| < band."""
-    ax = x if x >= 0.0 else -x
-    if ax < band:
-        return x * band ** (power - 1.0)
-    y = ax ** power
-    return y if x >= 0.0 else -y
 
 
 class TerminalSlidingModeController:
@@ -126,7 +121,7 @@ class TerminalSlidingModeController:
 
     __slots__ = ("params", "observer", "envelope", "_range", "name", "_horizon", "_predictor",
                  "_r", "_k", "_a_only", "_l7", "_a_lo", "_a_hi", "_u_prev", "a_hat", "b_hat",
-                 "c_hat", "surface")
+                 "c_hat", "surface", "_lag")
 
     def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
                  observer: DisturbanceObserver | None = None, name: str | None = None,
@@ -138,6 +133,7 @@ class TerminalSlidingModeController:
         self.name = name or ("atsmc-dob" if observer else "atsmc" if params.adaptive
                              else "stsmc")
         self._horizon = params.delay_s if params.predict else 0.0
+        self._lag = params.lag_s
         self._predictor = PadePredictor(self._horizon, params.lag_s, params.dt_s)
         r = params.p / params.q
         self._r = r
@@ -146,7 +142,8 @@ class TerminalSlidingModeController:
         self._k = (params.beta_per_s, r, 2.0 - r, params.q / params.p * params.beta_per_s,
                    band, band ** (r - 1.0), band ** (1.0 - r), params.switching_gain_mps2,
                    1.0 / params.boundary_layer, params.standstill_mps, params.max_command_mps2,
-                   params.min_command_mps2, params.adaptive, params.dt_s)
+                   params.min_command_mps2, params.adaptive, params.dt_s,
+                   params.catch_up_limit_m)
         l7, l8, l9 = params.adaptation_rates
         self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
@@ -163,13 +160,12 @@ class TerminalSlidingModeController:
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command:
         (beta, r, r_eq, c_eq, band, band_r, band_eq, k_sw, inv_phi, still, u_max, u_min,
-         adaptive, dt) = self._k
+         adaptive, dt, e1_max) = self._k
         horizon = self._horizon
         t_pred = t_s + horizon
-        sr, vr, a_ff = reference.preview(t_pred, self.params.lag_s)
-        if (s_m - s_m) + (v_mps - v_mps) + (sr - sr) + (vr - vr) + (a_ff - a_ff) + (
-                t_s - t_s) != 0.0:
-            return make_command(u_min, STATUS_INVALID_INPUT)
+        sr, vr, a_ff = reference.preview(t_pred, self._lag)
+        if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
+            return _new(Command, (u_min, STATUS_INVALID_INPUT))
         observer = self.observer
         u_prev = self._u_prev
         d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
@@ -178,9 +174,10 @@ class TerminalSlidingModeController:
                                 still)):
             self._predictor.update(u_prev)
             self._u_prev = self.params.hold_brake_mps2
-            return make_command(self._u_prev, STATUS_HOLD)
+            return _new(Command, (self._u_prev, STATUS_HOLD))
         if adaptive:
-            d_hat -= self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps
+            d_hat -= self.a_hat if self._a_only else (
+                self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps)
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
         # The command sent last step is now in flight; then predict over T_d.
         s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps,
@@ -190,6 +187,8 @@ class TerminalSlidingModeController:
         if s_pred < s_m:
             s_pred = s_m
         e1, e2 = s_pred - sr, v_pred - vr
+        if e1 < -e1_max:  # far behind (after a saturation): catch up without overspeeding
+            e1 = -e1_max
         ae2 = e2 if e2 >= 0.0 else -e2
         if ae2 < band:  # linear band of the fractional powers
             pow_r, pow_eq = e2 * band_r, e2 * band_eq
@@ -201,30 +200,19 @@ class TerminalSlidingModeController:
         sat = surface * inv_phi
         sat = 1.0 if sat > 1.0 else -1.0 if sat < -1.0 else sat
         u = a_ff - d_hat - c_eq * pow_eq - k_sw * sat
-        if self._range is not None:  # what the drive can deliver when the command acts
-            rng = self._range
-            if rng.tabulated:  # CommandRange.at, inlined
-                x = (v_pred if v_pred > 0.0 else 0.0) * rng.inv_step
-                i = int(x)
-                if i >= rng.last:
-                    i = rng.last
-                f = x - i
-                if f > 1.0:
-                    f = 1.0
-                hi, lo = rng.hi, rng.lo
-                h = hi[i] + f * (hi[i + 1] - hi[i])
-                b = lo[i] + f * (lo[i + 1] - lo[i])
-                if h < u_max:
-                    u_max = h
-                if b > u_min:
-                    u_min = b
+        rng = self._range
+        if rng is not None:  # what the drive can deliver when the command acts
+            if rng.safe_lo < u < rng.safe_hi and u_min < u < u_max:
+                status = STATUS_OK  # inside the envelope at every speed: no look-up
             else:
-                u_max, u_min = rng.at(s_pred, v_pred, u_max, u_min)
-        status = STATUS_OK
-        if u > u_max:
+                u, clipped = rng.clip(u, s_pred, v_pred, u_max, u_min)
+                status = STATUS_SATURATED if clipped else STATUS_OK
+        elif u > u_max:
             u, status = u_max, STATUS_SATURATED
         elif u < u_min:
             u, status = u_min, STATUS_SATURATED
+        else:
+            status = STATUS_OK
         if adaptive and v_mps > still and status is STATUS_OK:
             step = r * (band_r if ae2 < band else ae2 ** (r - 1.0)) * surface * dt
             if self._a_only:
@@ -235,7 +223,7 @@ class TerminalSlidingModeController:
                 self._adapt(step, v_mps)
         self.surface = surface
         self._u_prev = u
-        return make_command(u, status)
+        return _new(Command, (u, status))
 
     def _adapt(self, step: float, v_mps: float) -> None:
         """Eq. 51 with projection onto the bounds; `step` = g s_m dt."""
@@ -249,3 +237,6 @@ class TerminalSlidingModeController:
         if l9:
             lo, hi = p.c_hat_bounds_per_m
             self.c_hat = min(max(self.c_hat - l9 * step * v_mps * v_mps, lo), hi)
+
+
+_new = tuple.__new__  # Command(...) without the slow NamedTuple constructor

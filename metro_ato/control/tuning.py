@@ -1,8 +1,10 @@
 """The tuning procedure every controller goes through (docs/CONTROL.md).
 
-Random search (log-uniform where a gain spans decades) over a controller's gains, each
+Random search (log-uniform where a gain spans decades) over a controller's gains, then a
+local (1+1) refinement around the best, each
 candidate scored on *tuning* scenarios that differ from the evaluation ones of Tables 8-9
-(another trip time, other delay pairs), so no controller is fitted to the benchmark. The
+(another trip time, other delay pairs, one with speed noise), so no controller is fitted to
+the benchmark. The
 score is the mean over scenarios of the five indices of Table 9, each divided by its target:
 
     score = |T_err|/0.5 s + E_excess/1 % + jerk/0.04 m/s^3 + e_v/0.05 m/s + |stop|/0.1 m
@@ -26,7 +28,10 @@ from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.profile import SpeedProfile
 
-TUNING_PAIRS = ((0.6, 0.15), (1.1, 0.35))   # (T_d, tau), none of Table 8's
+# (T_d, tau, speed noise std): none of Table 8's pairs; one noisy case so that a gain set
+# that amplifies measurement noise (chattering, jerk) loses.
+TUNING_CASES = ((0.6, 0.15, 0.0), (1.1, 0.35, 0.01))
+TUNING_PAIRS = tuple((d, tau) for d, tau, _ in TUNING_CASES)
 TUNING_TRIP_TIME_S = 160.0                 # evaluation: 153 s
 
 # name -> {parameter: (low, high, "log" | "lin" | list of choices)}
@@ -87,31 +92,67 @@ class TuningResult:
 
 
 def evaluate(name: str, sample: dict[str, Any], vehicle: Vehicle, line: Line,
-             profile: SpeedProfile, pairs: Sequence[tuple[float, float]]) -> float:
+             profile: SpeedProfile, cases: Sequence[tuple[float, float, float]]) -> float:
     scores = []
-    for delay_s, lag_s in pairs:
-        plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay_s, lag_s=lag_s))
+    for delay_s, lag_s, noise in cases:
+        plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay_s, lag_s=lag_s,
+                                                      speed_noise_std_mps=noise),
+                           np.random.default_rng(99))
         ctrl = make_controller(name, delay_s, lag_s, envelope=plant.nominal_tables,
                                **to_overrides(name, sample, delay_s, lag_s))
         scores.append(score(run_closed_loop(profile, ctrl, plant)))
     return float(np.mean(scores))
 
 
+def _perturb(space: dict[str, tuple], sample: dict[str, Any], sigma: float,
+             rng: np.random.Generator) -> dict[str, Any]:
+    """A neighbour of `sample`: log-normal steps for gains, a changed choice now and then."""
+    out = dict(sample)
+    for key, spec in space.items():
+        if isinstance(spec[0], tuple):
+            if rng.random() < 0.15:
+                out[key] = spec[int(rng.integers(len(spec)))]
+            continue
+        lo, hi, kind = spec
+        if kind == "log":
+            value = out[key] * math.exp(sigma * rng.normal())
+        else:
+            value = out[key] + sigma * (hi - lo) * 0.5 * rng.normal()
+        out[key] = float(min(max(value, lo), hi))
+    return out
+
+
 def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
-         rng: np.random.Generator, budget: int = 120,
-         pairs: Sequence[tuple[float, float]] = TUNING_PAIRS,
+         rng: np.random.Generator, budget: int = 80, refine: int = 40,
+         cases: Sequence[tuple[float, float, float]] = TUNING_CASES,
          progress: Callable[[int, float], None] | None = None) -> TuningResult:
-    """Random search of `budget` candidates (the current defaults are candidate 0)."""
+    """Random search of `budget` candidates (log-uniform), then `refine` steps of a (1+1)
+    local search around the best (log-normal steps, halved after 8 failures in a row)."""
     space = SEARCH_SPACES[name]
-    best, best_score = {}, evaluate(name, {}, vehicle, line, profile, pairs)
+    best, best_score = {}, math.inf
     for i in range(budget):
         sample = _draw(space, rng)
         try:
-            value = evaluate(name, sample, vehicle, line, profile, pairs)
+            value = evaluate(name, sample, vehicle, line, profile, cases)
         except ValueError:  # an invalid combination (rejected by the parameter checks)
             continue
         if value < best_score:
             best, best_score = sample, value
         if progress is not None:
             progress(i, best_score)
-    return TuningResult(name, best, best_score, budget + 1)
+    sigma, fails = 0.4, 0
+    for i in range(refine):
+        sample = _perturb(space, best, sigma, rng)
+        try:
+            value = evaluate(name, sample, vehicle, line, profile, cases)
+        except ValueError:
+            continue
+        if value < best_score:
+            best, best_score, fails = sample, value, 0
+        else:
+            fails += 1
+            if fails >= 8:
+                sigma, fails = sigma / 2.0, 0
+        if progress is not None:
+            progress(budget + i, best_score)
+    return TuningResult(name, best, best_score, budget + refine)

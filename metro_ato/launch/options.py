@@ -32,6 +32,20 @@ def percent(text: str) -> float:
     return value
 
 
+def headroom(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(x) for x in parts)
+    except ValueError:
+        values = ()
+    if len(values) != 3 or not (0.5 <= values[0] <= 1 and 0.5 <= values[1] <= 1
+                                and 0 <= values[2] <= 5):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not allowed: expected TRACTION,BRAKING,MARGIN with shares in [0.5, 1] "
+            "and a margin in [0, 5] m/s, e.g. 0.9,0.85,0.3")
+    return values
+
+
 def domain_id(text: str) -> int:
     value = non_negative_int(text)
     if value > 101:
@@ -54,6 +68,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=METHODS, default="rr-abc")
     p.add_argument("--budget", type=positive_int, default=None, help="planner evaluations")
     p.add_argument("--speed-limit", choices=("safety", "line"), default="safety")
+    p.add_argument("--headroom", type=headroom, default=(1.0, 0.9, 0.2),
+                   metavar="TRACTION,BRAKING,MARGIN",
+                   help="tracking headroom of the plan: shares of the traction and braking "
+                   "envelopes and a margin under the speed limit [m/s] (default 1,0.9,0.2; "
+                   "1,1,0 = the paper's full-envelope plan)")
     p.add_argument("--controller", choices=CONTROLLERS, default="atsmc-dob")
     p.add_argument("--delay", type=non_negative_float, default=0.8, metavar="T_d",
                    help="transport delay [s] (default 0.8)")
@@ -92,6 +111,8 @@ def scenario_from(args: argparse.Namespace) -> Scenario:
         from_stop=args.from_stop, to_stop=-1 if args.to_stop is None else args.to_stop,
         regenerative_braking=not args.no_regen, trip_time_s=args.trip_time,
         method=args.method, budget=args.budget or 0, speed_limit=args.speed_limit,
+        traction_share=args.headroom[0], braking_share=args.headroom[1],
+        speed_margin_mps=args.headroom[2],
         controller=args.controller, delay_s=args.delay, lag_s=args.lag,
         mass_error_pct=args.mass_error, resistance_error_pct=args.resistance_error,
         speed_noise_std_mps=args.noise, seed=args.seed, rate=args.rate,

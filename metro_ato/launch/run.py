@@ -49,7 +49,10 @@ def precheck(scenario) -> float:
     vehicle = load_train(scenario.train_file or None,
                          regenerative_braking=scenario.regenerative_braking)
     problem = PlanningProblem(vehicle, line, scenario.trip_time_s,
-                              speed_limit=scenario.speed_limit)
+                              speed_limit=scenario.speed_limit,
+                              traction_share=scenario.traction_share,
+                              braking_share=scenario.braking_share,
+                              speed_margin_mps=scenario.speed_margin_mps)
     problem.check_trip_time()
     return line.length_m
 

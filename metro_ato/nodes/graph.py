@@ -43,6 +43,9 @@ class Scenario:
     method: str = "rr-abc"
     budget: int = 0
     speed_limit: str = "safety"
+    traction_share: float = 1.0      # tracking headroom of the plan (see PlanningProblem)
+    braking_share: float = 0.9
+    speed_margin_mps: float = 0.2
     controller: str = "atsmc-dob"
     delay_s: float = 0.8
     lag_s: float = 0.2
@@ -68,7 +71,10 @@ def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, di
                              "regenerative_braking": scenario.regenerative_braking},
         "profile_planner": {**sim, "method": scenario.method,
                             "trip_time_s": float(scenario.trip_time_s), "seed": scenario.seed,
-                            "budget": scenario.budget, "speed_limit": scenario.speed_limit},
+                            "budget": scenario.budget, "speed_limit": scenario.speed_limit,
+                            "traction_share": scenario.traction_share,
+                            "braking_share": scenario.braking_share,
+                            "speed_margin_mps": scenario.speed_margin_mps},
         "tracking_controller": {**sim, "controller": scenario.controller,
                                 "dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
                                 "lag_s": scenario.lag_s},

@@ -49,6 +49,16 @@ class ProfilePlanner(Node):
             integer_range=[IntegerRange(from_value=0, to_value=10_000_000, step=1)]))
         self.declare_parameter("speed_limit", "safety", ParameterDescriptor(
             description="limit to plan under: " + ", ".join(SPEED_LIMIT_KINDS)))
+        share = [FloatingPointRange(from_value=0.5, to_value=1.0)]
+        self.declare_parameter("traction_share", 1.0, ParameterDescriptor(
+            description="share of the traction envelope the plan may use (tracking headroom)",
+            floating_point_range=share))
+        self.declare_parameter("braking_share", 0.9, ParameterDescriptor(
+            description="share of the braking envelope the plan may use (tracking headroom)",
+            floating_point_range=share))
+        self.declare_parameter("speed_margin_mps", 0.2, ParameterDescriptor(
+            description="the plan stays this far under the speed limit [m/s]",
+            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
         check_method(self.get_parameter("method").value)
         self._profile_pub = publisher(self, "plan/profile")
         self._status_pub = publisher(self, "plan/status")
@@ -122,8 +132,11 @@ class ProfilePlanner(Node):
                 iteration, evaluations, best, time.perf_counter() - start]))
 
         try:
-            problem = PlanningProblem(vehicle, line, trip,
-                                      speed_limit=self.get_parameter("speed_limit").value)
+            problem = PlanningProblem(
+                vehicle, line, trip, speed_limit=self.get_parameter("speed_limit").value,
+                traction_share=float(self.get_parameter("traction_share").value),
+                braking_share=float(self.get_parameter("braking_share").value),
+                speed_margin_mps=float(self.get_parameter("speed_margin_mps").value))
             budget = int(self.get_parameter("budget").value) or None
             rng = np.random.default_rng(int(self.get_parameter("seed").value))
             result = plan(problem, method=method, rng=rng, budget=budget, callback=progress)

@@ -39,7 +39,7 @@ def spin_until(executor, done: Callable[[], bool], timeout_s: float | None,
     With a `waker`, the executor spins in C++ (`spin_until_future_complete`) for slices that
     the waker's steady timer ends every `step_s`, instead of returning to Python after every
     event: the per-event overhead of a `spin_once` loop was a third of a lockstep step here.
-    (EventsExecutor's own timeout is not a way out: it never returns while events keep
+    (EventsExecutor's timeout alone is not a way out: it never returns while events keep
     coming, so a busy graph would ignore Ctrl-C until the trip ended.)
     """
     deadline = None if timeout_s is None else time.monotonic() + timeout_s
@@ -48,7 +48,9 @@ def spin_until(executor, done: Callable[[], bool], timeout_s: float | None,
             return False
         try:
             if waker is not None:
-                executor.spin_until_future_complete(waker.new_slice())
+                # The timeout is needed even though the waker completes the slice: without
+                # one, EventsExecutor never noticed the completed future here.
+                executor.spin_until_future_complete(waker.new_slice(), timeout_sec=1.0)
             else:
                 executor.spin_once(timeout_sec=step_s)
         except ExternalShutdownException:

@@ -69,6 +69,12 @@ class PlanningProblem:
     end_speed_mps: float = 0.0
     penalties: Penalties = field(default_factory=Penalties)
     braking_margin: float = 0.97       # heuristic braking curves use this share of F_b,max
+    # Tracking headroom (all methods): plan with these shares of the traction and braking
+    # envelopes and this far under the speed limit, so a controller tracking the profile
+    # against a delayed train has force and speed to spare. 1, 1, 0 = the paper's setting.
+    traction_share: float = 1.0
+    braking_share: float = 1.0
+    speed_margin_mps: float = 0.0
 
     def __post_init__(self) -> None:
         owner = "PlanningProblem"
@@ -82,6 +88,12 @@ class PlanningProblem:
             value = getattr(self, name)
             require(math.isfinite(value) and 0.0 <= value <= 2.0, name, value,
                     "a crawling speed in [0, 2] m/s", owner)
+        for name in ("traction_share", "braking_share"):
+            value = getattr(self, name)
+            require(math.isfinite(value) and 0.5 <= value <= 1.0, name, value,
+                    "a share of the envelope in [0.5, 1]", owner)
+        require(math.isfinite(self.speed_margin_mps) and 0.0 <= self.speed_margin_mps <= 5.0,
+                "speed_margin_mps", self.speed_margin_mps, "a margin in [0, 5] m/s", owner)
         require(0.5 <= self.braking_margin <= 1.0, "braking_margin", self.braking_margin,
                 "a share in [0.5, 1]", owner)
 
@@ -114,15 +126,16 @@ class Track:
         self.limit_curve: SpeedCurve = (limits.safety if problem.speed_limit == "safety"
                                         else limits.fixed)
         self.limits = limits
-        self.cap_mps = self._cap_on_grid(self.limit_curve, vehicle.max_speed_mps)
+        self.cap_mps = np.maximum(
+            self._cap_on_grid(self.limit_curve, vehicle.max_speed_mps) - problem.speed_margin_mps,
+            0.1)
         self.cap_mps[0] = max(self.cap_mps[0], problem.start_speed_mps)
         speeds = np.arange(0.0, vehicle.max_speed_mps + 3 * TABLE_STEP_MPS, TABLE_STEP_MPS)
         davis = vehicle.davis.force_n(speeds)
         m = self.m_eff_kg
-        self.trac_tab = (vehicle.traction.force_n(np.minimum(speeds, vehicle.max_speed_mps))
-                         - davis) / m
-        self.brake_tab = (vehicle.braking.force_n(np.minimum(speeds, vehicle.max_speed_mps))
-                          + davis) / m
+        top = np.minimum(speeds, vehicle.max_speed_mps)
+        self.trac_tab = (problem.traction_share * vehicle.traction.force_n(top) - davis) / m
+        self.brake_tab = (problem.braking_share * vehicle.braking.force_n(top) + davis) / m
         self.davis_tab = davis / m
         static = line_resistance_n(vehicle, line, self.s_m, np.zeros_like(self.s_m))
         quad = line_resistance_n(vehicle, line, self.s_m, np.ones_like(self.s_m)) - static

@@ -62,6 +62,28 @@ def positive_float(text: str) -> float:
     return value
 
 
+def non_negative_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value < 0:
+        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a finite number >= 0")
+    return value
+
+
+def percent(text: str) -> float:
+    """A model-mismatch percentage in [-50, 100]."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or not -50.0 <= value <= 100.0:
+        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a percentage in "
+                                         "[-50, 100]")
+    return value
+
+
 def _jsonable(value: Any) -> Any:
     if isinstance(value, np.ndarray):
         return [_jsonable(x) for x in value.tolist()]

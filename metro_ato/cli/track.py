@@ -3,13 +3,19 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 from pathlib import Path
 
 import numpy as np
 
-from metro_ato.cli.common import add_scenario_arguments, load_scenario, non_negative_int, \
-    positive_float, write_json
+from metro_ato.cli.common import (
+    add_scenario_arguments,
+    load_scenario,
+    non_negative_float,
+    non_negative_int,
+    percent,
+    positive_float,
+    write_json,
+)
 from metro_ato.control.closed_loop import run_closed_loop
 from metro_ato.control.reference import coast_reference
 from metro_ato.control.registry import CONTROLLERS, make_controller
@@ -21,27 +27,6 @@ from metro_ato.safety.limits import compute_safety_limits
 HELP = "track a reference profile with a controller against a delayed train (Table 9)"
 
 
-def _non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a finite number >= 0")
-    return value
-
-
-def _percent(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or not -50.0 <= value <= 100.0:
-        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a percentage in "
-                                         "[-50, 100]")
-    return value
-
-
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     ref = parser.add_mutually_exclusive_group(required=True)
@@ -50,20 +35,20 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ref.add_argument("--trip-time", type=positive_float, metavar="T",
                      help="build a coast-mode reference with running time T s")
     parser.add_argument("--controller", required=True, choices=list(CONTROLLERS))
-    parser.add_argument("--delay", type=_non_negative_float, default=0.5, metavar="T_d",
+    parser.add_argument("--delay", type=non_negative_float, default=0.5, metavar="T_d",
                         help="transport delay of the train [s] (default 0.5)")
     parser.add_argument("--lag", type=positive_float, default=0.1, metavar="TAU",
                         help="lag time constant of the train [s] (default 0.1)")
-    parser.add_argument("--mass-error", type=_percent, default=0.0, metavar="PCT",
+    parser.add_argument("--mass-error", type=percent, default=0.0, metavar="PCT",
                         help="true mass minus nominal, in per cent")
-    parser.add_argument("--resistance-error", type=_percent, default=0.0, metavar="PCT",
+    parser.add_argument("--resistance-error", type=percent, default=0.0, metavar="PCT",
                         help="true Davis resistance minus nominal, in per cent")
-    parser.add_argument("--rotary-mass-error", type=_percent, default=0.0, metavar="PCT")
-    parser.add_argument("--noise", type=_non_negative_float, default=0.0, metavar="STD",
+    parser.add_argument("--rotary-mass-error", type=percent, default=0.0, metavar="PCT")
+    parser.add_argument("--noise", type=non_negative_float, default=0.0, metavar="STD",
                         help="speed measurement noise, standard deviation [m/s]")
-    parser.add_argument("--position-noise", type=_non_negative_float, default=0.0,
+    parser.add_argument("--position-noise", type=non_negative_float, default=0.0,
                         metavar="STD", help="position measurement noise [m]")
-    parser.add_argument("--disturbance", type=_non_negative_float, default=0.0, metavar="STD",
+    parser.add_argument("--disturbance", type=non_negative_float, default=0.0, metavar="STD",
                         help="random gust acceleration, standard deviation [m/s^2]")
     parser.add_argument("--seed", type=non_negative_int, default=0, metavar="S")
     parser.add_argument("--dt", type=positive_float, default=0.01, metavar="S",

@@ -4,32 +4,17 @@ from __future__ import annotations
 import argparse
 import os
 
-from metro_ato.cli.common import non_negative_int, positive_float, positive_int
+from metro_ato.cli.common import (
+    non_negative_float,
+    non_negative_int,
+    percent,
+    positive_float,
+    positive_int,
+)
 from metro_ato.nodes.graph import Scenario
 
 CONTROLLERS = ("atsmc-dob", "atsmc", "stsmc", "pid")
 METHODS = ("rr-abc", "abc", "ga", "cruise", "optimal")
-
-
-def non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not (value >= 0 and value < float("inf")):
-        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a finite number >= 0")
-    return value
-
-
-def percent(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not -50.0 <= value <= 100.0:
-        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a percentage in "
-                                         "[-50, 100]")
-    return value
 
 
 def headroom(text: str) -> tuple[float, float, float]:

@@ -52,36 +52,28 @@ def positive_int(text: str) -> int:
     return value
 
 
-def positive_float(text: str) -> float:
+def _float_arg(text: str, ok, allowed: str) -> float:
+    """A finite number for which `ok(value)` holds; argparse's error names what is allowed."""
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a finite number > 0")
+    if not math.isfinite(value) or not ok(value):
+        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected {allowed}")
     return value
+
+
+def positive_float(text: str) -> float:
+    return _float_arg(text, lambda v: v > 0, "a finite number > 0")
 
 
 def non_negative_float(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or value < 0:
-        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a finite number >= 0")
-    return value
+    return _float_arg(text, lambda v: v >= 0, "a finite number >= 0")
 
 
 def percent(text: str) -> float:
     """A model-mismatch percentage in [-50, 100]."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
-    if not math.isfinite(value) or not -50.0 <= value <= 100.0:
-        raise argparse.ArgumentTypeError(f"{text} is not allowed: expected a percentage in "
-                                         "[-50, 100]")
-    return value
+    return _float_arg(text, lambda v: -50.0 <= v <= 100.0, "a percentage in [-50, 100]")
 
 
 def _jsonable(value: Any) -> Any:

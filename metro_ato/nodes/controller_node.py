@@ -65,7 +65,7 @@ class TrackingControllerNode(Node):
         self.rejected = 0
         self._scenario = ScenarioInbox(self, self._on_scenario)
         self._profiles = ProfileInbox(self, self._on_profile)
-        self._state_sub = subscription(self, "train/state", self._on_state)
+        self._state_sub = subscription(self, "train/state", self._on_state, raw=True)
         self._publish_status("waiting", "waiting for line data and a profile")
 
     def _on_scenario(self, vehicle, line) -> None:
@@ -89,11 +89,11 @@ class TrackingControllerNode(Node):
             "state": state, "message": message, "controller": self.name_, "dt_s": self.dt_s,
             "delay_s": self.delay_s, "lag_s": self.lag_s}))
 
-    def _on_state(self, msg) -> None:
+    def _on_state(self, data: bytes) -> None:
         if self.controller is None:
             return
         try:
-            row = self._state_codec.decode(msg)
+            row = self._state_codec.decode_cdr(data)
         except MessageError as exc:
             self.rejected += 1
             self.get_logger().error(f"ignored: {exc}")
@@ -102,7 +102,7 @@ class TrackingControllerNode(Node):
         command = self.controller.step(t, row[self._s_index], row[self._v_index], self.reference)
         s_ref, v_ref, _ = self.reference.at(t)
         a_cmd = command.a_cmd_mps2 if math.isfinite(command.a_cmd_mps2) else -1e9
-        self._command_pub.publish(self._command_codec.encode((
+        self._command_pub.publish(self._command_codec.encode_cdr((
             step, t, a_cmd, s_ref, v_ref, STATUS_CODES.get(command.status, 2))))
         self.answered += 1
 

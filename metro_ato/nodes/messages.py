@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import json
 import math
+import struct
 from array import array
 from typing import Any, Sequence
 
 import numpy as np
+from rclpy.serialization import deserialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from metro_ato.errors import MetroAtoError
@@ -61,9 +63,57 @@ def table_from_msg(topic_name: str, msg: Float64MultiArray, *,
     return data
 
 
+CDR_LE = b"\x00\x01\x00\x00"  # encapsulation header: plain CDR, little endian, no options
+_CLOCK_CDR = struct.Struct("<4siI")  # rosgraph_msgs/Clock: builtin_interfaces/Time sec, nanosec
+
+
+def clock_cdr(time_ns: int) -> bytes:
+    """A rosgraph_msgs/Clock message at `time_ns`, serialized (what a raw publisher sends)."""
+    sec, nanosec = divmod(time_ns, 1_000_000_000)
+    return _CLOCK_CDR.pack(CDR_LE, sec, nanosec)
+
+
+def _row_table_cdr(label: str, k: int) -> tuple[bytes, tuple[tuple[int, int], ...]]:
+    """The CDR of a one-row Float64MultiArray up to its k values, and the byte spans that carry
+    data: the rest is alignment padding, which serializers leave undefined (ROS2_NOTES.md).
+    Alignment counts from the end of the 4-byte encapsulation header (XCDR1)."""
+    body = bytearray()
+    spans: list[list[int]] = []
+
+    def put(data: bytes) -> None:
+        start = len(body) + 4
+        if spans and spans[-1][1] == start:
+            spans[-1][1] += len(data)
+        else:
+            spans.append([start, start + len(data)])
+        body.extend(data)
+
+    def align(n: int) -> None:
+        body.extend(bytes(-len(body) % n))
+
+    def uint32(x: int) -> None:
+        align(4)
+        put(struct.pack("<I", x))
+
+    def string(text: str) -> None:
+        raw = text.encode() + b"\x00"
+        uint32(len(raw))
+        put(raw)
+
+    uint32(2)                                    # layout.dim: two dimensions
+    string("rows"), uint32(1), uint32(k)         # label, size, stride
+    string(label), uint32(k), uint32(k)
+    uint32(0)                                    # layout.data_offset
+    uint32(k)                                    # data: k float64, 8-byte aligned
+    align(8)
+    return CDR_LE + bytes(body), ((0, 2),) + tuple((a, b) for a, b in spans)
+
+
 class RowCodec:
     """Fast one-row tables for the 100 Hz topics (state, command): a prebuilt layout, plain
-    floats, the same checks as `table_from_msg`."""
+    floats, the same checks as `table_from_msg`. `encode_cdr`/`decode_cdr` work on the
+    serialized bytes of raw publishers and subscriptions, which skips building message objects
+    (a typed Float64MultiArray cost ~27 us to deserialize here, the struct path ~1 us)."""
 
     def __init__(self, topic_name: str, allow_non_finite: Sequence[str] = ()) -> None:
         self.topic_name = topic_name
@@ -73,6 +123,9 @@ class RowCodec:
         self._check = [i for i, f in enumerate(self.fields) if f not in allow_non_finite]
         self._dims = [MultiArrayDimension(label="rows", size=1, stride=self._k),
                       MultiArrayDimension(label=self._label, size=self._k, stride=self._k)]
+        self._cdr_prefix, self._cdr_spans = _row_table_cdr(self._label, self._k)
+        self._cdr_values = struct.Struct(f"<{self._k}d")
+        self._cdr_size = len(self._cdr_prefix) + self._cdr_values.size
 
     def encode(self, values: Sequence[float]) -> Float64MultiArray:
         if len(values) != self._k:
@@ -99,6 +152,38 @@ class RowCodec:
                 raise MessageError(f"{self.topic_name}: {self.fields[i]} = {x} is not allowed: "
                                    "expected a finite number")
         return row
+
+
+    def encode_cdr(self, values: Sequence[float]) -> bytes:
+        """The serialized message of one row (for `publisher.publish(bytes)`)."""
+        if len(values) != self._k:
+            raise MessageError(f"{self.topic_name}: {len(values)} values, the contract has "
+                               f"{self._k} ({self._label})")
+        return self._cdr_prefix + self._cdr_values.pack(*values)
+
+    def decode_cdr(self, data: bytes) -> Sequence[float]:
+        """The row of a serialized message (from a `raw=True` subscription), checked like
+        `decode`. Anything but the expected little-endian layout (big endian, other shapes,
+        garbage) takes the slow path: deserialize, then `decode` for its precise message."""
+        if len(data) == self._cdr_size:
+            prefix = self._cdr_prefix
+            for start, end in self._cdr_spans:
+                if data[start:end] != prefix[start:end]:
+                    break
+            else:
+                row = self._cdr_values.unpack_from(data, len(prefix))
+                for i in self._check:
+                    x = row[i]
+                    if x - x != 0.0:  # NaN or infinite
+                        raise MessageError(f"{self.topic_name}: {self.fields[i]} = {x} is not "
+                                           "allowed: expected a finite number")
+                return row
+        try:
+            msg = deserialize_message(bytes(data), Float64MultiArray)
+        except Exception as exc:  # rclpy raises its own error types for malformed CDR
+            raise MessageError(f"{self.topic_name}: {len(data)} bytes are not allowed: "
+                               f"expected a serialized Float64MultiArray ({exc})") from None
+        return self.decode(msg)
 
 
 def record(topic_name: str, row: np.ndarray) -> dict[str, float]:

@@ -19,12 +19,11 @@ import numpy as np
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rosgraph_msgs.msg import Clock as ClockMsg
 
 from metro_ato.control.base import ReferenceTable
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
-from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
+from metro_ato.nodes.messages import MessageError, RowCodec, clock_cdr, json_msg
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
@@ -71,7 +70,6 @@ class TrainPlantNode(Node):
         self._command_codec = RowCodec("train/command")
         self._status_pub = publisher(self, "train/status")
         self._clock_pub = publisher(self, "/clock")
-        self._clock_msg = ClockMsg()
         self.plant: TrainPlant | None = None
         self.profile = None
         self.departed = False
@@ -87,7 +85,7 @@ class TrainPlantNode(Node):
         self._scenario = ScenarioInbox(self, self._on_scenario)
         self._profiles = ProfileInbox(self, self._on_profile)
         self._depart_sub = subscription(self, "train/depart", self._on_depart)
-        self._command_sub = subscription(self, "train/command", self._on_command)
+        self._command_sub = subscription(self, "train/command", self._on_command, raw=True)
         self._timer = None
         self._publish_status("waiting", "waiting for line data, a profile and departure")
 
@@ -138,11 +136,11 @@ class TrainPlantNode(Node):
                                             clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._publish_step()
 
-    def _on_command(self, msg) -> None:
+    def _on_command(self, data: bytes) -> None:
         if not self.departed or self.finished:
             return
         try:
-            row = self._command_codec.decode(msg)
+            row = self._command_codec.decode_cdr(data)
         except MessageError as exc:
             self.rejected += 1
             self.get_logger().error(f"ignored: {exc}")
@@ -192,10 +190,10 @@ class TrainPlantNode(Node):
         dt = self.params.dt_s
         t = self.k * dt
         sim_ns = int(round((self.k + self._lead_steps) * dt * 1e9))
-        clock = self._clock_msg  # reused: publish() serialises at once
-        clock.clock.sec, clock.clock.nanosec = divmod(sim_ns, 1_000_000_000)
-        self._clock_pub.publish(clock)
-        self._state_pub.publish(self._state_codec.encode((
+        # Serialized here (struct) and published raw: building message objects cost more than
+        # the plant and the controller together.
+        self._clock_pub.publish(clock_cdr(sim_ns))
+        self._state_pub.publish(self._state_codec.encode_cdr((
             self.k, t, st.s_m, st.v_mps, st.a_mps2, st.traction_n, st.braking_n,
             st.actuator_mps2, st.s_measured_m, st.v_measured_mps, 0.0)))
 

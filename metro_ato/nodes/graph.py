@@ -11,15 +11,19 @@ import time
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from rclpy.clock import ClockType
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
+from rclpy.time import Time
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Empty
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.contract import load_contract
-from metro_ato.nodes.messages import MessageError, json_from_msg
+from metro_ato.nodes.messages import MessageError, clock_ns_from_cdr, json_from_msg
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import SliceWaker, make_executor, spin_until
 
@@ -149,19 +153,36 @@ def build_node(name: str, context: Context, parameters: dict[str, Any], namespac
     return cls(context=context, namespace=namespace or "/", parameter_overrides=overrides)
 
 
-def share_sim_time(owner: Node, nodes: list[Node]) -> None:
-    """Drive the ROS clocks of `nodes` from `owner`'s /clock subscription.
+def share_sim_time(owner: Node, nodes: list[Node]):
+    """Drive the ROS clocks of `owner` and `nodes` from one raw /clock subscription on `owner`.
 
     Every node on sim time subscribes to /clock by itself; in one process that multiplied the
     cost of a lockstep step (each extra /clock reader cost ~90 us per step here, more than the
     plant and the controller together). The nodes keep `use_sim_time = true` and their clocks
-    keep following /clock; only the subscription is shared. rclpy has no public handle on a
-    node's time source, hence `_time_source` (pinned rclpy; tests/graph cover it).
+    keep following /clock; only the subscription is shared. It is raw and parsed with struct:
+    rclpy's own (typed Clock, then one `set_ros_time_override` per clock) cost ~45 us per step,
+    this ~10 us. rclpy has no public handle on a node's time source, hence `_time_source`
+    (pinned rclpy; tests/graph cover it). Returns the subscription.
     """
     source = owner._time_source
     for node in nodes:
         node._time_source.detach_node()   # drops the node's own /clock subscription
         source.attach_clock(node.get_clock())
+    clocks = [node.get_clock() for node in (owner, *nodes)]
+    source.detach_node()                  # the owner's typed subscription: replaced below
+    handles = [clock.handle for clock in clocks]
+    ros_time = ClockType.ROS_TIME
+
+    def on_clock(data: bytes) -> None:
+        # The handles directly (not ROSClock.set_ros_time_override, which checks and locks
+        # each call): the executor thread is the only one touching these clocks.
+        time_point = Time(nanoseconds=clock_ns_from_cdr(data), clock_type=ros_time)._time_handle
+        for handle in handles:
+            handle.set_ros_time_override(time_point)
+
+    return owner.create_subscription(ClockMsg, "/clock", on_clock,
+                                     QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
+                                     raw=True)
 
 
 class GraphRun:
@@ -181,8 +202,8 @@ class GraphRun:
                                                   scenario.namespace)
             self.launcher = Launcher(context=context, namespace=scenario.namespace or "/",
                                      parameter_overrides=[Parameter("use_sim_time", value=True)])
-            share_sim_time(self.launcher, [n for n in self.nodes.values()
-                                           if n.get_parameter("use_sim_time").value])
+            self._clock_sub = share_sim_time(self.launcher, [
+                n for n in self.nodes.values() if n.get_parameter("use_sim_time").value])
         except BaseException:
             self.close()
             raise

@@ -14,6 +14,7 @@ from typing import Any, Sequence
 
 import numpy as np
 from rclpy.serialization import deserialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
 from metro_ato.errors import MetroAtoError
@@ -71,6 +72,16 @@ def clock_cdr(time_ns: int) -> bytes:
     """A rosgraph_msgs/Clock message at `time_ns`, serialized (what a raw publisher sends)."""
     sec, nanosec = divmod(time_ns, 1_000_000_000)
     return _CLOCK_CDR.pack(CDR_LE, sec, nanosec)
+
+
+def clock_ns_from_cdr(data: bytes) -> int:
+    """The time in ns of a serialized rosgraph_msgs/Clock (from a raw subscription)."""
+    if len(data) == _CLOCK_CDR.size and data[:2] == CDR_LE[:2]:
+        _, sec, nanosec = _CLOCK_CDR.unpack(data)
+    else:  # another encoding (big endian): let rclpy read it
+        stamp = deserialize_message(bytes(data), ClockMsg).clock
+        sec, nanosec = stamp.sec, stamp.nanosec
+    return sec * 1_000_000_000 + nanosec
 
 
 def _row_table_cdr(label: str, k: int) -> tuple[bytes, tuple[tuple[int, int], ...]]:

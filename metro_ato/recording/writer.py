@@ -5,7 +5,9 @@ topic with message encoding `cdr` and metadata `offered_qos_profiles` + `topic_t
 messages are the CDR bytes a `raw=True` subscription delivers (4-byte encapsulation header
 included) with log time = receive time and publish time = send time, in ns. Chunks are
 compressed (zstd by default, as rosbag2's `zstd_fast` preset; lz4 or none on request), and the
-summary (schemas, channels, statistics, chunk indexes) is written on `close()`. The optional
+summary (schemas, channels, statistics, chunk indexes) is written on `close()`; the records
+themselves are written by `mcap_file.ChunkedMcapFile` (a message costs one struct pack there,
+~4x cheaper than `mcap.writer.Writer`). The optional
 `rosbag2` metadata record is not written: rosbag2 parses it strictly and takes counts and times
 from the statistics record anyway.
 
@@ -26,23 +28,20 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Iterator
 
-from mcap.writer import CompressionType, Writer
-
 from metro_ato import __version__
 from metro_ato.errors import MetroAtoError, require
+from metro_ato.recording.mcap_file import COMPRESSORS, ChunkedMcapFile
 from metro_ato.recording.qos import QosSpec, format_offered_qos, parse_offered_qos
 from metro_ato.recording.schema import TypeDefinition, canonical_type_name, type_definition
 
 PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
 LIBRARY = f"metro_ato-recording/{__version__}"
-COMPRESSIONS = {"zstd": CompressionType.ZSTD, "lz4": CompressionType.LZ4,
-                "none": CompressionType.NONE}
+COMPRESSIONS = tuple(COMPRESSORS)
 # Measured by scripts/bench_recording.py (10 ms control loop: state, command, clock): 112 B of
 # chunk records per message, so 48 KiB close a chunk every ~440 messages (0.9 s at 500 msg/s).
 DEFAULT_CHUNK_SIZE_BYTES = 48 * 1024
 DEFAULT_MAX_CHUNK_AGE_S = 1.0
-_MESSAGE_RECORD_OVERHEAD_BYTES = 31   # opcode, length, channel, sequence, log and publish time
 _VALID_CDR_IDS = {b"\x00\x00", b"\x00\x01", b"\x00\x02", b"\x00\x03"}  # CDR/PL_CDR, BE/LE
 _UINT64_MAX = 2**64 - 1
 
@@ -55,7 +54,7 @@ def _checked_ns(topic: str, name: str, value: object) -> int:
 
 
 class _DirectFile:
-    """An unbuffered file for mcap.Writer: every write reaches the OS at once."""
+    """An unbuffered file for the MCAP writer: every write reaches the OS at once."""
 
     def __init__(self, path: Path, fsync: bool) -> None:
         self._file = io.FileIO(path, "w")
@@ -133,23 +132,16 @@ class Rosbag2McapWriter:
         self._topics: dict[str, TopicInfo] = {}
         self._schema_ids: dict[str, int] = {}
         self._counts: dict[str, int] = {}
-        self._sequences: dict[str, int] = {}
-        self._message_count = 0
         self._durable_message_count = 0
         self._chunk_count = 0
-        self._open_chunk_bytes = 0
-        self._open_chunk_messages = 0
-        self._open_chunk_since = 0.0
-        self._start_ns: int | None = None
-        self._end_ns: int | None = None
+        self._open_chunk_since: float | None = None   # clock() at the open chunk's first message
         try:
             self._file = _DirectFile(self.path, fsync_chunks)
         except OSError as error:
             raise MetroAtoError(f"{self.path}: cannot create: {error.strerror}") from None
-        # The writer's own size trigger is disabled: chunks are closed here, so the number of
-        # messages already handed to the OS is always known.
-        self._mcap = Writer(self._file, chunk_size=2**62, compression=COMPRESSIONS[compression])
-        self._mcap.start(profile=PROFILE, library=LIBRARY)
+        # Chunks are closed here (size, age, flush), so the number of messages already handed
+        # to the OS is always known.
+        self._mcap = ChunkedMcapFile(self._file, compression, profile=PROFILE, library=LIBRARY)
 
     # -- topics -------------------------------------------------------------------------------
     def add_topic(self, topic: str, type_name: str,
@@ -184,18 +176,15 @@ class Rosbag2McapWriter:
             definition = definition or type_definition(canonical)
             schema_id = self._schema_ids.get(canonical)
             if schema_id is None:
-                schema_id = self._mcap.register_schema(canonical, definition.schema_encoding,
-                                                       definition.schema_data)
+                schema_id = self._mcap.add_schema(canonical, definition.schema_encoding,
+                                                  definition.schema_data)
                 self._schema_ids[canonical] = schema_id
-                self._open_chunk_bytes += len(definition.schema_data) + len(canonical) + 24
-            channel_id = self._mcap.register_channel(
+            channel_id = self._mcap.add_channel(
                 topic, MESSAGE_ENCODING, schema_id,
                 {"offered_qos_profiles": qos_text, "topic_type_hash": definition.type_hash})
-            self._open_chunk_bytes += len(qos_text) + len(topic) + 140
             info = TopicInfo(topic, channel_id, definition, profiles)
             self._topics[topic] = info
             self._counts[topic] = 0
-            self._sequences[topic] = 0
             return info
 
     @property
@@ -230,29 +219,23 @@ class Rosbag2McapWriter:
         with self._lock:   # inlined _exclusive(): this is the hot path
             self._busy_thread = threading.get_ident()
             try:
-                self._check_open()
-                count = self._sequences[topic] + 1
+                if self._closed or self._close_requested:
+                    self._check_open()
+                count = self._counts[topic] + 1
                 if sequence is None:
                     sequence = count
                 elif type(sequence) is not int or not 0 <= sequence < 2**32:
                     raise MetroAtoError(f"message on {topic!r}: sequence = {sequence!r} is "
                                         "not allowed: expected an integer in [0, 2^32)")
-                if not self._open_chunk_messages:
-                    self._open_chunk_since = self._clock()
-                self._mcap.add_message(info.channel_id, log_time_ns, payload, publish_time_ns,
-                                       sequence)
-                self._sequences[topic] = count
+                now = self._clock()
+                since = self._open_chunk_since
+                if since is None:
+                    self._open_chunk_since = since = now
+                size = self._mcap.add_message(info.channel_id, sequence, log_time_ns,
+                                              publish_time_ns, payload)
                 self._counts[topic] = count
-                self._message_count += 1
-                self._open_chunk_messages += 1
-                self._open_chunk_bytes += len(payload) + _MESSAGE_RECORD_OVERHEAD_BYTES
-                if self._start_ns is None or log_time_ns < self._start_ns:
-                    self._start_ns = log_time_ns
-                if self._end_ns is None or log_time_ns > self._end_ns:
-                    self._end_ns = log_time_ns
-                if self._open_chunk_bytes >= self.chunk_size_bytes or (
-                        self.max_chunk_age_s is not None
-                        and self._clock() - self._open_chunk_since >= self.max_chunk_age_s):
+                if size >= self.chunk_size_bytes or (
+                        self.max_chunk_age_s is not None and now - since >= self.max_chunk_age_s):
                     self._close_chunk()
             finally:
                 self._busy_thread = None
@@ -275,16 +258,15 @@ class Rosbag2McapWriter:
                     self._finish()
 
     def _chunk_is_old(self) -> bool:
-        return (self.max_chunk_age_s is not None and self._open_chunk_messages > 0
+        return (self.max_chunk_age_s is not None and self._open_chunk_since is not None
                 and self._clock() - self._open_chunk_since >= self.max_chunk_age_s)
 
     def _close_chunk(self) -> None:
-        if self._open_chunk_messages:
-            self._mcap.flush()
+        if self._mcap.flush_chunk():
+            self._file.flush()   # fsync when asked for
             self._chunk_count += 1
-            self._durable_message_count = self._message_count
-        self._open_chunk_bytes = 0
-        self._open_chunk_messages = 0
+            self._durable_message_count = self._mcap.flushed_message_count
+        self._open_chunk_since = None
 
     def flush(self) -> None:
         """Close the open chunk now and hand it to the OS (e.g. before a risky operation)."""
@@ -308,7 +290,7 @@ class Rosbag2McapWriter:
 
     @property
     def message_count(self) -> int:
-        return self._message_count
+        return self._mcap.message_count
 
     @property
     def durable_message_count(self) -> int:
@@ -322,9 +304,7 @@ class Rosbag2McapWriter:
     @property
     def time_range_ns(self) -> tuple[int, int] | None:
         """(first, last) log time written, or None before the first message."""
-        if self._start_ns is None or self._end_ns is None:
-            return None
-        return self._start_ns, self._end_ns
+        return self._mcap.time_range_ns
 
     @property
     def closed(self) -> bool:
@@ -349,11 +329,11 @@ class Rosbag2McapWriter:
         if self._closed:
             return
         self._closed = True
-        if self._open_chunk_messages:
+        if self._mcap.chunk_messages:
             self._chunk_count += 1
         try:
             self._mcap.finish()
-            self._durable_message_count = self._message_count
+            self._durable_message_count = self._mcap.flushed_message_count
             self._file.flush()
         except OSError as error:
             raise MetroAtoError(f"{self.path}: could not finish the recording: "

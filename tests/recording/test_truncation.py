@@ -84,8 +84,8 @@ def test_sigkill_mid_run_keeps_everything_up_to_the_last_chunk(tmp_path):
         step, slot = divmod(index, 3)
         assert message.topic == topics[slot]
         assert message.log_time_ns == step * 10_000_000
-    last_state = [m for m in messages if m.topic == "/train/state"][-1]
-    assert last_state.msg.data[7] == pytest.approx((readable - 1) // 3)
+        if slot == 1:  # the decoded values too (the state carries its step last)
+            assert message.msg.data[7] == step
     assert summary.topics["/clock"].offered_qos[0].reliability == "best_effort"
 
 

@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import json
 import math
+import operator
+import re
 import struct
 from array import array
 from typing import Any, Sequence
@@ -134,9 +136,16 @@ class RowCodec:
         self._check = [i for i, f in enumerate(self.fields) if f not in allow_non_finite]
         self._dims = [MultiArrayDimension(label="rows", size=1, stride=self._k),
                       MultiArrayDimension(label=self._label, size=self._k, stride=self._k)]
-        self._cdr_prefix, self._cdr_spans = _row_table_cdr(self._label, self._k)
+        self._cdr_prefix, spans = _row_table_cdr(self._label, self._k)
         self._cdr_values = struct.Struct(f"<{self._k}d")
         self._cdr_size = len(self._cdr_prefix) + self._cdr_values.size
+        # One C call checks the layout: the data spans literally, any byte in the padding.
+        pattern, end = b"", 0
+        for start, stop in spans:
+            pattern += b"." * (start - end) + re.escape(self._cdr_prefix[start:stop])
+            end = stop
+        self._cdr_layout = re.compile(pattern, re.DOTALL)
+        self._checked = operator.itemgetter(*self._check) if self._check else None
 
     def encode(self, values: Sequence[float]) -> Float64MultiArray:
         if len(values) != self._k:
@@ -165,6 +174,13 @@ class RowCodec:
         return row
 
 
+    def _check_finite(self, row: Sequence[float]) -> None:
+        for i in self._check:
+            x = row[i]
+            if x - x != 0.0:  # NaN or infinite
+                raise MessageError(f"{self.topic_name}: {self.fields[i]} = {x} is not allowed: "
+                                   "expected a finite number")
+
     def encode_cdr(self, values: Sequence[float]) -> bytes:
         """The serialized message of one row (for `publisher.publish(bytes)`)."""
         if len(values) != self._k:
@@ -176,19 +192,13 @@ class RowCodec:
         """The row of a serialized message (from a `raw=True` subscription), checked like
         `decode`. Anything but the expected little-endian layout (big endian, other shapes,
         garbage) takes the slow path: deserialize, then `decode` for its precise message."""
-        if len(data) == self._cdr_size:
-            prefix = self._cdr_prefix
-            for start, end in self._cdr_spans:
-                if data[start:end] != prefix[start:end]:
-                    break
-            else:
-                row = self._cdr_values.unpack_from(data, len(prefix))
-                for i in self._check:
-                    x = row[i]
-                    if x - x != 0.0:  # NaN or infinite
-                        raise MessageError(f"{self.topic_name}: {self.fields[i]} = {x} is not "
-                                           "allowed: expected a finite number")
-                return row
+        if len(data) == self._cdr_size and self._cdr_layout.match(data) is not None:
+            row = self._cdr_values.unpack_from(data, len(self._cdr_prefix))
+            if self._checked is not None:
+                total = sum(self._checked(row)) if len(self._check) > 1 else self._checked(row)
+                if total - total != 0.0:  # a NaN or an infinity among them (or an overflow)
+                    self._check_finite(row)
+            return row
         try:
             msg = deserialize_message(bytes(data), Float64MultiArray)
         except Exception as exc:  # rclpy raises its own error types for malformed CDR

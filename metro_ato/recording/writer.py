@@ -42,7 +42,6 @@ COMPRESSIONS = tuple(COMPRESSORS)
 # chunk records per message, so 48 KiB close a chunk every ~440 messages (0.9 s at 500 msg/s).
 DEFAULT_CHUNK_SIZE_BYTES = 48 * 1024
 DEFAULT_MAX_CHUNK_AGE_S = 1.0
-_VALID_CDR_IDS = {b"\x00\x00", b"\x00\x01", b"\x00\x02", b"\x00\x03"}  # CDR/PL_CDR, BE/LE
 _UINT64_MAX = 2**64 - 1
 
 
@@ -204,7 +203,7 @@ class Rosbag2McapWriter:
             raise MetroAtoError(f"topic {topic!r} is not registered: call add_topic first "
                                 f"(registered: {', '.join(sorted(self._topics)) or 'none'})")
         payload = data if type(data) is bytes else bytes(data)
-        if payload[:2] not in _VALID_CDR_IDS or len(payload) < 4:
+        if len(payload) < 4 or payload[0] or payload[1] > 3:  # CDR/PL_CDR, BE/LE
             raise MetroAtoError(
                 f"message on {topic!r}: {len(payload)} bytes starting {payload[:4].hex() or '-'}"
                 " is not allowed: expected serialized CDR with its 4-byte encapsulation header "

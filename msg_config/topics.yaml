@@ -11,6 +11,9 @@
 version: 1
 qos:
   latched: {reliability: reliable, durability: transient_local, history: keep_last, depth: 1}
+  # Status topics keep their history for late joiners (the recorder too): a quick succession
+  # of states (waiting, planning, ready) must not overwrite one another before delivery.
+  status: {reliability: reliable, durability: transient_local, history: keep_last, depth: 100}
   stream: {reliability: reliable, durability: volatile, history: keep_all, depth: 1000}
   clock: {reliability: reliable, durability: volatile, history: keep_all, depth: 1000}
 topics:
@@ -46,7 +49,7 @@ topics:
     fields: [iteration, evaluations, best_fitness, wall_time_s]
   plan/status:
     type: std_msgs/msg/String
-    qos: latched
+    qos: status
     publisher: profile_planner
     subscribers: [launcher, recorder]
     payload: 'JSON {"state": waiting|planning|ready|failed, "message", "method", "trip_time_s", ...}'
@@ -75,19 +78,31 @@ topics:
     publisher: tracking_controller
     subscribers: [train_plant, recorder]
     fields: [step, t_s, a_cmd_mps2, s_ref_m, v_ref_mps, status]
-    payload: "status: 0 ok, 1 saturated, 2 invalid input (safe brake), 3 holding at the platform"
+    payload: "status: 0 ok, 1 saturated, 2 invalid input (safe brake), 3 holding at the platform, 4 stale measurement (safe brake)"
   control/status:
     type: std_msgs/msg/String
-    qos: latched
+    qos: status
     publisher: tracking_controller
     subscribers: [recorder]
     payload: 'JSON {"controller", "dt_s", "delay_s", "lag_s", "state": waiting|ready, "message"}'
   train/status:
     type: std_msgs/msg/String
-    qos: latched
+    qos: status
     publisher: train_plant
     subscribers: [launcher, recorder]
     payload: 'JSON {"state": waiting|running|arrived|stopped, "t_s", "s_m", "message"}'
+  train/events:
+    type: std_msgs/msg/String
+    qos: stream
+    publisher: train_plant
+    subscribers: [recorder]
+    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake, "message", "step", "t_s", "s_m", "v_mps"}'
+  control/events:
+    type: std_msgs/msg/String
+    qos: stream
+    publisher: tracking_controller
+    subscribers: [recorder]
+    payload: 'JSON {"event": stale-state|state-fresh|reference-realigned|profile-rejected, "message", "step", "t_s"}'
   /clock:
     type: rosgraph_msgs/msg/Clock
     qos: clock

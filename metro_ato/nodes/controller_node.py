@@ -4,9 +4,18 @@ Parameters (msg_config/tracking_controller.yaml): controller (atsmc-dob | atsmc 
 pid), dt_s, delay_s and lag_s (the nominal actuator the controller compensates). The
 controller is built when the line, the train and a profile have arrived, and rebuilt when a new
 profile arrives; `train/state` messages are answered on `train/command` with the same step.
+
+Stale inputs: a state lost on the way (injected faults, `faults.py`) is answered with the last
+measurement that arrived; once that is older than `state_timeout_s` the controller sends its
+safe command (full service brake, status 4) until a fresh one arrives, and says so on
+`control/events`. A controller that starts (or restarts) while the train is already running
+and behind its reference re-aligns the reference in time to the train's position, so it drives
+on towards the stop instead of chasing the schedule; the recorded KPIs still measure the
+original timetable.
 """
 from __future__ import annotations
 
+import bisect
 import math
 import sys
 
@@ -23,6 +32,7 @@ from metro_ato.control.base import (
 from metro_ato.control.registry import CONTROLLERS, make_controller
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
+from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
@@ -30,6 +40,8 @@ from metro_ato.plant.tables import TrainTables
 
 NAME = "tracking_controller"
 STATUS_CODES = {STATUS_OK: 0, STATUS_SATURATED: 1, STATUS_INVALID_INPUT: 2, STATUS_HOLD: 3}
+STATUS_STALE_STATE = 4      # the measurement is older than state_timeout_s: safe brake
+REALIGN_MIN_GAP_M = 1.0     # a late-joining controller re-aligns when this far behind
 
 
 class TrackingControllerNode(Node):
@@ -45,12 +57,23 @@ class TrackingControllerNode(Node):
         self.declare_parameter("dt_s", 0.01, seconds("control step [s]", 0.001, 1.0))
         self.declare_parameter("delay_s", 0.8, seconds("nominal transport delay T_d [s]", 0, 10))
         self.declare_parameter("lag_s", 0.2, seconds("nominal actuator lag tau [s]", 0.0, 10.0))
+        self.declare_parameter("state_timeout_s", 0.3, seconds(
+            "the safe command once the latest measurement is older than this [s]", 0.0, 10.0))
+        declare_fault_parameters(self, "fault_state_", "train/state")
         self.name_ = self.get_parameter("controller").value
         self.dt_s = float(self.get_parameter("dt_s").value)
         self.delay_s = float(self.get_parameter("delay_s").value)
         self.lag_s = float(self.get_parameter("lag_s").value)
         make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s)  # fail fast on bad input
+        self._stale_steps = int(round(self.get_parameter("state_timeout_s").value / self.dt_s))
+        self._state_faults = make_injector(self, "fault_state_", self.dt_s)
+        self._measured: tuple[int, float, float] | None = None  # (step, s, v) last delivered
+        self._stale = False
+        self._time_offset_s = 0.0    # reference time = train time - offset (re-alignment)
+        self._first_state = True
+        self.events: list[dict] = []
         self._command_pub = publisher(self, "train/command")
+        self._events_pub = publisher(self, "control/events")
         self._status_pub = publisher(self, "control/status")
         # Measurements may be NaN (a failed sensor): the controller brakes and reports it.
         self._state_codec = RowCodec("train/state",
@@ -82,6 +105,7 @@ class TrackingControllerNode(Node):
         self.controller = make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s,
                                           envelope=self._tables)
         self.controller.reset()
+        self._first_state, self._time_offset_s, self._measured = True, 0.0, None
         self._publish_status("ready", f"tracking a {self.reference.end_time_s:.1f} s profile")
 
     def _publish_status(self, state: str, message: str) -> None:
@@ -98,13 +122,52 @@ class TrackingControllerNode(Node):
             self.rejected += 1
             self.get_logger().error(f"ignored: {exc}")
             return
-        step, t = row[0], row[1]
-        command = self.controller.step(t, row[self._s_index], row[self._v_index], self.reference)
-        s_ref, v_ref, _ = self.reference.at(t)
+        step, t = int(row[0]), row[1]
+        if self._first_state:
+            self._first_state = False
+            self._maybe_realign(step, t, row[self._s_index])
+        if self._state_faults is None or not self._state_faults.lost_now():
+            self._measured = (step, row[self._s_index], row[self._v_index])
+        measured_step, s_m, v_mps = self._measured or (step, math.nan, math.nan)
+        stale = step - measured_step > self._stale_steps
+        if stale != self._stale:
+            self._stale = stale
+            self._event("stale-state" if stale else "state-fresh", step, t,
+                        f"measurement {step - measured_step} steps old: safe brake" if stale
+                        else "fresh measurements again")
+        t_ref = t - self._time_offset_s
+        if stale:  # the controller's own safe command, whatever its state
+            command = self.controller.step(t_ref, math.nan, math.nan, self.reference)
+            code = STATUS_STALE_STATE
+        else:
+            command = self.controller.step(t_ref, s_m, v_mps, self.reference)
+            code = STATUS_CODES.get(command.status, 2)
+        s_ref, v_ref, _ = self.reference.at(t_ref)
         a_cmd = command.a_cmd_mps2 if math.isfinite(command.a_cmd_mps2) else -1e9
         self._command_pub.publish(self._command_codec.encode((
-            step, t, a_cmd, s_ref, v_ref, STATUS_CODES.get(command.status, 2))))
+            step, t, a_cmd, s_ref, v_ref, code)))
         self.answered += 1
+
+
+    def _maybe_realign(self, step: int, t: float, s_m: float) -> None:
+        """Joined a running trip behind the reference: shift the reference in time so that
+        it starts again from the train's position (the position is monotone in time)."""
+        s_ref = self.reference.at(t)[0]
+        if t <= 0.0 or not math.isfinite(s_m) or s_ref - s_m < REALIGN_MIN_GAP_M:
+            return
+        n = int(round(self.reference.end_time_s / self.dt_s)) + 1
+        positions = [self.reference.at(i * self.dt_s)[0] for i in range(n)]
+        i = bisect.bisect_left(positions, s_m)
+        self._time_offset_s = t - i * self.dt_s
+        self._event("reference-realigned", step, t,
+                    f"joined at {s_m:.1f} m, {s_ref - s_m:.1f} m behind the reference: "
+                    f"reference delayed by {self._time_offset_s:.2f} s")
+
+    def _event(self, kind: str, step: int, t: float, message: str) -> None:
+        event = {"event": kind, "message": message, "step": step, "t_s": round(t, 6)}
+        self.events.append(event)
+        self.get_logger().warning(f"{kind}: {message}")
+        self._events_pub.publish(json_msg(event))
 
 
 def main(args: list[str] | None = None) -> int:

@@ -56,6 +56,17 @@ class Scenario:
     seed: int = 1
     rate: float = 0.0
     namespace: str = ""
+    # Watchdogs (plant_node, controller_node) and injected link faults (faults.py).
+    command_timeout_s: float = 1.0
+    watchdog_hold_s: float = 0.3
+    state_timeout_s: float = 0.3
+    state_drop_rate: float = 0.0
+    state_spike_rate: float = 0.0
+    state_spike_s: float = 0.0
+    command_drop_rate: float = 0.0
+    command_spike_rate: float = 0.0
+    command_spike_s: float = 0.0
+    fault_seed: int = 7
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -77,12 +88,23 @@ def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, di
                             "speed_margin_mps": scenario.speed_margin_mps},
         "tracking_controller": {**sim, "controller": scenario.controller,
                                 "dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
-                                "lag_s": scenario.lag_s},
+                                "lag_s": scenario.lag_s,
+                                "state_timeout_s": float(scenario.state_timeout_s),
+                                "fault_state_drop_rate": float(scenario.state_drop_rate),
+                                "fault_state_spike_rate": float(scenario.state_spike_rate),
+                                "fault_state_spike_s": float(scenario.state_spike_s),
+                                "fault_state_seed": scenario.fault_seed},
         "train_plant": {"dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
                         "lag_s": scenario.lag_s, "mass_error_pct": scenario.mass_error_pct,
                         "resistance_error_pct": scenario.resistance_error_pct,
                         "speed_noise_std_mps": scenario.speed_noise_std_mps,
-                        "seed": scenario.seed, "rate": float(scenario.rate)},
+                        "seed": scenario.seed, "rate": float(scenario.rate),
+                        "command_timeout_s": float(scenario.command_timeout_s),
+                        "watchdog_hold_s": float(scenario.watchdog_hold_s),
+                        "fault_command_drop_rate": float(scenario.command_drop_rate),
+                        "fault_command_spike_rate": float(scenario.command_spike_rate),
+                        "fault_command_spike_s": float(scenario.command_spike_s),
+                        "fault_command_seed": scenario.fault_seed + 1},
     }
     if output_mcap is not None:
         params["recorder"] = {**sim, "output": output_mcap}

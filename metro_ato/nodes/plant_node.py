@@ -8,6 +8,14 @@ timer steps every dt / r seconds with the latest command received (held when one
 Steps start T_d before the departure, so the controller can send its first commands through
 the transport delay (as `run_closed_loop` does). The trip ends when the train has stood still
 for `dwell_s` after the reference's end, or `max_overrun_s` after it.
+
+Command watchdog: a command lost on the way (injected faults, `faults.py`) is replaced by the
+last one; once no fresh command has arrived for `watchdog_hold_s` of simulated time the plant
+applies the safe brake (`watchdog_brake_mps2`) until commands return, and says so on
+`train/events`. In lockstep a silent controller (dead, or its messages lost) is noticed after
+`command_timeout_s` of wall time; the plant then steps on at real-time pace without it (the
+world does not stop for a dead controller) and returns to lockstep when commands come back.
+A train held by the watchdog brake has not arrived, however long it stands.
 """
 from __future__ import annotations
 
@@ -24,6 +32,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from metro_ato.control.base import ReferenceTable
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
+from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
@@ -59,6 +68,15 @@ class TrainPlantNode(Node):
                                                             0.0, 600.0))
         self.declare_parameter("max_overrun_s", 60.0, _float_param(
             "the trip ends this long after the reference at the latest [s]", 0.0, 3600.0))
+        self.declare_parameter("command_timeout_s", 1.0, _float_param(
+            "lockstep: wall time the plant waits for a command before stepping without it [s]",
+            0.001, 600.0))
+        self.declare_parameter("watchdog_hold_s", 0.3, _float_param(
+            "the last command is held this long without a fresh one, then the safe brake [s]",
+            0.0, 10.0))
+        self.declare_parameter("watchdog_brake_mps2", 1.0, _float_param(
+            "deceleration the watchdog commands [m/s^2]", 0.1, 2.0))
+        declare_fault_parameters(self, "fault_command_", "train/command")
         p = {name: self.get_parameter(name).value for name in (
             "dt_s", "delay_s", "lag_s", "mass_error_pct", "resistance_error_pct",
             "speed_noise_std_mps")}
@@ -70,6 +88,17 @@ class TrainPlantNode(Node):
         self._state_codec = RowCodec("train/state")
         self._command_codec = RowCodec("train/command")
         self._status_pub = publisher(self, "train/status")
+        self._events_pub = publisher(self, "train/events")
+        self._command_timeout_s = float(self.get_parameter("command_timeout_s").value)
+        self._hold_steps = int(round(self.get_parameter("watchdog_hold_s").value
+                                     / self.params.dt_s))
+        self._watchdog_brake = -float(self.get_parameter("watchdog_brake_mps2").value)
+        self._command_faults = make_injector(self, "fault_command_", self.params.dt_s)
+        self._fresh_k = 0            # step of the last command that arrived in time
+        self._silent = False         # lockstep: the controller missed its timeout
+        self._watchdog_braking = False
+        self._step_wall_s = 0.0      # wall time the current step was published
+        self.events: list[dict] = []
         self._clock_pub = publisher(self, "/clock")
         self._clock_msg = ClockMsg()
         self.plant: TrainPlant | None = None
@@ -132,10 +161,13 @@ class TrainPlantNode(Node):
         self._publish_status("running", "departed", **{
             k: getattr(self.params, k) for k in ("dt_s", "delay_s", "lag_s", "mass_error_pct",
                                                  "resistance_error_pct", "speed_noise_std_mps")})
+        self._fresh_k = self.k - 1
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self._rate > 0:
-            period = dt / self._rate
-            self._timer = self.create_timer(period, self._on_tick,
-                                            clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self._timer = self.create_timer(dt / self._rate, self._on_tick, clock=steady)
+        else:  # the lockstep command timeout; at real-time pace while the controller is silent
+            self._timer = self.create_timer(min(dt, self._command_timeout_s / 2),
+                                            self._on_watchdog_tick, clock=steady)
         self._publish_step()
 
     def _on_command(self, msg) -> None:
@@ -148,13 +180,58 @@ class TrainPlantNode(Node):
             self.get_logger().error(f"ignored: {exc}")
             return
         step, a_cmd = int(row[0]), float(row[2])
+        if self._rate > 0:  # real time: the newest command received is applied
+            if step > self.k or step <= self._fresh_k:
+                return  # from a future step, or older than the one held
+            if self._command_faults is None or not self._command_faults.lost_now():
+                self._fresh(a_cmd, step)
+                self._command_for_step = a_cmd
+            return
         if step != self.k:
             return  # a stale or early command (lockstep answers the current step only)
-        self._last_command = a_cmd
-        if self._rate > 0:
-            self._command_for_step = a_cmd
+        if self._command_faults is not None and self._command_faults.lost_now():
+            self._advance(self._fallback_command())  # lost: the step goes on without it
             return
+        self._fresh(a_cmd, step)
         self._advance(a_cmd)
+
+    # -- watchdog -----------------------------------------------------------------------------
+    def _fresh(self, a_cmd: float, step: int) -> None:
+        self._last_command, self._fresh_k = a_cmd, step
+        if self._silent or self._watchdog_braking:
+            self._silent = self._watchdog_braking = False
+            self._event("commands-resumed", "commands arrive again: the controller drives")
+
+    def _fallback_command(self) -> float:
+        """The command of a step without a fresh one: hold, then the safe brake."""
+        if self.k - self._fresh_k < self._hold_steps:
+            return self._last_command
+        if not self._watchdog_braking:
+            self._watchdog_braking = True
+            self._event("watchdog-brake", f"no command for {self.k - self._fresh_k} steps: "
+                        f"safe brake {self._watchdog_brake:g} m/s^2")
+        return min(self._last_command, self._watchdog_brake)
+
+    def _on_watchdog_tick(self) -> None:
+        """Lockstep: step without the controller once it has been silent too long."""
+        if self.finished:
+            return
+        waited = time.perf_counter() - self._step_wall_s
+        if waited < (self.params.dt_s if self._silent else self._command_timeout_s):
+            return
+        if not self._silent:
+            self._silent = True
+            self._event("controller-silent", f"no command for step {self.k} within "
+                        f"{self._command_timeout_s:g} s: stepping at real-time pace without it")
+        self._advance(self._fallback_command())
+
+    def _event(self, kind: str, message: str) -> None:
+        st = self.plant.state
+        event = {"event": kind, "message": message, "step": self.k,
+                 "t_s": round(self.k * self.params.dt_s, 6), "s_m": st.s_m, "v_mps": st.v_mps}
+        self.events.append(event)
+        self.get_logger().warning(f"{kind}: {message}")
+        self._events_pub.publish(json_msg(event))
 
     def _on_tick(self) -> None:
         """Real time: catch up with the wall clock (a late tick takes several steps, each with
@@ -162,7 +239,7 @@ class TrainPlantNode(Node):
         due = int((time.perf_counter() - self.wall_departed_s) * self._rate / self.params.dt_s)
         while not self.finished and self.k + self._lead_steps < due:
             command = self._command_for_step
-            self._advance(self._last_command if command is None else command)
+            self._advance(self._fallback_command() if command is None else command)
             self._command_for_step = None
 
     # -- stepping -----------------------------------------------------------------------------
@@ -173,7 +250,8 @@ class TrainPlantNode(Node):
         self._record(state)
         t = self.k * self.params.dt_s
         self.k += 1
-        if self.k > 0 and t >= self._t_end and v_before <= 0.0 and state.v_mps <= 0.0:
+        if (self.k > 0 and t >= self._t_end and v_before <= 0.0 and state.v_mps <= 0.0
+                and not self._watchdog_braking):
             self._still += 1
         elif self.k > 0:
             self._still = 0
@@ -194,6 +272,7 @@ class TrainPlantNode(Node):
         sim_ns = int(round((self.k + self._lead_steps) * dt * 1e9))
         clock = self._clock_msg  # reused: publish() serialises at once
         clock.clock.sec, clock.clock.nanosec = divmod(sim_ns, 1_000_000_000)
+        self._step_wall_s = time.perf_counter()
         self._clock_pub.publish(clock)
         self._state_pub.publish(self._state_codec.encode((
             self.k, t, st.s_m, st.v_mps, st.a_mps2, st.traction_n, st.braking_n,
@@ -206,7 +285,11 @@ class TrainPlantNode(Node):
         if self._timer is not None:
             self._timer.cancel()
         st = self.plant.state
-        self._publish_status(outcome, message, t_s=self.k * self.params.dt_s, s_m=st.s_m)
+        extra = {}
+        if self._command_faults is not None:
+            extra["command_faults"] = self._command_faults.counts()
+        self._publish_status(outcome, message, t_s=self.k * self.params.dt_s, s_m=st.s_m,
+                             events=len(self.events), **extra)
 
     def _publish_status(self, state: str, message: str, **extra) -> None:
         self._status_pub.publish(json_msg({"state": state, "message": message, **extra}))

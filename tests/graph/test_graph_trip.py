@@ -166,10 +166,13 @@ def test_lockstep_is_deterministic(default_trip, tmp_path):
 
 
 def test_real_time_rate_paces_the_plant(tmp_path):
-    """--rate 25: the 147 s trip takes about 147 / 25 s of wall time."""
+    """--rate 10 (within what the graph sustains, ~23x): the 147 s trip takes about 14.7 s
+    of wall time. The watchdog hold is 1 s here: at 10x, a 30 ms scheduling hiccup on a loaded
+    2-core machine is already 0.3 s of simulated time."""
     from metro_ato.nodes.graph import Scenario
 
-    outcome, wall, run = _trip(tmp_path, Scenario(method="cruise", rate=25.0))
+    outcome, wall, run = _trip(tmp_path, Scenario(method="cruise", rate=10.0,
+                                                  watchdog_hold_s=1.0))
     assert outcome == "arrived"
     simulated = (run.states[-1, 0] - run.states[0, 0]) * 0.01
-    assert simulated / 25.0 * 0.95 < wall < simulated / 25.0 * 1.25
+    assert simulated / 10.0 * 0.95 < wall < simulated / 10.0 * 1.25

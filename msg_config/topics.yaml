@@ -14,8 +14,12 @@ qos:
   # Status topics keep their history for late joiners (the recorder too): a quick succession
   # of states (waiting, planning, ready) must not overwrite one another before delivery.
   status: {reliability: reliable, durability: transient_local, history: keep_last, depth: 100}
-  stream: {reliability: reliable, durability: volatile, history: keep_all, depth: 1000}
-  clock: {reliability: reliable, durability: volatile, history: keep_all, depth: 1000}
+  # Streams keep the last 1000 samples, not all: a reliable KEEP_ALL writer blocks, then fails
+  # to publish, once a reader that died (SIGKILL) leaves 1000 samples unacknowledged, until
+  # DDS drops the dead reader (its lease, ~20 s); measured in tests/faults. A live reader is
+  # never 1000 samples (10 s of lockstep) behind: the recording tests count every message.
+  stream: {reliability: reliable, durability: volatile, history: keep_last, depth: 1000}
+  clock: {reliability: reliable, durability: volatile, history: keep_last, depth: 1000}
 topics:
   line/description:
     type: std_msgs/msg/String
@@ -72,13 +76,14 @@ topics:
     subscribers: [tracking_controller, recorder]
     fields: [step, t_s, s_m, v_mps, a_mps2, traction_n, braking_n, actuator_mps2, s_measured_m,
              v_measured_mps, emergency]
+    payload: "emergency: 0 the controller drives, 1 the watchdog brake holds the train, 2 the ATP emergency brake"
   train/command:
     type: std_msgs/msg/Float64MultiArray
     qos: stream
     publisher: tracking_controller
     subscribers: [train_plant, recorder]
     fields: [step, t_s, a_cmd_mps2, s_ref_m, v_ref_mps, status]
-    payload: "status: 0 ok, 1 saturated, 2 invalid input (safe brake), 3 holding at the platform, 4 stale measurement (safe brake)"
+    payload: "status: 0 ok, 1 saturated, 2 invalid input (safe brake), 3 holding at the platform, 4 stale measurement (safe brake), 5 profile not of this line (safe brake)"
   control/status:
     type: std_msgs/msg/String
     qos: status

@@ -36,6 +36,7 @@ class RecordedRun:
     plan_status: dict[str, Any] = field(default_factory=dict)
     train_status: list[dict[str, Any]] = field(default_factory=list)
     control_status: dict[str, Any] = field(default_factory=dict)
+    events: list[dict[str, Any]] = field(default_factory=list)  # train/ and control/events
     counts: dict[str, int] = field(default_factory=dict)
     truncated: bool = False
     warnings: list[str] = field(default_factory=list)
@@ -83,6 +84,8 @@ def load_recorded_run(path: str) -> RecordedRun:
             run.train_status.append(json.loads(msg.data))
         elif key == "control/status":
             run.control_status = json.loads(msg.data)
+        elif key in ("train/events", "control/events"):
+            run.events.append({"topic": key, **json.loads(msg.data)})
         elif key == "train/state":
             row = _rows(msg, STATE_FIELDS, m.topic)[0]
             states[int(row[0])] = row       # the last state published for a step wins

@@ -8,10 +8,11 @@ profile arrives; `train/state` messages are answered on `train/command` with the
 Stale inputs: a state lost on the way (injected faults, `faults.py`) is answered with the last
 measurement that arrived; once that is older than `state_timeout_s` the controller sends its
 safe command (full service brake, status 4) until a fresh one arrives, and says so on
-`control/events`. A controller that starts (or restarts) while the train is already running
-and behind its reference re-aligns the reference in time to the train's position, so it drives
-on towards the stop instead of chasing the schedule; the recorded KPIs still measure the
-original timetable.
+`control/events`. A train more than 1 m behind its reference (a controller that restarted
+mid-trip, a watchdog brake) gets the reference re-aligned in time to its position: the
+controller drives on at the planned speed for where the train is instead of chasing the lost
+time above it (delay is recovered by a new plan, not by overspeed); the recorded KPIs still
+measure the original timetable.
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ from metro_ato.control.base import (
 from metro_ato.control.registry import CONTROLLERS, make_controller
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
+from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
 from metro_ato.nodes.qos import publisher, subscription
@@ -41,7 +43,8 @@ from metro_ato.plant.tables import TrainTables
 NAME = "tracking_controller"
 STATUS_CODES = {STATUS_OK: 0, STATUS_SATURATED: 1, STATUS_INVALID_INPUT: 2, STATUS_HOLD: 3}
 STATUS_STALE_STATE = 4      # the measurement is older than state_timeout_s: safe brake
-REALIGN_MIN_GAP_M = 1.0     # a late-joining controller re-aligns when this far behind
+STATUS_STALE_REFERENCE = 5  # the profile does not belong to the line data: safe brake
+REALIGN_MIN_GAP_M = 1.0     # the reference is re-aligned when the train is this far behind
 
 
 class TrackingControllerNode(Node):
@@ -70,7 +73,8 @@ class TrackingControllerNode(Node):
         self._measured: tuple[int, float, float] | None = None  # (step, s, v) last delivered
         self._stale = False
         self._time_offset_s = 0.0    # reference time = train time - offset (re-alignment)
-        self._first_state = True
+        self._positions_m: list[float] | None = None
+        self._realign_pending = False
         self.events: list[dict] = []
         self._command_pub = publisher(self, "train/command")
         self._events_pub = publisher(self, "control/events")
@@ -81,8 +85,11 @@ class TrackingControllerNode(Node):
         self._command_codec = RowCodec("train/command")
         fields = self._state_codec.fields
         self._s_index, self._v_index = fields.index("s_measured_m"), fields.index("v_measured_mps")
+        self._emergency_index = fields.index("emergency")
         self.controller = None
         self.reference: ReferenceTable | None = None
+        self._profile = self._line = None
+        self._reference_ok = False
         self._tables: TrainTables | None = None
         self.answered = 0
         self.rejected = 0
@@ -92,20 +99,30 @@ class TrackingControllerNode(Node):
         self._publish_status("waiting", "waiting for line data and a profile")
 
     def _on_scenario(self, vehicle, line) -> None:
-        self._tables = TrainTables(vehicle, line)
+        self._tables, self._line = TrainTables(vehicle, line), line
         self._build()
 
     def _on_profile(self, profile) -> None:
+        self._profile = profile
         self.reference = ReferenceTable.from_profile(profile, self.dt_s)
         self._build()
 
     def _build(self) -> None:
         if self._tables is None or self.reference is None:
             return
+        mismatch = profile_mismatch(self._profile, self._line)
+        if mismatch is not None:  # a stale or foreign reference: nothing is tracked on it
+            self._reference_ok = False
+            self._event("profile-rejected", 0, 0.0, mismatch)
+            self._publish_status("waiting" if self.controller is None else "holding",
+                                 f"profile rejected: {mismatch}")
+            return
+        self._reference_ok = True
         self.controller = make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s,
                                           envelope=self._tables)
         self.controller.reset()
-        self._first_state, self._time_offset_s, self._measured = True, 0.0, None
+        self._time_offset_s, self._measured, self._positions_m = 0.0, None, None
+        self._realign_pending = True  # a controller built mid-trip joins where the train is
         self._publish_status("ready", f"tracking a {self.reference.end_time_s:.1f} s profile")
 
     def _publish_status(self, state: str, message: str) -> None:
@@ -123,9 +140,6 @@ class TrackingControllerNode(Node):
             self.get_logger().error(f"ignored: {exc}")
             return
         step, t = int(row[0]), row[1]
-        if self._first_state:
-            self._first_state = False
-            self._maybe_realign(step, t, row[self._s_index])
         if self._state_faults is None or not self._state_faults.lost_now():
             self._measured = (step, row[self._s_index], row[self._v_index])
         measured_step, s_m, v_mps = self._measured or (step, math.nan, math.nan)
@@ -135,10 +149,18 @@ class TrackingControllerNode(Node):
             self._event("stale-state" if stale else "state-fresh", step, t,
                         f"measurement {step - measured_step} steps old: safe brake" if stale
                         else "fresh measurements again")
+        # Re-align after the train was out of this controller's hands: it joined mid-trip, or
+        # the plant's watchdog/ATP braked (train/state `emergency`), or its measurement was stale.
+        if stale or row[self._emergency_index] != 0.0:
+            self._realign_pending = True
+        elif self._realign_pending:
+            self._realign_pending = False
+            if t > 0.0 and self.reference.at(t - self._time_offset_s)[0] - s_m > REALIGN_MIN_GAP_M:
+                self._realign(step, t, s_m)
         t_ref = t - self._time_offset_s
-        if stale:  # the controller's own safe command, whatever its state
+        if stale or not self._reference_ok:  # the controller's own safe command
             command = self.controller.step(t_ref, math.nan, math.nan, self.reference)
-            code = STATUS_STALE_STATE
+            code = STATUS_STALE_STATE if stale else STATUS_STALE_REFERENCE
         else:
             command = self.controller.step(t_ref, s_m, v_mps, self.reference)
             code = STATUS_CODES.get(command.status, 2)
@@ -149,19 +171,20 @@ class TrackingControllerNode(Node):
         self.answered += 1
 
 
-    def _maybe_realign(self, step: int, t: float, s_m: float) -> None:
-        """Joined a running trip behind the reference: shift the reference in time so that
-        it starts again from the train's position (the position is monotone in time)."""
-        s_ref = self.reference.at(t)[0]
-        if t <= 0.0 or not math.isfinite(s_m) or s_ref - s_m < REALIGN_MIN_GAP_M:
+    def _realign(self, step: int, t: float, s_m: float) -> None:
+        """Delay the reference so that it is where the train is (position is monotone in
+        time)."""
+        if self._positions_m is None:
+            n = int(round(self.reference.end_time_s / self.dt_s)) + 1
+            self._positions_m = [self.reference.at(i * self.dt_s)[0] for i in range(n)]
+        i = bisect.bisect_left(self._positions_m, s_m)
+        offset = t - i * self.dt_s
+        if offset <= self._time_offset_s:
             return
-        n = int(round(self.reference.end_time_s / self.dt_s)) + 1
-        positions = [self.reference.at(i * self.dt_s)[0] for i in range(n)]
-        i = bisect.bisect_left(positions, s_m)
-        self._time_offset_s = t - i * self.dt_s
+        self._time_offset_s = offset
         self._event("reference-realigned", step, t,
-                    f"joined at {s_m:.1f} m, {s_ref - s_m:.1f} m behind the reference: "
-                    f"reference delayed by {self._time_offset_s:.2f} s")
+                    f"train at {s_m:.1f} m, behind the reference: reference delayed by "
+                    f"{offset:.2f} s in all")
 
     def _event(self, kind: str, step: int, t: float, message: str) -> None:
         event = {"event": kind, "message": message, "step": step, "t_s": round(t, 6)}

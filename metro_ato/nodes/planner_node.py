@@ -144,6 +144,11 @@ class ProfilePlanner(Node):
             self.get_logger().error(f"planning failed: {exc}")
             self._publish_status("failed", str(exc), method=method, trip_time_s=trip)
             return
+        except Exception as exc:  # noqa: BLE001 - a planner bug must not leave the train waiting
+            self.get_logger().error(f"planning failed: internal error: {exc!r}")
+            self._publish_status("failed", f"internal error in the planner: {exc!r}",
+                                 method=method, trip_time_s=trip)
+            return
         profile = result.profile
         rows = np.column_stack([getattr(profile, f) for f in PROFILE_FIELDS])
         self._profile_pub.publish(table_msg("plan/profile", rows))

@@ -32,6 +32,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from metro_ato.control.base import ReferenceTable
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
+from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
 from metro_ato.nodes.qos import publisher, subscription
@@ -39,6 +40,7 @@ from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 
 NAME = "train_plant"
+EMERGENCY_WATCHDOG = 1.0  # train/state `emergency`: the watchdog brake holds the train
 
 
 def _float_param(description: str, low: float, high: float, read_only: bool = True):
@@ -145,6 +147,11 @@ class TrainPlantNode(Node):
             # race, and the recording of a lockstep run must not depend on it.
             self.get_logger().info("departure requested: waiting for "
                                    + ("line data" if self.plant is None else "a profile"))
+            return
+        mismatch = profile_mismatch(self.profile, self.plant.line)
+        if mismatch is not None:  # no departure on a profile for another interval
+            self._publish_status("waiting", f"departure refused: {mismatch}; waiting for a "
+                                 "profile of this interval")
             return
         dt = self.params.dt_s
         self.departed = True
@@ -276,7 +283,8 @@ class TrainPlantNode(Node):
         self._clock_pub.publish(clock)
         self._state_pub.publish(self._state_codec.encode((
             self.k, t, st.s_m, st.v_mps, st.a_mps2, st.traction_n, st.braking_n,
-            st.actuator_mps2, st.s_measured_m, st.v_measured_mps, 0.0)))
+            st.actuator_mps2, st.s_measured_m, st.v_measured_mps,
+            EMERGENCY_WATCHDOG if self._watchdog_braking else 0.0)))
 
     def _finish(self, outcome: str, message: str) -> None:
         self.finished = True

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import struct
 import sys
+from dataclasses import replace
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -46,10 +47,13 @@ class Recorder(Node):
             name = self.resolve_topic_name(spec.name)
             self.writer.add_topic(name, spec.type_name, spec.qos)
             self.received[name] = 0
-            depth = 1 if spec.qos.durability == "transient_local" else RECORD_DEPTH
+            if spec.qos.durability == "transient_local":
+                qos = qos_profile(spec.qos)
+            else:  # never drop on this side: a writer's KEEP_LAST does not bind its readers
+                qos = qos_profile(replace(spec.qos, history="keep_all",
+                                          depth=max(RECORD_DEPTH, spec.qos.depth)))
             self._raw_subs.append(self.create_subscription(
-                message_class(spec.type_name), name, self._callback(name),
-                qos_profile(spec.qos, depth=max(depth, spec.qos.depth)), raw=True))
+                message_class(spec.type_name), name, self._callback(name), qos, raw=True))
 
     @property
     def topics(self) -> list[str]:

@@ -75,6 +75,7 @@ class TrackingControllerNode(Node):
         self._time_offset_s = 0.0    # reference time = train time - offset (re-alignment)
         self._positions_m: list[float] | None = None
         self._realign_pending = False
+        self._last_step = -(2**62)
         self.events: list[dict] = []
         self._command_pub = publisher(self, "train/command")
         self._events_pub = publisher(self, "control/events")
@@ -140,6 +141,9 @@ class TrackingControllerNode(Node):
             self.get_logger().error(f"ignored: {exc}")
             return
         step, t = int(row[0]), row[1]
+        if step < self._last_step:  # the plant started another trip
+            self._new_trip()
+        self._last_step = step
         if self._state_faults is None or not self._state_faults.lost_now():
             self._measured = (step, row[self._s_index], row[self._v_index])
         measured_step, s_m, v_mps = self._measured or (step, math.nan, math.nan)
@@ -170,6 +174,11 @@ class TrackingControllerNode(Node):
             step, t, a_cmd, s_ref, v_ref, code)))
         self.answered += 1
 
+
+    def _new_trip(self) -> None:
+        self.controller.reset()
+        self._time_offset_s, self._measured, self._stale = 0.0, None, False
+        self._realign_pending = False
 
     def _realign(self, step: int, t: float, s_m: float) -> None:
         """Delay the reference so that it is where the train is (position is monotone in

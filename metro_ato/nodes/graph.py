@@ -192,6 +192,7 @@ class GraphRun:
     def __init__(self, scenario: Scenario, context: Context, output_mcap: str | None,
                  executor_kind: str = "events", nodes: tuple[str, ...] | None = None) -> None:
         self.scenario, self.context = scenario, context
+        self.trips_started = 0
         self.executor = make_executor(executor_kind, context)
         self.nodes: dict[str, Node] = {}
         params = node_parameters(scenario, output_mcap)
@@ -222,10 +223,17 @@ class GraphRun:
 
     def run_trip(self, plan_timeout_s: float = 300.0, trip_timeout_s: float = 3600.0,
                  progress=None, stop=None) -> str:
-        """Depart, then spin until the train arrives, the plan fails or a timeout."""
+        """Depart, then spin until the train arrives, the plan fails or a timeout. Called again,
+        it runs the next trip of a service (the plant counts them in `train/status`)."""
         missing = self.wait_until_matched()
         if missing:
             raise MetroAtoError("the graph did not connect: " + "; ".join(missing))
+        self.trips_started += 1
+        trip = self.trips_started
+
+        def train_state() -> str | None:  # the state of this trip (None: not yet reported)
+            status = self.launcher.train_status
+            return status.get("state") if status.get("trip", 1) == trip else None
         self.launcher.depart()
         deadline = time.monotonic() + plan_timeout_s
         last_report = 0.0
@@ -233,18 +241,18 @@ class GraphRun:
         def done() -> bool:
             nonlocal last_report
             plan_state = self.launcher.plan_status.get("state")
-            train_state = self.launcher.train_status.get("state")
+            state = train_state()
             if progress is not None and time.monotonic() - last_report > 1.0:
                 last_report = time.monotonic()
                 progress(self.launcher.plan_status, self.launcher.train_status)
-            if plan_state == "failed" or train_state in ("arrived", "overrun") or stop:
+            if plan_state == "failed" or state in ("arrived", "overrun") or stop:
                 return True
-            return train_state != "running" and time.monotonic() > deadline
+            return state != "running" and time.monotonic() > deadline
 
         # While the planner works in its thread, spin in Python (EventsExecutor's C++ spin holds
         # the GIL and would starve it); once the train runs, spin in C++ slices.
         planner = self.nodes.get("profile_planner")
-        self.spin_until(lambda: done() or self.launcher.train_status.get("state") == "running"
+        self.spin_until(lambda: done() or train_state() == "running"
                         and not (planner is not None and planner.busy()), plan_timeout_s)
         # Real-time mode is paced by the plant's own steady timer: under it, EventsExecutor's C++
         # spin never returned to Python (the slice timer starved), so it spins in Python.
@@ -254,7 +262,7 @@ class GraphRun:
             return "interrupted"
         if self.launcher.plan_status.get("state") == "failed":
             return "plan-failed"
-        return self.launcher.train_status.get("state") or "timeout"
+        return train_state() or "timeout"
 
     def drain(self, quiet_s: float = 0.3, timeout_s: float = 5.0) -> None:
         """Spin until the recorder has received nothing new for `quiet_s` (what the nodes sent

@@ -16,6 +16,11 @@ applies the safe brake (`watchdog_brake_mps2`) until commands return, and says s
 `command_timeout_s` of wall time; the plant then steps on at real-time pace without it (the
 world does not stop for a dead controller) and returns to lockstep when commands come back.
 A train held by the watchdog brake has not arrived, however long it stands.
+
+Repeated trips (a service): a `train/depart` after the end of a trip starts the next one on the
+same interval from its first platform, with the profile then latched; `/clock` runs on across
+trips, while `step` and `t_s` in `train/state` count from each departure. The plant keeps only
+the current trip in memory (the recording holds them all).
 """
 from __future__ import annotations
 
@@ -107,6 +112,8 @@ class TrainPlantNode(Node):
         self.profile = None
         self.departed = False
         self.finished = False
+        self.trip = 0                # trips started
+        self._clock_base_steps = 0   # /clock steps of the trips before this one
         self.outcome = "waiting"
         self.k = 0
         self.states: list[tuple] = []
@@ -124,20 +131,32 @@ class TrainPlantNode(Node):
 
     # -- inputs -------------------------------------------------------------------------------
     def _on_scenario(self, vehicle, line) -> None:
-        if self.departed:
+        if self.departed and not self.finished:
             return  # the running trip keeps its train
         rng = np.random.default_rng(int(self.get_parameter("seed").value))
         self.plant = TrainPlant(vehicle, line, self.params, rng=rng)
         self._maybe_depart()
 
     def _on_profile(self, profile) -> None:
-        if not self.departed:
+        if not self.departed or self.finished:
             self.profile = profile
             self._maybe_depart()
 
     def _on_depart(self, _msg) -> None:
+        if self.finished:
+            self._end_trip_bookkeeping()
         self._depart_requested = True
         self._maybe_depart()
+
+    def _end_trip_bookkeeping(self) -> None:
+        """Ready for the next trip: /clock continues after the last step of this one."""
+        self._clock_base_steps += self.k + self._lead_steps + 1
+        self.departed = self.finished = False
+        self.states, self.commands = [], []
+        self._still = 0
+        self._silent = self._watchdog_braking = False
+        self._command_for_step = None
+        self._last_command = 0.0
 
     def _maybe_depart(self) -> None:
         if self.departed or not getattr(self, "_depart_requested", False):
@@ -155,6 +174,7 @@ class TrainPlantNode(Node):
             return
         dt = self.params.dt_s
         self.departed = True
+        self.trip += 1
         self.wall_departed_s = time.perf_counter()
         self._lead_steps = int(round(self.params.delay_s / dt))
         self._t_end = ReferenceTable.from_profile(self.profile, dt).end_time_s
@@ -165,7 +185,7 @@ class TrainPlantNode(Node):
                                  v0_mps=float(self.profile.v_mps[0]))
         self._record(state)
         self.outcome = "running"
-        self._publish_status("running", "departed", **{
+        self._publish_status("running", "departed", trip=self.trip, **{
             k: getattr(self.params, k) for k in ("dt_s", "delay_s", "lag_s", "mass_error_pct",
                                                  "resistance_error_pct", "speed_noise_std_mps")})
         self._fresh_k = self.k - 1
@@ -276,7 +296,7 @@ class TrainPlantNode(Node):
         st = self.plant.state
         dt = self.params.dt_s
         t = self.k * dt
-        sim_ns = int(round((self.k + self._lead_steps) * dt * 1e9))
+        sim_ns = int(round((self._clock_base_steps + self.k + self._lead_steps) * dt * 1e9))
         clock = self._clock_msg  # reused: publish() serialises at once
         clock.clock.sec, clock.clock.nanosec = divmod(sim_ns, 1_000_000_000)
         self._step_wall_s = time.perf_counter()
@@ -291,13 +311,14 @@ class TrainPlantNode(Node):
         self.wall_finished_s = time.perf_counter()
         self.outcome = outcome
         if self._timer is not None:
-            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = None
         st = self.plant.state
         extra = {}
         if self._command_faults is not None:
             extra["command_faults"] = self._command_faults.counts()
         self._publish_status(outcome, message, t_s=self.k * self.params.dt_s, s_m=st.s_m,
-                             events=len(self.events), **extra)
+                             trip=self.trip, events=len(self.events), **extra)
 
     def _publish_status(self, state: str, message: str, **extra) -> None:
         self._status_pub.publish(json_msg({"state": state, "message": message, **extra}))

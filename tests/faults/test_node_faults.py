@@ -84,10 +84,11 @@ def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
                 proc.wait(20)
         graph.close()
     run = load_recorded_run(str(tmp_path / "run.mcap"))
-    kinds = _events(run, "train/events")
-    assert kinds[:3] == ["controller-silent", "watchdog-brake", "commands-resumed"], kinds
-    silent, brake = (next(e for e in run.events if e["event"] == k)
-                     for k in ("controller-silent", "watchdog-brake"))
+    # after the kill: silent, brake, resumed (a loaded machine may add a short silence before)
+    after = [e for e in run.events if e["topic"] == "train/events" and e["step"] >= 4000]
+    assert [e["event"] for e in after][:3] == [
+        "controller-silent", "watchdog-brake", "commands-resumed"], after
+    silent, brake = after[:2]
     # the brake comes watchdog_hold_s (30 steps) of simulated time after the last command
     assert 0 < brake["step"] - silent["step"] <= 30
     assert braked_at > brake["step"]

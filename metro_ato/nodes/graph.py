@@ -60,6 +60,17 @@ class Scenario:
     seed: int = 1
     rate: float = 0.0
     namespace: str = ""
+    # Watchdogs (plant_node, controller_node) and injected link faults (faults.py).
+    command_timeout_s: float = 1.0
+    watchdog_hold_s: float = 0.3
+    state_timeout_s: float = 0.3
+    state_drop_rate: float = 0.0
+    state_spike_rate: float = 0.0
+    state_spike_s: float = 0.0
+    command_drop_rate: float = 0.0
+    command_spike_rate: float = 0.0
+    command_spike_s: float = 0.0
+    fault_seed: int = 7
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -81,12 +92,23 @@ def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, di
                             "speed_margin_mps": scenario.speed_margin_mps},
         "tracking_controller": {**sim, "controller": scenario.controller,
                                 "dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
-                                "lag_s": scenario.lag_s},
+                                "lag_s": scenario.lag_s,
+                                "state_timeout_s": float(scenario.state_timeout_s),
+                                "fault_state_drop_rate": float(scenario.state_drop_rate),
+                                "fault_state_spike_rate": float(scenario.state_spike_rate),
+                                "fault_state_spike_s": float(scenario.state_spike_s),
+                                "fault_state_seed": scenario.fault_seed},
         "train_plant": {"dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
                         "lag_s": scenario.lag_s, "mass_error_pct": scenario.mass_error_pct,
                         "resistance_error_pct": scenario.resistance_error_pct,
                         "speed_noise_std_mps": scenario.speed_noise_std_mps,
-                        "seed": scenario.seed, "rate": float(scenario.rate)},
+                        "seed": scenario.seed, "rate": float(scenario.rate),
+                        "command_timeout_s": float(scenario.command_timeout_s),
+                        "watchdog_hold_s": float(scenario.watchdog_hold_s),
+                        "fault_command_drop_rate": float(scenario.command_drop_rate),
+                        "fault_command_spike_rate": float(scenario.command_spike_rate),
+                        "fault_command_spike_s": float(scenario.command_spike_s),
+                        "fault_command_seed": scenario.fault_seed + 1},
     }
     if output_mcap is not None:
         params["recorder"] = {**sim, "output": output_mcap}
@@ -192,6 +214,7 @@ class GraphRun:
     def __init__(self, scenario: Scenario, context: Context, output_mcap: str | None,
                  executor_kind: str = "events", nodes: tuple[str, ...] | None = None) -> None:
         self.scenario, self.context = scenario, context
+        self.trips_started = 0
         self.executor = make_executor(executor_kind, context)
         self.nodes: dict[str, Node] = {}
         params = node_parameters(scenario, output_mcap)
@@ -222,10 +245,17 @@ class GraphRun:
 
     def run_trip(self, plan_timeout_s: float = 300.0, trip_timeout_s: float = 3600.0,
                  progress=None, stop=None) -> str:
-        """Depart, then spin until the train arrives, the plan fails or a timeout."""
+        """Depart, then spin until the train arrives, the plan fails or a timeout. Called again,
+        it runs the next trip of a service (the plant counts them in `train/status`)."""
         missing = self.wait_until_matched()
         if missing:
             raise MetroAtoError("the graph did not connect: " + "; ".join(missing))
+        self.trips_started += 1
+        trip = self.trips_started
+
+        def train_state() -> str | None:  # the state of this trip (None: not yet reported)
+            status = self.launcher.train_status
+            return status.get("state") if status.get("trip", 1) == trip else None
         self.launcher.depart()
         deadline = time.monotonic() + plan_timeout_s
         last_report = 0.0
@@ -233,18 +263,18 @@ class GraphRun:
         def done() -> bool:
             nonlocal last_report
             plan_state = self.launcher.plan_status.get("state")
-            train_state = self.launcher.train_status.get("state")
+            state = train_state()
             if progress is not None and time.monotonic() - last_report > 1.0:
                 last_report = time.monotonic()
                 progress(self.launcher.plan_status, self.launcher.train_status)
-            if plan_state == "failed" or train_state in ("arrived", "overrun") or stop:
+            if plan_state == "failed" or state in ("arrived", "overrun") or stop:
                 return True
-            return train_state != "running" and time.monotonic() > deadline
+            return state != "running" and time.monotonic() > deadline
 
         # While the planner works in its thread, spin in Python (EventsExecutor's C++ spin holds
         # the GIL and would starve it); once the train runs, spin in C++ slices.
         planner = self.nodes.get("profile_planner")
-        self.spin_until(lambda: done() or self.launcher.train_status.get("state") == "running"
+        self.spin_until(lambda: done() or train_state() == "running"
                         and not (planner is not None and planner.busy()), plan_timeout_s)
         # Real-time mode is paced by the plant's own steady timer: under it, EventsExecutor's C++
         # spin never returned to Python (the slice timer starved), so it spins in Python.
@@ -254,7 +284,7 @@ class GraphRun:
             return "interrupted"
         if self.launcher.plan_status.get("state") == "failed":
             return "plan-failed"
-        return self.launcher.train_status.get("state") or "timeout"
+        return train_state() or "timeout"
 
     def drain(self, quiet_s: float = 0.3, timeout_s: float = 5.0) -> None:
         """Spin until the recorder has received nothing new for `quiet_s` (what the nodes sent

@@ -123,6 +123,7 @@ class Launcher(Node):
         self.plan_status: dict[str, Any] = {}
         self.train_status: dict[str, Any] = {}
         self.finished = Future()  # done when the trip ends or planning fails
+        self.reads_clock = True   # False when an in-process recorder drives the shared clocks
         self.waker = SliceWaker(self)
         self._depart_pub = publisher(self, "train/depart")
         self._subs = [subscription(self, "plan/status", self._on_plan),
@@ -158,7 +159,8 @@ class Launcher(Node):
         for spec in load_contract().values():
             name = self.resolve_topic_name(spec.name)
             wanted_pub = spec.publisher in expected_nodes
-            subs = [s for s in spec.subscribers if s in expected_nodes or s == "launcher"]
+            subs = [s for s in spec.subscribers if s in expected_nodes
+                    or s == "launcher" and (self.reads_clock or spec.name != "/clock")]
             if wanted_pub and self.count_publishers(name) < 1:
                 missing.append(f"{name}: no publisher")
             if self.count_subscribers(name) < len(subs):
@@ -175,8 +177,9 @@ def build_node(name: str, context: Context, parameters: dict[str, Any], namespac
     return cls(context=context, namespace=namespace or "/", parameter_overrides=overrides)
 
 
-def share_sim_time(owner: Node, nodes: list[Node]):
-    """Drive the ROS clocks of `owner` and `nodes` from one raw /clock subscription on `owner`.
+def share_sim_time(owner: Node, nodes: list[Node], recorder=None):
+    """Drive the ROS clocks of `owner` and `nodes` from one raw /clock subscription on `owner`,
+    or, given the in-process `recorder`, from the recorder's own /clock subscription.
 
     Every node on sim time subscribes to /clock by itself; in one process that multiplied the
     cost of a lockstep step (each extra /clock reader cost ~90 us per step here, more than the
@@ -184,7 +187,9 @@ def share_sim_time(owner: Node, nodes: list[Node]):
     keep following /clock; only the subscription is shared. It is raw and parsed with struct:
     rclpy's own (typed Clock, then one `set_ros_time_override` per clock) cost ~45 us per step,
     this ~10 us. rclpy has no public handle on a node's time source, hence `_time_source`
-    (pinned rclpy; tests/graph cover it). Returns the subscription.
+    (pinned rclpy; tests/graph cover it). Driven by the recorder, the graph has one /clock
+    reader instead of two (~10 % of a lockstep step here); the owner then does not subscribe to
+    /clock at all. Returns the owner's subscription, or None.
     """
     source = owner._time_source
     for node in nodes:
@@ -196,12 +201,19 @@ def share_sim_time(owner: Node, nodes: list[Node]):
     ros_time = ClockType.ROS_TIME
     rcl_time_point = rclpy_implementation.rcl_time_point_t
 
-    def on_clock(data: bytes) -> None:
+    def set_time(time_ns: int) -> None:
         # The C handles directly (what rclpy.time.Time and ROSClock.set_ros_time_override wrap,
         # minus their checks and locks, 3x cheaper): only the executor thread uses these clocks.
-        time_point = rcl_time_point(clock_ns_from_cdr(data), ros_time)
+        time_point = rcl_time_point(time_ns, ros_time)
         for handle in handles:
             handle.set_ros_time_override(time_point)
+
+    if recorder is not None:
+        recorder.clock_listeners.append(set_time)
+        return None
+
+    def on_clock(data: bytes) -> None:
+        set_time(clock_ns_from_cdr(data))
 
     return owner.create_subscription(ClockMsg, "/clock", on_clock,
                                      QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT),
@@ -212,7 +224,10 @@ class GraphRun:
     """Every node of a scenario in one process, on one executor."""
 
     def __init__(self, scenario: Scenario, context: Context, output_mcap: str | None,
-                 executor_kind: str = "events", nodes: tuple[str, ...] | None = None) -> None:
+                 executor_kind: str = "events", nodes: tuple[str, ...] | None = None,
+                 clock_from_recorder: bool = False) -> None:
+        """`clock_from_recorder`: the recorder's /clock subscription drives every node's clock
+        and the launcher reads no /clock (one reader less; see `share_sim_time`)."""
         self.scenario, self.context = scenario, context
         self.trips_started = 0
         self.executor = make_executor(executor_kind, context)
@@ -226,8 +241,11 @@ class GraphRun:
                                                   scenario.namespace)
             self.launcher = Launcher(context=context, namespace=scenario.namespace or "/",
                                      parameter_overrides=[Parameter("use_sim_time", value=True)])
+            recorder = self.nodes.get("recorder") if clock_from_recorder else None
+            self.launcher.reads_clock = recorder is None
             self._clock_sub = share_sim_time(self.launcher, [
-                n for n in self.nodes.values() if n.get_parameter("use_sim_time").value])
+                n for n in self.nodes.values() if n.get_parameter("use_sim_time").value],
+                recorder)
         except BaseException:
             self.close()
             raise

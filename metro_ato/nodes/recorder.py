@@ -2,18 +2,24 @@
 
 Subscribes first (raw, with the contract's QoS, deep queues so nothing is dropped), then the
 launcher waits until every publisher is matched before the train departs. Log time is the
-receive time on the node's clock (sim time under `use_sim_time`); publish time is the receive
-time too, because message-info callbacks crash under EventsExecutor (ROS2_NOTES.md).
-`close()` finishes the file; it runs on shutdown, Ctrl-C and SIGTERM.
+receive time on the node's clock (sim time under `use_sim_time`). Publish time is the DDS source
+timestamp on the wall clock (as rosbag2 records it), except under `use_sim_time`: there it is the
+receive time on the sim clock, which in lockstep is the send time too (no sim time passes in
+transit), keeps the recording deterministic, and spares the message-info conversion (~3 us a
+message). `clock_listeners` are called with every /clock time received (a graph in one process
+drives its nodes' clocks from here instead of a second /clock reader). `close()` finishes the
+file; it runs on shutdown, Ctrl-C and SIGTERM.
 """
 from __future__ import annotations
 
 import struct
 import sys
 from dataclasses import replace
+from typing import Callable
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
+from rclpy.subscription import Subscription
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.contract import load_contract
@@ -42,7 +48,9 @@ class Recorder(Node):
                                             "chunk_size_bytes").value)
         self.received: dict[str, int] = {}
         self._latest_clock_ns = [-1]
+        self.clock_listeners: list[Callable[[int], None]] = []
         self._raw_subs = []
+        with_info = not self.get_parameter("use_sim_time").value
         for spec in load_contract().values():
             name = self.resolve_topic_name(spec.name)
             self.writer.add_topic(name, spec.type_name, spec.qos)
@@ -52,8 +60,14 @@ class Recorder(Node):
             else:  # never drop on this side: a writer's KEEP_LAST does not bind its readers
                 qos = qos_profile(replace(spec.qos, history="keep_all",
                                           depth=max(RECORD_DEPTH, spec.qos.depth)))
-            self._raw_subs.append(self.create_subscription(
-                message_class(spec.type_name), name, self._callback(name), qos, raw=True))
+            sub = self.create_subscription(message_class(spec.type_name), name,
+                                           self._callback(name), qos, raw=True)
+            if with_info:
+                # rclpy marks a callback that takes one argument "message only"; EventsExecutor
+                # then passes (message, info) as one tuple when told otherwise, whereas its
+                # two-argument calls crash here (ROS2_NOTES.md). The callback takes both forms.
+                sub._callback_type = Subscription.CallbackType.WithMessageInfo
+            self._raw_subs.append(sub)
 
     @property
     def topics(self) -> list[str]:
@@ -62,15 +76,17 @@ class Recorder(Node):
     def _callback(self, name: str):
         writer, clock, received = self.writer, self.get_clock(), self.received
         sim_time = self.get_parameter("use_sim_time").value
-        latest = self._latest_clock_ns
+        latest, listeners = self._latest_clock_ns, self.clock_listeners
         if name == "/clock" and sim_time:
             def on_clock(data: bytes) -> None:
                 # The receive time on sim time is the clock just received: parse the CDR
                 # (4-byte header, int32 sec, uint32 nanosec) instead of asking the time source.
                 sec, nsec = _CLOCK.unpack_from(data, 4)
-                latest[0] = sec * 1_000_000_000 + nsec
-                writer.write(name, data, latest[0], latest[0])
+                now = latest[0] = sec * 1_000_000_000 + nsec
+                writer.write(name, data, now, now)
                 received[name] += 1
+                for listener in listeners:
+                    listener(now)
             return on_clock
         if sim_time:
             def on_message_sim(data: bytes) -> None:
@@ -79,9 +95,12 @@ class Recorder(Node):
                 received[name] += 1
             return on_message_sim
 
-        def on_message(data: bytes) -> None:
+        def on_message(data, info=None) -> None:
+            if info is None:  # EventsExecutor: one (message, info) tuple
+                data, info = data
             now = clock.now().nanoseconds
-            writer.write(name, data, now, now)
+            sent = info.get("source_timestamp")
+            writer.write(name, data, now, sent if type(sent) is int and sent > 0 else now)
             received[name] += 1
         return on_message
 

@@ -2,8 +2,14 @@
 """The default scenario through the whole node graph (recording on, lockstep, 10 ms step)
 against the core-only closed loop of the same profile, measured in one run.
 
+Each repeat runs the graph twice, as built by default (the launcher reads /clock for the
+shared sim time) and with `clock_from_recorder` (the recorder's /clock subscription drives the
+shared sim time: one /clock reader), then the core loop. Besides the wall-clock speed it
+reports the CPU time of the spinning thread per step: on this shared 2-core machine the wall
+clock also counts the time other processes held the CPU, the CPU time does not.
+
 Writes its section of BENCHMARKS.md (between `<!-- graph:begin -->` and `<!-- graph:end -->`)
-and prints it. Usage: .venv/bin/python scripts/bench_graph.py [--repeat N] [--processes]
+and prints it. Usage: .venv/bin/python scripts/bench_graph.py [--repeat N] [--executor K]
 """
 from __future__ import annotations
 
@@ -17,9 +23,30 @@ from pathlib import Path
 from benchmarks_md import write_section
 
 REPO = Path(__file__).resolve().parents[1]
+CONFIGS = {"default": False, "clock from recorder": True}
 
 
-def graph_trip(scenario, executor: str, domain: int):
+def _stamp_cpu_time():
+    """Note the spinning thread's CPU time at the departure and at the end of the trip (two
+    calls per trip, nothing per step)."""
+    from metro_ato.nodes.plant_node import TrainPlantNode
+
+    depart, finish = TrainPlantNode._maybe_depart, TrainPlantNode._finish
+
+    def stamped_depart(self):
+        was_departed = self.departed
+        depart(self)
+        if self.departed and not was_departed:
+            self.cpu_departed_s = time.thread_time()
+
+    def stamped_finish(self, *args, **kwargs):
+        self.cpu_finished_s = time.thread_time()
+        finish(self, *args, **kwargs)
+
+    TrainPlantNode._maybe_depart, TrainPlantNode._finish = stamped_depart, stamped_finish
+
+
+def graph_trip(scenario, executor: str, domain: int, clock_from_recorder: bool):
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -30,17 +57,20 @@ def graph_trip(scenario, executor: str, domain: int):
     context = Context()
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     mcap = Path(tempfile.mkdtemp()) / "run.mcap"
-    graph = GraphRun(scenario, context, str(mcap), executor_kind=executor)
+    graph = GraphRun(scenario, context, str(mcap), executor_kind=executor,
+                     clock_from_recorder=clock_from_recorder)
     try:
         outcome = graph.run_trip()
         plant = graph.nodes["train_plant"]
         wall = plant.wall_finished_s - plant.wall_departed_s
-        sim = plant.k * plant.params.dt_s
+        cpu = plant.cpu_finished_s - plant.cpu_departed_s
+        steps = plant.k + plant._lead_steps
         messages = sum(graph.nodes["recorder"].received.values())
     finally:
         graph.close()
         rclpy.shutdown(context=context)
-    return outcome, sim, wall, messages, load_recorded_run(str(mcap))
+    return {"outcome": outcome, "sim": plant.k * plant.params.dt_s, "wall": wall, "cpu": cpu,
+            "steps": steps, "messages": messages, "run": load_recorded_run(str(mcap))}
 
 
 def core_trip(run, scenario):
@@ -66,35 +96,51 @@ def main() -> None:
     args = p.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     from metro_ato.nodes.graph import Scenario
+    _stamp_cpu_time()
     scenario = Scenario()
     rows = []
+    load_start = os.getloadavg()[0]
     for i in range(args.repeat):
-        outcome, sim, wall, messages, run = graph_trip(scenario, args.executor, 90 + i)
-        core, core_wall = core_trip(run, scenario)
-        rows.append((sim / wall, core.kpis.running_time_s / core_wall, messages / wall, wall,
-                     outcome))
-        print(f"run {i + 1}: graph {sim / wall:.1f}x real time ({wall:.2f} s wall, "
-              f"{messages / wall:.0f} msg/s recorded), core {rows[-1][1]:.0f}x, {outcome}",
-              flush=True)
-    best = max(rows)
-    load = os.getloadavg()[0]
+        for k, (config, from_recorder) in enumerate(CONFIGS.items()):
+            trip = graph_trip(scenario, args.executor, 90 + 2 * i + k, from_recorder)
+            core, core_wall = core_trip(trip["run"], scenario)
+            row = {"repeat": i + 1, "config": config, **trip,
+                   "speed": trip["sim"] / trip["wall"], "cpu_speed": trip["sim"] / trip["cpu"],
+                   "core": core.kpis.running_time_s / core_wall, "load": os.getloadavg()[0]}
+            rows.append(row)
+            print(f"run {i + 1} {config}: graph {row['speed']:.1f}x real time ({trip['wall']:.2f} s"
+                  f" wall, {trip['cpu'] / trip['steps'] * 1e6:.0f} us CPU per step, "
+                  f"{row['cpu_speed']:.1f}x per CPU second), core {row['core']:.0f}x, "
+                  f"{trip['outcome']}, load {row['load']:.1f}", flush=True)
+    best = {c: max(r["speed"] for r in rows if r["config"] == c) for c in CONFIGS}
+    best_cpu = {c: max(r["cpu_speed"] for r in rows if r["config"] == c) for c in CONFIGS}
     text = "\n".join([
         "## Node graph (issue 5)",
         "",
         f"Measured {time.strftime('%Y-%m-%d %H:%M')} on {platform.machine()}, Python "
-        f"{platform.python_version()}, load average {load:.1f} at the end, with "
+        f"{platform.python_version()}, 2 cores shared with other jobs: load average "
+        f"{load_start:.1f} at the start, per run below, with "
         f"`.venv/bin/python scripts/bench_graph.py --repeat {args.repeat}`. Default scenario "
         "(Qingdao, 147 s, RR-ABC, ATSMC+DOB, T_d 0.8 s, tau 0.2 s), one process, "
         f"{args.executor} executor, lockstep, 10 ms step, recording on; the trip only (planning "
-        "excluded). The core loop is `run_closed_loop` on the recorded profile, same run.",
+        "excluded). The core loop is `run_closed_loop` on the recorded profile, same run. "
+        "*default*: the graph as built by default (the launcher's /clock subscription drives "
+        "the nodes' sim clocks); *clock from recorder*: `GraphRun(clock_from_recorder=True)`, "
+        "the recorder's /clock subscription drives them (one /clock reader less). CPU = CPU "
+        "time of the spinning thread, which runs every callback; the wall clock also counts "
+        "the time other processes held the CPU.",
         "",
-        "| run | graph [x real time] | core closed loop [x real time] | ratio core/graph | "
-        "recorded [msg/s] |",
-        "|---|---|---|---|---|",
-        *[f"| {i + 1} | {g:.1f} | {c:.0f} | {c / g:.0f} | {m:.0f} |"
-          for i, (g, c, m, _, _) in enumerate(rows)],
+        "| run | graph | x real time (wall) | x real time per CPU second | CPU per step [us] | "
+        "core closed loop [x real time] | ratio core/graph | recorded [msg/s] | load |",
+        "|---|---|---|---|---|---|---|---|---|",
+        *[f"| {r['repeat']} | {r['config']} | {r['speed']:.1f} | {r['cpu_speed']:.1f} | "
+          f"{r['cpu'] / r['steps'] * 1e6:.0f} | {r['core']:.0f} | {r['core'] / r['speed']:.0f} | "
+          f"{r['messages'] / r['wall']:.0f} | {r['load']:.1f} |" for r in rows],
         "",
-        f"Best graph run: {best[0]:.1f}x real time (target >= 30x, goal 50x).",
+        "Best wall-clock run: " + ", ".join(f"{c} {best[c]:.1f}x" for c in CONFIGS)
+        + "; per CPU second: " + ", ".join(f"{c} {best_cpu[c]:.1f}x" for c in CONFIGS)
+        + " (target >= 30x, goal 50x). Where the time goes and what was tried: "
+        "docs/RECORDING.md, section Speed.",
     ])
     print(text)
     write_section("graph", text)

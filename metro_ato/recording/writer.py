@@ -7,7 +7,7 @@ included) with log time = receive time and publish time = send time, in ns. Chun
 compressed (zstd by default, as rosbag2's `zstd_fast` preset; lz4 or none on request), and the
 summary (schemas, channels, statistics, chunk indexes) is written on `close()`; the records
 themselves are written by `mcap_file.ChunkedMcapFile` (a message costs one struct pack there,
-~4x cheaper than `mcap.writer.Writer`). The optional
+~6x cheaper than in `mcap.writer.Writer`). The optional
 `rosbag2` metadata record is not written: rosbag2 parses it strictly and takes counts and times
 from the statistics record anyway.
 

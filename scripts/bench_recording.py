@@ -11,6 +11,7 @@ writes the figures into BENCHMARKS.md between `<!-- recording:begin -->` and
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import signal
 import subprocess
@@ -34,7 +35,7 @@ from metro_ato.recording import (
 )
 from metro_ato.recording.writer import DEFAULT_CHUNK_SIZE_BYTES, DEFAULT_MAX_CHUNK_AGE_S
 
-from benchmarks_md import write_section
+from benchmarks_md import write_section as write_benchmarks_md
 
 REPO = Path(__file__).resolve().parents[1]
 STEP_NS = 10_000_000
@@ -232,7 +233,8 @@ def write_section(rows, per_msg, per_chunk, memory, kills, args) -> None:
              f"`.venv/bin/python scripts/bench_recording.py --steps {args.steps} --kills "
              f"{args.kills} --seed {args.seed} --repeats {args.repeats}` (median of the "
              f"repeats) on {platform.machine()} / Python {platform.python_version()} "
-             "(2 shared cores). Stream: a 10 ms control loop, per step "
+             f"(2 shared cores, load average {os.getloadavg()[0]:.1f} at the end), "
+             f"{time.strftime('%Y-%m-%d %H:%M')}. Stream: a 10 ms control loop, per step "
              "`/clock` (rosgraph_msgs/Clock), `/train/state` (Float64MultiArray, 8 labelled values) "
              f"and `/train/command` (4 values): {rows[0][1]['messages']} messages, pre-serialized. "
              "Write = `Rosbag2McapWriter.write` + close; read+decode = `read_recording` with "
@@ -263,7 +265,7 @@ def write_section(rows, per_msg, per_chunk, memory, kills, args) -> None:
     for k in kills:
         lines.append(f"| {k['killed_after_s']:.2f} | {k['written']} | {k['readable']} | "
                      f"{k['lost']} | {k['lost_s']:.2f} |")
-    write_section("recording", "\n".join(lines))
+    write_benchmarks_md("recording", "\n".join(lines))
 
 
 if __name__ == "__main__":

@@ -242,6 +242,8 @@ class GraphRun:
             self.launcher = Launcher(context=context, namespace=scenario.namespace or "/",
                                      parameter_overrides=[Parameter("use_sim_time", value=True)])
             recorder = self.nodes.get("recorder") if clock_from_recorder else None
+            if recorder is not None and not recorder.get_parameter("use_sim_time").value:
+                recorder = None  # its /clock callback parses the clock only on sim time
             self.launcher.reads_clock = recorder is None
             self._clock_sub = share_sim_time(self.launcher, [
                 n for n in self.nodes.values() if n.get_parameter("use_sim_time").value],

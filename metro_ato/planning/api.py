@@ -84,11 +84,13 @@ def _optimal(problem, rng, budget, callback, **options):
                              "plan")
     sol = solve_optimal(problem, callback=callback, **options)
     details = {"multiplier_j_per_s": sol.multiplier_j_per_s, "levels": sol.levels,
-               "refinement_change": sol.refinement_change, "e": sol.e, "a": sol.a_mps2,
+               "refinement_change": sol.refinement_change, "dual_value_j": sol.dual_value_j,
+               "bound_rounds": sol.bound_rounds, "e": sol.e, "a": sol.a_mps2,
                "mode": sol.mode}
     gap = sol.energy_j / sol.lower_bound_j - 1.0
-    msg = (f"dynamic program: gap {100 * gap:.3f} % to its dual bound, E grid of {sol.levels} "
-           f"levels (last refinement moved the energy {100 * sol.refinement_change:.3f} %)")
+    msg = (f"dynamic program: gap {100 * gap:.3f} % to the certified bound (LP relaxation, "
+           f"{sol.bound_rounds} cut rounds), E grid of {sol.levels} levels (last refinement "
+           f"moved the energy {100 * sol.refinement_change:.3f} %)")
     return None, sol.solves, sol.solves, msg, (), sol.lower_bound_j, details
 
 

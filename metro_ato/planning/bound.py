@@ -39,6 +39,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 from scipy.sparse import coo_matrix
+from scipy.spatial import ConvexHull, QhullError
 
 from metro_ato.errors import InfeasibleError
 from metro_ato.planning.problem import TABLE_STEP_MPS, PlanningProblem, Track
@@ -46,6 +47,9 @@ from metro_ato.planning.problem import TABLE_STEP_MPS, PlanningProblem, Track
 SAFETY = 1e-6
 MAX_LINES = 24
 E_FLOOR = 1e-4     # tangent points are kept off E = 0, where dt/dE is unbounded
+COARSE_EVERY = 1  # table entries per hull point
+FLOOR_LEVELS = 64  # speeds tried as per-cell floors
+SPAN_LEVELS = 128  # speeds at which hull spans may end
 
 
 @dataclass(frozen=True)
@@ -57,25 +61,42 @@ class LowerBound:
 
 
 def _hull(x: np.ndarray, y: np.ndarray, upper: bool) -> np.ndarray:
-    """Indices of the upper concave (or lower convex) hull of the points, x increasing."""
-    sign = 1.0 if upper else -1.0
-    out: list[int] = []
-    for i in range(len(x)):
-        while len(out) >= 2:
-            a, b = out[-2], out[-1]
-            cross = (y[b] - y[a]) * (x[i] - x[a]) - (y[i] - y[a]) * (x[b] - x[a])
-            if sign * cross <= 0.0:
-                out.pop()
-            else:
-                break
-        out.append(i)
-    return np.array(out)
+    """Indices (x increasing) of the upper concave or lower convex hull of the points, x
+    increasing: qhull's counter-clockwise vertex cycle runs along the lower chain from the
+    leftmost to the rightmost point, then back along the upper chain."""
+    if len(x) >= 3:
+        try:
+            # Scale both axes to [0, 1]: the hull is invariant, qhull's tolerances are not.
+            xs = (x - x[0]) / max(x[-1] - x[0], 1e-300)
+            ys = (y - y.min()) / max(float(np.ptp(y)), 1e-300)
+            cyc = ConvexHull(np.column_stack([xs, ys])).vertices
+        except QhullError:   # all points (nearly) on one line
+            return np.array([0, len(x) - 1])
+        cyc = np.roll(cyc, -int(np.argmin(cyc)))          # start at the leftmost point
+        right = int(np.flatnonzero(cyc == len(x) - 1)[0])
+        chain = (np.append(cyc[right:], cyc[0])[::-1] if upper else cyc[:right + 1])
+        return np.asarray(chain)
+    return np.arange(len(x))
+
+
+def _hull_check(x: np.ndarray, y: np.ndarray, idx: np.ndarray, upper: bool) -> bool:
+    """True when the chain through idx lies above (below) every point."""
+    line = np.interp(x, x[idx], y[idx])
+    tol = 1e-12 * max(1.0, float(np.max(np.abs(y))))
+    return bool(np.all(line >= y - tol)) if upper else bool(np.all(line <= y + tol))
 
 
 def _lines(x: np.ndarray, y: np.ndarray, upper: bool) -> tuple[np.ndarray, np.ndarray]:
     """(intercept, slope) of up to MAX_LINES edges of the hull. For the upper hull any subset
     of edge lines has a minimum >= the hull; for the lower hull a maximum <= the hull."""
     idx = _hull(x, y, upper)
+    if not _hull_check(x, y, idx, upper):
+        # Nearly collinear points: the chord of the ends, shifted to clear every point.
+        idx = np.array([0, len(x) - 1])
+        line = np.interp(x, x[idx], y[idx])
+        shift = np.max(y - line) if upper else np.min(y - line)
+        y = y.copy()
+        y[idx] += shift
     if len(idx) == 1:
         return np.array([y[idx[0]]]), np.array([0.0])
     x0, x1, y0, y1 = x[idx[:-1]], x[idx[1:]], y[idx[:-1]], y[idx[1:]]
@@ -87,72 +108,190 @@ def _lines(x: np.ndarray, y: np.ndarray, upper: bool) -> tuple[np.ndarray, np.nd
     return intercept, slope
 
 
-def _neighbours(tab: np.ndarray, pick) -> np.ndarray:
-    """Each entry replaced by the max (min) of itself and its neighbours. Between two table
-    speeds every look-up (interpolated, or the nearest entry as the decoder reads it) lies
-    between the two entries, so the line through the replaced values bounds it on the whole
-    step; a hull of these points is a bound everywhere."""
-    out = tab.copy()
-    out[1:] = pick(out[1:], tab[:-1])
-    out[:-1] = pick(out[:-1], tab[1:])
-    return out
+def _coarse(tab: np.ndarray, pick, every: int) -> tuple[np.ndarray, np.ndarray]:
+    """Every `every`-th table index with the max (min) of the table over both adjacent
+    windows (and one entry beyond): the line between two such points bounds every look-up
+    between their speeds (interpolated, or the nearest entry as the decoder reads it)."""
+    idx = np.unique(np.append(np.arange(0, len(tab), every), len(tab) - 1))
+    ext = np.concatenate([[tab[0]], tab, [tab[-1]]])
+    out = np.empty(len(idx))
+    for j, i in enumerate(idx):
+        lo = idx[j - 1] if j > 0 else i
+        hi = idx[j + 1] if j + 1 < len(idx) else i
+        out[j] = pick.reduce(ext[lo:hi + 3])  # ext is shifted by one: table lo-1 .. hi+1
+    return idx, out
+
+
+class _Envelopes:
+    """Hull lines of the force tables over E >= a floor (per unit effective mass)."""
+
+    def __init__(self, problem: PlanningProblem, top_mps: float) -> None:
+        track = problem.track
+        m = min(int(math.ceil(top_mps / TABLE_STEP_MPS)) + 1, len(track.trac_tab))
+        speeds = np.arange(m) * TABLE_STEP_MPS
+        davis = track.davis_tab[:m]
+        self.r1 = max(float(problem.vehicle.davis.r1_n_per_mps) / track.m_eff_kg, 0.0)
+        tables = {"trac": (track.trac_tab[:m], np.maximum, True),
+                  "brake": (np.maximum(track.brake_tab[:m], davis), np.maximum, True),
+                  "res": (davis, np.minimum, False),
+                  "rest": (davis - self.r1 * speeds, np.minimum, False)}   # convex in E
+        self.points = {}
+        for name, (tab, pick, upper) in tables.items():
+            idx, y = _coarse(tab, pick, COARSE_EVERY)
+            self.points[name] = (0.5 * speeds[idx] ** 2, y, upper)
+        self.davis_max = float(np.max(davis))
+        self._cache: dict[tuple[str, int], tuple[np.ndarray, np.ndarray]] = {}
+
+    def span(self, name: str, floor_e: float, ceil_e: float) -> tuple[int, int]:
+        """Points from the last one <= floor_e to the first one >= ceil_e."""
+        x = self.points[name][0]
+        first = max(int(np.searchsorted(x, floor_e, side="right")) - 1, 0)
+        last = min(int(np.searchsorted(x, ceil_e, side="left")), len(x) - 1)
+        return first, max(last, first)
+
+    def lines(self, name: str, floor_e: float = 0.0,
+              ceil_e: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
+        """Lines valid for every E in [floor_e, ceil_e] (hull of the points of `span`)."""
+        first, last = self.span(name, floor_e, ceil_e)
+        key = (name, first, last)
+        if key not in self._cache:
+            x, y, upper = self.points[name]
+            self._cache[key] = _lines(x[first:last + 1], y[first:last + 1], upper)
+        return self._cache[key]
 
 
 class _Relaxation:
-    """The LP data of one problem, per unit effective mass (E and work in J/kg)."""
+    """The LP of one problem, per unit effective mass (E and work in J/kg)."""
 
     def __init__(self, problem: PlanningProblem) -> None:
         track: Track = problem.track
         self.track, self.problem = track, problem
         self.n, self.ds = track.n_cells, track.ds_m
+        n = self.n
         self.cap_e = 0.5 * track.cap_mps ** 2
+        self.e_start = 0.5 * problem.start_speed_mps ** 2
+        self.e_end = 0.5 * problem.end_speed_mps ** 2
         top = float(np.max(track.cap_mps)) + 2 * TABLE_STEP_MPS
-        m = min(int(math.ceil(top / TABLE_STEP_MPS)) + 1, len(track.trac_tab))
-        speeds = np.arange(m) * TABLE_STEP_MPS
-        e_tab = 0.5 * speeds ** 2
-        trac = track.trac_tab[:m]
-        davis = track.davis_tab[:m]
-        brake = np.maximum(track.brake_tab[:m], davis)
-        self.r1 = max(float(problem.vehicle.davis.r1_n_per_mps) / track.m_eff_kg, 0.0)
-        rest = davis - self.r1 * speeds            # the Davis terms convex in E
-        self.trac_lines = _lines(e_tab, _neighbours(trac, np.maximum), upper=True)
-        self.brake_lines = _lines(e_tab, _neighbours(brake, np.maximum), upper=True)
-        self.res_lines = _lines(e_tab, _neighbours(davis, np.minimum), upper=False)
-        self.rest_lines = _lines(e_tab, _neighbours(rest, np.minimum), upper=False)
+        self.env = _Envelopes(problem, top)
+        self.r1 = self.env.r1
         # The v^2 line term (curves, tunnels) at its extremes over the speed range.
         quad = track.quad[:-1] * top ** 2
-        self.static = track.static[:-1]
-        self.quad_hi = np.maximum(quad, 0.0)
-        self.quad_lo = np.minimum(quad, 0.0)
+        self.stat_lo = track.static[:-1] + np.minimum(quad, 0.0)   # for A and R
+        self.stat_hi = track.static[:-1] + np.maximum(quad, 0.0)   # for D
         self.a_max, self.d_max = track.a_max, track.d_max
-        self.davis_max = float(np.max(davis))
-        n = self.n
         self.ie, self.iw, self.it = 0, n + 1, 2 * n + 1
         self.nv = 3 * n + 1
-        self._base = self._static_rows()
+        self.floor_e = np.zeros(n + 1)
+        self.ceil_e = self.cap_e.copy()
 
-    def _static_rows(self):
+    # ---------------------------------------------------------------- speed floors
+    def _steps(self):
+        """Forward bound phi_k(E) >= E_{k+1} and backward bound psi_k(E_{k+1}) >= E_k of the
+        relaxed envelopes (valid for every E >= 0), as vectorised functions."""
+        ds = self.ds
+        tc, ts = self.env.lines("trac", 0.0)
+        bc, bs = self.env.lines("brake", 0.0)
+        if np.any(1.0 + ds * ts <= 0.0) or np.any(1.0 - ds * bs <= 0.0):
+            return None
+        a_max = np.inf if self.a_max is None else self.a_max
+        const = (None if self.d_max is None
+                 else np.maximum(self.d_max, self.env.davis_max + self.stat_hi))
+
+        def phi(k, e):
+            out = e + ds * a_max
+            for c, s in zip(tc, ts):
+                out = np.minimum(out, e * (1.0 + ds * s) + ds * (c - self.stat_lo[k]))
+            return out
+
+        def psi(k, b):
+            out = np.full(np.shape(b), np.inf) if const is None else b + ds * const[k]
+            for c, s in zip(bc, bs):
+                out = np.minimum(out, (b + ds * (c + self.stat_hi[k])) / (1.0 - ds * s))
+            return out
+        return phi, psi
+
+    def speed_bounds(self) -> tuple[np.ndarray, np.ndarray]:
+        """floor_k <= E_k <= ceil_k for every member.
+
+        ceil: the pointwise largest E that the relaxed envelopes allow (forward from the
+        start, backward from the stop). floor: with E_k <= e at one cell k, that largest E
+        (now also through the cap e at k) takes longer than T_D when e < floor_k; since t_k
+        decreases in both of its speeds, it is a lower bound of every such member's time."""
+        n = self.n
+        floor = np.zeros(n + 1)
+        floor[0], floor[-1] = self.e_start, self.e_end
+        steps = self._steps()
+        if steps is None:
+            return floor, self.cap_e.copy()
+        phi, psi = steps
+        levels = 0.5 * np.linspace(0.0, float(np.max(self.track.cap_mps)), FLOOR_LEVELS) ** 2
+        levels[-1] = np.inf                        # the last scenario has no cap at all
+        kk = np.arange(n + 1)[None, :]
+        lv = levels[:, None]                       # scenario (level, cell of the cap)
+        up = np.empty((n + 1, FLOOR_LEVELS, n + 1))
+        cur = np.where(kk == 0, np.minimum(self.e_start, lv), self.e_start)
+        up[0] = cur
+        for j in range(n):
+            cur = np.minimum(phi(j, cur), self.cap_e[j + 1])
+            up[j + 1] = np.where(kk == j + 1, np.minimum(cur, lv), cur)
+            cur = up[j + 1]
+        cur = np.where(kk == n, np.minimum(self.e_end, lv), self.e_end)
+        top = np.minimum(up[n], cur)
+        ceil = np.empty(n + 1)
+        ceil[n] = top[-1, 0]
+        time = np.zeros((FLOOR_LEVELS, n + 1))
+        for j in range(n - 1, -1, -1):
+            cur = np.minimum(psi(j, cur), self.cap_e[j])
+            cur = np.where(kk == j, np.minimum(cur, lv), cur)
+            low = np.minimum(up[j], cur)
+            time += self._time(low, top)
+            ceil[j] = low[-1, 0]
+            top = low
+        ceil = np.minimum(ceil, self.cap_e)
+        slow = time[:-1] > self.problem.trip_time_s * (1.0 + 1e-9)
+        floor[1:-1] = np.where(slow, lv[:-1], 0.0).max(axis=0)[1:-1]
+        return np.minimum(floor, ceil), ceil
+
+    # ---------------------------------------------------------------- LP rows
+    def _per_cell(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(n, L) intercepts and slopes: the lines of cell k hold on [floor_k, ceil_k], where
+        every member's E_k lies (cells with fewer lines repeat their last one)."""
+        c_all = np.empty((self.n, MAX_LINES))
+        s_all = np.empty((self.n, MAX_LINES))
+        # Spans end at the next of SPAN_LEVELS speeds above ceil_k, so cells share hulls.
+        grid = np.linspace(0.0, float(np.sqrt(2.0 * np.max(self.ceil_e))) + 1e-9, SPAN_LEVELS)
+        ceil = 0.5 * grid[np.minimum(np.searchsorted(grid, np.sqrt(2.0 * self.ceil_e)),
+                                     SPAN_LEVELS - 1)] ** 2
+        for k in range(self.n):
+            c, s = self.env.lines(name, float(self.floor_e[k]), float(ceil[k]))
+            pad = MAX_LINES - len(c)
+            c_all[k] = np.concatenate([c, np.full(pad, c[-1])])
+            s_all[k] = np.concatenate([s, np.full(pad, s[-1])])
+        return c_all, s_all
+
+    def _static_rows(self) -> "_Rows":
         n, ds = self.n, self.ds
         k = np.arange(n)
         rows = _Rows()
-        stat_lo = self.static + self.quad_lo      # R and A: the smallest line term
-        stat_hi = self.static + self.quad_hi      # D: the largest
-        # Traction: E_{k+1} - E_k <= ds (c + s E_k - static_k), and <= ds a_max.
-        for c, s in zip(*self.trac_lines):
-            rows.add([(k + 1, 1.0), (k, -1.0 - ds * s)], ds * (c - stat_lo))
+        # Traction: E_{k+1} - E_k <= ds (line(E_k) - static_k) per line, and <= ds a_max.
+        cs, ss = self._per_cell("trac")
+        for j in range(MAX_LINES):
+            rows.add([(k + 1, 1.0), (k, -1.0 - ds * ss[:, j])], ds * (cs[:, j] - self.stat_lo))
         if self.a_max is not None:
             rows.add([(k + 1, 1.0), (k, -1.0)], np.full(n, ds * self.a_max))
         # Braking: E_k - E_{k+1} <= ds D_k(E_k), D_k <= line + static_k (each line) and,
         # with a deceleration limit, D_k <= max(d_max, davis_max + static_k).
-        for c, s in zip(*self.brake_lines):
-            rows.add([(k, 1.0 - ds * s), (k + 1, -1.0)], ds * (c + stat_hi))
+        cs, ss = self._per_cell("brake")
+        for j in range(MAX_LINES):
+            rows.add([(k, 1.0 - ds * ss[:, j]), (k + 1, -1.0)], ds * (cs[:, j] + self.stat_hi))
         if self.d_max is not None:
             rows.add([(k, 1.0), (k + 1, -1.0)],
-                     ds * np.maximum(self.d_max, self.davis_max + stat_hi))
+                     ds * np.maximum(self.d_max, self.env.davis_max + self.stat_hi))
         # Work: w_k >= E_{k+1} - E_k + ds (R_lo(E_k) + static_k) (and w_k >= 0: bounds).
-        for c, s in zip(*self.res_lines):
-            rows.add([(k + 1, 1.0), (k, -1.0 + ds * s), (self.iw + k, -1.0)],
-                     -ds * (c + stat_lo))
+        cs, ss = self._per_cell("res")
+        for j in range(MAX_LINES):
+            rows.add([(k + 1, 1.0), (k, -1.0 + ds * ss[:, j]), (self.iw + k, -1.0)],
+                     -ds * (cs[:, j] + self.stat_lo))
         # Time: sum_k tau_k <= T_D.
         rows.add([(self.it + k, 1.0)], np.array([self.problem.trip_time_s]), one_row=True)
         return rows
@@ -163,9 +302,8 @@ class _Relaxation:
         k = np.arange(n)
         rows = _Rows()
         # E_0 and E_n are fixed: their cells get the tangent of t in the free end only.
-        p = self.problem
         a, b = np.maximum(a, E_FLOOR), np.maximum(b, E_FLOOR)
-        a[0], b[-1] = 0.5 * p.start_speed_mps ** 2, 0.5 * p.end_speed_mps ** 2
+        a[0], b[-1] = self.e_start, self.e_end
         va, vb = np.sqrt(2.0 * a), np.sqrt(2.0 * b)
         t0 = 2.0 * ds / (va + vb)
         g = -2.0 * ds / (va + vb) ** 2            # dt/dv_k = dt/dv_{k+1}; dv/dE = 1 / v
@@ -177,24 +315,27 @@ class _Relaxation:
             # v_k = 2 ds / t_k - v_{k+1} >= 2 ds / tau_k - v_{k+1}
             #     >= q0 + q1 (tau_k - t0) - (vb + (E_{k+1} - b) / vb)
             # (tangent of the convex 2 ds / tau below it, of the concave sqrt(2 E) above it);
-            # then w_k >= E_{k+1} - E_k + ds (rest(E_k) + static_k + r1 v_k).
+            # then w_k >= E_{k+1} - E_k + ds (rest(E_k) + static_k + r1 v_k), with one line
+            # of the convex rest = R - r1 v (the one at a; any line is below rest).
             q0, q1 = 2.0 * ds / t0, -2.0 * ds / t0 ** 2
-            c, s = self.rest_lines
-            j = np.argmax(c[None, :] + s[None, :] * a[:, None], axis=1)
-            ci, si = c[j], s[j]
+            cs, ss = self._rest
+            j = np.argmax(cs + ss * a[:, None], axis=1)
+            ci, si = cs[k, j], ss[k, j]
             r1 = self.r1
-            rows.add([(k + 1, 1.0 - ds * r1 / vb), (k, -1.0 + ds * si),
+            vb_safe = np.maximum(vb, 1e-12)
+            rows.add([(k + 1, 1.0 - ds * r1 / vb_safe), (k, -1.0 + ds * si),
                       (self.it + k, ds * r1 * q1), (self.iw + k, -1.0)],
-                     -ds * (ci + self.static + self.quad_lo)
-                     - ds * r1 * (q0 - q1 * t0 - vb + b / vb))
+                     -ds * (ci + self.stat_lo) - ds * r1 * (q0 - q1 * t0 - vb + b / vb_safe))
         return rows
 
     def solve(self, seeds: list[np.ndarray], time_tol_s: float, max_rounds: int) -> LowerBound:
         n, p = self.n, self.problem
-        rows = _Rows.join([self._base] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
-        bounds = [(0.0, float(ce)) for ce in self.cap_e]
-        bounds[0] = (0.5 * p.start_speed_mps ** 2,) * 2
-        bounds[n] = (0.5 * p.end_speed_mps ** 2,) * 2
+        self.floor_e, self.ceil_e = self.speed_bounds()
+        self._rest = self._per_cell("rest") if self.r1 > 0.0 else None
+        rows = _Rows.join([self._static_rows()] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
+        bounds = [(float(lo), float(hi)) for lo, hi in zip(self.floor_e, self.ceil_e)]
+        bounds[0] = (self.e_start,) * 2
+        bounds[n] = (self.e_end,) * 2
         bounds += [(0.0, None)] * (2 * n)
         cost = np.zeros(self.nv)
         cost[self.iw:self.it] = 1.0
@@ -213,6 +354,28 @@ class _Relaxation:
             rows = _Rows.join([rows, self._cut_rows(e[:-1], e[1:])])
         value = float(res.fun) * self.track.m_eff_kg
         return LowerBound(value * (1.0 - SAFETY), rounds, max(slack, 0.0), e)
+
+    def violation(self, e: np.ndarray) -> float:
+        """Largest violation of the LP's rows and bounds by the profile E (n+1,) of the grid
+        model, with tau_k = t_k and w_k = its traction work per unit mass: <= 0 (up to
+        rounding) for every member, which is what makes the LP optimum a bound."""
+        if not hasattr(self, "_rows_built"):
+            self.floor_e, self.ceil_e = self.speed_bounds()
+            self._rest = self._per_cell("rest") if self.r1 > 0.0 else None
+            self._rows_built = True
+        n, ds, track = self.n, self.ds, self.track
+        e = np.asarray(e, dtype=float)
+        v = np.sqrt(2.0 * np.maximum(e, 0.0))
+        a = np.diff(e) / ds
+        w = np.maximum(a + track.resistance(np.arange(n), v[:-1]), 0.0) * ds
+        t = self._time(e[:-1], e[1:])
+        x = np.concatenate([e, w, t])
+        rows = _Rows.join([self._static_rows(), self._cut_rows(e[:-1], e[1:])])
+        a_ub, b_ub = rows.matrix(self.nv)
+        scale = np.maximum(np.abs(a_ub).max(axis=1).toarray().ravel(), 1.0)
+        rows_v = float(np.max((a_ub @ x - b_ub) / scale))
+        bound_v = float(max(np.max(self.floor_e - e), np.max(e - self.ceil_e)))
+        return max(rows_v, bound_v)
 
     def _time(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
         v = np.sqrt(2.0 * np.maximum(a, 0.0)) + np.sqrt(2.0 * np.maximum(b, 0.0))

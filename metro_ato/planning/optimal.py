@@ -10,11 +10,11 @@ cap and the stop, which yields the partial braking or traction that rides a spee
 
 The policy is then driven forward from the true start state (no grid snapping), so the
 returned profile is a feasible trajectory of the model; lambda is bisected until its running
-time meets T_D. The dual value V_0(E_0) - lambda T_D is the lower bound stated with it. It is
-exact weak duality only for the interpolated program: linear interpolation of V can err either
-way, so the bound is an estimate, not a certificate (it can even exceed the driven profile's
-energy by 0.2 % on TTOBench). The solver therefore also refines the E grid until the energy moves by
-less than `tolerance`, and reports both figures.
+time meets T_D, and the E grid is refined until the energy moves by less than `tolerance`.
+The dual value V_0(E_0) - lambda T_D is weak duality only for the interpolated program (linear
+interpolation of V can err either way), so it is kept as an estimate (`dual_value_j`); the
+stated `lower_bound_j` is the certified bound of `bound.py`, a linear relaxation of the same
+grid model that every feasible profile meeting T_D satisfies.
 No jerk limit applies here: the optimum bounds the jerk-limited heuristics from below.
 """
 from __future__ import annotations
@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from metro_ato.errors import InfeasibleError, require
+from metro_ato.planning.bound import lower_bound
 from metro_ato.planning.problem import PlanningProblem, Track
 from metro_ato.sim.modes import Mode
 
@@ -38,11 +39,13 @@ class OptimalSolution:
     mode: np.ndarray         # (n,)
     energy_j: float
     time_s: float
-    lower_bound_j: float
+    lower_bound_j: float     # certified (bound.py)
     multiplier_j_per_s: float
     levels: int              # E levels of the final grid
     refinement_change: float  # relative energy change at the last refinement
     solves: int
+    dual_value_j: float = math.nan   # the DP's dual estimate (not a certificate)
+    bound_rounds: int = 0            # cutting-plane rounds of the certified bound
 
 
 class _Stage:
@@ -190,6 +193,8 @@ def solve_optimal(problem: PlanningProblem, levels: int = 400, tolerance: float 
         if change < tolerance:
             break
     e, acc, mode, energy, time = path
+    bound = lower_bound(problem, seeds=[e])
     return OptimalSolution(e=e, a_mps2=acc, mode=mode, energy_j=energy, time_s=time,
-                           lower_bound_j=dual, multiplier_j_per_s=lam,
-                           levels=m, refinement_change=change, solves=solves)
+                           lower_bound_j=bound.energy_j, multiplier_j_per_s=lam,
+                           levels=m, refinement_change=change, solves=solves,
+                           dual_value_j=dual, bound_rounds=bound.rounds)

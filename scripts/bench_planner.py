@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import itertools
 import sys
 import time
@@ -25,6 +26,7 @@ from metro_ato.errors import InfeasibleError  # noqa: E402
 from metro_ato.io import load_interval, load_train  # noqa: E402
 from metro_ato.planning import PlanningProblem, plan  # noqa: E402
 from metro_ato.planning.api import DEFAULT_BUDGET  # noqa: E402
+from metro_ato.planning.batch import plan_many  # noqa: E402
 from metro_ato.sim import minimum_running_time_s  # noqa: E402
 from metro_ato.safety import compute_safety_limits  # noqa: E402
 from benchmarks_md import write_section  # noqa: E402
@@ -124,16 +126,29 @@ def curve_on(history, grid):
     return np.where(idx >= 0, best[np.maximum(idx, 0)], np.nan)
 
 
+@functools.lru_cache(maxsize=None)
+def _optimum_at(trip_time_s: float) -> float:
+    # One E grid of 400 levels (no refinement): within 0.05 % of the refined optimum on
+    # these trip times, a third of the cost; no certified bound (only the energy is used).
+    return plan(qingdao(trip_time_s), "optimal", certify=False, max_levels=400).energy_j
+
+
 def equal_time_gap(result) -> float:
     """Energy above the optimum planned for the heuristic's own running time [%] (a late
     arrival saves energy, so the gap at T_D alone would flatter it)."""
-    problem = qingdao(round(result.running_time_s, 3))
-    return 100 * (result.energy_j / plan(problem, "optimal").energy_j - 1)
+    return 100 * (result.energy_j / _optimum_at(round(result.running_time_s, 2)) - 1)
 
 
 def run_seeds(problem, seeds, budget):
-    return {m: [plan(problem, m, rng=np.random.default_rng(s), budget=budget)
-                for s in range(1, seeds + 1)] for m in HEURISTICS}
+    """Every heuristic over seeds 1..seeds; the seeds of one method share their fitness
+    batches (`plan_many`: same results as one `plan` per seed, shared wall time)."""
+    return {m: plan_many(problem, m, list(range(1, seeds + 1)), budget) for m in HEURISTICS}
+
+
+def single_walls(problem, budget, seeds_by_method):
+    """Wall time of runs alone (plan, not plan_many), per method: the run-time figures."""
+    return {m: [plan(problem, m, rng=np.random.default_rng(s), budget=budget).wall_time_s
+                for s in seeds] for m, seeds in seeds_by_method.items()}
 
 
 def convergence_figure(runs, optimum_j, budget, path):
@@ -231,14 +246,19 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
            f"T = 141 s cannot be run: `{infeasible_note}`. In its place: the minimum-time "
            "row (the fastest profile on the grid, which has no freedom left) and T = 145 s.", ""]
     md += table(["T_D [s]", "method", "T_R [s]", "energy [kJ]", "avg jerk [m/s^3]",
-                 "T_error [s]", "gap to optimum (optimal: its dual bound)",
+                 "T_error [s]", "gap to optimum (optimal: certified bound)",
                  "gap at its own T_R", "wall [s]"], rows)
     opt_e = {t: o.energy_j for t, o in optimum.items()}
     falls = all(opt_e[a] > opt_e[b] for a, b in zip(sorted(opt_e), sorted(opt_e)[1:]))
     md += ["", f"Energy falls as the trip time grows (optimum): "
            f"{' > '.join(f'{opt_e[t] / 1e3:,.0f}' for t in sorted(opt_e))} kJ: "
            f"{'yes' if falls else 'NO'}.",
-           f"Exact solver: {optimum[147.0].message}.", ""]
+           f"Exact solver at 147 s: {optimum[147.0].message}.",
+           "Certified gap (profile - bound) / bound: " + ", ".join(
+               f"{t:g} s: {100 * (o.energy_j / o.lower_bound_j - 1):.3f} % "
+               f"(DP + bound {o.wall_time_s:.2f} s)" for t, o in sorted(optimum.items()))
+           + "; target <= 1 %. The bound is a linear relaxation of the grid model that every "
+           "profile meeting T_D satisfies (docs/PLANNING.md).", ""]
 
     # Table 7 -------------------------------------------------------------------------
     p147 = qingdao(147.0)
@@ -270,6 +290,8 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
     profiles_figure(p147, [rr147[0], optimum[147.0], cruise], fig15)
     say(f"wrote {fig15}")
     all_runs = {147.0: coast_runs, 153.0: run_seeds(qingdao(153.0), seeds, budget)}
+    alone = {"rr-abc": [1, 2, 3], "abc": [1], "ga": [1, 2]}
+    walls = {t: single_walls(qingdao(t), budget, alone) for t in all_runs}
     rows = []
     for t, runs in all_runs.items():
         for m, results in runs.items():
@@ -281,16 +303,20 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
                          f"{np.median(gaps):+.2f} %", f"{max(gaps):+.2f} %",
                          f"{np.median(same):+.2f} % / {max(same):+.2f} %",
                          f"{max(errs):.2f}", f"{max(r.peak_jerk_mps3 for r in results):.2f}",
-                         f"{np.median([r.wall_time_s for r in results]):.2f}"])
+                         f"{np.median(walls[t][m]):.2f}"])
             say(f"T={t:g} {m}: median fitness {np.median(funs) / 1e3:,.0f} kJ, median gap "
                 f"{np.median(gaps):+.2f} %, worst {max(gaps):+.2f} %, worst |T_err| "
-                f"{max(errs):.2f} s, median wall {np.median([r.wall_time_s for r in results]):.2f} s")
+                f"{max(errs):.2f} s, median wall alone {np.median(walls[t][m]):.2f} s")
     md += ["### Fig. 14: RR-ABC, ABC and GA at an equal budget", "",
            f"![Fig. 14](docs/figures/{fig14.name})", "",
            f"Each method: {seeds} seeds, {budget} evaluations, tuned on T = 150 s "
-           "(docs/PLANNING.md). Gap = energy above the exact optimum at the same T_D.", ""]
+           "(docs/PLANNING.md). Gap = energy above the exact optimum at the same T_D. The "
+           "seeds of a method run together (`plan_many`: identical results, one decode per "
+           "round for all seeds); the wall column times runs alone (RR-ABC seeds 1-3, GA "
+           "seeds 1-2, ABC seed 1, median).", ""]
     md += table(["T_D [s]", "method", "median fitness [kJ]", "median gap", "worst gap",
-                 "gap at own T_R (median / worst)", "worst abs T_error [s]", "worst peak jerk [m/s^3]", "median wall [s]"], rows)
+                 "gap at own T_R (median / worst)", "worst abs T_error [s]",
+                 "worst peak jerk [m/s^3]", "wall of a run alone [s]"], rows)
     md.append("")
     for t, runs in all_runs.items():
         finals = {m: float(np.median([r.fun for r in runs[m]])) for m in HEURISTICS}
@@ -301,10 +327,15 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
         others = [m for m in ("abc", "ga") if finals["rr-abc"] >= finals[m]]
         verdict = ("beats ABC's and GA's" if not others else
                    "does NOT beat " + " and ".join(f"{m.upper()}'s" for m in others))
+        gaps = [100 * (r.energy_j / optimum[t].energy_j - 1) for r in runs["rr-abc"]]
+        terr = max(abs(r.time_error_s) for r in runs["rr-abc"])
+        within = "every" if max(gaps) <= 2.0 else f"NOT every ({sum(g > 2 for g in gaps)} miss)"
         md.append(f"At {t:g} s RR-ABC's median final fitness ({finals['rr-abc'] / 1e3:,.0f} kJ) "
                   f"{verdict} (ABC {finals['abc'] / 1e3:,.0f}, GA {finals['ga'] / 1e3:,.0f} kJ); "
                   f"RR-ABC reaches ABC's median final fitness after a median of "
-                  f"{np.median(reach):.0f} evaluations (ABC: {budget}).")
+                  f"{np.median(reach):.0f} evaluations (ABC: {budget}); {within} RR-ABC seed is "
+                  f"within 2 % of the optimum (worst {max(gaps):+.2f} %), worst |T_error| "
+                  f"{terr:.2f} s.")
         say(md[-1])
     md.append("")
     say(f"RR-ABC default run ({DEFAULT_BUDGET} evaluations) wall times above; see the table.")
@@ -320,7 +351,7 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
            "1690 m, CH_Stadler_FLIRT_TPF without regenerative braking, line limits only, "
            "1.1 m/s^2 limits kept, 0.1 m/s at start and stop, T_D = 107.6 s. The published "
            "NLP solver ms-eetc reports 13,175 kJ in about 8-11 s CPU.", ""]
-    md += table(["method", "T_R [s]", "energy [kJ]", "vs ms-eetc", "stated bound [kJ]",
+    md += table(["method", "T_R [s]", "energy [kJ]", "vs ms-eetc", "certified bound [kJ]",
                  "wall [s]", "CPU [s]"], [
         ["exact optimum (DP)", f"{opt.running_time_s:.2f}", f"{opt.energy_j / 1e3:,.1f}",
          f"{diff:+.3f} %", f"{opt.lower_bound_j / 1e3:,.1f}", f"{opt.wall_time_s:.2f}",

@@ -18,7 +18,8 @@ from metro_ato.metrics import average_jerk_mps3, traction_energy_j
 from metro_ato.planning.bee_colony import ABC_SETTINGS, RR_ABC_SETTINGS, bee_colony
 from metro_ato.planning.cruise import solve_cruise
 from metro_ato.planning.decoding import decode, profile_arrays
-from metro_ato.planning.fitness import Objective, score
+from metro_ato.planning.batch import make_objective
+from metro_ato.planning.fitness import score
 from metro_ato.planning.ga import GaSettings, genetic_algorithm
 from metro_ato.planning.optimal import solve_optimal
 from metro_ato.planning.problem import PlanningProblem
@@ -61,7 +62,7 @@ def _population(search: Callable, settings_default):
         except TypeError as exc:
             raise ParameterError("options", sorted(options), f"fields of "
                                  f"{type(settings_default).__name__}: {exc}", "plan") from None
-        objective = Objective(problem, budget or DEFAULT_BUDGET)
+        objective = make_objective(problem, budget or DEFAULT_BUDGET)
         scale = problem.track.energy_scale_j
         inner = None if callback is None else (lambda it, nf, best: callback(it, nf, best * scale))
         out = search(objective, rng, settings, inner)
@@ -77,7 +78,7 @@ def _cruise(problem, rng, budget, callback, **options):
 
 
 def _optimal(problem, rng, budget, callback, **options):
-    allowed = ("levels", "tolerance", "max_levels", "time_tol_s", "max_solves")
+    allowed = ("levels", "tolerance", "max_levels", "time_tol_s", "max_solves", "certify")
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         raise ParameterError("options", unknown, "options of optimal: " + ", ".join(allowed),
@@ -88,9 +89,10 @@ def _optimal(problem, rng, budget, callback, **options):
                "bound_rounds": sol.bound_rounds, "e": sol.e, "a": sol.a_mps2,
                "mode": sol.mode}
     gap = sol.energy_j / sol.lower_bound_j - 1.0
-    msg = (f"dynamic program: gap {100 * gap:.3f} % to the certified bound (LP relaxation, "
-           f"{sol.bound_rounds} cut rounds), E grid of {sol.levels} levels (last refinement "
-           f"moved the energy {100 * sol.refinement_change:.3f} %)")
+    what = (f"the certified bound (LP relaxation, {sol.bound_rounds} cut rounds)"
+            if options.get("certify", True) else "the DP's dual estimate (not certified)")
+    msg = (f"dynamic program: gap {100 * gap:.3f} % to {what}, E grid of {sol.levels} levels "
+           f"(last refinement moved the energy {100 * sol.refinement_change:.3f} %)")
     return None, sol.solves, sol.solves, msg, (), sol.lower_bound_j, details
 
 

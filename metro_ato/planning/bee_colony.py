@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from metro_ato.errors import require
+from metro_ato.planning.local_search import pattern_search
 from metro_ato.planning.search import Callback, Progress, SearchOutcome, outcome
 
 
@@ -40,6 +41,10 @@ class BeeColonySettings:
     elite_size: int = 0             # 0: no elite guidance
     elite_pull: float = 1.5         # C
     max_scouts: int = 1             # scouts per cycle (Karaboga: one)
+    refine_share: float = 0.0       # share of the budget for the final pattern search
+    refine_step: float = 0.05       # its initial step per dimension
+    refine_starts: int = 1          # sources refined briefly before the final refinement
+    refine_jumps: bool = True       # structural moves of the coast genes in the refinement
 
     def __post_init__(self) -> None:
         owner = "BeeColonySettings"
@@ -51,12 +56,16 @@ class BeeColonySettings:
         require(math.isfinite(self.radius_offset) and self.radius_offset >= 0, "radius_offset",
                 self.radius_offset, "a number >= 0", owner)
         require(self.max_scouts >= 1, "max_scouts", self.max_scouts, ">= 1", owner)
+        require(0.0 <= self.refine_share < 1.0, "refine_share", self.refine_share,
+                "a share of the budget in [0, 1)", owner)
+        require(0.0 < self.refine_step <= 0.5, "refine_step", self.refine_step,
+                "a step in (0, 0.5]", owner)
 
 
 ABC_SETTINGS = BeeColonySettings(n_sources=5, limit=60)
 RR_ABC_SETTINGS = BeeColonySettings(n_sources=40, limit=60, dims_per_move=4,
                                     chaotic_mirror_init=True, onlooker_radius=True,
-                                    elite_size=4)
+                                    elite_size=4, refine_share=0.3, refine_step=0.1)
 
 
 def _chaotic(rng: np.random.Generator, count: int, dim: int) -> np.ndarray:
@@ -118,31 +127,51 @@ def bee_colony(objective, rng: np.random.Generator, settings: BeeColonySettings,
     sn = settings.n_sources
     x, f = colony.new_sources(sn)
     trials = np.zeros(sn, dtype=np.int64)
-    while objective.remaining > 0:
+    reserve = int(settings.refine_share * objective.budget)
+    colony_budget = objective.budget - reserve
+    while objective.nfev < colony_budget:
         # Employed bees: one move per source.
-        who = np.arange(min(sn, objective.remaining))
+        left = colony_budget - objective.nfev
+        who = np.arange(min(sn, left))
         cand = colony.moves(x, f, who, None)
         _greedy(x, f, trials, who, cand, colony.evaluate(cand))
-        if objective.remaining <= 0:
+        left = colony_budget - objective.nfev
+        if left <= 0:
             progress.end_iteration(objective.nfev)
             break
         # Onlookers: roulette on fit = 1 / (1 + f) (Eq. 21).
         fit = 1.0 / (1.0 + np.maximum(f, 0.0))
-        count = min(sn, objective.remaining)
+        count = min(sn, left)
         who = rng.choice(sn, size=count, p=fit / fit.sum())
         cand = colony.moves(x, f, who, trials if settings.onlooker_radius else None)
         _greedy(x, f, trials, who, cand, colony.evaluate(cand))
         # Scouts.
         tired = np.flatnonzero(trials > settings.limit)
-        if tired.size and objective.remaining > 0:
+        left = colony_budget - objective.nfev
+        if tired.size and left > 0:
             tired = tired[np.argsort(-trials[tired])][:settings.max_scouts]
             per_source = 2 if settings.chaotic_mirror_init else 1
-            tired = tired[:max(objective.remaining // per_source, 0)]
+            tired = tired[:max(left // per_source, 0)]
             if tired.size:
                 x[tired], f[tired] = colony.new_sources(tired.size)
                 trials[tired] = 0
         if progress.end_iteration(objective.nfev):
             break
+    jumps = getattr(objective, "structural_genes", None)
+    jumps = jumps() if (jumps is not None and settings.refine_jumps) else None
+    if objective.remaining > 0 and not progress.stopped_by_callback:
+        # Short refinements of the best few sources, then the rest on the best result.
+        starts = np.argsort(f)[:settings.refine_starts]
+        if len(starts) > 1:
+            trial = objective.remaining // (2 * len(starts))
+            found = [pattern_search(objective, progress, x[i], f[i], trial,
+                                    settings.refine_step, jumps) for i in starts]
+            j = int(np.argmin([fj for _, fj in found]))
+            x0, f0 = found[j]
+            step = settings.refine_step / 2
+        else:
+            x0, f0, step = progress.best_x, progress.best_f, settings.refine_step
+        pattern_search(objective, progress, x0, f0, objective.remaining, step, jumps)
     return outcome(progress, objective.nfev, objective.budget)
 
 

@@ -64,6 +64,13 @@ class Objective:
         self.budget = int(budget)
         self.nfev = 0
         self.dim = Encoding.for_track(problem.track).dim
+        self.last_time_s = np.empty(0)
+
+    def structural_genes(self) -> tuple[np.ndarray, np.ndarray]:
+        """Indices of the coast-start genes and of the coast-strategy genes (decoding.py)."""
+        enc = Encoding.for_track(self.problem.track)
+        s = enc.n_sections
+        return np.arange(s, 2 * s), np.arange(2 * s, 2 * s + len(enc.drops))
 
     @property
     def remaining(self) -> int:
@@ -73,5 +80,7 @@ class Objective:
         """Fitness of u (P, D) in units of E_ref (so 1/(1+f) of Eq. 21 discriminates)."""
         u = np.atleast_2d(u)
         self.nfev += u.shape[0]
-        return score(self.problem, u).fitness_j / self.problem.track.energy_scale_j
+        scored = score(self.problem, u)
+        self.last_time_s = scored.batch.time_s   # running times of the last batch
+        return scored.fitness_j / self.problem.track.energy_scale_j
 

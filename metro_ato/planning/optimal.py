@@ -175,9 +175,10 @@ def _solve_levels(problem: PlanningProblem, m_levels: int, time_tol_s: float,
 
 def solve_optimal(problem: PlanningProblem, levels: int = 400, tolerance: float = 1e-3,
                   max_levels: int = 1600, time_tol_s: float = 0.05,
-                  max_solves: int = 40, callback=None) -> OptimalSolution:
+                  max_solves: int = 40, callback=None, certify: bool = True) -> OptimalSolution:
     """Energy optimum of `problem` on its grid, refined until converged (see module doc).
-    `callback(solve, solve, energy_j)` is called after every multiplier tried."""
+    `callback(solve, solve, energy_j)` is called after every multiplier tried. With
+    `certify=False` the certified bound is skipped (lower_bound_j is then the dual estimate)."""
     require(isinstance(levels, int) and levels >= 50, "levels", levels, "an integer >= 50",
             "solve_optimal")
     problem.check_trip_time()
@@ -193,8 +194,12 @@ def solve_optimal(problem: PlanningProblem, levels: int = 400, tolerance: float 
         if change < tolerance:
             break
     e, acc, mode, energy, time = path
-    bound = lower_bound(problem, seeds=[e])
+    if certify:
+        bound = lower_bound(problem, seeds=[e])
+        certified, rounds = bound.energy_j, bound.rounds
+    else:
+        certified, rounds = dual, 0
     return OptimalSolution(e=e, a_mps2=acc, mode=mode, energy_j=energy, time_s=time,
-                           lower_bound_j=bound.energy_j, multiplier_j_per_s=lam,
+                           lower_bound_j=certified, multiplier_j_per_s=lam,
                            levels=m, refinement_change=change, solves=solves,
-                           dual_value_j=dual, bound_rounds=bound.rounds)
+                           dual_value_j=dual, bound_rounds=rounds)

@@ -27,6 +27,8 @@ def test_line_limit_profiles_stay_under_the_fixed_limit(qingdao):
     assert problem.track.minimum_running_time_s < 144.0  # faster than under the safety limit
     for method in ("rr-abc", "optimal"):
         r = plan(problem, method, rng=np.random.default_rng(1), budget=600)
+        if method == "optimal":
+            assert r.lower_bound_j <= r.energy_j <= r.lower_bound_j * 1.01
         assert np.min(limits.fixed.at(r.profile.s_m) - r.profile.v_mps) >= -1e-9
         run, worst = resimulate(vehicle, line, r.profile)
         assert worst <= 1.0 + ENVELOPE_TOLERANCE
@@ -38,6 +40,7 @@ def test_ttobench_optimum_matches_the_published_nlp_solution(ttobench):
     assert r.running_time_s <= 107.6 + 1e-9
     assert r.energy_j / 1e3 <= MS_EETC_KJ * 1.005
     assert r.energy_j / 1e3 >= MS_EETC_KJ * 0.98  # same model: not wildly below either
+    assert r.lower_bound_j <= r.energy_j <= r.lower_bound_j * 1.01   # certified gap
     assert r.profile.v_mps[0] == pytest.approx(0.1) and r.profile.v_mps[-1] == pytest.approx(0.1)
     run, worst = resimulate(ttobench.vehicle, ttobench.line, r.profile)
     assert worst <= 1.0 + ENVELOPE_TOLERANCE

@@ -14,6 +14,7 @@ def test_optimum_is_never_worse_than_any_heuristic(plans_150, qingdao):
         # Compare at the heuristic's own running time (it may be a little early or late).
         same_time = plan(PlanningProblem(vehicle, line, r.running_time_s), "optimal")
         assert same_time.energy_j <= r.energy_j * (1 + 1e-4), method
+        assert same_time.lower_bound_j <= r.energy_j, method   # the certified bound
 
 
 def test_energy_falls_as_trip_time_grows(qingdao):

@@ -68,3 +68,12 @@ def test_profile_round_trips_through_speed_profile(plans_150):
     again = SpeedProfile.from_arrays(p.as_dict())
     np.testing.assert_array_equal(again.v_mps, p.v_mps)
     np.testing.assert_array_equal(again.mode, p.mode)
+
+
+@pytest.mark.parametrize("method", ["rr-abc", "abc", "ga"])
+def test_plan_many_equals_one_plan_per_seed(method, problem_150):
+    from metro_ato.planning.batch import plan_many
+    many = plan_many(problem_150, method, [11, 12], budget=240)
+    for seed, r in zip((11, 12), many):
+        alone = plan(problem_150, method, rng=np.random.default_rng(seed), budget=240)
+        assert r.fun == alone.fun and np.array_equal(r.x, alone.x) and r.nfev == alone.nfev

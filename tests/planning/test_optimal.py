@@ -12,15 +12,15 @@ def test_optimum_is_never_worse_than_any_heuristic(plans_150, qingdao):
     for method in ("rr-abc", "abc", "ga", "cruise"):
         r = plans_150[method]
         # Compare at the heuristic's own running time (it may be a little early or late).
-        same_time = plan(PlanningProblem(vehicle, line, r.running_time_s), "optimal")
+        same_time = plan(PlanningProblem(vehicle, line, r.running_time_s), "optimal",
+                         certify=False, max_levels=400)   # the bound: test_bound.py
         assert same_time.energy_j <= r.energy_j * (1 + 1e-4), method
-        assert same_time.lower_bound_j <= r.energy_j, method   # the certified bound
 
 
 def test_energy_falls_as_trip_time_grows(qingdao):
     vehicle, line, _ = qingdao
-    energies = [plan(PlanningProblem(vehicle, line, t), "optimal").energy_j
-                for t in (146.0, 150.0, 156.0, 165.0)]
+    energies = [plan(PlanningProblem(vehicle, line, t), "optimal", certify=False,
+                     max_levels=400).energy_j for t in (146.0, 150.0, 156.0, 165.0)]
     assert all(a > b for a, b in zip(energies, energies[1:]))
 
 

@@ -4,6 +4,7 @@
     .venv/bin/python scripts/bench_planner.py            # full run (a few minutes)
     .venv/bin/python scripts/bench_planner.py --quick    # 3 seeds instead of 10
     .venv/bin/python scripts/bench_planner.py --tune     # the baseline tuning grid (T = 150 s)
+    .venv/bin/python scripts/bench_planner.py --tune-refinement   # RR-ABC's refinement (round 3)
 
 Writes BENCHMARKS.md between <!-- planner:begin --> and <!-- planner:end -->, and the figures
 under docs/figures/; prints every figure it writes.
@@ -27,6 +28,7 @@ from metro_ato.io import load_interval, load_train  # noqa: E402
 from metro_ato.planning import PlanningProblem, plan  # noqa: E402
 from metro_ato.planning.api import DEFAULT_BUDGET  # noqa: E402
 from metro_ato.planning.batch import plan_many  # noqa: E402
+from metro_ato.planning.bee_colony import RR_ABC_SETTINGS  # noqa: E402
 from metro_ato.sim import minimum_running_time_s  # noqa: E402
 from metro_ato.safety import compute_safety_limits  # noqa: E402
 from benchmarks_md import write_section  # noqa: E402
@@ -115,6 +117,28 @@ def tune(seeds: int, budget: int) -> None:
         for change in variants:
             options = {**winners[method], **change}
             say(f"| {method} | {change or winners[method]} | {score(method, options, 8)} |")
+
+
+def tune_refinement(budget: int) -> None:
+    """Round three (RR-ABC's local refinement), T = 150 s, seeds 100-109, final code: the
+    share of the budget given to the pattern search, its first step, and its structural
+    moves (refine_jumps). Median / worst final fitness and worst gap to the optimum."""
+    problem = qingdao(150.0)
+    opt = plan(problem, "optimal", certify=False).energy_j
+    base = dataclasses.asdict(RR_ABC_SETTINGS)
+    variants = [{"refine_share": 0.0}, {"refine_share": 0.2, "refine_step": 0.05},
+                {"refine_share": 0.3, "refine_step": 0.05}, {"refine_share": 0.3},
+                {"refine_share": 0.3, "refine_step": 0.2}, {"refine_share": 0.4},
+                {"refine_share": 0.5}, {"refine_jumps": False}]
+    say("| refinement (changed from the default) | median fitness [MJ] | worst [MJ] | "
+        "median gap | worst gap |")
+    say("|---|---|---|---|---|")
+    for change in variants:
+        runs = plan_many(problem, "rr-abc", list(range(100, 110)), budget, **{**base, **change})
+        funs = [r.fun / 1e6 for r in runs]
+        gaps = [100 * (r.energy_j / opt - 1) for r in runs]
+        say(f"| {change} | {np.median(funs):.3f} | {max(funs):.3f} | {np.median(gaps):+.2f} % "
+            f"| {max(gaps):+.2f} % |")
 
 
 # --------------------------------------------------------------------------- benchmark
@@ -370,12 +394,17 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 seeds instead of 10")
     parser.add_argument("--tune", action="store_true", help="print the tuning grid and exit")
+    parser.add_argument("--tune-refinement", action="store_true",
+                        help="print RR-ABC's refinement tuning (round three) and exit")
     parser.add_argument("--budget", type=int, default=DEFAULT_BUDGET)
     parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
     parser.add_argument("--figures", default=str(ROOT / "docs" / "figures"))
     args = parser.parse_args(argv)
     if args.tune:
         tune(3 if args.quick else 5, args.budget)
+        return 0
+    if args.tune_refinement:
+        tune_refinement(args.budget)
         return 0
     benchmark(3 if args.quick else 10, args.budget, Path(args.out), Path(args.figures))
     return 0

@@ -15,6 +15,7 @@ import argparse
 import dataclasses
 import functools
 import itertools
+import os
 import sys
 import time
 from pathlib import Path
@@ -385,7 +386,10 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
          "-"]])
     say(f"TTOBench: optimum {opt.energy_j / 1e3:,.1f} kJ ({diff:+.3f} % vs ms-eetc) in "
         f"{opt.wall_time_s:.2f} s wall / {cpu:.2f} s CPU; RR-ABC {rr.energy_j / 1e3:,.1f} kJ")
-    md += ["", f"Benchmark run time: {time.perf_counter() - started:.0f} s.", ""]
+    load = os.getloadavg()[0]
+    md += ["", f"Benchmark run time: {time.perf_counter() - started:.0f} s wall, "
+           f"{time.process_time():.0f} s CPU of this process (load average {load:.1f} at the "
+           f"end, {os.cpu_count()} cores shared with other jobs).", ""]
     write_section("planner", "\n".join(md), out)
     say(f"wrote {out}")
 

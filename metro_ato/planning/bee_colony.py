@@ -15,6 +15,8 @@ One algorithm with the differences as parameters (`BeeColonySettings`):
   radius r_i = phi + cos(pi trial_i / (2 Limit)), wide for fresh sources, narrow for sources
   that keep failing.
 * scouts: a source not improved for `limit` trials is replaced (by the initialiser).
+* local refinement (our addition, RR-ABC only): the last `refine_share` of the budget goes
+  to a time-compensated batch pattern search from the best source (`local_search.py`).
 Every phase evaluates its candidates as one batch; greedy selection (Eq. 22) follows in order.
 Decisions live in the unit cube; moves are clipped to it.
 """
@@ -60,6 +62,8 @@ class BeeColonySettings:
                 "a share of the budget in [0, 1)", owner)
         require(0.0 < self.refine_step <= 0.5, "refine_step", self.refine_step,
                 "a step in (0, 0.5]", owner)
+        require(1 <= self.refine_starts <= self.n_sources, "refine_starts", self.refine_starts,
+                "1..n_sources", owner)
 
 
 ABC_SETTINGS = BeeColonySettings(n_sources=5, limit=60)

@@ -7,29 +7,31 @@ sum_k t_k(E_k, E_{k+1}) <= T_D with t_k = 2 ds / (v_k + v_{k+1}), and the tracti
 W = m ds sum_k max(a_k + R_k(E_k), 0) (Eq. 11-13). The DP (`optimal.py`) minimises W over it;
 every heuristic's profile is a member of it too (its decoder clamps the same envelopes and caps).
 
-This module relaxes the model into a linear program, so its optimum is <= W of every member:
+This module relaxes the model into a linear program whose optimum is <= W of every member:
 
-1. The envelopes are replaced by larger concave functions of E: A_k and D_k by a few lines of
-   the upper concave hull of their 0.01 m/s tables (read as functions of E; within a table step
-   the interpolated value differs from the chord by far less than the margin of one table
-   step that is added, which also covers the decoders' nearest-entry look-up). A concave
-   upper bound h makes {E_{k+1} - E_k <= ds h(E_k)} a set of linear inequalities.
-2. The resistance R_k is replaced by a smaller convex function (lines of the lower convex hull
-   of its table, minus one table step). A Davis term r1 v is concave in E, so its hull is a
-   chord; every cell also gets the valid inequality v_k >= 2 ds / t_k - v_{k+1}, with 2 ds / t
-   bounded from below by tangents of the convex 1/t and v_{k+1} from above by tangents of the
-   concave sqrt(2 E): both keep every member feasible and recover most of the r1 v term.
-3. t_k is convex in (E_k, E_{k+1}) (1 / (a concave positive function)), so t_k >= every
-   tangent plane; the LP carries tau_k >= a set of tangent planes and sum tau_k <= T_D. The
-   planes are added by Kelley's cutting-plane method at the LP solution until the time
-   relaxation is tight to `time_tol_s`; the bound is valid after every round.
+1. Speed bounds: floor_k <= E_k <= ceil_k for every member (`_Relaxation.speed_bounds`): the
+   ceiling is the pointwise largest E the relaxed envelopes allow; a floor e holds when even the
+   largest profile through a cap e at cell k takes longer than T_D.
+2. The envelopes A_k, D_k are replaced by larger concave functions of E: lines of the upper
+   concave hull, over [floor_k, ceil_k], of their 0.01 m/s tables read as functions of E, each
+   entry raised to the max of itself and its neighbours (so the lines bound every look-up
+   between two table speeds, interpolated or nearest-entry as the decoders read it). Concave
+   upper bounds make the envelope constraints linear inequalities.
+3. The resistance R_k is replaced by a smaller convex function (lower-hull lines of the
+   neighbour minima). A Davis term r1 v is concave in E, so its hull is a chord; every cell also
+   gets v_k >= 2 ds / tau_k - v_{k+1}, with 2 ds / tau bounded from below by tangents of the
+   convex 1 / tau and v_{k+1} from above by tangents of the concave sqrt(2 E).
+4. t_k is convex in (E_k, E_{k+1}) (1 / (a concave positive function)), so t_k >= each of its
+   tangent planes; the LP carries tau_k >= a set of tangent planes and sum tau_k <= T_D. The
+   planes are placed at the seeds and added at the LP solution (Kelley's cutting planes) until
+   the relaxation is tight to `time_tol_s`; the bound is valid after every round.
 
-The true profile of any member is a feasible point of the LP (tau_k = t_k), with an objective
-<= its W, so the LP optimum (scipy's HiGHS) is a lower bound of the grid model's optimum at
-T_D, hence of every profile planned on this grid that meets T_D. It bounds the grid model (the
-model every method plans on), not the continuous-time train: the grid's held-force cells are
-part of the model being bounded. HiGHS solves to a relative tolerance of about 1e-9, so the
-value is lowered by `SAFETY` = 1e-6 of itself before it is returned.
+Any member, with tau_k = t_k and w_k its cell work, is a feasible point of the LP with an
+objective <= its W (`_Relaxation.violation` checks this for a given profile), so the LP optimum
+(scipy's HiGHS) is a lower bound of every profile planned on this grid that meets T_D. It bounds
+the grid model (the model every method plans on), not the continuous-time train: the grid's
+held-force cells are part of the model being bounded. HiGHS solves to a relative tolerance of
+about 1e-9, so the value is lowered by `SAFETY` = 1e-6 of itself before it is returned.
 """
 from __future__ import annotations
 
@@ -47,7 +49,7 @@ from metro_ato.planning.problem import TABLE_STEP_MPS, PlanningProblem, Track
 SAFETY = 1e-6
 MAX_LINES = 24
 E_FLOOR = 1e-4     # tangent points are kept off E = 0, where dt/dE is unbounded
-COARSE_EVERY = 1  # table entries per hull point
+COARSE_EVERY = 1   # table entries per hull point
 FLOOR_LEVELS = 64  # speeds tried as per-cell floors
 SPAN_LEVELS = 128  # speeds at which hull spans may end
 

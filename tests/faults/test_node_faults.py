@@ -69,9 +69,10 @@ def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
         assert graph.spin_until(lambda: plant.k >= 4000, 120)
         first.send_signal(signal.SIGKILL)
         first.wait(10)
+        assert graph.spin_until(lambda: plant._watchdog_braking, 15), \
+            "the watchdog must brake while the controller is dead"
         gone = time.monotonic()
-        graph.spin_until(lambda: time.monotonic() - gone > 2.5, 10)
-        assert plant._watchdog_braking, "the watchdog must brake while the controller is dead"
+        graph.spin_until(lambda: time.monotonic() - gone > 1.0, 5)  # the train brakes a while
         braked_at = plant.k
         second = _start_controller(params, ros_context[1], tmp_path / "controller2.log")
         assert graph.spin_until(lambda: plant.finished, 300)

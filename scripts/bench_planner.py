@@ -4,6 +4,7 @@
     .venv/bin/python scripts/bench_planner.py            # full run (a few minutes)
     .venv/bin/python scripts/bench_planner.py --quick    # 3 seeds instead of 10
     .venv/bin/python scripts/bench_planner.py --tune     # the baseline tuning grid (T = 150 s)
+    .venv/bin/python scripts/bench_planner.py --tune-refinement   # RR-ABC's refinement (round 3)
 
 Writes BENCHMARKS.md between <!-- planner:begin --> and <!-- planner:end -->, and the figures
 under docs/figures/; prints every figure it writes.
@@ -12,7 +13,9 @@ from __future__ import annotations
 
 import argparse
 import dataclasses
+import functools
 import itertools
+import os
 import sys
 import time
 from pathlib import Path
@@ -25,6 +28,8 @@ from metro_ato.errors import InfeasibleError  # noqa: E402
 from metro_ato.io import load_interval, load_train  # noqa: E402
 from metro_ato.planning import PlanningProblem, plan  # noqa: E402
 from metro_ato.planning.api import DEFAULT_BUDGET  # noqa: E402
+from metro_ato.planning.batch import plan_many  # noqa: E402
+from metro_ato.planning.bee_colony import RR_ABC_SETTINGS  # noqa: E402
 from metro_ato.sim import minimum_running_time_s  # noqa: E402
 from metro_ato.safety import compute_safety_limits  # noqa: E402
 from benchmarks_md import write_section  # noqa: E402
@@ -115,6 +120,28 @@ def tune(seeds: int, budget: int) -> None:
             say(f"| {method} | {change or winners[method]} | {score(method, options, 8)} |")
 
 
+def tune_refinement(budget: int) -> None:
+    """Round three (RR-ABC's local refinement), T = 150 s, seeds 100-109, final code: the
+    share of the budget given to the pattern search, its first step, and its structural
+    moves (refine_jumps). Median / worst final fitness and worst gap to the optimum."""
+    problem = qingdao(150.0)
+    opt = plan(problem, "optimal", certify=False).energy_j
+    base = dataclasses.asdict(RR_ABC_SETTINGS)
+    variants = [{"refine_share": 0.0}, {"refine_share": 0.2, "refine_step": 0.05},
+                {"refine_share": 0.3, "refine_step": 0.05}, {"refine_share": 0.3},
+                {"refine_share": 0.3, "refine_step": 0.2}, {"refine_share": 0.4},
+                {"refine_share": 0.5}, {"refine_jumps": False}]
+    say("| refinement (changed from the default) | median fitness [MJ] | worst [MJ] | "
+        "median gap | worst gap |")
+    say("|---|---|---|---|---|")
+    for change in variants:
+        runs = plan_many(problem, "rr-abc", list(range(100, 110)), budget, **{**base, **change})
+        funs = [r.fun / 1e6 for r in runs]
+        gaps = [100 * (r.energy_j / opt - 1) for r in runs]
+        say(f"| {change} | {np.median(funs):.3f} | {max(funs):.3f} | {np.median(gaps):+.2f} % "
+            f"| {max(gaps):+.2f} % |")
+
+
 # --------------------------------------------------------------------------- benchmark
 def curve_on(history, grid):
     """Best-so-far fitness at each evaluation count of `grid` (step function)."""
@@ -124,16 +151,29 @@ def curve_on(history, grid):
     return np.where(idx >= 0, best[np.maximum(idx, 0)], np.nan)
 
 
+@functools.lru_cache(maxsize=None)
+def _optimum_at(trip_time_s: float) -> float:
+    # One E grid of 400 levels (no refinement): within 0.05 % of the refined optimum on
+    # these trip times, a third of the cost; no certified bound (only the energy is used).
+    return plan(qingdao(trip_time_s), "optimal", certify=False, max_levels=400).energy_j
+
+
 def equal_time_gap(result) -> float:
     """Energy above the optimum planned for the heuristic's own running time [%] (a late
     arrival saves energy, so the gap at T_D alone would flatter it)."""
-    problem = qingdao(round(result.running_time_s, 3))
-    return 100 * (result.energy_j / plan(problem, "optimal").energy_j - 1)
+    return 100 * (result.energy_j / _optimum_at(round(result.running_time_s, 2)) - 1)
 
 
 def run_seeds(problem, seeds, budget):
-    return {m: [plan(problem, m, rng=np.random.default_rng(s), budget=budget)
-                for s in range(1, seeds + 1)] for m in HEURISTICS}
+    """Every heuristic over seeds 1..seeds; the seeds of one method share their fitness
+    batches (`plan_many`: same results as one `plan` per seed, shared wall time)."""
+    return {m: plan_many(problem, m, list(range(1, seeds + 1)), budget) for m in HEURISTICS}
+
+
+def single_walls(problem, budget, seeds_by_method):
+    """Wall time of runs alone (plan, not plan_many), per method: the run-time figures."""
+    return {m: [plan(problem, m, rng=np.random.default_rng(s), budget=budget).wall_time_s
+                for s in seeds] for m, seeds in seeds_by_method.items()}
 
 
 def convergence_figure(runs, optimum_j, budget, path):
@@ -231,14 +271,19 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
            f"T = 141 s cannot be run: `{infeasible_note}`. In its place: the minimum-time "
            "row (the fastest profile on the grid, which has no freedom left) and T = 145 s.", ""]
     md += table(["T_D [s]", "method", "T_R [s]", "energy [kJ]", "avg jerk [m/s^3]",
-                 "T_error [s]", "gap to optimum (optimal: its dual bound)",
+                 "T_error [s]", "gap to optimum (optimal: certified bound)",
                  "gap at its own T_R", "wall [s]"], rows)
     opt_e = {t: o.energy_j for t, o in optimum.items()}
     falls = all(opt_e[a] > opt_e[b] for a, b in zip(sorted(opt_e), sorted(opt_e)[1:]))
     md += ["", f"Energy falls as the trip time grows (optimum): "
            f"{' > '.join(f'{opt_e[t] / 1e3:,.0f}' for t in sorted(opt_e))} kJ: "
            f"{'yes' if falls else 'NO'}.",
-           f"Exact solver: {optimum[147.0].message}.", ""]
+           f"Exact solver at 147 s: {optimum[147.0].message}.",
+           "Certified gap (profile - bound) / bound: " + ", ".join(
+               f"{t:g} s: {100 * (o.energy_j / o.lower_bound_j - 1):.3f} % "
+               f"(DP + bound {o.wall_time_s:.2f} s)" for t, o in sorted(optimum.items()))
+           + "; target <= 1 %. The bound is a linear relaxation of the grid model that every "
+           "profile meeting T_D satisfies (docs/PLANNING.md).", ""]
 
     # Table 7 -------------------------------------------------------------------------
     p147 = qingdao(147.0)
@@ -270,6 +315,8 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
     profiles_figure(p147, [rr147[0], optimum[147.0], cruise], fig15)
     say(f"wrote {fig15}")
     all_runs = {147.0: coast_runs, 153.0: run_seeds(qingdao(153.0), seeds, budget)}
+    alone = {"rr-abc": [1, 2, 3], "abc": [1], "ga": [1, 2]}
+    walls = {t: single_walls(qingdao(t), budget, alone) for t in all_runs}
     rows = []
     for t, runs in all_runs.items():
         for m, results in runs.items():
@@ -281,16 +328,20 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
                          f"{np.median(gaps):+.2f} %", f"{max(gaps):+.2f} %",
                          f"{np.median(same):+.2f} % / {max(same):+.2f} %",
                          f"{max(errs):.2f}", f"{max(r.peak_jerk_mps3 for r in results):.2f}",
-                         f"{np.median([r.wall_time_s for r in results]):.2f}"])
+                         f"{np.median(walls[t][m]):.2f}"])
             say(f"T={t:g} {m}: median fitness {np.median(funs) / 1e3:,.0f} kJ, median gap "
                 f"{np.median(gaps):+.2f} %, worst {max(gaps):+.2f} %, worst |T_err| "
-                f"{max(errs):.2f} s, median wall {np.median([r.wall_time_s for r in results]):.2f} s")
+                f"{max(errs):.2f} s, median wall alone {np.median(walls[t][m]):.2f} s")
     md += ["### Fig. 14: RR-ABC, ABC and GA at an equal budget", "",
            f"![Fig. 14](docs/figures/{fig14.name})", "",
            f"Each method: {seeds} seeds, {budget} evaluations, tuned on T = 150 s "
-           "(docs/PLANNING.md). Gap = energy above the exact optimum at the same T_D.", ""]
+           "(docs/PLANNING.md). Gap = energy above the exact optimum at the same T_D. The "
+           "seeds of a method run together (`plan_many`: identical results, one decode per "
+           "round for all seeds); the wall column times runs alone (RR-ABC seeds 1-3, GA "
+           "seeds 1-2, ABC seed 1, median).", ""]
     md += table(["T_D [s]", "method", "median fitness [kJ]", "median gap", "worst gap",
-                 "gap at own T_R (median / worst)", "worst abs T_error [s]", "worst peak jerk [m/s^3]", "median wall [s]"], rows)
+                 "gap at own T_R (median / worst)", "worst abs T_error [s]",
+                 "worst peak jerk [m/s^3]", "wall of a run alone [s]"], rows)
     md.append("")
     for t, runs in all_runs.items():
         finals = {m: float(np.median([r.fun for r in runs[m]])) for m in HEURISTICS}
@@ -301,10 +352,15 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
         others = [m for m in ("abc", "ga") if finals["rr-abc"] >= finals[m]]
         verdict = ("beats ABC's and GA's" if not others else
                    "does NOT beat " + " and ".join(f"{m.upper()}'s" for m in others))
+        gaps = [100 * (r.energy_j / optimum[t].energy_j - 1) for r in runs["rr-abc"]]
+        terr = max(abs(r.time_error_s) for r in runs["rr-abc"])
+        within = "every" if max(gaps) <= 2.0 else f"NOT every ({sum(g > 2 for g in gaps)} miss)"
         md.append(f"At {t:g} s RR-ABC's median final fitness ({finals['rr-abc'] / 1e3:,.0f} kJ) "
                   f"{verdict} (ABC {finals['abc'] / 1e3:,.0f}, GA {finals['ga'] / 1e3:,.0f} kJ); "
                   f"RR-ABC reaches ABC's median final fitness after a median of "
-                  f"{np.median(reach):.0f} evaluations (ABC: {budget}).")
+                  f"{np.median(reach):.0f} evaluations (ABC: {budget}); {within} RR-ABC seed is "
+                  f"within 2 % of the optimum (worst {max(gaps):+.2f} %), worst |T_error| "
+                  f"{terr:.2f} s.")
         say(md[-1])
     md.append("")
     say(f"RR-ABC default run ({DEFAULT_BUDGET} evaluations) wall times above; see the table.")
@@ -320,7 +376,7 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
            "1690 m, CH_Stadler_FLIRT_TPF without regenerative braking, line limits only, "
            "1.1 m/s^2 limits kept, 0.1 m/s at start and stop, T_D = 107.6 s. The published "
            "NLP solver ms-eetc reports 13,175 kJ in about 8-11 s CPU.", ""]
-    md += table(["method", "T_R [s]", "energy [kJ]", "vs ms-eetc", "stated bound [kJ]",
+    md += table(["method", "T_R [s]", "energy [kJ]", "vs ms-eetc", "certified bound [kJ]",
                  "wall [s]", "CPU [s]"], [
         ["exact optimum (DP)", f"{opt.running_time_s:.2f}", f"{opt.energy_j / 1e3:,.1f}",
          f"{diff:+.3f} %", f"{opt.lower_bound_j / 1e3:,.1f}", f"{opt.wall_time_s:.2f}",
@@ -330,7 +386,10 @@ def benchmark(seeds: int, budget: int, out: Path, figures: Path) -> None:
          "-"]])
     say(f"TTOBench: optimum {opt.energy_j / 1e3:,.1f} kJ ({diff:+.3f} % vs ms-eetc) in "
         f"{opt.wall_time_s:.2f} s wall / {cpu:.2f} s CPU; RR-ABC {rr.energy_j / 1e3:,.1f} kJ")
-    md += ["", f"Benchmark run time: {time.perf_counter() - started:.0f} s.", ""]
+    load = os.getloadavg()[0]
+    md += ["", f"Benchmark run time: {time.perf_counter() - started:.0f} s wall, "
+           f"{time.process_time():.0f} s CPU of this process (load average {load:.1f} at the "
+           f"end, {os.cpu_count()} cores shared with other jobs).", ""]
     write_section("planner", "\n".join(md), out)
     say(f"wrote {out}")
 
@@ -339,12 +398,17 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="3 seeds instead of 10")
     parser.add_argument("--tune", action="store_true", help="print the tuning grid and exit")
+    parser.add_argument("--tune-refinement", action="store_true",
+                        help="print RR-ABC's refinement tuning (round three) and exit")
     parser.add_argument("--budget", type=int, default=DEFAULT_BUDGET)
     parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
     parser.add_argument("--figures", default=str(ROOT / "docs" / "figures"))
     args = parser.parse_args(argv)
     if args.tune:
         tune(3 if args.quick else 5, args.budget)
+        return 0
+    if args.tune_refinement:
+        tune_refinement(args.budget)
         return 0
     benchmark(3 if args.quick else 10, args.budget, Path(args.out), Path(args.figures))
     return 0

@@ -17,6 +17,10 @@ import zlib
 from array import array
 from typing import Callable, Protocol
 
+# Compressors are imported with the module (as mcap.writer does), not at the first chunk, so no
+# import stalls a running recording (zstandard: ~8 ms here).
+import lz4.frame
+import zstandard
 from mcap.data_stream import RecordBuilder
 from mcap.opcode import Opcode
 from mcap.records import (
@@ -38,18 +42,9 @@ _MESSAGE_INDEX = struct.Struct("<BQHI")    # opcode, length, channel, records by
 _FOOTER_PREFIX = struct.Struct("<BQQQ")    # opcode, length, summary start, offsets start
 
 
-def _zstd(data: bytes) -> bytes:
-    import zstandard
-    return zstandard.compress(data)
-
-
-def _lz4(data: bytes) -> bytes:
-    import lz4.frame
-    return lz4.frame.compress(data)
-
-
 COMPRESSORS: dict[str, tuple[str, Callable[[bytes], bytes] | None]] = {
-    "zstd": ("zstd", _zstd), "lz4": ("lz4", _lz4), "none": ("", None)}
+    "zstd": ("zstd", zstandard.compress), "lz4": ("lz4", lz4.frame.compress),
+    "none": ("", None)}
 
 
 class _Stream(Protocol):

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from metro_ato.control.base import ReferenceTable
+from metro_ato.control.base import ReferenceTable, resample_profile
 from metro_ato.control.closed_loop import TrackingResult
 from metro_ato.control.reference import profile_energy_j
 from metro_ato.metrics import run_kpis
@@ -50,7 +50,7 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
     cmd_a = np.asarray(commands[: end + 1], dtype=float)
     reference = ReferenceTable.from_profile(profile, dt_s)  # as the controller resamples it
     t_end = reference.end_time_s
-    sr_a, vr_a, _ = profile.at_time(t_a + float(profile.t_s[0]))
+    sr_a, vr_a, _ = resample_profile(profile, t_a + float(profile.t_s[0]))
     vr_a = np.where(t_a >= t_end, 0.0, vr_a)
     a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
     kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,

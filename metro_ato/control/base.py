@@ -70,10 +70,11 @@ class ReferenceTable:
 
     @classmethod
     def from_profile(cls, profile: SpeedProfile, dt_s: float) -> "ReferenceTable":
+        """Resample `profile` every `dt_s` with `resample_profile` (exact for a profile
+        of constant-acceleration pieces, such as the planner's 10 m cells)."""
         t0 = float(profile.t_s[0])
         grid = t0 + np.arange(0.0, profile.running_time_s + 0.5 * dt_s, dt_s)
-        s, v, a = profile.at_time(grid)
-        v, a = v.copy(), a.copy()
+        s, v, a = resample_profile(profile, grid)
         v[-1], a[-1] = 0.0, 0.0
         return cls(s.tolist(), v.tolist(), a.tolist(), dt_s)
 
@@ -106,6 +107,34 @@ class ReferenceTable:
         f = x - i
         s0, v0 = self._s[i], self._v[i]
         return s0 + f * (self._s[i + 1] - s0), v0 + f * (self._v[i + 1] - v0), self._a[i]
+
+
+def resample_profile(profile: SpeedProfile,
+                     t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, v, a) of `profile` at times `t_s`, consistent with its motion between samples.
+
+    `SpeedProfile.at_time` interpolates s linearly in time, which for the planner's profiles
+    (10 m cells, several seconds each at low speed) puts the reference position metres off
+    its own speed near the stop. Here v is linear in each sample interval (constant
+    acceleration) and s its integral, s_k + v_k tau + (v_k+1 - v_k) tau^2 / (2 h), plus a
+    linear correction that meets s_k+1 exactly where a profile's samples are not exactly
+    consistent. `a` is the profile's acceleration held over the interval, as at_time gives it.
+    """
+    times, pos, vel = profile.t_s, profile.s_m, profile.v_mps
+    t = np.asarray(t_s, dtype=float)
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    h = times[k + 1] - times[k]
+    safe_h = np.where(h > 0.0, h, 1.0)
+    tau = np.clip(t - times[k], 0.0, h)
+    v0, v1 = vel[k], vel[k + 1]
+    mismatch = pos[k + 1] - pos[k] - 0.5 * (v0 + v1) * h
+    s = pos[k] + v0 * tau + (v1 - v0) * tau * tau / (2.0 * safe_h) + mismatch * tau / safe_h
+    v = v0 + (v1 - v0) * tau / safe_h
+    before, after = t < times[0], t >= times[-1]
+    s = np.where(before, pos[0], np.where(after, pos[-1], s))
+    v = np.where(before, vel[0], np.where(after, vel[-1], v))
+    _, _, a = profile.at_time(t)
+    return s, v, a.copy()
 
 
 class Controller(Protocol):

@@ -5,9 +5,12 @@ the command over [t_k, t_k+1). Samples follow `metro_ato.metrics`: s, v at t_k; 
 command on [t_k, t_k+1). The trip ends when, past the reference's end, the train has stood
 still for `dwell_s`; the arrival time is the start of that final standstill (which may come
 before the reference's end: an early arrival) and the series is cut there. A train that never settles ends at `max_overrun_s` past the reference.
-The controller starts `lead_s` (default: the plant's delay T_d) before the timetabled
-departure at t = 0: the ATO knows its schedule and the delay, so the traction command is sent
-that much earlier; nothing it sends before t = 0 reaches the wheels before t = 0.
+The controller starts `lead_s` (default `departure_lead_s`: T_d + 5 tau) before the timetabled
+departure at t = 0 while the train stands on its holding brake, released at t = 0
+(`TrainPlant.reset(hold_s=lead)`): the ATO knows its schedule and its actuator, so the traction
+effort is built up through the delay and the lag before the departure (the usual start
+against the brake) instead of the train lagging tau behind a reference that departs at full
+traction. Nothing moves before t = 0.
 """
 from __future__ import annotations
 
@@ -27,7 +30,7 @@ from metro_ato.control.base import (
 )
 from metro_ato.errors import require
 from metro_ato.metrics import RunKpis
-from metro_ato.plant.train_plant import TrainPlant, TrainState
+from metro_ato.plant.train_plant import PlantParams, TrainPlant, TrainState
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import SpeedCurve
 
@@ -76,6 +79,15 @@ class TrackingResult:
         }
 
 
+DEPARTURE_LAGS = 5.0  # traction built up over 5 tau before the brake releases (99.3 %)
+
+
+def departure_lead_s(params: PlantParams) -> float:
+    """How long before the departure the controller starts (and the holding brake holds):
+    T_d + 5 tau, so the traction effort commanded ahead is 99.3 % built up at t = 0."""
+    return params.delay_s + DEPARTURE_LAGS * params.lag_s
+
+
 def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainPlant, *,
                     limit: SpeedCurve | None = None, dwell_s: float = 2.0,
                     max_overrun_s: float = 60.0,
@@ -88,13 +100,14 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     require(math.isfinite(max_overrun_s) and max_overrun_s >= 0, "max_overrun_s",
             max_overrun_s, "a time >= 0 s", "run_closed_loop")
     dt = plant.params.dt_s
-    lead = plant.params.delay_s if lead_s is None else lead_s
-    require(math.isfinite(lead) and 0 <= lead <= plant.params.delay_s + 1e-12, "lead_s", lead,
-            f"a lead in [0, T_d = {plant.params.delay_s:g}] s", "run_closed_loop")
+    lead = departure_lead_s(plant.params) if lead_s is None else lead_s
+    require(math.isfinite(lead) and 0 <= lead <= 60.0, "lead_s", lead, "a lead in [0, 60] s",
+            "run_closed_loop")
     lead_steps = int(round(lead / dt))
     ref = reference or ReferenceTable.from_profile(profile, dt)
     controller.reset()
-    state = plant.reset(s0_m=float(profile.s_m[0]), v0_mps=float(profile.v_mps[0]))
+    state = plant.reset(s0_m=float(profile.s_m[0]), v0_mps=float(profile.v_mps[0]),
+                        hold_s=lead_steps * dt)
     t_end = ref.end_time_s
     n_max = int(math.ceil((t_end + max_overrun_s) / dt)) + 1 + lead_steps
     dwell_steps = max(1, int(round(dwell_s / dt)))

@@ -11,6 +11,12 @@ second order so that speed noise is not differentiated into the estimate. With G
 estimate is exact up to the filter lag; a model error biases it as Eq. 57 says. The delay of
 G_n is an exact delay line here (the observer has the command history). At standstill the
 train is held by its brake, so nothing is learnt there: the estimate is frozen.
+
+With the line known (the controller's nominal tables), the known line and Davis resistance
+at the measured state joins the model (`update(..., known_mps2)`): the observer then
+estimates only what the nominal model misses, and the controller feeds the known resistance
+forward at the *predicted* position, so a gradient change is met when the command acts
+instead of a filter lag plus T_d after it.
 """
 from __future__ import annotations
 
@@ -62,8 +68,10 @@ class DisturbanceObserver:
     def estimate_mps2(self) -> float:
         return self._d
 
-    def update(self, u_mps2: float, v_mps: float) -> float:
-        """Feed the command applied over the last step and the speed measured now."""
+    def update(self, u_mps2: float, v_mps: float, known_mps2: float = 0.0) -> float:
+        """Feed the command applied over the last step and the speed measured now;
+        `known_mps2` is the part of the disturbance the nominal model already knows (the line
+        resistance at the measured state): the estimate is then of what it misses."""
         # a_n: the command through the nominal delay and lag (what acts on the train now).
         line = self._delay  # DelayLine.push, inlined (the observer runs every step)
         buf, size, i = line._buf, line._size, line._i
@@ -81,15 +89,15 @@ class DisturbanceObserver:
         aq = self._a_q
         if v_mps <= self._still or not self._started:
             # Held (or just started): restart the filters as if the train followed a_n.
-            self._af = an
-            self._vf = v_mps - an * self._rest
+            self._af = an + known_mps2
+            self._vf = v_mps - (an + known_mps2) * self._rest
             self._started = True
             return self._d
         # Q(s) s v and Q(s) a_n from the filter states before their update (exact for ramps).
         vf, af = self._vf, self._af
         d1 = (v_mps - vf) * self._gain - af
         self._vf = vf + aq * (v_mps - vf)
-        self._af = af + aq * (an - af)
+        self._af = af + aq * (an + known_mps2 - af)
         self._d1 = d1
         d = self._d + aq * (d1 - self._d)
         self._d = d

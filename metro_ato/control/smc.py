@@ -17,7 +17,9 @@ Disturbance estimate d_hat (d = -(a + b v + c v^2) - W, Eq. 30):
     ATSMC:      d_hat = -(a_hat + b_hat v + c_hat v^2), adapted by Eq. 51:
                 da_hat/dt = -l7 g s_m, db_hat/dt = -l8 g s_m v, dc_hat/dt = -l9 g s_m v^2,
                 g = (p/q)|e2|^(p/q-1) (sign convention of this code: u adds +a_hat)
-    ATSMC+DOB:  d_hat = DOB estimate (Eq. 53-57) plus the adapted part for what it misses.
+    ATSMC+DOB:  d_hat = DOB estimate (Eq. 53-57) plus the adapted part for what it misses;
+                with the nominal tables given, the known line resistance is fed forward at
+                the predicted position and the DOB estimates the rest (dob.py).
 
 Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
 - q1..q3 are not put into u as in Eq. 45: that inverts the non-minimum-phase Pade zero and
@@ -33,8 +35,14 @@ Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
 - A position deficit beyond `catch_up_limit_m` is clipped in s_m: after a long saturation
   (a reference at the envelope) the train catches up at a bounded speed excess instead of
   overspeeding towards the safety limit. Being ahead is never clipped (slowing is safe).
-- Stopping logic (not in the paper): past the end of the reference, a train at rest within
-  `hold_window_m` of the stop gets the holding brake instead of creeping on.
+- Departure (not in the paper): before the timetabled departure (t < 0) the train stands on
+  its holding brake; the controller sends the reference's acceleration ahead (pure
+  feed-forward) so that the traction effort has built up through T_d and tau when the brake
+  releases at t = 0 (see closed_loop).
+- Precision stop (not in the paper, `metro_ato.control.stopping`): in the last metres the
+  controller brakes to the stopping point instead of tracking time. As a fallback, past the
+  end of the reference a train at rest within `hold_window_m` of the stop gets the holding
+  brake instead of creeping on.
 - Adaptation uses projection onto bounds and stops at standstill (the brake holds the train,
   there is nothing to learn).
 """
@@ -58,6 +66,7 @@ from metro_ato.control.base import (
 )
 from metro_ato.control.dob import DisturbanceObserver
 from metro_ato.control.predictor import PadePredictor
+from metro_ato.control.stopping import PrecisionStop, PrecisionStopParams
 from metro_ato.errors import require
 from metro_ato.plant.tables import TrainTables
 
@@ -85,6 +94,7 @@ class TerminalSlidingModeParams:
     catch_up_limit_m: float = 0.5     # a deficit beyond this is made up at a bounded speed
     hold_window_m: float = 0.3        # stopping logic: hold the brake within this of the stop
     hold_brake_mps2: float = -0.5
+    stop: PrecisionStopParams = PrecisionStopParams()
 
     def __post_init__(self) -> None:
         owner = "TerminalSlidingModeParams"
@@ -121,7 +131,7 @@ class TerminalSlidingModeController:
 
     __slots__ = ("params", "observer", "envelope", "_range", "name", "_horizon", "_predictor",
                  "_r", "_k", "_a_only", "_l7", "_a_lo", "_a_hi", "_u_prev", "a_hat", "b_hat",
-                 "c_hat", "surface", "_lag")
+                 "c_hat", "surface", "_lag", "stop", "_known")
 
     def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
                  observer: DisturbanceObserver | None = None, name: str | None = None,
@@ -147,10 +157,17 @@ class TerminalSlidingModeController:
         l7, l8, l9 = params.adaptation_rates
         self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
+        self.stop = PrecisionStop(params.stop, self._horizon, params.lag_s)
+        # Known resistance [m/s^2] at (s, v) of the nominal model: DOB with the line known.
+        self._known = None
+        if observer is not None and envelope is not None:
+            resistance, inv_m = envelope.resistance_n, 1.0 / envelope.effective_mass_kg
+            self._known = lambda s, v: -resistance(s, v) * inv_m
         self.reset()
 
     def reset(self) -> None:
         self._predictor.reset()
+        self.stop.reset()
         if self.observer is not None:
             self.observer.reset()
         self._u_prev = 0.0
@@ -168,10 +185,20 @@ class TerminalSlidingModeController:
             return _new(Command, (u_min, STATUS_INVALID_INPUT))
         observer = self.observer
         u_prev = self._u_prev
-        d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
-        if (t_pred >= reference.end_time_s and v_mps <= still
-                and at_platform(t_pred, s_m, v_mps, reference, self.params.hold_window_m,
-                                still)):
+        known = self._known
+        if known is not None:
+            d_known = known(s_m, v_mps)
+            d_hat = observer.update(u_prev, v_mps, d_known) + d_known
+        else:
+            d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
+        stop = self.stop
+        if t_s < 0.0:  # on the holding brake before the departure: build up the traction
+            self._predictor.update(u_prev)
+            return self._departure(a_ff, s_m, u_max, u_min)
+        if ((stop.engaged and stop.holds(reference.stop_m, s_m, v_mps, still))
+                or (t_pred >= reference.end_time_s and v_mps <= still
+                    and at_platform(t_pred, s_m, v_mps, reference,
+                                    self.params.hold_window_m, still))):
             self._predictor.update(u_prev)
             self._u_prev = self.params.hold_brake_mps2
             return _new(Command, (self._u_prev, STATUS_HOLD))
@@ -180,12 +207,21 @@ class TerminalSlidingModeController:
                 self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps)
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
         # The command sent last step is now in flight; then predict over T_d.
-        s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps,
-                                                 d_hat if v_mps > still else 0.0)
+        d_move = d_hat if v_mps > still else 0.0
+        s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps, d_move)
+        if stop.engaged or reference.stop_m - s_pred <= stop.params.engage_distance_m:
+            s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
+                                         self._predictor.actuator_ahead_mps2 + d_move)
+            u = stop.command(reference.stop_m, s_p, v_p, d_hat,
+                             a_ff < 0.0 or t_pred >= reference.end_time_s, u_min)
+            if u is not None:
+                return self._clipped(u, s_p, v_p, u_max, u_min)
         if v_pred < 0.0:
             v_pred = 0.0
         if s_pred < s_m:
             s_pred = s_m
+        if known is not None:  # the known resistance where the command will act
+            d_hat += known(s_pred, v_pred) - d_known
         e1, e2 = s_pred - sr, v_pred - vr
         if e1 < -e1_max:  # far behind (after a saturation): catch up without overspeeding
             e1 = -e1_max
@@ -224,6 +260,22 @@ class TerminalSlidingModeController:
         self.surface = surface
         self._u_prev = u
         return _new(Command, (u, status))
+
+    def _clipped(self, u: float, s_m: float, v_mps: float, u_max: float,
+                 u_min: float) -> Command:
+        """Command u inside what the drive can deliver at (s, v) (no adaptation)."""
+        rng = self._range
+        if rng is not None:
+            u, clipped = rng.clip(u, s_m, v_mps, u_max, u_min)
+        else:
+            clipped = not u_min <= u <= u_max
+            u = u_max if u > u_max else u_min if u < u_min else u
+        self._u_prev = u
+        return _new(Command, (u, STATUS_SATURATED if clipped else STATUS_OK))
+
+    def _departure(self, a_ff: float, s_m: float, u_max: float, u_min: float) -> Command:
+        """Before t = 0: the reference's acceleration, as the drive can deliver it at rest."""
+        return self._clipped(a_ff, s_m, 0.0, u_max, u_min)
 
     def _adapt(self, step: float, v_mps: float) -> None:
         """Eq. 51 with projection onto the bounds; `step` = g s_m dt."""

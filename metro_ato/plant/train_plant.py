@@ -10,7 +10,13 @@ m_n(1+gamma_n); the train that moves has the true mass, rotary mass and resistan
 mismatch shows up as a disturbance. Composition, no subclassing: tables of the model
 (`TrainTables`), a `DelayLine`, an exact ZOH lag and a constant-acceleration step (as
 `metro_ato.sim.simulate_phases`). The train never rolls backwards: at standstill a braking
-command, or a traction force below the resistance, holds it in place.
+command, or a traction force below the resistance, holds it in place. A holding brake
+(`reset(hold_s=...)`) keeps a standing train in place for a while whatever the drive does:
+the ATO builds up the traction effort before the departure and the brake releases on time.
+
+The ATP (`metro_ato.plant.atp`, on unless `PlantParams.atp` is False) supervises the true speed
+against the EBI curve and applies the emergency brake, held to standstill; each intervention
+is recorded in `atp_events`.
 """
 from __future__ import annotations
 
@@ -25,7 +31,9 @@ from metro_ato.errors import ParameterError, require
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.actuator import DelayLine, lag_factor
+from metro_ato.plant.atp import AtpEvent, AtpTables
 from metro_ato.plant.tables import TrainTables
+from metro_ato.safety.limits import SafetyLimits, compute_safety_limits
 
 _NOISE_BLOCK = 4096
 
@@ -60,6 +68,8 @@ class PlantParams:
     disturbance_std_mps2: float = 0.0     # random gust: Ornstein-Uhlenbeck acceleration
     disturbance_correlation_s: float = 5.0
     speed_table_step_mps: float = 0.01
+    atp: bool = True                      # supervise the EBI curve, emergency brake
+    atp_margin_mps: float = 0.02          # trigger this much earlier than needed
 
     def __post_init__(self) -> None:
         owner = "PlantParams"
@@ -83,6 +93,8 @@ class PlantParams:
         finite("disturbance_std_mps2", 0.0)
         finite("disturbance_correlation_s", 0.0, strict=True)
         finite("speed_table_step_mps", 0.0, strict=True)
+        finite("atp_margin_mps", 0.0, high=5.0)
+        require(isinstance(self.atp, bool), "atp", self.atp, "True or False", owner)
 
     @property
     def needs_rng(self) -> bool:
@@ -94,7 +106,10 @@ class TrainPlant:
     """Fixed-step, deterministic plant: `reset()` then `step(a_cmd_mps2) -> TrainState`."""
 
     def __init__(self, vehicle: Vehicle, line: Line, params: PlantParams = PlantParams(),
-                 rng: np.random.Generator | None = None) -> None:
+                 rng: np.random.Generator | None = None,
+                 limits: SafetyLimits | None = None) -> None:
+        """`limits`: the safety limits of `vehicle` on `line` (computed when None and the ATP
+        is on; pass them to build many plants cheaply)."""
         if params.needs_rng and rng is None:
             raise ParameterError("rng", None, "a numpy Generator when the plant has noise or a "
                                  "random disturbance", "TrainPlant")
@@ -120,16 +135,36 @@ class TrainPlant:
         self._net_limits = self.true.has_net_limits
         self._inv_m_true = 1.0 / self._m_true
         self._dt = params.dt_s
+        self._lag = params.lag_s
         self._gusty = params.disturbance_std_mps2 > 0.0
         self._noisy = params.speed_noise_std_mps > 0.0 or params.position_noise_std_m > 0.0
+        self.atp_tables: AtpTables | None = None
+        if params.atp:
+            if limits is None:
+                limits = compute_safety_limits(vehicle, line)
+            starts, static = self._starts, self._static_n
+
+            def static_n(x: float) -> float:
+                k = bisect_right(starts, x) - 1
+                return static[k if k > 0 else 0]
+
+            self.atp_tables = AtpTables(vehicle, line, limits.ebi, static_n, self._m_true,
+                                        params.lag_s, params.dt_s, params.atp_margin_mps)
         self.reset()
 
     def reset(self, s0_m: float = 0.0, v0_mps: float = 0.0,
-              rng: np.random.Generator | None = None) -> TrainState:
+              rng: np.random.Generator | None = None, hold_s: float = 0.0) -> TrainState:
         """Back to standstill (or (s0, v0)) at t = 0 with an empty actuator; a new `rng`
-        replaces the old one (same seed, same run)."""
+        replaces the old one (same seed, same run). A train at rest is held by its holding
+        brake for the first `hold_s` (rounded to steps), whatever the drive does."""
         require(math.isfinite(s0_m) and math.isfinite(v0_mps) and v0_mps >= 0.0, "v0_mps",
                 v0_mps, "a finite speed >= 0", "TrainPlant.reset")
+        require(math.isfinite(hold_s) and hold_s >= 0.0, "hold_s", hold_s,
+                "a holding time >= 0 s", "TrainPlant.reset")
+        self._hold = int(round(hold_s / self._dt)) if v0_mps == 0.0 else 0
+        self.atp_events: list[AtpEvent] = []
+        self._emergency = False
+        self._eb_steps = 0
         if rng is not None:
             self._rng = rng
         self._t, self._s, self._v, self._a = 0.0, float(s0_m), float(v0_mps), 0.0
@@ -149,6 +184,11 @@ class TrainPlant:
         x = self._noise[self._k]
         self._k += 1
         return x
+
+    @property
+    def emergency_braking(self) -> bool:
+        """True while the ATP's emergency brake is applied."""
+        return self._emergency
 
     def step(self, a_cmd_mps2: float) -> TrainState:
         """Apply the commanded acceleration a_t for one step; a non-finite command brakes
@@ -171,43 +211,46 @@ class TrainPlant:
         ac = self._ac + self._alpha * (delayed - self._ac)
         self._ac = ac
         s, v = self._s, self._v
-        tables = self.true
         # R_b + R_c of the true train (TrainTables.resistance_n, inlined).
         k = bisect_right(self._starts, s) - 1
         if k < 0:
             k = 0
         resistance = (self._r0 + (self._r1 + (self._r2 + self._quad[k]) * v) * v
                       + self._static_n[k])
-        force = ac * self._m_nominal
-        x = (v if v > 0.0 else 0.0) * self._inv_step
-        i = int(x)
-        if i >= self._last:
-            i = self._last
-        f = x - i
-        if f > 1.0:
-            f = 1.0
-        if force >= 0.0:
-            if self._net_limits:
-                cap = tables.max_traction_n(s, v, resistance)
-            else:
-                tr = self._trac
-                cap = tr[i] + f * (tr[i + 1] - tr[i])
-            traction = force if force < cap else cap
-            braking = 0.0
+        if self._emergency:
+            traction, braking = self._emergency_forces(v)
         else:
-            if self._net_limits:
-                cap = tables.max_braking_n(s, v, resistance)
+            force = ac * self._m_nominal
+            x = (v if v > 0.0 else 0.0) * self._inv_step
+            i = int(x)
+            if i >= self._last:
+                i = self._last
+            f = x - i
+            if f > 1.0:
+                f = 1.0
+            if force >= 0.0:
+                if self._net_limits:
+                    cap = self.true.max_traction_n(s, v, resistance)
+                else:
+                    tr = self._trac
+                    cap = tr[i] + f * (tr[i + 1] - tr[i])
+                traction = force if force < cap else cap
+                braking = 0.0
             else:
-                br = self._brake
-                cap = br[i] + f * (br[i + 1] - br[i])
-            traction = 0.0
-            braking = -force if -force < cap else cap
+                if self._net_limits:
+                    cap = self.true.max_braking_n(s, v, resistance)
+                else:
+                    br = self._brake
+                    cap = br[i] + f * (br[i + 1] - br[i])
+                traction = 0.0
+                braking = -force if -force < cap else cap
         a = (traction - braking - resistance) * self._inv_m_true
         if self._gusty:
             self._gust = self._ou * self._gust + self._ou_gain * self._normal()
             a += self._gust
-        if v <= 0.0 and a < 0.0:  # held at standstill: nothing pulls it backwards
-            a, v = 0.0, 0.0
+        steps = self._steps
+        if v <= 0.0 and (a < 0.0 or steps < self._hold):
+            a, v = 0.0, 0.0  # held at standstill: nothing pulls it backwards
         dt = self._dt
         v_end = v + a * dt
         if v_end < 0.0:  # stops inside the step: cut at the standstill
@@ -216,9 +259,25 @@ class TrainPlant:
             v_end = 0.0
         else:
             s += (v + 0.5 * a * dt) * dt
-        self._steps += 1
-        self._t = self._steps * dt  # no drift from summing dt
+        steps += 1
+        self._steps = steps
+        t = self._t = steps * dt  # no drift from summing dt
         self._s, self._v, self._a = s, v_end, a
+        atp = self.atp_tables
+        if atp is not None:
+            if self._emergency:
+                if v_end <= 0.0:  # held to standstill: released, the ATO may drive on
+                    self._emergency = False
+            else:
+                c = int(s * atp.inv_step) if s > 0.0 else 0
+                if c > atp.last:
+                    c = atp.last
+                inv_m = self._inv_m_true
+                pull = -atp.pull_min[c] - braking * inv_m
+                gain = traction * inv_m * self._lag + (
+                    pull * atp.reaction_s if pull > 0.0 else 0.0)
+                if v_end + gain >= atp.ebi_ahead[c] - atp.margin_mps:
+                    self._trigger(c, v_end, gain, traction, braking)
         s_meas, v_meas = s, v_end
         if self._noisy:
             p = self.params
@@ -226,9 +285,30 @@ class TrainPlant:
                 s_meas += p.position_noise_std_m * self._normal()
             if p.speed_noise_std_mps > 0.0:
                 v_meas += p.speed_noise_std_mps * self._normal()
-        self.state = state = _new_tuple(TrainState, (self._t, s, v_end, a, traction, braking,
+        self.state = state = _new_tuple(TrainState, (t, s, v_end, a, traction, braking,
                                                       ac, s_meas, v_meas))
         return state
+
+    def _trigger(self, cell: int, v: float, gain: float, traction: float,
+                 braking: float) -> None:
+        """The ATP applies the emergency brake from the next step on (module atp)."""
+        atp = self.atp_tables
+        self._emergency = True
+        self._eb_steps = 0
+        self._eb_traction, self._eb_service = traction, braking
+        self.atp_events.append(AtpEvent(self._steps, self._t, self._s, v, atp.ebi[cell],
+                                        atp.ebi_ahead[cell], v + gain))
+
+    def _emergency_forces(self, v: float) -> tuple[float, float]:
+        """(traction, braking) [N] under the emergency brake: the traction decays with the
+        actuator lag; the service brake in force is held while the emergency brake builds
+        up, then the emergency brake acts, m_true (1 + gamma_true) a_e(v)."""
+        self._eb_steps += 1
+        self._eb_traction *= 1.0 - self._alpha
+        if self._eb_steps * self._dt <= self.atp_tables.build_up_s:
+            return self._eb_traction, self._eb_service
+        eb = self._m_true * self.atp_tables.eb_deceleration(v)
+        return self._eb_traction, max(eb, self._eb_service)
 
 
 _new_tuple = tuple.__new__  # TrainState(...) without the slow Python-level constructor

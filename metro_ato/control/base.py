@@ -20,6 +20,7 @@ STATUS_OK = "ok"
 STATUS_SATURATED = "saturated"
 STATUS_INVALID_INPUT = "invalid-input"
 STATUS_HOLD = "hold"  # stopped at the platform: holding brake
+POSITION_STEP_M = 0.5  # grid of ReferenceTable.speed_at_position
 
 
 def at_platform(t_s: float, s_m: float, v_mps: float, reference: "ReferenceTable",
@@ -52,7 +53,8 @@ class ReferenceTable:
     The table does not check its values: a controller checks what it reads.
     """
 
-    __slots__ = ("dt_s", "_inv", "_s", "_v", "_a", "_n", "end_time_s", "stop_m")
+    __slots__ = ("dt_s", "_inv", "_s", "_v", "_a", "_n", "end_time_s", "stop_m", "_s0",
+                 "_pos_inv", "_v_pos", "_pos_last")
 
     def __init__(self, s_m: list[float], v_mps: list[float], a_mps2: list[float],
                  dt_s: float) -> None:
@@ -67,6 +69,19 @@ class ReferenceTable:
         self._n = n
         self.end_time_s = (n - 1) * dt_s
         self.stop_m = self._s[-1]
+        # The reference speed over position (POSITION_STEP_M grid) for speed_at_position.
+        s_arr, v_arr = np.asarray(self._s), np.asarray(self._v)
+        self._s0 = float(s_arr[0])
+        if (np.all(np.isfinite(s_arr)) and np.all(np.isfinite(v_arr))
+                and s_arr[-1] > s_arr[0] and np.all(np.diff(s_arr) >= 0.0)):
+            grid = np.arange(self._s0, self.stop_m + POSITION_STEP_M, POSITION_STEP_M)
+            unique, first = np.unique(s_arr, return_index=True)
+            self._v_pos = np.interp(grid, unique, v_arr[first]).tolist()
+        else:  # not a finite forward run: no position look-up (reads the last speed)
+            self._v_pos = [float(v_arr[-1])] * 2
+        self._v_pos.append(self._v_pos[-1])
+        self._pos_inv = 1.0 / POSITION_STEP_M
+        self._pos_last = len(self._v_pos) - 2
 
     @classmethod
     def from_profile(cls, profile: SpeedProfile, dt_s: float) -> "ReferenceTable":
@@ -96,6 +111,17 @@ class ReferenceTable:
         if x < 0.0:
             return self._s[0], self._v[0], a
         return self.stop_m, 0.0, a
+
+    def speed_at_position(self, s_m: float) -> float:
+        """The reference speed where the reference itself passes s_m (linear look-up)."""
+        x = (s_m - self._s0) * self._pos_inv
+        if x <= 0.0:
+            return self._v_pos[0]
+        i = int(x)
+        if i >= self._pos_last:
+            return self._v_pos[self._pos_last]
+        v0 = self._v_pos[i]
+        return v0 + (x - i) * (self._v_pos[i + 1] - v0)
 
     def at(self, t_s: float) -> tuple[float, float, float]:
         x = t_s * self._inv

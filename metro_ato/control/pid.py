@@ -4,8 +4,11 @@ anti-windup: the baseline of Table 9.
     u = a_r(t + T_ff) + k_p e_v + k_i int(e_v) + k_d de_v/dt + k_x e_s,
     e_v = v_r(t) - v,  e_s = s_r(t) - s
 
-A position deficit beyond `catch_up_limit_m` is clipped (a bounded catch-up after a
-saturation, as in the SMCs). The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
+A position deficit beyond `catch_up_limit_m`, or beyond k_p/k_x `catch_up_speed_mps` (the
+deficit whose position term holds the train that much above the reference speed), is
+clipped (a bounded catch-up after a saturation, as in the SMCs); behind the reference, the
+speed reference is never below the reference's speed at the train's position (as in the
+SMCs). The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
 known actuator delay is given that much); the position term stops the train at the platform.
 Anti-windup by conditional integration: the integral stops while the output saturates in the
 direction of the error (against the nominal envelope when given), and its contribution is clamped to `integral_limit_mps2`. The
@@ -48,6 +51,7 @@ class PIDParams:
     dt_s: float = 0.01
     standstill_mps: float = 0.05
     catch_up_limit_m: float = 0.5     # a deficit beyond this is made up at a bounded speed
+    catch_up_speed_mps: float = 0.08  # ... of at most this much above the reference
     hold_window_m: float = 0.3        # stopping logic shared with the SMCs
     hold_brake_mps2: float = -0.5
 
@@ -63,6 +67,7 @@ class PIDParams:
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
         check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
+        check_gain(owner, "catch_up_speed_mps", self.catch_up_speed_mps, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
                 self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
@@ -79,6 +84,10 @@ class PIDController:
         self.envelope = envelope
         self._range = CommandRange(envelope) if envelope is not None else None
         self._alpha_d = 1.0 - math.exp(-params.dt_s / params.derivative_filter_s)
+        self._es_max = params.catch_up_limit_m
+        if params.kx_per_s2 > 0.0:
+            self._es_max = min(self._es_max,
+                               params.catch_up_speed_mps * params.kp_per_s / params.kx_per_s2)
         self.reset()
 
     def reset(self) -> None:
@@ -94,14 +103,18 @@ class PIDController:
             return _new(Command, (p.min_command_mps2, STATUS_INVALID_INPUT))
         if at_platform(t_s, s_m, v_mps, reference, p.hold_window_m, p.standstill_mps):
             return _new(Command, (p.hold_brake_mps2, STATUS_HOLD))
+        if s_m < sr:  # behind: never slower than the reference where the train is
+            v_here = reference.speed_at_position(s_m)
+            if v_here > vr:
+                vr = v_here
         ev = vr - v_mps
         if self._ev_prev is not None:
             self._dev += self._alpha_d * ((ev - self._ev_prev) / p.dt_s - self._dev)
         self._ev_prev = ev
         ki_int = p.ki_per_s2 * self._integral
         es = sr - s_m
-        if es > p.catch_up_limit_m:  # far behind: catch up without overspeeding
-            es = p.catch_up_limit_m
+        if es > self._es_max:  # far behind: catch up without overspeeding
+            es = self._es_max
         u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * es
         u_max, u_min = p.max_command_mps2, p.min_command_mps2
         status = STATUS_OK

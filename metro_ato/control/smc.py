@@ -32,7 +32,12 @@ Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
 - With the nominal envelope given, the command is clipped to what the drive can deliver at
   the predicted state; otherwise the observer would read the saturation as a disturbance and
   wind up (a DOB needs the true input).
-- A position deficit beyond `catch_up_limit_m` is clipped in s_m: after a long saturation
+- Behind the reference (e1 < 0), the speed reference is never below the reference's speed
+  where the train will be (`ReferenceTable.speed_at_position`): a late train does not brake
+  for the final stop (or a lower limit) before it reaches the reference's braking curve, and
+  on that curve it follows it in position (no catch-up while braking).
+- A position deficit beyond `catch_up_limit_m`, or beyond what makes the surface ask for more
+  than `catch_up_speed_mps` above the reference, is clipped in s_m: after a long saturation
   (a reference at the envelope) the train catches up at a bounded speed excess instead of
   overspeeding towards the safety limit. Being ahead is never clipped (slowing is safe).
 - Departure (not in the paper): before the timetabled departure (t < 0) the train stands on
@@ -92,6 +97,7 @@ class TerminalSlidingModeParams:
     min_command_mps2: float = -1.2
     standstill_mps: float = 0.05
     catch_up_limit_m: float = 0.5     # a deficit beyond this is made up at a bounded speed
+    catch_up_speed_mps: float = 0.08  # ... of at most this much above the reference
     hold_window_m: float = 0.3        # stopping logic: hold the brake within this of the stop
     hold_brake_mps2: float = -0.5
     stop: PrecisionStopParams = PrecisionStopParams()
@@ -121,6 +127,7 @@ class TerminalSlidingModeParams:
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
         check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
+        check_gain(owner, "catch_up_speed_mps", self.catch_up_speed_mps, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
                 self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
@@ -153,7 +160,7 @@ class TerminalSlidingModeController:
                    band, band ** (r - 1.0), band ** (1.0 - r), params.switching_gain_mps2,
                    1.0 / params.boundary_layer, params.standstill_mps, params.max_command_mps2,
                    params.min_command_mps2, params.adaptive, params.dt_s,
-                   params.catch_up_limit_m)
+                   self._catch_up_m(params, r))
         l7, l8, l9 = params.adaptation_rates
         self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
@@ -164,6 +171,14 @@ class TerminalSlidingModeController:
             resistance, inv_m = envelope.resistance_n, 1.0 / envelope.effective_mass_kg
             self._known = lambda s, v: -resistance(s, v) * inv_m
         self.reset()
+
+    @staticmethod
+    def _catch_up_m(params: TerminalSlidingModeParams, r: float) -> float:
+        """The clip of e1: on the surface, beta e1 = -e2^(p/q), so a deficit of e1_max is
+        made up at e2 = catch_up_speed_mps (or less, with catch_up_limit_m)."""
+        c, band = params.catch_up_speed_mps, params.power_band_mps
+        power = c * band ** (r - 1.0) if c < band else c ** r
+        return min(params.catch_up_limit_m, power / params.beta_per_s)
 
     def reset(self) -> None:
         self._predictor.reset()
@@ -209,11 +224,12 @@ class TerminalSlidingModeController:
         # The command sent last step is now in flight; then predict over T_d.
         d_move = d_hat if v_mps > still else 0.0
         s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps, d_move)
-        if stop.engaged or reference.stop_m - s_pred <= stop.params.engage_distance_m:
+        ended = t_pred >= reference.end_time_s
+        if (stop.engaged or ended
+                or reference.stop_m - s_pred <= stop.params.engage_distance_m):
             s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
                                          self._predictor.actuator_ahead_mps2 + d_move)
-            u = stop.command(reference.stop_m, s_p, v_p, d_hat,
-                             a_ff < 0.0 or t_pred >= reference.end_time_s, u_min)
+            u = stop.command(reference.stop_m, s_p, v_p, d_hat, a_ff < 0.0, ended, u_min)
             if u is not None:
                 return self._clipped(u, s_p, v_p, u_max, u_min)
         if v_pred < 0.0:
@@ -222,9 +238,14 @@ class TerminalSlidingModeController:
             s_pred = s_m
         if known is not None:  # the known resistance where the command will act
             d_hat += known(s_pred, v_pred) - d_known
-        e1, e2 = s_pred - sr, v_pred - vr
-        if e1 < -e1_max:  # far behind (after a saturation): catch up without overspeeding
-            e1 = -e1_max
+        e1 = s_pred - sr
+        if e1 < 0.0:  # behind: never slower than the reference where the train will be
+            v_here = reference.speed_at_position(s_pred)
+            if v_here > vr:  # (braking ahead of the train): follow the reference's curve
+                vr, e1 = v_here, 0.0
+            elif e1 < -e1_max:  # far behind (after a saturation): catch up, bounded
+                e1 = -e1_max
+        e2 = v_pred - vr
         ae2 = e2 if e2 >= 0.0 else -e2
         if ae2 < band:  # linear band of the fractional powers
             pow_r, pow_eq = e2 * band_r, e2 * band_eq

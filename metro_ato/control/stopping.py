@@ -4,7 +4,8 @@ paper; Sec. 6.5 only reports the stop error).
 Tracking the reference in time leaves the stop to chance: a train a little behind or ahead at
 the start of the final brake is braked towards where the *reference* is, and a small time
 offset becomes a stop error (or a stop short of the platform and a creep). In the last
-`engage_distance_m` the ATO therefore stops tracking time and brakes to the stopping point:
+`engage_distance_m` (or wherever the train is when the reference has ended: a late train) the
+ATO therefore stops tracking time and brakes to the stopping point:
 
     at engagement:  b = v_p^2 / (2 d_p),  d_p = stop - s_p        (the curve through the train)
     v*(s) = sqrt(2 b (stop - s))                                  (braking curve to the stop)
@@ -80,12 +81,16 @@ class PrecisionStop:
         return s_pred + (v_pred + 0.5 * a_ahead * tau) * tau, v_end
 
     def command(self, stop_m: float, s_p: float, v_p: float, d_hat: float,
-                braking_reference: bool, u_min: float) -> float | None:
-        """The stopping command, or None while the train is not yet in the final approach."""
+                braking_reference: bool, reference_ended: bool,
+                u_min: float) -> float | None:
+        """The stopping command, or None while the train is not yet in the final approach
+        (within `engage_distance_m` while the reference brakes, or anywhere once the
+        reference has ended: a late train is driven to the stop, not left short of it)."""
         p = self.params
         d = stop_m - s_p
         if not self.engaged:
-            if not (p.enabled and braking_reference and d <= p.engage_distance_m):
+            if not (p.enabled and (reference_ended or (braking_reference
+                                                       and d <= p.engage_distance_m))):
                 return None
             self.engaged = True
             b = v_p * v_p / (2.0 * d) if d > 0.0 else p.max_deceleration_mps2

@@ -140,15 +140,31 @@ def test_reset_restores_the_initial_behaviour(scenario, reference_153, name):
 @pytest.mark.parametrize("name", NAMES)
 def test_a_large_position_deficit_is_caught_up_at_a_bounded_rate(reference_153, name):
     """10 m or 2 m behind gives the same command: the catch-up does not grow without bound
-    (a reference at the envelope must not push the train over the safety limit later)."""
+    (a reference at the envelope must not push the train over the safety limit later).
+    At 85 s the reference cruises (the same speed 2 m and 10 m back)."""
     ref = ReferenceTable.from_profile(reference_153, 0.01)
     commands = []
     for behind in (2.0, 10.0):
         ctrl = make_controller(name, 0.8, 0.2)
-        s_ref, v_ref, _ = ref.at(60.0)
-        commands.append(ctrl.step(60.0, s_ref - behind, v_ref, ref).a_cmd_mps2)
+        s_ref, v_ref, _ = ref.at(85.0)
+        commands.append(ctrl.step(85.0, s_ref - behind, v_ref, ref).a_cmd_mps2)
     assert commands[0] == pytest.approx(commands[1], abs=1e-12)
     ahead = make_controller(name, 0.8, 0.2)
-    s_ref, v_ref, _ = ref.at(60.0)
+    s_ref, v_ref, _ = ref.at(85.0)
     # ahead is never clipped: further ahead brakes harder
-    assert ahead.step(60.0, s_ref + 10.0, v_ref, ref).a_cmd_mps2 < commands[0]
+    assert ahead.step(85.0, s_ref + 10.0, v_ref, ref).a_cmd_mps2 < commands[0]
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_a_late_train_follows_the_braking_curve_in_position(reference_153, name):
+    """In the final brake (135 s) a train 20 m behind, at the reference's speed *there*
+    (1 m/s above v_r(t)), is commanded like a train on time: it is on the braking curve and
+    is not asked to slow down to v_r(t) before reaching the stop."""
+    ref = ReferenceTable.from_profile(reference_153, 0.01)
+    s_ref, v_ref, _ = ref.at(135.0)
+    s_late = s_ref - 20.0
+    v_there = ref.speed_at_position(s_late)
+    assert v_there > v_ref + 1.0
+    late = make_controller(name, 0.8, 0.2).step(135.0, s_late, v_there, ref).a_cmd_mps2
+    on_time = make_controller(name, 0.8, 0.2).step(135.0, s_ref, v_ref, ref).a_cmd_mps2
+    assert late >= on_time - 0.05

@@ -39,7 +39,8 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
                        profile: SpeedProfile, vehicle: Vehicle, line: Line, dt_s: float, *,
                        stopped: bool, still: int, limit: SpeedCurve | None = None,
                        saturated: int = 0, invalid: int = 0,
-                       meta: dict[str, Any] | None = None) -> TrackingResult:
+                       meta: dict[str, Any] | None = None,
+                       atp_events: tuple = ()) -> TrackingResult:
     before, after = states[:-1], states[1:]
     t_all = np.arange(len(before)) * dt_s
     end = len(before) - still if stopped else len(before) - 1
@@ -58,4 +59,5 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
                     limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
     ref_energy = profile_energy_j(profile, vehicle, line) / 1e3
     return TrackingResult(controller, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,
-                          kpis, ref_energy, stopped, saturated, invalid, dict(meta or {}))
+                          kpis, ref_energy, stopped, saturated, invalid, dict(meta or {}),
+                          tuple(atp_events))

@@ -53,6 +53,7 @@ class TrackingResult:
     saturated_steps: int
     invalid_input_steps: int
     meta: dict[str, Any] = field(default_factory=dict)
+    atp_events: tuple = ()   # AtpEvent of each emergency brake, t_s in trip time
 
     @property
     def energy_excess_pct(self) -> float:
@@ -76,6 +77,7 @@ class TrackingResult:
             "stopped": self.stopped,
             "saturated_steps": self.saturated_steps,
             "invalid_input_steps": self.invalid_input_steps,
+            "atp_interventions": len(self.atp_events),
         }
 
 
@@ -147,4 +149,5 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
         controller.name, cols, np.frombuffer(commands, dtype=float), profile, plant.vehicle,
         plant.line, dt, stopped=stopped, still=still if stopped else 0, limit=limit,
         saturated=saturated, invalid=invalid,
-        meta={"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s, "dt_s": dt})
+        meta={"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s, "dt_s": dt},
+        atp_events=tuple(e._replace(t_s=e.t_s - lead_steps * dt) for e in plant.atp_events))

@@ -1,0 +1,128 @@
+"""The plant's ATP (metro_ato.plant.atp): the true speed never crosses the EBI curve.
+
+Property-based (hypothesis, derandomised, no example database): random references (the
+coast reference scaled in speed, many of them deliberately far over the safety limit),
+random delays and lags, model mismatch, measurement noise and gusts, every controller; and
+the plant alone under random command sequences (an ATO gone wrong). Deterministic tests pin
+the event record, the hold to standstill and that the check can fail (ATP off).
+"""
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+from metro_ato.control import make_controller, run_closed_loop
+from metro_ato.plant import PlantParams, TrainPlant
+from metro_ato.profile import SpeedProfile
+
+# ATP_EXAMPLES=300 for a deeper (slow) search; the suite's default stays light.
+PROPERTY = settings(max_examples=int(os.environ.get("ATP_EXAMPLES", "24")), deadline=None, derandomize=True, database=None,
+                    suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                           HealthCheck.too_slow])
+
+
+def scaled(profile: SpeedProfile, factor: float) -> SpeedProfile:
+    """The same path at `factor` times the speed: v * k, t / k, a * k^2."""
+    return SpeedProfile(profile.t_s / factor, profile.s_m, profile.v_mps * factor,
+                        profile.a_mps2 * factor * factor, profile.mode,
+                        dict(profile.meta, scaled_by=factor))
+
+
+def ebi_excess(limits, s_m, v_mps) -> float:
+    """Largest v - EBI(s) over a run [m/s] (< 0: always under the EBI curve)."""
+    return float(np.max(np.asarray(v_mps) - limits.ebi.at(np.asarray(s_m))))
+
+
+@PROPERTY
+@given(factor=st.floats(0.85, 1.35),
+       delay=st.sampled_from([0.0, 0.5, 0.8, 1.0, 1.2, 1.5]),
+       lag=st.floats(0.05, 0.5),
+       mass=st.floats(-10.0, 10.0), resistance=st.floats(-20.0, 20.0),
+       noise=st.sampled_from([0.0, 0.02, 0.05]), gust=st.sampled_from([0.0, 0.01]),
+       name=st.sampled_from(["atsmc-dob", "atsmc", "stsmc", "pid"]),
+       seed=st.integers(0, 2**16))
+def test_no_closed_loop_run_crosses_the_ebi_curve(scenario, reference_153, factor, delay,
+                                                   lag, mass, resistance, noise, gust, name,
+                                                   seed):
+    vehicle, line, limits = scenario
+    params = PlantParams(delay_s=delay, lag_s=lag, mass_error_pct=mass,
+                         resistance_error_pct=resistance, speed_noise_std_mps=noise,
+                         disturbance_std_mps2=gust)
+    plant = TrainPlant(vehicle, line, params, np.random.default_rng(seed), limits=limits)
+    ctrl = make_controller(name, delay, max(lag, 0.05), envelope=plant.nominal_tables)
+    result = run_closed_loop(scaled(reference_153, factor), ctrl, plant, max_overrun_s=20.0)
+    event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
+    assert ebi_excess(limits, result.s_m, result.v_mps) <= 0.0, plant.atp_events
+
+
+@PROPERTY
+@given(s0=st.one_of(st.floats(0.0, 950.0), st.floats(1700.0, 2000.0)),
+       v0_share=st.floats(0.3, 1.0),
+       delay=st.floats(0.0, 1.5), lag=st.floats(0.0, 0.5), mass=st.floats(-20.0, 20.0),
+       levels=st.lists(st.floats(-0.6, 3.0), min_size=1, max_size=4),
+       hold_steps=st.integers(500, 4000))
+def test_the_plant_alone_never_crosses_the_ebi_curve(scenario, s0, v0_share, delay, lag,
+                                                     mass, levels, hold_steps):
+    """Random piecewise-constant commands, mostly far above the traction envelope, from
+    where the train can overspeed (the 17.7 per mille climb caps it under the EBI curve)."""
+    vehicle, line, limits = scenario
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag,
+                                                  mass_error_pct=mass), limits=limits)
+    v0 = v0_share * float(limits.ebi.at(s0)) * 0.95
+    plant.reset(s0_m=s0, v0_mps=v0)
+    s, v = [s0], [v0]
+    for level in levels:
+        for _ in range(hold_steps):
+            state = plant.step(level)
+            s.append(state.s_m)
+            v.append(state.v_mps)
+            if state.s_m >= line.length_m:
+                break
+    event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
+    assert ebi_excess(limits, s, v) <= 0.0, plant.atp_events
+
+
+def test_an_overspeed_is_braked_to_standstill_and_recorded(scenario):
+    vehicle, line, limits = scenario
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=0.5, lag_s=0.2), limits=limits)
+    plant.reset(s0_m=300.0, v0_mps=18.0)
+    states = [plant.step(3.0) for _ in range(6000)]  # full traction, whatever happens
+    assert len(plant.atp_events) >= 1
+    event = plant.atp_events[0]
+    first = states[event.step - 1]
+    assert (first.s_m, first.v_mps) == (event.s_m, event.v_mps)
+    assert event.v_mps < event.ebi_mps and event.peak_bound_mps >= event.supervised_mps - 0.02
+    assert event.t_s == pytest.approx(event.step * 0.01)
+    # From the trigger to standstill the brake holds: the speed falls to zero (after the
+    # traction decays and the brake builds up), and the train is released only then.
+    after = [st.v_mps for st in states[event.step:]]
+    stop = next(i for i, v in enumerate(after) if v == 0.0)
+    build_up = int(vehicle.emergency_brake.brake_build_up_s / 0.01) + 40
+    assert all(b <= a + 1e-12 for a, b in zip(after[build_up:stop], after[build_up + 1:stop]))
+    assert max(after[:stop]) <= event.peak_bound_mps + 1e-9  # the bound the trigger used
+    braking = [st.braking_n for st in states[event.step + build_up:event.step + stop]]
+    assert min(braking) > 0.9 * vehicle.effective_mass_kg  # the emergency brake, ~1 m/s^2
+    assert not plant.emergency_braking or states[-1].v_mps == 0.0
+    assert ebi_excess(limits, [st.s_m for st in states], [st.v_mps for st in states]) <= 0.0
+
+
+def test_without_the_atp_the_same_drive_crosses_the_ebi_curve(scenario):
+    """The property can fail: switch the ATP off and full traction goes over the curve."""
+    vehicle, line, limits = scenario
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=0.5, lag_s=0.2, atp=False))
+    plant.reset(s0_m=300.0, v0_mps=18.0)
+    states = [plant.step(3.0) for _ in range(6000)]
+    assert plant.atp_tables is None and plant.atp_events == []
+    assert ebi_excess(limits, [st.s_m for st in states], [st.v_mps for st in states]) > 0.5
+
+
+def test_a_nominal_trip_has_no_intervention(scenario, reference_153):
+    vehicle, line, limits = scenario
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=0.8, lag_s=0.2), limits=limits)
+    ctrl = make_controller("atsmc-dob", 0.8, 0.2, envelope=plant.nominal_tables)
+    result = run_closed_loop(reference_153, ctrl, plant)
+    assert plant.atp_events == [] and result.summary()["atp_interventions"] == 0

@@ -1,11 +1,15 @@
 #!/usr/bin/env python3
 """Regenerate the tracking section of BENCHMARKS.md (issue 4; paper Sec. 6.4-6.5).
 
-Table 8 (ATSMC+DOB for the four (T_d, tau) pairs), Table 9 (all four controllers on the
-153 s coast reference, every pair), robustness (mass +-10 %, resistance +-20 %, noise, gusts),
-closed-loop speed, and figures like Figs. 19-23 under docs/figures/track_*.png.
+On the planner's profiles (`metro_ato.planning.api.plan`, tracking headroom
+PlanningProblem(traction_share, braking_share, speed_margin_mps) = HEADROOM, the launcher's
+default): Table 8 (ATSMC+DOB for the four (T_d, tau) pairs on the RR-ABC and the exact optimal
+profiles for 147 s and 153 s), the headroom study (which plan headroom the targets need),
+Table 9 (all four controllers on the 153 s RR-ABC profile, every pair), robustness (mass
++-10 %, resistance +-20 %, noise, gusts), closed-loop speed, and figures like Figs. 19-23
+under docs/figures/track_*.png.
 
-    python scripts/bench_tracking.py            # full run, a minute or so
+    python scripts/bench_tracking.py            # full run, a few minutes
     python scripts/bench_tracking.py --quick    # two delay pairs, fewer cases
     python scripts/bench_tracking.py --tune     # rerun the tuning procedure first (slow)
 """
@@ -19,11 +23,13 @@ from pathlib import Path
 import numpy as np
 
 from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
-from metro_ato.control.reference import coast_reference, profile_energy_j, profile_traction_n
+from metro_ato.control.reference import profile_energy_j, profile_traction_n
 from metro_ato.control.tuning import TUNING_CASES, TUNING_TRIP_TIME_S, tune
 from metro_ato.io import load_interval, load_train
 from metro_ato.metrics import average_jerk_mps3
 from metro_ato.plant import PlantParams, TrainPlant
+from metro_ato.planning.api import plan
+from metro_ato.planning.problem import PlanningProblem
 from metro_ato.safety import compute_safety_limits
 
 from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
@@ -32,7 +38,12 @@ REPO = Path(__file__).resolve().parents[1]
 PAIRS = ((0.5, 0.1), (0.8, 0.2), (1.0, 0.3), (1.2, 0.4))
 NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
 TARGETS = {"avg_speed_error_mps": 0.05, "stop_error_m": 0.1, "arrival_time_error_s": 0.5,
-           "energy_excess_pct": 1.0, "avg_jerk_mps3": 0.04}
+           "energy_excess_pct": 1.0, "avg_jerk_mps3": 0.04, "min_safety_margin_mps": 0.0,
+           "atp_interventions": 0}
+HEADROOM = (1.0, 0.9, 0.2)     # traction share, braking share, speed margin [m/s]
+HEADROOMS = ((1.0, 1.0, 0.0), (1.0, 0.95, 0.1), (1.0, 0.9, 0.1), (1.0, 0.95, 0.2), HEADROOM)
+PLANS = ((147.0, "rr-abc"), (147.0, "optimal"), (153.0, "rr-abc"), (153.0, "optimal"))
+PLAN_SEED = 1                  # the planner node's default seed
 INDICES = (("arrival_time_error_s", "arrival time error [s]", "{:+.2f}", True),
            ("energy_kJ", "total traction energy [kJ]", "{:,.0f}", False),
            ("energy_excess_pct", "energy vs reference [%]", "{:+.2f}", False),
@@ -44,32 +55,73 @@ INDICES = (("arrival_time_error_s", "arrival time error [s]", "{:+.2f}", True),
            ("min_safety_margin_mps", "smallest safety margin [m/s]", "{:.2f}", None))
 
 
+def planned(scenario, trip_time_s, method, headroom=HEADROOM):
+    """The planner's profile as the node graph gets it (seed PLAN_SEED, default budget)."""
+    vehicle, line, _ = scenario
+    problem = PlanningProblem(vehicle, line, trip_time_s, traction_share=headroom[0],
+                              braking_share=headroom[1], speed_margin_mps=headroom[2])
+    return plan(problem, method=method, rng=np.random.default_rng(PLAN_SEED)).profile
+
+
 def run(scenario, profile, name, delay, lag, seed=1, **plant_kwargs):
     vehicle, line, limits = scenario
     plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag, **plant_kwargs),
-                       np.random.default_rng(seed))
+                       np.random.default_rng(seed), limits=limits)
     ctrl = make_controller(name, delay, lag, envelope=plant.nominal_tables)
     return run_closed_loop(profile, ctrl, plant, limit=limits.safety)
 
 
 def meets(summary: dict) -> dict[str, bool]:
-    return {k: abs(summary[k]) <= v if k != "energy_excess_pct" else summary[k] <= v
-            for k, v in TARGETS.items()}
+    out = {}
+    for key, bound in TARGETS.items():
+        value = summary[key]
+        if key == "min_safety_margin_mps":
+            out[key] = value >= bound  # under the safety limit everywhere
+        elif key in ("energy_excess_pct", "atp_interventions"):
+            out[key] = value <= bound
+        else:
+            out[key] = abs(value) <= bound
+    return out
+
+
+def verdict(summary: dict) -> str:
+    ok = meets(summary)
+    return ("all met" if all(ok.values())
+            else "missed: " + ", ".join(k for k, v in ok.items() if not v))
 
 
 def table8(results: dict) -> list[str]:
-    lines = ["### Table 8: ATSMC+DOB under the four fixed delays",
-             "", "| T_d [s] | tau [s] | avg speed error [m/s] | max speed error [m/s] | "
-             "stop error [m] | arrival error [s] | energy vs ref [%] | avg jerk [m/s^3] | "
-             "targets |", "|---|---|---|---|---|---|---|---|---|"]
-    for (d, tau), res in results.items():
-        s = res["atsmc-dob"].summary()
-        ok = meets(s)
-        lines.append(f"| {d:g} | {tau:g} | {s['avg_speed_error_mps']:.4f} | "
+    lines = ["### Table 8: ATSMC+DOB under the four fixed delays, on the planner's profiles",
+             "", "| profile | T_d [s] | tau [s] | avg speed error [m/s] | max speed error "
+             "[m/s] | stop error [m] | arrival error [s] | energy vs ref [%] | avg jerk "
+             "[m/s^3] | safety margin [m/s] | targets |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for (label, d, tau), res in results.items():
+        s = res.summary()
+        lines.append(f"| {label} | {d:g} | {tau:g} | {s['avg_speed_error_mps']:.4f} | "
                      f"{s['max_speed_error_mps']:.3f} | {s['stop_error_m']:+.3f} | "
                      f"{s['arrival_time_error_s']:+.2f} | {s['energy_excess_pct']:+.2f} | "
-                     f"{s['avg_jerk_mps3']:.4f} | "
-                     f"{'all met' if all(ok.values()) else 'missed: ' + ', '.join(k for k, v in ok.items() if not v)} |")
+                     f"{s['avg_jerk_mps3']:.4f} | {s['min_safety_margin_mps']:+.3f} | "
+                     f"{verdict(s)} |")
+    return lines
+
+
+def headroom_table(rows: dict) -> list[str]:
+    lines = ["| headroom (traction, braking, speed margin) | 147 s min. running time [s] | "
+             "worst avg speed error [m/s] | worst abs stop error [m] | worst abs arrival "
+             "error [s] | worst energy vs ref [%] | smallest safety margin [m/s] | ATP "
+             "interventions | targets at all four pairs |", "|---|---|---|---|---|---|---|---|---|"]
+    for hr, (minimum, results) in rows.items():
+        s = [r.summary() for r in results]
+        ok = all(all(meets(x).values()) for x in s)
+        lines.append(
+            f"| {hr[0]:g}, {hr[1]:g}, {hr[2]:g} m/s | {minimum:.2f} | "
+            f"{max(x['avg_speed_error_mps'] for x in s):.4f} | "
+            f"{max(abs(x['stop_error_m']) for x in s):.3f} | "
+            f"{max(abs(x['arrival_time_error_s']) for x in s):.2f} | "
+            f"{max(x['energy_excess_pct'] for x in s):+.2f} | "
+            f"{min(x['min_safety_margin_mps'] for x in s):+.3f} | "
+            f"{sum(x['atp_interventions'] for x in s)} | {'yes' if ok else 'no'} |")
     return lines
 
 
@@ -103,7 +155,8 @@ def speed(scenario, profile, repeats: int) -> list[str]:
              "| controller | wall x real time | CPU x real time | per step (CPU) [us] |",
              "|---|---|---|---|"]
     for name in NAMES:
-        plant = TrainPlant(vehicle, line, PlantParams(delay_s=1.0, lag_s=0.3, dt_s=0.01))
+        plant = TrainPlant(vehicle, line, PlantParams(delay_s=1.0, lag_s=0.3, dt_s=0.01),
+                           limits=scenario[2])  # the ATP supervises every step
         ctrl = make_controller(name, 1.0, 0.3, envelope=plant.nominal_tables)
         ref = ReferenceTable.from_profile(profile, 0.01)
         wall = cpu = np.inf
@@ -166,25 +219,45 @@ def main(argv=None) -> int:
     limits = compute_safety_limits(vehicle, line)
     scenario = (vehicle, line, limits)
     if args.tune:
-        tuning_ref = coast_reference(vehicle, line, TUNING_TRIP_TIME_S, limit=limits.safety)
+        tuning_ref = planned(scenario, TUNING_TRIP_TIME_S, "rr-abc")
         for name in NAMES:
             r = tune(name, vehicle, line, tuning_ref, np.random.default_rng(2020),
                      budget=args.budget, refine=args.refine)
             print(f"tuned {name}: score {r.best_score:.3f} with {r.best}")
         print("copy these into metro_ato/control/registry.py TUNED, then rerun")
-    profile = coast_reference(vehicle, line, 153.0, limit=limits.safety)
+    pairs = PAIRS[::3] if args.quick else PAIRS
+    profiles = {f"{m} {t:g} s": planned(scenario, t, m) for t, m in PLANS}
+    for label, prof in profiles.items():
+        e = profile_energy_j(prof, vehicle, line) / 1e3
+        print(f"plan {label}: {prof.running_time_s:.2f} s, {e:,.0f} kJ")
+    t8 = {}
+    for label, prof in profiles.items():
+        for d, tau in pairs:
+            t8[(label, d, tau)] = res = run(scenario, prof, "atsmc-dob", d, tau)
+            s = res.summary()
+            print(f"T8 {label:14s} T_d {d:g} tau {tau:g}: e_v {s['avg_speed_error_mps']:.4f} "
+                  f"stop {s['stop_error_m']:+.3f} arr {s['arrival_time_error_s']:+.2f} "
+                  f"E {s['energy_excess_pct']:+.2f} % jerk {s['avg_jerk_mps3']:.4f} margin "
+                  f"{s['min_safety_margin_mps']:+.3f} {verdict(s)}")
+    head_rows = {}
+    for hr in (HEADROOMS[::2] if args.quick else HEADROOMS):
+        minimum = PlanningProblem(vehicle, line, 147.0, traction_share=hr[0],
+                                  braking_share=hr[1],
+                                  speed_margin_mps=hr[2]).track.minimum_running_time_s
+        prof = profiles["rr-abc 147 s"] if hr == HEADROOM else planned(scenario, 147.0,
+                                                                        "rr-abc", hr)
+        head_rows[hr] = (minimum, [run(scenario, prof, "atsmc-dob", d, tau)
+                                   for d, tau in pairs])
+        print(f"headroom {hr}: {headroom_table({hr: head_rows[hr]})[-1]}")
+    profile = profiles["rr-abc 153 s"]
     ref_energy = profile_energy_j(profile, vehicle, line) / 1e3
     ref_jerk = average_jerk_mps3(profile.t_s, profile.a_mps2)
-    print(f"reference: {profile.meta['method']}, {profile.running_time_s:.2f} s, "
-          f"{ref_energy:,.0f} kJ, average jerk {ref_jerk:.4f} m/s^3, coast from "
-          f"{profile.meta['coast_start_m']:.0f} m")
-    pairs = PAIRS[::3] if args.quick else PAIRS
     results = {}
     for d, tau in pairs:
         results[(d, tau)] = {n: run(scenario, profile, n, d, tau) for n in NAMES}
         for n in NAMES:
             s = results[(d, tau)][n].summary()
-            print(f"T_d {d:g} tau {tau:g} {n:10s} e_v {s['avg_speed_error_mps']:.4f} "
+            print(f"T9 T_d {d:g} tau {tau:g} {n:10s} e_v {s['avg_speed_error_mps']:.4f} "
                   f"max {s['max_speed_error_mps']:.3f} stop {s['stop_error_m']:+.3f} "
                   f"arr {s['arrival_time_error_s']:+.2f} E {s['energy_excess_pct']:+.2f} % "
                   f"jerk {s['avg_jerk_mps3']:.4f} margin {s['min_safety_margin_mps']:.2f}")
@@ -199,14 +272,16 @@ def main(argv=None) -> int:
               for c, kw in cases.items()}
     rob_lines = ["| case (T_d 0.8 s, tau 0.2 s) | controller | avg speed error [m/s] | "
                  "max speed error [m/s] | stop error [m] | arrival error [s] | "
-                 "energy vs ref [%] | avg jerk [m/s^3] |", "|---|---|---|---|---|---|---|---|"]
+                 "energy vs ref [%] | avg jerk [m/s^3] | safety margin [m/s] | ATP |",
+                 "|---|---|---|---|---|---|---|---|---|---|"]
     for c, res in robust.items():
         for n in NAMES:
             s = res[n].summary()
             rob_lines.append(f"| {c} | {n} | {s['avg_speed_error_mps']:.4f} | "
                              f"{s['max_speed_error_mps']:.3f} | {s['stop_error_m']:+.3f} | "
                              f"{s['arrival_time_error_s']:+.2f} | {s['energy_excess_pct']:+.2f} "
-                             f"| {s['avg_jerk_mps3']:.4f} |")
+                             f"| {s['avg_jerk_mps3']:.4f} | {s['min_safety_margin_mps']:+.3f} "
+                             f"| {s['atp_interventions']} |")
             print(rob_lines[-1])
     speed_lines = speed(scenario, profile, 2 if args.quick else 5)
     print("\n".join(speed_lines))
@@ -214,44 +289,55 @@ def main(argv=None) -> int:
     force = profile_traction_n(profile, vehicle, line)
     work = np.concatenate([[0.0], np.cumsum(force[:-1] * np.diff(profile.s_m))])
     written = figures(results, robust, fig_dir, (profile.t_s, work))
-    t8 = table8(results)
+    t8_lines = table8(t8)
     t9, misses = table9(results, ref_energy)
-    print("\n".join(t8))
+    print("\n".join(t8_lines))
     print("ATSMC+DOB not first on:", misses or "none")
     rel = lambda p: p.relative_to(REPO) if p.is_relative_to(REPO) else p  # noqa: E731
+    hr_text = f"{HEADROOM[0]:g}, {HEADROOM[1]:g}, {HEADROOM[2]:g} m/s"
     section = [
         "## Tracking control (issue 4; paper Sec. 6.4-6.5, Tables 8-9)", "",
         "Generated by `python scripts/bench_tracking.py" + (" --quick" if args.quick else "")
         + "`; do not edit by hand. Qingdao Line 6 Zhuomashan -> Heluobu (2045 m), nominal "
-        "train (339.6 t, gamma 0.08), 10 ms control and plant step, controllers with the "
-        "defaults of `metro_ato/control/registry.py` (tuned on "
-        f"{TUNING_TRIP_TIME_S:g} s and (T_d, tau, speed noise) = "
+        "train (339.6 t, gamma 0.08), 10 ms control and plant step, plant ATP on (EBI "
+        "supervision), controllers with the defaults of `metro_ato/control/registry.py` "
+        f"(tuned on the {TUNING_TRIP_TIME_S:g} s RR-ABC profile and (T_d, tau, speed noise) = "
         + ", ".join(f"({d:g}, {t:g}, {n:g})" for d, t, n in TUNING_CASES)
         + ", not on the evaluation cases; docs/CONTROL.md).", "",
-        f"Reference: {profile.meta['method']} built by `metro_ato.control.reference` "
-        f"(traction mu 0.9, brake mu 0.85, coast from {profile.meta['coast_start_m']:.0f} m), "
-        f"running time {profile.running_time_s:.2f} s, traction energy {ref_energy:,.0f} kJ, "
-        f"average jerk {ref_jerk:.4f} m/s^3. Arrival error is T_D - T_R (> 0 early); "
-        "stop error is final position minus the stop (> 0 overshoot). Targets: average speed "
-        "error <= 0.05 m/s, |stop error| <= 0.1 m, |arrival error| <= 0.5 s, energy <= 1 % "
-        "above the reference, average jerk <= 0.04 m/s^3.", "",
-        *t8, "", "### Table 9: all controllers on the 153 s reference (best in bold)", *t9, "",
+        "References: the planner's profiles, `metro_ato.planning.api.plan` (RR-ABC with "
+        f"seed {PLAN_SEED} and its default budget, or the exact optimum), tracking headroom "
+        f"PlanningProblem(traction_share, braking_share, speed_margin_mps) = ({hr_text}), "
+        "as the node graph plans them. Arrival error is T_D - T_R (> 0 early) against the "
+        "trip time; stop error is final position minus the stop (> 0 overshoot). Targets: "
+        "average speed error <= 0.05 m/s, |stop error| <= 0.1 m, |arrival error| <= 0.5 s, "
+        "energy <= 1 % above the reference, average jerk <= 0.04 m/s^3, never above the "
+        "safety limit (margin >= 0) and no ATP intervention.", "",
+        *t8_lines, "",
+        "### Tracking headroom of the plan (ATSMC+DOB, RR-ABC 147 s, all four delay pairs)",
+        "", *headroom_table(head_rows), "",
+        "The traction share stays 1: at 0.9 the 147 s trip is infeasible (see the minimum "
+        "running times), and the departure against the holding brake removes the need for "
+        "traction headroom at the start. Without braking and speed headroom (1, 1, 0) the "
+        "train runs on the safety limit itself: any tracking error crosses it, and the ATP "
+        "intervenes where the EBI curve is within the reaction distance.", "",
+        f"### Table 9: all controllers on the 153 s RR-ABC profile "
+        f"({profile.running_time_s:.2f} s, {ref_energy:,.0f} kJ, average jerk "
+        f"{ref_jerk:.4f} m/s^3; best in bold)", *t9, "",
         "ATSMC+DOB not first on a Table 9 index: "
         + ("none." if not misses else ""), *[f"- {m}" for m in misses], "",
-        "Why, where it is not first (closing note): *energy*: a controller that lags behind "
-        "the reference in the traction phases drives slower and can use less traction "
-        "energy than the reference itself, so this index rewards under-tracking; ATSMC+DOB "
-        "stays within a fraction of a per cent of the reference's energy. *Speed error at "
-        "the short delays*: the gains the same search found for STSMC and PID are more "
-        "aggressive; they can win at small delays, lose at the long ones and multiply the "
-        "jerk under speed noise (robustness table). ATSMC+DOB's own search, which includes "
-        "a noisy tuning case, chose a wide boundary layer and a slow observer filter: a "
-        "little accuracy traded for noise robustness. *Stop error and arrival*: "
-        "differences of millimetres to a few centimetres and hundredths of a second, all "
-        "inside the targets, decided by the last metre of the stop.", "",
-        "### Robustness (unknown to the controllers)", "", *rob_lines, "",
-        "### Closed-loop speed (10 ms step, T_d 1.0 s, tau 0.3 s, whole run incl. KPIs)", "",
-        *speed_lines, "", "Figures: " + ", ".join(f"`{rel(p)}`" for p in written) + ".",
+        "Closing note (docs/CONTROL.md has the detail): all four controllers share the "
+        "departure against the holding brake and the precision stop, so the stop error and "
+        "the arrival error are mostly the stop function's (millimetres, hundredths of a "
+        "second) and differ little between controllers; *energy* rewards under-tracking (a "
+        "controller that lags in traction uses less than the reference itself).", "",
+        "### Robustness on the 153 s RR-ABC profile (unknown to the controllers)", "",
+        *rob_lines, "",
+        "The plan uses 100 % of the nominal train's traction envelope and 90 % of its "
+        "braking: a 10 % heavier train has 9 % less acceleration at full traction and only "
+        "about 1 % braking headroom, so no controller can follow it (see docs/CONTROL.md).",
+        "", "### Closed-loop speed (10 ms step, T_d 1.0 s, tau 0.3 s, whole run incl. ATP and "
+        "KPIs)", "", *speed_lines, "",
+        "Figures: " + ", ".join(f"`{rel(p)}`" for p in written) + ".",
         f"Benchmark wall time: {time.perf_counter() - t_start:.0f} s."]
     write_section("tracking", "\n".join(section), Path(args.benchmarks))
     print(f"wrote {len(written)} figures in {time.perf_counter() - t_start:.0f} s")

@@ -12,8 +12,10 @@ SMCs). The feed-forward reads the reference `feedforward_preview_s` ahead (a PID
 known actuator delay is given that much); the position term stops the train at the platform.
 Anti-windup by conditional integration: the integral stops while the output saturates in the
 direction of the error (against the nominal envelope when given), and its contribution is clamped to `integral_limit_mps2`. The
-derivative is of the filtered speed error. At the platform the shared stopping logic
-(`at_platform`) holds the brake. Gains come from the tuning procedure of
+derivative is of the filtered speed error. The ATO functions around it are the SMCs': the
+departure against the holding brake and the precision stop (`metro_ato.control.stopping`,
+with a Pade predictor of the commands in flight, PIDParams.delay_s/lag_s), and at the
+platform the shared stopping logic (`at_platform`) holds the brake. Gains come from the tuning procedure of
 `metro_ato.control.tuning` (docs/CONTROL.md), not from the paper, which gives none.
 """
 from __future__ import annotations
@@ -32,7 +34,10 @@ from metro_ato.control.base import (
     check_gain,
     check_limits,
     CommandRange,
+    check_actuator,
 )
+from metro_ato.control.predictor import PadePredictor
+from metro_ato.control.stopping import PrecisionStop, PrecisionStopParams
 from metro_ato.errors import require
 from metro_ato.plant.tables import TrainTables
 
@@ -54,9 +59,13 @@ class PIDParams:
     catch_up_speed_mps: float = 0.08  # ... of at most this much above the reference
     hold_window_m: float = 0.3        # stopping logic shared with the SMCs
     hold_brake_mps2: float = -0.5
+    delay_s: float = 0.5              # nominal T_d and tau: the precision stop's predictor
+    lag_s: float = 0.1
+    stop: PrecisionStopParams = PrecisionStopParams()
 
     def __post_init__(self) -> None:
         owner = "PIDParams"
+        check_actuator(owner, self.delay_s, self.lag_s, self.dt_s)
         for name in ("kp_per_s", "ki_per_s2", "kd", "kx_per_s2", "feedforward_preview_s",
                      "integral_limit_mps2"):
             check_gain(owner, name, getattr(self, name))
@@ -88,12 +97,19 @@ class PIDController:
         if params.kx_per_s2 > 0.0:
             self._es_max = min(self._es_max,
                                params.catch_up_speed_mps * params.kp_per_s / params.kx_per_s2)
+        # The ATO's departure and precision stop, shared with the SMCs: they need the
+        # commands in flight, which the PID itself does not model.
+        self._predictor = PadePredictor(params.delay_s, params.lag_s, params.dt_s)
+        self.stop = PrecisionStop(params.stop, params.delay_s, params.lag_s)
         self.reset()
 
     def reset(self) -> None:
         self._integral = 0.0
         self._ev_prev: float | None = None
         self._dev = 0.0
+        self._u_prev = 0.0
+        self._predictor.reset()
+        self.stop.reset()
 
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command:
@@ -101,22 +117,42 @@ class PIDController:
         sr, vr, a_ff = reference.preview(t_s, p.feedforward_preview_s)
         if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
             return _new(Command, (p.min_command_mps2, STATUS_INVALID_INPUT))
-        if at_platform(t_s, s_m, v_mps, reference, p.hold_window_m, p.standstill_mps):
+        u_max, u_min = p.max_command_mps2, p.min_command_mps2
+        u_prev, stop = self._u_prev, self.stop
+        if t_s < 0.0:  # on the holding brake before the departure: build up the traction
+            self._predictor.update(u_prev)
+            return self._command(a_ff, s_m, 0.0, u_max, u_min)
+        if ((stop.engaged and stop.holds(reference.stop_m, s_m, v_mps, p.standstill_mps))
+                or at_platform(t_s, s_m, v_mps, reference, p.hold_window_m,
+                               p.standstill_mps)):
+            self._predictor.update(u_prev)
+            self._u_prev = p.hold_brake_mps2
             return _new(Command, (p.hold_brake_mps2, STATUS_HOLD))
-        if s_m < sr:  # behind: never slower than the reference where the train is
+        # The precision stop (as in the SMCs); the integral term is the PID's estimate of
+        # the resistance it holds against (d_hat = -k_i int e_v).
+        d_hat = -p.ki_per_s2 * self._integral if v_mps > p.standstill_mps else 0.0
+        s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps, d_hat)
+        ended = t_s + p.delay_s >= reference.end_time_s
+        if (stop.engaged or ended
+                or reference.stop_m - s_pred <= stop.params.engage_distance_m):
+            s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
+                                         self._predictor.actuator_ahead_mps2 + d_hat)
+            u = stop.command(reference.stop_m, s_p, v_p, d_hat, a_ff < 0.0, ended, u_min)
+            if u is not None:
+                return self._command(u, s_p, v_p, u_max, u_min)
+        es = sr - s_m
+        if es > 0.0:  # behind: never slower than the reference where the train is
             v_here = reference.speed_at_position(s_m)
-            if v_here > vr:
-                vr = v_here
+            if v_here > vr:  # (braking ahead of the train): follow its curve in position
+                vr, es = v_here, 0.0
         ev = vr - v_mps
         if self._ev_prev is not None:
             self._dev += self._alpha_d * ((ev - self._ev_prev) / p.dt_s - self._dev)
         self._ev_prev = ev
         ki_int = p.ki_per_s2 * self._integral
-        es = sr - s_m
         if es > self._es_max:  # far behind: catch up without overspeeding
             es = self._es_max
         u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * es
-        u_max, u_min = p.max_command_mps2, p.min_command_mps2
         status = STATUS_OK
         if self._range is not None:
             u, clipped = self._range.clip(u, s_m, v_mps, u_max, u_min)
@@ -131,7 +167,19 @@ class PIDController:
             if p.ki_per_s2 > 0.0:
                 cap = p.integral_limit_mps2 / p.ki_per_s2
                 self._integral = min(max(self._integral, -cap), cap)
+        self._u_prev = u
         return _new(Command, (u, status))
+
+    def _command(self, u: float, s_m: float, v_mps: float, u_max: float,
+                 u_min: float) -> Command:
+        """u inside what the drive can deliver at (s, v), remembered for the predictor."""
+        if self._range is not None:
+            u, clipped = self._range.clip(u, s_m, v_mps, u_max, u_min)
+        else:
+            clipped = not u_min <= u <= u_max
+            u = u_max if u > u_max else u_min if u < u_min else u
+        self._u_prev = u
+        return _new(Command, (u, STATUS_SATURATED if clipped else STATUS_OK))
 
 
 _new = tuple.__new__  # Command(...) without the slow NamedTuple constructor

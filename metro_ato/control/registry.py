@@ -48,8 +48,8 @@ def _smc(adaptive: bool, dob: bool) -> Callable[..., Controller]:
 
 def _pid(delay_s: float, lag_s: float, dt_s: float = 0.01, envelope: TrainTables | None = None,
          **overrides: Any) -> Controller:
-    return PIDController(replace(TUNED_PID, dt_s=dt_s, **_checked(PIDParams, overrides)),
-                         envelope=envelope)
+    return PIDController(replace(TUNED_PID, dt_s=dt_s, delay_s=delay_s, lag_s=lag_s,
+                                 **_checked(PIDParams, overrides)), envelope=envelope)
 
 
 def _checked(cls: type, overrides: dict[str, Any]) -> dict[str, Any]:

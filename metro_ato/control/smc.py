@@ -54,6 +54,7 @@ Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 
 from metro_ato.control.base import (
@@ -165,11 +166,15 @@ class TerminalSlidingModeController:
         self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
         self.stop = PrecisionStop(params.stop, self._horizon, params.lag_s)
-        # Known resistance [m/s^2] at (s, v) of the nominal model: DOB with the line known.
+        # Known resistance of the nominal model as accelerations (DOB with the line known):
+        # d_known(s, v) = -(R_b(v) + R_c(s, v)) / m(1+gamma), as TrainTables.resistance_n.
         self._known = None
         if observer is not None and envelope is not None:
-            resistance, inv_m = envelope.resistance_n, 1.0 / envelope.effective_mass_kg
-            self._known = lambda s, v: -resistance(s, v) * inv_m
+            inv_m = -1.0 / envelope.effective_mass_kg
+            starts, static_per_kg, quad = envelope.line_tables()
+            self._known = (starts, [x * envelope.mass_kg * inv_m for x in static_per_kg],
+                           [x * inv_m for x in quad], envelope.r0_n * inv_m,
+                           envelope.r1_n_per_mps * inv_m, envelope.r2_n_per_mps2 * inv_m)
         self.reset()
 
     @staticmethod
@@ -202,7 +207,10 @@ class TerminalSlidingModeController:
         u_prev = self._u_prev
         known = self._known
         if known is not None:
-            d_known = known(s_m, v_mps)
+            starts, static_a, quad_a, r0_a, r1_a, r2_a = known
+            k = bisect_right(starts, s_m) - 1
+            k = k if k > 0 else 0
+            d_known = static_a[k] + r0_a + (r1_a + (r2_a + quad_a[k]) * v_mps) * v_mps
             d_hat = observer.update(u_prev, v_mps, d_known) + d_known
         else:
             d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
@@ -237,7 +245,10 @@ class TerminalSlidingModeController:
         if s_pred < s_m:
             s_pred = s_m
         if known is not None:  # the known resistance where the command will act
-            d_hat += known(s_pred, v_pred) - d_known
+            k = bisect_right(starts, s_pred) - 1
+            k = k if k > 0 else 0
+            d_hat += (static_a[k] + r0_a + (r1_a + (r2_a + quad_a[k]) * v_pred) * v_pred
+                      - d_known)
         e1 = s_pred - sr
         if e1 < 0.0:  # behind: never slower than the reference where the train will be
             v_here = reference.speed_at_position(s_pred)

@@ -27,6 +27,7 @@ from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.profile import SpeedProfile
+from metro_ato.safety.limits import SafetyLimits, compute_safety_limits
 
 # (T_d, tau, speed noise std): none of Table 8's pairs; one noisy case so that a gain set
 # that amplifies measurement noise (chattering, jerk) loses.
@@ -92,12 +93,14 @@ class TuningResult:
 
 
 def evaluate(name: str, sample: dict[str, Any], vehicle: Vehicle, line: Line,
-             profile: SpeedProfile, cases: Sequence[tuple[float, float, float]]) -> float:
+             profile: SpeedProfile, cases: Sequence[tuple[float, float, float]],
+             limits: SafetyLimits | None = None) -> float:
+    limits = limits or compute_safety_limits(vehicle, line)
     scores = []
     for delay_s, lag_s, noise in cases:
         plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay_s, lag_s=lag_s,
                                                       speed_noise_std_mps=noise),
-                           np.random.default_rng(99))
+                           np.random.default_rng(99), limits=limits)
         ctrl = make_controller(name, delay_s, lag_s, envelope=plant.nominal_tables,
                                **to_overrides(name, sample, delay_s, lag_s))
         scores.append(score(run_closed_loop(profile, ctrl, plant)))
@@ -129,11 +132,12 @@ def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
     """Random search of `budget` candidates (log-uniform), then `refine` steps of a (1+1)
     local search around the best (log-normal steps, halved after 8 failures in a row)."""
     space = SEARCH_SPACES[name]
+    limits = compute_safety_limits(vehicle, line)
     best, best_score = {}, math.inf
     for i in range(budget):
         sample = _draw(space, rng)
         try:
-            value = evaluate(name, sample, vehicle, line, profile, cases)
+            value = evaluate(name, sample, vehicle, line, profile, cases, limits)
         except ValueError:  # an invalid combination (rejected by the parameter checks)
             continue
         if value < best_score:
@@ -144,7 +148,7 @@ def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
     for i in range(refine):
         sample = _perturb(space, best, sigma, rng)
         try:
-            value = evaluate(name, sample, vehicle, line, profile, cases)
+            value = evaluate(name, sample, vehicle, line, profile, cases, limits)
         except ValueError:
             continue
         if value < best_score:

@@ -19,3 +19,17 @@ def scenario():
 def reference_153(scenario):
     vehicle, line, limits = scenario
     return coast_reference(vehicle, line, 153.0, limit=limits.safety)
+
+
+@pytest.fixture(scope="session")
+def planned_147(scenario):
+    """The node graph's default plan: RR-ABC (seed 1) for 147 s, headroom (1, 0.9, 0.2)."""
+    import numpy as np
+
+    from metro_ato.planning.api import plan
+    from metro_ato.planning.problem import PlanningProblem
+
+    vehicle, line, _ = scenario
+    problem = PlanningProblem(vehicle, line, 147.0, traction_share=1.0, braking_share=0.9,
+                              speed_margin_mps=0.2)
+    return plan(problem, method="rr-abc", rng=np.random.default_rng(1)).profile

@@ -4,9 +4,19 @@ Parameters (msg_config/tracking_controller.yaml): controller (atsmc-dob | atsmc 
 pid), dt_s, delay_s and lag_s (the nominal actuator the controller compensates). The
 controller is built when the line, the train and a profile have arrived, and rebuilt when a new
 profile arrives; `train/state` messages are answered on `train/command` with the same step.
+
+Stale inputs: a state lost on the way (injected faults, `faults.py`) is answered with the last
+measurement that arrived; once that is older than `state_timeout_s` the controller sends its
+safe command (full service brake, status 4) until a fresh one arrives, and says so on
+`control/events`. A train more than 1 m behind its reference (a controller that restarted
+mid-trip, a watchdog brake) gets the reference re-aligned in time to its position: the
+controller drives on at the planned speed for where the train is instead of chasing the lost
+time above it (delay is recovered by a new plan, not by overspeed); the recorded KPIs still
+measure the original timetable.
 """
 from __future__ import annotations
 
+import bisect
 import math
 import sys
 
@@ -23,6 +33,8 @@ from metro_ato.control.base import (
 from metro_ato.control.registry import CONTROLLERS, make_controller
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
+from metro_ato.nodes.consistency import profile_mismatch
+from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
@@ -30,6 +42,9 @@ from metro_ato.plant.tables import TrainTables
 
 NAME = "tracking_controller"
 STATUS_CODES = {STATUS_OK: 0, STATUS_SATURATED: 1, STATUS_INVALID_INPUT: 2, STATUS_HOLD: 3}
+STATUS_STALE_STATE = 4      # the measurement is older than state_timeout_s: safe brake
+STATUS_STALE_REFERENCE = 5  # the profile does not belong to the line data: safe brake
+REALIGN_MIN_GAP_M = 1.0     # the reference is re-aligned when the train is this far behind
 
 
 class TrackingControllerNode(Node):
@@ -45,12 +60,25 @@ class TrackingControllerNode(Node):
         self.declare_parameter("dt_s", 0.01, seconds("control step [s]", 0.001, 1.0))
         self.declare_parameter("delay_s", 0.8, seconds("nominal transport delay T_d [s]", 0, 10))
         self.declare_parameter("lag_s", 0.2, seconds("nominal actuator lag tau [s]", 0.0, 10.0))
+        self.declare_parameter("state_timeout_s", 0.3, seconds(
+            "the safe command once the latest measurement is older than this [s]", 0.0, 10.0))
+        declare_fault_parameters(self, "fault_state_", "train/state")
         self.name_ = self.get_parameter("controller").value
         self.dt_s = float(self.get_parameter("dt_s").value)
         self.delay_s = float(self.get_parameter("delay_s").value)
         self.lag_s = float(self.get_parameter("lag_s").value)
         make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s)  # fail fast on bad input
+        self._stale_steps = int(round(self.get_parameter("state_timeout_s").value / self.dt_s))
+        self._state_faults = make_injector(self, "fault_state_", self.dt_s)
+        self._measured: tuple[int, float, float] | None = None  # (step, s, v) last delivered
+        self._stale = False
+        self._time_offset_s = 0.0    # reference time = train time - offset (re-alignment)
+        self._positions_m: list[float] | None = None
+        self._realign_pending = False
+        self._last_step = -(2**62)
+        self.events: list[dict] = []
         self._command_pub = publisher(self, "train/command")
+        self._events_pub = publisher(self, "control/events")
         self._status_pub = publisher(self, "control/status")
         # Measurements may be NaN (a failed sensor): the controller brakes and reports it.
         self._state_codec = RowCodec("train/state",
@@ -58,8 +86,11 @@ class TrackingControllerNode(Node):
         self._command_codec = RowCodec("train/command")
         fields = self._state_codec.fields
         self._s_index, self._v_index = fields.index("s_measured_m"), fields.index("v_measured_mps")
+        self._emergency_index = fields.index("emergency")
         self.controller = None
         self.reference: ReferenceTable | None = None
+        self._profile = self._line = None
+        self._reference_ok = False
         self._tables: TrainTables | None = None
         self.answered = 0
         self.rejected = 0
@@ -69,19 +100,30 @@ class TrackingControllerNode(Node):
         self._publish_status("waiting", "waiting for line data and a profile")
 
     def _on_scenario(self, vehicle, line) -> None:
-        self._tables = TrainTables(vehicle, line)
+        self._tables, self._line = TrainTables(vehicle, line), line
         self._build()
 
     def _on_profile(self, profile) -> None:
+        self._profile = profile
         self.reference = ReferenceTable.from_profile(profile, self.dt_s)
         self._build()
 
     def _build(self) -> None:
         if self._tables is None or self.reference is None:
             return
+        mismatch = profile_mismatch(self._profile, self._line)
+        if mismatch is not None:  # a stale or foreign reference: nothing is tracked on it
+            self._reference_ok = False
+            self._event("profile-rejected", 0, 0.0, mismatch)
+            self._publish_status("waiting" if self.controller is None else "holding",
+                                 f"profile rejected: {mismatch}")
+            return
+        self._reference_ok = True
         self.controller = make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s,
                                           envelope=self._tables)
         self.controller.reset()
+        self._time_offset_s, self._measured, self._positions_m = 0.0, None, None
+        self._realign_pending = True  # a controller built mid-trip joins where the train is
         self._publish_status("ready", f"tracking a {self.reference.end_time_s:.1f} s profile")
 
     def _publish_status(self, state: str, message: str) -> None:
@@ -98,13 +140,66 @@ class TrackingControllerNode(Node):
             self.rejected += 1
             self.get_logger().error(f"ignored: {exc}")
             return
-        step, t = row[0], row[1]
-        command = self.controller.step(t, row[self._s_index], row[self._v_index], self.reference)
-        s_ref, v_ref, _ = self.reference.at(t)
+        step, t = int(row[0]), row[1]
+        if step < self._last_step:  # the plant started another trip
+            self._new_trip()
+        self._last_step = step
+        if self._state_faults is None or not self._state_faults.lost_now():
+            self._measured = (step, row[self._s_index], row[self._v_index])
+        measured_step, s_m, v_mps = self._measured or (step, math.nan, math.nan)
+        stale = step - measured_step > self._stale_steps
+        if stale != self._stale:
+            self._stale = stale
+            self._event("stale-state" if stale else "state-fresh", step, t,
+                        f"measurement {step - measured_step} steps old: safe brake" if stale
+                        else "fresh measurements again")
+        # Re-align after the train was out of this controller's hands: it joined mid-trip, or
+        # the plant's watchdog/ATP braked (train/state `emergency`), or its measurement was stale.
+        if stale or row[self._emergency_index] != 0.0:
+            self._realign_pending = True
+        elif self._realign_pending:
+            self._realign_pending = False
+            if t > 0.0 and self.reference.at(t - self._time_offset_s)[0] - s_m > REALIGN_MIN_GAP_M:
+                self._realign(step, t, s_m)
+        t_ref = t - self._time_offset_s
+        if stale or not self._reference_ok:  # the controller's own safe command
+            command = self.controller.step(t_ref, math.nan, math.nan, self.reference)
+            code = STATUS_STALE_STATE if stale else STATUS_STALE_REFERENCE
+        else:
+            command = self.controller.step(t_ref, s_m, v_mps, self.reference)
+            code = STATUS_CODES.get(command.status, 2)
+        s_ref, v_ref, _ = self.reference.at(t_ref)
         a_cmd = command.a_cmd_mps2 if math.isfinite(command.a_cmd_mps2) else -1e9
         self._command_pub.publish(self._command_codec.encode((
-            step, t, a_cmd, s_ref, v_ref, STATUS_CODES.get(command.status, 2))))
+            step, t, a_cmd, s_ref, v_ref, code)))
         self.answered += 1
+
+
+    def _new_trip(self) -> None:
+        self.controller.reset()
+        self._time_offset_s, self._measured, self._stale = 0.0, None, False
+        self._realign_pending = False
+
+    def _realign(self, step: int, t: float, s_m: float) -> None:
+        """Delay the reference so that it is where the train is (position is monotone in
+        time)."""
+        if self._positions_m is None:
+            n = int(round(self.reference.end_time_s / self.dt_s)) + 1
+            self._positions_m = [self.reference.at(i * self.dt_s)[0] for i in range(n)]
+        i = bisect.bisect_left(self._positions_m, s_m)
+        offset = t - i * self.dt_s
+        if offset <= self._time_offset_s:
+            return
+        self._time_offset_s = offset
+        self._event("reference-realigned", step, t,
+                    f"train at {s_m:.1f} m, behind the reference: reference delayed by "
+                    f"{offset:.2f} s in all")
+
+    def _event(self, kind: str, step: int, t: float, message: str) -> None:
+        event = {"event": kind, "message": message, "step": step, "t_s": round(t, 6)}
+        self.events.append(event)
+        self.get_logger().warning(f"{kind}: {message}")
+        self._events_pub.publish(json_msg(event))
 
 
 def main(args: list[str] | None = None) -> int:

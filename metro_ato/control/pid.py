@@ -121,7 +121,7 @@ class PIDController:
         u_prev, stop = self._u_prev, self.stop
         if t_s < 0.0:  # on the holding brake before the departure: build up the traction
             self._predictor.update(u_prev)
-            return self._command(a_ff, s_m, 0.0, u_max, u_min)
+            return self._command(a_ff + p.ki_per_s2 * self._integral, s_m, 0.0, u_max, u_min)
         if ((stop.engaged and stop.holds(reference.stop_m, s_m, v_mps, p.standstill_mps))
                 or at_platform(t_s, s_m, v_mps, reference, p.hold_window_m,
                                p.standstill_mps)):

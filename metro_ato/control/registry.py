@@ -16,18 +16,19 @@ TUNED_SMC = TerminalSlidingModeParams()
 TUNED_PID = PIDParams()
 TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
-# regenerate with `python scripts/bench_tracking.py --tune`). "preview_factor" scales the PID's
+# on the planner's 160 s RR-ABC profile; regenerate with `python scripts/bench_tracking.py
+# --tune`). "preview_factor" scales the PID's
 # feed-forward preview with T_d + tau.
-TUNED: dict[str, dict[str, Any]] = {  # tuning scores 3.906, 4.239, 2.782, 2.039
-    "pid": {"kp_per_s": 0.4281, "ki_per_s2": 0.002213, "kd": 0.6673, "kx_per_s2": 0.4111,
-            "preview_factor": 0.9832},
-    "stsmc": {"beta_per_s": 1.294, "switching_gain_mps2": 0.5182, "boundary_layer": 0.08453,
-              "pq": (11, 7), "power_band_mps": 0.09046},
-    "atsmc": {"beta_per_s": 0.2351, "switching_gain_mps2": 0.1720, "boundary_layer": 0.1466,
-              "pq": (9, 7), "power_band_mps": 0.005, "a_rate": 0.2936},
-    "atsmc-dob": {"beta_per_s": 0.1053, "switching_gain_mps2": 0.2977, "boundary_layer": 0.9402,
-                  "pq": (11, 7), "power_band_mps": 0.1096, "a_rate": 0.01247,
-                  "dob_filter_s": 0.3582},
+TUNED: dict[str, dict[str, Any]] = {  # tuning scores 2.418, 9.311, 2.269, 1.025
+    "pid": {"kp_per_s": 0.6129, "ki_per_s2": 0.1910, "kd": 0.1815, "kx_per_s2": 0.1839,
+            "preview_factor": 1.0112},
+    "stsmc": {"beta_per_s": 0.9253, "switching_gain_mps2": 0.3185, "boundary_layer": 0.1492,
+              "pq": (5, 3), "power_band_mps": 0.007321},
+    "atsmc": {"beta_per_s": 0.1011, "switching_gain_mps2": 0.2125, "boundary_layer": 0.2137,
+              "pq": (9, 7), "power_band_mps": 0.005940, "a_rate": 0.3916},
+    "atsmc-dob": {"beta_per_s": 0.1144, "switching_gain_mps2": 0.06683, "boundary_layer": 0.5547,
+                  "pq": (9, 7), "power_band_mps": 0.006853, "a_rate": 0.002,
+                  "dob_filter_s": 1.5},
 }
 
 

@@ -139,7 +139,7 @@ class TerminalSlidingModeController:
 
     __slots__ = ("params", "observer", "envelope", "_range", "name", "_horizon", "_predictor",
                  "_r", "_k", "_a_only", "_l7", "_a_lo", "_a_hi", "_u_prev", "a_hat", "b_hat",
-                 "c_hat", "surface", "_lag", "stop", "_known")
+                 "c_hat", "surface", "_lag", "stop", "_known", "_engage_m")
 
     def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
                  observer: DisturbanceObserver | None = None, name: str | None = None,
@@ -166,6 +166,7 @@ class TerminalSlidingModeController:
         self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
         self.stop = PrecisionStop(params.stop, self._horizon, params.lag_s)
+        self._engage_m = params.stop.engage_distance_m if params.stop.enabled else -math.inf
         # Known resistance of the nominal model as accelerations (DOB with the line known):
         # d_known(s, v) = -(R_b(v) + R_c(s, v)) / m(1+gamma), as TrainTables.resistance_n.
         self._known = None
@@ -217,7 +218,7 @@ class TerminalSlidingModeController:
         stop = self.stop
         if t_s < 0.0:  # on the holding brake before the departure: build up the traction
             self._predictor.update(u_prev)
-            return self._departure(a_ff, s_m, u_max, u_min)
+            return self._departure(a_ff - d_hat, s_m, u_max, u_min)
         if ((stop.engaged and stop.holds(reference.stop_m, s_m, v_mps, still))
                 or (t_pred >= reference.end_time_s and v_mps <= still
                     and at_platform(t_pred, s_m, v_mps, reference,
@@ -233,8 +234,7 @@ class TerminalSlidingModeController:
         d_move = d_hat if v_mps > still else 0.0
         s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps, d_move)
         ended = t_pred >= reference.end_time_s
-        if (stop.engaged or ended
-                or reference.stop_m - s_pred <= stop.params.engage_distance_m):
+        if stop.engaged or ended or reference.stop_m - s_pred <= self._engage_m:
             s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
                                          self._predictor.actuator_ahead_mps2 + d_move)
             u = stop.command(reference.stop_m, s_p, v_p, d_hat, a_ff < 0.0, ended, u_min)
@@ -306,7 +306,8 @@ class TerminalSlidingModeController:
         return _new(Command, (u, STATUS_SATURATED if clipped else STATUS_OK))
 
     def _departure(self, a_ff: float, s_m: float, u_max: float, u_min: float) -> Command:
-        """Before t = 0: the reference's acceleration, as the drive can deliver it at rest."""
+        """Before t = 0: the reference's acceleration plus the resistance estimate (what the
+        drive must deliver), as far as the drive can at rest."""
         return self._clipped(a_ff, s_m, 0.0, u_max, u_min)
 
     def _adapt(self, step: float, v_mps: float) -> None:

@@ -1,9 +1,9 @@
 """The tuning procedure every controller goes through (docs/CONTROL.md).
 
 Random search (log-uniform where a gain spans decades) over a controller's gains, then a
-local (1+1) refinement around the best, each
-candidate scored on *tuning* scenarios that differ from the evaluation ones of Tables 8-9
-(another trip time, other delay pairs, one with speed noise), so no controller is fitted to
+local (1+1) refinement around the best, each candidate scored on *tuning* scenarios that
+differ from the evaluation ones of Tables 8-9 (another trip time: the planner's RR-ABC
+profile for 160 s; other delay pairs; one with speed noise), so no controller is fitted to
 the benchmark. The
 score is the mean over scenarios of the five indices of Table 9, each divided by its target:
 

@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
-from metro_ato.control.reference import profile_energy_j, profile_traction_n
+from metro_ato.control.reference import coast_reference, profile_energy_j, profile_traction_n
 from metro_ato.control.tuning import TUNING_CASES, TUNING_TRIP_TIME_S, tune
 from metro_ato.io import load_interval, load_train
 from metro_ato.metrics import average_jerk_mps3
@@ -283,6 +283,15 @@ def main(argv=None) -> int:
                              f"| {s['avg_jerk_mps3']:.4f} | {s['min_safety_margin_mps']:+.3f} "
                              f"| {s['atp_interventions']} |")
             print(rob_lines[-1])
+    # Mass +10 % where the reference leaves braking headroom (coast reference, mu_b 0.85).
+    coast = coast_reference(vehicle, line, 153.0, limit=limits.safety)
+    heavy_lines = ["| controller | avg speed error [m/s] | stop error [m] | arrival error [s] | "
+                   "ATP |", "|---|---|---|---|---|"]
+    for n in NAMES:
+        s = run(scenario, coast, n, 0.8, 0.2, mass_error_pct=10.0).summary()
+        heavy_lines.append(f"| {n} | {s['avg_speed_error_mps']:.4f} | {s['stop_error_m']:+.3f} "
+                           f"| {s['arrival_time_error_s']:+.2f} | {s['atp_interventions']} |")
+        print("heavy coast", heavy_lines[-1])
     speed_lines = speed(scenario, profile, 2 if args.quick else 5)
     print("\n".join(speed_lines))
     fig_dir = Path(args.figures)
@@ -307,8 +316,9 @@ def main(argv=None) -> int:
         "References: the planner's profiles, `metro_ato.planning.api.plan` (RR-ABC with "
         f"seed {PLAN_SEED} and its default budget, or the exact optimum), tracking headroom "
         f"PlanningProblem(traction_share, braking_share, speed_margin_mps) = ({hr_text}), "
-        "as the node graph plans them. Arrival error is T_D - T_R (> 0 early) against the "
-        "trip time; stop error is final position minus the stop (> 0 overshoot). Targets: "
+        "as the node graph plans them. Arrival error is T_D - T_R (> 0 early), T_D the "
+        "profile's running time; stop error is final position minus the stop (> 0 overshoot). "
+        "Targets: "
         "average speed error <= 0.05 m/s, |stop error| <= 0.1 m, |arrival error| <= 0.5 s, "
         "energy <= 1 % above the reference, average jerk <= 0.04 m/s^3, never above the "
         "safety limit (margin >= 0) and no ATP intervention.", "",
@@ -334,7 +344,13 @@ def main(argv=None) -> int:
         *rob_lines, "",
         "The plan uses 100 % of the nominal train's traction envelope and 90 % of its "
         "braking: a 10 % heavier train has 9 % less acceleration at full traction and only "
-        "about 1 % braking headroom, so no controller can follow it (see docs/CONTROL.md).",
+        "about 1 % braking headroom, so no controller can follow it: it falls behind in "
+        "traction, arrives late, and stops long where the precision stop cannot brake "
+        "harder than the envelope (see docs/CONTROL.md). Where the reference leaves "
+        "braking headroom (the 153 s coast reference, mu_t 0.9, mu_b 0.85), mass +10 %, "
+        "T_d 0.8 s, tau 0.2 s:", "", *heavy_lines, "",
+        "(ATSMC and PID, without the observer, learn the weaker braking too late and stop "
+        "long.)",
         "", "### Closed-loop speed (10 ms step, T_d 1.0 s, tau 0.3 s, whole run incl. ATP and "
         "KPIs)", "", *speed_lines, "",
         "Figures: " + ", ".join(f"`{rel(p)}`" for p in written) + ".",

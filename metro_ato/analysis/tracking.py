@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from metro_ato.control.base import ReferenceTable, resample_profile
+from metro_ato.control.base import reference_end_time_s, resample_profile
 from metro_ato.control.closed_loop import TrackingResult
 from metro_ato.control.reference import profile_energy_j
 from metro_ato.metrics import run_kpis
@@ -49,8 +49,7 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
     t_a, s_a, v_a = t_all[sl], before[sl, 1], before[sl, 2]
     a_a, tr_a, br_a = after[sl, 3].copy(), after[sl, 4].copy(), after[sl, 5].copy()
     cmd_a = np.asarray(commands[: end + 1], dtype=float)
-    reference = ReferenceTable.from_profile(profile, dt_s)  # as the controller resamples it
-    t_end = reference.end_time_s
+    t_end = reference_end_time_s(profile, dt_s)  # as the controller's table ends
     sr_a, vr_a, _ = resample_profile(profile, t_a + float(profile.t_s[0]))
     vr_a = np.where(t_a >= t_end, 0.0, vr_a)
     a_a[-1] = tr_a[-1] = br_a[-1] = 0.0

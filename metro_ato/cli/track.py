@@ -21,10 +21,13 @@ from metro_ato.control.reference import coast_reference
 from metro_ato.control.registry import CONTROLLERS, make_controller
 from metro_ato.errors import MetroAtoError
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
+from metro_ato.planning.api import plan
+from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import compute_safety_limits
 
 HELP = "track a reference profile with a controller against a delayed train (Table 9)"
+PLAN_HEADROOM = (1.0, 0.9, 0.2)  # as scripts/run_ato.py --headroom (traction, braking, m/s)
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -33,7 +36,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ref.add_argument("--profile", metavar="PLAN.json",
                      help="reference profile JSON (arrays t_s, s_m, v_mps, a_mps2, mode)")
     ref.add_argument("--trip-time", type=positive_float, metavar="T",
-                     help="build a coast-mode reference with running time T s")
+                     help="plan the reference for trip time T s as the node graph does "
+                          "(RR-ABC, seed 1, headroom 1, 0.9, 0.2 m/s)")
+    parser.add_argument("--coast-reference", action="store_true",
+                        help="with --trip-time: the smoothed coast-mode reference instead")
     parser.add_argument("--controller", required=True, choices=list(CONTROLLERS))
     parser.add_argument("--delay", type=non_negative_float, default=0.5, metavar="T_d",
                         help="transport delay of the train [s] (default 0.5)")
@@ -84,8 +90,13 @@ def run(args: argparse.Namespace) -> int:
         if abs(profile.s_m[-1] - line.length_m) > 1.0:
             raise MetroAtoError(f"{args.profile}: the profile ends at {profile.s_m[-1]:.2f} m, "
                                 f"not at the stop of {line.name} ({line.length_m:.2f} m)")
-    else:
+    elif args.coast_reference:
         profile = coast_reference(vehicle, line, args.trip_time, limit=limits.safety)
+    else:
+        problem = PlanningProblem(vehicle, line, args.trip_time, traction_share=PLAN_HEADROOM[0],
+                                  braking_share=PLAN_HEADROOM[1],
+                                  speed_margin_mps=PLAN_HEADROOM[2])
+        profile = plan(problem, method="rr-abc", rng=np.random.default_rng(1)).profile
     params = PlantParams(delay_s=args.delay, lag_s=args.lag, dt_s=args.dt,
                          mass_error_pct=args.mass_error,
                          resistance_error_pct=args.resistance_error,
@@ -93,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
                          speed_noise_std_mps=args.noise,
                          position_noise_std_m=args.position_noise,
                          disturbance_std_mps2=args.disturbance)
-    plant = TrainPlant(vehicle, line, params, np.random.default_rng(args.seed))
+    plant = TrainPlant(vehicle, line, params, np.random.default_rng(args.seed), limits=limits)
     controller = make_controller(args.controller, args.delay, args.lag, args.dt,
                                  envelope=plant.nominal_tables)
     result = run_closed_loop(profile, controller, plant, limit=limits.safety)
@@ -112,6 +123,7 @@ def run(args: argparse.Namespace) -> int:
     print(f"jerk        {summary['avg_jerk_mps3']:.4f} m/s^3 average, "
           f"{summary['p95_jerk_mps3']:.3f} m/s^3 p95; safety margin "
           f"{summary['min_safety_margin_mps']:.2f} m/s")
+    print(f"ATP         {summary['atp_interventions']} emergency brake intervention(s)")
     write_json(args.json, dict(summary, line=line.name, train=vehicle.name,
                                delay_s=args.delay, lag_s=args.lag, dt_s=args.dt,
                                mass_error_pct=args.mass_error,
@@ -120,6 +132,7 @@ def run(args: argparse.Namespace) -> int:
                                reference=dict(profile.meta),
                                t_s=result.t_s, s_m=result.s_m, v_mps=result.v_mps,
                                v_ref_mps=result.v_ref_mps, s_ref_m=result.s_ref_m,
+                               atp_events=[e._asdict() for e in result.atp_events],
                                a_mps2=result.a_mps2, a_cmd_mps2=result.a_cmd_mps2))
     print(f"wrote       {args.json}")
     if args.plot:

@@ -88,7 +88,7 @@ class ReferenceTable:
         """Resample `profile` every `dt_s` with `resample_profile` (exact for a profile
         of constant-acceleration pieces, such as the planner's 10 m cells)."""
         t0 = float(profile.t_s[0])
-        grid = t0 + np.arange(0.0, profile.running_time_s + 0.5 * dt_s, dt_s)
+        grid = t0 + _grid(profile, dt_s)
         s, v, a = resample_profile(profile, grid)
         v[-1], a[-1] = 0.0, 0.0
         return cls(s.tolist(), v.tolist(), a.tolist(), dt_s)
@@ -133,6 +133,15 @@ class ReferenceTable:
         f = x - i
         s0, v0 = self._s[i], self._v[i]
         return s0 + f * (self._s[i + 1] - s0), v0 + f * (self._v[i + 1] - v0), self._a[i]
+
+
+def _grid(profile: SpeedProfile, dt_s: float) -> np.ndarray:
+    return np.arange(0.0, profile.running_time_s + 0.5 * dt_s, dt_s)
+
+
+def reference_end_time_s(profile: SpeedProfile, dt_s: float) -> float:
+    """`ReferenceTable.from_profile(profile, dt_s).end_time_s` without building the table."""
+    return (len(_grid(profile, dt_s)) - 1) * dt_s
 
 
 def resample_profile(profile: SpeedProfile,

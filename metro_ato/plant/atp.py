@@ -72,7 +72,9 @@ class AtpTables:
         cells = int(math.ceil(window_m / self.step_m)) + 1
         # min over [k, k + cells]: a forward-looking window (origin shifted to the left).
         pair = np.minimum(v, np.append(v[1:], v[-1]))
-        self.ebi_ahead = _min_ahead(pair, cells).tolist()
+        ahead = _min_ahead(pair, cells)
+        self.ebi_ahead = ahead.tolist()
+        self.trigger_mps = (ahead - margin_mps).tolist()  # v + gain at or above: brake
         self.ebi = v.tolist()
         # Line pull per unit effective mass (gradient + curves), worst over the same window.
         pull = np.asarray([static_n(x) for x in s]) / effective_mass_kg

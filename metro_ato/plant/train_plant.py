@@ -276,7 +276,7 @@ class TrainPlant:
                 pull = -atp.pull_min[c] - braking * inv_m
                 gain = traction * inv_m * self._lag + (
                     pull * atp.reaction_s if pull > 0.0 else 0.0)
-                if v_end + gain >= atp.ebi_ahead[c] - atp.margin_mps:
+                if v_end + gain >= atp.trigger_mps[c]:
                     self._trigger(c, v_end, gain, traction, braking)
         s_meas, v_meas = s, v_end
         if self._noisy:

@@ -71,7 +71,8 @@ def exit_code(argv) -> int:
 @pytest.mark.parametrize("argv, text", [
     (["--trip-time", "153", "--controller", "pid", "--lag", "0"], "--lag: 0 is not allowed"),
     (["--trip-time", "153", "--controller", "pid", "--delay", "nan"], "--delay"),
-    (["--trip-time", "100", "--controller", "pid"], "too short"),
+    (["--trip-time", "100", "--controller", "pid"], "below the minimum running time"),
+    (["--trip-time", "140", "--controller", "pid", "--coast-reference"], "too short"),
     (["--trip-time", "153", "--controller", "pdi"], "invalid choice: 'pdi'"),
     (["--controller", "pid"], "one of the arguments --profile --trip-time is required"),
     (["--profile", "/no/such.json", "--controller", "pid"], "cannot read /no/such.json"),

@@ -41,9 +41,9 @@ Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
   (a reference at the envelope) the train catches up at a bounded speed excess instead of
   overspeeding towards the safety limit. Being ahead is never clipped (slowing is safe).
 - Departure (not in the paper): before the timetabled departure (t < 0) the train stands on
-  its holding brake; the controller sends the reference's acceleration ahead (pure
-  feed-forward) so that the traction effort has built up through T_d and tau when the brake
-  releases at t = 0 (see closed_loop).
+  its holding brake; the controller sends the reference's acceleration ahead plus its
+  resistance estimate (feed-forward only) so that the traction effort has built up through
+  T_d and tau when the brake releases at t = 0 (see closed_loop).
 - Precision stop (not in the paper, `metro_ato.control.stopping`): in the last metres the
   controller brakes to the stopping point instead of tracking time. As a fallback, past the
   end of the reference a train at rest within `hold_window_m` of the stop gets the holding

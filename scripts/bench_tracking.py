@@ -329,7 +329,13 @@ def main(argv=None) -> int:
         "running times), and the departure against the holding brake removes the need for "
         "traction headroom at the start. Without braking and speed headroom (1, 1, 0) the "
         "train runs on the safety limit itself: any tracking error crosses it, and the ATP "
-        "intervenes where the EBI curve is within the reaction distance.", "",
+        "intervenes where the EBI curve is within the reaction distance. With 0.1 m/s the "
+        "plan itself reaches its cap at full traction 0.1 m/s under the EBI curve (where "
+        "the safety limit is the EBI curve): a drive that still adds F_t/m tau after an "
+        "emergency brake command would cross it, so the ATP intervenes. The speed margin must "
+        "exceed F_t,max(v_cap)/m tau + atp_margin_mps at every cap reached at full traction: "
+        "about 0.195 m/s at tau 0.4 s on this line (first cap, 16.05 m/s), so 0.2 m/s is "
+        "just enough.", "",
         f"### Table 9: all controllers on the 153 s RR-ABC profile "
         f"({profile.running_time_s:.2f} s, {ref_energy:,.0f} kJ, average jerk "
         f"{ref_jerk:.4f} m/s^3; best in bold)", *t9, "",

@@ -20,6 +20,7 @@ STATUS_OK = "ok"
 STATUS_SATURATED = "saturated"
 STATUS_INVALID_INPUT = "invalid-input"
 STATUS_HOLD = "hold"  # stopped at the platform: holding brake
+POSITION_STEP_M = 0.5  # grid of ReferenceTable.speed_at_position
 
 
 def at_platform(t_s: float, s_m: float, v_mps: float, reference: "ReferenceTable",
@@ -52,7 +53,8 @@ class ReferenceTable:
     The table does not check its values: a controller checks what it reads.
     """
 
-    __slots__ = ("dt_s", "_inv", "_s", "_v", "_a", "_n", "end_time_s", "stop_m")
+    __slots__ = ("dt_s", "_inv", "_s", "_v", "_a", "_n", "end_time_s", "stop_m", "_s0",
+                 "_pos_inv", "_v_pos", "_pos_last")
 
     def __init__(self, s_m: list[float], v_mps: list[float], a_mps2: list[float],
                  dt_s: float) -> None:
@@ -67,13 +69,27 @@ class ReferenceTable:
         self._n = n
         self.end_time_s = (n - 1) * dt_s
         self.stop_m = self._s[-1]
+        # The reference speed over position (POSITION_STEP_M grid) for speed_at_position.
+        s_arr, v_arr = np.asarray(self._s), np.asarray(self._v)
+        self._s0 = float(s_arr[0])
+        if (np.all(np.isfinite(s_arr)) and np.all(np.isfinite(v_arr))
+                and s_arr[-1] > s_arr[0] and np.all(np.diff(s_arr) >= 0.0)):
+            grid = np.arange(self._s0, self.stop_m + POSITION_STEP_M, POSITION_STEP_M)
+            unique, first = np.unique(s_arr, return_index=True)
+            self._v_pos = np.interp(grid, unique, v_arr[first]).tolist()
+        else:  # not a finite forward run: no position look-up (reads the last speed)
+            self._v_pos = [float(v_arr[-1])] * 2
+        self._v_pos.append(self._v_pos[-1])
+        self._pos_inv = 1.0 / POSITION_STEP_M
+        self._pos_last = len(self._v_pos) - 2
 
     @classmethod
     def from_profile(cls, profile: SpeedProfile, dt_s: float) -> "ReferenceTable":
+        """Resample `profile` every `dt_s` with `resample_profile` (exact for a profile
+        of constant-acceleration pieces, such as the planner's 10 m cells)."""
         t0 = float(profile.t_s[0])
-        grid = t0 + np.arange(0.0, profile.running_time_s + 0.5 * dt_s, dt_s)
-        s, v, a = profile.at_time(grid)
-        v, a = v.copy(), a.copy()
+        grid = t0 + _grid(profile, dt_s)
+        s, v, a = resample_profile(profile, grid)
         v[-1], a[-1] = 0.0, 0.0
         return cls(s.tolist(), v.tolist(), a.tolist(), dt_s)
 
@@ -96,6 +112,17 @@ class ReferenceTable:
             return self._s[0], self._v[0], a
         return self.stop_m, 0.0, a
 
+    def speed_at_position(self, s_m: float) -> float:
+        """The reference speed where the reference itself passes s_m (linear look-up)."""
+        x = (s_m - self._s0) * self._pos_inv
+        if x <= 0.0:
+            return self._v_pos[0]
+        i = int(x)
+        if i >= self._pos_last:
+            return self._v_pos[self._pos_last]
+        v0 = self._v_pos[i]
+        return v0 + (x - i) * (self._v_pos[i + 1] - v0)
+
     def at(self, t_s: float) -> tuple[float, float, float]:
         x = t_s * self._inv
         if x <= 0.0:
@@ -106,6 +133,43 @@ class ReferenceTable:
         f = x - i
         s0, v0 = self._s[i], self._v[i]
         return s0 + f * (self._s[i + 1] - s0), v0 + f * (self._v[i + 1] - v0), self._a[i]
+
+
+def _grid(profile: SpeedProfile, dt_s: float) -> np.ndarray:
+    return np.arange(0.0, profile.running_time_s + 0.5 * dt_s, dt_s)
+
+
+def reference_end_time_s(profile: SpeedProfile, dt_s: float) -> float:
+    """`ReferenceTable.from_profile(profile, dt_s).end_time_s` without building the table."""
+    return (len(_grid(profile, dt_s)) - 1) * dt_s
+
+
+def resample_profile(profile: SpeedProfile,
+                     t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(s, v, a) of `profile` at times `t_s`, consistent with its motion between samples.
+
+    `SpeedProfile.at_time` interpolates s linearly in time, which for the planner's profiles
+    (10 m cells, several seconds each at low speed) puts the reference position metres off
+    its own speed near the stop. Here v is linear in each sample interval (constant
+    acceleration) and s its integral, s_k + v_k tau + (v_k+1 - v_k) tau^2 / (2 h), plus a
+    linear correction that meets s_k+1 exactly where a profile's samples are not exactly
+    consistent. `a` is the profile's acceleration held over the interval, as at_time gives it.
+    """
+    times, pos, vel = profile.t_s, profile.s_m, profile.v_mps
+    t = np.asarray(t_s, dtype=float)
+    k = np.clip(np.searchsorted(times, t, side="right") - 1, 0, len(times) - 2)
+    h = times[k + 1] - times[k]
+    safe_h = np.where(h > 0.0, h, 1.0)
+    tau = np.clip(t - times[k], 0.0, h)
+    v0, v1 = vel[k], vel[k + 1]
+    mismatch = pos[k + 1] - pos[k] - 0.5 * (v0 + v1) * h
+    s = pos[k] + v0 * tau + (v1 - v0) * tau * tau / (2.0 * safe_h) + mismatch * tau / safe_h
+    v = v0 + (v1 - v0) * tau / safe_h
+    before, after = t < times[0], t >= times[-1]
+    s = np.where(before, pos[0], np.where(after, pos[-1], s))
+    v = np.where(before, vel[0], np.where(after, vel[-1], v))
+    _, _, a = profile.at_time(t)
+    return s, v, a.copy()
 
 
 class Controller(Protocol):

@@ -8,7 +8,7 @@ profile arrives; `train/state` messages are answered on `train/command` with the
 Stale inputs: a state lost on the way (injected faults, `faults.py`) is answered with the last
 measurement that arrived; once that is older than `state_timeout_s` the controller sends its
 safe command (full service brake, status 4) until a fresh one arrives, and says so on
-`control/events`. A train more than 1 m behind its reference (a controller that restarted
+`control/events`. A train more than 2 m behind its reference (a controller that restarted
 mid-trip, a watchdog brake) gets the reference re-aligned in time to its position: the
 controller drives on at the planned speed for where the train is instead of chasing the lost
 time above it (delay is recovered by a new plan, not by overspeed); the recorded KPIs still
@@ -44,7 +44,7 @@ NAME = "tracking_controller"
 STATUS_CODES = {STATUS_OK: 0, STATUS_SATURATED: 1, STATUS_INVALID_INPUT: 2, STATUS_HOLD: 3}
 STATUS_STALE_STATE = 4      # the measurement is older than state_timeout_s: safe brake
 STATUS_STALE_REFERENCE = 5  # the profile does not belong to the line data: safe brake
-REALIGN_MIN_GAP_M = 1.0     # the reference is re-aligned when the train is this far behind
+REALIGN_MIN_GAP_M = 2.0     # re-aligned when this far behind (nominal runs lag <= 0.94 m)
 
 
 class TrackingControllerNode(Node):

@@ -35,6 +35,7 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from metro_ato.control.base import ReferenceTable
+from metro_ato.control.closed_loop import departure_lead_s
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.consistency import profile_mismatch
@@ -46,6 +47,7 @@ from metro_ato.plant.train_plant import PlantParams, TrainPlant
 
 NAME = "train_plant"
 EMERGENCY_WATCHDOG = 1.0  # train/state `emergency`: the watchdog brake holds the train
+EMERGENCY_ATP = 2.0       # the ATP's emergency brake (EBI supervision, plant/atp.py)
 
 
 def _float_param(description: str, low: float, high: float, read_only: bool = True):
@@ -176,13 +178,15 @@ class TrainPlantNode(Node):
         self.departed = True
         self.trip += 1
         self.wall_departed_s = time.perf_counter()
-        self._lead_steps = int(round(self.params.delay_s / dt))
+        self._lead_steps = int(round(departure_lead_s(self.params) / dt))
         self._t_end = ReferenceTable.from_profile(self.profile, dt).end_time_s
         overrun = float(self.get_parameter("max_overrun_s").value)
         self._n_max = int(math.ceil((self._t_end + overrun) / dt)) + 1 + self._lead_steps
         self.k = -self._lead_steps
         state = self.plant.reset(s0_m=float(self.profile.s_m[0]),
-                                 v0_mps=float(self.profile.v_mps[0]))
+                                 v0_mps=float(self.profile.v_mps[0]),
+                                 hold_s=self._lead_steps * dt)
+        self._atp_seen = 0
         self._record(state)
         self.outcome = "running"
         self._publish_status("running", "departed", trip=self.trip, **{
@@ -252,6 +256,14 @@ class TrainPlantNode(Node):
                         f"{self._command_timeout_s:g} s: stepping at real-time pace without it")
         self._advance(self._fallback_command())
 
+    def _report_atp(self) -> None:
+        for event in self.plant.atp_events[self._atp_seen:]:
+            self._event("atp-emergency-brake", (
+                f"true speed {event.v_mps:.3f} m/s could reach {event.peak_bound_mps:.3f} m/s "
+                f"against the EBI {event.supervised_mps:.3f} m/s ahead: emergency brake to "
+                "standstill"))
+        self._atp_seen = len(self.plant.atp_events)
+
     def _event(self, kind: str, message: str) -> None:
         st = self.plant.state
         event = {"event": kind, "message": message, "step": self.k,
@@ -275,6 +287,8 @@ class TrainPlantNode(Node):
         self.commands.append(a_cmd)
         state = self.plant.step(a_cmd)
         self._record(state)
+        if len(self.plant.atp_events) > self._atp_seen:
+            self._report_atp()
         t = self.k * self.params.dt_s
         self.k += 1
         if (self.k > 0 and t >= self._t_end and v_before <= 0.0 and state.v_mps <= 0.0
@@ -304,7 +318,8 @@ class TrainPlantNode(Node):
         self._state_pub.publish(self._state_codec.encode((
             self.k, t, st.s_m, st.v_mps, st.a_mps2, st.traction_n, st.braking_n,
             st.actuator_mps2, st.s_measured_m, st.v_measured_mps,
-            EMERGENCY_WATCHDOG if self._watchdog_braking else 0.0)))
+            EMERGENCY_ATP if self.plant.emergency_braking
+            else EMERGENCY_WATCHDOG if self._watchdog_braking else 0.0)))
 
     def _finish(self, outcome: str, message: str) -> None:
         self.finished = True

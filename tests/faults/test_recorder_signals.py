@@ -47,6 +47,9 @@ def _publish_states(context, n: int) -> int:
         while pub.get_subscription_count() < 1 and time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
         assert pub.get_subscription_count() == 1, "the recorder never subscribed"
+        settle = time.monotonic() + 0.5  # the match is seen here before the recorder has it
+        while time.monotonic() < settle:
+            executor.spin_once(timeout_sec=0.05)
         codec = RowCodec("train/state")
         for k in range(n):
             pub.publish(codec.encode((k, k * 0.01, k * 0.1, 10.0, 0.0, 0.0, 0.0, 0.0, k * 0.1,

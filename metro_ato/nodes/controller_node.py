@@ -159,8 +159,12 @@ class TrackingControllerNode(Node):
             self._realign_pending = True
         elif self._realign_pending:
             self._realign_pending = False
-            if t > 0.0 and self.reference.at(t - self._time_offset_s)[0] - s_m > REALIGN_MIN_GAP_M:
-                self._realign(step, t, s_m)
+            if t > 0.0:
+                # Its commands were overridden: the observer and the adaptation learnt from a
+                # response to commands that never acted, so it starts afresh from here.
+                self.controller.reset()
+                if self.reference.at(t - self._time_offset_s)[0] - s_m > REALIGN_MIN_GAP_M:
+                    self._realign(step, t, s_m)
         t_ref = t - self._time_offset_s
         if stale or not self._reference_ok:  # the controller's own safe command
             command = self.controller.step(t_ref, math.nan, math.nan, self.reference)

@@ -12,6 +12,7 @@ import yaml
 
 from metro_ato.errors import DataFileError, ParameterError
 from metro_ato.io import project_yaml
+from metro_ato.io.parsing import parse_yaml
 from metro_ato.model.envelope import (
     PiecewisePolynomialEnvelope,
     PowerLimitedEnvelope,
@@ -94,15 +95,14 @@ def dump(document: dict[str, Any]) -> str:
 
 def line_from_text(text: str, origin: str) -> Line:
     """Parse a line document received as text (e.g. from a topic); `origin` names it."""
-    return project_yaml.line_from_document(origin, _parse(text, origin))
+    try:
+        return project_yaml.line_from_document(origin, parse_yaml(text, origin))
+    except ParameterError as exc:  # a model-level check failed: name the origin too
+        raise DataFileError(origin, exc.field, exc.value, exc.allowed) from None
 
 
 def train_from_text(text: str, origin: str) -> Vehicle:
-    return project_yaml.train_from_document(origin, _parse(text, origin))
-
-
-def _parse(text: str, origin: str) -> Any:
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise DataFileError(origin, "<document>", f"<invalid YAML: {exc}>", "valid YAML") from None
+        return project_yaml.train_from_document(origin, parse_yaml(text, origin))
+    except ParameterError as exc:
+        raise DataFileError(origin, exc.field, exc.value, exc.allowed) from None

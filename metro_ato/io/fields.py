@@ -7,6 +7,9 @@ from typing import Any, Iterable
 from metro_ato.errors import DataFileError
 
 MISSING = object()
+# The longest line a file may describe: the safety limits are computed on a 1 m grid (a
+# 200 km line takes ~15 s here; 1000 km took 88 s), so an absurd length would hang a node.
+MAX_LINE_LENGTH_M = 200_000.0
 
 
 def _is_number(value: Any) -> bool:
@@ -81,7 +84,10 @@ def check_number(path: str, field: str, value: Any, *, low: float | None = None,
         value = float(value)
     if not _is_number(value):
         raise DataFileError(path, field, _show(value), "a number")
-    value = float(value)
+    try:
+        value = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise DataFileError(path, field, _show(value), "a finite number") from None
     if not math.isfinite(value):
         raise DataFileError(path, field, value, "a finite number (not NaN or infinite)")
     if low is not None and (value <= low if strict_low else value < low):
@@ -92,5 +98,13 @@ def check_number(path: str, field: str, value: Any, *, low: float | None = None,
 
 
 def _show(value: Any) -> Any:
+    """The value itself, or a short description when its repr is long."""
     text = repr(value)
-    return value if len(text) <= 80 else f"<{type(value).__name__} of {len(value)} items>"
+    if len(text) <= 80:
+        return value
+    if isinstance(value, int):
+        return f"<an integer of {len(text)} digits>"
+    if isinstance(value, str):
+        return f"<a string of {len(value)} characters: {value[:40]!r}...>"
+    size = f" of {len(value)} items" if hasattr(value, "__len__") else ""
+    return f"<{type(value).__name__}{size}>"

@@ -1,14 +1,12 @@
 """Load lines and trains by file type; the Qingdao interval is the default everywhere."""
 from __future__ import annotations
 
-import json
 from importlib import resources
 from pathlib import Path
 
-import yaml
-
 from metro_ato.errors import DataFileError, ParameterError
 from metro_ato.io import project_yaml, ttobench
+from metro_ato.io.parsing import parse_json, parse_yaml
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 
@@ -27,19 +25,9 @@ def _read(path: str):
         raise DataFileError(path, "<file>", f"<unreadable: {exc}>", "a UTF-8 text file") from None
     suffix = p.suffix.lower()
     if suffix == ".json":
-        try:
-            return "json", json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise DataFileError(path, f"<line {exc.lineno}, column {exc.colno}>",
-                                f"<invalid JSON: {exc.msg}>", "valid JSON") from None
+        return "json", parse_json(text, path)
     if suffix in (".yaml", ".yml"):
-        try:
-            return "yaml", yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            mark = getattr(exc, "problem_mark", None)
-            where = f"<line {mark.line + 1}, column {mark.column + 1}>" if mark else "<document>"
-            raise DataFileError(path, where, f"<invalid YAML: {getattr(exc, 'problem', exc)}>",
-                                "valid YAML") from None
+        return "yaml", parse_yaml(text, path)
     raise DataFileError(path, "<file name>", p.suffix or "<no extension>",
                         "a .yaml/.yml project file or a .json TTOBench file")
 
@@ -48,9 +36,12 @@ def load_line(path: str | None = None) -> Line:
     """A whole line from a project YAML or TTOBench track JSON file."""
     path = path or DEFAULT_LINE
     kind, data = _read(path)
-    if kind == "json":
-        return ttobench.track_from_document(path, data)
-    return project_yaml.line_from_document(path, data)
+    try:
+        if kind == "json":
+            return ttobench.track_from_document(path, data)
+        return project_yaml.line_from_document(path, data)
+    except ParameterError as exc:  # a model-level check (e.g. of a section table) failed
+        raise DataFileError(path, exc.field, exc.value, exc.allowed) from None
 
 
 def load_train(path: str | None = None, regenerative_braking: bool = True) -> Vehicle:

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from metro_ato.errors import DataFileError
-from metro_ato.io.fields import Fields, check_number
+from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number
 from metro_ato.model.envelope import (
     PiecewisePolynomialEnvelope,
     PowerLimitedEnvelope,
@@ -92,6 +92,9 @@ def line_from_document(path: str, data: Any) -> Line:
     doc.choice("format", [LINE_FORMAT])
     u = read_units(doc, ["position", "speed", "gradient"])
     length = doc.number("length", low=0.0, strict_low=True) * u["position"]
+    if length > MAX_LINE_LENGTH_M:
+        raise doc.error("length", doc.raw("length"), f"a line of at most {MAX_LINE_LENGTH_M:g} m "
+                        "(split longer lines)")
     stations = []
     for i, raw in enumerate(doc.items("stations")):
         st = Fields(path, raw, f"stations[{i}]")

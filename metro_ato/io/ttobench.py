@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from metro_ato.errors import DataFileError
-from metro_ato.io.fields import Fields, check_number
+from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number
 from metro_ato.model.envelope import PowerLimitedEnvelope
 from metro_ato.model.line import CurveSection, Line, PiecewiseConstant, Station, Tunnel
 from metro_ato.model.vehicle import DavisResistance, EmergencyBrake, Vehicle
@@ -32,8 +32,10 @@ def _quantity(doc: Fields, key: str, units: dict[str, float], default: Any = Non
     return q.number("value", **bounds) * units[unit]
 
 
-def _table(doc: Fields, key: str, columns: dict[str, dict[str, float]]) -> list[list[float]]:
-    """A {"units": {col: unit}, "values": [[...], ...]} table converted to SI by column."""
+def _table(doc: Fields, key: str, columns: dict[str, dict[str, float]],
+           infinite: tuple[str, ...] = ()) -> list[list[float]]:
+    """A {"units": {col: unit}, "values": [[...], ...]} table converted to SI by column.
+    Only the columns in `infinite` (curve radii) may say "infinity"."""
     q = doc.sub(key)
     q.only(("units", "values"))
     unit_doc = q.sub("units")
@@ -46,9 +48,9 @@ def _table(doc: Fields, key: str, columns: dict[str, dict[str, float]]) -> list[
             raise DataFileError(doc.path, name, raw, f"a list of {len(columns)} numbers "
                                 f"({', '.join(columns)})")
         row = []
-        for j, (value, factor) in enumerate(zip(raw, factors)):
-            if isinstance(value, str) and value.strip().lower() in ("infinity", "inf", "-inf",
-                                                                     "-infinity"):
+        for j, (value, factor, column) in enumerate(zip(raw, factors, columns)):
+            if column in infinite and isinstance(value, str) and value.strip().lower() in (
+                    "infinity", "inf", "-inf", "-infinity"):
                 row.append(float("-inf") if value.strip().startswith("-") else float("inf"))
                 continue
             row.append(check_number(doc.path, f"{name}[{j}]", value) * factor)
@@ -94,6 +96,9 @@ def track_from_document(path: str, data: Any) -> Line:
             raise doc.error(f"stops.values[{i}]", stops[i],
                             f"a position > {stops[i - 1]:g} (stops strictly increasing)")
     length = stops[-1]
+    if length > MAX_LINE_LENGTH_M:
+        raise doc.error(f"stops.values[{len(stops) - 1}]", length,
+                        f"a track of at most {MAX_LINE_LENGTH_M:g} m (split longer lines)")
     limits = _table(doc, "speed limits", {"position": {"m": 1.0}, "velocity": _SPEED})
     _starts(doc, "speed limits", limits, length)
     for i, (_, v) in enumerate(limits):
@@ -111,7 +116,8 @@ def track_from_document(path: str, data: Any) -> Line:
     curves = []
     if doc.has("curvatures"):
         rows = _table(doc, "curvatures", {"position": {"m": 1.0}, "radius at start": {"m": 1.0},
-                                          "radius at end": {"m": 1.0}})
+                                          "radius at end": {"m": 1.0}},
+                      infinite=("radius at start", "radius at end"))
         _starts(doc, "curvatures", rows, length)
         for i, (pos, r0, r1) in enumerate(rows):
             if r0 == 0 or r1 == 0:
@@ -186,6 +192,10 @@ def train_from_document(path: str, data: Any, regenerative_braking: bool = True)
     if doc.has("tunnel resistance"):
         rows = _table(doc, "tunnel resistance", {"cross section": {"m^2": 1.0},
                                                  "coefficient": {"kN/(km/h)^2": 3.6 ** 2 * 1e3}})
+        for i, (area, coefficient) in enumerate(rows):
+            if area <= 0 or coefficient < 0:
+                raise doc.error(f"tunnel resistance.values[{i}]", [area, coefficient],
+                                "a cross section > 0 m^2 and a coefficient >= 0")
         tunnel = [(a, c) for a, c in rows]
     brake = EmergencyBrake()
     if doc.has("ETCS braking data"):
@@ -194,6 +204,9 @@ def train_from_document(path: str, data: Any, regenerative_braking: bool = True)
                    "T_traction", "T_be", "T_bs", "v_uncertainty"))
         rows = _table(etcs, "A_brake_emergency", {"velocity": _SPEED,
                                                   "deceleration": {"m/s^2": 1.0}})
+        if not rows:
+            raise etcs.error("A_brake_emergency.values", [], "at least one [velocity, "
+                             "deceleration] row")
         k_dry = _quantity(etcs, "K_dry_rst", {"-": 1.0}, low=0.0, strict_low=True, high=1.0)
         table = tuple((v, d * k_dry) for v, d in rows)
         brake = EmergencyBrake(

@@ -71,6 +71,30 @@ def non_negative_float(text: str) -> float:
     return _float_arg(text, lambda v: v >= 0, "a finite number >= 0")
 
 
+def float_in(low: float, high: float, *, low_open: bool = False):
+    """An argparse type: a finite number in [low, high] (or (low, high] when `low_open`)."""
+    allowed = f"a number in {'(' if low_open else '['}{low:g}, {high:g}]"
+
+    def check(text: str) -> float:
+        return _float_arg(text, lambda v: (v > low if low_open else v >= low) and v <= high,
+                          allowed)
+    return check
+
+
+def int_in(low: int, high: int):
+    """An argparse type: an integer in [low, high]."""
+    def check(text: str) -> int:
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+        if not low <= value <= high:
+            raise argparse.ArgumentTypeError(f"{value} is not allowed: expected an integer in "
+                                             f"[{low}, {high}]")
+        return value
+    return check
+
+
 def percent(text: str) -> float:
     """A model-mismatch percentage in [-50, 100]."""
     return _float_arg(text, lambda v: -50.0 <= v <= 100.0, "a percentage in [-50, 100]")

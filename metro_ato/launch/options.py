@@ -3,14 +3,10 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
+import sys
 
-from metro_ato.cli.common import (
-    non_negative_float,
-    non_negative_int,
-    percent,
-    positive_float,
-    positive_int,
-)
+from metro_ato.cli.common import float_in, int_in, non_negative_int, percent
 from metro_ato.nodes.graph import Scenario
 
 CONTROLLERS = ("atsmc-dob", "atsmc", "stsmc", "pid")
@@ -31,6 +27,23 @@ def headroom(text: str) -> tuple[float, float, float]:
     return values
 
 
+# The ranges of the nodes' parameters (their descriptors): a value outside would only fail
+# when the node starts, with rclpy's exception instead of a clear message.
+SEED_MAX = 2**31 - 1
+_NAMESPACE_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def namespace(text: str) -> str:
+    """A ROS namespace: '/'-separated tokens of letters, digits and '_', none starting with a
+    digit ('' = the root)."""
+    tokens = text.strip("/").split("/") if text.strip("/") else []
+    if text.startswith("//") or not all(_NAMESPACE_TOKEN.match(t) for t in tokens):
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not allowed: expected tokens of letters, digits and '_' separated by "
+            "single '/', none starting with a digit (e.g. train1 or /fleet/train_1)")
+    return text
+
+
 def domain_id(text: str) -> int:
     value = non_negative_int(text)
     if value > 101:
@@ -48,10 +61,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from-stop", type=non_negative_int, default=0, metavar="I")
     p.add_argument("--to-stop", type=non_negative_int, default=None, metavar="J")
     p.add_argument("--no-regen", action="store_true", help="TTOBench trains: no regen brake")
-    p.add_argument("--trip-time", type=positive_float, default=147.0, metavar="T",
+    p.add_argument("--trip-time", type=float_in(1.0, 100_000.0), default=147.0, metavar="T",
                    help="planned running time [s] (default 147)")
     p.add_argument("--method", choices=METHODS, default="rr-abc")
-    p.add_argument("--budget", type=positive_int, default=None, help="planner evaluations")
+    p.add_argument("--budget", type=int_in(1, 10_000_000), default=None, help="planner evaluations")
     p.add_argument("--speed-limit", choices=("safety", "line"), default="safety")
     p.add_argument("--headroom", type=headroom, default=(1.0, 0.9, 0.2),
                    metavar="TRACTION,BRAKING,MARGIN",
@@ -59,21 +72,21 @@ def build_parser() -> argparse.ArgumentParser:
                    "envelopes and a margin under the speed limit [m/s] (default 1,0.9,0.2; "
                    "1,1,0 = the paper's full-envelope plan)")
     p.add_argument("--controller", choices=CONTROLLERS, default="atsmc-dob")
-    p.add_argument("--delay", type=non_negative_float, default=0.8, metavar="T_d",
+    p.add_argument("--delay", type=float_in(0.0, 10.0), default=0.8, metavar="T_d",
                    help="transport delay [s] (default 0.8)")
-    p.add_argument("--lag", type=non_negative_float, default=0.2, metavar="tau",
+    p.add_argument("--lag", type=float_in(0.0, 10.0, low_open=True), default=0.2, metavar="tau",
                    help="actuator lag [s] (default 0.2)")
     p.add_argument("--mass-error", type=percent, default=0.0, metavar="PCT")
     p.add_argument("--resistance-error", type=percent, default=0.0, metavar="PCT")
-    p.add_argument("--noise", type=non_negative_float, default=0.0, metavar="STD",
+    p.add_argument("--noise", type=float_in(0.0, 10.0), default=0.0, metavar="STD",
                    help="speed measurement noise [m/s]")
-    p.add_argument("--seed", type=positive_int, default=1)
+    p.add_argument("--seed", type=int_in(1, SEED_MAX), default=1)
     p.add_argument("--domain-id", type=domain_id, default=None,
                    help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
-    p.add_argument("--namespace", default="", help="namespace of the train's topics")
+    p.add_argument("--namespace", type=namespace, default="", help="namespace of the train's topics")
     p.add_argument("--out", default="out/run", help="output folder (default out/run)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/run.mcap")
-    p.add_argument("--rate", type=non_negative_float, default=0.0,
+    p.add_argument("--rate", type=float_in(0.0, 1000.0), default=0.0,
                    help="0: lockstep as fast as possible (default); r: r x real time")
     p.add_argument("--processes", action="store_true", help="one process per node")
     p.add_argument("--executor", choices=("events", "single"), default="events",
@@ -82,14 +95,16 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _bad_input(message: str) -> SystemExit:
+    """Exit 2 with one line, as argparse does."""
+    print(f"error: {message}", file=sys.stderr)
+    return SystemExit(2)
+
+
 def scenario_from(args: argparse.Namespace) -> Scenario:
     if args.to_stop is not None and args.to_stop <= args.from_stop:
-        raise SystemExit(f"error: --to-stop {args.to_stop} is not allowed: expected a stop "
-                         f"after --from-stop {args.from_stop}")
-    if args.namespace and not args.namespace.strip("/").replace("_", "").replace(
-            "/", "").isalnum():
-        raise SystemExit(f"error: --namespace {args.namespace!r} is not allowed: expected "
-                         "letters, digits, '_' and '/'")
+        raise _bad_input(f"--to-stop {args.to_stop} is not allowed: expected a stop after "
+                         f"--from-stop {args.from_stop}")
     return Scenario(
         line_file=os.path.abspath(args.line) if args.line else "",
         train_file=os.path.abspath(args.train) if args.train else "",

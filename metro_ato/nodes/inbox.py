@@ -1,19 +1,58 @@
 """Latched inputs shared by the planner, controller and plant nodes: the line and train
-documents and the reference profile, parsed into core objects. A malformed message is logged
-and ignored; the last good value stays."""
+documents and the reference profile, parsed into core objects. A malformed message, or one
+the node cannot build on (its callback raises a MetroAtoError), is logged and ignored; the
+last good value stays."""
 from __future__ import annotations
 
 from typing import Callable
 
+import numpy as np
 from rclpy.node import Node
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.io.documents import line_from_text, train_from_text
+from metro_ato.io.fields import MAX_LINE_LENGTH_M
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
-from metro_ato.nodes.messages import table_from_msg
+from metro_ato.nodes.messages import MessageError, table_from_msg
 from metro_ato.nodes.qos import subscription
 from metro_ato.profile import PROFILE_FIELDS, SpeedProfile
+from metro_ato.sim.modes import Mode
+
+# Plausibility bounds of a received profile, far beyond any train: a finite but absurd value
+# (t = 1e12 s, v = 1e300 m/s) would otherwise make the controller allocate a reference table
+# of that length or overflow in its arithmetic.
+MAX_PROFILE_DURATION_S = 100_000.0   # the planner's largest trip_time_s
+PROFILE_BOUNDS = {"t_s": (-MAX_PROFILE_DURATION_S, MAX_PROFILE_DURATION_S),
+                  "s_m": (-MAX_LINE_LENGTH_M, MAX_LINE_LENGTH_M),
+                  "v_mps": (0.0, 300.0), "a_mps2": (-100.0, 100.0)}
+MODES = tuple(int(m) for m in Mode)
+
+
+def profile_from_msg(msg) -> SpeedProfile:
+    """A reference profile from a `plan/profile` table, checked beyond the layout: values
+    within PROFILE_BOUNDS, modes among the Mode values, the SpeedProfile invariants."""
+    rows = table_from_msg("plan/profile", msg)
+    columns = dict(zip(PROFILE_FIELDS, rows.T))
+    for name, (low, high) in PROFILE_BOUNDS.items():
+        bad = np.flatnonzero((columns[name] < low) | (columns[name] > high))
+        if bad.size:
+            raise MessageError(f"plan/profile: {name} = {columns[name][bad[0]]:g} (row "
+                               f"{bad[0]}) is not allowed: expected a value in [{low:g}, "
+                               f"{high:g}]")
+    modes = columns["mode"]
+    bad = np.flatnonzero(~np.isin(modes, MODES))
+    if bad.size:
+        raise MessageError(f"plan/profile: mode = {modes[bad[0]]:g} (row {bad[0]}) is not "
+                           f"allowed: expected one of {', '.join(map(str, MODES))}")
+    span = float(columns["t_s"][-1] - columns["t_s"][0])
+    if span > MAX_PROFILE_DURATION_S:
+        raise MessageError(f"plan/profile: a duration of {span:g} s is not allowed: expected "
+                           f"at most {MAX_PROFILE_DURATION_S:g} s")
+    try:
+        return SpeedProfile.from_arrays(columns)
+    except MetroAtoError as exc:
+        raise MessageError(f"plan/profile: {exc}") from None
 
 
 class ScenarioInbox:
@@ -29,27 +68,27 @@ class ScenarioInbox:
 
     def _on_line(self, msg) -> None:
         try:
-            self.line = line_from_text(msg.data, "topic line/description")
+            line = line_from_text(msg.data, "topic line/description")
+            self._offer(self.vehicle, line)
         except MetroAtoError as exc:
             self._reject(exc)
-            return
-        self._maybe_ready()
 
     def _on_vehicle(self, msg) -> None:
         try:
-            self.vehicle = train_from_text(msg.data, "topic line/vehicle")
+            vehicle = train_from_text(msg.data, "topic line/vehicle")
+            self._offer(vehicle, self.line)
         except MetroAtoError as exc:
             self._reject(exc)
-            return
-        self._maybe_ready()
+
+    def _offer(self, vehicle: Vehicle | None, line: Line | None) -> None:
+        """Keep the new pair only when the node could build on it."""
+        if vehicle is not None and line is not None:
+            self._on_ready(vehicle, line)
+        self.vehicle, self.line = vehicle, line
 
     def _reject(self, exc: Exception) -> None:
         self.rejected += 1
         self._node.get_logger().error(f"ignored: {exc}")
-
-    def _maybe_ready(self) -> None:
-        if self.line is not None and self.vehicle is not None:
-            self._on_ready(self.vehicle, self.line)
 
 
 class ProfileInbox:
@@ -63,11 +102,10 @@ class ProfileInbox:
 
     def _on_msg(self, msg) -> None:
         try:
-            rows = table_from_msg("plan/profile", msg)
-            profile = SpeedProfile.from_arrays(dict(zip(PROFILE_FIELDS, rows.T)))
+            profile = profile_from_msg(msg)
+            self._on_profile(profile)
         except MetroAtoError as exc:
             self.rejected += 1
             self._node.get_logger().error(f"ignored a reference profile: {exc}")
             return
         self.profile = profile
-        self._on_profile(profile)

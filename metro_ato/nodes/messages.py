@@ -44,7 +44,7 @@ def table_from_msg(topic_name: str, msg: Float64MultiArray, *,
     """The rows of a table message as an (n, k) array, validated against the contract."""
     fields = topic(topic_name).fields
     dims = list(msg.layout.dim)
-    if len(dims) != 2 or dims[1].label != ",".join(fields):
+    if len(dims) != 2 or dims[0].label != "rows" or dims[1].label != ",".join(fields):
         labels = [d.label for d in dims]
         raise MessageError(f"{topic_name}: layout labels {labels} are not allowed: expected "
                            f"['rows', {','.join(fields)!r}]")
@@ -55,9 +55,13 @@ def table_from_msg(topic_name: str, msg: Float64MultiArray, *,
                            f"{len(fields)} values, offset 0")
     data = np.asarray(msg.data, dtype=float).reshape(n, k)
     check = [i for i, f in enumerate(fields) if f not in allow_non_finite]
-    if not np.all(np.isfinite(data[:, check])):
+    finite = np.isfinite(data[:, check])
+    if not np.all(finite):
+        row, col = np.argwhere(~finite)[0]
         bad = [fields[i] for i in check if not np.all(np.isfinite(data[:, i]))]
-        raise MessageError(f"{topic_name}: non-finite values in {', '.join(bad)} are not allowed")
+        raise MessageError(f"{topic_name}: {fields[check[col]]} = {data[row, check[col]]} (row "
+                           f"{row}) is not allowed: expected a finite number (non-finite values "
+                           f"in {', '.join(bad)})")
     return data
 
 
@@ -117,7 +121,14 @@ def json_from_msg(topic_name: str, msg: String) -> dict[str, Any]:
     try:
         value = json.loads(msg.data)
     except json.JSONDecodeError as exc:
-        raise MessageError(f"{topic_name}: invalid JSON ({exc.msg})") from None
+        raise MessageError(f"{topic_name}: invalid JSON ({exc.msg} at line {exc.lineno}, "
+                           f"column {exc.colno}) is not allowed: expected a JSON object") from None
+    except RecursionError:
+        raise MessageError(f"{topic_name}: JSON nested too deeply is not allowed: expected a "
+                           "flat JSON object") from None
+    except ValueError:  # an integer of more than 4300 digits
+        raise MessageError(f"{topic_name}: a JSON number too long to read is not allowed: "
+                           "expected numbers of at most 4300 digits") from None
     if not isinstance(value, dict):
         raise MessageError(f"{topic_name}: JSON {type(value).__name__} is not allowed: "
                            "expected an object")

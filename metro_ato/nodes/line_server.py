@@ -15,7 +15,7 @@ from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersR
 from rclpy.node import Node
 from std_msgs.msg import String
 
-from metro_ato.errors import MetroAtoError
+from metro_ato.errors import MetroAtoError, ParameterError
 from metro_ato.io import load_interval, load_train
 from metro_ato.io.documents import dump, line_to_document, train_to_document
 from metro_ato.nodes.messages import table_msg
@@ -25,6 +25,18 @@ from metro_ato.safety import compute_safety_limits
 
 NAME = "line_data_server"
 DATA_PARAMETERS = ("line_file", "train_file", "from_stop", "to_stop", "regenerative_braking")
+# Declared with dynamic typing and checked here: rclpy's own type check answers a runtime
+# change with "Wrong parameter type, expected '4' got '2'", which names neither.
+TYPES = {"line_file": (str, "a file path (string)"), "train_file": (str, "a file path (string)"),
+         "from_stop": (int, "a stop index (integer)"), "to_stop": (int, "a stop index (integer)"),
+         "regenerative_braking": (bool, "true or false")}
+
+
+def check_types(values: dict) -> None:
+    for name, value in values.items():
+        expected, allowed = TYPES[name]
+        if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
+            raise ParameterError(name, value, allowed, NAME)
 
 
 class LineDataServer(Node):
@@ -32,21 +44,25 @@ class LineDataServer(Node):
         super().__init__(NAME, **kwargs)
         stop_range = [IntegerRange(from_value=-1, to_value=100_000, step=1)]
         self.declare_parameter("line_file", "", ParameterDescriptor(
-            description="project YAML or TTOBench track JSON; empty: the Qingdao interval"))
+            description="project YAML or TTOBench track JSON; empty: the Qingdao interval",
+            dynamic_typing=True))
         self.declare_parameter("train_file", "", ParameterDescriptor(
-            description="project YAML or TTOBench train JSON; empty: the Qingdao train"))
+            description="project YAML or TTOBench train JSON; empty: the Qingdao train",
+            dynamic_typing=True))
         self.declare_parameter("from_stop", 0, ParameterDescriptor(
-            description="index of the departure stop", integer_range=[
+            description="index of the departure stop", dynamic_typing=True, integer_range=[
                 IntegerRange(from_value=0, to_value=100_000, step=1)]))
         self.declare_parameter("to_stop", -1, ParameterDescriptor(
-            description="index of the arrival stop; -1: from_stop + 1", integer_range=stop_range))
+            description="index of the arrival stop; -1: from_stop + 1", integer_range=stop_range,
+            dynamic_typing=True))
         self.declare_parameter("regenerative_braking", True, ParameterDescriptor(
-            description="TTOBench trains: include the regenerative brake"))
+            description="TTOBench trains: include the regenerative brake", dynamic_typing=True))
         self._line_pub = publisher(self, "line/description")
         self._vehicle_pub = publisher(self, "line/vehicle")
         self._limit_pub = publisher(self, "line/safety_limit")
         self.published_count = 0
         values = {p: self.get_parameter(p).value for p in DATA_PARAMETERS}
+        check_types(values)
         self._current = self._load(values)  # a bad start-up file is fatal: raise
         self._publish(self._current)
         self.add_on_set_parameters_callback(self._on_set_parameters)
@@ -79,6 +95,7 @@ class LineDataServer(Node):
         if not changed:
             return SetParametersResult(successful=True)
         try:
+            check_types(values)
             data = self._load(values)
         except MetroAtoError as exc:
             self.get_logger().error(f"keeping the current data: {exc}")

@@ -1,0 +1,189 @@
+"""Over DDS: the tracking controller and the train plant keep running after malformed messages
+on every topic they subscribe to. Each bad message is counted as rejected (and logged), and the
+node still answers the next good message correctly."""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
+
+from metro_ato.nodes.messages import table_msg
+from metro_ato.profile import PROFILE_FIELDS
+
+GARBLED_LINE = "format: metro_ato.line/1\nlength: [2045\n"
+NAN_LINE = "format: metro_ato.line/1\nlength: .nan\n"
+
+
+def relabelled(msg, label):
+    msg.layout.dim = [msg.layout.dim[0], MultiArrayDimension(label=label, size=msg.layout.dim[1].size,
+                                                             stride=msg.layout.dim[1].stride)]
+    return msg
+
+
+def bad_tables(topic_name, good_row):
+    """Malformed versions of a one-row table on `topic_name` (the fields of `good_row`)."""
+    k = len(good_row)
+    out = []
+    for i, value in ((0, math.nan), (1, math.inf), (2, -math.inf), (k - 1, math.nan)):
+        row = list(good_row)
+        row[i] = value
+        out.append(table_msg(topic_name, [row]))
+    out.append(table_msg(topic_name, [good_row, good_row]))               # two rows
+    out.append(relabelled(table_msg(topic_name, [good_row]), "a,b"))      # wrong labels
+    short = table_msg(topic_name, [good_row])
+    short.data = short.data[:-2]                                          # truncated data
+    out.append(short)
+    out.append(Float64MultiArray(data=list(good_row)))                    # no layout
+    return out
+
+
+@pytest.fixture(scope="module")
+def profile_rows():
+    """A trapezoidal reference over the 2045 m Qingdao interval in 160 s (0.8 m/s^2 up and
+    down, cruising at 14.4 m/s) as plan/profile rows: cheap, and all the nodes need."""
+    a, total = 0.8, 160.0
+    cruise = (total - math.sqrt(total ** 2 - 4 * 2045.0 / a)) * a / 2
+    t = np.linspace(0.0, total, 1601)
+    v = np.minimum.reduce([a * t, np.full_like(t, cruise), a * (total - t)]).clip(0.0)
+    s = np.concatenate([[0.0], np.cumsum(np.diff(t) * 0.5 * (v[1:] + v[:-1]))])
+    acc = np.where(v < cruise - 1e-9, np.where(t < total / 2, a, -a), 0.0)
+    mode = np.where(acc > 0, 0, np.where(acc < 0, 3, 1))
+    return np.column_stack([t, s, v, acc, mode])
+
+
+@pytest.fixture
+def graph(ros_context, profile_rows):
+    """The line data server, the node under test (added by the test) and an injector node."""
+    from rclpy.node import Node
+
+    from metro_ato.nodes.line_server import LineDataServer
+    from metro_ato.nodes.qos import publisher, subscription
+    from metro_ato.nodes.runtime import make_executor
+    context, _ = ros_context
+    executor = make_executor("single", context)
+    nodes = [LineDataServer(context=context), Node("injector", context=context)]
+    injector = nodes[1]
+    pubs = {name: publisher(injector, name) for name in (
+        "plan/profile", "train/state", "train/command", "train/depart", "line/description")}
+    heard = {"train/command": [], "train/state": []}
+    injector.subs = [subscription(injector, name, lambda m, n=name: heard[n].append(list(m.data)))
+                     for name in heard]
+    for node in nodes:
+        executor.add_node(node)
+
+    class Graph:
+        def add(self, node):
+            nodes.append(node)
+            executor.add_node(node)
+            return node
+
+        def publish(self, name, msg):
+            pubs[name].publish(msg)
+
+        def spin_until(self, done, timeout_s=15.0):
+            deadline = time.monotonic() + timeout_s
+            while not done() and time.monotonic() < deadline:
+                executor.spin_once(timeout_sec=0.02)
+            return done()
+
+        def feed(self, name, messages, rejected):
+            """Publish each message and spin until `rejected()` counts it (a latched topic
+            keeps only the last message, so they go one at a time)."""
+            for msg in messages:
+                before = rejected()
+                self.publish(name, msg)
+                assert self.spin_until(lambda: rejected() == before + 1), (name, msg)
+
+        def spin_for(self, seconds):
+            self.spin_until(lambda: False, seconds)
+    g = Graph()
+    g.context, g.heard, g.profile_rows = context, heard, profile_rows
+    try:
+        yield g
+    finally:
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+
+
+def bad_profiles(rows):
+    nan = rows.copy()
+    nan[5, 2] = math.nan
+    backwards = rows.copy()
+    backwards[:, 0] = backwards[::-1, 0]
+    mode = rows.copy()
+    mode[3, 4] = 42.0
+    long = rows.copy()
+    long[-1, 0] = 1e9
+    return [table_msg("plan/profile", r) for r in (nan, backwards, mode, long)] + [
+        relabelled(table_msg("plan/profile", rows), "t,s,v,a,m")]
+
+
+def test_the_controller_keeps_answering_after_malformed_messages(graph):
+    from metro_ato.nodes.controller_node import TrackingControllerNode
+    controller = graph.add(TrackingControllerNode(context=graph.context))
+    graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
+    assert graph.spin_until(lambda: controller.controller is not None)
+    good = [80.0, 0.8, 5.0, 6.0, 0.5, 1e5, 0.0, 0.5, 5.0, 6.0, 0.0]
+    states = bad_tables("train/state", good)
+    for msg in states:
+        graph.publish("train/state", msg)
+    graph.feed("line/description", [String(data=GARBLED_LINE), String(data=NAN_LINE)],
+               lambda: controller._scenario.rejected)
+    profiles = bad_profiles(graph.profile_rows)
+    graph.feed("plan/profile", profiles, lambda: controller._profiles.rejected)
+    graph.publish("train/state", table_msg("train/state", [good]))
+    assert graph.spin_until(lambda: len(graph.heard["train/command"]) == 1)
+    graph.spin_for(0.3)
+    # (the state with NaN in the last field, `emergency`, is rejected like the others)
+    assert controller.rejected == len(states)
+    assert controller._scenario.rejected == 2 and controller._profiles.rejected == len(profiles)
+    step, t, a_cmd, s_ref, v_ref, status = graph.heard["train/command"][0]
+    assert (step, t) == (80.0, 0.8) and math.isfinite(a_cmd) and status in (0.0, 1.0)
+    assert controller.answered == 1 and len(graph.heard["train/command"]) == 1
+
+
+def test_the_plant_keeps_stepping_after_malformed_messages(graph):
+    from metro_ato.nodes.plant_node import TrainPlantNode
+    plant = graph.add(TrainPlantNode(context=graph.context))
+    graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
+    assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
+    good_profile = plant.profile
+    profiles = bad_profiles(graph.profile_rows)
+    graph.feed("plan/profile", profiles, lambda: plant._profiles.rejected)
+    graph.feed("line/description", [String(data=GARBLED_LINE)], lambda: plant._scenario.rejected)
+    graph.publish("train/depart", Empty())
+    assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 1)
+    first = graph.heard["train/state"][0]
+    k = int(first[0])
+    assert k == plant.k == -80  # T_d = 0.8 s of lead steps at 10 ms
+    assert plant.profile is good_profile and plant._profiles.rejected == len(profiles)
+    good = [float(k), k * 0.01, 0.3, 0.0, 0.0, 0.0]
+    commands = bad_tables("train/command", good)
+    for msg in commands:
+        graph.publish("train/command", msg)
+    graph.publish("train/command", table_msg("train/command", [good]))
+    assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 2)
+    graph.spin_for(0.3)
+    assert plant.rejected == len(commands) and plant._scenario.rejected == 1
+    assert graph.heard["train/state"][1][0] == k + 1 and plant.commands == [0.3]
+    assert len(graph.heard["train/state"]) == 2 and not plant.finished
+
+
+@pytest.mark.xfail(strict=True, raises=OverflowError, reason=(
+    "metro_ato/control/smc.py step (line ~196, `ae2 ** r`): a finite but huge measured speed "
+    "(train/state v_measured_mps = 1e300) raises OverflowError inside the controller node's "
+    "callback, which ends its executor; the STSMC/ATSMC controllers (PID survives) should "
+    "treat it like a non-finite input, or the controller node should bound the state"))
+def test_the_controller_survives_a_huge_measured_speed(graph):
+    from metro_ato.nodes.controller_node import TrackingControllerNode
+    controller = graph.add(TrackingControllerNode(context=graph.context))
+    graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
+    assert graph.spin_until(lambda: controller.controller is not None)
+    huge = [80.0, 0.8, 5.0, 6.0, 0.5, 1e5, 0.0, 0.5, 5.0, 1e300, 0.0]
+    graph.publish("train/state", table_msg("train/state", [huge]))
+    graph.publish("train/state", table_msg("train/state", [[81.0, 0.81, *huge[2:9], 6.0, 0.0]]))
+    assert graph.spin_until(lambda: len(graph.heard["train/command"]) == 2)

@@ -171,6 +171,39 @@ def test_the_plant_keeps_stepping_after_malformed_messages(graph):
     assert plant.rejected == len(commands) and plant._scenario.rejected == 1
     assert graph.heard["train/state"][1][0] == k + 1 and plant.commands == [0.3]
     assert len(graph.heard["train/state"]) == 2 and not plant.finished
+    # a finite but absurd command is not a malformed message: the plant brakes on it (below)
+    graph.publish("train/command", table_msg("train/command", [[k + 1.0, 0.0, 1e300, 0, 0, 1]]))
+    assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 3)
+    assert plant.commands == [0.3, 1e300] and all(map(math.isfinite, graph.heard["train/state"][2]))
+
+
+def test_the_plant_brakes_on_absurd_commands_and_saturates_large_ones():
+    from metro_ato.io import load_interval, load_train
+    from metro_ato.plant.train_plant import PlantParams, TrainPlant
+    vehicle = load_train()
+    top = vehicle.traction.force_n(0.0) / vehicle.effective_mass_kg  # 0.553 m/s^2 at rest
+    outcomes = {}
+    for command in (1e300, 1e10, 5.0):
+        plant = TrainPlant(vehicle, load_interval(), PlantParams(delay_s=0.1, lag_s=0.1))
+        plant.reset()
+        states = [plant.step(command) for _ in range(300)]
+        outcomes[command] = (max(st.a_mps2 for st in states), states[-1].v_mps)
+    assert outcomes[1e300] == (0.0, 0.0) and outcomes[1e10] == (0.0, 0.0)  # fail safe: brake
+    assert 0.5 < outcomes[5.0][0] <= top and outcomes[5.0][1] > 1.0     # saturated at the envelope
+
+
+@pytest.mark.parametrize("value", [math.nan, math.inf, -math.inf, -150.0, 0.0])
+def test_the_planner_ignores_a_bad_trip_time_request(ros_context, value):
+    from std_msgs.msg import Float64
+
+    from metro_ato.nodes.planner_node import ProfilePlanner
+    context, _ = ros_context
+    planner = ProfilePlanner(context=context)
+    try:
+        planner._on_request(Float64(data=value))  # the subscription's callback
+        assert planner._trip_time_s == 147.0 and not planner.busy()
+    finally:
+        planner.destroy_node()
 
 
 @pytest.mark.xfail(strict=True, raises=OverflowError, reason=(

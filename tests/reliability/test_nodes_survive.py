@@ -147,8 +147,12 @@ def test_the_controller_keeps_answering_after_malformed_messages(graph):
 
 
 def test_the_plant_keeps_stepping_after_malformed_messages(graph):
+    from rclpy.parameter import Parameter
+
     from metro_ato.nodes.plant_node import TrainPlantNode
-    plant = graph.add(TrainPlantNode(context=graph.context))
+    # no lockstep command timeout: the plant must not step on by itself while the test feeds it
+    plant = graph.add(TrainPlantNode(context=graph.context, parameter_overrides=[
+        Parameter("command_timeout_s", value=600.0)]))
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
     assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
     good_profile = plant.profile

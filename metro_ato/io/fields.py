@@ -10,6 +10,21 @@ MISSING = object()
 # The longest line a file may describe: the safety limits are computed on a 1 m grid (a
 # 200 km line takes ~15 s here; 1000 km took 88 s), so an absurd length would hang a node.
 MAX_LINE_LENGTH_M = 200_000.0
+# A top speed beyond any train (720 km/h): the plant's tables are built on a speed grid up to
+# it (1e6 m/s took 15 s, 1e300 raised numpy's "Maximum allowed size exceeded").
+MAX_TOP_SPEED_MPS = 200.0
+# A train lighter than a tonne is a unit mistake (its safety limit came out as 0 m/s).
+MIN_TRAIN_MASS_KG = 1000.0
+
+
+def check_train_size(error, speed_key: str, speed_raw: Any, top_mps: float, mass_key: str,
+                     mass_raw: Any, mass_kg: float) -> None:
+    """The plausibility bounds above; `error(key, raw, allowed)` builds the DataFileError."""
+    if top_mps > MAX_TOP_SPEED_MPS:
+        raise error(speed_key, speed_raw, f"a top speed of at most {MAX_TOP_SPEED_MPS:g} m/s "
+                    f"({MAX_TOP_SPEED_MPS * 3.6:g} km/h)")
+    if mass_kg < MIN_TRAIN_MASS_KG:
+        raise error(mass_key, mass_raw, f"a mass of at least {MIN_TRAIN_MASS_KG:g} kg")
 
 
 def _is_number(value: Any) -> bool:
@@ -83,7 +98,14 @@ def check_number(path: str, field: str, value: Any, *, low: float | None = None,
     if isinstance(value, str) and value.strip().lower() in ("nan", "inf", "-inf", "infinity"):
         value = float(value)
     if not _is_number(value):
-        raise DataFileError(path, field, _show(value), "a number")
+        allowed = "a number"
+        if isinstance(value, str):
+            try:
+                float(value)
+                allowed += " (YAML reads 1e5 as text: write 1.0e+5)"
+            except ValueError:
+                pass
+        raise DataFileError(path, field, _show(value), allowed)
     try:
         value = float(value)
     except OverflowError:  # an integer beyond the float range

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from metro_ato.errors import DataFileError
-from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number
+from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number, check_train_size
 from metro_ato.model.envelope import (
     PiecewisePolynomialEnvelope,
     PowerLimitedEnvelope,
@@ -216,6 +216,9 @@ def train_from_document(path: str, data: Any) -> Vehicle:
     u = read_units(doc, ["mass", "length", "force", "speed"],
                    ["power", "acceleration", "time"])
     top = doc.number("max_speed", low=0.0, strict_low=True) * u["speed"]
+    mass_kg = doc.number("mass", low=0.0, strict_low=True) * u["mass"]
+    check_train_size(doc.error, "max_speed", doc.raw("max_speed"), top, "mass", doc.raw("mass"),
+                     mass_kg)
     davis = doc.sub("davis")
     davis.only(("r1", "r2", "r3"))
     fk, vk = u["force"], u["speed"]
@@ -260,7 +263,7 @@ def train_from_document(path: str, data: Any) -> Vehicle:
                        t.number("coefficient", low=0.0) * fk / vk ** 2))
     return Vehicle(
         name=doc.string("name"),
-        mass_kg=doc.number("mass", low=0.0, strict_low=True) * u["mass"],
+        mass_kg=mass_kg,
         rotary_mass_factor=doc.number("rotary_mass_factor", low=0.0, high=0.99),
         # `length: null` says the length is unknown (no train-length buffers); absent is an error
         length_m=(None if "length" in doc.data and doc.data["length"] is None

@@ -9,7 +9,7 @@ from __future__ import annotations
 from typing import Any
 
 from metro_ato.errors import DataFileError
-from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number
+from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number, check_train_size
 from metro_ato.model.envelope import PowerLimitedEnvelope
 from metro_ato.model.line import CurveSection, Line, PiecewiseConstant, Station, Tunnel
 from metro_ato.model.vehicle import DavisResistance, EmergencyBrake, Vehicle
@@ -164,6 +164,8 @@ def train_from_document(path: str, data: Any, regenerative_braking: bool = True)
               if doc.has("length") else None)  # unknown: no train-length buffers
     rho = _quantity(doc, "rho", {"%": 0.01, "-": 1.0}, default=0.0, low=0.0, high=99.0)
     top = _quantity(doc, "max speed", _SPEED, low=0.0, strict_low=True)
+    check_train_size(doc.error, "max speed.value", doc.raw("max speed").get("value"), top,
+                     "mass.value", doc.raw("mass").get("value"), mass)
     traction = PowerLimitedEnvelope(
         max_force_n=_quantity(doc, "max traction force", _FORCE, low=0.0, strict_low=True),
         max_power_w=_quantity(doc, "max traction power", _POWER, low=0.0, strict_low=True),

@@ -158,6 +158,26 @@ def test_track_profile_not_utf8(files, capsys, tmp_path, monkeypatch):
     assert_one_line_error(code, err, ["latin1.json"])
 
 
+@pytest.mark.xfail(strict=True, reason="metro_ato/cli/track.py load_profile: json.loads raises "
+                   "ValueError (not JSONDecodeError) for an integer of more than 4300 digits: a "
+                   "traceback (catch ValueError, or use metro_ato.io.parsing.parse_json)")
+def test_track_profile_with_a_5000_digit_number(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "huge.json").write_text('{"t_s": ' + "9" * 5000 + "}")
+    code, err = run(metro_ato_main, ["track", "--profile", "huge.json", "--controller", "pid",
+                                     "--json", "x.json"], capsys)
+    assert_one_line_error(code, err, ["huge.json"])
+
+
+@pytest.mark.xfail(strict=True, reason="metro_ato/viz/figures.py save (via --plot of line/plan/"
+                   "track): an unknown image format raises matplotlib's ValueError after the "
+                   "whole computation: a traceback (check the suffix when parsing --plot)")
+def test_plot_with_an_unknown_image_format(capsys, tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    code, err = run(metro_ato_main, ["line", "--plot", "limits.xyz"], capsys)
+    assert_one_line_error(code, err, ["limits.xyz"])
+
+
 # -- scripts/run_ato.py: options (metro_ato/launch/options.py) and the pre-check --------------
 def run_ato(argv):
     from metro_ato.launch.run import main

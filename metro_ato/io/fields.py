@@ -7,8 +7,8 @@ from typing import Any, Iterable
 from metro_ato.errors import DataFileError
 
 MISSING = object()
-# The longest line a file may describe: the safety limits are computed on a 1 m grid (a
-# 200 km line takes ~15 s here; 1000 km took 88 s), so an absurd length would hang a node.
+# The longest line a file may describe: the safety limits are computed on a 1 m grid (100 km
+# took 7 s here, 1000 km 88 s), so an absurd length would hang the line data server.
 MAX_LINE_LENGTH_M = 200_000.0
 # A top speed beyond any train (720 km/h): the plant's tables are built on a speed grid up to
 # it (1e6 m/s took 15 s, 1e300 raised numpy's "Maximum allowed size exceeded").

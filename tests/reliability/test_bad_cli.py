@@ -337,12 +337,15 @@ def report(*argv):
                           env={**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
 
 
-@pytest.mark.parametrize("name, argv, fragments", [
+REPORT_CASES = [
     ("missing-recording", ["/nonexistent/run.mcap"], ["no such recording"]),
     ("not-mcap", ["{txt}"], ["not an MCAP file"]),
     ("directory", ["{dir}"], ["is a directory"]),
     ("no-trip-recorded", ["{recording}"], ["the recording has no", "nothing to report"]),
-], ids=lambda c: c if isinstance(c, str) else None)
+]
+
+
+@pytest.mark.parametrize("name, argv, fragments", REPORT_CASES, ids=[c[0] for c in REPORT_CASES])
 def test_report_exits_2_with_one_clear_line(name, argv, fragments, files, small_recording):
     out = report(*_argv(argv, dict(files, recording=small_recording)))
     assert_one_line_error(out.returncode, out.stderr, fragments)

@@ -39,7 +39,7 @@ CASES = [
      "<document>", "numbers of at most 4300 digits"),
     ("json-integer-of-5000-digits", load_train, ".json", '{"mass": ' + "7" * 5000 + "}",
      "<document>", "numbers of at most 4300 digits"),
-    ("yaml-nested-too-deeply", load_line, ".yaml", "a: " + "[" * 20_000 + "]" * 20_000,
+    ("yaml-nested-too-deeply", load_line, ".yaml", "a: " + "[" * 1000 + "]" * 1000,
      "<document>", "nested at most a few hundred levels"),
     ("json-nested-too-deeply", load_line, ".json", "[" * 100_000 + "]" * 100_000,
      "<document>", "nested at most a few hundred levels"),

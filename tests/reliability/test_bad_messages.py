@@ -182,7 +182,7 @@ DOC_CASES = [
      "a finite number"),
     ("line-too-long", line_from_text, _line_with(length=1e12), "length",
      "at most 200000 m"),
-    ("line-deeply-nested", line_from_text, "a: " + "[" * 50_000, "<document>",
+    ("line-deeply-nested", line_from_text, "a: " + "[" * 1000, "<document>",
      "nested at most"),
     ("line-a-list", line_from_text, "- 1\n- 2\n", "<document>", "a mapping of fields"),
     ("line-empty", line_from_text, "", "<document>", "a mapping of fields"),

@@ -351,6 +351,38 @@ def test_report_exits_2_with_one_clear_line(name, argv, fragments, files, small_
     assert_one_line_error(out.returncode, out.stderr, fragments)
 
 
+def _recording_with(path, name, text):
+    """A recording holding one String message `text` on topic `name`."""
+    from rclpy.serialization import serialize_message
+    from std_msgs.msg import String
+
+    from metro_ato.nodes.contract import topic
+    from metro_ato.recording import Rosbag2McapWriter
+    writer = Rosbag2McapWriter(str(path))
+    spec = topic(name)
+    writer.add_topic("/" + name, spec.type_name, spec.qos)
+    writer.write("/" + name, serialize_message(String(data=text)), 1, 1)
+    writer.close()
+    return str(path)
+
+
+def test_report_of_a_recording_with_a_garbled_line_document(tmp_path):
+    path = _recording_with(tmp_path / "garbled_line.mcap", "line/description", "length: [oops")
+    out = report(path)
+    assert_one_line_error(out.returncode, out.stderr, ["garbled_line.mcap:/line/description",
+                                                       "valid YAML"])
+
+
+@pytest.mark.xfail(strict=True, reason="metro_ato/analysis/recorded_run.py load_recorded_run "
+                   "parses plan/status, train/status and control/status with a bare json.loads: "
+                   "a garbled status in a recording gives report.py (and replay --rerun) a "
+                   "JSONDecodeError traceback (use nodes.messages.json_from_msg or catch it)")
+def test_report_of_a_recording_with_a_garbled_status(tmp_path):
+    path = _recording_with(tmp_path / "garbled_status.mcap", "plan/status", "{not json")
+    out = report(path)
+    assert_one_line_error(out.returncode, out.stderr, ["plan/status"])
+
+
 def test_report_of_an_empty_file(tmp_path):
     empty = tmp_path / "empty.mcap"
     empty.write_bytes(b"")

@@ -224,3 +224,19 @@ def test_the_controller_survives_a_huge_measured_speed(graph):
     graph.publish("train/state", table_msg("train/state", [huge]))
     graph.publish("train/state", table_msg("train/state", [[81.0, 0.81, *huge[2:9], 6.0, 0.0]]))
     assert graph.spin_until(lambda: len(graph.heard["train/command"]) == 2)
+
+
+def test_the_launcher_ignores_garbled_status(ros_context):
+    from metro_ato.nodes.graph import Launcher
+    context, _ = ros_context
+    launcher = Launcher(context=context)
+    try:
+        for text in ("{not json", "[1, 2]", "", "[" * 100_000, '{"state": ' + "9" * 5000 + "}"):
+            launcher._on_plan(String(data=text))      # the plan/status callback
+            launcher._on_train(String(data=text))     # the train/status callback
+        assert launcher.plan_status == {} and launcher.train_status == {}
+        assert not launcher.finished.done()
+        launcher._on_train(String(data='{"state": "arrived", "t_s": 150.0}'))
+        assert launcher.finished.result() == "arrived"
+    finally:
+        launcher.destroy_node()

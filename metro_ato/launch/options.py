@@ -83,7 +83,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--seed", type=int_in(1, SEED_MAX), default=1)
     p.add_argument("--domain-id", type=domain_id, default=None,
                    help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
-    p.add_argument("--namespace", type=namespace, default="", help="namespace of the train's topics")
+    p.add_argument("--namespace", type=namespace, default="",
+                   help="namespace of the train's topics")
     p.add_argument("--out", default="out/run", help="output folder (default out/run)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/run.mcap")
     p.add_argument("--rate", type=float_in(0.0, 1000.0), default=0.0,

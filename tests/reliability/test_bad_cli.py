@@ -64,7 +64,8 @@ def files(tmp_path_factory):
 # (id, argv, fragments of the error line); "{name}" is replaced by files[name]
 METRO_ATO_CASES = [
     ("line-negative-stop", ["line", "--from-stop", "-1"], ["--from-stop", "-1 is negative"]),
-    ("line-stop-not-integer", ["line", "--from-stop", "x"], ["--from-stop", "'x' is not an integer"]),
+    ("line-stop-not-integer", ["line", "--from-stop", "x"],
+     ["--from-stop", "'x' is not an integer"]),
     ("line-stop-out-of-range", ["line", "--to-stop", "5"],
      ["field 'stops'", "0 <= from < to <= 1 (the file has 2 stops)"]),
     ("line-from-last-stop", ["line", "--from-stop", "1"], ["<from 1 to 2>"]),
@@ -99,7 +100,8 @@ METRO_ATO_CASES = [
     ("track-unknown-controller", ["track", "--trip-time", "160", "--controller", "lqr",
                                   "--json", "x.json"], ["invalid choice: 'lqr'", "'atsmc-dob'"]),
     ("track-negative-delay", ["track", "--trip-time", "160", "--controller", "pid", "--delay",
-                              "-1", "--json", "x.json"], ["--delay", "expected a finite number >= 0"]),
+                              "-1", "--json", "x.json"],
+     ["--delay", "expected a finite number >= 0"]),
     ("track-zero-lag", ["track", "--trip-time", "160", "--controller", "pid", "--lag", "0",
                         "--json", "x.json"], ["--lag", "expected a finite number > 0"]),
     ("track-mass-error-out-of-range", ["track", "--trip-time", "160", "--controller", "pid",
@@ -223,7 +225,8 @@ RUN_ATO_PRECHECK_CASES = [
     ("missing-line-file", ["--line", "/nonexistent/line.yaml"],
      ["/nonexistent/line.yaml", "an existing, readable file"]),
     ("stop-out-of-range", ["--from-stop", "3"], ["field 'stops'", "the file has 2 stops"]),
-    ("trip-time-below-minimum", ["--trip-time", "100"], ["trip time 100 s is below the minimum running time"]),
+    ("trip-time-below-minimum", ["--trip-time", "100"],
+     ["trip time 100 s is below the minimum running time"]),
     ("train-wrong-extension", ["--train", "{txt}"], ["train.txt", "a .yaml/.yml project file"]),
 ]
 

@@ -33,9 +33,11 @@ TUNNELS = {"units": {"position": "m", "length": "m", "cross section": "m^2"},
 
 # (id, loader, suffix, file text, field named, what is allowed)
 CASES = [
-    ("integer-beyond-float", load_line, ".yaml", LINE.replace("length: 2045", "length: 1" + "0" * 400),
+    ("integer-beyond-float", load_line, ".yaml",
+     LINE.replace("length: 2045", "length: 1" + "0" * 400),
      "length", "<an integer of 401 digits> is not allowed: expected a finite number"),
-    ("integer-of-5000-digits", load_line, ".yaml", LINE.replace("length: 2045", "length: " + "7" * 5000),
+    ("integer-of-5000-digits", load_line, ".yaml",
+     LINE.replace("length: 2045", "length: " + "7" * 5000),
      "<document>", "numbers of at most 4300 digits"),
     ("json-integer-of-5000-digits", load_train, ".json", '{"mass": ' + "7" * 5000 + "}",
      "<document>", "numbers of at most 4300 digits"),
@@ -77,7 +79,8 @@ CASES = [
      "max speed.value", "a top speed of at most 200 m/s (720 km/h)"),
     ("tto-mass-a-gram", load_train, ".json", edited(TRAIN_JSON, ["mass", "value"], 1e-3),
      "mass.value", "a mass of at least 1000 kg"),
-    ("top-speed-absurd", load_train, ".yaml", TRAIN.replace("\nmax_speed: ", "\nmax_speed: 9.0e+9 #"),
+    ("top-speed-absurd", load_train, ".yaml",
+     TRAIN.replace("\nmax_speed: ", "\nmax_speed: 9.0e+9 #"),
      "max_speed", "a top speed of at most 200 m/s"),
 ]
 

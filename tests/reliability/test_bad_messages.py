@@ -18,7 +18,13 @@ from metro_ato.io import DEFAULT_LINE, DEFAULT_TRAIN
 from metro_ato.io.documents import line_from_text, train_from_text
 from metro_ato.nodes.contract import topic
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox, profile_from_msg
-from metro_ato.nodes.messages import MessageError, RowCodec, json_from_msg, table_from_msg, table_msg
+from metro_ato.nodes.messages import (
+    MessageError,
+    RowCodec,
+    json_from_msg,
+    table_from_msg,
+    table_msg,
+)
 from metro_ato.profile import PROFILE_FIELDS
 
 STATE = topic("train/state").fields

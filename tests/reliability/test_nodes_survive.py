@@ -11,15 +11,15 @@ import pytest
 from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
 
 from metro_ato.nodes.messages import table_msg
-from metro_ato.profile import PROFILE_FIELDS
 
 GARBLED_LINE = "format: metro_ato.line/1\nlength: [2045\n"
 NAN_LINE = "format: metro_ato.line/1\nlength: .nan\n"
 
 
 def relabelled(msg, label):
-    msg.layout.dim = [msg.layout.dim[0], MultiArrayDimension(label=label, size=msg.layout.dim[1].size,
-                                                             stride=msg.layout.dim[1].stride)]
+    columns = msg.layout.dim[1]
+    msg.layout.dim = [msg.layout.dim[0], MultiArrayDimension(label=label, size=columns.size,
+                                                             stride=columns.stride)]
     return msg
 
 

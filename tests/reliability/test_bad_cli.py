@@ -76,6 +76,7 @@ METRO_ATO_CASES = [
      ["train.txt", "'.txt'", "a .yaml/.yml project file or a .json TTOBench file"]),
     ("line-json-under-a-file", ["line", "--json", "{blocker}/out.json"],
      ["cannot write", "blocker/out.json"]),
+    ("no-command", [], ["the following arguments are required: command"]),
     ("unknown-command", ["fly"], ["invalid choice: 'fly'", "'line'"]),
     ("unknown-option", ["line", "--colour", "red"], ["unrecognized arguments: --colour red"]),
     ("plan-zero-trip-time", ["plan", "--trip-time", "0", "--json", "x.json"],

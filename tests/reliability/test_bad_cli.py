@@ -120,7 +120,7 @@ METRO_ATO_CASES = [
     ("track-no-reference", ["track", "--controller", "pid", "--json", "x.json"],
      ["one of the arguments --profile --trip-time is required"]),
     ("track-trip-time-too-short", ["track", "--trip-time", "120", "--controller", "pid",
-                                   "--json", "x.json"], ["trip_time_s = 120 s is too short"]),
+                                   "--json", "x.json"], ["trip time 120 s is below the minimum running time"]),
     ("track-missing-profile", ["track", "--profile", "/nonexistent/plan.json", "--controller",
                                "pid", "--json", "x.json"], ["cannot read /nonexistent/plan.json"]),
     ("track-invalid-profile-json", ["track", "--profile", "{invalid_json}", "--controller", "pid",

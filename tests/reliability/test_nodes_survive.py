@@ -163,7 +163,7 @@ def test_the_plant_keeps_stepping_after_malformed_messages(graph):
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 1)
     first = graph.heard["train/state"][0]
     k = int(first[0])
-    assert k == plant.k == -80  # T_d = 0.8 s of lead steps at 10 ms
+    assert k == plant.k == -plant._lead_steps < 0  # the steps before the departure
     assert plant.profile is good_profile and plant._profiles.rejected == len(profiles)
     good = [float(k), k * 0.01, 0.3, 0.0, 0.0, 0.0]
     commands = bad_tables("train/command", good)
@@ -210,12 +210,9 @@ def test_the_planner_ignores_a_bad_trip_time_request(ros_context, value):
         planner.destroy_node()
 
 
-@pytest.mark.xfail(strict=True, raises=OverflowError, reason=(
-    "metro_ato/control/smc.py step (line ~196, `ae2 ** r`): a finite but huge measured speed "
-    "(train/state v_measured_mps = 1e300) raises OverflowError inside the controller node's "
-    "callback, which ends its executor; the STSMC/ATSMC controllers (PID survives) should "
-    "treat it like a non-finite input, or the controller node should bound the state"))
 def test_the_controller_survives_a_huge_measured_speed(graph):
+    """A finite but absurd measurement (v = 1e300 m/s) gets a finite command, and the next
+    state is answered too (an OverflowError in the SMC arithmetic once ended the node)."""
     from metro_ato.nodes.controller_node import TrackingControllerNode
     controller = graph.add(TrackingControllerNode(context=graph.context))
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
@@ -224,6 +221,7 @@ def test_the_controller_survives_a_huge_measured_speed(graph):
     graph.publish("train/state", table_msg("train/state", [huge]))
     graph.publish("train/state", table_msg("train/state", [[81.0, 0.81, *huge[2:9], 6.0, 0.0]]))
     assert graph.spin_until(lambda: len(graph.heard["train/command"]) == 2)
+    assert all(math.isfinite(command[2]) for command in graph.heard["train/command"])
 
 
 def test_the_launcher_ignores_garbled_status(ros_context):

@@ -37,7 +37,13 @@ def main() -> int:
           + (", truncated recording" if run.truncated else ""))
     print(kpi_table(kpis))
     if args.json:
-        with open(args.json, "w") as f:
+        from metro_ato.cli.common import prepare_output
+        try:
+            out = prepare_output(args.json)
+        except MetroAtoError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        with open(out, "w") as f:
             json.dump({"truncated": run.truncated, "warnings": run.warnings,
                        "counts": run.counts, **kpis}, f, indent=1)
     if args.plot:

@@ -55,6 +55,19 @@ def _rows(msg: Any, fields: tuple[str, ...], topic: str) -> np.ndarray:
     return np.asarray(msg.data, dtype=float).reshape(int(dims[0].size), int(dims[1].size))
 
 
+def _json(msg: Any, topic: str, path: str) -> dict[str, Any]:
+    """A recorded JSON status or event; a garbled one is a clear error naming the topic."""
+    try:
+        value = json.loads(msg.data)
+    except (ValueError, RecursionError) as exc:
+        raise MetroAtoError(f"{path}: {topic}: a recorded message is not valid JSON "
+                            f"({str(exc)[:80]}): expected a JSON object") from None
+    if not isinstance(value, dict):
+        raise MetroAtoError(f"{path}: {topic}: a recorded message is {type(value).__name__}, "
+                            "expected a JSON object")
+    return value
+
+
 def _suffix(topic: str) -> str:
     """'/train1/train/state' -> 'train/state' (any namespace)."""
     parts = topic.strip("/").split("/")
@@ -79,13 +92,13 @@ def load_recorded_run(path: str) -> RecordedRun:
             rows = _rows(msg, PROFILE_FIELDS, m.topic)
             run.profile = SpeedProfile.from_arrays(dict(zip(PROFILE_FIELDS, rows.T)))
         elif key == "plan/status":
-            run.plan_status = json.loads(msg.data)
+            run.plan_status = _json(msg, m.topic, path)
         elif key == "train/status":
-            run.train_status.append(json.loads(msg.data))
+            run.train_status.append(_json(msg, m.topic, path))
         elif key == "control/status":
-            run.control_status = json.loads(msg.data)
+            run.control_status = _json(msg, m.topic, path)
         elif key in ("train/events", "control/events"):
-            run.events.append({"topic": key, **json.loads(msg.data)})
+            run.events.append({"topic": key, **_json(msg, m.topic, path)})
         elif key == "train/state":
             row = _rows(msg, STATE_FIELDS, m.topic)[0]
             states[int(row[0])] = row       # the last state published for a step wins

@@ -126,6 +126,20 @@ def write_json(path: str, payload: dict[str, Any]) -> None:
         raise MetroAtoError(f"cannot write {path}: {exc.strerror or exc}") from None
 
 
+PLOT_FORMATS = ("png", "pdf", "svg", "svgz", "jpg", "jpeg", "tif", "tiff", "webp", "eps", "ps")
+
+
+def plot_file(text: str) -> str:
+    """argparse type of --plot: an image path whose suffix matplotlib can write, checked
+    before any work is done."""
+    suffix = Path(text).suffix.lower().lstrip(".")
+    if suffix not in PLOT_FORMATS:
+        raise argparse.ArgumentTypeError(
+            f"{text!r}: image format {suffix or '(none)'!r} is not allowed: expected a file "
+            f"name ending in one of .{', .'.join(PLOT_FORMATS)}")
+    return text
+
+
 def prepare_output(path: str) -> Path:
     out = Path(path)
     try:

@@ -5,7 +5,7 @@ import argparse
 
 import numpy as np
 
-from metro_ato.cli.common import add_scenario_arguments, load_scenario, write_json
+from metro_ato.cli.common import add_scenario_arguments, load_scenario, plot_file, write_json
 from metro_ato.safety.limits import compute_safety_limits
 from metro_ato.sim.flat_out import speed_ceiling
 from metro_ato.units import mps_to_kmh
@@ -16,7 +16,8 @@ HELP = "print an interval, its speed limits and its minimum running time"
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_scenario_arguments(parser)
     parser.add_argument("--json", metavar="OUT", help="write the figures and limits as JSON")
-    parser.add_argument("--plot", metavar="OUT.png", help="draw the limits like Fig. 9")
+    parser.add_argument("--plot", metavar="OUT.png", type=plot_file,
+                         help="draw the limits like Fig. 9")
 
 
 def run(args: argparse.Namespace) -> int:

@@ -7,8 +7,8 @@ import sys
 
 import numpy as np
 
-from metro_ato.cli.common import (add_scenario_arguments, load_scenario, positive_float,
-                                  positive_int, write_json)
+from metro_ato.cli.common import (add_scenario_arguments, int_in, load_scenario, plot_file,
+                                  positive_float, positive_int, write_json)
 from metro_ato.planning import METHODS, PlanningProblem, plan
 
 HELP = "plan a speed profile (rr-abc, abc, ga, cruise or the exact optimum)"
@@ -31,12 +31,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="one of " + ", ".join(METHODS) + " (default rr-abc)")
     parser.add_argument("--seed", type=positive_int, default=1,
                         help="seed of the random generator (default 1)")
-    parser.add_argument("--budget", type=positive_int, metavar="N",
+    parser.add_argument("--budget", type=int_in(1, 10_000_000), metavar="N",
                         help="fitness evaluations of the population methods (default 2000)")
     parser.add_argument("--speed-limit", choices=("safety", "line"), default="safety",
                         help="plan under the safety limit (default) or the fixed line limits")
     parser.add_argument("--json", metavar="OUT", required=True, help="write the profile here")
-    parser.add_argument("--plot", metavar="OUT.png", help="speed and energy over distance")
+    parser.add_argument("--plot", metavar="OUT.png", type=plot_file,
+                         help="speed and energy over distance")
     parser.add_argument("--quiet", action="store_true", help="no progress lines")
 
 

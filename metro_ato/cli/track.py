@@ -12,7 +12,9 @@ from metro_ato.cli.common import (
     load_scenario,
     non_negative_float,
     non_negative_int,
+    float_in,
     percent,
+    plot_file,
     positive_float,
     write_json,
 )
@@ -50,17 +52,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resistance-error", type=percent, default=0.0, metavar="PCT",
                         help="true Davis resistance minus nominal, in per cent")
     parser.add_argument("--rotary-mass-error", type=percent, default=0.0, metavar="PCT")
-    parser.add_argument("--noise", type=non_negative_float, default=0.0, metavar="STD",
+    parser.add_argument("--noise", type=float_in(0.0, 10.0), default=0.0, metavar="STD",
                         help="speed measurement noise, standard deviation [m/s]")
-    parser.add_argument("--position-noise", type=non_negative_float, default=0.0,
+    parser.add_argument("--position-noise", type=float_in(0.0, 100.0), default=0.0,
                         metavar="STD", help="position measurement noise [m]")
-    parser.add_argument("--disturbance", type=non_negative_float, default=0.0, metavar="STD",
+    parser.add_argument("--disturbance", type=float_in(0.0, 10.0), default=0.0, metavar="STD",
                         help="random gust acceleration, standard deviation [m/s^2]")
     parser.add_argument("--seed", type=non_negative_int, default=0, metavar="S")
-    parser.add_argument("--dt", type=positive_float, default=0.01, metavar="S",
-                        help="control and plant step [s] (default 0.01)")
+    parser.add_argument("--dt", type=float_in(0.001, 1.0), default=0.01, metavar="S",
+                        help="control and plant step [s] in [0.001, 1] (default 0.01)")
     parser.add_argument("--json", required=True, metavar="OUT", help="write KPIs and series")
-    parser.add_argument("--plot", metavar="OUT.png", help="draw the run like Figs. 19-22")
+    parser.add_argument("--plot", metavar="OUT.png", type=plot_file,
+                         help="draw the run like Figs. 19-22")
 
 
 def load_profile(path: str) -> SpeedProfile:
@@ -69,8 +72,11 @@ def load_profile(path: str) -> SpeedProfile:
         data = json.loads(Path(path).read_text(encoding="utf-8"))
     except OSError as exc:
         raise MetroAtoError(f"cannot read {path}: {exc.strerror or exc}") from None
-    except json.JSONDecodeError as exc:
-        raise MetroAtoError(f"{path} is not valid JSON: {exc}") from None
+    except UnicodeDecodeError as exc:
+        raise MetroAtoError(f"{path}: not UTF-8 text (byte {exc.start}): expected a planner's "
+                            "JSON profile") from None
+    except (ValueError, RecursionError) as exc:  # JSONDecodeError, a 5000-digit integer
+        raise MetroAtoError(f"{path} is not valid JSON: {str(exc)[:120]}") from None
     if isinstance(data, dict) and isinstance(data.get("profile"), dict):
         data = data["profile"]
     if not isinstance(data, dict):

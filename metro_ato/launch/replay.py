@@ -19,7 +19,10 @@ from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
 
+from metro_ato.cli.common import float_in, int_in
+from metro_ato.control.registry import CONTROLLERS
 from metro_ato.errors import MetroAtoError
+from metro_ato.launch.options import domain_id
 from metro_ato.nodes.qos import message_class
 from metro_ato.recording import RecordingReader, replay_qos
 
@@ -108,19 +111,23 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="replay.py", description=__doc__.splitlines()[0])
     p.add_argument("recording", help="an MCAP file written by run_ato.py (or rosbag2)")
     pace = p.add_mutually_exclusive_group()
-    pace.add_argument("--rate", type=float, default=1.0, help="speed factor (default 1.0)")
+    pace.add_argument("--rate", type=float_in(0.0, 1000.0, low_open=True), default=1.0,
+                      help="speed factor (default 1.0)")
     pace.add_argument("--max", action="store_true", help="as fast as possible")
     p.add_argument("--topics", nargs="+", help="only these topics (absolute names)")
-    p.add_argument("--domain-id", type=int, default=None)
-    p.add_argument("--wait-subscribers", type=int, default=0, metavar="N",
+    p.add_argument("--domain-id", type=domain_id, default=None)
+    p.add_argument("--wait-subscribers", type=int_in(0, 1000), default=0, metavar="N",
                    help="wait until N subscribers are matched on the first topic")
     rerun = p.add_argument_group("rerun: the recorded plan through a live controller and plant")
     rerun.add_argument("--rerun", action="store_true")
     rerun.add_argument("--out", default="out/rerun", help="output folder of the new run")
     rerun.add_argument("--overwrite", action="store_true")
-    rerun.add_argument("--controller", default=None, help="default: the recorded one")
-    rerun.add_argument("--delay", type=float, default=None, help="default: the recorded one")
-    rerun.add_argument("--lag", type=float, default=None, help="default: the recorded one")
+    rerun.add_argument("--controller", choices=CONTROLLERS, default=None,
+                       help="default: the recorded one")
+    rerun.add_argument("--delay", type=float_in(0.0, 10.0), default=None, metavar="T_d",
+                       help="transport delay [s] (default: the recorded one)")
+    rerun.add_argument("--lag", type=float_in(0.0, 10.0, low_open=True), default=None,
+                       metavar="tau", help="actuator lag [s] (default: the recorded one)")
     return p
 
 

@@ -60,6 +60,10 @@ class ProfilePlanner(Node):
             description="the plan stays this far under the speed limit [m/s]",
             floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
         check_method(self.get_parameter("method").value)
+        speed_limit = self.get_parameter("speed_limit").value
+        if speed_limit not in SPEED_LIMIT_KINDS:
+            raise MetroAtoError(f"profile_planner: parameter speed_limit = {speed_limit!r} is not "
+                                "allowed: expected one of " + ", ".join(SPEED_LIMIT_KINDS))
         self._profile_pub = publisher(self, "plan/profile")
         self._status_pub = publisher(self, "plan/status")
         self._progress_pub = publisher(self, "plan/progress")

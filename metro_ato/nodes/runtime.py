@@ -14,6 +14,7 @@ from typing import Callable
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
@@ -103,7 +104,13 @@ class StopRequest:
 def run_node(node_class, argv: list[str], executor_kind: str = "events") -> int:
     """Entry point of one node in its own process: init, spin until SIGINT/SIGTERM, clean up."""
     context = Context()
-    rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=argv, context=context, signal_handler_options=SignalHandlerOptions.NO)
+    except _rclpy.RCLError as exc:  # an unreadable --params-file, a malformed -p rule
+        reason = str(exc).split(", at /")[0].removeprefix("failed to initialize rcl: ")
+        print(f"error: {node_class.__name__}: {reason} (expected: --params-file FILE holding a "
+              "YAML mapping of node names, -p name:=value)", file=sys.stderr)
+        return 2
     stop = {"now": False}
 
     def on_signal(signum, _frame):

@@ -84,7 +84,7 @@ class PlantParams:
 
         finite("delay_s", 0.0, high=10.0)
         finite("lag_s", 0.0, high=10.0)
-        finite("dt_s", 0.0, strict=True, high=1.0)
+        finite("dt_s", 1e-4, high=1.0)  # below 0.1 ms a trip is millions of steps
         finite("mass_error_pct", -50.0, high=100.0)
         finite("rotary_mass_error_pct", -100.0, high=400.0)
         finite("resistance_error_pct", -100.0, high=400.0)

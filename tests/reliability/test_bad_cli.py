@@ -94,7 +94,7 @@ METRO_ATO_CASES = [
     ("plan-zero-seed", ["plan", "--trip-time", "150", "--seed", "0", "--json", "x.json"],
      ["--seed", "expected a positive integer"]),
     ("plan-negative-budget", ["plan", "--trip-time", "150", "--budget", "-5", "--json", "x.json"],
-     ["--budget", "-5 is negative"]),
+     ["--budget", "-5 is not allowed"]),
     ("plan-unknown-speed-limit", ["plan", "--trip-time", "150", "--speed-limit", "ebi",
                                   "--json", "x.json"], ["invalid choice: 'ebi'"]),
     ("plan-missing-json", ["plan", "--trip-time", "150"], ["required: --json"]),
@@ -151,9 +151,6 @@ def test_metro_ato_commands_exit_2_with_one_clear_line(name, argv, fragments, fi
     assert not (tmp_path / "x.json").exists()
 
 
-@pytest.mark.xfail(strict=True, reason="metro_ato/cli/track.py load_profile catches OSError and "
-                   "JSONDecodeError but not UnicodeDecodeError: a non-UTF-8 profile escapes as a "
-                   "traceback (owner of cli/track.py to fix)")
 def test_track_profile_not_utf8(files, capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, err = run(metro_ato_main, ["track", "--profile", files["latin1"], "--controller",
@@ -161,9 +158,6 @@ def test_track_profile_not_utf8(files, capsys, tmp_path, monkeypatch):
     assert_one_line_error(code, err, ["latin1.json"])
 
 
-@pytest.mark.xfail(strict=True, reason="metro_ato/cli/track.py load_profile: json.loads raises "
-                   "ValueError (not JSONDecodeError) for an integer of more than 4300 digits: a "
-                   "traceback (catch ValueError, or use metro_ato.io.parsing.parse_json)")
 def test_track_profile_with_a_5000_digit_number(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     (tmp_path / "huge.json").write_text('{"t_s": ' + "9" * 5000 + "}")
@@ -172,9 +166,6 @@ def test_track_profile_with_a_5000_digit_number(capsys, tmp_path, monkeypatch):
     assert_one_line_error(code, err, ["huge.json"])
 
 
-@pytest.mark.xfail(strict=True, reason="metro_ato/viz/figures.py save (via --plot of line/plan/"
-                   "track): an unknown image format raises matplotlib's ValueError after the "
-                   "whole computation: a traceback (check the suffix when parsing --plot)")
 def test_plot_with_an_unknown_image_format(capsys, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     code, err = run(metro_ato_main, ["line", "--plot", "limits.xyz"], capsys)
@@ -294,9 +285,9 @@ REPLAY_CASES = [
     ("missing-recording", ["/nonexistent/run.mcap"], ["/nonexistent/run.mcap: no such recording"]),
     ("not-mcap", ["{txt}"], ["train.txt: not an MCAP file"]),
     ("directory", ["{dir}"], ["is a directory, expected an .mcap file"]),
-    ("zero-rate", ["{recording}", "--rate", "0"], ["replay rate 0.0 is not allowed"]),
-    ("negative-rate", ["{recording}", "--rate", "-2"], ["replay rate -2.0 is not allowed"]),
-    ("nan-rate", ["{recording}", "--rate", "nan"], ["replay rate nan is not allowed"]),
+    ("zero-rate", ["{recording}", "--rate", "0"], ["--rate", "0 is not allowed"]),
+    ("negative-rate", ["{recording}", "--rate", "-2"], ["--rate", "-2 is not allowed"]),
+    ("nan-rate", ["{recording}", "--rate", "nan"], ["--rate", "nan is not allowed"]),
     ("rate-and-max", ["{recording}", "--rate", "2", "--max"], ["not allowed with argument"]),
     ("unknown-topic", ["{recording}", "--topics", "/no/such/topic"],
      ["topics /no/such/topic are not in the recording", "/line/description"]),
@@ -314,9 +305,6 @@ def test_replay_exits_2_with_one_clear_line(name, argv, fragments, files, small_
     assert_one_line_error(code, err, [f.format(**names) for f in fragments])
 
 
-@pytest.mark.xfail(strict=True, reason="metro_ato/launch/replay.py: --domain-id is type=int "
-                   "without a range: 500 reaches DDS, which prints its own error and ends the "
-                   "process with status 1 (use launch.options.domain_id)")
 def test_replay_domain_id_out_of_range(small_recording):
     # a process of its own: the DDS failure ends the process that tries it
     out = subprocess.run([sys.executable, str(REPO / "scripts" / "replay.py"), small_recording,
@@ -325,9 +313,6 @@ def test_replay_domain_id_out_of_range(small_recording):
     assert_one_line_error(out.returncode, out.stderr, ["500"])
 
 
-@pytest.mark.xfail(strict=True, reason="metro_ato/launch/replay.py: --delay/--lag of --rerun are "
-                   "unchecked floats; -1 fails in the node's parameter descriptor with an rclpy "
-                   "traceback (use the bounded types of launch.options)")
 def test_rerun_negative_delay(small_recording, domain, capfd, tmp_path):
     code, err = run(replay, [small_recording, "--rerun", "--delay", "-1", "--out",
                              str(tmp_path / "rerun"), "--domain-id", domain], capfd)
@@ -377,10 +362,6 @@ def test_report_of_a_recording_with_a_garbled_line_document(tmp_path):
                                                        "valid YAML"])
 
 
-@pytest.mark.xfail(strict=True, reason="metro_ato/analysis/recorded_run.py load_recorded_run "
-                   "parses plan/status, train/status and control/status with a bare json.loads: "
-                   "a garbled status in a recording gives report.py (and replay --rerun) a "
-                   "JSONDecodeError traceback (use nodes.messages.json_from_msg or catch it)")
 def test_report_of_a_recording_with_a_garbled_status(tmp_path):
     path = _recording_with(tmp_path / "garbled_status.mcap", "plan/status", "{not json")
     out = report(path)

@@ -171,12 +171,6 @@ def test_as_a_process_a_bad_params_file_exits_2_without_a_traceback(files):
     assert_one_line_error(out.returncode, out.stderr, ["dt_s", "expecting type 'DOUBLE'"])
 
 
-RCL_REASON = ("metro_ato/nodes/runtime.py run_node: rclpy.init(args=...) raises "
-              "rclpy._rclpy_pybind11.RCLError for an unparsable params file or -p rule, outside "
-              "its try: a traceback and exit 1 (fix: catch RCLError around rclpy.init)")
-
-
-@pytest.mark.xfail(strict=True, reason=RCL_REASON)
 @pytest.mark.parametrize("args", [["--params-file", "{bad_yaml}"],
                                   ["--params-file", "{list_yaml}"],
                                   ["--params-file", "/nonexistent/params.yaml"],
@@ -187,9 +181,6 @@ def test_an_unparsable_params_file_or_rule_exits_2(args, files):
     assert_one_line_error(out.returncode, out.stderr, ["params"])
 
 
-@pytest.mark.xfail(strict=True, reason="metro_ato/nodes/planner_node.py checks speed_limit only in "
-                   "its set-parameters callback: 'ebi' at start-up is accepted, the node runs and "
-                   "every plan fails later with 'failed' status (fix: check it in __init__)")
 def test_planner_rejects_an_unknown_speed_limit_at_start_up():
     try:
         out = _process("profile_planner", ["-p", "speed_limit:=ebi"], timeout=8)

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from metro_ato.control.base import ReferenceTable
+from metro_ato.control.base import reference_end_time_s, resample_profile
 from metro_ato.control.closed_loop import TrackingResult
 from metro_ato.control.reference import profile_energy_j
 from metro_ato.metrics import run_kpis
@@ -39,7 +39,8 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
                        profile: SpeedProfile, vehicle: Vehicle, line: Line, dt_s: float, *,
                        stopped: bool, still: int, limit: SpeedCurve | None = None,
                        saturated: int = 0, invalid: int = 0,
-                       meta: dict[str, Any] | None = None) -> TrackingResult:
+                       meta: dict[str, Any] | None = None,
+                       atp_events: tuple = ()) -> TrackingResult:
     before, after = states[:-1], states[1:]
     t_all = np.arange(len(before)) * dt_s
     end = len(before) - still if stopped else len(before) - 1
@@ -48,9 +49,8 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
     t_a, s_a, v_a = t_all[sl], before[sl, 1], before[sl, 2]
     a_a, tr_a, br_a = after[sl, 3].copy(), after[sl, 4].copy(), after[sl, 5].copy()
     cmd_a = np.asarray(commands[: end + 1], dtype=float)
-    reference = ReferenceTable.from_profile(profile, dt_s)  # as the controller resamples it
-    t_end = reference.end_time_s
-    sr_a, vr_a, _ = profile.at_time(t_a + float(profile.t_s[0]))
+    t_end = reference_end_time_s(profile, dt_s)  # as the controller's table ends
+    sr_a, vr_a, _ = resample_profile(profile, t_a + float(profile.t_s[0]))
     vr_a = np.where(t_a >= t_end, 0.0, vr_a)
     a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
     kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,
@@ -58,4 +58,5 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
                     limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
     ref_energy = profile_energy_j(profile, vehicle, line) / 1e3
     return TrackingResult(controller, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,
-                          kpis, ref_energy, stopped, saturated, invalid, dict(meta or {}))
+                          kpis, ref_energy, stopped, saturated, invalid, dict(meta or {}),
+                          tuple(atp_events))

@@ -17,7 +17,9 @@ Disturbance estimate d_hat (d = -(a + b v + c v^2) - W, Eq. 30):
     ATSMC:      d_hat = -(a_hat + b_hat v + c_hat v^2), adapted by Eq. 51:
                 da_hat/dt = -l7 g s_m, db_hat/dt = -l8 g s_m v, dc_hat/dt = -l9 g s_m v^2,
                 g = (p/q)|e2|^(p/q-1) (sign convention of this code: u adds +a_hat)
-    ATSMC+DOB:  d_hat = DOB estimate (Eq. 53-57) plus the adapted part for what it misses.
+    ATSMC+DOB:  d_hat = DOB estimate (Eq. 53-57) plus the adapted part for what it misses;
+                with the nominal tables given, the known line resistance is fed forward at
+                the predicted position and the DOB estimates the rest (dob.py).
 
 Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
 - q1..q3 are not put into u as in Eq. 45: that inverts the non-minimum-phase Pade zero and
@@ -30,17 +32,29 @@ Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
 - With the nominal envelope given, the command is clipped to what the drive can deliver at
   the predicted state; otherwise the observer would read the saturation as a disturbance and
   wind up (a DOB needs the true input).
-- A position deficit beyond `catch_up_limit_m` is clipped in s_m: after a long saturation
+- Behind the reference (e1 < 0), the speed reference is never below the reference's speed
+  where the train will be (`ReferenceTable.speed_at_position`): a late train does not brake
+  for the final stop (or a lower limit) before it reaches the reference's braking curve, and
+  on that curve it follows it in position (no catch-up while braking).
+- A position deficit beyond `catch_up_limit_m`, or beyond what makes the surface ask for more
+  than `catch_up_speed_mps` above the reference, is clipped in s_m: after a long saturation
   (a reference at the envelope) the train catches up at a bounded speed excess instead of
   overspeeding towards the safety limit. Being ahead is never clipped (slowing is safe).
-- Stopping logic (not in the paper): past the end of the reference, a train at rest within
-  `hold_window_m` of the stop gets the holding brake instead of creeping on.
+- Departure (not in the paper): before the timetabled departure (t < 0) the train stands on
+  its holding brake; the controller sends the reference's acceleration ahead plus its
+  resistance estimate (feed-forward only) so that the traction effort has built up through
+  T_d and tau when the brake releases at t = 0 (see closed_loop).
+- Precision stop (not in the paper, `metro_ato.control.stopping`): in the last metres the
+  controller brakes to the stopping point instead of tracking time. As a fallback, past the
+  end of the reference a train at rest within `hold_window_m` of the stop gets the holding
+  brake instead of creeping on.
 - Adaptation uses projection onto bounds and stops at standstill (the brake holds the train,
   there is nothing to learn).
 """
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 from dataclasses import dataclass
 
 from metro_ato.control.base import (
@@ -58,6 +72,7 @@ from metro_ato.control.base import (
 )
 from metro_ato.control.dob import DisturbanceObserver
 from metro_ato.control.predictor import PadePredictor
+from metro_ato.control.stopping import PrecisionStop, PrecisionStopParams
 from metro_ato.errors import require
 from metro_ato.plant.tables import TrainTables
 
@@ -83,8 +98,10 @@ class TerminalSlidingModeParams:
     min_command_mps2: float = -1.2
     standstill_mps: float = 0.05
     catch_up_limit_m: float = 0.5     # a deficit beyond this is made up at a bounded speed
+    catch_up_speed_mps: float = 0.08  # ... of at most this much above the reference
     hold_window_m: float = 0.3        # stopping logic: hold the brake within this of the stop
     hold_brake_mps2: float = -0.5
+    stop: PrecisionStopParams = PrecisionStopParams()
 
     def __post_init__(self) -> None:
         owner = "TerminalSlidingModeParams"
@@ -111,6 +128,7 @@ class TerminalSlidingModeParams:
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
         check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
+        check_gain(owner, "catch_up_speed_mps", self.catch_up_speed_mps, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
                 self.min_command_mps2 <= self.hold_brake_mps2 < 0, "hold_brake_mps2",
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
@@ -121,7 +139,7 @@ class TerminalSlidingModeController:
 
     __slots__ = ("params", "observer", "envelope", "_range", "name", "_horizon", "_predictor",
                  "_r", "_k", "_a_only", "_l7", "_a_lo", "_a_hi", "_u_prev", "a_hat", "b_hat",
-                 "c_hat", "surface", "_lag")
+                 "c_hat", "surface", "_lag", "stop", "_known", "_engage_m")
 
     def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
                  observer: DisturbanceObserver | None = None, name: str | None = None,
@@ -143,14 +161,34 @@ class TerminalSlidingModeController:
                    band, band ** (r - 1.0), band ** (1.0 - r), params.switching_gain_mps2,
                    1.0 / params.boundary_layer, params.standstill_mps, params.max_command_mps2,
                    params.min_command_mps2, params.adaptive, params.dt_s,
-                   params.catch_up_limit_m)
+                   self._catch_up_m(params, r))
         l7, l8, l9 = params.adaptation_rates
         self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
+        self.stop = PrecisionStop(params.stop, self._horizon, params.lag_s)
+        self._engage_m = params.stop.engage_distance_m if params.stop.enabled else -math.inf
+        # Known resistance of the nominal model as accelerations (DOB with the line known):
+        # d_known(s, v) = -(R_b(v) + R_c(s, v)) / m(1+gamma), as TrainTables.resistance_n.
+        self._known = None
+        if observer is not None and envelope is not None:
+            inv_m = -1.0 / envelope.effective_mass_kg
+            starts, static_per_kg, quad = envelope.line_tables()
+            self._known = (starts, [x * envelope.mass_kg * inv_m for x in static_per_kg],
+                           [x * inv_m for x in quad], envelope.r0_n * inv_m,
+                           envelope.r1_n_per_mps * inv_m, envelope.r2_n_per_mps2 * inv_m)
         self.reset()
+
+    @staticmethod
+    def _catch_up_m(params: TerminalSlidingModeParams, r: float) -> float:
+        """The clip of e1: on the surface, beta e1 = -e2^(p/q), so a deficit of e1_max is
+        made up at e2 = catch_up_speed_mps (or less, with catch_up_limit_m)."""
+        c, band = params.catch_up_speed_mps, params.power_band_mps
+        power = c * band ** (r - 1.0) if c < band else c ** r
+        return min(params.catch_up_limit_m, power / params.beta_per_s)
 
     def reset(self) -> None:
         self._predictor.reset()
+        self.stop.reset()
         if self.observer is not None:
             self.observer.reset()
         self._u_prev = 0.0
@@ -168,10 +206,23 @@ class TerminalSlidingModeController:
             return _new(Command, (u_min, STATUS_INVALID_INPUT))
         observer = self.observer
         u_prev = self._u_prev
-        d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
-        if (t_pred >= reference.end_time_s and v_mps <= still
-                and at_platform(t_pred, s_m, v_mps, reference, self.params.hold_window_m,
-                                still)):
+        known = self._known
+        if known is not None:
+            starts, static_a, quad_a, r0_a, r1_a, r2_a = known
+            k = bisect_right(starts, s_m) - 1
+            k = k if k > 0 else 0
+            d_known = static_a[k] + r0_a + (r1_a + (r2_a + quad_a[k]) * v_mps) * v_mps
+            d_hat = observer.update(u_prev, v_mps, d_known) + d_known
+        else:
+            d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
+        stop = self.stop
+        if t_s < 0.0:  # on the holding brake before the departure: build up the traction
+            self._predictor.update(u_prev)
+            return self._departure(a_ff - d_hat, s_m, u_max, u_min)
+        if ((stop.engaged and stop.holds(reference.stop_m, s_m, v_mps, still))
+                or (t_pred >= reference.end_time_s and v_mps <= still
+                    and at_platform(t_pred, s_m, v_mps, reference,
+                                    self.params.hold_window_m, still))):
             self._predictor.update(u_prev)
             self._u_prev = self.params.hold_brake_mps2
             return _new(Command, (self._u_prev, STATUS_HOLD))
@@ -180,15 +231,32 @@ class TerminalSlidingModeController:
                 self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps)
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
         # The command sent last step is now in flight; then predict over T_d.
-        s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps,
-                                                 d_hat if v_mps > still else 0.0)
+        d_move = d_hat if v_mps > still else 0.0
+        s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps, d_move)
+        ended = t_pred >= reference.end_time_s
+        if stop.engaged or ended or reference.stop_m - s_pred <= self._engage_m:
+            s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
+                                         self._predictor.actuator_ahead_mps2 + d_move)
+            u = stop.command(reference.stop_m, s_p, v_p, d_hat, a_ff < 0.0, ended, u_min)
+            if u is not None:
+                return self._clipped(u, s_p, v_p, u_max, u_min)
         if v_pred < 0.0:
             v_pred = 0.0
         if s_pred < s_m:
             s_pred = s_m
-        e1, e2 = s_pred - sr, v_pred - vr
-        if e1 < -e1_max:  # far behind (after a saturation): catch up without overspeeding
-            e1 = -e1_max
+        if known is not None:  # the known resistance where the command will act
+            k = bisect_right(starts, s_pred) - 1
+            k = k if k > 0 else 0
+            d_hat += (static_a[k] + r0_a + (r1_a + (r2_a + quad_a[k]) * v_pred) * v_pred
+                      - d_known)
+        e1 = s_pred - sr
+        if e1 < 0.0:  # behind: never slower than the reference where the train will be
+            v_here = reference.speed_at_position(s_pred)
+            if v_here > vr:  # (braking ahead of the train): follow the reference's curve
+                vr, e1 = v_here, 0.0
+            elif e1 < -e1_max:  # far behind (after a saturation): catch up, bounded
+                e1 = -e1_max
+        e2 = v_pred - vr
         ae2 = e2 if e2 >= 0.0 else -e2
         if ae2 < band:  # linear band of the fractional powers
             pow_r, pow_eq = e2 * band_r, e2 * band_eq
@@ -224,6 +292,23 @@ class TerminalSlidingModeController:
         self.surface = surface
         self._u_prev = u
         return _new(Command, (u, status))
+
+    def _clipped(self, u: float, s_m: float, v_mps: float, u_max: float,
+                 u_min: float) -> Command:
+        """Command u inside what the drive can deliver at (s, v) (no adaptation)."""
+        rng = self._range
+        if rng is not None:
+            u, clipped = rng.clip(u, s_m, v_mps, u_max, u_min)
+        else:
+            clipped = not u_min <= u <= u_max
+            u = u_max if u > u_max else u_min if u < u_min else u
+        self._u_prev = u
+        return _new(Command, (u, STATUS_SATURATED if clipped else STATUS_OK))
+
+    def _departure(self, a_ff: float, s_m: float, u_max: float, u_min: float) -> Command:
+        """Before t = 0: the reference's acceleration plus the resistance estimate (what the
+        drive must deliver), as far as the drive can at rest."""
+        return self._clipped(a_ff, s_m, 0.0, u_max, u_min)
 
     def _adapt(self, step: float, v_mps: float) -> None:
         """Eq. 51 with projection onto the bounds; `step` = g s_m dt."""

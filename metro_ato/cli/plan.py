@@ -7,8 +7,18 @@ import sys
 
 import numpy as np
 
-from metro_ato.cli.common import (add_scenario_arguments, int_in, load_scenario, plot_file,
+from metro_ato.cli.common import (add_scenario_arguments, load_scenario, plot_file,
                                   positive_float, positive_int, write_json)
+
+MAX_BUDGET = 10_000_000  # evaluations; more would run for days
+
+
+def _budget(text: str) -> int:
+    value = positive_int(text)
+    if value > MAX_BUDGET:
+        raise argparse.ArgumentTypeError(f"{value} is not allowed: expected a positive integer "
+                                         f"<= {MAX_BUDGET}")
+    return value
 from metro_ato.planning import METHODS, PlanningProblem, plan
 
 HELP = "plan a speed profile (rr-abc, abc, ga, cruise or the exact optimum)"
@@ -31,7 +41,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="one of " + ", ".join(METHODS) + " (default rr-abc)")
     parser.add_argument("--seed", type=positive_int, default=1,
                         help="seed of the random generator (default 1)")
-    parser.add_argument("--budget", type=int_in(1, 10_000_000), metavar="N",
+    parser.add_argument("--budget", type=_budget, metavar="N",
                         help="fitness evaluations of the population methods (default 2000)")
     parser.add_argument("--speed-limit", choices=("safety", "line"), default="safety",
                         help="plan under the safety limit (default) or the fixed line limits")

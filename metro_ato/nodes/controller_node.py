@@ -8,15 +8,15 @@ profile arrives; `train/state` messages are answered on `train/command` with the
 Stale inputs: a state lost on the way (injected faults, `faults.py`) is answered with the last
 measurement that arrived; once that is older than `state_timeout_s` the controller sends its
 safe command (full service brake, status 4) until a fresh one arrives, and says so on
-`control/events`. A train more than 2 m behind its reference (a controller that restarted
-mid-trip, a watchdog brake) gets the reference re-aligned in time to its position: the
-controller drives on at the planned speed for where the train is instead of chasing the lost
-time above it (delay is recovered by a new plan, not by overspeed); the recorded KPIs still
+`control/events`. When the train was out of this controller's hands (a watchdog or ATP brake,
+a stale measurement, a controller that (re)started mid-trip) and is more than 2 m or 1 m/s off
+its reference, the controller resets and tracks a recovery reference from where the train is
+(`metro_ato/control/recovery.py`: the plan over distance, capped by an acceleration at 80 % of
+the traction envelope from the train's state) instead of chasing the lost time above the plan; the recorded KPIs still
 measure the original timetable.
 """
 from __future__ import annotations
 
-import bisect
 import math
 import sys
 
@@ -30,6 +30,7 @@ from metro_ato.control.base import (
     STATUS_SATURATED,
     ReferenceTable,
 )
+from metro_ato.control.recovery import recovery_profile
 from metro_ato.control.registry import CONTROLLERS, make_controller
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
@@ -44,7 +45,8 @@ NAME = "tracking_controller"
 STATUS_CODES = {STATUS_OK: 0, STATUS_SATURATED: 1, STATUS_INVALID_INPUT: 2, STATUS_HOLD: 3}
 STATUS_STALE_STATE = 4      # the measurement is older than state_timeout_s: safe brake
 STATUS_STALE_REFERENCE = 5  # the profile does not belong to the line data: safe brake
-REALIGN_MIN_GAP_M = 2.0     # re-aligned when this far behind (nominal runs lag <= 0.94 m)
+REALIGN_MIN_GAP_M = 2.0     # recover when this far off (nominal runs lag <= 0.94 m) ...
+REALIGN_MIN_DV_MPS = 1.0    # ... or this much off the reference speed
 
 
 class TrackingControllerNode(Node):
@@ -72,8 +74,7 @@ class TrackingControllerNode(Node):
         self._state_faults = make_injector(self, "fault_state_", self.dt_s)
         self._measured: tuple[int, float, float] | None = None  # (step, s, v) last delivered
         self._stale = False
-        self._time_offset_s = 0.0    # reference time = train time - offset (re-alignment)
-        self._positions_m: list[float] | None = None
+        self._time_offset_s = 0.0    # reference time = train time - offset (recovery)
         self._realign_pending = False
         self._last_step = -(2**62)
         self.events: list[dict] = []
@@ -89,7 +90,7 @@ class TrackingControllerNode(Node):
         self._emergency_index = fields.index("emergency")
         self.controller = None
         self.reference: ReferenceTable | None = None
-        self._profile = self._line = None
+        self._profile = self._line = self._vehicle = None
         self._reference_ok = False
         self._tables: TrainTables | None = None
         self.answered = 0
@@ -100,7 +101,7 @@ class TrackingControllerNode(Node):
         self._publish_status("waiting", "waiting for line data and a profile")
 
     def _on_scenario(self, vehicle, line) -> None:
-        self._tables, self._line = TrainTables(vehicle, line), line
+        self._tables, self._vehicle, self._line = TrainTables(vehicle, line), vehicle, line
         self._build()
 
     def _on_profile(self, profile) -> None:
@@ -122,7 +123,7 @@ class TrackingControllerNode(Node):
         self.controller = make_controller(self.name_, self.delay_s, self.lag_s, self.dt_s,
                                           envelope=self._tables)
         self.controller.reset()
-        self._time_offset_s, self._measured, self._positions_m = 0.0, None, None
+        self._time_offset_s, self._measured = 0.0, None
         self._realign_pending = True  # a controller built mid-trip joins where the train is
         self._publish_status("ready", f"tracking a {self.reference.end_time_s:.1f} s profile")
 
@@ -163,8 +164,9 @@ class TrackingControllerNode(Node):
                 # Its commands were overridden: the observer and the adaptation learnt from a
                 # response to commands that never acted, so it starts afresh from here.
                 self.controller.reset()
-                if self.reference.at(t - self._time_offset_s)[0] - s_m > REALIGN_MIN_GAP_M:
-                    self._realign(step, t, s_m)
+                s_ref, v_ref, _ = self.reference.at(t - self._time_offset_s)
+                if abs(s_ref - s_m) > REALIGN_MIN_GAP_M or abs(v_ref - v_mps) > REALIGN_MIN_DV_MPS:
+                    self._recover(step, t, s_m, v_mps)
         t_ref = t - self._time_offset_s
         if stale or not self._reference_ok:  # the controller's own safe command
             command = self.controller.step(t_ref, math.nan, math.nan, self.reference)
@@ -180,24 +182,19 @@ class TrackingControllerNode(Node):
 
 
     def _new_trip(self) -> None:
+        self.reference = ReferenceTable.from_profile(self._profile, self.dt_s)  # not a recovery
         self.controller.reset()
         self._time_offset_s, self._measured, self._stale = 0.0, None, False
         self._realign_pending = False
 
-    def _realign(self, step: int, t: float, s_m: float) -> None:
-        """Delay the reference so that it is where the train is (position is monotone in
-        time)."""
-        if self._positions_m is None:
-            n = int(round(self.reference.end_time_s / self.dt_s)) + 1
-            self._positions_m = [self.reference.at(i * self.dt_s)[0] for i in range(n)]
-        i = bisect.bisect_left(self._positions_m, s_m)
-        offset = t - i * self.dt_s
-        if offset <= self._time_offset_s:
-            return
-        self._time_offset_s = offset
-        self._event("reference-realigned", step, t,
-                    f"train at {s_m:.1f} m, behind the reference: reference delayed by "
-                    f"{offset:.2f} s in all")
+    def _recover(self, step: int, t: float, s_m: float, v_mps: float) -> None:
+        """Track a recovery reference from the train's state, starting now."""
+        recovery = recovery_profile(self._profile, self._vehicle, self._line, s_m, v_mps)
+        self.reference = ReferenceTable.from_profile(recovery, self.dt_s)
+        self._time_offset_s = t
+        self._event("reference-recovered", step, t,
+                    f"train at {s_m:.1f} m, {v_mps:.2f} m/s: recovery reference to the stop, "
+                    f"{recovery.running_time_s:.1f} s")
 
     def _event(self, kind: str, step: int, t: float, message: str) -> None:
         event = {"event": kind, "message": message, "step": step, "t_s": round(t, 6)}

@@ -94,7 +94,7 @@ METRO_ATO_CASES = [
     ("plan-zero-seed", ["plan", "--trip-time", "150", "--seed", "0", "--json", "x.json"],
      ["--seed", "expected a positive integer"]),
     ("plan-negative-budget", ["plan", "--trip-time", "150", "--budget", "-5", "--json", "x.json"],
-     ["--budget", "-5 is not allowed"]),
+     ["--budget", "-5 is negative"]),
     ("plan-unknown-speed-limit", ["plan", "--trip-time", "150", "--speed-limit", "ebi",
                                   "--json", "x.json"], ["invalid choice: 'ebi'"]),
     ("plan-missing-json", ["plan", "--trip-time", "150"], ["required: --json"]),

@@ -107,7 +107,7 @@ topics:
     qos: stream
     publisher: tracking_controller
     subscribers: [recorder]
-    payload: 'JSON {"event": stale-state|state-fresh|reference-recovered|profile-rejected, "message", "step", "t_s"}'
+    payload: 'JSON {"event": stale-state|state-fresh|reference-recovered|recovery-refused|profile-rejected, "message", "step", "t_s"}'
   /clock:
     type: rosgraph_msgs/msg/Clock
     qos: clock

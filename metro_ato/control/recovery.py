@@ -45,8 +45,10 @@ def _accelerating(vehicle: Vehicle, line: Line, s: np.ndarray, v0: float,
 def recovery_profile(plan: SpeedProfile, vehicle: Vehicle, line: Line, s0_m: float,
                      v0_mps: float, share: float = TRACTION_SHARE) -> SpeedProfile:
     """The recovery reference from (s0, v0) to the plan's stop, starting at t = 0."""
-    require(math.isfinite(s0_m) and math.isfinite(v0_mps) and v0_mps >= 0, "s0_m/v0_mps",
-            (s0_m, v0_mps), "a finite position and a speed >= 0", "recovery_profile")
+    require(math.isfinite(s0_m) and math.isfinite(v0_mps)
+            and 0 <= v0_mps <= vehicle.max_speed_mps + 5.0, "s0_m/v0_mps", (s0_m, v0_mps),
+            f"a finite position and a speed in [0, {vehicle.max_speed_mps + 5.0:g}] m/s (the "
+            "train's top speed + 5)", "recovery_profile")
     require(math.isfinite(share) and 0 < share <= 1, "share", share, "a share in (0, 1]",
             "recovery_profile")
     stop = float(plan.s_m[-1])

@@ -189,7 +189,11 @@ class TrackingControllerNode(Node):
 
     def _recover(self, step: int, t: float, s_m: float, v_mps: float) -> None:
         """Track a recovery reference from the train's state, starting now."""
-        recovery = recovery_profile(self._profile, self._vehicle, self._line, s_m, v_mps)
+        try:
+            recovery = recovery_profile(self._profile, self._vehicle, self._line, s_m, v_mps)
+        except MetroAtoError as exc:  # an implausible measurement: keep the plan
+            self._event("recovery-refused", step, t, str(exc))
+            return
         self.reference = ReferenceTable.from_profile(recovery, self.dt_s)
         self._time_offset_s = t
         self._event("reference-recovered", step, t,

@@ -83,6 +83,10 @@ def run_case(name: str, scenario, domain: int) -> dict:
         else:
             outcome = graph.run_trip()
         published = plant.k + plant._lead_steps + 1
+        injected = {"commands": plant._command_faults, "states":
+                    getattr(graph.nodes.get("tracking_controller"), "_state_faults", None)}
+        injected = {k: (f.counts()["lost"], f.counts()["spikes"]) if f is not None else (0, 0)
+                    for k, f in injected.items()}
     finally:
         graph.close()
         rclpy.shutdown(context=context)
@@ -95,7 +99,8 @@ def run_case(name: str, scenario, domain: int) -> dict:
             "stop_m": k.stop_error_m, "speed_mps": k.avg_speed_error_mps,
             "max_speed_mps": k.max_speed_error_mps, "energy_kJ": k.energy_kJ,
             "margin_mps": k.min_safety_margin_mps,
-            "lost": published - run.counts.get("/train/state", 0), "events": events}
+            "lost": published - run.counts.get("/train/state", 0), "events": events,
+            "injected": injected}
 
 
 def main() -> int:
@@ -122,18 +127,22 @@ def main() -> int:
         f"`.venv/bin/python scripts/bench_faults.py --method {args.method}` (Qingdao, 147 s, "
         "ATSMC+DOB, T_d 0.8 s, tau 0.2 s, lockstep, recording on; load "
         f"{os.getloadavg()[0]:.1f}). Loss and spikes are seeded (fault_seed 7): the same "
-        "command gives the same figures. Arrival error > 0 is early; stop error > 0 overshoot; "
-        "lost = train/state messages published minus recorded.",
+        "command gives the same figures. Dropped = messages the receiver treated as lost (a "
+        "lost command is replaced by the previous one, a lost state by the previous "
+        "measurement: at 10 ms that changes the KPIs in the fourth digit). Arrival error > 0 "
+        "is early; stop error > 0 overshoot; lost = train/state messages published minus "
+        "recorded.",
         "",
-        "| case | outcome | arrival error [s] | stop error [m] | avg speed error [m/s] | "
-        "max speed error [m/s] | energy vs clean [%] | min margin to safety limit [m/s] | "
-        "lost | events |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---|",
+        "| case | states / commands dropped (spikes) | outcome | arrival error [s] | "
+        "stop error [m] | avg speed error [m/s] | max speed error [m/s] | energy vs clean [%] | "
+        "min margin to safety limit [m/s] | lost | events |",
+        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|",
     ]
     for r in rows:
         events = ", ".join(f"{k} x{v}" for k, v in sorted(r["events"].items())) or "none"
+        (ls, ss), (lc, sc) = r["injected"]["states"], r["injected"]["commands"]
         lines.append(
-            f"| {r['case']} | {r['outcome']} | {r['arrival_s']:+.2f} | {r['stop_m']:+.3f} | "
+            f"| {r['case']} | {ls} ({ss}) / {lc} ({sc}) | {r['outcome']} | {r['arrival_s']:+.2f} | {r['stop_m']:+.3f} | "
             f"{r['speed_mps']:.4f} | {r['max_speed_mps']:.3f} | "
             f"{100 * (r['energy_kJ'] / clean - 1):+.2f} | {r['margin_mps']:+.3f} | "
             f"{r['lost']} | {events} |")

@@ -17,6 +17,7 @@ from __future__ import annotations
 import math
 from array import array
 from dataclasses import dataclass, field
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -113,11 +114,13 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     t_end = ref.end_time_s
     n_max = int(math.ceil((t_end + max_overrun_s) / dt)) + 1 + lead_steps
     dwell_steps = max(1, int(round(dwell_s / dt)))
-    states, commands = array("d"), array("d")  # flat float buffers, read back zero-copy
+    # The states as the plant returns them (list.append is ~20x cheaper per step than
+    # array.extend of the tuple); flattened once at the end.
+    states, commands = [], array("d")
     saturated = invalid = 0
     still, stopped, moved = 0, False, False
     step_ctrl, step_plant = controller.step, plant.step
-    keep_state, keep_command = states.extend, commands.append
+    keep_state, keep_command = states.append, commands.append
     for k in range(-lead_steps, 0):  # commands sent ahead of the departure
         c = step_ctrl(k * dt, state.s_measured_m, state.v_measured_mps, ref)
         state = step_plant(c.a_cmd_mps2)
@@ -142,7 +145,9 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
                 break
         else:
             still, moved = 0, True
-    cols = np.frombuffer(states, dtype=float).reshape(-1, len(TrainState._fields))
+    width = len(TrainState._fields)
+    cols = np.fromiter(chain.from_iterable(states), dtype=float,
+                       count=width * len(states)).reshape(-1, width)
     # The KPIs as the recorded-run report computes them (one implementation for both).
     from metro_ato.analysis.tracking import summarize_tracking  # noqa: PLC0415 (import cycle)
     return summarize_tracking(

@@ -201,7 +201,24 @@ class TerminalSlidingModeController:
          adaptive, dt, e1_max) = self._k
         horizon = self._horizon
         t_pred = t_s + horizon
-        sr, vr, a_ff = reference.preview(t_pred, self._lag)
+        # ReferenceTable.preview(t_pred, lag), inlined (as the other helpers below marked
+        # "inlined": the step runs every 10 ms, a call and its tuple cost as much as the body).
+        inv = reference._inv
+        last = reference._n - 1
+        y = (t_pred + self._lag) * inv
+        j = int(y) if y > 0.0 else 0
+        a_ff = reference._a[j] if j < last else 0.0
+        x = t_pred * inv
+        i = int(x)
+        if 0 <= i < last and x >= 0.0:
+            f = x - i
+            rs, rv = reference._s, reference._v
+            s0, v0 = rs[i], rv[i]
+            sr, vr = s0 + f * (rs[i + 1] - s0), v0 + f * (rv[i + 1] - v0)
+        elif x < 0.0:
+            sr, vr = reference._s[0], reference._v[0]
+        else:
+            sr, vr = reference.stop_m, 0.0
         if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
             return _new(Command, (u_min, STATUS_INVALID_INPUT))
         observer = self.observer
@@ -232,7 +249,25 @@ class TerminalSlidingModeController:
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
         # The command sent last step is now in flight; then predict over T_d.
         d_move = d_hat if v_mps > still else 0.0
-        s_pred, v_pred = self._predictor.advance(u_prev, s_m, v_mps, d_move)
+        # PadePredictor.advance(u_prev, s_m, v_mps, d_move), inlined.
+        pr = self._predictor
+        p_dt, p_half_dt2, p_dt_t, p_horizon, p_half_t2 = pr._c
+        a_lag = pr._a_lag
+        z = pr._z + a_lag * (u_prev - pr._z)
+        if pr._pade:
+            yp = pr._y + pr._a_pade_pole * (u_prev - pr._y)
+            pr._y = yp
+            w = 2.0 * yp - u_prev
+        else:
+            w = u_prev
+        zd = pr._zd + a_lag * (w - pr._zd)
+        pr._z, pr._zd = z, zd
+        e = z - zd
+        pp = pr._p + pr._dv * p_dt + p_half_dt2 * e - p_dt_t * zd
+        dv = pr._dv + e * p_dt
+        pr._p, pr._dv = pp, dv
+        s_pred = s_m + v_mps * p_horizon + pp + p_half_t2 * d_move
+        v_pred = v_mps + dv + d_move * p_horizon
         ended = t_pred >= reference.end_time_s
         if stop.engaged or ended or reference.stop_m - s_pred <= self._engage_m:
             s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
@@ -251,7 +286,18 @@ class TerminalSlidingModeController:
                       - d_known)
         e1 = s_pred - sr
         if e1 < 0.0:  # behind: never slower than the reference where the train will be
-            v_here = reference.speed_at_position(s_pred)
+            # ReferenceTable.speed_at_position(s_pred), inlined.
+            x = (s_pred - reference._s0) * reference._pos_inv
+            v_pos = reference._v_pos
+            if x <= 0.0:
+                v_here = v_pos[0]
+            else:
+                i = int(x)
+                if i >= reference._pos_last:
+                    v_here = v_pos[reference._pos_last]
+                else:
+                    v0 = v_pos[i]
+                    v_here = v0 + (x - i) * (v_pos[i + 1] - v0)
             if v_here > vr:  # (braking ahead of the train): follow the reference's curve
                 vr, e1 = v_here, 0.0
             elif e1 < -e1_max:  # far behind (after a saturation): catch up, bounded

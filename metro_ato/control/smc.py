@@ -167,6 +167,10 @@ class TerminalSlidingModeController:
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
         self.stop = PrecisionStop(params.stop, self._horizon, params.lag_s)
         self._engage_m = params.stop.engage_distance_m if params.stop.enabled else -math.inf
+        # Without an envelope every command inside [u_min, u_max] is deliverable.
+        rng = self._range
+        safe = (rng.safe_lo, rng.safe_hi) if rng is not None else (-math.inf, math.inf)
+        self._k += (self._horizon, self._lag, r - 1.0, self._engage_m) + safe
         # Known resistance of the nominal model as accelerations (DOB with the line known):
         # d_known(s, v) = -(R_b(v) + R_c(s, v)) / m(1+gamma), as TrainTables.resistance_n.
         self._known = None
@@ -197,31 +201,30 @@ class TerminalSlidingModeController:
 
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command:
+        # Written out in one body for speed (it runs every 10 ms): the helpers marked
+        # "inlined" below are ReferenceTable.preview / speed_at_position,
+        # DisturbanceObserver.update and PadePredictor.advance, with the same arithmetic.
         (beta, r, r_eq, c_eq, band, band_r, band_eq, k_sw, inv_phi, still, u_max, u_min,
-         adaptive, dt, e1_max) = self._k
-        horizon = self._horizon
+         adaptive, dt, e1_max, horizon, lag, r_m1, engage_m, safe_lo, safe_hi) = self._k
         t_pred = t_s + horizon
-        # ReferenceTable.preview(t_pred, lag), inlined (as the other helpers below marked
-        # "inlined": the step runs every 10 ms, a call and its tuple cost as much as the body).
-        inv = reference._inv
-        last = reference._n - 1
-        y = (t_pred + self._lag) * inv
+        # ReferenceTable.preview(t_pred, lag), inlined.
+        (inv, last, ref_s, ref_v, ref_a, stop_m, end_time, pos_s0, pos_inv, v_pos,
+         pos_last) = reference._fast
+        y = (t_pred + lag) * inv
         j = int(y) if y > 0.0 else 0
-        a_ff = reference._a[j] if j < last else 0.0
+        a_ff = ref_a[j] if j < last else 0.0
         x = t_pred * inv
         i = int(x)
         if 0 <= i < last and x >= 0.0:
             f = x - i
-            rs, rv = reference._s, reference._v
-            s0, v0 = rs[i], rv[i]
-            sr, vr = s0 + f * (rs[i + 1] - s0), v0 + f * (rv[i + 1] - v0)
+            s0, v0 = ref_s[i], ref_v[i]
+            sr, vr = s0 + f * (ref_s[i + 1] - s0), v0 + f * (ref_v[i + 1] - v0)
         elif x < 0.0:
-            sr, vr = reference._s[0], reference._v[0]
+            sr, vr = ref_s[0], ref_v[0]
         else:
-            sr, vr = reference.stop_m, 0.0
+            sr, vr = stop_m, 0.0
         if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
             return _new(Command, (u_min, STATUS_INVALID_INPUT))
-        observer = self.observer
         u_prev = self._u_prev
         known = self._known
         if known is not None:
@@ -229,15 +232,47 @@ class TerminalSlidingModeController:
             k = bisect_right(starts, s_m) - 1
             k = k if k > 0 else 0
             d_known = static_a[k] + r0_a + (r1_a + (r2_a + quad_a[k]) * v_mps) * v_mps
-            d_hat = observer.update(u_prev, v_mps, d_known) + d_known
         else:
-            d_hat = observer.update(u_prev, v_mps) if observer is not None else 0.0
+            d_known = 0.0
+        obs = self.observer
+        if obs is None:
+            d_hat = 0.0
+        else:  # DisturbanceObserver.update(u_prev, v_mps, d_known), inlined
+            line = obs._delay
+            buf, size, i = line._buf, line._size, line._i
+            buf[i] = u_prev
+            j = i - line._n
+            if j < 0:
+                j += size
+            delayed = buf[j]
+            if line._frac:
+                kk = j - 1 if j > 0 else size - 1
+                delayed += line._frac * (buf[kk] - delayed)
+            line._i = i + 1 if i + 1 < size else 0
+            an = obs._an + obs._a_lag * (delayed - obs._an)
+            obs._an = an
+            if v_mps <= obs._still or not obs._started:
+                obs._af = an + d_known
+                obs._vf = v_mps - (an + d_known) * obs._rest
+                obs._started = True
+                d_obs = obs._d
+            else:
+                aq = obs._a_q
+                vf, af = obs._vf, obs._af
+                d1 = (v_mps - vf) * obs._gain - af
+                obs._vf = vf + aq * (v_mps - vf)
+                obs._af = af + aq * (an + d_known - af)
+                obs._d1 = d1
+                d_obs = obs._d + aq * (d1 - obs._d)
+                obs._d = d_obs
+            d_hat = d_obs + d_known if known is not None else d_obs
         stop = self.stop
         if t_s < 0.0:  # on the holding brake before the departure: build up the traction
             self._predictor.update(u_prev)
             return self._departure(a_ff - d_hat, s_m, u_max, u_min)
-        if ((stop.engaged and stop.holds(reference.stop_m, s_m, v_mps, still))
-                or (t_pred >= reference.end_time_s and v_mps <= still
+        ended = t_pred >= end_time
+        if ((stop.engaged and stop.holds(stop_m, s_m, v_mps, still))
+                or (ended and v_mps <= still
                     and at_platform(t_pred, s_m, v_mps, reference,
                                     self.params.hold_window_m, still))):
             self._predictor.update(u_prev)
@@ -251,7 +286,7 @@ class TerminalSlidingModeController:
         d_move = d_hat if v_mps > still else 0.0
         # PadePredictor.advance(u_prev, s_m, v_mps, d_move), inlined.
         pr = self._predictor
-        p_dt, p_half_dt2, p_dt_t, p_horizon, p_half_t2 = pr._c
+        p_dt, p_half_dt2, p_dt_t, _, p_half_t2 = pr._c
         a_lag = pr._a_lag
         z = pr._z + a_lag * (u_prev - pr._z)
         if pr._pade:
@@ -263,16 +298,15 @@ class TerminalSlidingModeController:
         zd = pr._zd + a_lag * (w - pr._zd)
         pr._z, pr._zd = z, zd
         e = z - zd
-        pp = pr._p + pr._dv * p_dt + p_half_dt2 * e - p_dt_t * zd
-        dv = pr._dv + e * p_dt
+        dv = pr._dv
+        pp = pr._p + dv * p_dt + p_half_dt2 * e - p_dt_t * zd
+        dv = dv + e * p_dt
         pr._p, pr._dv = pp, dv
-        s_pred = s_m + v_mps * p_horizon + pp + p_half_t2 * d_move
-        v_pred = v_mps + dv + d_move * p_horizon
-        ended = t_pred >= reference.end_time_s
-        if stop.engaged or ended or reference.stop_m - s_pred <= self._engage_m:
-            s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
-                                         self._predictor.actuator_ahead_mps2 + d_move)
-            u = stop.command(reference.stop_m, s_p, v_p, d_hat, a_ff < 0.0, ended, u_min)
+        s_pred = s_m + v_mps * horizon + pp + p_half_t2 * d_move
+        v_pred = v_mps + dv + d_move * horizon
+        if stop.engaged or ended or stop_m - s_pred <= engage_m:
+            s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred, z + d_move)
+            u = stop.command(stop_m, s_p, v_p, d_hat, a_ff < 0.0, ended, u_min)
             if u is not None:
                 return self._clipped(u, s_p, v_p, u_max, u_min)
         if v_pred < 0.0:
@@ -287,14 +321,13 @@ class TerminalSlidingModeController:
         e1 = s_pred - sr
         if e1 < 0.0:  # behind: never slower than the reference where the train will be
             # ReferenceTable.speed_at_position(s_pred), inlined.
-            x = (s_pred - reference._s0) * reference._pos_inv
-            v_pos = reference._v_pos
+            x = (s_pred - pos_s0) * pos_inv
             if x <= 0.0:
                 v_here = v_pos[0]
             else:
                 i = int(x)
-                if i >= reference._pos_last:
-                    v_here = v_pos[reference._pos_last]
+                if i >= pos_last:
+                    v_here = v_pos[pos_last]
                 else:
                     v0 = v_pos[i]
                     v_here = v0 + (x - i) * (v_pos[i + 1] - v0)
@@ -314,21 +347,21 @@ class TerminalSlidingModeController:
         sat = surface * inv_phi
         sat = 1.0 if sat > 1.0 else -1.0 if sat < -1.0 else sat
         u = a_ff - d_hat - c_eq * pow_eq - k_sw * sat
-        rng = self._range
-        if rng is not None:  # what the drive can deliver when the command acts
-            if rng.safe_lo < u < rng.safe_hi and u_min < u < u_max:
-                status = STATUS_OK  # inside the envelope at every speed: no look-up
-            else:
+        if safe_lo < u < safe_hi and u_min < u < u_max:
+            status = STATUS_OK  # inside the envelope at every speed: no look-up
+        else:
+            rng = self._range
+            if rng is not None:  # what the drive can deliver when the command acts
                 u, clipped = rng.clip(u, s_pred, v_pred, u_max, u_min)
                 status = STATUS_SATURATED if clipped else STATUS_OK
-        elif u > u_max:
-            u, status = u_max, STATUS_SATURATED
-        elif u < u_min:
-            u, status = u_min, STATUS_SATURATED
-        else:
-            status = STATUS_OK
+            elif u > u_max:
+                u, status = u_max, STATUS_SATURATED
+            elif u < u_min:
+                u, status = u_min, STATUS_SATURATED
+            else:
+                status = STATUS_OK
         if adaptive and v_mps > still and status is STATUS_OK:
-            step = r * (band_r if ae2 < band else ae2 ** (r - 1.0)) * surface * dt
+            step = r * (band_r if ae2 < band else ae2 ** r_m1) * surface * dt
             if self._a_only:
                 a_hat = self.a_hat - self._l7 * step
                 self.a_hat = self._a_lo if a_hat < self._a_lo else (

@@ -74,16 +74,11 @@ class DisturbanceObserver:
         resistance at the measured state): the estimate is then of what it misses."""
         # a_n: the command through the nominal delay and lag (what acts on the train now).
         line = self._delay  # DelayLine.push, inlined (the observer runs every step)
-        buf, size, i = line._buf, line._size, line._i
-        buf[i] = u_mps2
-        j = i - line._n
-        if j < 0:
-            j += size
-        delayed = buf[j]
+        buf = line._buf
+        buf.append(u_mps2)
+        delayed = buf[1]
         if line._frac:
-            k = j - 1 if j > 0 else size - 1
-            delayed += line._frac * (buf[k] - delayed)
-        line._i = i + 1 if i + 1 < size else 0
+            delayed += line._frac * (buf[0] - delayed)
         an = self._an + self._a_lag * (delayed - self._an)
         self._an = an
         aq = self._a_q

@@ -239,16 +239,11 @@ class TerminalSlidingModeController:
             d_hat = 0.0
         else:  # DisturbanceObserver.update(u_prev, v_mps, d_known), inlined
             line = obs._delay
-            buf, size, i = line._buf, line._size, line._i
-            buf[i] = u_prev
-            j = i - line._n
-            if j < 0:
-                j += size
-            delayed = buf[j]
+            buf = line._buf
+            buf.append(u_prev)
+            delayed = buf[1]
             if line._frac:
-                kk = j - 1 if j > 0 else size - 1
-                delayed += line._frac * (buf[kk] - delayed)
-            line._i = i + 1 if i + 1 < size else 0
+                delayed += line._frac * (buf[0] - delayed)
             an = obs._an + obs._a_lag * (delayed - obs._an)
             obs._an = an
             if v_mps <= obs._still or not obs._started:

@@ -6,6 +6,7 @@ Both run in plain Python floats: they sit in a loop that must cost microseconds 
 from __future__ import annotations
 
 import math
+from collections import deque
 
 from metro_ato.errors import require
 
@@ -19,10 +20,13 @@ class DelayLine:
     """y(t) = u(t - T_d) on a fixed step, with linear interpolation for fractional delays.
 
     `push(u)` stores the input of the current step and returns the delayed one; before the
-    delay has elapsed the initial value comes out.
+    delay has elapsed the initial value comes out. The history is a deque of the last n + 2
+    inputs (n = whole steps of delay): after appending u, `_buf[1]` is the input n steps
+    ago and `_buf[0]` the one before (both O(1) at the deque's left end); `reset` refills
+    the same deque, so a caller may keep a reference to it.
     """
 
-    __slots__ = ("delay_s", "dt_s", "_n", "_frac", "_buf", "_i", "_size", "initial")
+    __slots__ = ("delay_s", "dt_s", "_n", "_frac", "_buf", "_size", "initial")
 
     def __init__(self, delay_s: float, dt_s: float, initial: float = 0.0) -> None:
         require(math.isfinite(delay_s) and delay_s >= 0.0, "delay_s", delay_s,
@@ -33,23 +37,18 @@ class DelayLine:
         self._n = int(math.floor(steps + 1e-9))
         self._frac = max(steps - self._n, 0.0) if steps - self._n > 1e-9 else 0.0
         self._size = self._n + 2
+        self._buf = deque(maxlen=self._size)
         self.reset(initial)
 
     def reset(self, initial: float = 0.0) -> None:
         self.initial = initial
-        self._buf = [initial] * self._size
-        self._i = 0
+        self._buf.clear()
+        self._buf.extend([initial] * self._size)
 
     def push(self, u: float) -> float:
-        buf, size = self._buf, self._size
-        i = self._i
-        buf[i] = u
-        j = i - self._n
-        if j < 0:
-            j += size
-        out = buf[j]
+        buf = self._buf
+        buf.append(u)
+        out = buf[1]  # the input n steps ago
         if self._frac:
-            k = j - 1 if j > 0 else size - 1
-            out += self._frac * (buf[k] - out)
-        self._i = i + 1 if i + 1 < size else 0
+            out += self._frac * (buf[0] - out)
         return out

@@ -198,16 +198,11 @@ class TrainPlant:
             u = -1e9
         # Transport delay T_d (DelayLine.push, inlined).
         line = self._delay
-        buf, size, i = line._buf, line._size, line._i
-        buf[i] = u
-        j = i - line._n
-        if j < 0:
-            j += size
-        delayed = buf[j]
+        buf = line._buf
+        buf.append(u)
+        delayed = buf[1]
         if line._frac:
-            kk = j - 1 if j > 0 else size - 1
-            delayed += line._frac * (buf[kk] - delayed)
-        line._i = i + 1 if i + 1 < size else 0
+            delayed += line._frac * (buf[0] - delayed)
         ac = self._ac + self._alpha * (delayed - self._ac)
         self._ac = ac
         s, v = self._s, self._v

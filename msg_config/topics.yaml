@@ -14,12 +14,13 @@ qos:
   # Status topics keep their history for late joiners (the recorder too): a quick succession
   # of states (waiting, planning, ready) must not overwrite one another before delivery.
   status: {reliability: reliable, durability: transient_local, history: keep_last, depth: 100}
-  # Streams keep the last 1000 samples, not all: a reliable KEEP_ALL writer blocks, then fails
-  # to publish, once a reader that died (SIGKILL) leaves 1000 samples unacknowledged, until
-  # DDS drops the dead reader (its lease, ~20 s); measured in tests/faults. A live reader is
-  # never 1000 samples (10 s of lockstep) behind: the recording tests count every message.
-  stream: {reliability: reliable, durability: volatile, history: keep_last, depth: 1000}
-  clock: {reliability: reliable, durability: volatile, history: keep_last, depth: 1000}
+  # Streams keep the last 5000 samples, not all: a reliable KEEP_ALL writer blocks, then fails
+  # to publish, once a reader that died (SIGKILL) leaves its queue unacknowledged, until DDS
+  # drops the dead reader (its lease, ~20 s); measured in tests/faults. 5000 (50 s of 100 Hz)
+  # so that a live recorder in its own process on a loaded machine is never that far behind
+  # (1000 once lost 233 states in --processes under a full test suite); no slower than 1000.
+  stream: {reliability: reliable, durability: volatile, history: keep_last, depth: 5000}
+  clock: {reliability: reliable, durability: volatile, history: keep_last, depth: 5000}
 topics:
   line/description:
     type: std_msgs/msg/String

@@ -1,4 +1,5 @@
-"""Shared fixtures: the default (Qingdao) scenario and the TTOBench data folder."""
+"""Shared fixtures: the default (Qingdao) scenario, the TTOBench data folder, and the DDS
+isolation of tests/graph (`ros_context`)."""
 from __future__ import annotations
 
 from pathlib import Path
@@ -7,6 +8,7 @@ import pytest
 
 from metro_ato.io import load_interval, load_train
 from metro_ato.safety import compute_safety_limits
+from tests.graph.conftest import ros_context  # noqa: F401 (DDS isolation, for every folder)
 
 REPO = Path(__file__).resolve().parents[1]
 

@@ -45,8 +45,8 @@ NAME = "tracking_controller"
 STATUS_CODES = {STATUS_OK: 0, STATUS_SATURATED: 1, STATUS_INVALID_INPUT: 2, STATUS_HOLD: 3}
 STATUS_STALE_STATE = 4      # the measurement is older than state_timeout_s: safe brake
 STATUS_STALE_REFERENCE = 5  # the profile does not belong to the line data: safe brake
-REALIGN_MIN_GAP_M = 2.0     # recover when this far off (nominal runs lag <= 0.94 m) ...
-REALIGN_MIN_DV_MPS = 1.0    # ... or this much off the reference speed
+RECOVER_MIN_GAP_M = 2.0     # recover when this far off (nominal runs lag <= 0.94 m) ...
+RECOVER_MIN_DV_MPS = 1.0    # ... or this much off the reference speed
 
 
 class TrackingControllerNode(Node):
@@ -75,7 +75,7 @@ class TrackingControllerNode(Node):
         self._measured: tuple[int, float, float] | None = None  # (step, s, v) last delivered
         self._stale = False
         self._time_offset_s = 0.0    # reference time = train time - offset (recovery)
-        self._realign_pending = False
+        self._recovery_pending = False
         self._last_step = -(2**62)
         self.events: list[dict] = []
         self._command_pub = publisher(self, "train/command")
@@ -124,7 +124,7 @@ class TrackingControllerNode(Node):
                                           envelope=self._tables)
         self.controller.reset()
         self._time_offset_s, self._measured = 0.0, None
-        self._realign_pending = True  # a controller built mid-trip joins where the train is
+        self._recovery_pending = True  # a controller built mid-trip joins where the train is
         self._publish_status("ready", f"tracking a {self.reference.end_time_s:.1f} s profile")
 
     def _publish_status(self, state: str, message: str) -> None:
@@ -154,18 +154,18 @@ class TrackingControllerNode(Node):
             self._event("stale-state" if stale else "state-fresh", step, t,
                         f"measurement {step - measured_step} steps old: safe brake" if stale
                         else "fresh measurements again")
-        # Re-align after the train was out of this controller's hands: it joined mid-trip, or
+        # Recover after the train was out of this controller's hands: it joined mid-trip, or
         # the plant's watchdog/ATP braked (train/state `emergency`), or its measurement was stale.
         if stale or row[self._emergency_index] != 0.0:
-            self._realign_pending = True
-        elif self._realign_pending:
-            self._realign_pending = False
+            self._recovery_pending = True
+        elif self._recovery_pending:
+            self._recovery_pending = False
             if t > 0.0:
                 # Its commands were overridden: the observer and the adaptation learnt from a
                 # response to commands that never acted, so it starts afresh from here.
                 self.controller.reset()
                 s_ref, v_ref, _ = self.reference.at(t - self._time_offset_s)
-                if abs(s_ref - s_m) > REALIGN_MIN_GAP_M or abs(v_ref - v_mps) > REALIGN_MIN_DV_MPS:
+                if abs(s_ref - s_m) > RECOVER_MIN_GAP_M or abs(v_ref - v_mps) > RECOVER_MIN_DV_MPS:
                     self._recover(step, t, s_m, v_mps)
         t_ref = t - self._time_offset_s
         if stale or not self._reference_ok:  # the controller's own safe command
@@ -185,7 +185,7 @@ class TrackingControllerNode(Node):
         self.reference = ReferenceTable.from_profile(self._profile, self.dt_s)  # not a recovery
         self.controller.reset()
         self._time_offset_s, self._measured, self._stale = 0.0, None, False
-        self._realign_pending = False
+        self._recovery_pending = False
 
     def _recover(self, step: int, t: float, s_m: float, v_mps: float) -> None:
         """Track a recovery reference from the train's state, starting now."""

@@ -8,24 +8,6 @@ import time
 import pytest
 
 from metro_ato.recording import read_recording
-from tests.graph.conftest import release_domain_id, reserve_domain_id
-
-
-@pytest.fixture
-def ros():
-    import rclpy
-    from rclpy.context import Context
-    from rclpy.signals import SignalHandlerOptions
-
-    domain = reserve_domain_id()
-    context = Context()
-    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
-    try:
-        yield context
-    finally:
-        if context.ok():
-            rclpy.shutdown(context=context)
-        release_domain_id(domain)
 
 
 def _record(context, tmp_path, executor_kind: str, sim_time: bool, publish):
@@ -69,7 +51,7 @@ def _wait_matched(executor, publisher) -> None:
 
 
 @pytest.mark.parametrize("executor_kind", ["events", "single"])
-def test_wall_clock_recording_keeps_the_source_timestamp(ros, tmp_path, executor_kind):
+def test_wall_clock_recording_keeps_the_source_timestamp(ros_context, tmp_path, executor_kind):
     from std_msgs.msg import Float64
 
     from metro_ato.nodes.qos import publisher
@@ -85,7 +67,7 @@ def test_wall_clock_recording_keeps_the_source_timestamp(ros, tmp_path, executor
             time.sleep(0.002)
         return 5
 
-    received, _, messages = _record(ros, tmp_path, executor_kind, False, publish)
+    received, _, messages = _record(ros_context[0], tmp_path, executor_kind, False, publish)
     assert received["/plan/request"] == 5
     requests = [m for m in messages if m.topic == "/plan/request"]
     assert [m.msg.data for m in requests] == [140.0 + k for k in range(5)]
@@ -96,7 +78,7 @@ def test_wall_clock_recording_keeps_the_source_timestamp(ros, tmp_path, executor
         assert message.log_time_ns - sent < 1_000_000_000
 
 
-def test_sim_time_recording_uses_the_clock_and_tells_the_listeners(ros, tmp_path):
+def test_sim_time_recording_uses_the_clock_and_tells_the_listeners(ros_context, tmp_path):
     from std_msgs.msg import Float64
 
     from metro_ato.nodes.messages import clock_cdr
@@ -119,7 +101,7 @@ def test_sim_time_recording_uses_the_clock_and_tells_the_listeners(ros, tmp_path
             request.publish(Float64(data=t / 1e9))
         return 2 * len(times)
 
-    received, heard, messages = _record(ros, tmp_path, "events", True, publish)
+    received, heard, messages = _record(ros_context[0], tmp_path, "events", True, publish)
     assert received["/clock"] == len(times) and received["/plan/request"] == len(times)
     assert heard == times
     clocks = [m for m in messages if m.topic == "/clock"]

@@ -3,18 +3,26 @@ PYTHON ?= python3.11
 VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
+BUILT := $(VENV)/.built
+# The package is rebuilt (mypyc compiles the closed loop's hot modules, metro_ato/_compiled.py)
+# whenever one of these changes; a stale build would otherwise fall back to pure Python.
+CORE_SOURCES := $(wildcard metro_ato/control/*.py metro_ato/plant/*.py) metro_ato/_compiled.py
 
 .PHONY: setup run test bench clean
 
-setup: $(STAMP)
+setup: $(BUILT)
 
-$(STAMP): requirements.txt setup.py
+$(STAMP): requirements.txt
 	@command -v $(PYTHON) >/dev/null 2>&1 || { echo "error: $(PYTHON) not found (set PYTHON=...)" >&2; exit 2; }
 	test -x $(PY) || $(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade "pip==26.3"
 	$(PY) -m pip install --quiet -r requirements.txt
-	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
 	touch $(STAMP)
+
+$(BUILT): $(STAMP) setup.py setup.cfg $(CORE_SOURCES)
+	$(PY) -m pip install --quiet --no-deps --no-build-isolation -e .
+	$(PY) -c "import metro_ato; print('metro_ato core:', metro_ato.BUILD)"
+	touch $(BUILT)
 
 run: setup
 	$(PY) scripts/run_ato.py --out out/run --overwrite
@@ -23,4 +31,6 @@ test: setup
 	$(PY) -m pytest -q tests
 
 clean:
-	rm -rf $(VENV) out .pytest_cache
+	rm -rf $(VENV) out .pytest_cache build metro_ato_core__mypyc.*.so
+	find metro_ato -name '*.so' -delete
+	rm -f metro_ato/_compiled_manifest.json

@@ -1,15 +1,63 @@
-"""ament_python package metro_ato; also installs with plain pip into a venv."""
+"""ament_python package metro_ato; also installs with plain pip into a venv.
+
+The closed loop's hot modules (metro_ato/_compiled.py) are compiled with mypyc when mypy and a
+C compiler are there; otherwise, or with METRO_ATO_PURE_PYTHON=1, the package installs as pure
+Python (the same code, about 1.6x slower in the closed loop) and says so.
+"""
+import importlib.util
+import os
+import sys
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
+from setuptools.command.build_ext import build_ext
 
 PACKAGE = "metro_ato"
+HERE = Path(__file__).resolve().parent
+
+
+def _compiled_spec():
+    """metro_ato/_compiled.py loaded by path (the package is not importable yet)."""
+    spec = importlib.util.spec_from_file_location("_metro_ato_compiled",
+                                                  HERE / PACKAGE / "_compiled.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def _ext_modules():
+    compiled = _compiled_spec()
+    if os.environ.get(compiled.PURE_ENV, "") not in ("", "0"):
+        print(f"metro_ato: {compiled.PURE_ENV} is set: pure Python", file=sys.stderr)
+        return []
+    try:
+        from mypyc.build import mypycify
+    except ImportError:
+        print("metro_ato: mypy (mypyc) is not installed: pure Python", file=sys.stderr)
+        return []
+    compiled.write_manifest()
+    paths = [str(compiled.source_path(m).relative_to(HERE)) for m in compiled.COMPILED_MODULES]
+    return mypycify(paths, opt_level="3", group_name="metro_ato_core")
+
+
+class OptionalBuildExt(build_ext):
+    """A failed C build (no compiler) leaves the pure-Python package, with a warning."""
+
+    def run(self):
+        try:
+            super().run()
+        except Exception as exc:  # noqa: BLE001 (distutils raises several unrelated types)
+            print(f"metro_ato: compiling the core failed ({exc}): pure Python",
+                  file=sys.stderr)
 
 setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={PACKAGE: ["data/*.yaml", "data/*.md"]},
+    package_data={PACKAGE: ["data/*.yaml", "data/*.md", "_compiled_manifest.json"]},
+    ext_modules=_ext_modules(),
+    cmdclass={"build_ext": OptionalBuildExt},
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
@@ -17,7 +65,7 @@ setup(
     ],
     install_requires=["numpy", "scipy", "pyyaml", "matplotlib"],
     python_requires=">=3.11",
-    zip_safe=True,
+    zip_safe=False,
     maintainer="metro_ato developers",
     description="Automatic Train Operation for metros (Wang et al., Energies 2020, 13, 6093)",
     license="BSD-2-Clause",

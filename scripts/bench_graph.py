@@ -20,6 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
+import metro_ato
 from benchmarks_md import write_section
 
 REPO = Path(__file__).resolve().parents[1]
@@ -123,7 +124,8 @@ def main() -> None:
         f"`.venv/bin/python scripts/bench_graph.py --repeat {args.repeat}`. Default scenario "
         "(Qingdao, 147 s, RR-ABC, ATSMC+DOB, T_d 0.8 s, tau 0.2 s), one process, "
         f"{args.executor} executor, lockstep, 10 ms step, recording on; the trip only (planning "
-        "excluded). The core loop is `run_closed_loop` on the recorded profile, same run. "
+        f"excluded). Core: {metro_ato.BUILD}. The core loop is `run_closed_loop` on the "
+        "recorded profile, same run. "
         "*default*: the graph as built by default (the launcher's /clock subscription drives "
         "the nodes' sim clocks); *clock from recorder*: `GraphRun(clock_from_recorder=True)`, "
         "the recorder's /clock subscription drives them (one /clock reader less). CPU = CPU "

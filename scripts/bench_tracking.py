@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+import metro_ato
 from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
 from metro_ato.control.reference import coast_reference, profile_energy_j, profile_traction_n
 from metro_ato.control.tuning import TUNING_CASES, TUNING_TRIP_TIME_S, tune
@@ -151,7 +152,8 @@ def table9(results: dict, ref_energy_kj: float) -> tuple[list[str], list[str]]:
 
 def speed(scenario, profile, repeats: int) -> list[str]:
     vehicle, line, _ = scenario
-    lines = ["Best of the repeats; CPU = process time (the machine's 2 cores are shared).", "",
+    lines = [f"Core: {metro_ato.BUILD}. Best of the repeats; CPU = process time (the "
+             "machine's 2 cores are shared).", "",
              "| controller | wall x real time | CPU x real time | per step (CPU) [us] |",
              "|---|---|---|---|"]
     for name in NAMES:

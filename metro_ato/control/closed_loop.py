@@ -116,7 +116,8 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     dwell_steps = max(1, int(round(dwell_s / dt)))
     # The states as the plant returns them (list.append is ~20x cheaper per step than
     # array.extend of the tuple); flattened once at the end.
-    states, commands = [], array("d")
+    states: list[TrainState] = []
+    commands = array("d")
     saturated = invalid = 0
     still, stopped, moved = 0, False, False
     step_ctrl, step_plant = controller.step, plant.step
@@ -146,7 +147,7 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
         else:
             still, moved = 0, True
     width = len(TrainState._fields)
-    cols = np.fromiter(chain.from_iterable(states), dtype=float,
+    cols = np.fromiter(chain.from_iterable(states), dtype=np.float64,
                        count=width * len(states)).reshape(-1, width)
     # The KPIs as the recorded-run report computes them (one implementation for both).
     from metro_ato.analysis.tracking import summarize_tracking  # noqa: PLC0415 (import cycle)

@@ -156,12 +156,6 @@ class TerminalSlidingModeController:
         r = params.p / params.q
         self._r = r
         band = params.power_band_mps
-        # Constants of the step loop, unpacked once per step.
-        self._k = (params.beta_per_s, r, 2.0 - r, params.q / params.p * params.beta_per_s,
-                   band, band ** (r - 1.0), band ** (1.0 - r), params.switching_gain_mps2,
-                   1.0 / params.boundary_layer, params.standstill_mps, params.max_command_mps2,
-                   params.min_command_mps2, params.adaptive, params.dt_s,
-                   self._catch_up_m(params, r))
         l7, l8, l9 = params.adaptation_rates
         self._a_only, self._l7 = (l8 == 0 and l9 == 0), l7
         self._a_lo, self._a_hi = params.a_hat_bounds_mps2
@@ -169,8 +163,15 @@ class TerminalSlidingModeController:
         self._engage_m = params.stop.engage_distance_m if params.stop.enabled else -math.inf
         # Without an envelope every command inside [u_min, u_max] is deliverable.
         rng = self._range
-        safe = (rng.safe_lo, rng.safe_hi) if rng is not None else (-math.inf, math.inf)
-        self._k += (self._horizon, self._lag, r - 1.0, self._engage_m) + safe
+        safe_lo, safe_hi = (rng.safe_lo, rng.safe_hi) if rng is not None else (-math.inf,
+                                                                               math.inf)
+        # Constants of the step loop, unpacked once per step.
+        self._k = (params.beta_per_s, r, 2.0 - r, params.q / params.p * params.beta_per_s,
+                   band, band ** (r - 1.0), band ** (1.0 - r), params.switching_gain_mps2,
+                   1.0 / params.boundary_layer, params.standstill_mps, params.max_command_mps2,
+                   params.min_command_mps2, params.adaptive, params.dt_s,
+                   self._catch_up_m(params, r), self._horizon, self._lag, r - 1.0,
+                   self._engage_m, safe_lo, safe_hi)
         # Known resistance of the nominal model as accelerations (DOB with the line known):
         # d_known(s, v) = -(R_b(v) + R_c(s, v)) / m(1+gamma), as TrainTables.resistance_n.
         self._known = None

@@ -37,7 +37,7 @@ class DelayLine:
         self._n = int(math.floor(steps + 1e-9))
         self._frac = max(steps - self._n, 0.0) if steps - self._n > 1e-9 else 0.0
         self._size = self._n + 2
-        self._buf = deque(maxlen=self._size)
+        self._buf: deque[float] = deque(maxlen=self._size)
         self.reset(initial)
 
     def reset(self, initial: float = 0.0) -> None:

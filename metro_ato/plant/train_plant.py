@@ -179,7 +179,9 @@ class TrainPlant:
 
     def _normal(self) -> float:
         if self._k >= len(self._noise):
-            self._noise = self._rng.standard_normal(_NOISE_BLOCK).tolist()
+            rng = self._rng
+            assert rng is not None  # the constructor requires it when the plant is noisy
+            self._noise = rng.standard_normal(_NOISE_BLOCK).tolist()
             self._k = 0
         x = self._noise[self._k]
         self._k += 1
@@ -288,6 +290,7 @@ class TrainPlant:
                  braking: float) -> None:
         """The ATP applies the emergency brake from the next step on (module atp)."""
         atp = self.atp_tables
+        assert atp is not None  # only the ATP triggers
         self._emergency = True
         self._eb_steps = 0
         self._eb_traction, self._eb_service = traction, braking
@@ -298,11 +301,13 @@ class TrainPlant:
         """(traction, braking) [N] under the emergency brake: the traction decays with the
         actuator lag; the service brake in force is held while the emergency brake builds
         up, then the emergency brake acts, m_true (1 + gamma_true) a_e(v)."""
+        atp = self.atp_tables
+        assert atp is not None  # only the ATP applies the emergency brake
         self._eb_steps += 1
         self._eb_traction *= 1.0 - self._alpha
-        if self._eb_steps * self._dt <= self.atp_tables.build_up_s:
+        if self._eb_steps * self._dt <= atp.build_up_s:
             return self._eb_traction, self._eb_service
-        eb = self._m_true * self.atp_tables.eb_deceleration(v)
+        eb = self._m_true * atp.eb_deceleration(v)
         return self._eb_traction, max(eb, self._eb_service)
 
 

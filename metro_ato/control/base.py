@@ -54,7 +54,7 @@ class ReferenceTable:
     """
 
     __slots__ = ("dt_s", "_inv", "_s", "_v", "_a", "_n", "end_time_s", "stop_m", "_s0",
-                 "_pos_inv", "_v_pos", "_pos_last", "_fast")
+                 "_pos_inv", "_v_pos", "_pos_last")
 
     def __init__(self, s_m: list[float], v_mps: list[float], a_mps2: list[float],
                  dt_s: float) -> None:
@@ -82,9 +82,6 @@ class ReferenceTable:
         self._v_pos.append(self._v_pos[-1])
         self._pos_inv = 1.0 / POSITION_STEP_M
         self._pos_last = len(self._v_pos) - 2
-        # Everything a controller's step reads, unpacked in one go (see smc.py).
-        self._fast = (self._inv, n - 1, self._s, self._v, self._a, self.stop_m,
-                      self.end_time_s, self._s0, self._pos_inv, self._v_pos, self._pos_last)
 
     @classmethod
     def from_profile(cls, profile: SpeedProfile, dt_s: float) -> "ReferenceTable":

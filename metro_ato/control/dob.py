@@ -46,14 +46,13 @@ class DisturbanceObserver:
     """`update(u_applied, v_measured) -> d_hat` once per step, after the command is known."""
 
     __slots__ = ("params", "_delay", "_a_lag", "_a_q", "_an", "_vf", "_af", "_d1", "_d",
-                 "_started", "_push", "_gain", "_rest", "_still")
+                 "_started", "_gain", "_rest", "_still")
 
     def __init__(self, params: DisturbanceObserverParams = DisturbanceObserverParams()) -> None:
         self.params = params
         self._delay = DelayLine(params.delay_s, params.dt_s)
         self._a_lag = lag_factor(params.lag_s, params.dt_s)
         self._a_q = 1.0 - math.exp(-params.dt_s / params.filter_s)
-        self._push = self._delay.push
         self._gain = self._a_q / params.dt_s       # Q(s) s on samples
         self._rest = params.dt_s / self._a_q
         self._still = params.standstill_mps
@@ -73,12 +72,7 @@ class DisturbanceObserver:
         `known_mps2` is the part of the disturbance the nominal model already knows (the line
         resistance at the measured state): the estimate is then of what it misses."""
         # a_n: the command through the nominal delay and lag (what acts on the train now).
-        line = self._delay  # DelayLine.push, inlined (the observer runs every step)
-        buf = line._buf
-        buf.append(u_mps2)
-        delayed = buf[1]
-        if line._frac:
-            delayed += line._frac * (buf[0] - delayed)
+        delayed = self._delay.push(u_mps2)
         an = self._an + self._a_lag * (delayed - self._an)
         self._an = an
         aq = self._a_q

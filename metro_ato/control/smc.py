@@ -172,15 +172,9 @@ class TerminalSlidingModeController:
                    params.min_command_mps2, params.adaptive, params.dt_s,
                    self._catch_up_m(params, r), self._horizon, self._lag, r - 1.0,
                    self._engage_m, safe_lo, safe_hi)
-        # Known resistance of the nominal model as accelerations (DOB with the line known):
-        # d_known(s, v) = -(R_b(v) + R_c(s, v)) / m(1+gamma), as TrainTables.resistance_n.
-        self._known = None
-        if observer is not None and envelope is not None:
-            inv_m = -1.0 / envelope.effective_mass_kg
-            starts, static_per_kg, quad = envelope.line_tables()
-            self._known = (starts, [x * envelope.mass_kg * inv_m for x in static_per_kg],
-                           [x * inv_m for x in quad], envelope.r0_n * inv_m,
-                           envelope.r1_n_per_mps * inv_m, envelope.r2_n_per_mps2 * inv_m)
+        # The known line resistance (DOB with the line known, module docstring).
+        self._known = (LineResistance(envelope) if observer is not None
+                       and envelope is not None else None)
         self.reset()
 
     @staticmethod
@@ -202,71 +196,28 @@ class TerminalSlidingModeController:
 
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command:
-        # Written out in one body for speed (it runs every 10 ms): the helpers marked
-        # "inlined" below are ReferenceTable.preview / speed_at_position,
-        # DisturbanceObserver.update and PadePredictor.advance, with the same arithmetic.
         (beta, r, r_eq, c_eq, band, band_r, band_eq, k_sw, inv_phi, still, u_max, u_min,
          adaptive, dt, e1_max, horizon, lag, r_m1, engage_m, safe_lo, safe_hi) = self._k
         t_pred = t_s + horizon
-        # ReferenceTable.preview(t_pred, lag), inlined.
-        (inv, last, ref_s, ref_v, ref_a, stop_m, end_time, pos_s0, pos_inv, v_pos,
-         pos_last) = reference._fast
-        y = (t_pred + lag) * inv
-        j = int(y) if y > 0.0 else 0
-        a_ff = ref_a[j] if j < last else 0.0
-        x = t_pred * inv
-        i = int(x)
-        if 0 <= i < last and x >= 0.0:
-            f = x - i
-            s0, v0 = ref_s[i], ref_v[i]
-            sr, vr = s0 + f * (ref_s[i + 1] - s0), v0 + f * (ref_v[i + 1] - v0)
-        elif x < 0.0:
-            sr, vr = ref_s[0], ref_v[0]
-        else:
-            sr, vr = stop_m, 0.0
+        sr, vr, a_ff = reference.preview(t_pred, lag)
         if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
             return _new(Command, (u_min, STATUS_INVALID_INPUT))
         u_prev = self._u_prev
         known = self._known
-        if known is not None:
-            starts, static_a, quad_a, r0_a, r1_a, r2_a = known
-            k = bisect_right(starts, s_m) - 1
-            k = k if k > 0 else 0
-            d_known = static_a[k] + r0_a + (r1_a + (r2_a + quad_a[k]) * v_mps) * v_mps
-        else:
-            d_known = 0.0
+        d_known = known.at(s_m, v_mps) if known is not None else 0.0
         obs = self.observer
         if obs is None:
             d_hat = 0.0
-        else:  # DisturbanceObserver.update(u_prev, v_mps, d_known), inlined
-            line = obs._delay
-            buf = line._buf
-            buf.append(u_prev)
-            delayed = buf[1]
-            if line._frac:
-                delayed += line._frac * (buf[0] - delayed)
-            an = obs._an + obs._a_lag * (delayed - obs._an)
-            obs._an = an
-            if v_mps <= obs._still or not obs._started:
-                obs._af = an + d_known
-                obs._vf = v_mps - (an + d_known) * obs._rest
-                obs._started = True
-                d_obs = obs._d
-            else:
-                aq = obs._a_q
-                vf, af = obs._vf, obs._af
-                d1 = (v_mps - vf) * obs._gain - af
-                obs._vf = vf + aq * (v_mps - vf)
-                obs._af = af + aq * (an + d_known - af)
-                obs._d1 = d1
-                d_obs = obs._d + aq * (d1 - obs._d)
-                obs._d = d_obs
-            d_hat = d_obs + d_known if known is not None else d_obs
+        else:
+            d_hat = obs.update(u_prev, v_mps, d_known)
+            if known is not None:
+                d_hat += d_known
         stop = self.stop
         if t_s < 0.0:  # on the holding brake before the departure: build up the traction
             self._predictor.update(u_prev)
             return self._departure(a_ff - d_hat, s_m, u_max, u_min)
-        ended = t_pred >= end_time
+        ended = t_pred >= reference.end_time_s
+        stop_m = reference.stop_m
         if ((stop.engaged and stop.holds(stop_m, s_m, v_mps, still))
                 or (ended and v_mps <= still
                     and at_platform(t_pred, s_m, v_mps, reference,
@@ -280,28 +231,11 @@ class TerminalSlidingModeController:
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
         # The command sent last step is now in flight; then predict over T_d.
         d_move = d_hat if v_mps > still else 0.0
-        # PadePredictor.advance(u_prev, s_m, v_mps, d_move), inlined.
-        pr = self._predictor
-        p_dt, p_half_dt2, p_dt_t, _, p_half_t2 = pr._c
-        a_lag = pr._a_lag
-        z = pr._z + a_lag * (u_prev - pr._z)
-        if pr._pade:
-            yp = pr._y + pr._a_pade_pole * (u_prev - pr._y)
-            pr._y = yp
-            w = 2.0 * yp - u_prev
-        else:
-            w = u_prev
-        zd = pr._zd + a_lag * (w - pr._zd)
-        pr._z, pr._zd = z, zd
-        e = z - zd
-        dv = pr._dv
-        pp = pr._p + dv * p_dt + p_half_dt2 * e - p_dt_t * zd
-        dv = dv + e * p_dt
-        pr._p, pr._dv = pp, dv
-        s_pred = s_m + v_mps * horizon + pp + p_half_t2 * d_move
-        v_pred = v_mps + dv + d_move * horizon
+        predictor = self._predictor
+        s_pred, v_pred = predictor.advance(u_prev, s_m, v_mps, d_move)
         if stop.engaged or ended or stop_m - s_pred <= engage_m:
-            s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred, z + d_move)
+            s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
+                                         predictor.actuator_ahead_mps2 + d_move)
             u = stop.command(stop_m, s_p, v_p, d_hat, a_ff < 0.0, ended, u_min)
             if u is not None:
                 return self._clipped(u, s_p, v_p, u_max, u_min)
@@ -310,23 +244,10 @@ class TerminalSlidingModeController:
         if s_pred < s_m:
             s_pred = s_m
         if known is not None:  # the known resistance where the command will act
-            k = bisect_right(starts, s_pred) - 1
-            k = k if k > 0 else 0
-            d_hat += (static_a[k] + r0_a + (r1_a + (r2_a + quad_a[k]) * v_pred) * v_pred
-                      - d_known)
+            d_hat += known.at(s_pred, v_pred) - d_known
         e1 = s_pred - sr
         if e1 < 0.0:  # behind: never slower than the reference where the train will be
-            # ReferenceTable.speed_at_position(s_pred), inlined.
-            x = (s_pred - pos_s0) * pos_inv
-            if x <= 0.0:
-                v_here = v_pos[0]
-            else:
-                i = int(x)
-                if i >= pos_last:
-                    v_here = v_pos[pos_last]
-                else:
-                    v0 = v_pos[i]
-                    v_here = v0 + (x - i) * (v_pos[i + 1] - v0)
+            v_here = reference.speed_at_position(s_pred)
             if v_here > vr:  # (braking ahead of the train): follow the reference's curve
                 vr, e1 = v_here, 0.0
             elif e1 < -e1_max:  # far behind (after a saturation): catch up, bounded
@@ -397,6 +318,29 @@ class TerminalSlidingModeController:
         if l9:
             lo, hi = p.c_hat_bounds_per_m
             self.c_hat = min(max(self.c_hat - l9 * step * v_mps * v_mps, lo), hi)
+
+
+class LineResistance:
+    """The nominal model's resistance as an acceleration, -(R_b(v) + R_c(s, v)) / m(1+gamma)
+    (Eq. 6-8, 30): the part of the disturbance the controller knows."""
+
+    __slots__ = ("_starts", "_static", "_quad", "_r0", "_r1", "_r2")
+
+    def __init__(self, envelope: TrainTables) -> None:
+        inv_m = -1.0 / envelope.effective_mass_kg
+        starts, static_per_kg, quad = envelope.line_tables()
+        self._starts = starts
+        self._static = [x * envelope.mass_kg * inv_m for x in static_per_kg]
+        self._quad = [x * inv_m for x in quad]
+        self._r0 = envelope.r0_n * inv_m
+        self._r1 = envelope.r1_n_per_mps * inv_m
+        self._r2 = envelope.r2_n_per_mps2 * inv_m
+
+    def at(self, s_m: float, v_mps: float) -> float:
+        k = bisect_right(self._starts, s_m) - 1
+        k = k if k > 0 else 0
+        v = v_mps
+        return self._static[k] + self._r0 + (self._r1 + (self._r2 + self._quad[k]) * v) * v
 
 
 _new = tuple.__new__  # Command(...) without the slow NamedTuple constructor

@@ -127,12 +127,10 @@ class TrainPlant:
         self._ou_gain = params.disturbance_std_mps2 * math.sqrt(1.0 - self._ou ** 2)
         self._rng = rng
         # Flattened tables and constants for the step loop.
-        self._trac, self._brake, self._inv_step, self._last = self.true.speed_tables()
         self._starts, static_per_kg, self._quad = self.true.line_tables()
         self._static_n = [x * self.true.mass_kg for x in static_per_kg]
         self._r0, self._r1, self._r2 = (self.true.r0_n, self.true.r1_n_per_mps,
                                         self.true.r2_n_per_mps2)
-        self._net_limits = self.true.has_net_limits
         self._inv_m_true = 1.0 / self._m_true
         self._dt = params.dt_s
         self._lag = params.lag_s
@@ -198,17 +196,11 @@ class TrainPlant:
         u = a_cmd_mps2
         if not (u == u and -1e9 < u < 1e9):
             u = -1e9
-        # Transport delay T_d (DelayLine.push, inlined).
-        line = self._delay
-        buf = line._buf
-        buf.append(u)
-        delayed = buf[1]
-        if line._frac:
-            delayed += line._frac * (buf[0] - delayed)
+        delayed = self._delay.push(u)  # transport delay T_d, then the lag tau
         ac = self._ac + self._alpha * (delayed - self._ac)
         self._ac = ac
         s, v = self._s, self._v
-        # R_b + R_c of the true train (TrainTables.resistance_n, inlined).
+        # R_b + R_c of the true train (TrainTables.resistance_n, in Horner form).
         k = bisect_right(self._starts, s) - 1
         if k < 0:
             k = 0
@@ -218,27 +210,12 @@ class TrainPlant:
             traction, braking = self._emergency_forces(v)
         else:
             force = ac * self._m_nominal
-            x = (v if v > 0.0 else 0.0) * self._inv_step
-            i = int(x)
-            if i >= self._last:
-                i = self._last
-            f = x - i
-            if f > 1.0:
-                f = 1.0
             if force >= 0.0:
-                if self._net_limits:
-                    cap = self.true.max_traction_n(s, v, resistance)
-                else:
-                    tr = self._trac
-                    cap = tr[i] + f * (tr[i + 1] - tr[i])
+                cap = self.true.max_traction_n(s, v, resistance)
                 traction = force if force < cap else cap
                 braking = 0.0
             else:
-                if self._net_limits:
-                    cap = self.true.max_braking_n(s, v, resistance)
-                else:
-                    br = self._brake
-                    cap = br[i] + f * (br[i + 1] - br[i])
+                cap = self.true.max_braking_n(s, v, resistance)
                 traction = 0.0
                 braking = -force if -force < cap else cap
         a = (traction - braking - resistance) * self._inv_m_true

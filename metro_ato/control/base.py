@@ -13,7 +13,7 @@ from typing import NamedTuple, Protocol
 import numpy as np
 
 from metro_ato.errors import ParameterError, require
-from metro_ato.plant.tables import TrainTables
+from metro_ato.plant.tables import TrainTables, speed_table_value
 from metro_ato.profile import SpeedProfile
 
 STATUS_OK = "ok"
@@ -237,16 +237,8 @@ class CommandRange:
     def at(self, s_m: float, v_mps: float, u_max: float, u_min: float) -> tuple[float, float]:
         if not self.tabulated:
             return command_limits(self.envelope, s_m, v_mps, u_max, u_min)
-        x = (v_mps if v_mps > 0.0 else 0.0) * self.inv_step
-        i = int(x)
-        if i >= self.last:
-            i = self.last
-        f = x - i
-        if f > 1.0:
-            f = 1.0
-        hi, lo = self.hi, self.lo
-        h = hi[i] + f * (hi[i + 1] - hi[i])
-        b = lo[i] + f * (lo[i + 1] - lo[i])
+        h = speed_table_value(self.hi, self.inv_step, self.last, v_mps)
+        b = speed_table_value(self.lo, self.inv_step, self.last, v_mps)
         return (h if h < u_max else u_max), (b if b > u_min else u_min)
 
 

@@ -75,8 +75,8 @@ class PadePredictor:
         # Both branches integrated as the plant integrates (the new a_c held over the step):
         # S += V dt + a dt^2/2, V += a dt, for the difference of the branches.
         e = z - zd
-        self._p += self._dv * dt + half_dt2 * e - dt_t * zd
-        self._dv += e * dt
+        self._p = self._p + self._dv * dt + half_dt2 * e - dt_t * zd
+        self._dv = self._dv + e * dt
 
     def predict(self, s_m: float, v_mps: float, d_hat_mps2: float) -> tuple[float, float]:
         """(s, v) expected at t + T_d from the measured (s, v) and a disturbance estimate."""
@@ -86,22 +86,6 @@ class PadePredictor:
 
     def advance(self, u: float, s_m: float, v_mps: float,
                 d_hat_mps2: float) -> tuple[float, float]:
-        """update(u) then predict(s, v, d_hat) (the controller's step), the same arithmetic
-        written out in one body: it runs every step."""
-        dt, half_dt2, dt_t, horizon, half_t2 = self._c
-        a_lag = self._a_lag
-        z = self._z + a_lag * (u - self._z)
-        if self._pade:
-            y = self._y + self._a_pade_pole * (u - self._y)
-            self._y = y
-            w = 2.0 * y - u
-        else:
-            w = u
-        zd = self._zd + a_lag * (w - self._zd)
-        self._z, self._zd = z, zd
-        e = z - zd
-        p = self._p + self._dv * dt + half_dt2 * e - dt_t * zd
-        dv = self._dv + e * dt
-        self._p, self._dv = p, dv
-        return (s_m + v_mps * horizon + p + half_t2 * d_hat_mps2,
-                v_mps + dv + d_hat_mps2 * horizon)
+        """update(u) then predict(s, v, d_hat): the controller's step."""
+        self.update(u)
+        return self.predict(s_m, v_mps, d_hat_mps2)

@@ -75,14 +75,7 @@ class TrainTables:
         return self._starts, self._static_per_kg, self._quad
 
     def _interp(self, table: list[float], v: float) -> float:
-        x = (v if v > 0.0 else 0.0) * self.inv_step
-        i = int(x)
-        if i >= self._last:
-            i = self._last
-        f = x - i
-        if f > 1.0:
-            f = 1.0
-        return table[i] + f * (table[i + 1] - table[i])
+        return speed_table_value(table, self.inv_step, self._last, v)
 
     def resistance_n(self, s: float, v: float) -> float:
         """R_b(v) + R_c(s, v) (Eq. 6-8) of this (possibly mismatched) train."""
@@ -109,3 +102,16 @@ class TrainTables:
             cap = self.d_max * self.effective_mass_kg - r
             force = min(force, cap) if cap > 0.0 else 0.0
         return force
+
+
+def speed_table_value(table: list[float], inv_step: float, last: int, v_mps: float) -> float:
+    """Linear interpolation in a table over speed (step 1/inv_step, `last` the last interval's
+    index); negative speeds read the first value, speeds past the end the last one."""
+    x = (v_mps if v_mps > 0.0 else 0.0) * inv_step
+    i = int(x)
+    if i >= last:
+        i = last
+    f = x - i
+    if f > 1.0:
+        f = 1.0
+    return table[i] + f * (table[i + 1] - table[i])

@@ -16,7 +16,12 @@ under docs/figures/track_*.png.
 from __future__ import annotations
 
 import argparse
+import json
+import os
+import pickle
+import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -150,12 +155,10 @@ def table9(results: dict, ref_energy_kj: float) -> tuple[list[str], list[str]]:
     return lines, misses
 
 
-def speed(scenario, profile, repeats: int) -> list[str]:
+def speed_rows(scenario, profile, repeats: int) -> list[dict]:
+    """Best-of-`repeats` closed-loop speed of each controller on this process's core build."""
     vehicle, line, _ = scenario
-    lines = [f"Core: {metro_ato.BUILD}. Best of the repeats; CPU = process time (the "
-             "machine's 2 cores are shared).", "",
-             "| controller | wall x real time | CPU x real time | per step (CPU) [us] |",
-             "|---|---|---|---|"]
+    rows = []
     for name in NAMES:
         plant = TrainPlant(vehicle, line, PlantParams(delay_s=1.0, lag_s=0.3, dt_s=0.01),
                            limits=scenario[2])  # the ATP supervises every step
@@ -167,10 +170,33 @@ def speed(scenario, profile, repeats: int) -> list[str]:
             res = run_closed_loop(profile, ctrl, plant, reference=ref)
             wall = min(wall, time.perf_counter() - w0)
             cpu = min(cpu, time.process_time() - c0)
-        steps = len(res.t_s) + int(round(1.0 / 0.01))
-        sim = res.kpis.running_time_s
-        lines.append(f"| {name} | {sim / wall:.0f}x | {sim / cpu:.0f}x | "
-                     f"{cpu / steps * 1e6:.1f} |")
+        rows.append({"controller": name, "build": metro_ato.BUILD, "wall_s": wall, "cpu_s": cpu,
+                     "steps": len(res.t_s) + int(round(1.0 / 0.01)),
+                     "sim_s": res.kpis.running_time_s})
+    return rows
+
+
+def pure_python_speed_rows(profile, repeats: int) -> list[dict]:
+    """speed_rows in a child process with METRO_ATO_PURE_PYTHON=1 (the interpreted core)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "profile.pkl"
+        path.write_bytes(pickle.dumps(profile))
+        env = dict(os.environ, METRO_ATO_PURE_PYTHON="1")
+        out = subprocess.run([sys.executable, __file__, "--speed-json", str(path),
+                              "--repeats", str(repeats)], env=env, capture_output=True,
+                             text=True, check=True)
+    return json.loads(out.stdout)
+
+
+def speed(scenario, profile, repeats: int) -> list[str]:
+    lines = ["Best of the repeats; CPU = process time (the machine's 2 cores are shared); "
+             "the pure-Python rows run in a child process with METRO_ATO_PURE_PYTHON=1.", "",
+             "| controller | core | wall x real time | CPU x real time | per step (CPU) [us] |",
+             "|---|---|---|---|---|"]
+    rows = speed_rows(scenario, profile, repeats) + pure_python_speed_rows(profile, repeats)
+    for r in rows:
+        lines.append(f"| {r['controller']} | {r['build']} | {r['sim_s'] / r['wall_s']:.0f}x | "
+                     f"{r['sim_s'] / r['cpu_s']:.0f}x | {r['cpu_s'] / r['steps'] * 1e6:.1f} |")
     return lines
 
 
@@ -215,11 +241,18 @@ def main(argv=None) -> int:
     parser.add_argument("--refine", type=int, default=40, help="local steps (--tune)")
     parser.add_argument("--benchmarks", default=str(REPO / "BENCHMARKS.md"))
     parser.add_argument("--figures", default=str(REPO / "docs" / "figures"))
+    parser.add_argument("--speed-json", metavar="PROFILE.pkl",
+                        help="only print the speed rows of this pickled profile as JSON")
+    parser.add_argument("--repeats", type=int, default=5, help="speed repeats (--speed-json)")
     args = parser.parse_args(argv)
     t_start = time.perf_counter()
     vehicle, line = load_train(), load_interval()
     limits = compute_safety_limits(vehicle, line)
     scenario = (vehicle, line, limits)
+    if args.speed_json:
+        profile = pickle.loads(Path(args.speed_json).read_bytes())
+        print(json.dumps(speed_rows(scenario, profile, args.repeats)))
+        return 0
     if args.tune:
         tuning_ref = planned(scenario, TUNING_TRIP_TIME_S, "rr-abc")
         for name in NAMES:

@@ -22,21 +22,41 @@ def tracking_result(run: RecordedRun) -> TrackingResult:
         raise MetroAtoError(f"{run.path}: the recording has no {what}: nothing to report")
     dt = float(run.control_status.get("dt_s") or _step_of(run))
     trip = run.states[run.states[:, 0] >= 0]
-    commands = run.commands[run.commands[:, 0] >= 0]
-    n = min(len(trip) - 1, len(commands))
-    states = np.column_stack([trip[: n + 1, i] for i in (1, 2, 3, 4, 5, 6)])
+    gaps = np.nonzero(np.diff(trip[:, 0]) != 1.0)[0]
+    if len(trip) < 2 or trip[0, 0] != 0.0 or len(gaps):
+        where = f"after step {trip[gaps[0], 0]:.0f}" if len(gaps) else "at the departure"
+        raise MetroAtoError(f"{run.path}: the recorded train states are not one step after "
+                            f"the other ({where}): no KPIs from an incomplete series")
+    n = len(trip) - 1
+    commands = commands_by_step(run.commands, n)
+    states = np.column_stack([trip[:, i] for i in (1, 2, 3, 4, 5, 6)])
     arrived = any(s.get("state") == "arrived" for s in run.train_status)
     t_end = ReferenceTable.from_profile(run.profile, dt).end_time_s  # as the plant counts it
     still = trailing_standstill(states, dt, t_end) if arrived else 0
     limit = None
     if run.safety_limit is not None:
         limit = SpeedCurve(run.safety_limit[:, 0].copy(), run.safety_limit[:, 3].copy())
-    status = commands[:n, 5]
+    status = commands[:, 5]
     return summarize_tracking(
-        run.control_status.get("controller", "recorded"), states, commands[:n, 2],
+        run.control_status.get("controller", "recorded"), states, commands[:, 2],
         run.profile, run.vehicle, run.line, dt, stopped=arrived, still=still, limit=limit,
         saturated=int(np.sum(status == 1)), invalid=int(np.sum(status == 2)),
-        meta={"source": run.path})
+        meta={"source": run.path,
+              "steps_without_command": int(np.sum(np.isnan(commands[:, 0])))})
+
+
+def commands_by_step(commands: np.ndarray, steps: int) -> np.ndarray:
+    """The recorded command rows of trip steps 0..steps-1, one row per step: the last one
+    recorded for that step, NaN where none was (the controller was silent or dead and the
+    plant drove on its watchdog; commands of the departure lead, t < 0, are left out)."""
+    out = np.full((steps, commands.shape[1]), np.nan)
+    if len(commands):
+        step = commands[:, 0].astype(np.int64)
+        ok = np.nonzero((step >= 0) & (step < steps))[0]
+        # np.unique on the reversed rows finds the last row of each step.
+        last, where = np.unique(step[ok][::-1], return_index=True)
+        out[last] = commands[ok[::-1][where]]
+    return out
 
 
 def _step_of(run: RecordedRun) -> float:
@@ -51,4 +71,5 @@ def report(path: str) -> dict[str, Any]:
     run = load_recorded_run(path)
     result = tracking_result(run)
     return {"recording": path, "truncated": run.truncated, "warnings": run.warnings,
-            "counts": run.counts, "plan": run.plan_status, **result.summary()}
+            "counts": run.counts, "plan": run.plan_status,
+            "steps_without_command": result.meta["steps_without_command"], **result.summary()}

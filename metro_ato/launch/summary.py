@@ -46,6 +46,7 @@ def finish_run(scenario, args, info: dict[str, Any], mcap: Path, out: Path,
             if run.states.size and run.profile is not None:
                 result = tracking_result(run)
                 summary["kpis"] = result.summary()
+                summary["steps_without_command"] = result.meta["steps_without_command"]
         except MetroAtoError as exc:
             summary["report_error"] = str(exc)
     (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")

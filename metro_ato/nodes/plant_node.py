@@ -119,6 +119,7 @@ class TrainPlantNode(Node):
         self.states: list[tuple] = []
         self.commands: list[float] = []
         self.rejected = 0
+        self.stale_commands = 0      # --rate: commands older than the watchdog hold, ignored
         self._still = 0
         self._last_command = 0.0
         self._command_for_step: float | None = None
@@ -212,6 +213,11 @@ class TrainPlantNode(Node):
         if self._rate > 0:  # real time: the newest command received is applied
             if step > self.k or step <= self._fresh_k:
                 return  # from a future step, or older than the one held
+            if self.k - step >= self._hold_steps:
+                # Computed on a state older than the watchdog hold (a controller working
+                # through a backlog, after a restart or a stall): not fresh, never applied.
+                self.stale_commands += 1
+                return
             if self._command_faults is None or not self._command_faults.lost_now():
                 self._fresh(a_cmd, step)
                 self._command_for_step = a_cmd
@@ -330,6 +336,8 @@ class TrainPlantNode(Node):
         extra = {}
         if self._command_faults is not None:
             extra["command_faults"] = self._command_faults.counts()
+        if self.stale_commands:
+            extra["stale_commands"] = self.stale_commands
         self._publish_status(outcome, message, t_s=self.k * self.params.dt_s, s_m=st.s_m,
                              trip=self.trip, events=len(self.events), **extra)
 

@@ -43,17 +43,14 @@ def _start_controller(params_file, domain: int, log_path):
                                 start_new_session=True)
 
 
-def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
-    """The controller process is SIGKILLed 40 s into the trip: the plant notices within its
-    command timeout, holds the last command for 0.3 s of simulated time, then applies the safe
-    brake; a new controller process gets the latched line data and profile, takes over, and
-    the trip completes under the EBI limit."""
+def _kill_and_restart_controller(ros_context, tmp_path, scenario):
+    """Run `scenario` with the controller in its own process, SIGKILL it 40 s into the trip,
+    start a new one a second after the watchdog brakes; returns (recorded run, plant node,
+    plant step when the new controller was started)."""
     import signal
 
     from metro_ato.launch.processes import write_params_file
-    from metro_ato.nodes.graph import Scenario
 
-    scenario = Scenario(method="cruise")
     params = write_params_file(scenario, None, tmp_path / "params.yaml")
     graph = _graph(ros_context, tmp_path, scenario,
                    nodes=("recorder", "line_data_server", "profile_planner", "train_plant"))
@@ -84,7 +81,18 @@ def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
                 proc.send_signal(signal.SIGINT)
                 proc.wait(20)
         graph.close()
-    run = load_recorded_run(str(tmp_path / "run.mcap"))
+    return load_recorded_run(str(tmp_path / "run.mcap")), plant, braked_at
+
+
+def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
+    """The controller process is SIGKILLed 40 s into the trip: the plant notices within its
+    command timeout, holds the last command for 0.3 s of simulated time, then applies the safe
+    brake; a new controller process gets the latched line data and profile, takes over, and
+    the trip completes under the EBI limit."""
+    from metro_ato.nodes.graph import Scenario
+
+    run, plant, braked_at = _kill_and_restart_controller(ros_context, tmp_path,
+                                                         Scenario(method="cruise"))
     # after the kill: silent, brake, resumed (a loaded machine may add a short silence before)
     after = [e for e in run.events if e["topic"] == "train/events" and e["step"] >= 4000]
     assert [e["event"] for e in after][:3] == [
@@ -95,6 +103,33 @@ def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
     assert braked_at > brake["step"]
     result = tracking_result(run)
     assert abs(result.kpis.stop_error_m) < 0.5
+    # the steps the plant drove without a command stay empty in the report (not shifted)
+    assert result.meta["steps_without_command"] >= 30
+    assert _under_ebi(run) > 0.0
+    assert run.counts["/train/state"] == plant.k + plant._lead_steps + 1  # nothing lost
+
+
+def test_controller_killed_and_restarted_in_real_time_mode(ros_context, tmp_path):
+    """The same kill in `--rate` mode (5x real time): the plant steps on its own clock, holds
+    the last command for 0.3 s of simulated time, brakes, and the new controller takes over
+    from the recovery reference; no lockstep timeout is involved."""
+    from metro_ato.nodes.graph import Scenario
+
+    run, plant, braked_at = _kill_and_restart_controller(
+        ros_context, tmp_path, Scenario(method="cruise", rate=5.0))
+    after = [e for e in run.events if e["topic"] == "train/events" and e["step"] >= 4000]
+    kinds = [e["event"] for e in after]
+    assert "controller-silent" not in kinds  # the lockstep timeout only
+    brakes = [e for e in after if e["event"] == "watchdog-brake"]
+    assert brakes and brakes[0]["step"] < braked_at, after
+    assert kinds[kinds.index("watchdog-brake", 0):][:2] == ["watchdog-brake",
+                                                             "commands-resumed"], after
+    control = [e["event"] for e in run.events if e["topic"] == "control/events"]
+    assert "reference-recovered" in control, control
+    result = tracking_result(run)
+    assert abs(result.kpis.stop_error_m) < 0.5
+    # the steps the plant drove without a command stay empty in the report (not shifted)
+    assert result.meta["steps_without_command"] >= 30
     assert _under_ebi(run) > 0.0
     assert run.counts["/train/state"] == plant.k + plant._lead_steps + 1  # nothing lost
 

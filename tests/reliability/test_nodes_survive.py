@@ -238,3 +238,30 @@ def test_the_launcher_ignores_garbled_status(ros_context):
         assert launcher.finished.result() == "arrived"
     finally:
         launcher.destroy_node()
+
+
+def test_in_real_time_mode_the_plant_ignores_commands_older_than_the_watchdog_hold(graph):
+    """A controller working through a backlog (after a restart or a stall) answers states
+    long gone: such a command is not fresh and never applied; a current one is."""
+    from rclpy.parameter import Parameter
+
+    from metro_ato.nodes.plant_node import TrainPlantNode
+    plant = graph.add(TrainPlantNode(context=graph.context, parameter_overrides=[
+        Parameter("rate", value=0.5)]))  # 20 ms of wall time per 10 ms step
+    graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
+    assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
+    graph.publish("train/depart", Empty())
+    assert graph.spin_until(lambda: len(graph.heard["train/state"]) >= 1)
+    first = int(graph.heard["train/state"][0][0])
+    assert graph.spin_until(lambda: plant.k >= first + plant._hold_steps + 10)
+    old = plant.k - plant._hold_steps - 5
+    assert old > plant._fresh_k  # newer than anything applied: only its age makes it stale
+    graph.publish("train/command", table_msg("train/command",
+                                             [[float(old), old * 0.01, 0.4, 0, 0, 0]]))
+    assert graph.spin_until(lambda: plant.stale_commands == 1)
+    assert plant._fresh_k < old and plant._watchdog_braking
+    now = plant.k
+    graph.publish("train/command", table_msg("train/command",
+                                             [[float(now), now * 0.01, 0.4, 0, 0, 0]]))
+    assert graph.spin_until(lambda: plant._fresh_k == now)
+    assert plant.stale_commands == 1 and not plant._watchdog_braking

@@ -36,20 +36,36 @@ def _ext_modules():
     except ImportError:
         print("metro_ato: mypy (mypyc) is not installed: pure Python", file=sys.stderr)
         return []
-    compiled.write_manifest()
+    _SOURCES.update(compiled.digests())  # what mypyc translates now; recorded once built
     paths = [str(compiled.source_path(m).relative_to(HERE)) for m in compiled.COMPILED_MODULES]
     return mypycify(paths, opt_level="3", group_name="metro_ato_core")
 
 
+_SOURCES: dict[str, str] = {}
+
+
 class OptionalBuildExt(build_ext):
-    """A failed C build (no compiler) leaves the pure-Python package, with a warning."""
+    """A failed C build (no compiler) leaves the pure-Python package, with a warning. The
+    manifest of compiled sources is written only after a build succeeded (and removed when
+    one fails), so an old extension is never taken for the new source."""
 
     def run(self):
+        compiled = _compiled_spec()
+        targets = [HERE / PACKAGE / compiled.MANIFEST]
+        if not self.inplace:
+            targets.append(Path(self.build_lib) / PACKAGE / compiled.MANIFEST)
+        for path in targets:
+            path.unlink(missing_ok=True)
         try:
             super().run()
         except Exception as exc:  # noqa: BLE001 (distutils raises several unrelated types)
             print(f"metro_ato: compiling the core failed ({exc}): pure Python",
                   file=sys.stderr)
+            return
+        if _SOURCES:
+            for path in targets:
+                path.parent.mkdir(parents=True, exist_ok=True)
+                compiled.write_manifest(path, _SOURCES)
 
 setup(
     name=PACKAGE,
@@ -63,7 +79,7 @@ setup(
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/msg_config", glob("msg_config/*.yaml")),
     ],
-    install_requires=["numpy", "scipy", "pyyaml", "matplotlib"],
+    install_requires=["numpy", "scipy", "pyyaml", "matplotlib", "mypy_extensions"],
     python_requires=">=3.11",
     zip_safe=False,
     maintainer="metro_ato developers",

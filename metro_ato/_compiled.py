@@ -8,6 +8,12 @@ it; otherwise, or with METRO_ATO_PURE_PYTHON=1, all of them load from their `.py
 modules of one mypyc group call each other's compiled code directly, so they are never
 mixed) and BUILD says why. A stale build also warns: the compiled code would not be the code
 in the file.
+
+Compiled, the parameter dataclasses and TrackingResult stay plain Python classes
+(`@mypyc_attr(native_class=False)`) and the stateful classes are native but serializable and
+open to Python subclasses: objects pickle, copy and subclass as they do from the source
+(tests/control/test_compiled.py). One difference remains: an instance of a native class
+takes no attribute its class does not declare (a subclass's instances do).
 """
 from __future__ import annotations
 
@@ -97,7 +103,11 @@ def activate() -> str:
     return why
 
 
-def write_manifest(package_dir: Path = PACKAGE_DIR) -> None:
-    """Record the sources being compiled (setup.py, before the build)."""
-    digests = {m: source_digest(m, package_dir) for m in COMPILED_MODULES}
-    (package_dir / MANIFEST).write_text(json.dumps(digests, indent=1, sort_keys=True) + "\n")
+def digests(package_dir: Path = PACKAGE_DIR) -> dict[str, str]:
+    """{module: SHA-256 of its source} of the compiled modules."""
+    return {m: source_digest(m, package_dir) for m in COMPILED_MODULES}
+
+
+def write_manifest(path: Path, sources: Mapping[str, str]) -> None:
+    """Record the sources a successful build compiled (setup.py)."""
+    path.write_text(json.dumps(dict(sources), indent=1, sort_keys=True) + "\n")

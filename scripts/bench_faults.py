@@ -2,7 +2,7 @@
 """The default trip through the node graph, clean and under injected faults: what each fault
 costs in the Table 9 KPIs, and that no record is lost. Faults: message loss and delay spikes
 on train/state and train/command (seeded, receiver side, `metro_ato/nodes/faults.py`), and the
-controller process SIGKILLed mid-trip and restarted.
+controller process SIGKILLed mid-trip and restarted (lockstep and --rate 5).
 
 Writes its section of RELIABILITY.md (`<!-- faults:begin -->` ... `<!-- faults:end -->`).
 Usage: .venv/bin/python scripts/bench_faults.py [--method rr-abc] [--domain-id 92]
@@ -12,8 +12,6 @@ from __future__ import annotations
 import argparse
 import os
 import signal
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
@@ -34,11 +32,11 @@ CASES = {
 }
 
 
-def _kill_controller_mid_trip(graph, params_file: Path, domain: int, at_step: int) -> None:
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain))
-    cmd = [sys.executable, "-m", "metro_ato.nodes.controller_node", "--ros-args",
-           "--params-file", str(params_file)]
-    first = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+def _kill_controller_mid_trip(graph, params_file: Path, domain: int, at_step: int,
+                              log_dir: Path) -> None:
+    from metro_ato.launch.processes import start_node
+
+    first = start_node("tracking_controller", params_file, domain, log_dir / "controller1.log")
     launcher, plant = graph.launcher, graph.nodes["train_plant"]
     graph.spin_until(lambda: launcher.count_publishers("/train/command") == 1
                      and launcher.count_subscribers("/train/state") == 2, 30)
@@ -47,7 +45,8 @@ def _kill_controller_mid_trip(graph, params_file: Path, domain: int, at_step: in
     graph.spin_until(lambda: plant.k >= at_step, 300)
     first.send_signal(signal.SIGKILL)
     first.wait()
-    second = subprocess.Popen(cmd, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    second = start_node("tracking_controller", params_file, domain,
+                        log_dir / "controller2.log")
     try:
         graph.spin_until(lambda: plant.finished, 600)
         graph.drain()
@@ -78,7 +77,7 @@ def run_case(name: str, scenario, domain: int) -> dict:
         if kill:
             _kill_controller_mid_trip(graph, write_params_file(scenario, None,
                                                                folder / "params.yaml"),
-                                      domain, at_step=4000)
+                                      domain, at_step=4000, log_dir=folder)
             outcome = plant.outcome
         else:
             outcome = graph.run_trip()
@@ -113,7 +112,8 @@ def main() -> int:
     from metro_ato.nodes.graph import Scenario
 
     rows = []
-    cases = {**CASES, "controller SIGKILLed at 40 s, restarted": {}}
+    cases = {**CASES, "controller SIGKILLed at 40 s, restarted": {},
+             "controller SIGKILLed at 40 s, restarted, --rate 5": {"rate": 5.0}}
     for name, faults in cases.items():
         started = time.perf_counter()
         rows.append(run_case(name, Scenario(method=args.method, **faults), args.domain_id))
@@ -125,7 +125,7 @@ def main() -> int:
         "## Faults injected into the running graph: their cost in the KPIs",
         "",
         f"`.venv/bin/python scripts/bench_faults.py --method {args.method}` (Qingdao, 147 s, "
-        "ATSMC+DOB, T_d 0.8 s, tau 0.2 s, lockstep, recording on; load "
+        "ATSMC+DOB, T_d 0.8 s, tau 0.2 s, lockstep unless --rate is named, recording on; load "
         f"{os.getloadavg()[0]:.1f}). Loss and spikes are seeded (fault_seed 7): the same "
         "command gives the same figures. Dropped = messages the receiver treated as lost (a "
         "lost command is replaced by the previous one, a lost state by the previous "

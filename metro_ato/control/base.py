@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple, Protocol
 
+from mypy_extensions import mypyc_attr
 import numpy as np
 
 from metro_ato.errors import ParameterError, require
@@ -45,6 +46,7 @@ def make_command(a_cmd_mps2: float, status: str) -> Command:
 _new_tuple = tuple.__new__
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class ReferenceTable:
     """A reference resampled on a uniform time grid, read in O(1) with plain floats.
 
@@ -204,6 +206,7 @@ def check_actuator(owner: str, delay_s: float, lag_s: float, dt_s: float) -> Non
             dt_s, "a control step in (0, 1] s", owner)
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class CommandRange:
     """command_limits() tabulated over speed for envelopes without net limits (the common
     case), so a controller reads its bounds in a few float operations."""

@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 from itertools import chain
 from typing import Any
 
+from mypy_extensions import mypyc_attr
 import numpy as np
 
 from metro_ato.control.base import (
@@ -36,6 +37,7 @@ from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import SpeedCurve
 
 
+@mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True, eq=False)
 class TrackingResult:
     controller: str

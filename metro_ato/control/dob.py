@@ -23,10 +23,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mypy_extensions import mypyc_attr
+
 from metro_ato.control.base import check_actuator, check_gain
 from metro_ato.plant.actuator import DelayLine, lag_factor
 
 
+@mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class DisturbanceObserverParams:
     delay_s: float = 0.5        # T_n
@@ -42,6 +45,7 @@ class DisturbanceObserverParams:
         check_gain(owner, "standstill_mps", self.standstill_mps)
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class DisturbanceObserver:
     """`update(u_applied, v_measured) -> d_hat` once per step, after the command is known."""
 

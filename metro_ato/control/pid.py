@@ -23,6 +23,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mypy_extensions import mypyc_attr
+
 from metro_ato.control.base import (
     STATUS_HOLD,
     STATUS_INVALID_INPUT,
@@ -42,6 +44,7 @@ from metro_ato.errors import require
 from metro_ato.plant.tables import TrainTables
 
 
+@mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class PIDParams:
     kp_per_s: float = 1.0
@@ -82,6 +85,7 @@ class PIDParams:
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class PIDController:
     """Baseline tracking controller; `step` returns the commanded acceleration."""
 

@@ -21,6 +21,8 @@ state, discretised so that its low-frequency delay is exactly T_d; the lag is ex
 """
 from __future__ import annotations
 
+from mypy_extensions import mypyc_attr
+
 from metro_ato.plant.actuator import lag_factor
 
 
@@ -30,6 +32,7 @@ def pade_coefficients(delay_s: float, lag_s: float) -> tuple[float, float, float
     return lag_s / lam, (lam * lag_s + 1.0) / lam, 1.0 / lam
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class PadePredictor:
     """State of the commands in flight through delay T_d and lag tau (nominal values).
 

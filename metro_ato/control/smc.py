@@ -57,6 +57,8 @@ import math
 from bisect import bisect_right
 from dataclasses import dataclass
 
+from mypy_extensions import mypyc_attr
+
 from metro_ato.control.base import (
     STATUS_HOLD,
     STATUS_INVALID_INPUT,
@@ -77,6 +79,7 @@ from metro_ato.errors import require
 from metro_ato.plant.tables import TrainTables
 
 
+@mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class TerminalSlidingModeParams:
     delay_s: float = 0.5              # nominal T_d (Eq. 28)
@@ -134,6 +137,7 @@ class TerminalSlidingModeParams:
                 self.hold_brake_mps2, "a braking command in [min_command_mps2, 0)", owner)
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class TerminalSlidingModeController:
     """STSMC / ATSMC / ATSMC+DOB (see the module docstring); `observer` makes it +DOB."""
 
@@ -320,6 +324,7 @@ class TerminalSlidingModeController:
             self.c_hat = min(max(self.c_hat - l9 * step * v_mps * v_mps, lo), hi)
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class LineResistance:
     """The nominal model's resistance as an acceleration, -(R_b(v) + R_c(s, v)) / m(1+gamma)
     (Eq. 6-8, 30): the part of the disturbance the controller knows."""

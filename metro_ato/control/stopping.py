@@ -24,10 +24,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from mypy_extensions import mypyc_attr
+
 from metro_ato.control.base import check_gain
 from metro_ato.errors import require
 
 
+@mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class PrecisionStopParams:
     engage_distance_m: float = 25.0     # switch from time tracking to the stopping point
@@ -50,6 +53,7 @@ class PrecisionStopParams:
         require(isinstance(self.enabled, bool), "enabled", self.enabled, "True or False", owner)
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class PrecisionStop:
     """Target-point braking; `command(...)` returns None while not engaged."""
 

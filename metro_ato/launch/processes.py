@@ -30,19 +30,23 @@ def write_params_file(scenario: Scenario, output_mcap: str | None, path: Path) -
 
 def start_nodes(scenario: Scenario, output_mcap: str | None, params_file: Path,
                 domain: int, log_dir: Path) -> dict[str, subprocess.Popen]:
+    return {name: start_node(name, params_file, domain, log_dir / f"{name}.log",
+                             scenario.namespace)
+            for name in NODE_MODULES if name != "recorder" or output_mcap is not None}
+
+
+def start_node(name: str, params_file: Path, domain: int, log_path: Path,
+               namespace: str = "") -> subprocess.Popen:
+    """Node `name` (a key of NODE_MODULES) in its own process and session, output to
+    `log_path`; also how a fault drill restarts a killed node."""
+    module, _cls = NODE_MODULES[name]
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
-    children: dict[str, subprocess.Popen] = {}
-    for name, (module, _cls) in NODE_MODULES.items():
-        if name == "recorder" and output_mcap is None:
-            continue
-        cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file)]
-        if scenario.namespace:
-            cmd += ["-r", f"__ns:={scenario.namespace}"]
-        log = open(log_dir / f"{name}.log", "w")
-        children[name] = subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
-                                          start_new_session=True)
-        log.close()
-    return children
+    cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file)]
+    if namespace:
+        cmd += ["-r", f"__ns:={namespace}"]
+    with open(log_path, "w") as log:
+        return subprocess.Popen(cmd, env=env, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True)
 
 
 def stop_nodes(children: dict[str, subprocess.Popen]) -> dict[str, int]:

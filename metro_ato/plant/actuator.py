@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from mypy_extensions import mypyc_attr
+
 from metro_ato.errors import require
 
 
@@ -16,6 +18,7 @@ def lag_factor(tau_s: float, dt_s: float) -> float:
     return 1.0 if tau_s <= 0.0 else 1.0 - math.exp(-dt_s / tau_s)
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class DelayLine:
     """y(t) = u(t - T_d) on a fixed step, with linear interpolation for fractional delays.
 

@@ -32,6 +32,7 @@ from __future__ import annotations
 import math
 from typing import NamedTuple
 
+from mypy_extensions import mypyc_attr
 import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 
@@ -52,6 +53,7 @@ class AtpEvent(NamedTuple):
     peak_bound_mps: float   # v + dv_max: what the train could still reach
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class AtpTables:
     """Supervision tables of one (true) train on one line: EBI minimum ahead and the worst
     line pull ahead, per grid cell; reaction constants."""

@@ -13,6 +13,7 @@ from __future__ import annotations
 import bisect
 import math
 
+from mypy_extensions import mypyc_attr
 import numpy as np
 
 from metro_ato.errors import require
@@ -21,6 +22,7 @@ from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 
 
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class TrainTables:
     """Fast scalar forces of `vehicle` on `line` [N]; `mass_scale` and `resistance_scale`
     give a train that differs from the nominal one (model mismatch of the plant)."""

@@ -25,6 +25,7 @@ from bisect import bisect_right
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from mypy_extensions import mypyc_attr
 import numpy as np
 
 from metro_ato.errors import ParameterError, require
@@ -53,6 +54,7 @@ class TrainState(NamedTuple):
     v_measured_mps: float
 
 
+@mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class PlantParams:
     """Actuator, mismatch and noise of the plant. Percentages are true-minus-nominal."""
@@ -73,27 +75,19 @@ class PlantParams:
 
     def __post_init__(self) -> None:
         owner = "PlantParams"
-
-        def finite(name: str, low: float, strict: bool = False, high: float = math.inf) -> None:
-            value = getattr(self, name)
-            ok = isinstance(value, (int, float)) and math.isfinite(value) and (
-                value > low if strict else value >= low) and value <= high
-            bound = f"{'>' if strict else '>='} {low:g}" + (
-                f" and <= {high:g}" if math.isfinite(high) else "")
-            require(ok, name, value, f"a finite number {bound}", owner)
-
-        finite("delay_s", 0.0, high=10.0)
-        finite("lag_s", 0.0, high=10.0)
-        finite("dt_s", 1e-4, high=1.0)  # below 0.1 ms a trip is millions of steps
-        finite("mass_error_pct", -50.0, high=100.0)
-        finite("rotary_mass_error_pct", -100.0, high=400.0)
-        finite("resistance_error_pct", -100.0, high=400.0)
-        finite("speed_noise_std_mps", 0.0)
-        finite("position_noise_std_m", 0.0)
-        finite("disturbance_std_mps2", 0.0)
-        finite("disturbance_correlation_s", 0.0, strict=True)
-        finite("speed_table_step_mps", 0.0, strict=True)
-        finite("atp_margin_mps", 0.0, high=5.0)
+        for name, low, strict, high in (
+                ("delay_s", 0.0, False, 10.0), ("lag_s", 0.0, False, 10.0),
+                ("dt_s", 1e-4, False, 1.0),  # below 0.1 ms a trip is millions of steps
+                ("mass_error_pct", -50.0, False, 100.0),
+                ("rotary_mass_error_pct", -100.0, False, 400.0),
+                ("resistance_error_pct", -100.0, False, 400.0),
+                ("speed_noise_std_mps", 0.0, False, math.inf),
+                ("position_noise_std_m", 0.0, False, math.inf),
+                ("disturbance_std_mps2", 0.0, False, math.inf),
+                ("disturbance_correlation_s", 0.0, True, math.inf),
+                ("speed_table_step_mps", 0.0, True, math.inf),
+                ("atp_margin_mps", 0.0, False, 5.0)):
+            _check_finite(owner, name, getattr(self, name), low, strict, high)
         require(isinstance(self.atp, bool), "atp", self.atp, "True or False", owner)
 
     @property
@@ -102,6 +96,17 @@ class PlantParams:
                 or self.disturbance_std_mps2 > 0)
 
 
+def _check_finite(owner: str, name: str, value: object, low: float, strict: bool,
+                  high: float) -> None:
+    """A finite number > low (>= low unless strict) and <= high, or a ParameterError."""
+    ok = (isinstance(value, (int, float)) and math.isfinite(value)
+          and (value > low if strict else value >= low) and value <= high)
+    bound = f"{'>' if strict else '>='} {low:g}" + (
+        f" and <= {high:g}" if math.isfinite(high) else "")
+    require(ok, name, value, f"a finite number {bound}", owner)
+
+
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class TrainPlant:
     """Fixed-step, deterministic plant: `reset()` then `step(a_cmd_mps2) -> TrainState`."""
 

@@ -9,6 +9,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 import metro_ato
@@ -41,7 +42,7 @@ def test_compiled_and_pure_python_runs_are_bit_identical(planned_147, tmp_path):
     pure = _digest(path, pure=True)
     assert pure["build"].startswith("pure Python"), pure["build"]
     other = _digest(path, pure=False)
-    assert other["build"] == metro_ato.BUILD
+    assert other["build"] == _compiled.build_status(environ={})[1]
     assert other["digest"] == pure["digest"], (other["build"], pure["build"])
 
 
@@ -67,7 +68,7 @@ def test_build_status_names_why_the_core_runs_pure(tmp_path):
     root = _fake_install(tmp_path / "all", every)
     ok, why = _compiled.build_status(root, {})
     assert not ok and "older source" in why  # no manifest: nothing proves what was built
-    _compiled.write_manifest(root)
+    _compiled.write_manifest(root / _compiled.MANIFEST, _compiled.digests(root))
     assert _compiled.build_status(root, {}) == (True, "compiled (mypyc)")
     assert _compiled.build_status(root, {_compiled.PURE_ENV: "1"})[0] is False
     assert _compiled.build_status(root, {_compiled.PURE_ENV: "0"})[0] is True
@@ -75,3 +76,38 @@ def test_build_status_names_why_the_core_runs_pure(tmp_path):
     changed.write_text(changed.read_text() + "x = 1\n")
     ok, why = _compiled.build_status(root, {})
     assert not ok and "older source of metro_ato.control.smc:" in why
+
+
+def test_the_core_objects_pickle_copy_and_subclass_as_python_objects(scenario,
+                                                                       reference_153):
+    """What users do with the core's objects works on the compiled build as on the source:
+    parameters, plants, controllers and results pickle and deep-copy (a copy runs the same
+    trip), and the plant takes a Python subclass with attributes of its own."""
+    import copy
+
+    from metro_ato.control import make_controller, run_closed_loop
+    from metro_ato.plant import PlantParams, TrainPlant
+
+    vehicle, line, limits = scenario
+    params = PlantParams(delay_s=0.8, lag_s=0.2)
+    assert pickle.loads(pickle.dumps(params)) == params == copy.deepcopy(params)
+    plant = TrainPlant(vehicle, line, params, limits=limits)
+    ctrl = make_controller("atsmc-dob", 0.8, 0.2, envelope=plant.nominal_tables)
+    plant2, ctrl2 = pickle.loads(pickle.dumps((plant, ctrl)))
+    plant3, ctrl3 = copy.deepcopy((plant, ctrl))
+    runs = [run_closed_loop(reference_153, c, p, limit=limits.safety) for p, c in
+            ((plant, ctrl), (plant2, ctrl2), (plant3, ctrl3))]
+    assert runs[0].summary() == runs[1].summary() == runs[2].summary()
+    result = pickle.loads(pickle.dumps(runs[0]))
+    assert result.summary() == runs[0].summary()
+    assert np.array_equal(result.v_mps, runs[0].v_mps)
+
+    class CountingPlant(TrainPlant):
+        def step(self, a_cmd_mps2):
+            self.calls = getattr(self, "calls", 0) + 1
+            return super().step(a_cmd_mps2)
+
+    counting = CountingPlant(vehicle, line, params, limits=limits)
+    res = run_closed_loop(reference_153, ctrl, counting, limit=limits.safety)
+    assert counting.calls == round(counting.state.t_s / params.dt_s)  # every plant step
+    assert res.summary() == runs[0].summary()

@@ -31,16 +31,9 @@ def _under_ebi(run) -> float:
 
 
 def _start_controller(params_file, domain: int, log_path):
-    import os
-    import subprocess
-    import sys
+    from metro_ato.launch.processes import start_node
 
-    env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
-    with open(log_path, "w") as log:
-        return subprocess.Popen([sys.executable, "-m", "metro_ato.nodes.controller_node",
-                                 "--ros-args", "--params-file", str(params_file)],
-                                env=env, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+    return start_node("tracking_controller", params_file, domain, log_path)
 
 
 def _kill_and_restart_controller(ros_context, tmp_path, scenario):

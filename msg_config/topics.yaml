@@ -102,7 +102,7 @@ topics:
     qos: stream
     publisher: train_plant
     subscribers: [recorder]
-    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake, "message", "step", "t_s", "s_m", "v_mps"}'
+    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake|readers-missing, "message", "step", "t_s", "s_m", "v_mps"}'
   control/events:
     type: std_msgs/msg/String
     qos: stream

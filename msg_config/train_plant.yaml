@@ -11,3 +11,6 @@
     rate: 0.0                # 0 = lockstep as fast as possible; r = r x real time
     dwell_s: 2.0
     max_overrun_s: 60.0
+    departure_readers: ""    # nodes that must read train/state (and /clock) before the train
+                             # moves, e.g. "tracking_controller,recorder" (the launcher sets it)
+    match_timeout_s: 10.0

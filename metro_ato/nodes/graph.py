@@ -108,7 +108,9 @@ def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, di
                         "fault_command_drop_rate": float(scenario.command_drop_rate),
                         "fault_command_spike_rate": float(scenario.command_spike_rate),
                         "fault_command_spike_s": float(scenario.command_spike_s),
-                        "fault_command_seed": scenario.fault_seed + 1},
+                        "fault_command_seed": scenario.fault_seed + 1,
+                        "departure_readers": "tracking_controller"
+                        + (",recorder" if output_mcap is not None else "")},
     }
     if output_mcap is not None:
         params["recorder"] = {**sim, "output": output_mcap}

@@ -38,6 +38,7 @@ from metro_ato.control.closed_loop import departure_lead_s
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.consistency import profile_mismatch
+from metro_ato.nodes.contract import load_contract
 from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, clock_cdr, json_msg
 from metro_ato.nodes.qos import publisher, subscription
@@ -84,6 +85,14 @@ class TrainPlantNode(Node):
             0.0, 10.0))
         self.declare_parameter("watchdog_brake_mps2", 1.0, _float_param(
             "deceleration the watchdog commands [m/s^2]", 0.1, 2.0))
+        self.declare_parameter("departure_readers", "", ParameterDescriptor(
+            description="comma-separated nodes whose readers of the plant's streams (train/state"
+            ", /clock, as the topic contract lists them) must be matched before the departure, "
+            "so that no reader misses the first steps (the launcher names the controller and "
+            "the recorder)", read_only=True))
+        self.declare_parameter("match_timeout_s", 10.0, _float_param(
+            "how long the departure waits for those readers, then goes with a warning [s]",
+            0.0, 600.0))
         declare_fault_parameters(self, "fault_command_", "train/command")
         p = {name: self.get_parameter(name).value for name in (
             "dt_s", "delay_s", "lag_s", "mass_error_pct", "resistance_error_pct",
@@ -128,6 +137,17 @@ class TrainPlantNode(Node):
         self._depart_sub = subscription(self, "train/depart", self._on_depart)
         self._command_sub = subscription(self, "train/command", self._on_command, raw=True)
         self._timer = None
+        names = str(self.get_parameter("departure_readers").value)
+        wanted = {n.strip() for n in names.split(",") if n.strip()}
+        contract = load_contract()
+        # (publisher, the nodes that must read it before the train moves)
+        self._departure_readers = [
+            (pub, sorted(wanted & set(contract[topic].subscribers)))
+            for pub, topic in ((self._state_pub, "train/state"), (self._clock_pub, "/clock"))]
+        self._match_timeout_s = float(self.get_parameter("match_timeout_s").value)
+        self._match_since: float | None = None
+        self._match_timer = None
+        self._late_readers: str | None = None
         self._publish_status("waiting", "waiting for line data, a profile and departure")
 
     # -- inputs -------------------------------------------------------------------------------
@@ -173,6 +193,8 @@ class TrainPlantNode(Node):
             self._publish_status("waiting", f"departure refused: {mismatch}; waiting for a "
                                  "profile of this interval")
             return
+        if not self._readers_ready():
+            return
         dt = self.params.dt_s
         self.departed = True
         self.trip += 1
@@ -192,6 +214,8 @@ class TrainPlantNode(Node):
             k: getattr(self.params, k) for k in ("dt_s", "delay_s", "lag_s", "mass_error_pct",
                                                  "resistance_error_pct", "speed_noise_std_mps")})
         self._fresh_k = self.k - 1
+        if self._late_readers:
+            self._event("readers-missing", self._late_readers)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         if self._rate > 0:
             self._timer = self.create_timer(dt / self._rate, self._on_tick, clock=steady)
@@ -229,6 +253,42 @@ class TrainPlantNode(Node):
             return
         self._fresh(a_cmd, step)
         self._advance(a_cmd)
+
+    def _readers_ready(self) -> bool:
+        """True once every required reader of the plant's streams is matched (or the wait timed
+        out: then the train goes, and `train/events` says which reader will miss the start).
+        The launcher's own view of the graph does not prove it: the match is made between the
+        plant's writer and each reader, and another process's participant may come later."""
+        missing = self.missing_readers()
+        now = time.perf_counter()
+        if self._match_since is None:
+            self._match_since = now
+        waited = now - self._match_since
+        if missing and waited < self._match_timeout_s:
+            if self._match_timer is None:  # look again every 20 ms
+                self._match_timer = self.create_timer(
+                    0.02, self._maybe_depart, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            return False
+        if self._match_timer is not None:
+            self.destroy_timer(self._match_timer)
+            self._match_timer = None
+        self._match_since = None
+        self._late_readers = (f"departed after {waited:.1f} s without " + "; ".join(missing)
+                              + ": they miss the start of the trip") if missing else None
+        return True
+
+    def missing_readers(self) -> list[str]:
+        """'topic: node' of each required reader the plant's writers have not matched yet."""
+        missing = []
+        for pub, nodes in self._departure_readers:
+            if not nodes:
+                continue
+            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
+            found = {info.node_name for info in infos}
+            missing += [f"{pub.topic_name}: {n}" for n in nodes if n not in found]
+            if pub.get_subscription_count() < len(infos):  # discovered, not yet matched
+                missing.append(f"{pub.topic_name}: a discovered reader is not matched yet")
+        return missing
 
     # -- watchdog -----------------------------------------------------------------------------
     def _fresh(self, a_cmd: float, step: int) -> None:

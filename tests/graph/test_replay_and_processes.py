@@ -12,6 +12,9 @@ from metro_ato.analysis.report import tracking_result
 from tests.conftest import REPO
 from tests.graph.conftest import release_domain_id, reserve_domain_id
 
+# The recording starts at the first step of the departure lead: T_d + 5 tau = 0.8 + 5 x 0.2 s
+# of run_ato's default train at 10 ms.
+FIRST_LEAD_STEPS = 180
 KPIS = ("energy_kJ", "avg_speed_error_mps", "max_speed_error_mps", "stop_error_m",
         "avg_jerk_mps3", "arrival_time_error_s")
 
@@ -130,6 +133,8 @@ def test_one_process_per_node_completes_a_trip(tmp_path):
     assert not run.truncated
     steps = run.states[:, 0]
     assert len(steps) == steps[-1] - steps[0] + 1  # every state recorded, none twice
+    assert steps[0] == -FIRST_LEAD_STEPS  # ... from the first (the plant waits for the recorder)
+    assert run.commands[0, 0] == -FIRST_LEAD_STEPS
     assert summary["kpis"]["stop_error_m"] == pytest.approx(
         tracking_result(run).summary()["stop_error_m"])
 
@@ -158,5 +163,5 @@ def test_two_graphs_in_different_domains_do_not_interfere(tmp_path):
         assert run.counts["/plan/profile"] == 1
         assert run.profile.running_time_s == pytest.approx(float(trip), abs=1.0)
         steps = run.states[:, 0]
-        assert len(steps) == steps[-1] - steps[0] + 1
+        assert len(steps) == steps[-1] - steps[0] + 1 and steps[0] == -FIRST_LEAD_STEPS
         assert run.counts["/train/state"] == len(steps)

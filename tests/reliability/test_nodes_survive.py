@@ -265,3 +265,47 @@ def test_in_real_time_mode_the_plant_ignores_commands_older_than_the_watchdog_ho
                                              [[float(now), now * 0.01, 0.4, 0, 0, 0]]))
     assert graph.spin_until(lambda: plant._fresh_k == now)
     assert plant.stale_commands == 1 and not plant._watchdog_braking
+
+
+def _gated_plant(graph, readers: str, timeout_s: float):
+    from rclpy.parameter import Parameter
+
+    from metro_ato.nodes.plant_node import TrainPlantNode
+    plant = graph.add(TrainPlantNode(context=graph.context, parameter_overrides=[
+        Parameter("command_timeout_s", value=600.0), Parameter("departure_readers", value=readers),
+        Parameter("match_timeout_s", value=timeout_s)]))
+    graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
+    assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
+    return plant
+
+
+def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(graph):
+    """No recorder in the graph: the plant waits match_timeout_s for it, then departs and says
+    on train/events which readers miss the start."""
+    plant = _gated_plant(graph, "tracking_controller,recorder", 1.5)
+    graph.publish("train/depart", Empty())
+    graph.spin_for(0.5)
+    assert not plant.departed
+    assert sorted(plant.missing_readers()) == ["/clock: recorder", "/train/state: recorder",
+                                               "/train/state: tracking_controller"]
+    assert graph.spin_until(lambda: plant.departed, 10.0)
+    kinds = [e["event"] for e in plant.events]
+    assert kinds == ["readers-missing"]
+    assert "/train/state: recorder" in plant.events[0]["message"]
+    assert plant.events[0]["step"] == plant.k == -plant._lead_steps
+
+
+def test_the_departure_goes_once_the_named_readers_are_matched(graph):
+    from rclpy.node import Node
+
+    from metro_ato.nodes.qos import subscription
+    plant = _gated_plant(graph, "recorder", 60.0)
+    graph.publish("train/depart", Empty())
+    graph.spin_for(0.3)
+    assert not plant.departed and plant.missing_readers() == ["/train/state: recorder",
+                                                               "/clock: recorder"]
+    reader = graph.add(Node("recorder", context=graph.context))
+    reader.subs = [subscription(reader, name, lambda m: None, raw=True)
+                   for name in ("train/state", "/clock")]
+    assert graph.spin_until(lambda: plant.departed, 10.0)
+    assert plant.events == [] and plant.missing_readers() == []

@@ -113,7 +113,9 @@ def main() -> int:
 
     rows = []
     cases = {**CASES, "controller SIGKILLed at 40 s, restarted": {},
-             "controller SIGKILLed at 40 s, restarted, --rate 5": {"rate": 5.0}}
+             # max_overrun_s 300: the delay is reported, not cut off at the default 60 s
+             "controller SIGKILLed at 40 s, restarted, --rate 5": {"rate": 5.0,
+                                                                  "max_overrun_s": 300.0}}
     for name, faults in cases.items():
         started = time.perf_counter()
         rows.append(run_case(name, Scenario(method=args.method, **faults), args.domain_id))

@@ -63,6 +63,7 @@ class Scenario:
     # Watchdogs (plant_node, controller_node) and injected link faults (faults.py).
     command_timeout_s: float = 1.0
     watchdog_hold_s: float = 0.3
+    max_overrun_s: float = 60.0      # the plant ends a trip this long after the reference
     state_timeout_s: float = 0.3
     state_drop_rate: float = 0.0
     state_spike_rate: float = 0.0
@@ -105,6 +106,7 @@ def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, di
                         "seed": scenario.seed, "rate": float(scenario.rate),
                         "command_timeout_s": float(scenario.command_timeout_s),
                         "watchdog_hold_s": float(scenario.watchdog_hold_s),
+                        "max_overrun_s": float(scenario.max_overrun_s),
                         "fault_command_drop_rate": float(scenario.command_drop_rate),
                         "fault_command_spike_rate": float(scenario.command_spike_rate),
                         "fault_command_spike_s": float(scenario.command_spike_s),

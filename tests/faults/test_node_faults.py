@@ -108,8 +108,10 @@ def test_controller_killed_and_restarted_in_real_time_mode(ros_context, tmp_path
     from the recovery reference; no lockstep timeout is involved."""
     from metro_ato.nodes.graph import Scenario
 
+    # At 5x a second of wall time without a controller is 5 s of delay, and a new controller
+    # process takes 4-12 s to start on a loaded machine: the trip may end a minute late.
     run, plant, braked_at = _kill_and_restart_controller(
-        ros_context, tmp_path, Scenario(method="cruise", rate=5.0))
+        ros_context, tmp_path, Scenario(method="cruise", rate=5.0, max_overrun_s=300.0))
     after = [e for e in run.events if e["topic"] == "train/events" and e["step"] >= 4000]
     kinds = [e["event"] for e in after]
     assert "controller-silent" not in kinds  # the lockstep timeout only

@@ -2,7 +2,7 @@
 
 The closed loop's hot modules (metro_ato/_compiled.py) are compiled with mypyc when mypy and a
 C compiler are there; otherwise, or with METRO_ATO_PURE_PYTHON=1, the package installs as pure
-Python (the same code, about 1.6x slower in the closed loop) and says so.
+Python (the same code, about 3x slower in the closed loop) and says so.
 """
 import importlib.util
 import os
@@ -15,6 +15,7 @@ from setuptools.command.build_ext import build_ext
 
 PACKAGE = "metro_ato"
 HERE = Path(__file__).resolve().parent
+_SOURCES: dict[str, str] = {}  # {module: digest} of the sources handed to mypyc
 
 
 def _compiled_spec():
@@ -41,8 +42,6 @@ def _ext_modules():
     return mypycify(paths, opt_level="3", group_name="metro_ato_core")
 
 
-_SOURCES: dict[str, str] = {}
-
 
 class OptionalBuildExt(build_ext):
     """A failed C build (no compiler) leaves the pure-Python package, with a warning. The
@@ -66,6 +65,7 @@ class OptionalBuildExt(build_ext):
             for path in targets:
                 path.parent.mkdir(parents=True, exist_ok=True)
                 compiled.write_manifest(path, _SOURCES)
+
 
 setup(
     name=PACKAGE,

@@ -89,8 +89,8 @@ topics:
     type: std_msgs/msg/String
     qos: status
     publisher: tracking_controller
-    subscribers: [recorder]
-    payload: 'JSON {"controller", "dt_s", "delay_s", "lag_s", "state": waiting|ready, "message"}'
+    subscribers: [train_plant, recorder]
+    payload: 'JSON {"controller", "dt_s", "delay_s", "lag_s", "state": waiting|ready, "message", "command_readers_matched": true once train/command reaches every command_readers node}'
   train/status:
     type: std_msgs/msg/String
     qos: status

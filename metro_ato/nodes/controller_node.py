@@ -21,6 +21,7 @@ import math
 import sys
 
 from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from metro_ato.control.base import (
@@ -37,7 +38,7 @@ from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
-from metro_ato.nodes.qos import publisher, subscription
+from metro_ato.nodes.qos import publisher, subscription, unmatched_readers
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.tables import TrainTables
 
@@ -64,6 +65,10 @@ class TrackingControllerNode(Node):
         self.declare_parameter("lag_s", 0.2, seconds("nominal actuator lag tau [s]", 0.0, 10.0))
         self.declare_parameter("state_timeout_s", 0.3, seconds(
             "the safe command once the latest measurement is older than this [s]", 0.0, 10.0))
+        self.declare_parameter("command_readers", "", ParameterDescriptor(
+            description="comma-separated nodes whose readers of train/command must be matched "
+            "before control/status reports command_readers_matched (the plant departs on it; "
+            "the launcher names the plant and the recorder)", read_only=True))
         declare_fault_parameters(self, "fault_state_", "train/state")
         self.name_ = self.get_parameter("controller").value
         self.dt_s = float(self.get_parameter("dt_s").value)
@@ -98,7 +103,23 @@ class TrackingControllerNode(Node):
         self._scenario = ScenarioInbox(self, self._on_scenario)
         self._profiles = ProfileInbox(self, self._on_profile)
         self._state_sub = subscription(self, "train/state", self._on_state, raw=True)
-        self._publish_status("waiting", "waiting for line data and a profile")
+        names = str(self.get_parameter("command_readers").value)
+        self._command_readers = sorted({n.strip() for n in names.split(",") if n.strip()})
+        self._readers_matched = not self._command_readers
+        self._status = ("waiting", "waiting for line data and a profile")
+        self._readers_timer = None
+        if not self._readers_matched:  # look every 20 ms until the writer reaches them all
+            self._readers_timer = self.create_timer(
+                0.02, self._check_readers, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self._publish_status(*self._status)
+
+    def _check_readers(self) -> None:
+        if unmatched_readers(self, self._command_pub, self._command_readers):
+            return
+        self._readers_matched = True
+        self.destroy_timer(self._readers_timer)
+        self._readers_timer = None
+        self._publish_status(*self._status)
 
     def _on_scenario(self, vehicle, line) -> None:
         self._tables, self._vehicle, self._line = TrainTables(vehicle, line), vehicle, line
@@ -128,9 +149,11 @@ class TrackingControllerNode(Node):
         self._publish_status("ready", f"tracking a {self.reference.end_time_s:.1f} s profile")
 
     def _publish_status(self, state: str, message: str) -> None:
+        self._status = (state, message)
         self._status_pub.publish(json_msg({
             "state": state, "message": message, "controller": self.name_, "dt_s": self.dt_s,
-            "delay_s": self.delay_s, "lag_s": self.lag_s}))
+            "delay_s": self.delay_s, "lag_s": self.lag_s,
+            "command_readers_matched": self._readers_matched}))
 
     def _on_state(self, data: bytes) -> None:
         if self.controller is None:

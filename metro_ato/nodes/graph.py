@@ -98,7 +98,9 @@ def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, di
                                 "fault_state_drop_rate": float(scenario.state_drop_rate),
                                 "fault_state_spike_rate": float(scenario.state_spike_rate),
                                 "fault_state_spike_s": float(scenario.state_spike_s),
-                                "fault_state_seed": scenario.fault_seed},
+                                "fault_state_seed": scenario.fault_seed,
+                                "command_readers": "train_plant"
+                                + (",recorder" if output_mcap is not None else "")},
         "train_plant": {"dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
                         "lag_s": scenario.lag_s, "mass_error_pct": scenario.mass_error_pct,
                         "resistance_error_pct": scenario.resistance_error_pct,

@@ -40,8 +40,8 @@ from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.contract import load_contract
 from metro_ato.nodes.faults import declare_fault_parameters, make_injector
-from metro_ato.nodes.messages import MessageError, RowCodec, clock_cdr, json_msg
-from metro_ato.nodes.qos import publisher, subscription
+from metro_ato.nodes.messages import MessageError, RowCodec, clock_cdr, json_from_msg, json_msg
+from metro_ato.nodes.qos import publisher, subscription, unmatched_readers
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 
@@ -144,6 +144,9 @@ class TrainPlantNode(Node):
         self._departure_readers = [
             (pub, sorted(wanted & set(contract[topic].subscribers)))
             for pub, topic in ((self._state_pub, "train/state"), (self._clock_pub, "/clock"))]
+        self._wait_for_controller = "tracking_controller" in wanted
+        self._controller_matched = False
+        self._control_status_sub = subscription(self, "control/status", self._on_control_status)
         self._match_timeout_s = float(self.get_parameter("match_timeout_s").value)
         self._match_since: float | None = None
         self._match_timer = None
@@ -278,17 +281,25 @@ class TrainPlantNode(Node):
         return True
 
     def missing_readers(self) -> list[str]:
-        """'topic: node' of each required reader the plant's writers have not matched yet."""
+        """'topic: node' of each required reader the plant's writers have not matched yet,
+        and the controller's writer until it reports its own readers matched."""
         missing = []
         for pub, nodes in self._departure_readers:
-            if not nodes:
-                continue
-            infos = self.get_subscriptions_info_by_topic(pub.topic_name)
-            found = {info.node_name for info in infos}
-            missing += [f"{pub.topic_name}: {n}" for n in nodes if n not in found]
-            if pub.get_subscription_count() < len(infos):  # discovered, not yet matched
-                missing.append(f"{pub.topic_name}: a discovered reader is not matched yet")
+            missing += unmatched_readers(self, pub, nodes)
+        if self._wait_for_controller and not self._controller_matched:
+            missing.append("/train/command: the controller has not reported its readers "
+                           "matched (control/status)")
         return missing
+
+    def _on_control_status(self, msg) -> None:
+        try:
+            status = json_from_msg("control/status", msg)
+        except MessageError as exc:
+            self.rejected += 1
+            self.get_logger().error(f"ignored: {exc}")
+            return
+        self._controller_matched = bool(status.get("command_readers_matched", False))
+        self._maybe_depart()
 
     # -- watchdog -----------------------------------------------------------------------------
     def _fresh(self, a_cmd: float, step: int) -> None:

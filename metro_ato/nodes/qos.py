@@ -35,3 +35,17 @@ def subscription(node: Node, name: str, callback, *, raw: bool = False, depth: i
     spec: TopicSpec = topic(name)
     return node.create_subscription(message_class(spec.type_name), spec.name, callback,
                                     qos_profile(spec.qos, depth), raw=raw)
+
+
+def unmatched_readers(node, pub, names) -> list[str]:
+    """'topic: node' for each of `names` whose reader of `pub` the node's participant has not
+    discovered, plus one entry while a discovered reader is not yet matched by the writer.
+    (The launcher seeing a reader in the graph does not mean this writer sends to it.)"""
+    if not names:
+        return []
+    infos = node.get_subscriptions_info_by_topic(pub.topic_name)
+    found = {info.node_name for info in infos}
+    missing = [f"{pub.topic_name}: {n}" for n in names if n not in found]
+    if pub.get_subscription_count() < len(infos):
+        missing.append(f"{pub.topic_name}: a discovered reader is not matched yet")
+    return missing

@@ -286,8 +286,9 @@ def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(grap
     graph.publish("train/depart", Empty())
     graph.spin_for(0.5)
     assert not plant.departed
-    assert sorted(plant.missing_readers()) == ["/clock: recorder", "/train/state: recorder",
-                                               "/train/state: tracking_controller"]
+    assert sorted(plant.missing_readers()) == [
+        "/clock: recorder", "/train/command: the controller has not reported its readers "
+        "matched (control/status)", "/train/state: recorder", "/train/state: tracking_controller"]
     assert graph.spin_until(lambda: plant.departed, 10.0)
     kinds = [e["event"] for e in plant.events]
     assert kinds == ["readers-missing"]

@@ -1,7 +1,8 @@
-"""Shared fixtures: the default (Qingdao) scenario, the TTOBench data folder, and the DDS
-isolation of tests/graph (`ros_context`)."""
+"""Shared fixtures: the default (Qingdao) scenario, the TTOBench data folder, the DDS
+isolation of tests/graph (`ros_context`), and `mutate` for the bad-file tests."""
 from __future__ import annotations
 
+import copy
 from pathlib import Path
 
 import pytest
@@ -28,3 +29,19 @@ TTOBENCH = _find_ttobench()
 def qingdao():
     vehicle, line = load_train(), load_interval()
     return vehicle, line, compute_safety_limits(vehicle, line)
+
+
+DELETE = object()
+
+
+def mutate(doc, path, value):
+    """Set (or delete, when value is DELETE) doc[path...] in a deep copy."""
+    doc = copy.deepcopy(doc)
+    node = doc
+    for key in path[:-1]:
+        node = node[key]
+    if value is DELETE:
+        del node[path[-1]]
+    else:
+        node[path[-1]] = value
+    return doc

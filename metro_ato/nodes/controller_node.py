@@ -38,7 +38,7 @@ from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
-from metro_ato.nodes.qos import publisher, subscription, unmatched_readers
+from metro_ato.nodes.qos import node_names, publisher, subscription, unmatched_readers
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.tables import TrainTables
 
@@ -103,8 +103,7 @@ class TrackingControllerNode(Node):
         self._scenario = ScenarioInbox(self, self._on_scenario)
         self._profiles = ProfileInbox(self, self._on_profile)
         self._state_sub = subscription(self, "train/state", self._on_state, raw=True)
-        names = str(self.get_parameter("command_readers").value)
-        self._command_readers = sorted({n.strip() for n in names.split(",") if n.strip()})
+        self._command_readers = node_names(str(self.get_parameter("command_readers").value))
         self._readers_matched = not self._command_readers
         self._status = ("waiting", "waiting for line data and a profile")
         self._readers_timer = None

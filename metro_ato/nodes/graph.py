@@ -80,6 +80,7 @@ class Scenario:
 def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, dict[str, Any]]:
     """Each node's ROS parameters for `scenario` (the plant is the clock: no sim time)."""
     sim = {"use_sim_time": True}
+    recorder = ",recorder" if output_mcap is not None else ""  # a reader of every stream
     params = {
         "line_data_server": {**sim, "line_file": scenario.line_file,
                              "train_file": scenario.train_file,
@@ -99,8 +100,7 @@ def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, di
                                 "fault_state_spike_rate": float(scenario.state_spike_rate),
                                 "fault_state_spike_s": float(scenario.state_spike_s),
                                 "fault_state_seed": scenario.fault_seed,
-                                "command_readers": "train_plant"
-                                + (",recorder" if output_mcap is not None else "")},
+                                "command_readers": "train_plant" + recorder},
         "train_plant": {"dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
                         "lag_s": scenario.lag_s, "mass_error_pct": scenario.mass_error_pct,
                         "resistance_error_pct": scenario.resistance_error_pct,
@@ -113,8 +113,7 @@ def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, di
                         "fault_command_spike_rate": float(scenario.command_spike_rate),
                         "fault_command_spike_s": float(scenario.command_spike_s),
                         "fault_command_seed": scenario.fault_seed + 1,
-                        "departure_readers": "tracking_controller"
-                        + (",recorder" if output_mcap is not None else "")},
+                        "departure_readers": "tracking_controller" + recorder},
     }
     if output_mcap is not None:
         params["recorder"] = {**sim, "output": output_mcap}

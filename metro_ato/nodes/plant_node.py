@@ -41,7 +41,7 @@ from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.contract import load_contract
 from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, clock_cdr, json_from_msg, json_msg
-from metro_ato.nodes.qos import publisher, subscription, unmatched_readers
+from metro_ato.nodes.qos import node_names, publisher, subscription, unmatched_readers
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 
@@ -137,8 +137,7 @@ class TrainPlantNode(Node):
         self._depart_sub = subscription(self, "train/depart", self._on_depart)
         self._command_sub = subscription(self, "train/command", self._on_command, raw=True)
         self._timer = None
-        names = str(self.get_parameter("departure_readers").value)
-        wanted = {n.strip() for n in names.split(",") if n.strip()}
+        wanted = set(node_names(str(self.get_parameter("departure_readers").value)))
         contract = load_contract()
         # (publisher, the nodes that must read it before the train moves)
         self._departure_readers = [

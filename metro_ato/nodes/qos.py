@@ -37,6 +37,11 @@ def subscription(node: Node, name: str, callback, *, raw: bool = False, depth: i
                                     qos_profile(spec.qos, depth), raw=raw)
 
 
+def node_names(value: str) -> list[str]:
+    """The node names of a comma-separated parameter ("train_plant, recorder"), sorted."""
+    return sorted({name.strip() for name in value.split(",") if name.strip()})
+
+
 def unmatched_readers(node, pub, names) -> list[str]:
     """'topic: node' for each of `names` whose reader of `pub` the node's participant has not
     discovered, plus one entry while a discovered reader is not yet matched by the writer.

@@ -1,4 +1,5 @@
-"""Scalar look-up tables of the train model for step loops in plain Python floats.
+"""Scalar look-up tables of the train model for step loops (compiled with mypyc,
+metro_ato/_compiled.py).
 
 The vectorised functions of `metro_ato.model.dynamics` cost tens of microseconds per scalar
 call; a 10 ms control loop at 1000x real time has ~10 us per step for everything. So the
@@ -69,11 +70,11 @@ class TrainTables:
         return self.a_max is not None or self.d_max is not None
 
     def speed_tables(self) -> tuple[list[float], list[float], float, int]:
-        """(traction table, braking table, 1/step, last index) for inlined look-ups."""
+        """(traction table, braking table, 1/step, last index) for `speed_table_value`."""
         return self._trac, self._brake, self.inv_step, self._last
 
     def line_tables(self) -> tuple[list[float], list[float], list[float]]:
-        """(piece starts, static resistance per kg, v^2 coefficient) for inlined look-ups."""
+        """(piece starts, static resistance per kg, v^2 coefficient): piecewise by position."""
         return self._starts, self._static_per_kg, self._quad
 
     def _interp(self, table: list[float], v: float) -> float:

@@ -1,6 +1,5 @@
 """Malformed line and train files: each is rejected with one message naming the file, the
 field, the bad value and what is allowed; the CLI exits 2 with it, never a traceback."""
-import copy
 import json
 import subprocess
 import sys
@@ -10,28 +9,13 @@ import yaml
 
 from metro_ato.errors import DataFileError
 from metro_ato.io import DEFAULT_LINE, DEFAULT_TRAIN, load_interval, load_line, load_train
-from tests.conftest import REPO, TTOBENCH
+from tests.conftest import DELETE, REPO, TTOBENCH, mutate
 
 LINE = yaml.safe_load(open(DEFAULT_LINE))
 TRAIN = yaml.safe_load(open(DEFAULT_TRAIN))
 TRACK_JSON = json.load(open(TTOBENCH / "tracks" / "CH_Stadelhofen_Altstetten.json"))
 TRAIN_JSON = json.load(open(TTOBENCH / "trains" / "CH_Stadler_FLIRT_TPF.json"))
 
-
-def mutate(doc, path, value):
-    """Set (or delete, when value is DELETE) doc[path...] in a deep copy."""
-    doc = copy.deepcopy(doc)
-    node = doc
-    for key in path[:-1]:
-        node = node[key]
-    if value is DELETE:
-        del node[path[-1]]
-    else:
-        node[path[-1]] = value
-    return doc
-
-
-DELETE = object()
 
 # (id, base document, path, new value, field named in the message, text of what is allowed)
 LINE_CASES = [

@@ -3,7 +3,6 @@ can hold, over-long integers, deep nesting, 'infinity' where it means nothing, a
 Each is a DataFileError naming the file, the field, the value and what is allowed."""
 from __future__ import annotations
 
-import copy
 import json
 
 import pytest
@@ -11,7 +10,7 @@ import yaml
 
 from metro_ato.errors import DataFileError
 from metro_ato.io import DEFAULT_LINE, DEFAULT_TRAIN, load_line, load_train
-from tests.conftest import TTOBENCH
+from tests.conftest import TTOBENCH, mutate
 
 LINE = open(DEFAULT_LINE).read()
 TRAIN = open(DEFAULT_TRAIN).read()
@@ -20,12 +19,7 @@ TRAIN_JSON = json.load(open(TTOBENCH / "trains" / "CH_Stadler_FLIRT_TPF.json"))
 
 
 def edited(doc, path, value):
-    doc = copy.deepcopy(doc)
-    node = doc
-    for key in path[:-1]:
-        node = node[key]
-    node[path[-1]] = value
-    return json.dumps(doc)
+    return json.dumps(mutate(doc, path, value))
 
 
 TUNNELS = {"units": {"position": "m", "length": "m", "cross section": "m^2"},

@@ -17,8 +17,6 @@ from metro_ato.safety import compute_safety_limits
 from metro_ato.sim import Mode, Phase, minimum_running_time_s, simulate_phases
 
 REPO = Path(__file__).resolve().parents[1]
-TTOBENCH = next(p / "shared" / "data" / "ttobench" for p in [REPO, *REPO.parents]
-                if (p / "shared" / "data" / "ttobench").is_dir())
 
 
 def best_of(fn, repeat=3):
@@ -33,11 +31,11 @@ def best_of(fn, repeat=3):
 def main() -> None:
     cases = [("Qingdao L6 Zhuomashan-Heluobu", None, None, 0, 1),
              ("TTOBench CH_Stadelhofen_Altstetten 0-1 / FLIRT",
-              TTOBENCH / "tracks" / "CH_Stadelhofen_Altstetten.json",
-              TTOBENCH / "trains" / "CH_Stadler_FLIRT_TPF.json", 0, 1),
+              "ttobench:CH_Stadelhofen_Altstetten",
+              "ttobench:CH_Stadler_FLIRT_TPF", 0, 1),
              ("TTOBench 00_reference 2-3 (34.8 km) / FLIRT",
-              TTOBENCH / "tracks" / "00_reference.json",
-              TTOBENCH / "trains" / "CH_Stadler_FLIRT_TPF.json", 2, 3)]
+              "ttobench:00_reference",
+              "ttobench:CH_Stadler_FLIRT_TPF", 2, 3)]
     rows = []
     for name, line_path, train_path, i, j in cases:
         vehicle = load_train(str(train_path) if train_path else None)

@@ -34,8 +34,6 @@ from metro_ato.sim import minimum_running_time_s  # noqa: E402
 from metro_ato.safety import compute_safety_limits  # noqa: E402
 from benchmarks_md import write_section  # noqa: E402
 
-TTOBENCH = next(p / "shared" / "data" / "ttobench" for p in [ROOT, *ROOT.parents]
-                if (p / "shared" / "data" / "ttobench").is_dir())
 MS_EETC_KJ = 13175.0
 HEURISTICS = ("rr-abc", "abc", "ga")
 
@@ -45,9 +43,9 @@ def qingdao(trip_time_s: float, **kw) -> PlanningProblem:
 
 
 def ttobench_problem() -> PlanningProblem:
-    train = load_train(str(TTOBENCH / "trains" / "CH_Stadler_FLIRT_TPF.json"),
+    train = load_train("ttobench:CH_Stadler_FLIRT_TPF",
                        regenerative_braking=False)
-    line = load_interval(str(TTOBENCH / "tracks" / "CH_Stadelhofen_Altstetten.json"), 0, 1)
+    line = load_interval("ttobench:CH_Stadelhofen_Altstetten", 0, 1)
     return PlanningProblem(train, line, 107.6, speed_limit="line", start_speed_mps=0.1,
                            end_speed_mps=0.1)
 

@@ -1,28 +1,48 @@
-"""Shared fixtures: the default (Qingdao) scenario, the TTOBench data folder, the DDS
-isolation of tests/graph (`ros_context`), and `mutate` for the bad-file tests."""
+"""Shared fixtures: the default (Qingdao) scenario, the bundled TTOBench data folder, the DDS
+isolation of every test that starts a participant (`ros_context`, `reserve_test_domain`), and
+`mutate` for the bad-file tests."""
 from __future__ import annotations
 
 import copy
+import os
 from pathlib import Path
 
 import pytest
 
 from metro_ato.io import load_interval, load_train
+from metro_ato.io.catalog import TTOBENCH_DIR
+from metro_ato.launch.isolation import TEST_DOMAINS, release_domain_id, reserve_domain_id
 from metro_ato.safety import compute_safety_limits
-from tests.graph.conftest import ros_context  # noqa: F401 (DDS isolation, for every folder)
 
 REPO = Path(__file__).resolve().parents[1]
+TTOBENCH = TTOBENCH_DIR
+
+# DDS isolation: localhost discovery, and an own domain id per test (reserved per process).
+os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
+os.environ.setdefault("RCUTILS_LOGGING_SEVERITY_THRESHOLD", "WARN")
 
 
-def _find_ttobench() -> Path:
-    for base in [REPO, *REPO.parents]:
-        candidate = base / "shared" / "data" / "ttobench"
-        if candidate.is_dir():
-            return candidate
-    raise RuntimeError("shared/data/ttobench not found beside the repository")
+def reserve_test_domain() -> int:
+    """A domain id no other process on this machine (test or run) holds."""
+    return reserve_domain_id(*TEST_DOMAINS)
 
 
-TTOBENCH = _find_ttobench()
+@pytest.fixture
+def ros_context():
+    """(context, domain_id): rclpy initialised on a fresh context and domain; shut down after."""
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    domain = reserve_test_domain()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        yield context, domain
+    finally:
+        if context.ok():
+            rclpy.shutdown(context=context)
+        release_domain_id(domain)
 
 
 @pytest.fixture(scope="session")

@@ -17,10 +17,13 @@ from metro_ato.model.vehicle import Vehicle
 
 def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
     """--line/--train/--from-stop/--to-stop, used by every command that needs an interval."""
-    parser.add_argument("--line", metavar="FILE",
-                        help="line file: project YAML or TTOBench track JSON (default: Qingdao)")
-    parser.add_argument("--train", metavar="FILE",
-                        help="train file: project YAML or TTOBench train JSON (default: Qingdao)")
+    parser.add_argument("--line", metavar="NAME|FILE",
+                        help="a bundled line (qingdao, ttobench:<id>; `python -m metro_ato data` "
+                        "lists them) or a project YAML / TTOBench track JSON file "
+                        "(default: qingdao)")
+    parser.add_argument("--train", metavar="NAME|FILE",
+                        help="a bundled train (qingdao, ttobench:<id>) or a project YAML / "
+                        "TTOBench train JSON file (default: qingdao)")
     parser.add_argument("--from-stop", type=non_negative_int, metavar="I",
                         help="index of the departure stop (default 0)")
     parser.add_argument("--to-stop", type=non_negative_int, metavar="J",

@@ -13,6 +13,7 @@ from typing import Sequence
 from metro_ato.errors import MetroAtoError
 
 COMMANDS = {
+    "data": "metro_ato.cli.data",
     "line": "metro_ato.cli.line",
     "plan": "metro_ato.cli.plan",
     "track": "metro_ato.cli.track",

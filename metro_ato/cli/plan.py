@@ -2,13 +2,14 @@
 from __future__ import annotations
 
 import argparse
-import difflib
 import sys
 
 import numpy as np
 
 from metro_ato.cli.common import (add_scenario_arguments, load_scenario, plot_file,
                                   positive_float, positive_int, write_json)
+from metro_ato.names import one_of
+from metro_ato.planning import METHODS, PlanningProblem, plan
 
 MAX_BUDGET = 10_000_000  # evaluations; more would run for days
 
@@ -19,7 +20,7 @@ def _budget(text: str) -> int:
         raise argparse.ArgumentTypeError(f"{value} is not allowed: expected a positive integer "
                                          f"<= {MAX_BUDGET}")
     return value
-from metro_ato.planning import METHODS, PlanningProblem, plan
+
 
 HELP = "plan a speed profile (rr-abc, abc, ga, cruise or the exact optimum)"
 
@@ -27,10 +28,7 @@ HELP = "plan a speed profile (rr-abc, abc, ga, cruise or the exact optimum)"
 def _method(text: str) -> str:
     if text in METHODS:
         return text
-    close = difflib.get_close_matches(text, list(METHODS), n=1)
-    hint = f"; did you mean {close[0]!r}?" if close else ""
-    raise argparse.ArgumentTypeError(
-        f"unknown method {text!r}: choose one of {', '.join(METHODS)}{hint}")
+    raise argparse.ArgumentTypeError(f"unknown method {text!r}: choose {one_of(text, METHODS)}")
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:

@@ -1,7 +1,6 @@
 """The four controllers by name (a plain dict of factories, with helpful failures)."""
 from __future__ import annotations
 
-import difflib
 from dataclasses import replace
 from typing import Any, Callable
 
@@ -10,6 +9,7 @@ from metro_ato.control.dob import DisturbanceObserver, DisturbanceObserverParams
 from metro_ato.control.pid import PIDController, PIDParams
 from metro_ato.control.smc import TerminalSlidingModeController, TerminalSlidingModeParams
 from metro_ato.errors import ParameterError
+from metro_ato.names import one_of
 from metro_ato.plant.tables import TrainTables
 
 TUNED_SMC = TerminalSlidingModeParams()
@@ -75,9 +75,7 @@ def make_controller(name: str, delay_s: float, lag_s: float, dt_s: float = 0.01,
     """A controller for a plant with nominal delay T_d = `delay_s` and lag tau = `lag_s`;
     `envelope` (the nominal train's tables) bounds its commands by the drive's limits."""
     if name not in CONTROLLERS:
-        close = difflib.get_close_matches(name, list(CONTROLLERS), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ParameterError("controller", name, "one of " + ", ".join(CONTROLLERS) + hint)
+        raise ParameterError("controller", name, one_of(name, CONTROLLERS))
     from metro_ato.control.tuning import to_overrides  # noqa: PLC0415 (cycle)
     merged = dict(to_overrides(name, TUNED[name], delay_s, lag_s))
     merged.update(overrides)

@@ -21,7 +21,7 @@ Disturbance estimate d_hat (d = -(a + b v + c v^2) - W, Eq. 30):
                 with the nominal tables given, the known line resistance is fed forward at
                 the predicted position and the DOB estimates the rest (dob.py).
 
-Departures from the paper (its derivation is garbled, MODEL_NOTES.md):
+Departures from the paper (its derivation is garbled, docs/MODEL.md):
 - q1..q3 are not put into u as in Eq. 45: that inverts the non-minimum-phase Pade zero and
   is unstable; they drive the predictor instead (same model, stable use). q1..q6 are not
   adapted: the paper itself takes T_d and tau as known constants (Sec. 5.1).

@@ -1,9 +1,9 @@
 # Qingdao Metro Line 6 train, 6 cars, AW2 load.
 # Source: Wang et al., Energies 2020, 13(22), 6093, https://doi.org/10.3390/en13226093:
 # Table 3 (mass, length, Davis coefficients), Eq. 2 (traction) and Eq. 4 (braking), signs as
-# restored in the project's model notes (continuous to about 1.4 % at 51.5 and 77 km/h).
+# restored in docs/MODEL.md (continuous to about 1.4 % at 51.5 and 77 km/h).
 # The paper gives neither the rotary mass coefficient nor the emergency-brake figures: the
-# values below are documented choices (README, "Deviations from the paper").
+# values below are documented choices (docs/MODEL.md).
 format: metro_ato.train/1
 name: Qingdao Metro Line 6 B-type, 6 cars, AW2
 source: Wang et al., Energies 2020, 13, 6093, Table 3, Eq. 2 and 4

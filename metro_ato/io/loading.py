@@ -1,18 +1,17 @@
-"""Load lines and trains by file type; the Qingdao interval is the default everywhere."""
+"""Load lines and trains by bundled name or file type; the Qingdao interval is the default."""
 from __future__ import annotations
 
-from importlib import resources
 from pathlib import Path
 
 from metro_ato.errors import DataFileError, ParameterError
 from metro_ato.io import project_yaml, ttobench
+from metro_ato.io.catalog import bundled_lines, bundled_trains, resolve_line, resolve_train
 from metro_ato.io.parsing import parse_json, parse_yaml
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 
-_DATA = resources.files("metro_ato") / "data"
-DEFAULT_LINE = str(_DATA / "qingdao_l6_line.yaml")
-DEFAULT_TRAIN = str(_DATA / "qingdao_l6_train.yaml")
+DEFAULT_LINE = str(bundled_lines()["qingdao"])
+DEFAULT_TRAIN = str(bundled_trains()["qingdao"])
 
 
 def _read(path: str):
@@ -32,9 +31,9 @@ def _read(path: str):
                         "a .yaml/.yml project file or a .json TTOBench file")
 
 
-def load_line(path: str | None = None) -> Line:
-    """A whole line from a project YAML or TTOBench track JSON file."""
-    path = path or DEFAULT_LINE
+def load_line(spec: str | None = None) -> Line:
+    """A whole line by bundled name or from a project YAML or TTOBench track JSON file."""
+    path = resolve_line(spec)
     kind, data = _read(path)
     try:
         if kind == "json":
@@ -44,9 +43,9 @@ def load_line(path: str | None = None) -> Line:
         raise DataFileError(path, exc.field, exc.value, exc.allowed) from None
 
 
-def load_train(path: str | None = None, regenerative_braking: bool = True) -> Vehicle:
-    """A train from a project YAML or TTOBench train JSON file."""
-    path = path or DEFAULT_TRAIN
+def load_train(spec: str | None = None, regenerative_braking: bool = True) -> Vehicle:
+    """A train by bundled name or from a project YAML or TTOBench train JSON file."""
+    path = resolve_train(spec)
     kind, data = _read(path)
     try:
         if kind == "json":
@@ -56,15 +55,15 @@ def load_train(path: str | None = None, regenerative_braking: bool = True) -> Ve
         raise DataFileError(path, exc.field, exc.value, exc.allowed) from None
 
 
-def load_interval(line_path: str | None = None, from_stop: int | None = None,
+def load_interval(line_spec: str | None = None, from_stop: int | None = None,
                   to_stop: int | None = None) -> Line:
     """The stop-to-stop interval `from_stop` -> `to_stop` (default: first to next stop)."""
-    line = load_line(line_path)
+    line = load_line(line_spec)
     n = len(line.stations)
     first = 0 if from_stop is None else from_stop
     last = first + 1 if to_stop is None else to_stop
     if not (0 <= first < n) or not (0 <= last < n) or last <= first:
-        raise DataFileError(line_path or DEFAULT_LINE, "stops", f"<from {first} to {last}>",
+        raise DataFileError(resolve_line(line_spec), "stops", f"<from {first} to {last}>",
                             f"stop indices with 0 <= from < to <= {n - 1} "
                             f"(the file has {n} stops)")
     if first == 0 and last == n - 1:

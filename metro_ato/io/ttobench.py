@@ -1,4 +1,4 @@
-"""TTOBench track and train JSON (nuorail/ttobench, BSD-2; see ../shared/data/ttobench/*/README).
+"""TTOBench track and train JSON (nuorail/ttobench, BSD-2; formats in data/ttobench/*/README.md).
 
 Quantities come as {"unit": ..., "value": ...} or {"units": {...}, "values": [...]}; each unit
 is checked against the ones this loader knows and converted to SI. Section lists give section

@@ -7,6 +7,8 @@ import re
 import sys
 
 from metro_ato.cli.common import float_in, int_in, non_negative_int, percent
+from metro_ato.errors import MetroAtoError
+from metro_ato.io.catalog import resolve_line, resolve_train
 from metro_ato.nodes.graph import Scenario
 
 CONTROLLERS = ("atsmc-dob", "atsmc", "stsmc", "pid")
@@ -56,8 +58,10 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(
         prog="run_ato.py", description="Run the metro_ato node graph for one trip: line data "
         "server, profile planner, tracking controller, delayed train plant and recorder.")
-    p.add_argument("--line", default="", help="line file (default: the Qingdao interval)")
-    p.add_argument("--train", default="", help="train file (default: the Qingdao train)")
+    p.add_argument("--line", default="", metavar="NAME|FILE",
+                   help="bundled line (qingdao, ttobench:<id>) or a line file (default: qingdao)")
+    p.add_argument("--train", default="", metavar="NAME|FILE",
+                   help="bundled train (qingdao, ttobench:<id>) or a train file (default: qingdao)")
     p.add_argument("--from-stop", type=non_negative_int, default=0, metavar="I")
     p.add_argument("--to-stop", type=non_negative_int, default=None, metavar="J")
     p.add_argument("--no-regen", action="store_true", help="TTOBench trains: no regen brake")
@@ -102,13 +106,23 @@ def _bad_input(message: str) -> SystemExit:
     return SystemExit(2)
 
 
+def _data_file(resolve, spec: str) -> str:
+    """The absolute file of a bundled name or path ('' = the node's default)."""
+    if not spec:
+        return ""
+    try:
+        return os.path.abspath(resolve(spec))
+    except MetroAtoError as exc:
+        raise _bad_input(str(exc)) from None
+
+
 def scenario_from(args: argparse.Namespace) -> Scenario:
     if args.to_stop is not None and args.to_stop <= args.from_stop:
         raise _bad_input(f"--to-stop {args.to_stop} is not allowed: expected a stop after "
                          f"--from-stop {args.from_stop}")
     return Scenario(
-        line_file=os.path.abspath(args.line) if args.line else "",
-        train_file=os.path.abspath(args.train) if args.train else "",
+        line_file=_data_file(resolve_line, args.line),
+        train_file=_data_file(resolve_train, args.train),
         from_stop=args.from_stop, to_stop=-1 if args.to_stop is None else args.to_stop,
         regenerative_braking=not args.no_regen, trip_time_s=args.trip_time,
         method=args.method, budget=args.budget or 0, speed_limit=args.speed_limit,

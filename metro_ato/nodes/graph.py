@@ -192,7 +192,7 @@ def share_sim_time(owner: Node, nodes: list[Node], recorder=None):
     keep following /clock; only the subscription is shared. It is raw and parsed with struct:
     rclpy's own (typed Clock, then one `set_ros_time_override` per clock) cost ~45 us per step,
     this ~10 us. rclpy has no public handle on a node's time source, hence `_time_source`
-    (pinned rclpy; tests/graph cover it). Driven by the recorder, the graph has one /clock
+    (pinned rclpy; tests/launch cover it). Driven by the recorder, the graph has one /clock
     reader instead of two (~10 % of a lockstep step here); the owner then does not subscribe to
     /clock at all. Returns the owner's subscription, or None.
     """

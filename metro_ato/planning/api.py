@@ -6,7 +6,6 @@ population methods share one evaluation budget rule, so a comparison is one loop
 """
 from __future__ import annotations
 
-import difflib
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable
@@ -15,10 +14,11 @@ import numpy as np
 
 from metro_ato.errors import ParameterError
 from metro_ato.metrics import average_jerk_mps3, traction_energy_j
+from metro_ato.names import one_of
+from metro_ato.planning.batch import make_objective
 from metro_ato.planning.bee_colony import ABC_SETTINGS, RR_ABC_SETTINGS, bee_colony
 from metro_ato.planning.cruise import solve_cruise
 from metro_ato.planning.decoding import decode, profile_arrays
-from metro_ato.planning.batch import make_objective
 from metro_ato.planning.fitness import score
 from metro_ato.planning.ga import GaSettings, genetic_algorithm
 from metro_ato.planning.optimal import solve_optimal
@@ -113,9 +113,7 @@ METHODS: dict[str, Callable] = {
 
 def check_method(method: str) -> None:
     if method not in METHODS:
-        close = difflib.get_close_matches(str(method), list(METHODS), n=1)
-        hint = f" (did you mean {close[0]!r}?)" if close else ""
-        raise ParameterError("method", method, "one of " + ", ".join(METHODS) + hint, "plan")
+        raise ParameterError("method", method, one_of(str(method), METHODS), "plan")
 
 
 def plan(problem: PlanningProblem, method: str = "rr-abc", rng: np.random.Generator | None = None,

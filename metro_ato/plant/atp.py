@@ -23,7 +23,7 @@ ATP triggers earlier, by what the simulated train can still gain after the trigg
 with W the distance the train can cover during stages 1-3 at the line's highest EBI speed.
 Stage 4 decelerates at least as fast as the EBI curve falls in a braking region (the curve is
 the emergency braking curve shifted ahead, built with the same a_e), so the speed stays
-under it; the property tests of tests/safety check the whole chain over random runs.
+under it; the property tests of tests/plant/test_atp.py check the whole chain over random runs.
 Everything is tabulated once on the EBI grid (1 m), so the check costs a few float
 operations per step.
 """

@@ -13,7 +13,6 @@ AMENT_PREFIX_PATH includes the venv).
 """
 from __future__ import annotations
 
-import difflib
 import importlib.util
 import json
 import os
@@ -24,6 +23,7 @@ from functools import lru_cache
 from pathlib import Path
 
 from metro_ato.errors import MetroAtoError
+from metro_ato.names import did_you_mean
 
 SCHEMA_ENCODING = "ros2msg"
 DELIMITER = "=" * 80
@@ -121,8 +121,7 @@ def find_msg_file(type_name: str) -> Path:
     if path.is_file():
         return path
     known = sorted(p.stem for p in directory.glob("*.msg"))
-    close = difflib.get_close_matches(name, known, n=1)
-    hint = f"; did you mean '{package}/{interface}/{close[0]}'?" if close else ""
+    hint = did_you_mean(name, known, render=lambda n: f"'{package}/{interface}/{n}'")
     raise MetroAtoError(
         f"unknown message type {type_name!r}: {directory} has no {name}.msg{hint} "
         f"(known: {', '.join(known)})")

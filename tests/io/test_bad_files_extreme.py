@@ -1,4 +1,4 @@
-"""Malformed line and train files beyond tests/foundation/test_bad_files.py: numbers no float
+"""Malformed line and train files beyond tests/io/test_bad_files.py: numbers no float
 can hold, over-long integers, deep nesting, 'infinity' where it means nothing, absurd sizes.
 Each is a DataFileError naming the file, the field, the value and what is allowed."""
 from __future__ import annotations

@@ -111,9 +111,9 @@ def test_sigkill_keeps_everything_up_to_the_last_flushed_chunk(ros_context, tmp_
 
 def test_replay_and_report_read_a_killed_recording_with_a_warning(tmp_path):
     """A real trip's recording cut where a SIGKILL leaves it (mid-chunk, no footer)."""
-    from tests.graph.conftest import release_domain_id, reserve_domain_id
+    from tests.conftest import release_domain_id, reserve_test_domain
 
-    domain = reserve_domain_id()
+    domain = reserve_test_domain()
     env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     try:
         run = subprocess.run([sys.executable, str(REPO / "scripts" / "run_ato.py"), "--method",

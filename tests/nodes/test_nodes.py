@@ -74,8 +74,8 @@ def test_line_server_keeps_the_last_good_data(ros_context, tmp_path):
     ("metro_ato.nodes.recorder", [], "output"),
 ])
 def test_a_node_started_with_bad_parameters_exits_2_with_the_reason(module, args, fragment):
-    from tests.graph.conftest import release_domain_id, reserve_domain_id
-    domain = reserve_domain_id()
+    from tests.conftest import release_domain_id, reserve_test_domain
+    domain = reserve_test_domain()
     try:
         out = subprocess.run([sys.executable, "-m", module, "--ros-args", *args], cwd=REPO,
                              capture_output=True, text=True, timeout=60,

@@ -275,8 +275,8 @@ def replay(argv):
 
 @pytest.fixture
 def domain():
-    from tests.graph.conftest import release_domain_id, reserve_domain_id
-    d = reserve_domain_id()
+    from tests.conftest import release_domain_id, reserve_test_domain
+    d = reserve_test_domain()
     yield str(d)
     release_domain_id(d)
 

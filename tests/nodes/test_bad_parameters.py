@@ -55,8 +55,8 @@ def files(tmp_path_factory):
 def node_main(monkeypatch, capfd):
     """Run `<node>.main(args)` in-process on a reserved domain; (status, stderr). The node's
     signal handlers are put back afterwards."""
-    from tests.graph.conftest import release_domain_id, reserve_domain_id
-    domain = reserve_domain_id()
+    from tests.conftest import release_domain_id, reserve_test_domain
+    domain = reserve_test_domain()
     monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
     saved = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}
 
@@ -156,8 +156,8 @@ def test_a_node_with_a_bad_start_up_parameter_exits_2(node, args, fragments, fil
 
 
 def _process(node, args, timeout=30):
-    from tests.graph.conftest import release_domain_id, reserve_domain_id
-    domain = reserve_domain_id()
+    from tests.conftest import release_domain_id, reserve_test_domain
+    domain = reserve_test_domain()
     try:
         return subprocess.run([sys.executable, "-m", MODULES[node], "--ros-args", *args],
                               cwd=REPO, capture_output=True, text=True, timeout=timeout,

@@ -7,7 +7,7 @@ import pytest
 from metro_ato.analysis.recorded_run import load_recorded_run
 from metro_ato.analysis.report import tracking_result
 from metro_ato.nodes.contract import load_contract
-from tests.graph.conftest import release_domain_id, reserve_domain_id
+from tests.conftest import release_domain_id, reserve_test_domain
 
 
 @pytest.fixture(scope="module")
@@ -19,7 +19,7 @@ def default_trip(tmp_path_factory):
 
     from metro_ato.nodes.graph import GraphRun, Scenario
 
-    domain = reserve_domain_id()
+    domain = reserve_test_domain()
     context = Context()
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     mcap = tmp_path_factory.mktemp("trip") / "run.mcap"
@@ -136,7 +136,7 @@ def _trip(tmp, scenario, domain_offset=0):
 
     from metro_ato.nodes.graph import GraphRun
 
-    domain = reserve_domain_id()
+    domain = reserve_test_domain()
     context = Context()
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     graph = GraphRun(scenario, context, str(tmp / "run.mcap"))

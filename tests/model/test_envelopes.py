@@ -1,4 +1,4 @@
-"""The Qingdao envelopes give the MODEL_NOTES values and are continuous (Eq. 2, 4, 6)."""
+"""The Qingdao envelopes give the values of docs/MODEL.md and are continuous (Eq. 2, 4, 6)."""
 import numpy as np
 import pytest
 

@@ -1,7 +1,7 @@
 """Malformed messages into every subscription's decoder: each is rejected with a MessageError
 (or DataFileError for documents) naming the field, the value and what is allowed.
 
-The decoders are tested directly here; tests/reliability/test_nodes_survive.py shows over DDS
+The decoders are tested directly here; tests/nodes/test_nodes_survive.py shows over DDS
 that the controller and the plant keep running after such messages.
 """
 from __future__ import annotations

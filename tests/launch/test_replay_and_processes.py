@@ -10,7 +10,7 @@ import pytest
 from metro_ato.analysis.recorded_run import load_recorded_run
 from metro_ato.analysis.report import tracking_result
 from tests.conftest import REPO
-from tests.graph.conftest import release_domain_id, reserve_domain_id
+from tests.conftest import release_domain_id, reserve_test_domain
 
 # The recording starts at the first step of the departure lead: T_d + 5 tau = 0.8 + 5 x 0.2 s
 # of run_ato's default train at 10 ms.
@@ -20,7 +20,7 @@ KPIS = ("energy_kJ", "avg_speed_error_mps", "max_speed_error_mps", "stop_error_m
 
 
 def run_ato(tmp, *extra, domain=None, timeout=240):
-    domain = reserve_domain_id() if domain is None else domain
+    domain = reserve_test_domain() if domain is None else domain
     try:
         out = subprocess.run([sys.executable, "scripts/run_ato.py", "--out", str(tmp),
                               "--domain-id", str(domain), "--no-plots", *extra], cwd=REPO,
@@ -106,7 +106,7 @@ def test_replay_cli_rejects_unknown_topics_and_bad_files(cruise_run, tmp_path):
 
 
 def test_rerun_tracks_the_recorded_plan_with_another_controller(cruise_run, tmp_path):
-    domain = reserve_domain_id()
+    domain = reserve_test_domain()
     try:
         out = subprocess.run([sys.executable, "scripts/replay.py", str(cruise_run / "run.mcap"),
                               "--rerun", "--controller", "pid", "--out", str(tmp_path),
@@ -141,7 +141,7 @@ def test_one_process_per_node_completes_a_trip(tmp_path):
 
 def test_two_graphs_in_different_domains_do_not_interfere(tmp_path):
     """Two trips at once with different trip times: each recording holds only its own."""
-    domains = [reserve_domain_id(), reserve_domain_id()]
+    domains = [reserve_test_domain(), reserve_test_domain()]
     procs = []
     try:
         for d, trip in zip(domains, ("147", "160")):

@@ -36,9 +36,9 @@ COMPILED_MODULES = (
     "metro_ato.control.predictor",
     "metro_ato.control.smc",
     "metro_ato.control.stopping",
+    "metro_ato.model.tables",
     "metro_ato.plant.actuator",
     "metro_ato.plant.atp",
-    "metro_ato.plant.tables",
     "metro_ato.plant.train_plant",
 )
 MANIFEST = "_compiled_manifest.json"   # beside this file: {module: sha256 of its source}

@@ -77,7 +77,7 @@ def graph_trip(scenario, executor: str, domain: int, clock_from_recorder: bool):
 def core_trip(run, scenario):
     from metro_ato.control.closed_loop import run_closed_loop
     from metro_ato.control.registry import make_controller
-    from metro_ato.plant.tables import TrainTables
+    from metro_ato.model.tables import TrainTables
     from metro_ato.plant.train_plant import PlantParams, TrainPlant
 
     v, line = run.vehicle, run.line

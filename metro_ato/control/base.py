@@ -14,7 +14,7 @@ from mypy_extensions import mypyc_attr
 import numpy as np
 
 from metro_ato.errors import ParameterError, require
-from metro_ato.plant.tables import TrainTables, speed_table_value
+from metro_ato.model.tables import TrainTables, speed_table_value
 from metro_ato.profile import SpeedProfile
 
 STATUS_OK = "ok"

@@ -41,7 +41,7 @@ from metro_ato.control.base import (
 from metro_ato.control.predictor import PadePredictor
 from metro_ato.control.stopping import PrecisionStop, PrecisionStopParams
 from metro_ato.errors import require
-from metro_ato.plant.tables import TrainTables
+from metro_ato.model.tables import TrainTables
 
 
 @mypyc_attr(native_class=False)  # a plain Python class: pickles, copies

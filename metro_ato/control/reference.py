@@ -23,7 +23,7 @@ from metro_ato.metrics import traction_energy_j
 from metro_ato.model.dynamics import total_resistance_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
-from metro_ato.plant.tables import TrainTables
+from metro_ato.model.tables import TrainTables
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import SpeedCurve, compute_safety_limits
 from metro_ato.sim.modes import Mode

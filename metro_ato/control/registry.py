@@ -10,7 +10,7 @@ from metro_ato.control.pid import PIDController, PIDParams
 from metro_ato.control.smc import TerminalSlidingModeController, TerminalSlidingModeParams
 from metro_ato.errors import ParameterError
 from metro_ato.names import one_of
-from metro_ato.plant.tables import TrainTables
+from metro_ato.model.tables import TrainTables
 
 TUNED_SMC = TerminalSlidingModeParams()
 TUNED_PID = PIDParams()

@@ -40,7 +40,7 @@ from metro_ato.nodes.faults import declare_fault_parameters, make_injector
 from metro_ato.nodes.messages import MessageError, RowCodec, json_msg
 from metro_ato.nodes.qos import node_names, publisher, subscription, unmatched_readers
 from metro_ato.nodes.runtime import run_node
-from metro_ato.plant.tables import TrainTables
+from metro_ato.model.tables import TrainTables
 
 NAME = "tracking_controller"
 STATUS_CODES = {STATUS_OK: 0, STATUS_SATURATED: 1, STATUS_INVALID_INPUT: 2, STATUS_HOLD: 3}

@@ -33,7 +33,7 @@ from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.actuator import DelayLine, lag_factor
 from metro_ato.plant.atp import AtpEvent, AtpTables
-from metro_ato.plant.tables import TrainTables
+from metro_ato.model.tables import TrainTables
 from metro_ato.safety.limits import SafetyLimits, compute_safety_limits
 
 _NOISE_BLOCK = 4096

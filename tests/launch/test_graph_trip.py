@@ -58,7 +58,7 @@ def test_graph_kpis_equal_the_core_closed_loop(default_trip):
     """Lockstep is exact: the recorded trip's KPIs are the core closed loop's, digit for digit."""
     from metro_ato.control.closed_loop import run_closed_loop
     from metro_ato.control.registry import make_controller
-    from metro_ato.plant.tables import TrainTables
+    from metro_ato.model.tables import TrainTables
     from metro_ato.plant.train_plant import PlantParams, TrainPlant
     from metro_ato.safety import compute_safety_limits
 

@@ -36,10 +36,12 @@ COMPILED_MODULES = (
     "metro_ato.control.predictor",
     "metro_ato.control.smc",
     "metro_ato.control.stopping",
+    "metro_ato.control.supervision",
     "metro_ato.model.tables",
     "metro_ato.plant.actuator",
     "metro_ato.plant.atp",
     "metro_ato.plant.train_plant",
+    "metro_ato.plant.trip",
 )
 MANIFEST = "_compiled_manifest.json"   # beside this file: {module: sha256 of its source}
 PURE_ENV = "METRO_ATO_PURE_PYTHON"

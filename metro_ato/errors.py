@@ -26,6 +26,10 @@ class DataFileError(MetroAtoError, ValueError):
         super().__init__(f"{path}: field '{field}': {shown} is not allowed: expected {allowed}")
 
 
+class MessageError(MetroAtoError):
+    """A received message that does not follow the topic contract."""
+
+
 class InfeasibleError(MetroAtoError):
     """A request the train cannot meet (e.g. a trip time below the minimum running time)."""
 

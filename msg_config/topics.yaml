@@ -2,10 +2,12 @@
 #
 # Names without a leading slash are relative: a graph started in namespace /train1 uses
 # /train1/train/state; /clock is global. Types are std_msgs (plus rosgraph_msgs/Clock).
-# Every Float64MultiArray is a table: layout.dim[0] = rows (label "rows", size n,
+# Every Float64MultiArray is a table: layout.dim[0] = rows (label "rows@<run id>", size n,
 # stride n*k), layout.dim[1] = columns (label = the field names joined by ",", size k,
 # stride k), data_offset 0, data row-major. `fields` below lists the columns, with units in the
-# names. String payloads are YAML (documents) or JSON (status, events). `subscribers` are the
+# names. String payloads are YAML (documents, first line "# run_id: <run id>") or JSON
+# (status, events, departure: key "run_id"). The run id (16 hex digits, one per run) keeps a
+# node from acting on another run's messages (metro_ato/nodes/identity.py). `subscribers` are the
 # nodes that subscribe in the default graph. /clock drives every node but the plant (which
 # publishes it); in one process the nodes share the launcher's /clock subscription.
 version: 1
@@ -65,11 +67,11 @@ topics:
     subscribers: [tracking_controller, train_plant, recorder]
     fields: [t_s, s_m, v_mps, a_mps2, mode]
   train/depart:
-    type: std_msgs/msg/Empty
+    type: std_msgs/msg/String
     qos: latched
     publisher: launcher
     subscribers: [train_plant, recorder]
-    payload: "the train may leave the platform once it has a profile"
+    payload: 'JSON {"trip": n}: the train may leave the platform once it has a profile'
   train/state:
     type: std_msgs/msg/Float64MultiArray
     qos: stream
@@ -101,14 +103,14 @@ topics:
     type: std_msgs/msg/String
     qos: stream
     publisher: train_plant
-    subscribers: [recorder]
-    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake|readers-missing, "message", "step", "t_s", "s_m", "v_mps"}'
+    subscribers: [launcher, recorder]
+    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake|readers-missing|foreign-messages, "message", "step", "t_s", "s_m", "v_mps"}'
   control/events:
     type: std_msgs/msg/String
     qos: stream
     publisher: tracking_controller
-    subscribers: [recorder]
-    payload: 'JSON {"event": stale-state|state-fresh|reference-recovered|recovery-refused|profile-rejected, "message", "step", "t_s"}'
+    subscribers: [launcher, recorder]
+    payload: 'JSON {"event": stale-state|state-fresh|reference-recovered|recovery-refused|profile-rejected|foreign-messages, "message", "step", "t_s"}'
   /clock:
     type: rosgraph_msgs/msg/Clock
     qos: clock

@@ -40,6 +40,12 @@ class RecordedRun:
     counts: dict[str, int] = field(default_factory=dict)
     truncated: bool = False
     warnings: list[str] = field(default_factory=list)
+    run_ids: set[str] = field(default_factory=set)  # the run ids the statuses carry
+
+    @property
+    def run_id(self) -> str:
+        """The run's id ('' for a recording without one)."""
+        return min(self.run_ids) if self.run_ids else ""
 
     def column(self, table: str, name: str) -> np.ndarray:
         fields = STATE_FIELDS if table == "state" else COMMAND_FIELDS
@@ -105,7 +111,13 @@ def load_recorded_run(path: str) -> RecordedRun:
         elif key == "train/command":
             row = _rows(msg, COMMAND_FIELDS, m.topic)[0]
             commands.setdefault(int(row[0]), row)  # lockstep applies the first one
+    for status in [run.plan_status, run.control_status, *run.train_status]:
+        if isinstance(status.get("run_id"), str):
+            run.run_ids.add(status["run_id"])
     run.warnings = list(reader.warnings)
+    if len(run.run_ids) > 1:
+        run.warnings.append(f"the recording holds the messages of {len(run.run_ids)} runs "
+                            f"({', '.join(sorted(run.run_ids))}): it mixes runs")
     if states:
         run.states = np.array([states[k] for k in sorted(states)])
     if commands:

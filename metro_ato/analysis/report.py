@@ -6,9 +6,11 @@ from typing import Any
 import numpy as np
 
 from metro_ato.analysis.recorded_run import RecordedRun, load_recorded_run
-from metro_ato.analysis.tracking import summarize_tracking, trailing_standstill
-from metro_ato.control.base import ReferenceTable
-from metro_ato.control.closed_loop import TrackingResult
+from metro_ato.control.tracking_result import (
+    TrackingResult,
+    summarize_tracking,
+    trailing_standstill,
+)
 from metro_ato.errors import MetroAtoError
 from metro_ato.safety.limits import SpeedCurve
 
@@ -31,8 +33,7 @@ def tracking_result(run: RecordedRun) -> TrackingResult:
     commands = commands_by_step(run.commands, n)
     states = np.column_stack([trip[:, i] for i in (1, 2, 3, 4, 5, 6)])
     arrived = any(s.get("state") == "arrived" for s in run.train_status)
-    t_end = ReferenceTable.from_profile(run.profile, dt).end_time_s  # as the plant counts it
-    still = trailing_standstill(states, dt, t_end) if arrived else 0
+    still = trailing_standstill(states) if arrived else 0
     limit = None
     if run.safety_limit is not None:
         limit = SpeedCurve(run.safety_limit[:, 0].copy(), run.safety_limit[:, 3].copy())

@@ -1,4 +1,9 @@
-"""Command-line options of `scripts/run_ato.py`, validated into a `Scenario`."""
+"""Command-line options of `scripts/run_ato.py`, validated into a `Scenario`.
+
+Imports no rclpy: `--help` and bad arguments answer without loading ROS. The options that set
+node parameters take their type, range, choices, default and help from the parameter table
+(`nodes/parameters.py`, through `launch/scenario.py`).
+"""
 from __future__ import annotations
 
 import argparse
@@ -6,33 +11,61 @@ import os
 import re
 import sys
 
-from metro_ato.cli.common import float_in, int_in, non_negative_int, percent
+from metro_ato.cli.common import float_in, int_in, non_negative_int
 from metro_ato.errors import MetroAtoError
 from metro_ato.io.catalog import resolve_line, resolve_train
-from metro_ato.nodes.graph import Scenario
+from metro_ato.launch.isolation import MAX_DOMAIN_ID
+from metro_ato.launch.scenario import Scenario, field_parameter, field_range
+from metro_ato.names import one_of
 
-CONTROLLERS = ("atsmc-dob", "atsmc", "stsmc", "pid")
-METHODS = ("rr-abc", "abc", "ga", "cruise", "optimal")
+# scenario field -> (option, metavar); each takes the table's type, range and default
+TABLE_OPTIONS = {
+    "trip_time_s": ("--trip-time", "T"), "method": ("--method", "NAME"),
+    "budget": ("--budget", "N"), "speed_limit": ("--speed-limit", "KIND"),
+    "controller": ("--controller", "NAME"), "delay_s": ("--delay", "T_d"),
+    "lag_s": ("--lag", "tau"), "mass_error_pct": ("--mass-error", "PCT"),
+    "resistance_error_pct": ("--resistance-error", "PCT"),
+    "speed_noise_std_mps": ("--noise", "STD"), "seed": ("--seed", "N"),
+    "rate": ("--rate", "R"),
+}
+_NAMESPACE_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
+
+
+def choice(field: str, choices: tuple[str, ...]):
+    """An argparse type: one of `choices`, with the closest suggested."""
+    def check(text: str) -> str:
+        if text not in choices:
+            raise argparse.ArgumentTypeError(f"unknown {field.replace('_', ' ')} {text!r}: "
+                                             f"choose {one_of(text, choices)}")
+        return text
+    return check
+
+
+def table_type(field: str):
+    """The argparse type of a scenario field, from the parameter table."""
+    p = field_parameter(field)
+    if p.choices:
+        return choice(field, p.choices)
+    low, high, strict = field_range(field)
+    if p.type is int:
+        return int_in(int(low), int(high))
+    return float_in(float(low), float(high), low_open=strict)
 
 
 def headroom(text: str) -> tuple[float, float, float]:
-    parts = text.split(",")
+    """TRACTION,BRAKING,MARGIN within the ranges of the planner's parameters."""
+    names = ("traction_share", "braking_share", "speed_margin_mps")
+    ranges = [field_range(n)[:2] for n in names]
     try:
-        values = tuple(float(x) for x in parts)
+        values = tuple(float(x) for x in text.split(","))
     except ValueError:
         values = ()
-    if len(values) != 3 or not (0.5 <= values[0] <= 1 and 0.5 <= values[1] <= 1
-                                and 0 <= values[2] <= 5):
+    if len(values) != 3 or not all(lo <= v <= hi for v, (lo, hi) in zip(values, ranges)):
+        (t0, t1), _, (m0, m1) = ranges
         raise argparse.ArgumentTypeError(
-            f"{text!r} is not allowed: expected TRACTION,BRAKING,MARGIN with shares in [0.5, 1] "
-            "and a margin in [0, 5] m/s, e.g. 0.9,0.85,0.3")
+            f"{text!r} is not allowed: expected TRACTION,BRAKING,MARGIN with shares in "
+            f"[{t0:g}, {t1:g}] and a margin in [{m0:g}, {m1:g}] m/s, e.g. 0.9,0.85,0.3")
     return values
-
-
-# The ranges of the nodes' parameters (their descriptors): a value outside would only fail
-# when the node starts, with rclpy's exception instead of a clear message.
-SEED_MAX = 2**31 - 1
-_NAMESPACE_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 
 
 def namespace(text: str) -> str:
@@ -48,10 +81,20 @@ def namespace(text: str) -> str:
 
 def domain_id(text: str) -> int:
     value = non_negative_int(text)
-    if value > 101:
+    if value > MAX_DOMAIN_ID:
         raise argparse.ArgumentTypeError(f"{value} is not allowed: expected a ROS domain id "
-                                         "in [0, 101]")
+                                         f"in [0, {MAX_DOMAIN_ID}]")
     return value
+
+
+def add_table_options(p: argparse.ArgumentParser, fields=tuple(TABLE_OPTIONS)) -> None:
+    for field in fields:
+        flag, metavar = TABLE_OPTIONS[field]
+        param = field_parameter(field)
+        allowed = param.allowed()
+        p.add_argument(flag, dest=field, type=table_type(field), default=param.default,
+                       metavar=metavar, help=f"{param.description} ({allowed}; default "
+                       f"{param.default})")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -65,34 +108,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from-stop", type=non_negative_int, default=0, metavar="I")
     p.add_argument("--to-stop", type=non_negative_int, default=None, metavar="J")
     p.add_argument("--no-regen", action="store_true", help="TTOBench trains: no regen brake")
-    p.add_argument("--trip-time", type=float_in(1.0, 100_000.0), default=147.0, metavar="T",
-                   help="planned running time [s] (default 147)")
-    p.add_argument("--method", choices=METHODS, default="rr-abc")
-    p.add_argument("--budget", type=int_in(1, 10_000_000), default=None, help="planner evaluations")
-    p.add_argument("--speed-limit", choices=("safety", "line"), default="safety")
-    p.add_argument("--headroom", type=headroom, default=(1.0, 0.9, 0.2),
+    add_table_options(p)
+    p.add_argument("--headroom", type=headroom, default=tuple(
+        field_parameter(n).default for n in ("traction_share", "braking_share",
+                                             "speed_margin_mps")),
                    metavar="TRACTION,BRAKING,MARGIN",
                    help="tracking headroom of the plan: shares of the traction and braking "
                    "envelopes and a margin under the speed limit [m/s] (default 1,0.9,0.2; "
                    "1,1,0 = the paper's full-envelope plan)")
-    p.add_argument("--controller", choices=CONTROLLERS, default="atsmc-dob")
-    p.add_argument("--delay", type=float_in(0.0, 10.0), default=0.8, metavar="T_d",
-                   help="transport delay [s] (default 0.8)")
-    p.add_argument("--lag", type=float_in(0.0, 10.0, low_open=True), default=0.2, metavar="tau",
-                   help="actuator lag [s] (default 0.2)")
-    p.add_argument("--mass-error", type=percent, default=0.0, metavar="PCT")
-    p.add_argument("--resistance-error", type=percent, default=0.0, metavar="PCT")
-    p.add_argument("--noise", type=float_in(0.0, 10.0), default=0.0, metavar="STD",
-                   help="speed measurement noise [m/s]")
-    p.add_argument("--seed", type=int_in(1, SEED_MAX), default=1)
     p.add_argument("--domain-id", type=domain_id, default=None,
-                   help="ROS domain id (default: $ROS_DOMAIN_ID or 0)")
+                   help="ROS domain id (default: a free one, reserved for this run)")
     p.add_argument("--namespace", type=namespace, default="",
-                   help="namespace of the train's topics")
+                   help="namespace of the train's topics (default: the root)")
     p.add_argument("--out", default="out/run", help="output folder (default out/run)")
     p.add_argument("--overwrite", action="store_true", help="replace an existing OUT/run.mcap")
-    p.add_argument("--rate", type=float_in(0.0, 1000.0), default=0.0,
-                   help="0: lockstep as fast as possible (default); r: r x real time")
     p.add_argument("--processes", action="store_true", help="one process per node")
     p.add_argument("--executor", choices=("events", "single"), default="events",
                    help="executor of the one-process graph (default events: ~10x faster)")
@@ -116,19 +145,16 @@ def _data_file(resolve, spec: str) -> str:
         raise _bad_input(str(exc)) from None
 
 
-def scenario_from(args: argparse.Namespace) -> Scenario:
+def scenario_from(args: argparse.Namespace, run_id: str = "") -> Scenario:
     if args.to_stop is not None and args.to_stop <= args.from_stop:
         raise _bad_input(f"--to-stop {args.to_stop} is not allowed: expected a stop after "
                          f"--from-stop {args.from_stop}")
+    table = {field: getattr(args, field) for field in TABLE_OPTIONS}
     return Scenario(
         line_file=_data_file(resolve_line, args.line),
         train_file=_data_file(resolve_train, args.train),
         from_stop=args.from_stop, to_stop=-1 if args.to_stop is None else args.to_stop,
-        regenerative_braking=not args.no_regen, trip_time_s=args.trip_time,
-        method=args.method, budget=args.budget or 0, speed_limit=args.speed_limit,
-        traction_share=args.headroom[0], braking_share=args.headroom[1],
-        speed_margin_mps=args.headroom[2],
-        controller=args.controller, delay_s=args.delay, lag_s=args.lag,
-        mass_error_pct=args.mass_error, resistance_error_pct=args.resistance_error,
-        speed_noise_std_mps=args.noise, seed=args.seed, rate=args.rate,
-        namespace=("/" + args.namespace.strip("/")) if args.namespace else "")
+        regenerative_braking=not args.no_regen, traction_share=args.headroom[0],
+        braking_share=args.headroom[1], speed_margin_mps=args.headroom[2],
+        namespace=("/" + args.namespace.strip("/")) if args.namespace else "", run_id=run_id,
+        **table)

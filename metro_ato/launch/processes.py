@@ -16,7 +16,8 @@ from pathlib import Path
 
 import yaml
 
-from metro_ato.nodes.graph import NODE_MODULES, Scenario, node_parameters
+from metro_ato.launch.scenario import Scenario, node_parameters
+from metro_ato.nodes.parameters import NODES
 
 STOP_TIMEOUT_S = 20.0
 
@@ -32,14 +33,14 @@ def start_nodes(scenario: Scenario, output_mcap: str | None, params_file: Path,
                 domain: int, log_dir: Path) -> dict[str, subprocess.Popen]:
     return {name: start_node(name, params_file, domain, log_dir / f"{name}.log",
                              scenario.namespace)
-            for name in NODE_MODULES if name != "recorder" or output_mcap is not None}
+            for name in NODES if name != "recorder" or output_mcap is not None}
 
 
 def start_node(name: str, params_file: Path, domain: int, log_path: Path,
                namespace: str = "") -> subprocess.Popen:
-    """Node `name` (a key of NODE_MODULES) in its own process and session, output to
-    `log_path`; also how a fault drill restarts a killed node."""
-    module, _cls = NODE_MODULES[name]
+    """Node `name` (a key of NODES) in its own process and session, output to `log_path`;
+    also how a fault drill restarts a killed node."""
+    module = NODES[name].module
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain), PYTHONUNBUFFERED="1")
     cmd = [sys.executable, "-m", module, "--ros-args", "--params-file", str(params_file)]
     if namespace:

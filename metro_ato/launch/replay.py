@@ -172,7 +172,9 @@ def rerun(args: argparse.Namespace, context, domain: int) -> int:
     from metro_ato.analysis.recorded_run import load_recorded_run
     from metro_ato.launch.run import versions
     from metro_ato.launch.summary import finish_run
-    from metro_ato.nodes.graph import GraphRun, Scenario
+    from metro_ato.launch.run import warn_collision
+    from metro_ato.launch.scenario import Scenario
+    from metro_ato.nodes.graph import GraphRun
     from metro_ato.nodes.runtime import StopRequest
 
     recorded = load_recorded_run(args.recording)
@@ -188,7 +190,8 @@ def rerun(args: argparse.Namespace, context, domain: int) -> int:
         lag_s=args.lag if args.lag is not None else running.get("lag_s", 0.2),
         dt_s=float(running.get("dt_s", control.get("dt_s", 0.01))),
         trip_time_s=float(recorded.plan_status.get("trip_time_s", recorded.profile.running_time_s)),
-        method=recorded.plan_status.get("method", "recorded"), namespace=namespace)
+        method=recorded.plan_status.get("method", "recorded"), namespace=namespace,
+        run_id=recorded.run_id)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     mcap = out / "run.mcap"
@@ -198,7 +201,8 @@ def rerun(args: argparse.Namespace, context, domain: int) -> int:
         mcap.unlink()
     inputs = [f"{namespace}/{t}" for t in LATCHED_INPUTS if f"{namespace}/{t}" in recorded.counts]
     graph = GraphRun(scenario, context, str(mcap),
-                     nodes=("recorder", "tracking_controller", "train_plant"))
+                     nodes=("recorder", "tracking_controller", "train_plant"),
+                     on_collision=warn_collision)
     info = {"mode": "rerun", "source": args.recording}
     try:
         feeder = Replayer(args.recording, inputs, rate=None, context=context)
@@ -208,9 +212,12 @@ def rerun(args: argparse.Namespace, context, domain: int) -> int:
         with StopRequest() as stop:
             info["outcome"] = graph.run_trip(stop=stop)
         plant = graph.nodes["train_plant"]
-        if getattr(plant, "wall_finished_s", None):
+        if plant.wall_finished_s and plant.trip is not None:
             info["trip_wall_s"] = plant.wall_finished_s - plant.wall_departed_s
-            info["real_time_factor"] = plant.k * plant.params.dt_s / info["trip_wall_s"]
+            info["real_time_factor"] = plant.trip.k * plant.params.dt_s / info["trip_wall_s"]
+        info["isolation"] = {"domain_id": domain, "namespace": namespace or "/",
+                             "run_id": scenario.run_id,
+                             "collisions": list(graph.launcher.collisions)}
     finally:
         graph.close()
     print(f"rerun of {args.recording} with {scenario.controller} (T_d {scenario.delay_s:g} s, "
@@ -227,10 +234,15 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
 
+    from metro_ato.launch.run import choose_domain
+
     args = build_parser().parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    domain = args.domain_id if args.domain_id is not None else int(
-        os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    if args.rerun:  # a run of its own: a domain of its own, as run_ato.py
+        domain, _ = choose_domain(args.domain_id)
+    else:  # a replay is there to be watched: the domain the user's tools are on
+        domain = args.domain_id if args.domain_id is not None else int(
+            os.environ.get("ROS_DOMAIN_ID", "0") or 0)
     context = Context()
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     try:

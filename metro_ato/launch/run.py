@@ -1,5 +1,11 @@
 """One trip through the node graph: set up, run, shut down, report (`scripts/run_ato.py`).
 
+Isolation: a run takes a ROS domain id of its own, reserved on this machine
+(`launch/isolation.py`), so concurrent runs never hear each other; and a random run id that
+every message carries, so that a run forced onto another's domain and namespace
+(`--domain-id`, `--namespace`) ignores the other's messages and says so at once, on the console
+and in `summary.json` (`isolation.collisions`). Discovery stays on localhost.
+
 Exit status: 0 the train arrived; 1 the run failed (planning failed, no arrival, a node
 died); 2 bad input (arguments, files, a trip time below the minimum); 130 interrupted. On
 Ctrl-C or SIGTERM the recording is finished before the process exits.
@@ -18,8 +24,8 @@ from typing import Any
 
 from metro_ato import __version__
 from metro_ato.errors import MetroAtoError
-
-EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+from metro_ato.launch.isolation import reserve_domain_id, try_reserve_domain_id
+from metro_ato.launch.summary import EXIT_BAD_INPUT, EXIT_FAILED, finish_run
 
 
 class Interrupted(Exception):
@@ -57,13 +63,28 @@ def precheck(scenario) -> float:
     return line.length_m
 
 
+def warn_collision(message: str) -> None:
+    print(f"warning: {message}", file=sys.stderr, flush=True)
+
+
+def choose_domain(requested: int | None) -> tuple[int, str | None]:
+    """(domain id, a warning or None): the requested one, or a free one reserved for the run."""
+    if requested is None:
+        return reserve_domain_id(), None
+    if try_reserve_domain_id(requested):
+        return requested, None
+    return requested, (f"domain {requested} is held by another metro_ato run on this machine: "
+                       "with the same namespace its messages reach this run; they are ignored "
+                       "and reported")
+
+
 def _progress_printer(graph):
     def show(plan: dict, train: dict) -> None:
         plant = graph.nodes.get("train_plant")
-        if train.get("state") == "running" and plant is not None and plant.plant is not None:
+        if train.get("state") == "running" and plant is not None and plant.trip is not None:
             st = plant.plant.state
-            print(f"  running  t = {plant.k * plant.params.dt_s:7.1f} s  s = {st.s_m:7.1f} m  "
-                  f"v = {st.v_mps * 3.6:5.1f} km/h", flush=True)
+            print(f"  running  t = {plant.trip.k * plant.params.dt_s:7.1f} s  s = "
+                  f"{st.s_m:7.1f} m  v = {st.v_mps * 3.6:5.1f} km/h", flush=True)
         elif plan:
             print(f"  planner  {plan.get('state')}: {plan.get('message', '')}", flush=True)
     return show
@@ -82,19 +103,23 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str) -> dict[str
     graph = None
     info: dict[str, Any] = {"mode": "one process", "executor": executor}
     try:
-        graph = GraphRun(scenario, context, str(mcap), executor_kind=executor)
+        graph = GraphRun(scenario, context, str(mcap), executor_kind=executor,
+                         on_collision=warn_collision)
         with StopRequest() as stop:
             info["outcome"] = graph.run_trip(progress=_progress_printer(graph), stop=stop)
             if stop:
                 info["message"] = f"stopped by {stop.signal_name}"
         plant = graph.nodes["train_plant"]
-        if getattr(plant, "wall_finished_s", None):
+        if plant.wall_finished_s and plant.trip is not None:
             trip_wall = plant.wall_finished_s - plant.wall_departed_s
             info["trip_wall_s"] = trip_wall
-            info["real_time_factor"] = plant.k * plant.params.dt_s / trip_wall
-        info["published"] = {"train/state": plant.k + plant._lead_steps + 1}
-        info["recorded"] = dict(graph.nodes["recorder"].received)
+            info["real_time_factor"] = plant.trip.k * plant.params.dt_s / trip_wall
+            info["published"] = {"train/state": plant.trip.k + plant.trip.lead_steps + 1}
+        recorder = graph.nodes["recorder"]
+        info["recorded"] = dict(recorder.received)
+        info["foreign_not_recorded"] = {k: v for k, v in recorder.foreign.items() if v}
         info["plan"] = graph.launcher.plan_status
+        info["collisions"] = list(graph.launcher.collisions)
     except (Interrupted, KeyboardInterrupt) as exc:
         info["outcome"] = "interrupted"
         info["message"] = str(exc) or "SIGINT"
@@ -130,7 +155,8 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any
     children = {}
     launcher = executor = None
     try:
-        launcher = Launcher(context=context, namespace=scenario.namespace or "/",
+        launcher = Launcher(scenario.run_id, warn_collision, context=context,
+                            namespace=scenario.namespace or "/",
                             parameter_overrides=[Parameter("use_sim_time", value=True)])
         executor = make_executor("events", context)
         executor.add_node(launcher)
@@ -141,6 +167,8 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any
         if not ok or dead_children(children):
             missing = "; ".join(launcher.unmatched(expected) + dead_children(children))
             raise MetroAtoError(f"the graph did not connect: {missing} (logs in {logs})")
+        for message in launcher.foreign_publishers(expected):
+            launcher.collision(message)
         launcher.depart()
         start = time.perf_counter()
         with StopRequest() as stop:
@@ -153,6 +181,7 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any
                                else "node died: " + ", ".join(dead_children(children)))
         info["wall_s"] = time.perf_counter() - start
         info["plan"] = launcher.plan_status
+        info["collisions"] = list(launcher.collisions)
     except (Interrupted, KeyboardInterrupt) as exc:
         info["outcome"] = "interrupted"
         info["message"] = str(exc) or "SIGINT"
@@ -169,10 +198,10 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any
 
 def main(argv: list[str] | None = None) -> int:
     from metro_ato.launch.options import build_parser, scenario_from
-    from metro_ato.launch.summary import finish_run
+    from metro_ato.nodes.identity import new_run_id
 
     args = build_parser().parse_args(argv)
-    scenario = scenario_from(args)
+    scenario = scenario_from(args, run_id=new_run_id())
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
     out = Path(args.out)
     mcap = out / "run.mcap"
@@ -190,12 +219,19 @@ def main(argv: list[str] | None = None) -> int:
     except OSError as exc:
         print(f"error: {out}: {exc.strerror}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    domain = args.domain_id if args.domain_id is not None else int(
-        os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+    try:
+        domain, shared = choose_domain(args.domain_id)
+    except RuntimeError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
     previous = signal.signal(signal.SIGTERM, _raise_interrupted)
     print(f"metro_ato {__version__}: {scenario.method} plan for {scenario.trip_time_s:g} s, "
           f"{scenario.controller} with T_d {scenario.delay_s:g} s, tau {scenario.lag_s:g} s, "
-          f"domain {domain}, {'processes' if args.processes else 'one process'}", flush=True)
+          f"domain {domain}{' (reserved)' if shared is None else ''}, namespace "
+          f"{scenario.namespace or '/'}, run {scenario.run_id}, "
+          f"{'processes' if args.processes else 'one process'}", flush=True)
+    if shared is not None:
+        warn_collision(shared)
     started = time.perf_counter()
     try:
         try:
@@ -207,6 +243,11 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {exc}", file=sys.stderr)
             return EXIT_FAILED
         info["total_wall_s"] = time.perf_counter() - started
+        info["isolation"] = {
+            "domain_id": domain, "domain_reserved": shared is None,
+            "namespace": scenario.namespace or "/", "run_id": scenario.run_id,
+            "discovery": os.environ.get("ROS_AUTOMATIC_DISCOVERY_RANGE", ""),
+            "collisions": ([shared] if shared else []) + info.pop("collisions", [])}
         return finish_run(scenario, args, info, mcap, out, versions())
     finally:
         signal.signal(signal.SIGTERM, previous)

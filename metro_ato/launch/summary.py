@@ -7,6 +7,8 @@ from typing import Any
 
 from metro_ato.errors import MetroAtoError
 
+EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
+
 KPI_ROWS = (("arrival_time_error_s", "arrival time error", "s", 2),
             ("energy_kJ", "traction energy", "kJ", 0),
             ("reference_energy_kJ", "reference energy", "kJ", 0),
@@ -30,11 +32,12 @@ def finish_run(scenario, args, info: dict[str, Any], mcap: Path, out: Path,
                versions: dict[str, str]) -> int:
     from metro_ato.analysis.recorded_run import load_recorded_run
     from metro_ato.analysis.report import tracking_result
-    from metro_ato.launch.run import EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK
 
     outcome = info.get("outcome", "unknown")
     summary: dict[str, Any] = {"outcome": outcome, "scenario": scenario.as_dict(),
-                               "run": {k: v for k, v in info.items() if k != "plan"},
+                               "isolation": info.get("isolation", {}),
+                               "run": {k: v for k, v in info.items()
+                                       if k not in ("plan", "isolation")},
                                "plan": info.get("plan", {}), "versions": versions,
                                "recording": str(mcap)}
     result = None

@@ -1,15 +1,13 @@
 """The node graph in one process: build, wait until matched, depart, run, close.
 
-`Scenario` holds every option of a run; `node_parameters` turns it into each node's ROS
-parameters (the same for one process and for `--processes`). `GraphRun` owns the nodes and the
-executor of one process; `Launcher` is the small node that sends `train/depart` and watches
-`plan/status` and `train/status`.
+`GraphRun` owns the nodes of a `Scenario` (launch/scenario.py) and the executor of one
+process; `Launcher` is the small node that sends `train/depart`, watches `plan/status` and
+`train/status`, and reports at once when another run's messages reach this one (`collisions`).
 """
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, dataclass
-from typing import Any
+from typing import Any, Callable
 
 from rclpy.clock import ClockType
 from rclpy.context import Context
@@ -19,144 +17,91 @@ from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
-from std_msgs.msg import Empty
 
 from metro_ato.errors import MetroAtoError
+from metro_ato.launch.scenario import Scenario, node_parameters
 from metro_ato.nodes.contract import load_contract
-from metro_ato.nodes.messages import MessageError, clock_ns_from_cdr, json_from_msg
+from metro_ato.nodes.guard import InputGuard
+from metro_ato.nodes.messages import clock_ns_from_cdr, json_from_msg, json_msg
+from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import SliceWaker, make_executor, spin_until
 
-NODE_MODULES = {
-    "recorder": ("metro_ato.nodes.recorder", "Recorder"),
-    "line_data_server": ("metro_ato.nodes.line_server", "LineDataServer"),
-    "profile_planner": ("metro_ato.nodes.planner_node", "ProfilePlanner"),
-    "tracking_controller": ("metro_ato.nodes.controller_node", "TrackingControllerNode"),
-    "train_plant": ("metro_ato.nodes.plant_node", "TrainPlantNode"),
-}
-
-
-@dataclass(frozen=True)
-class Scenario:
-    line_file: str = ""
-    train_file: str = ""
-    from_stop: int = 0
-    to_stop: int = -1
-    regenerative_braking: bool = True
-    trip_time_s: float = 147.0
-    method: str = "rr-abc"
-    budget: int = 0
-    speed_limit: str = "safety"
-    traction_share: float = 1.0      # tracking headroom of the plan (see PlanningProblem)
-    braking_share: float = 0.9
-    speed_margin_mps: float = 0.2
-    controller: str = "atsmc-dob"
-    delay_s: float = 0.8
-    lag_s: float = 0.2
-    dt_s: float = 0.01
-    mass_error_pct: float = 0.0
-    resistance_error_pct: float = 0.0
-    speed_noise_std_mps: float = 0.0
-    seed: int = 1
-    rate: float = 0.0
-    namespace: str = ""
-    # Watchdogs (plant_node, controller_node) and injected link faults (faults.py).
-    command_timeout_s: float = 1.0
-    watchdog_hold_s: float = 0.3
-    max_overrun_s: float = 60.0      # the plant ends a trip this long after the reference
-    state_timeout_s: float = 0.3
-    state_drop_rate: float = 0.0
-    state_spike_rate: float = 0.0
-    state_spike_s: float = 0.0
-    command_drop_rate: float = 0.0
-    command_spike_rate: float = 0.0
-    command_spike_s: float = 0.0
-    fault_seed: int = 7
-
-    def as_dict(self) -> dict[str, Any]:
-        return asdict(self)
-
-
-def node_parameters(scenario: Scenario, output_mcap: str | None) -> dict[str, dict[str, Any]]:
-    """Each node's ROS parameters for `scenario` (the plant is the clock: no sim time)."""
-    sim = {"use_sim_time": True}
-    recorder = ",recorder" if output_mcap is not None else ""  # a reader of every stream
-    params = {
-        "line_data_server": {**sim, "line_file": scenario.line_file,
-                             "train_file": scenario.train_file,
-                             "from_stop": scenario.from_stop, "to_stop": scenario.to_stop,
-                             "regenerative_braking": scenario.regenerative_braking},
-        "profile_planner": {**sim, "method": scenario.method,
-                            "trip_time_s": float(scenario.trip_time_s), "seed": scenario.seed,
-                            "budget": scenario.budget, "speed_limit": scenario.speed_limit,
-                            "traction_share": scenario.traction_share,
-                            "braking_share": scenario.braking_share,
-                            "speed_margin_mps": scenario.speed_margin_mps},
-        "tracking_controller": {**sim, "controller": scenario.controller,
-                                "dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
-                                "lag_s": scenario.lag_s,
-                                "state_timeout_s": float(scenario.state_timeout_s),
-                                "fault_state_drop_rate": float(scenario.state_drop_rate),
-                                "fault_state_spike_rate": float(scenario.state_spike_rate),
-                                "fault_state_spike_s": float(scenario.state_spike_s),
-                                "fault_state_seed": scenario.fault_seed,
-                                "command_readers": "train_plant" + recorder},
-        "train_plant": {"dt_s": scenario.dt_s, "delay_s": scenario.delay_s,
-                        "lag_s": scenario.lag_s, "mass_error_pct": scenario.mass_error_pct,
-                        "resistance_error_pct": scenario.resistance_error_pct,
-                        "speed_noise_std_mps": scenario.speed_noise_std_mps,
-                        "seed": scenario.seed, "rate": float(scenario.rate),
-                        "command_timeout_s": float(scenario.command_timeout_s),
-                        "watchdog_hold_s": float(scenario.watchdog_hold_s),
-                        "max_overrun_s": float(scenario.max_overrun_s),
-                        "fault_command_drop_rate": float(scenario.command_drop_rate),
-                        "fault_command_spike_rate": float(scenario.command_spike_rate),
-                        "fault_command_spike_s": float(scenario.command_spike_s),
-                        "fault_command_seed": scenario.fault_seed + 1,
-                        "departure_readers": "tracking_controller" + recorder},
-    }
-    if output_mcap is not None:
-        params["recorder"] = {**sim, "output": output_mcap}
-    return params
+NODE_MODULES = {name: (spec.module, spec.class_name) for name, spec in NODES.items()}
 
 
 class Launcher(Node):
-    """Sends the departure and keeps the last plan and train status."""
+    """Sends the departure, keeps the last plan and train status, and collects every report
+    of another run's messages (`collisions`), calling `on_collision(message)` at once."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, run_id: str = "", on_collision: Callable[[str], None] | None = None,
+                 **kwargs) -> None:
         super().__init__("launcher", **kwargs)
+        self.run_id = run_id
         self.plan_status: dict[str, Any] = {}
         self.train_status: dict[str, Any] = {}
+        self.collisions: list[str] = []
+        self._on_collision = on_collision
         self.finished = Future()  # done when the trip ends or planning fails
         self.reads_clock = True   # False when an in-process recorder drives the shared clocks
         self.waker = SliceWaker(self)
+        self.guard = InputGuard(self, lambda _kind, message: self.collision(message))
+        self._trips = 0
         self._depart_pub = publisher(self, "train/depart")
         self._subs = [subscription(self, "plan/status", self._on_plan),
-                      subscription(self, "train/status", self._on_train)]
+                      subscription(self, "train/status", self._on_train),
+                      subscription(self, "train/events",
+                                   lambda msg: self._on_event("train/events", msg)),
+                      subscription(self, "control/events",
+                                   lambda msg: self._on_event("control/events", msg))]
+
+    def collision(self, message: str) -> None:
+        if message not in self.collisions:
+            self.collisions.append(message)
+            if self._on_collision is not None:
+                self._on_collision(message)
 
     def _on_plan(self, msg) -> None:
-        try:
-            self.plan_status = json_from_msg("plan/status", msg)
-        except MessageError as exc:
-            self.get_logger().error(str(exc))
+        status = self.guard.decode(json_from_msg, "plan/status", msg, self.run_id)
+        if status is None:
             return
-        if self.plan_status.get("state") == "failed" and not self.finished.done():
+        self.plan_status = status
+        if status.get("state") == "failed" and not self.finished.done():
             self.finished.set_result("plan-failed")
             self.waker.wake()
 
     def _on_train(self, msg) -> None:
-        try:
-            self.train_status = json_from_msg("train/status", msg)
-        except MessageError as exc:
-            self.get_logger().error(str(exc))
+        status = self.guard.decode(json_from_msg, "train/status", msg, self.run_id)
+        if status is None:
             return
-        state = self.train_status.get("state")
-        if state in ("arrived", "overrun") and not self.finished.done():
-            self.finished.set_result(state)
+        self.train_status = status
+        if status.get("state") in ("arrived", "overrun") and not self.finished.done():
+            self.finished.set_result(status["state"])
             self.waker.wake()
 
+    def _on_event(self, topic_name: str, msg) -> None:
+        event = self.guard.decode(json_from_msg, topic_name, msg, self.run_id)
+        if event is not None and event.get("event") == "foreign-messages":
+            self.collision(str(event.get("message")))
+
     def depart(self) -> None:
-        self._depart_pub.publish(Empty())
+        self._trips += 1
+        self._depart_pub.publish(json_msg({"trip": self._trips}, self.run_id))
+
+    def foreign_publishers(self, expected_nodes: set[str]) -> list[str]:
+        """Topics of this graph with more publishers than the graph has: another run or
+        participant on this domain and namespace (its messages are ignored by the run id)."""
+        found = []
+        for spec in load_contract().values():
+            if spec.publisher not in expected_nodes:
+                continue
+            name = self.resolve_topic_name(spec.name)
+            infos = self.get_publishers_info_by_topic(name)
+            if len(infos) > 1:
+                nodes = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
+                found.append(f"{name} has {len(infos)} publishers ({', '.join(nodes)}): another "
+                             "run or participant shares this domain and namespace")
+        return found
 
     def unmatched(self, expected_nodes: set[str]) -> list[str]:
         """Contract links not yet matched, as 'topic: what is missing' (empty: all matched)."""
@@ -230,7 +175,8 @@ class GraphRun:
 
     def __init__(self, scenario: Scenario, context: Context, output_mcap: str | None,
                  executor_kind: str = "events", nodes: tuple[str, ...] | None = None,
-                 clock_from_recorder: bool = False) -> None:
+                 clock_from_recorder: bool = False,
+                 on_collision: Callable[[str], None] | None = None) -> None:
         """`clock_from_recorder`: the recorder's /clock subscription drives every node's clock
         and the launcher reads no /clock (one reader less; see `share_sim_time`)."""
         self.scenario, self.context = scenario, context
@@ -244,7 +190,8 @@ class GraphRun:
                 if name in wanted and name in params:
                     self.nodes[name] = build_node(name, context, params[name],
                                                   scenario.namespace)
-            self.launcher = Launcher(context=context, namespace=scenario.namespace or "/",
+            self.launcher = Launcher(scenario.run_id, on_collision, context=context,
+                                     namespace=scenario.namespace or "/",
                                      parameter_overrides=[Parameter("use_sim_time", value=True)])
             recorder = self.nodes.get("recorder") if clock_from_recorder else None
             if recorder is not None and not recorder.get_parameter("use_sim_time").value:
@@ -275,6 +222,8 @@ class GraphRun:
         missing = self.wait_until_matched()
         if missing:
             raise MetroAtoError("the graph did not connect: " + "; ".join(missing))
+        for message in self.launcher.foreign_publishers(set(self.nodes)):
+            self.launcher.collision(message)
         self.trips_started += 1
         trip = self.trips_started
 

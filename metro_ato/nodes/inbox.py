@@ -1,7 +1,7 @@
 """Latched inputs shared by the planner, controller and plant nodes: the line and train
-documents and the reference profile, parsed into core objects. A malformed message, or one
-the node cannot build on (its callback raises a MetroAtoError), is logged and ignored; the
-last good value stays."""
+documents and the reference profile, parsed into core objects. A malformed message, one of
+another run, or one the node cannot build on (its callback raises a MetroAtoError) is counted
+and ignored (`guard.InputGuard`); the last good value stays."""
 from __future__ import annotations
 
 from typing import Callable
@@ -9,12 +9,14 @@ from typing import Callable
 import numpy as np
 from rclpy.node import Node
 
-from metro_ato.errors import MetroAtoError
+from metro_ato.errors import MessageError, MetroAtoError
 from metro_ato.io.documents import line_from_text, train_from_text
 from metro_ato.io.fields import MAX_LINE_LENGTH_M
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
-from metro_ato.nodes.messages import MessageError, table_from_msg
+from metro_ato.nodes.guard import InputGuard
+from metro_ato.nodes.identity import ForeignMessage, accepts, run_id_of_document
+from metro_ato.nodes.messages import table_from_msg
 from metro_ato.nodes.qos import subscription
 from metro_ato.profile import PROFILE_FIELDS, SpeedProfile
 from metro_ato.sim.modes import Mode
@@ -29,10 +31,11 @@ PROFILE_BOUNDS = {"t_s": (-MAX_PROFILE_DURATION_S, MAX_PROFILE_DURATION_S),
 MODES = tuple(int(m) for m in Mode)
 
 
-def profile_from_msg(msg) -> SpeedProfile:
-    """A reference profile from a `plan/profile` table, checked beyond the layout: values
-    within PROFILE_BOUNDS, modes among the Mode values, the SpeedProfile invariants."""
-    rows = table_from_msg("plan/profile", msg)
+def profile_from_msg(msg, run_id: str = "") -> SpeedProfile:
+    """A reference profile from a `plan/profile` table of run `run_id`, checked beyond the
+    layout: values within PROFILE_BOUNDS, modes among the Mode values, the SpeedProfile
+    invariants."""
+    rows = table_from_msg("plan/profile", msg, run_id=run_id)
     columns = dict(zip(PROFILE_FIELDS, rows.T))
     for name, (low, high) in PROFILE_BOUNDS.items():
         bad = np.flatnonzero((columns[name] < low) | (columns[name] > high))
@@ -55,11 +58,21 @@ def profile_from_msg(msg) -> SpeedProfile:
         raise MessageError(f"plan/profile: {exc}") from None
 
 
-class ScenarioInbox:
-    """Calls `on_ready(vehicle, line)` whenever a complete, valid pair has arrived."""
+def document_text(topic_name: str, text: str, run_id: str) -> str:
+    """The YAML text of a document message of run `run_id` (ForeignMessage otherwise)."""
+    found = run_id_of_document(text)
+    if not accepts(run_id, found):
+        raise ForeignMessage(topic_name, found)
+    return text
 
-    def __init__(self, node: Node, on_ready: Callable[[Vehicle, Line], None]) -> None:
-        self._node, self._on_ready = node, on_ready
+
+class ScenarioInbox:
+    """Calls `on_ready(vehicle, line)` whenever a complete, valid pair of run `run_id` has
+    arrived."""
+
+    def __init__(self, node: Node, on_ready: Callable[[Vehicle, Line], None],
+                 guard: InputGuard, run_id: str = "") -> None:
+        self._node, self._on_ready, self._guard, self._run_id = node, on_ready, guard, run_id
         self.line: Line | None = None
         self.vehicle: Vehicle | None = None
         self.rejected = 0
@@ -67,23 +80,32 @@ class ScenarioInbox:
                       subscription(node, "line/vehicle", self._on_vehicle)]
 
     def _on_line(self, msg) -> None:
-        try:
-            line = line_from_text(msg.data, "topic line/description")
+        line = self._parse("line/description", msg.data, line_from_text)
+        if line is not None:
             self._offer(self.vehicle, line)
-        except MetroAtoError as exc:
-            self._reject(exc)
 
     def _on_vehicle(self, msg) -> None:
-        try:
-            vehicle = train_from_text(msg.data, "topic line/vehicle")
+        vehicle = self._parse("line/vehicle", msg.data, train_from_text)
+        if vehicle is not None:
             self._offer(vehicle, self.line)
+
+    def _parse(self, topic_name: str, text: str, parse):
+        try:
+            return parse(document_text(topic_name, text, self._run_id), f"topic {topic_name}")
+        except ForeignMessage as exc:
+            self._guard.note_foreign(exc)
         except MetroAtoError as exc:
             self._reject(exc)
+        return None
 
     def _offer(self, vehicle: Vehicle | None, line: Line | None) -> None:
         """Keep the new pair only when the node could build on it."""
         if vehicle is not None and line is not None:
-            self._on_ready(vehicle, line)
+            try:
+                self._on_ready(vehicle, line)
+            except MetroAtoError as exc:
+                self._reject(exc)
+                return
         self.vehicle, self.line = vehicle, line
 
     def _reject(self, exc: Exception) -> None:
@@ -92,18 +114,22 @@ class ScenarioInbox:
 
 
 class ProfileInbox:
-    """Calls `on_profile(profile)` for every valid reference profile received."""
+    """Calls `on_profile(profile)` for every valid reference profile of run `run_id`."""
 
-    def __init__(self, node: Node, on_profile: Callable[[SpeedProfile], None]) -> None:
-        self._node, self._on_profile = node, on_profile
+    def __init__(self, node: Node, on_profile: Callable[[SpeedProfile], None],
+                 guard: InputGuard, run_id: str = "") -> None:
+        self._node, self._on_profile, self._guard, self._run_id = node, on_profile, guard, run_id
         self.profile: SpeedProfile | None = None
         self.rejected = 0
         self._sub = subscription(node, "plan/profile", self._on_msg)
 
     def _on_msg(self, msg) -> None:
         try:
-            profile = profile_from_msg(msg)
+            profile = profile_from_msg(msg, self._run_id)
             self._on_profile(profile)
+        except ForeignMessage as exc:
+            self._guard.note_foreign(exc)
+            return
         except MetroAtoError as exc:
             self.rejected += 1
             self._node.get_logger().error(f"ignored a reference profile: {exc}")

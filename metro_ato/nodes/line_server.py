@@ -10,14 +10,15 @@ from __future__ import annotations
 import sys
 
 import numpy as np
-import rclpy
-from rcl_interfaces.msg import IntegerRange, ParameterDescriptor, SetParametersResult
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 from std_msgs.msg import String
 
 from metro_ato.errors import MetroAtoError, ParameterError
 from metro_ato.io import load_interval, load_train
 from metro_ato.io.documents import dump, line_to_document, train_to_document
+from metro_ato.nodes.declare import declare_parameters
+from metro_ato.nodes.identity import check_run_id, with_document_header
 from metro_ato.nodes.messages import table_msg
 from metro_ato.nodes.qos import publisher
 from metro_ato.nodes.runtime import run_node
@@ -27,7 +28,8 @@ NAME = "line_data_server"
 DATA_PARAMETERS = ("line_file", "train_file", "from_stop", "to_stop", "regenerative_braking")
 # Declared with dynamic typing and checked here: rclpy's own type check answers a runtime
 # change with "Wrong parameter type, expected '4' got '2'", which names neither.
-TYPES = {"line_file": (str, "a file path (string)"), "train_file": (str, "a file path (string)"),
+TYPES = {"line_file": (str, "a bundled name or a file path (string)"),
+         "train_file": (str, "a bundled name or a file path (string)"),
          "from_stop": (int, "a stop index (integer)"), "to_stop": (int, "a stop index (integer)"),
          "regenerative_braking": (bool, "true or false")}
 
@@ -40,28 +42,17 @@ def check_types(values: dict) -> None:
 
 
 class LineDataServer(Node):
+    """Serves one interval and train; see the module docstring."""
+
     def __init__(self, **kwargs) -> None:
         super().__init__(NAME, **kwargs)
-        stop_range = [IntegerRange(from_value=-1, to_value=100_000, step=1)]
-        self.declare_parameter("line_file", "", ParameterDescriptor(
-            description="project YAML or TTOBench track JSON; empty: the Qingdao interval",
-            dynamic_typing=True))
-        self.declare_parameter("train_file", "", ParameterDescriptor(
-            description="project YAML or TTOBench train JSON; empty: the Qingdao train",
-            dynamic_typing=True))
-        self.declare_parameter("from_stop", 0, ParameterDescriptor(
-            description="index of the departure stop", dynamic_typing=True, integer_range=[
-                IntegerRange(from_value=0, to_value=100_000, step=1)]))
-        self.declare_parameter("to_stop", -1, ParameterDescriptor(
-            description="index of the arrival stop; -1: from_stop + 1", integer_range=stop_range,
-            dynamic_typing=True))
-        self.declare_parameter("regenerative_braking", True, ParameterDescriptor(
-            description="TTOBench trains: include the regenerative brake", dynamic_typing=True))
+        settings = declare_parameters(self, NAME)
+        self.run_id = check_run_id(settings["run_id"])
         self._line_pub = publisher(self, "line/description")
         self._vehicle_pub = publisher(self, "line/vehicle")
         self._limit_pub = publisher(self, "line/safety_limit")
         self.published_count = 0
-        values = {p: self.get_parameter(p).value for p in DATA_PARAMETERS}
+        values = {p: settings[p] for p in DATA_PARAMETERS}
         check_types(values)
         self._current = self._load(values)  # a bad start-up file is fatal: raise
         self._publish(self._current)
@@ -77,11 +68,13 @@ class LineDataServer(Node):
 
     def _publish(self, data) -> None:
         line, vehicle, limits = data
-        self._line_pub.publish(String(data=dump(line_to_document(line))))
-        self._vehicle_pub.publish(String(data=dump(train_to_document(vehicle))))
+        self._line_pub.publish(String(data=with_document_header(
+            dump(line_to_document(line)), self.run_id)))
+        self._vehicle_pub.publish(String(data=with_document_header(
+            dump(train_to_document(vehicle)), self.run_id)))
         rows = np.column_stack([limits.fixed.s_m, limits.fixed.v_mps, limits.ebi.v_mps,
                                 limits.safety.v_mps])
-        self._limit_pub.publish(table_msg("line/safety_limit", rows))
+        self._limit_pub.publish(table_msg("line/safety_limit", rows, self.run_id))
         self.published_count += 1
         self.get_logger().info(f"serving {line.name} ({line.length_m:.0f} m) with {vehicle.name}")
 

@@ -1,8 +1,9 @@
 """Conversions between std_msgs messages and core values, following the topic contract.
 
-Float64MultiArray tables: dim[0] rows, dim[1] columns labelled with the field names joined by
-",". `table_from_msg` checks the layout and the values and raises MessageError (the node logs
-it and keeps running) on anything malformed.
+Float64MultiArray tables: dim[0] rows (labelled `rows@<run id>`, `nodes/identity.py`), dim[1]
+columns labelled with the field names joined by ",". `table_from_msg` checks the layout and the
+values and raises MessageError (the node logs it and keeps running) on anything malformed, and
+ForeignMessage on a message of another run.
 """
 from __future__ import annotations
 
@@ -19,15 +20,20 @@ from rclpy.serialization import deserialize_message
 from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from metro_ato.errors import MetroAtoError
+from metro_ato.errors import MessageError
 from metro_ato.nodes.contract import topic
+from metro_ato.nodes.identity import (
+    ForeignMessage,
+    accepts,
+    is_rows_label,
+    rows_label,
+    run_id_of_rows_label,
+)
 
 
-class MessageError(MetroAtoError):
-    """A received message that does not follow the contract."""
-
-
-def table_msg(topic_name: str, rows: np.ndarray | Sequence[Sequence[float]]) -> Float64MultiArray:
+def table_msg(topic_name: str, rows: np.ndarray | Sequence[Sequence[float]],
+              run_id: str = "") -> Float64MultiArray:
+    """A table of `rows` for `topic_name`, of run `run_id`."""
     fields = topic(topic_name).fields
     data = np.asarray(rows, dtype=float)
     if data.ndim == 1:
@@ -37,22 +43,26 @@ def table_msg(topic_name: str, rows: np.ndarray | Sequence[Sequence[float]]) -> 
                            f"{len(fields)} ({', '.join(fields)})")
     msg = Float64MultiArray()
     n, k = data.shape
-    msg.layout.dim = [MultiArrayDimension(label="rows", size=n, stride=n * k),
+    msg.layout.dim = [MultiArrayDimension(label=rows_label(run_id), size=n, stride=n * k),
                       MultiArrayDimension(label=",".join(fields), size=k, stride=k)]
     msg.layout.data_offset = 0
     msg.data = data.ravel().tolist()
     return msg
 
 
-def table_from_msg(topic_name: str, msg: Float64MultiArray, *,
+def table_from_msg(topic_name: str, msg: Float64MultiArray, *, run_id: str = "",
                    allow_non_finite: Sequence[str] = ()) -> np.ndarray:
-    """The rows of a table message as an (n, k) array, validated against the contract."""
+    """The rows of a table message as an (n, k) array, validated against the contract;
+    ForeignMessage when it is not of run `run_id` ('' = any run)."""
     fields = topic(topic_name).fields
     dims = list(msg.layout.dim)
-    if len(dims) != 2 or dims[0].label != "rows" or dims[1].label != ",".join(fields):
+    if len(dims) != 2 or not is_rows_label(dims[0].label) or dims[1].label != ",".join(fields):
         labels = [d.label for d in dims]
         raise MessageError(f"{topic_name}: layout labels {labels} are not allowed: expected "
-                           f"['rows', {','.join(fields)!r}]")
+                           f"['rows@<run id>', {','.join(fields)!r}]")
+    found = run_id_of_rows_label(dims[0].label)
+    if not accepts(run_id, found):
+        raise ForeignMessage(topic_name, found)
     n, k = int(dims[0].size), int(dims[1].size)
     if k != len(fields) or msg.layout.data_offset != 0 or len(msg.data) != n * k or n < 1:
         raise MessageError(f"{topic_name}: shape {n}x{k} with {len(msg.data)} values and offset "
@@ -90,7 +100,8 @@ def clock_ns_from_cdr(data: bytes) -> int:
     return sec * 1_000_000_000 + nanosec
 
 
-def _row_table_cdr(label: str, k: int) -> tuple[bytes, tuple[tuple[int, int], ...]]:
+def _row_table_cdr(rows: str, label: str,
+                   k: int) -> tuple[bytes, tuple[tuple[int, int], ...]]:
     """The CDR of a one-row Float64MultiArray up to its k values, and the byte spans that carry
     data: the rest is alignment padding, which serializers leave undefined (ROS2_NOTES.md).
     Alignment counts from the end of the 4-byte encapsulation header (XCDR1)."""
@@ -118,7 +129,7 @@ def _row_table_cdr(label: str, k: int) -> tuple[bytes, tuple[tuple[int, int], ..
         put(raw)
 
     uint32(2)                                    # layout.dim: two dimensions
-    string("rows"), uint32(1), uint32(k)         # label, size, stride
+    string(rows), uint32(1), uint32(k)           # label, size, stride
     string(label), uint32(k), uint32(k)
     uint32(0)                                    # layout.data_offset
     uint32(k)                                    # data: k float64, 8-byte aligned
@@ -129,18 +140,21 @@ def _row_table_cdr(label: str, k: int) -> tuple[bytes, tuple[tuple[int, int], ..
 class RowCodec:
     """Fast one-row tables for the 100 Hz topics (state, command): a prebuilt layout, plain
     floats, the same checks as `table_from_msg`. `encode_cdr`/`decode_cdr` work on the
-    serialized bytes of raw publishers and subscriptions, which skips building message objects
-    (a typed Float64MultiArray cost ~27 us to deserialize here, the struct path ~1 us)."""
+    serialized bytes of raw publishers and subscriptions, which skips building message objects.
+    Rows of run `run_id` match the prebuilt layout byte for byte; any other run's take the slow
+    path and raise ForeignMessage."""
 
-    def __init__(self, topic_name: str, allow_non_finite: Sequence[str] = ()) -> None:
+    def __init__(self, topic_name: str, allow_non_finite: Sequence[str] = (),
+                 run_id: str = "") -> None:
         self.topic_name = topic_name
+        self.run_id = run_id
         self.fields = topic(topic_name).fields
         self._label = ",".join(self.fields)
         self._k = len(self.fields)
         self._check = [i for i, f in enumerate(self.fields) if f not in allow_non_finite]
-        self._dims = [MultiArrayDimension(label="rows", size=1, stride=self._k),
+        self._dims = [MultiArrayDimension(label=rows_label(run_id), size=1, stride=self._k),
                       MultiArrayDimension(label=self._label, size=self._k, stride=self._k)]
-        self._cdr_prefix, spans = _row_table_cdr(self._label, self._k)
+        self._cdr_prefix, spans = _row_table_cdr(rows_label(run_id), self._label, self._k)
         self._cdr_values = struct.Struct(f"<{self._k}d")
         self._cdr_size = len(self._cdr_prefix) + self._cdr_values.size
         # One C call checks the layout: the data spans literally, any byte in the padding.
@@ -163,12 +177,17 @@ class RowCodec:
     def decode(self, msg: Float64MultiArray) -> list[float]:
         dims = msg.layout.dim
         data = msg.data
+        if len(dims) == 2 and is_rows_label(dims[0].label):
+            found = run_id_of_rows_label(dims[0].label)
+            if not accepts(self.run_id, found):
+                raise ForeignMessage(self.topic_name, found)
         if (len(dims) != 2 or dims[1].label != self._label or dims[0].size != 1
                 or dims[1].size != self._k or len(data) != self._k or msg.layout.data_offset):
             if len(dims) == 2 and dims[0].size > 1:
                 raise MessageError(f"{self.topic_name}: {dims[0].size} rows are not allowed: "
                                    "expected one")
-            return table_from_msg(self.topic_name, msg)[0].tolist()  # its precise message
+            return table_from_msg(self.topic_name, msg,
+                                  run_id=self.run_id)[0].tolist()  # its precise message
         row = data.tolist()
         for i in self._check:
             x = row[i]
@@ -215,15 +234,20 @@ def record(topic_name: str, row: np.ndarray) -> dict[str, float]:
     return dict(zip(topic(topic_name).fields, (float(x) for x in row)))
 
 
-def json_msg(payload: dict[str, Any]) -> String:
+def json_msg(payload: dict[str, Any], run_id: str = "") -> String:
+    """A JSON object message (non-finite numbers as null), of run `run_id`."""
     def clean(v: Any) -> Any:
         if isinstance(v, float) and not math.isfinite(v):
             return None
         return v
-    return String(data=json.dumps({k: clean(v) for k, v in payload.items()}))
+    body = {k: clean(v) for k, v in payload.items()}
+    if run_id:
+        body["run_id"] = run_id
+    return String(data=json.dumps(body))
 
 
-def json_from_msg(topic_name: str, msg: String) -> dict[str, Any]:
+def json_from_msg(topic_name: str, msg: String, run_id: str = "") -> dict[str, Any]:
+    """The JSON object of a message; ForeignMessage when it is not of run `run_id`."""
     try:
         value = json.loads(msg.data)
     except json.JSONDecodeError as exc:
@@ -238,4 +262,8 @@ def json_from_msg(topic_name: str, msg: String) -> dict[str, Any]:
     if not isinstance(value, dict):
         raise MessageError(f"{topic_name}: JSON {type(value).__name__} is not allowed: "
                            "expected an object")
+    found = value.get("run_id")
+    found = found if isinstance(found, str) else None
+    if not accepts(run_id, found):
+        raise ForeignMessage(topic_name, found)
     return value

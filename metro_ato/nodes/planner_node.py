@@ -13,68 +13,45 @@ import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    IntegerRange,
-    ParameterDescriptor,
-    SetParametersResult,
-)
+from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from metro_ato.errors import MetroAtoError
+from metro_ato.nodes.declare import check_choice, declare_parameters
+from metro_ato.nodes.guard import InputGuard
+from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ScenarioInbox
 from metro_ato.nodes.messages import json_msg, table_msg
+from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
-from metro_ato.planning.api import METHODS, check_method, plan
-from metro_ato.planning.problem import SPEED_LIMIT_KINDS, PlanningProblem
+from metro_ato.planning.api import plan
+from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS
 
 NAME = "profile_planner"
 
 
 class ProfilePlanner(Node):
+    """Plans the profile of the served interval; see the module docstring."""
+
     def __init__(self, **kwargs) -> None:
         super().__init__(NAME, **kwargs)
-        self.declare_parameter("method", "rr-abc", ParameterDescriptor(
-            description="planning method: " + ", ".join(METHODS)))
-        self.declare_parameter("trip_time_s", 147.0, ParameterDescriptor(
-            description="planned running time of the interval [s]",
-            floating_point_range=[FloatingPointRange(from_value=1.0, to_value=100_000.0)]))
-        self.declare_parameter("seed", 1, ParameterDescriptor(
-            description="seed of the planner's random generator",
-            integer_range=[IntegerRange(from_value=1, to_value=2**31 - 1, step=1)]))
-        self.declare_parameter("budget", 0, ParameterDescriptor(
-            description="fitness evaluations (0: the method's default)",
-            integer_range=[IntegerRange(from_value=0, to_value=10_000_000, step=1)]))
-        self.declare_parameter("speed_limit", "safety", ParameterDescriptor(
-            description="limit to plan under: " + ", ".join(SPEED_LIMIT_KINDS)))
-        share = [FloatingPointRange(from_value=0.5, to_value=1.0)]
-        self.declare_parameter("traction_share", 1.0, ParameterDescriptor(
-            description="share of the traction envelope the plan may use (tracking headroom)",
-            floating_point_range=share))
-        self.declare_parameter("braking_share", 0.9, ParameterDescriptor(
-            description="share of the braking envelope the plan may use (tracking headroom)",
-            floating_point_range=share))
-        self.declare_parameter("speed_margin_mps", 0.2, ParameterDescriptor(
-            description="the plan stays this far under the speed limit [m/s]",
-            floating_point_range=[FloatingPointRange(from_value=0.0, to_value=5.0)]))
-        check_method(self.get_parameter("method").value)
-        speed_limit = self.get_parameter("speed_limit").value
-        if speed_limit not in SPEED_LIMIT_KINDS:
-            raise MetroAtoError(f"profile_planner: parameter speed_limit = {speed_limit!r} is not "
-                                "allowed: expected one of " + ", ".join(SPEED_LIMIT_KINDS))
+        self.settings = declare_parameters(self, NAME)
+        self.run_id = check_run_id(self.settings["run_id"])
+        self.guard = InputGuard(self)
         self._profile_pub = publisher(self, "plan/profile")
         self._status_pub = publisher(self, "plan/status")
         self._progress_pub = publisher(self, "plan/progress")
         self._lock = threading.Lock()
         self._worker: threading.Thread | None = None
+        self._pending = False
         self._scenario = None
-        self._trip_time_s = float(self.get_parameter("trip_time_s").value)
+        self._trip_time_s = float(self.settings["trip_time_s"])
         self.result = None
         self.plans_done = 0
         self._publish_status("waiting", "waiting for the line and train data")
-        self._inbox = ScenarioInbox(self, self._on_scenario)
+        self._inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self._request_sub = subscription(self, "plan/request", self._on_request)
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
@@ -93,18 +70,19 @@ class ProfilePlanner(Node):
         self._start()
 
     def _on_set_parameters(self, params) -> SetParametersResult:
+        spec = NODES[NAME]
         for p in params:
-            if p.name == "method":
-                try:
-                    check_method(p.value)
-                except MetroAtoError as exc:
-                    return SetParametersResult(successful=False, reason=str(exc))
-            if p.name == "speed_limit" and p.value not in SPEED_LIMIT_KINDS:
-                return SetParametersResult(successful=False, reason=(
-                    f"speed_limit = {p.value!r} is not allowed: expected one of "
-                    + ", ".join(SPEED_LIMIT_KINDS)))
-            if p.name == "trip_time_s":
-                self._trip_time_s = float(p.value)
+            if p.name not in self.settings:
+                continue
+            try:
+                check_choice(NAME, spec.parameter(p.name), p.value)
+            except MetroAtoError as exc:
+                return SetParametersResult(successful=False, reason=str(exc))
+        for p in params:
+            if p.name in self.settings:
+                self.settings[p.name] = p.value
+                if p.name == "trip_time_s":
+                    self._trip_time_s = float(p.value)
         return SetParametersResult(successful=True)
 
     # -- planning -----------------------------------------------------------------------------
@@ -125,7 +103,8 @@ class ProfilePlanner(Node):
 
     def _run(self) -> None:
         vehicle, line = self._scenario
-        method = self.get_parameter("method").value
+        s = dict(self.settings)
+        method = s["method"]
         trip = self._trip_time_s
         self._publish_status("planning", f"{method} for {trip:g} s", method=method,
                              trip_time_s=trip)
@@ -133,17 +112,16 @@ class ProfilePlanner(Node):
 
         def progress(iteration: int, evaluations: int, best: float) -> None:
             self._progress_pub.publish(table_msg("plan/progress", [
-                iteration, evaluations, best, time.perf_counter() - start]))
+                iteration, evaluations, best, time.perf_counter() - start], self.run_id))
 
         try:
             problem = PlanningProblem(
-                vehicle, line, trip, speed_limit=self.get_parameter("speed_limit").value,
-                traction_share=float(self.get_parameter("traction_share").value),
-                braking_share=float(self.get_parameter("braking_share").value),
-                speed_margin_mps=float(self.get_parameter("speed_margin_mps").value))
-            budget = int(self.get_parameter("budget").value) or None
-            rng = np.random.default_rng(int(self.get_parameter("seed").value))
-            result = plan(problem, method=method, rng=rng, budget=budget, callback=progress)
+                vehicle, line, trip, speed_limit=s["speed_limit"],
+                traction_share=s["traction_share"], braking_share=s["braking_share"],
+                speed_margin_mps=s["speed_margin_mps"])
+            rng = np.random.default_rng(s["seed"])
+            result = plan(problem, method=method, rng=rng, budget=s["budget"] or None,
+                          callback=progress)
         except MetroAtoError as exc:
             self.get_logger().error(f"planning failed: {exc}")
             self._publish_status("failed", str(exc), method=method, trip_time_s=trip)
@@ -155,18 +133,19 @@ class ProfilePlanner(Node):
             return
         profile = result.profile
         rows = np.column_stack([getattr(profile, f) for f in PROFILE_FIELDS])
-        self._profile_pub.publish(table_msg("plan/profile", rows))
+        self._profile_pub.publish(table_msg("plan/profile", rows, self.run_id))
         self.result = result
         self.plans_done += 1
         self._publish_status(
             "ready", result.message, method=method, trip_time_s=trip,
             running_time_s=result.running_time_s, energy_kJ=result.energy_j / 1e3,
             evaluations=result.nfev, wall_time_s=result.wall_time_s, success=result.success)
-        if getattr(self, "_pending", False):
+        if self._pending:
             self._start()
 
     def _publish_status(self, state: str, message: str, **extra) -> None:
-        self._status_pub.publish(json_msg({"state": state, "message": message, **extra}))
+        self._status_pub.publish(json_msg({"state": state, "message": message, **extra},
+                                          self.run_id))
 
 
 def main(args: list[str] | None = None) -> int:

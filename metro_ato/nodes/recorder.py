@@ -9,6 +9,10 @@ transit), keeps the recording deterministic, and spares the message-info convers
 message). `clock_listeners` are called with every /clock time received (a graph in one process
 drives its nodes' clocks from here instead of a second /clock reader). `close()` finishes the
 file; it runs on shutdown, Ctrl-C and SIGTERM.
+
+With a `run_id`, only the run's own messages are recorded (`own_message`): another run's, or a
+stray publisher's, are counted in `foreign` and left out, so a recording never mixes runs.
+Topics whose type carries no run id (/clock, plan/request) are recorded as they come.
 """
 from __future__ import annotations
 
@@ -17,12 +21,13 @@ import sys
 from dataclasses import replace
 from typing import Callable
 
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.contract import load_contract
+from metro_ato.nodes.declare import declare_parameters
+from metro_ato.nodes.identity import check_run_id, rows_label, with_document_header
 from metro_ato.nodes.qos import message_class, qos_profile
 from metro_ato.nodes.runtime import run_node
 from metro_ato.recording import Rosbag2McapWriter
@@ -32,21 +37,38 @@ RECORD_DEPTH = 1000  # 10000 made every delivery 30 % slower here; 1000 costs no
 _CLOCK = struct.Struct("<iI")
 
 
+def own_message(type_name: str, topic_name: str, run_id: str):
+    """A predicate on the raw CDR of `topic_name` messages: True for those of run `run_id`
+    (None: every message, for types that carry no run id or a recorder of no run)."""
+    if not run_id:
+        return None
+    if type_name == "std_msgs/msg/Float64MultiArray":
+        label = rows_label(run_id).encode() + b"\x00"
+        expected = struct.pack("<I", len(label)) + label   # dim[0].label after 8 bytes
+        return lambda data: data[8:8 + len(expected)] == expected
+    if type_name == "std_msgs/msg/String":
+        if topic_name.endswith(("line/description", "line/vehicle")):
+            header = with_document_header("", run_id).encode()
+            return lambda data: data[8:8 + len(header)] == header
+        key = f'"run_id": "{run_id}"'.encode()
+        return lambda data: key in data
+    return None
+
+
 class Recorder(Node):
+    """Records every contract topic of its run; see the module docstring."""
+
     def __init__(self, **kwargs) -> None:
         super().__init__(NAME, **kwargs)
-        self.declare_parameter("output", "", ParameterDescriptor(
-            description="MCAP file to write (must not exist)", read_only=True))
-        self.declare_parameter("chunk_size_bytes", 48 * 1024, ParameterDescriptor(
-            description="MCAP chunk size: at most one chunk is lost on SIGKILL", read_only=True))
-        output = self.get_parameter("output").value
-        if not output:
+        settings = declare_parameters(self, NAME)
+        self.run_id = check_run_id(settings["run_id"])
+        if not settings["output"]:
             raise MetroAtoError("recorder: parameter 'output' = '' is not allowed: expected the "
                                 "path of the MCAP file to write")
-        self.writer = Rosbag2McapWriter(output,
-                                        chunk_size_bytes=self.get_parameter(
-                                            "chunk_size_bytes").value)
+        self.writer = Rosbag2McapWriter(settings["output"],
+                                        chunk_size_bytes=settings["chunk_size_bytes"])
         self.received: dict[str, int] = {}
+        self.foreign: dict[str, int] = {}
         self._latest_clock_ns = [-1]
         self.clock_listeners: list[Callable[[int], None]] = []
         self._raw_subs = []
@@ -54,14 +76,15 @@ class Recorder(Node):
         for spec in load_contract().values():
             name = self.resolve_topic_name(spec.name)
             self.writer.add_topic(name, spec.type_name, spec.qos)
-            self.received[name] = 0
+            self.received[name] = self.foreign[name] = 0
             if spec.qos.durability == "transient_local":
                 qos = qos_profile(spec.qos)
             else:  # never drop on this side: a writer's KEEP_LAST does not bind its readers
                 qos = qos_profile(replace(spec.qos, history="keep_all",
                                           depth=max(RECORD_DEPTH, spec.qos.depth)))
+            own = own_message(spec.type_name, name, self.run_id)
             sub = self.create_subscription(message_class(spec.type_name), name,
-                                           self._callback(name), qos, raw=True)
+                                           self._callback(name, own), qos, raw=True)
             if with_info:
                 # rclpy marks a callback that takes one argument "message only"; EventsExecutor
                 # then passes (message, info) as one tuple when told otherwise, whereas its
@@ -73,8 +96,8 @@ class Recorder(Node):
     def topics(self) -> list[str]:
         return list(self.received)
 
-    def _callback(self, name: str):
-        writer, clock, received = self.writer, self.get_clock(), self.received
+    def _callback(self, name: str, own):
+        writer, clock, received, foreign = self.writer, self.get_clock(), self.received, self.foreign
         sim_time = self.get_parameter("use_sim_time").value
         latest, listeners = self._latest_clock_ns, self.clock_listeners
         if name == "/clock" and sim_time:
@@ -90,6 +113,9 @@ class Recorder(Node):
             return on_clock
         if sim_time:
             def on_message_sim(data: bytes) -> None:
+                if own is not None and not own(data):
+                    foreign[name] += 1
+                    return
                 now = latest[0] if latest[0] >= 0 else clock.now().nanoseconds
                 writer.write(name, data, now, now)
                 received[name] += 1
@@ -98,6 +124,9 @@ class Recorder(Node):
         def on_message(data, info=None) -> None:
             if info is None:  # EventsExecutor: one (message, info) tuple
                 data, info = data
+            if own is not None and not own(data):
+                foreign[name] += 1
+                return
             now = clock.now().nanoseconds
             sent = info.get("source_timestamp")
             writer.write(name, data, now, sent if type(sent) is int and sent > 0 else now)

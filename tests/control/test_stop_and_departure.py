@@ -8,7 +8,7 @@ import pytest
 
 from metro_ato.control import make_controller, run_closed_loop
 from metro_ato.control.base import ReferenceTable, resample_profile
-from metro_ato.control.closed_loop import departure_lead_s
+from metro_ato.plant.trip import departure_lead_s
 from metro_ato.control.stopping import PrecisionStop, PrecisionStopParams
 from metro_ato.errors import ParameterError
 from metro_ato.plant import PlantParams, TrainPlant

@@ -70,7 +70,7 @@ def with_value(field, value, msg_fields=STATE, base=GOOD_STATE):
 # -- tables (table_from_msg): every Float64MultiArray topic --------------------------------------
 TABLE_CASES = [
     ("wrong-column-labels", lambda: relabel(state_msg(), columns_label="a,b,c"),
-     ["layout labels", "'a,b,c'", "expected ['rows', 'step,t_s"]),
+     ["layout labels", "'a,b,c'", "expected ['rows@<run id>', 'step,t_s"]),
     ("wrong-rows-label", lambda: relabel(state_msg(), rows_label="lines"),
      ["layout labels", "'lines'", "expected ['rows'"]),
     ("one-dimension", lambda: resized(state_msg(), dims=[state_msg().layout.dim[1]]),

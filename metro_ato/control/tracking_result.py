@@ -1,4 +1,5 @@
-"""Tracking KPIs (Table 9) from a step log, shared by the core closed loop and the recordings.
+"""The result of a tracked trip and its KPIs (Table 9), from a step log: one computation for
+the core closed loop and for a recorded run (`analysis/report.py`).
 
 A log is `states` (N + 1 rows of TrainState fields: t, s, v, a, traction, braking, ...): the
 state at each step start k = 0..N, where row k + 1 also holds the acceleration and forces
@@ -8,23 +9,71 @@ standstill began, which is the arrival time.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from metro_ato.control.base import reference_end_time_s, resample_profile
-from metro_ato.control.closed_loop import TrackingResult
 from metro_ato.control.reference import profile_energy_j
-from metro_ato.metrics import run_kpis
+from metro_ato.metrics import RunKpis, run_kpis
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import SpeedCurve
 
 
-def trailing_standstill(states: np.ndarray, dt_s: float, t_end_s: float) -> int:
-    """Steps at the end of the log with v = 0 before and after: the final standstill, which
-    may begin before the reference's end `t_end_s` (an early arrival counts as early)."""
+@dataclass(frozen=True, eq=False)
+class TrackingResult:
+    """A tracked trip: the time series, its KPIs and what the ATO had to do."""
+
+    controller: str
+    t_s: np.ndarray
+    s_m: np.ndarray
+    v_mps: np.ndarray
+    a_mps2: np.ndarray
+    a_cmd_mps2: np.ndarray
+    traction_n: np.ndarray
+    braking_n: np.ndarray
+    s_ref_m: np.ndarray
+    v_ref_mps: np.ndarray
+    kpis: RunKpis
+    reference_energy_kJ: float
+    stopped: bool
+    saturated_steps: int
+    invalid_input_steps: int
+    meta: dict[str, Any] = field(default_factory=dict)
+    atp_events: tuple = ()   # AtpEvent of each emergency brake, t_s in trip time
+
+    @property
+    def energy_excess_pct(self) -> float:
+        return 100.0 * (self.kpis.energy_kJ / self.reference_energy_kJ - 1.0)
+
+    def summary(self) -> dict[str, Any]:
+        k = self.kpis
+        return {
+            "controller": self.controller,
+            "arrival_time_error_s": k.arrival_time_error_s,
+            "running_time_s": k.running_time_s,
+            "energy_kJ": k.energy_kJ,
+            "reference_energy_kJ": self.reference_energy_kJ,
+            "energy_excess_pct": self.energy_excess_pct,
+            "avg_jerk_mps3": k.avg_jerk_mps3,
+            "p95_jerk_mps3": k.p95_abs_jerk_mps3,
+            "avg_speed_error_mps": k.avg_speed_error_mps,
+            "max_speed_error_mps": k.max_speed_error_mps,
+            "stop_error_m": k.stop_error_m,
+            "min_safety_margin_mps": k.min_safety_margin_mps,
+            "stopped": self.stopped,
+            "saturated_steps": self.saturated_steps,
+            "invalid_input_steps": self.invalid_input_steps,
+            "atp_interventions": len(self.atp_events),
+        }
+
+
+def trailing_standstill(states: np.ndarray) -> int:
+    """Steps at the end of the log with v = 0 before and after: the final standstill (which
+    may begin before the reference's end: an early arrival counts as early)."""
     v = states[:, 2]
     still = 0
     for k in range(len(states) - 2, -1, -1):

@@ -9,7 +9,7 @@ BUILT := $(VENV)/.built
 CORE_SOURCES := $(wildcard metro_ato/control/*.py metro_ato/plant/*.py) metro_ato/model/tables.py \
 	metro_ato/_compiled.py
 
-.PHONY: setup run test bench clean
+.PHONY: setup run test test-core clean
 
 setup: $(BUILT)
 
@@ -30,6 +30,10 @@ run: setup
 
 test: setup
 	$(PY) -m pytest -q tests
+
+# Everything that starts no DDS participant: the quick loop while working on the core.
+test-core: setup
+	METRO_ATO_TEST_CORE=1 $(PY) -m pytest -q -m "not dds" tests
 
 clean:
 	rm -rf $(VENV) out .pytest_cache build metro_ato_core__mypyc.*.so

@@ -1,10 +1,11 @@
-# Default parameters of the line/vehicle data server (metro_ato.nodes.line_server).
-# Use: python -m metro_ato.nodes.line_server --ros-args --params-file msg_config/line_data_server.yaml
+# Default parameters of line_data_server (metro_ato.nodes.line_server): the line, the train and the safety limits, latched.
+# Generated from metro_ato/nodes/parameters.py by scripts/write_node_docs.py.
 /**/line_data_server:
   ros__parameters:
-    line_file: ""            # project YAML or TTOBench track JSON; "" = the Qingdao interval
-    train_file: ""           # project YAML or TTOBench train JSON; "" = the Qingdao train
-    from_stop: 0
-    to_stop: -1              # -1 = from_stop + 1
-    regenerative_braking: true
-    use_sim_time: true
+    line_file: ""                        # text: bundled line name or line file (project YAML, TTOBench track JSON); '' = qingdao
+    train_file: ""                       # text: bundled train name or train file; '' = qingdao
+    from_stop: 0                         # [0, 100000]: index of the departure stop
+    to_stop: -1                          # [-1, 100000]: index of the arrival stop; -1: from_stop + 1
+    regenerative_braking: true           # true | false: TTOBench trains: include the regenerative brake
+    run_id: ""                           # text: this run's id: messages of another run are ignored and reported ('' = accept any, for a node started by hand)
+    use_sim_time: true                   # the plant's /clock

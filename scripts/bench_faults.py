@@ -42,7 +42,7 @@ def _kill_controller_mid_trip(graph, params_file: Path, domain: int, at_step: in
                      and launcher.count_subscribers("/train/state") == 2, 30)
     graph.wait_until_matched()
     launcher.depart()
-    graph.spin_until(lambda: plant.k >= at_step, 300)
+    graph.spin_until(lambda: plant.trip is not None and plant.trip.k >= at_step, 300)
     first.send_signal(signal.SIGKILL)
     first.wait()
     second = start_node("tracking_controller", params_file, domain,
@@ -81,7 +81,7 @@ def run_case(name: str, scenario, domain: int) -> dict:
             outcome = plant.outcome
         else:
             outcome = graph.run_trip()
-        published = plant.k + plant._lead_steps + 1
+        published = plant.states_published
         injected = {"commands": plant._command_faults, "states":
                     getattr(graph.nodes.get("tracking_controller"), "_state_faults", None)}
         injected = {k: (f.counts()["lost"], f.counts()["spikes"]) if f is not None else (0, 0)

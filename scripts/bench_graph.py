@@ -65,12 +65,12 @@ def graph_trip(scenario, executor: str, domain: int, clock_from_recorder: bool):
         plant = graph.nodes["train_plant"]
         wall = plant.wall_finished_s - plant.wall_departed_s
         cpu = plant.cpu_finished_s - plant.cpu_departed_s
-        steps = plant.k + plant._lead_steps
+        steps = plant.trip.k + plant.trip.lead_steps
         messages = sum(graph.nodes["recorder"].received.values())
     finally:
         graph.close()
         rclpy.shutdown(context=context)
-    return {"outcome": outcome, "sim": plant.k * plant.params.dt_s, "wall": wall, "cpu": cpu,
+    return {"outcome": outcome, "sim": plant.trip.k * plant.params.dt_s, "wall": wall, "cpu": cpu,
             "steps": steps, "messages": messages, "run": load_recorded_run(str(mcap))}
 
 

@@ -20,6 +20,27 @@ TTOBENCH = TTOBENCH_DIR
 # DDS isolation: localhost discovery, and an own domain id per test (reserved per process).
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("RCUTILS_LOGGING_SEVERITY_THRESHOLD", "WARN")
+# `make test-core` runs what starts no DDS participant (-m "not dds"); there, a test that starts
+# one in this process without the marker fails instead of passing as a core test.
+CORE_ONLY = os.environ.get("METRO_ATO_TEST_CORE") == "1"
+
+
+def pytest_collection_modifyitems(config, items):
+    for item in items:
+        if "ros_context" in getattr(item, "fixturenames", ()):
+            item.add_marker(pytest.mark.dds)
+
+
+@pytest.fixture(autouse=True)
+def _core_tests_start_no_participant(request, monkeypatch):
+    if CORE_ONLY and request.node.get_closest_marker("dds") is None:
+        import rclpy
+
+        def refuse(*_args, **_kwargs):
+            raise AssertionError(f"{request.node.nodeid} starts a DDS participant: mark it "
+                                 "pytest.mark.dds")
+        monkeypatch.setattr(rclpy, "init", refuse)
+    yield
 
 
 def reserve_test_domain() -> int:

@@ -92,9 +92,9 @@ def add_table_options(p: argparse.ArgumentParser, fields=tuple(TABLE_OPTIONS)) -
         flag, metavar = TABLE_OPTIONS[field]
         param = field_parameter(field)
         allowed = param.allowed()
+        text = f"{param.description} ({allowed}; default {param.default})"
         p.add_argument(flag, dest=field, type=table_type(field), default=param.default,
-                       metavar=metavar, help=f"{param.description} ({allowed}; default "
-                       f"{param.default})")
+                       metavar=metavar, help=text.replace("%", "%%"))
 
 
 def build_parser() -> argparse.ArgumentParser:

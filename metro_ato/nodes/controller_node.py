@@ -58,8 +58,9 @@ class TrackingControllerNode(Node):
         self._command_codec = RowCodec("train/command", run_id=self.run_id)
         self._pubs = {t: publisher(self, t) for t in ("train/command", "control/events",
                                                        "control/status")}
-        self._inputs = [ScenarioInbox(self, self._on_scenario, self.guard, self.run_id),
-                        ProfileInbox(self, self._on_profile, self.guard, self.run_id),
+        self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
+        self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
+        self._inputs = [
                         subscription(self, "train/state", self._on_state, raw=True)]
         self._command_readers = node_names(s["command_readers"])
         self._readers_matched = not self._command_readers

@@ -71,8 +71,9 @@ class ScenarioInbox:
     arrived."""
 
     def __init__(self, node: Node, on_ready: Callable[[Vehicle, Line], None],
-                 guard: InputGuard, run_id: str = "") -> None:
-        self._node, self._on_ready, self._guard, self._run_id = node, on_ready, guard, run_id
+                 guard: InputGuard | None = None, run_id: str = "") -> None:
+        self._node, self._on_ready, self._run_id = node, on_ready, run_id
+        self._guard = guard or InputGuard(node)
         self.line: Line | None = None
         self.vehicle: Vehicle | None = None
         self.rejected = 0
@@ -117,8 +118,9 @@ class ProfileInbox:
     """Calls `on_profile(profile)` for every valid reference profile of run `run_id`."""
 
     def __init__(self, node: Node, on_profile: Callable[[SpeedProfile], None],
-                 guard: InputGuard, run_id: str = "") -> None:
-        self._node, self._on_profile, self._guard, self._run_id = node, on_profile, guard, run_id
+                 guard: InputGuard | None = None, run_id: str = "") -> None:
+        self._node, self._on_profile, self._run_id = node, on_profile, run_id
+        self._guard = guard or InputGuard(node)
         self.profile: SpeedProfile | None = None
         self.rejected = 0
         self._sub = subscription(node, "plan/profile", self._on_msg)

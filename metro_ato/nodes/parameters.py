@@ -45,7 +45,9 @@ class Parameter:
         if self.choices:
             return " | ".join(self.choices)
         if self.low is not None and self.high is not None:
-            return f"{'(' if self.strict_low else '['}{self.low:g}, {self.high:g}]"
+            low, high = ((int(self.low), int(self.high)) if self.type is int
+                         else (f"{self.low:g}", f"{self.high:g}"))
+            return f"{'(' if self.strict_low else '['}{low}, {high}]"
         return {bool: "true | false", str: "text"}.get(self.type, self.type.__name__)
 
 
@@ -64,7 +66,7 @@ class NodeSpec:
 
 
 def _run_id() -> Parameter:
-    return Parameter("run_id", "", RUN_ID_HELP, sets="nodes.identity.RunIdentity")
+    return Parameter("run_id", "", RUN_ID_HELP, sets="nodes.identity.accepts")
 
 
 def _faults(prefix: str, link: str, scenario: str, seed: int) -> tuple[Parameter, ...]:
@@ -228,8 +230,7 @@ def render_params_file(node: str) -> str:
     """The text of msg_config/<node>.yaml: every parameter at its default, described."""
     spec = NODES[node]
     lines = [f"# Default parameters of {node} ({spec.module}): {spec.summary}.",
-             "# Generated from metro_ato/nodes/parameters.py "
-             "(python -m metro_ato.nodes.parameters --write).",
+             "# Generated from metro_ato/nodes/parameters.py by scripts/write_node_docs.py.",
              f"/**/{node}:", "  ros__parameters:"]
     for p in spec.parameters:
         entry = f"    {p.name}: {_yaml_value(p.default)}"
@@ -246,26 +247,3 @@ def render_markdown_table(node: str) -> str:
         rows.append(f"| `{p.name}` | `{_yaml_value(p.default)}` | {p.allowed()} | "
                     f"`{p.sets}` | {p.description} |")
     return "\n".join(rows)
-
-
-def main(argv: list[str] | None = None) -> int:
-    """`--write [DIR]`: write msg_config/<node>.yaml for every node."""
-    import argparse
-    from pathlib import Path
-
-    parser = argparse.ArgumentParser(prog="python -m metro_ato.nodes.parameters")
-    parser.add_argument("--write", metavar="DIR", nargs="?", const="msg_config")
-    args = parser.parse_args(argv)
-    for name in NODES:
-        text = render_params_file(name)
-        if args.write:
-            path = Path(args.write) / f"{name}.yaml"
-            path.write_text(text)
-            print(f"wrote {path}")
-        else:
-            print(text)
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

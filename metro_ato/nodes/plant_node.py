@@ -69,8 +69,9 @@ class TrainPlantNode(Node):
         self._gate = DepartureGate(self, {t: self._pubs[t] for t in ("train/state", "/clock")},
                                    self.settings["departure_readers"],
                                    self.settings["match_timeout_s"])
-        self._inputs = [ScenarioInbox(self, self._on_scenario, self.guard, self.run_id),
-                        ProfileInbox(self, self._on_profile, self.guard, self.run_id),
+        self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
+        self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
+        self._inputs = [
                         subscription(self, "train/depart", self._on_depart),
                         subscription(self, "train/command", self._on_command, raw=True),
                         subscription(self, "control/status", self._on_control_status)]
@@ -79,6 +80,20 @@ class TrainPlantNode(Node):
     @property
     def outcome(self) -> str:
         return "waiting" if self.trip is None else self.trip.outcome
+
+    @property
+    def departed(self) -> bool:
+        """A trip has started (and may have ended)."""
+        return self.trip is not None
+
+    @property
+    def finished(self) -> bool:
+        return self.trip is not None and self.trip.finished
+
+    @property
+    def states_published(self) -> int:
+        """`train/state` messages of the current trip, its departure lead included."""
+        return 0 if self.trip is None else self.trip.k + self.trip.lead_steps + 1
 
     # -- inputs -------------------------------------------------------------------------------
     def _on_scenario(self, vehicle, line) -> None:

@@ -9,6 +9,8 @@ from metro_ato.analysis.report import tracking_result
 from metro_ato.nodes.contract import load_contract
 from tests.conftest import release_domain_id, reserve_test_domain
 
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
+
 
 @pytest.fixture(scope="module")
 def default_trip(tmp_path_factory):
@@ -28,7 +30,7 @@ def default_trip(tmp_path_factory):
         outcome = graph.run_trip()
         plant, controller = graph.nodes["train_plant"], graph.nodes["tracking_controller"]
         info = {"outcome": outcome, "received": dict(graph.nodes["recorder"].received),
-                "states_published": plant.k + plant._lead_steps + 1,
+                "states_published": plant.states_published,
                 "commands_published": controller.answered,
                 "plan_status": dict(graph.launcher.plan_status)}
         # the running graph against the contract, while it still runs
@@ -118,7 +120,7 @@ def test_recording_reads_back_with_mcap_ros2_and_rosbags(default_trip):
 def test_running_graph_matches_the_contract(default_trip):
     _, info = default_trip
     type_names = {"std_msgs/msg/Float64MultiArray", "std_msgs/msg/String",
-                  "std_msgs/msg/Float64", "std_msgs/msg/Empty", "rosgraph_msgs/msg/Clock"}
+                  "std_msgs/msg/Float64", "rosgraph_msgs/msg/Clock"}
     for spec in load_contract().values():
         pubs, subs, types = info["graph"][spec.name]
         assert types == {spec.type_name} and spec.type_name in type_names

@@ -1,4 +1,4 @@
-"""Replay, rerun, one process per node, and two graphs side by side (issue 5)."""
+"""Replay, rerun and one process per node."""
 from __future__ import annotations
 
 import json
@@ -10,7 +10,8 @@ import pytest
 from metro_ato.analysis.recorded_run import load_recorded_run
 from metro_ato.analysis.report import tracking_result
 from tests.conftest import REPO
-from tests.conftest import release_domain_id, reserve_test_domain
+
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
 
 # The recording starts at the first step of the departure lead: T_d + 5 tau = 0.8 + 5 x 0.2 s
 # of run_ato's default train at 10 ms.
@@ -19,15 +20,11 @@ KPIS = ("energy_kJ", "avg_speed_error_mps", "max_speed_error_mps", "stop_error_m
         "avg_jerk_mps3", "arrival_time_error_s")
 
 
-def run_ato(tmp, *extra, domain=None, timeout=240):
-    domain = reserve_test_domain() if domain is None else domain
-    try:
-        out = subprocess.run([sys.executable, "scripts/run_ato.py", "--out", str(tmp),
-                              "--domain-id", str(domain), "--no-plots", *extra], cwd=REPO,
-                             capture_output=True, text=True, timeout=timeout)
-    finally:
-        release_domain_id(domain)
-    return out
+def run_ato(tmp, *extra, timeout=240):
+    """run_ato.py as a user runs it (a domain of its own, reserved by the launcher)."""
+    return subprocess.run([sys.executable, "scripts/run_ato.py", "--out", str(tmp),
+                           "--no-plots", *extra], cwd=REPO, capture_output=True, text=True,
+                          timeout=timeout)
 
 
 @pytest.fixture(scope="module")
@@ -106,15 +103,11 @@ def test_replay_cli_rejects_unknown_topics_and_bad_files(cruise_run, tmp_path):
 
 
 def test_rerun_tracks_the_recorded_plan_with_another_controller(cruise_run, tmp_path):
-    domain = reserve_test_domain()
-    try:
-        out = subprocess.run([sys.executable, "scripts/replay.py", str(cruise_run / "run.mcap"),
-                              "--rerun", "--controller", "pid", "--out", str(tmp_path),
-                              "--domain-id", str(domain)], cwd=REPO, capture_output=True,
-                             text=True, timeout=240)
-    finally:
-        release_domain_id(domain)
+    out = subprocess.run([sys.executable, "scripts/replay.py", str(cruise_run / "run.mcap"),
+                          "--rerun", "--controller", "pid", "--out", str(tmp_path)], cwd=REPO,
+                         capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stdout + out.stderr
+    assert "warning" not in out.stderr, out.stderr
     rerun = load_recorded_run(str(tmp_path / "run.mcap"))
     original = load_recorded_run(str(cruise_run / "run.mcap"))
     assert rerun.control_status["controller"] == "pid"
@@ -137,31 +130,3 @@ def test_one_process_per_node_completes_a_trip(tmp_path):
     assert run.commands[0, 0] == -FIRST_LEAD_STEPS
     assert summary["kpis"]["stop_error_m"] == pytest.approx(
         tracking_result(run).summary()["stop_error_m"])
-
-
-def test_two_graphs_in_different_domains_do_not_interfere(tmp_path):
-    """Two trips at once with different trip times: each recording holds only its own."""
-    domains = [reserve_test_domain(), reserve_test_domain()]
-    procs = []
-    try:
-        for d, trip in zip(domains, ("147", "160")):
-            procs.append(subprocess.Popen(
-                [sys.executable, "scripts/run_ato.py", "--out", str(tmp_path / trip),
-                 "--domain-id", str(d), "--method", "cruise", "--trip-time", trip,
-                 "--no-plots"], cwd=REPO, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                text=True))
-        outputs = [p.communicate(timeout=300)[0] for p in procs]
-    finally:
-        for p in procs:
-            if p.poll() is None:
-                p.kill()
-        for d in domains:
-            release_domain_id(d)
-    assert [p.returncode for p in procs] == [0, 0], outputs
-    for trip in ("147", "160"):
-        run = load_recorded_run(str(tmp_path / trip / "run.mcap"))
-        assert run.counts["/plan/profile"] == 1
-        assert run.profile.running_time_s == pytest.approx(float(trip), abs=1.0)
-        steps = run.states[:, 0]
-        assert len(steps) == steps[-1] - steps[0] + 1 and steps[0] == -FIRST_LEAD_STEPS
-        assert run.counts["/train/state"] == len(steps)

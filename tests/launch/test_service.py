@@ -2,9 +2,13 @@
 from the recording, nothing accumulates in the plant, and a trip repeats the first exactly."""
 from __future__ import annotations
 
+import pytest
+
 import numpy as np
 
 from metro_ato.recording.reader import RecordingReader
+
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
 
 
 def test_trips_in_a_row(ros_context, tmp_path):
@@ -18,8 +22,8 @@ def test_trips_in_a_row(ros_context, tmp_path):
         plant = graph.nodes["train_plant"]
         for _ in range(2):
             outcomes.append(graph.run_trip())
-            trips.append(np.array(plant.states))
-            published += plant.k + plant._lead_steps + 1
+            trips.append(np.array(plant.trip.states))
+            published += plant.states_published
         received = dict(graph.nodes["recorder"].received)
     finally:
         graph.close()

@@ -72,12 +72,12 @@ TABLE_CASES = [
     ("wrong-column-labels", lambda: relabel(state_msg(), columns_label="a,b,c"),
      ["layout labels", "'a,b,c'", "expected ['rows@<run id>', 'step,t_s"]),
     ("wrong-rows-label", lambda: relabel(state_msg(), rows_label="lines"),
-     ["layout labels", "'lines'", "expected ['rows'"]),
+     ["layout labels", "'lines'", "expected ['rows@<run id>'"]),
     ("one-dimension", lambda: resized(state_msg(), dims=[state_msg().layout.dim[1]]),
-     ["layout labels", "expected ['rows'"]),
+     ["layout labels", "expected ['rows@<run id>'"]),
     ("three-dimensions", lambda: resized(state_msg(), dims=[*state_msg().layout.dim,
                                                           MultiArrayDimension(label="x")]),
-     ["layout labels", "expected ['rows'"]),
+     ["layout labels", "expected ['rows@<run id>'"]),
     ("no-layout", lambda: Float64MultiArray(data=GOOD_STATE), ["layout labels []"]),
     ("data-shorter-than-layout", lambda: resized(state_msg(), data=GOOD_STATE[:-1]),
      ["shape 1x11 with 10 values", "expected rows x 11 values"]),
@@ -324,3 +324,61 @@ def test_profile_inbox_keeps_the_last_good_profile():
         node.callbacks["plan/profile"](case[1]())
     assert inbox.rejected == len(PROFILE_CASES) and inbox.profile is good
     assert received == [good] and all("ignored a reference profile" in e for e in node.errors)
+
+
+# -- run ids: no node acts on another run's message ----------------------------------------------
+RUN_A, RUN_B = "0123456789abcdef", "fedcba9876543210"
+
+
+def test_every_encoding_carries_the_run_id_and_rejects_another_runs():
+    from metro_ato.nodes.identity import ForeignMessage, with_document_header
+    from metro_ato.nodes.inbox import document_text
+    from metro_ato.nodes.messages import RowCodec, json_from_msg, json_msg
+
+    table = table_msg("train/state", [GOOD_STATE], RUN_A)
+    assert table.layout.dim[0].label == f"rows@{RUN_A}"
+    assert table_from_msg("train/state", table, run_id=RUN_A).shape == (1, 11)
+    assert table_from_msg("train/state", table).shape == (1, 11)   # '' accepts any run
+    for own in (RUN_B, ):
+        with pytest.raises(ForeignMessage, match=f"run {RUN_A} is not this run's"):
+            table_from_msg("train/state", table, run_id=own)
+    with pytest.raises(ForeignMessage, match="no run"):
+        table_from_msg("train/state", table_msg("train/state", [GOOD_STATE]), run_id=RUN_A)
+    codec_a, codec_b = RowCodec("train/state", run_id=RUN_A), RowCodec("train/state", run_id=RUN_B)
+    data = codec_a.encode_cdr(GOOD_STATE)
+    assert list(codec_a.decode_cdr(data)) == GOOD_STATE
+    with pytest.raises(ForeignMessage):
+        codec_b.decode_cdr(data)
+    with pytest.raises(ForeignMessage):   # a plain row (no run) on a run's topic
+        codec_a.decode_cdr(RowCodec("train/state").encode_cdr(GOOD_STATE))
+    status = json_msg({"state": "ready"}, RUN_A)
+    assert json_from_msg("plan/status", status, RUN_A)["run_id"] == RUN_A
+    with pytest.raises(ForeignMessage):
+        json_from_msg("plan/status", status, RUN_B)
+    document = with_document_header(LINE_TEXT, RUN_A)
+    assert document_text("line/description", document, RUN_A) == document
+    with pytest.raises(ForeignMessage):
+        document_text("line/description", LINE_TEXT, RUN_A)
+
+
+def test_inboxes_ignore_and_count_another_runs_data():
+    from metro_ato.nodes.guard import InputGuard
+    from metro_ato.nodes.identity import with_document_header
+
+    node, ready, profiles = FakeNode(), [], []
+    node.resolve_topic_name = lambda name: "/" + name
+    node.get_publishers_info_by_topic = lambda name: []
+    node.warning = node.error
+    guard = InputGuard(node)
+    ScenarioInbox(node, lambda vehicle, line: ready.append(line), guard, RUN_A)
+    ProfileInbox(node, profiles.append, guard, RUN_A)
+    node.callbacks["line/description"](String(data=with_document_header(LINE_TEXT, RUN_B)))
+    node.callbacks["line/vehicle"](String(data=TRAIN_TEXT))          # no run id at all
+    node.callbacks["plan/profile"](table_msg("plan/profile", profile_rows(), RUN_B))
+    assert ready == [] and profiles == []
+    assert guard.foreign == {("/line/description", RUN_B): 1, ("/line/vehicle", ""): 1,
+                             ("/plan/profile", RUN_B): 1}
+    node.callbacks["line/description"](String(data=with_document_header(LINE_TEXT, RUN_A)))
+    node.callbacks["line/vehicle"](String(data=with_document_header(TRAIN_TEXT, RUN_A)))
+    node.callbacks["plan/profile"](table_msg("plan/profile", profile_rows(), RUN_A))
+    assert len(ready) == 1 and len(profiles) == 1

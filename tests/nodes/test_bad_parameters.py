@@ -21,6 +21,8 @@ import yaml
 from metro_ato.io import DEFAULT_LINE
 from tests.conftest import REPO, TTOBENCH
 
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
+
 MODULES = {
     "line_data_server": "metro_ato.nodes.line_server",
     "profile_planner": "metro_ato.nodes.planner_node",
@@ -99,9 +101,10 @@ STARTUP_CASES = [
     ("line_data_server", ["-p", "from_stop:=one"],
      ["line_data_server.from_stop = 'one' is not allowed: expected a stop index (integer)"]),
     ("line_data_server", ["-p", "line_file:=3"],
-     ["line_data_server.line_file = 3 is not allowed: expected a file path (string)"]),
+     ["line_data_server.line_file = 3 is not allowed: expected a bundled name or a file path "
+      "(string)"]),
     ("profile_planner", ["-p", "method:=rr_abc"],
-     ["plan.method = 'rr_abc' is not allowed", "did you mean 'rr-abc'"]),
+     ["profile_planner.method = 'rr_abc' is not allowed", "did you mean 'rr-abc'"]),
     ("profile_planner", ["-p", "trip_time_s:=0.5"], ["trip_time_s", "out of range", "Min: 1.0"]),
     ("profile_planner", ["-p", "trip_time_s:=.nan"], ["trip_time_s", "value: nan"]),
     ("profile_planner", ["-p", "seed:=0"], ["seed", "out of range", "Min: 1"]),
@@ -137,7 +140,7 @@ STARTUP_CASES = [
     ("recorder", ["-p", "output:=/nonexistent_dir/run.mcap"],
      ["/nonexistent_dir/run.mcap: directory /nonexistent_dir does not exist"]),
     ("recorder", ["-p", "output:={new_mcap}", "-p", "chunk_size_bytes:=-1"],
-     ["chunk_size_bytes = -1 is not allowed: expected an integer in [1024, 2^30]"]),
+     ["chunk_size_bytes", "out of range", "Min: 1024"]),
     ("recorder", ["-p", "output:={new_mcap}", "-p", "chunk_size_bytes:=big"],
      ["chunk_size_bytes", "expecting type 'INTEGER'"]),
 ]
@@ -232,7 +235,7 @@ def test_line_server_rejects_bad_changes_and_keeps_serving_the_last_good_data(
         ([Parameter("train_file", value=files["txt"])], "a .yaml/.yml project file"),
         ([Parameter("to_stop", value=4)], "the file has 2 stops"),
         ([Parameter("from_stop", value=-2)], "from_stop"),
-        ([Parameter("line_file", value=5)], "line_file = 5 is not allowed: expected a file path"),
+        ([Parameter("line_file", value=5)], "line_file = 5 is not allowed: expected a bundled name or a file path"),
         ([Parameter("regenerative_braking", value="no")],
          "regenerative_braking = 'no' is not allowed: expected true or false"),
         ([Parameter("to_stop", value=2.5)], "to_stop = 2.5 is not allowed"),

@@ -11,6 +11,8 @@ from metro_ato.analysis.recorded_run import load_recorded_run
 from metro_ato.analysis.report import tracking_result
 from metro_ato.safety.limits import compute_safety_limits
 
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
+
 
 def _graph(ros_context, tmp_path, scenario, nodes=None):
     from metro_ato.nodes.graph import GraphRun
@@ -56,14 +58,14 @@ def _kill_and_restart_controller(ros_context, tmp_path, scenario):
         assert not graph.wait_until_matched()
         plant = graph.nodes["train_plant"]
         launcher.depart()
-        assert graph.spin_until(lambda: plant.k >= 4000, 120)
+        assert graph.spin_until(lambda: plant.trip is not None and plant.trip.k >= 4000, 120)
         first.send_signal(signal.SIGKILL)
         first.wait(10)
-        assert graph.spin_until(lambda: plant._watchdog_braking, 15), \
+        assert graph.spin_until(lambda: plant.trip.watchdog_braking, 15), \
             "the watchdog must brake while the controller is dead"
         gone = time.monotonic()
         graph.spin_until(lambda: time.monotonic() - gone > 1.0, 5)  # the train brakes a while
-        braked_at = plant.k
+        braked_at = plant.trip.k
         second = _start_controller(params, ros_context[1], tmp_path / "controller2.log")
         assert graph.spin_until(lambda: plant.finished, 300)
         graph.drain()
@@ -99,7 +101,7 @@ def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
     # the steps the plant drove without a command stay empty in the report (not shifted)
     assert result.meta["steps_without_command"] >= 30
     assert _under_ebi(run) > 0.0
-    assert run.counts["/train/state"] == plant.k + plant._lead_steps + 1  # nothing lost
+    assert run.counts["/train/state"] == plant.states_published  # nothing lost
 
 
 def test_controller_killed_and_restarted_in_real_time_mode(ros_context, tmp_path):
@@ -126,7 +128,7 @@ def test_controller_killed_and_restarted_in_real_time_mode(ros_context, tmp_path
     # the steps the plant drove without a command stay empty in the report (not shifted)
     assert result.meta["steps_without_command"] >= 30
     assert _under_ebi(run) > 0.0
-    assert run.counts["/train/state"] == plant.k + plant._lead_steps + 1  # nothing lost
+    assert run.counts["/train/state"] == plant.states_published  # nothing lost
 
 
 def test_five_percent_message_loss_and_delay_spikes(ros_context, tmp_path):

@@ -9,6 +9,8 @@ import yaml
 
 from tests.conftest import REPO
 
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
+
 NODES = {
     "line_data_server": ("metro_ato.nodes.line_server", "LineDataServer"),
     "profile_planner": ("metro_ato.nodes.planner_node", "ProfilePlanner"),

@@ -8,9 +8,11 @@ import time
 
 import numpy as np
 import pytest
-from std_msgs.msg import Empty, Float64MultiArray, MultiArrayDimension, String
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 
-from metro_ato.nodes.messages import table_msg
+from metro_ato.nodes.messages import json_msg, table_msg
+
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
 
 GARBLED_LINE = "format: metro_ato.line/1\nlength: [2045\n"
 NAN_LINE = "format: metro_ato.line/1\nlength: .nan\n"
@@ -126,21 +128,21 @@ def test_the_controller_keeps_answering_after_malformed_messages(graph):
     from metro_ato.nodes.controller_node import TrackingControllerNode
     controller = graph.add(TrackingControllerNode(context=graph.context))
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
-    assert graph.spin_until(lambda: controller.controller is not None)
+    assert graph.spin_until(lambda: controller.supervisor is not None)
     good = [80.0, 0.8, 5.0, 6.0, 0.5, 1e5, 0.0, 0.5, 5.0, 6.0, 0.0]
     states = bad_tables("train/state", good)
     for msg in states:
         graph.publish("train/state", msg)
     graph.feed("line/description", [String(data=GARBLED_LINE), String(data=NAN_LINE)],
-               lambda: controller._scenario.rejected)
+               lambda: controller.scenario_inbox.rejected)
     profiles = bad_profiles(graph.profile_rows)
-    graph.feed("plan/profile", profiles, lambda: controller._profiles.rejected)
+    graph.feed("plan/profile", profiles, lambda: controller.profile_inbox.rejected)
     graph.publish("train/state", table_msg("train/state", [good]))
     assert graph.spin_until(lambda: len(graph.heard["train/command"]) == 1)
     graph.spin_for(0.3)
     # (the state with NaN in the last field, `emergency`, is rejected like the others)
-    assert controller.rejected == len(states)
-    assert controller._scenario.rejected == 2 and controller._profiles.rejected == len(profiles)
+    assert controller.guard.rejected == len(states)
+    assert controller.scenario_inbox.rejected == 2 and controller.profile_inbox.rejected == len(profiles)
     step, t, a_cmd, s_ref, v_ref, status = graph.heard["train/command"][0]
     assert (step, t) == (80.0, 0.8) and math.isfinite(a_cmd) and status in (0.0, 1.0)
     assert controller.answered == 1 and len(graph.heard["train/command"]) == 1
@@ -157,14 +159,14 @@ def test_the_plant_keeps_stepping_after_malformed_messages(graph):
     assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
     good_profile = plant.profile
     profiles = bad_profiles(graph.profile_rows)
-    graph.feed("plan/profile", profiles, lambda: plant._profiles.rejected)
-    graph.feed("line/description", [String(data=GARBLED_LINE)], lambda: plant._scenario.rejected)
-    graph.publish("train/depart", Empty())
+    graph.feed("plan/profile", profiles, lambda: plant.profile_inbox.rejected)
+    graph.feed("line/description", [String(data=GARBLED_LINE)], lambda: plant.scenario_inbox.rejected)
+    graph.publish("train/depart", json_msg({"trip": 1}))
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 1)
     first = graph.heard["train/state"][0]
     k = int(first[0])
-    assert k == plant.k == -plant._lead_steps < 0  # the steps before the departure
-    assert plant.profile is good_profile and plant._profiles.rejected == len(profiles)
+    assert k == plant.trip.k == -plant.trip.lead_steps < 0  # the steps before the departure
+    assert plant.profile is good_profile and plant.profile_inbox.rejected == len(profiles)
     good = [float(k), k * 0.01, 0.3, 0.0, 0.0, 0.0]
     commands = bad_tables("train/command", good)
     for msg in commands:
@@ -172,13 +174,14 @@ def test_the_plant_keeps_stepping_after_malformed_messages(graph):
     graph.publish("train/command", table_msg("train/command", [good]))
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 2)
     graph.spin_for(0.3)
-    assert plant.rejected == len(commands) and plant._scenario.rejected == 1
-    assert graph.heard["train/state"][1][0] == k + 1 and plant.commands == [0.3]
+    assert plant.guard.rejected == len(commands) and plant.scenario_inbox.rejected == 1
+    assert graph.heard["train/state"][1][0] == k + 1 and plant.trip.last_command == 0.3
     assert len(graph.heard["train/state"]) == 2 and not plant.finished
     # a finite but absurd command is not a malformed message: the plant brakes on it (below)
     graph.publish("train/command", table_msg("train/command", [[k + 1.0, 0.0, 1e300, 0, 0, 1]]))
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 3)
-    assert plant.commands == [0.3, 1e300] and all(map(math.isfinite, graph.heard["train/state"][2]))
+    assert plant.trip.last_command == 1e300
+    assert all(map(math.isfinite, graph.heard["train/state"][2]))
 
 
 def test_the_plant_brakes_on_absurd_commands_and_saturates_large_ones():
@@ -216,7 +219,7 @@ def test_the_controller_survives_a_huge_measured_speed(graph):
     from metro_ato.nodes.controller_node import TrackingControllerNode
     controller = graph.add(TrackingControllerNode(context=graph.context))
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
-    assert graph.spin_until(lambda: controller.controller is not None)
+    assert graph.spin_until(lambda: controller.supervisor is not None)
     huge = [80.0, 0.8, 5.0, 6.0, 0.5, 1e5, 0.0, 0.5, 5.0, 1e300, 0.0]
     graph.publish("train/state", table_msg("train/state", [huge]))
     graph.publish("train/state", table_msg("train/state", [[81.0, 0.81, *huge[2:9], 6.0, 0.0]]))
@@ -250,21 +253,21 @@ def test_in_real_time_mode_the_plant_ignores_commands_older_than_the_watchdog_ho
         Parameter("rate", value=0.5)]))  # 20 ms of wall time per 10 ms step
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
     assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
-    graph.publish("train/depart", Empty())
+    graph.publish("train/depart", json_msg({"trip": 1}))
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) >= 1)
     first = int(graph.heard["train/state"][0][0])
-    assert graph.spin_until(lambda: plant.k >= first + plant._hold_steps + 10)
-    old = plant.k - plant._hold_steps - 5
-    assert old > plant._fresh_k  # newer than anything applied: only its age makes it stale
+    assert graph.spin_until(lambda: plant.trip is not None and plant.trip.k >= first + plant.trip.hold_steps + 10)
+    old = plant.trip.k - plant.trip.hold_steps - 5
+    assert old > plant.trip.fresh_step  # newer than anything applied: only its age makes it stale
     graph.publish("train/command", table_msg("train/command",
                                              [[float(old), old * 0.01, 0.4, 0, 0, 0]]))
     assert graph.spin_until(lambda: plant.stale_commands == 1)
-    assert plant._fresh_k < old and plant._watchdog_braking
-    now = plant.k
+    assert plant.trip.fresh_step < old and plant.trip.watchdog_braking
+    now = plant.trip.k
     graph.publish("train/command", table_msg("train/command",
                                              [[float(now), now * 0.01, 0.4, 0, 0, 0]]))
-    assert graph.spin_until(lambda: plant._fresh_k == now)
-    assert plant.stale_commands == 1 and not plant._watchdog_braking
+    assert graph.spin_until(lambda: plant.trip.fresh_step == now)
+    assert plant.stale_commands == 1 and not plant.trip.watchdog_braking
 
 
 def _gated_plant(graph, readers: str, timeout_s: float):
@@ -283,7 +286,7 @@ def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(grap
     """No recorder in the graph: the plant waits match_timeout_s for it, then departs and says
     on train/events which readers miss the start."""
     plant = _gated_plant(graph, "tracking_controller,recorder", 1.5)
-    graph.publish("train/depart", Empty())
+    graph.publish("train/depart", json_msg({"trip": 1}))
     graph.spin_for(0.5)
     assert not plant.departed
     assert sorted(plant.missing_readers()) == [
@@ -293,7 +296,7 @@ def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(grap
     kinds = [e["event"] for e in plant.events]
     assert kinds == ["readers-missing"]
     assert "/train/state: recorder" in plant.events[0]["message"]
-    assert plant.events[0]["step"] == plant.k == -plant._lead_steps
+    assert plant.events[0]["step"] == plant.trip.k == -plant.trip.lead_steps
 
 
 def test_the_departure_goes_once_the_named_readers_are_matched(graph):
@@ -301,7 +304,7 @@ def test_the_departure_goes_once_the_named_readers_are_matched(graph):
 
     from metro_ato.nodes.qos import subscription
     plant = _gated_plant(graph, "recorder", 60.0)
-    graph.publish("train/depart", Empty())
+    graph.publish("train/depart", json_msg({"trip": 1}))
     graph.spin_for(0.3)
     assert not plant.departed and plant.missing_readers() == ["/train/state: recorder",
                                                                "/clock: recorder"]

@@ -17,6 +17,8 @@ import pytest
 
 from metro_ato.recording.reader import RecordingReader
 
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
+
 REPO = Path(__file__).resolve().parents[2]
 CHUNK_BYTES = 4096  # small chunks: a SIGKILL loses at most one of them
 

@@ -9,6 +9,8 @@ import pytest
 
 from metro_ato.recording import read_recording
 
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
+
 
 def _record(context, tmp_path, executor_kind: str, sim_time: bool, publish):
     """A recorder and a publisher node on one executor; `publish(node)` sends the messages and

@@ -26,7 +26,7 @@ TABLE_OPTIONS = {
     "lag_s": ("--lag", "tau"), "mass_error_pct": ("--mass-error", "PCT"),
     "resistance_error_pct": ("--resistance-error", "PCT"),
     "speed_noise_std_mps": ("--noise", "STD"), "seed": ("--seed", "N"),
-    "rate": ("--rate", "R"),
+    "rate": ("--rate", "R"), "command_timeout_s": ("--command-timeout", "S"),
 }
 _NAMESPACE_TOKEN = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
 

@@ -89,19 +89,21 @@ class Launcher(Node):
         self._depart_pub.publish(json_msg({"trip": self._trips}, self.run_id))
 
     def foreign_publishers(self, expected_nodes: set[str]) -> list[str]:
-        """Topics of this graph with more publishers than the graph has: another run or
-        participant on this domain and namespace (its messages are ignored by the run id)."""
-        found = []
+        """What the graph shows of another run or participant on this domain and namespace
+        (its messages are ignored by the run id): one line naming the topics with more
+        publishers than this graph has, or nothing."""
+        crowded = []
         for spec in load_contract().values():
-            if spec.publisher not in expected_nodes:
-                continue
-            name = self.resolve_topic_name(spec.name)
-            infos = self.get_publishers_info_by_topic(name)
-            if len(infos) > 1:
-                nodes = sorted(f"{i.node_namespace.rstrip('/')}/{i.node_name}" for i in infos)
-                found.append(f"{name} has {len(infos)} publishers ({', '.join(nodes)}): another "
-                             "run or participant shares this domain and namespace")
-        return found
+            if spec.publisher in expected_nodes:
+                name = self.resolve_topic_name(spec.name)
+                count = self.count_publishers(name)
+                if count > 1:
+                    crowded.append(f"{name} ({count})")
+        if not crowded:
+            return []
+        return [f"another run or participant shares this domain and namespace: "
+                f"{len(crowded)} topics have more publishers than this graph has: "
+                + ", ".join(crowded)]
 
     def unmatched(self, expected_nodes: set[str]) -> list[str]:
         """Contract links not yet matched, as 'topic: what is missing' (empty: all matched)."""

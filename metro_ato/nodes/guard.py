@@ -48,6 +48,6 @@ class InputGuard:
             self._report("foreign-messages", message)
 
     def foreign_counts(self) -> list[dict[str, Any]]:
-        """[{topic, run_id, messages}] of every foreign source seen."""
-        return [{"topic": t, "run_id": r or None, "messages": n}
+        """[{topic, source_run_id, messages}] of every foreign source seen."""
+        return [{"topic": t, "source_run_id": r or None, "messages": n}
                 for (t, r), n in sorted(self.foreign.items())]

@@ -31,8 +31,16 @@ def publisher(node: Node, name: str):
     return node.create_publisher(message_class(spec.type_name), spec.name, qos_profile(spec.qos))
 
 
+# A reader of a latched topic keeps more than the writer's one sample: with two writers on a
+# topic (another run on the same domain and namespace), depth 1 lets the foreign sample evict
+# the run's own before the callback takes it.
+LATCHED_READER_DEPTH = 16
+
+
 def subscription(node: Node, name: str, callback, *, raw: bool = False, depth: int | None = None):
     spec: TopicSpec = topic(name)
+    if depth is None and spec.qos.durability == "transient_local":
+        depth = max(spec.qos.depth, LATCHED_READER_DEPTH)
     return node.create_subscription(message_class(spec.type_name), spec.name, callback,
                                     qos_profile(spec.qos, depth), raw=raw)
 

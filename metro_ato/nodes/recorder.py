@@ -28,7 +28,7 @@ from metro_ato.errors import MetroAtoError
 from metro_ato.nodes.contract import load_contract
 from metro_ato.nodes.declare import declare_parameters
 from metro_ato.nodes.identity import check_run_id, rows_label, with_document_header
-from metro_ato.nodes.qos import message_class, qos_profile
+from metro_ato.nodes.qos import LATCHED_READER_DEPTH, message_class, qos_profile
 from metro_ato.nodes.runtime import run_node
 from metro_ato.recording import Rosbag2McapWriter
 
@@ -50,8 +50,8 @@ def own_message(type_name: str, topic_name: str, run_id: str):
         if topic_name.endswith(("line/description", "line/vehicle")):
             header = with_document_header("", run_id).encode()
             return lambda data: data[8:8 + len(header)] == header
-        key = f'"run_id": "{run_id}"'.encode()
-        return lambda data: key in data
+        end = f'"run_id": "{run_id}"}}'.encode()   # json_msg puts the run id last
+        return lambda data: data.rstrip(b"\x00").endswith(end)
     return None
 
 
@@ -78,7 +78,7 @@ class Recorder(Node):
             self.writer.add_topic(name, spec.type_name, spec.qos)
             self.received[name] = self.foreign[name] = 0
             if spec.qos.durability == "transient_local":
-                qos = qos_profile(spec.qos)
+                qos = qos_profile(spec.qos, max(spec.qos.depth, LATCHED_READER_DEPTH))
             else:  # never drop on this side: a writer's KEEP_LAST does not bind its readers
                 qos = qos_profile(replace(spec.qos, history="keep_all",
                                           depth=max(RECORD_DEPTH, spec.qos.depth)))

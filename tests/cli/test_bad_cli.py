@@ -303,6 +303,7 @@ REPLAY_CASES = [
 ]
 
 
+@pytest.mark.dds  # rclpy.init on a test domain before the arguments fail
 @pytest.mark.parametrize("name, argv, fragments", REPLAY_CASES, ids=[c[0] for c in REPLAY_CASES])
 def test_replay_exits_2_with_one_clear_line(name, argv, fragments, files, small_recording,
                                             domain, capfd, tmp_path):
@@ -319,6 +320,7 @@ def test_replay_domain_id_out_of_range(small_recording):
     assert_one_line_error(out.returncode, out.stderr, ["500"])
 
 
+@pytest.mark.dds  # rclpy.init on a test domain before the arguments fail
 def test_rerun_negative_delay(small_recording, domain, capfd, tmp_path):
     code, err = run(replay, [small_recording, "--rerun", "--delay", "-1", "--out",
                              str(tmp_path / "rerun"), "--domain-id", domain], capfd)

@@ -35,9 +35,12 @@ def core_kpis(run, controller: str) -> dict:
 
 
 def start_run(out, *extra):
+    """run_ato.py as a user starts it; the lockstep command timeout is raised so that a loaded
+    machine cannot make the plant step without its controller (which would change the KPIs
+    for a reason that is not the one tested here)."""
     return subprocess.Popen([sys.executable, "scripts/run_ato.py", "--out", str(out),
-                             "--no-plots", *extra], cwd=REPO, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                             "--no-plots", "--command-timeout", "600", *extra], cwd=REPO,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
 def finish(procs, timeout=300):
@@ -89,7 +92,7 @@ class _Rogue:
         self.any_state = RowCodec("train/state")
         self.commands = publisher(self.node, "train/command")
         self.states = publisher(self.node, "train/state")
-        self.sent = 0
+        self.answered = self.spammed = 0
         self.last_step = -1000
         self._sub = subscription(self.node, "train/state", self._answer, raw=True)
         self._timer = self.node.create_timer(0.01, self._spam)
@@ -101,14 +104,14 @@ class _Rogue:
             return
         self.last_step = int(row[0])
         self.commands.publish(self.codec.encode_cdr((row[0], row[1], 5.0, 0.0, 0.0, 0.0)))
-        self.sent += 1
+        self.answered += 1
 
     def _spam(self) -> None:
         k = self.last_step
         self.commands.publish(self.codec.encode_cdr((k + 1, 0.0, 5.0, 0.0, 0.0, 0.0)))
         self.states.publish(self.state_codec.encode_cdr(
             (k + 1, 0.0, 0.0, 30.0, 0.0, 0.0, 0.0, 0.0, 0.0, 30.0, 0.0)))
-        self.sent += 2
+        self.spammed += 1
 
 
 @pytest.mark.parametrize("rogue_run_id", ["", "0000000000000bad"], ids=["no-run-id", "another"])
@@ -135,12 +138,14 @@ def test_a_rogue_publisher_on_the_same_domain_and_namespace_changes_nothing(
         graph.executor.remove_node(rogue.node)
         rogue.node.destroy_node()
         graph.close()
-    assert rogue.sent > 10_000   # it spoke the whole trip
-    assert foreign_plant[("/train/command", rogue_run_id)] > 10_000
-    assert foreign_ctrl[("/train/state", rogue_run_id)] > 5_000
+    # it answered each of the ~15,000 states of the trip, and spammed at 100 Hz of wall time
+    assert rogue.answered > 15_000 and rogue.spammed > 300
+    assert foreign_plant[("/train/command", rogue_run_id)] > 14_000
+    assert foreign_ctrl[("/train/state", rogue_run_id)] > rogue.spammed / 2
     assert len(events) == 1 and "/train/command" in events[0]["message"]  # reported once
     assert any("/train/command" in c for c in collisions)
-    assert not_recorded["/train/command"] > 10_000 and not_recorded["/train/state"] > 5_000
+    assert not_recorded["/train/command"] > 14_000
+    assert not_recorded["/train/state"] > rogue.spammed / 2
     run = load_recorded_run(str(tmp_path / "run.mcap"))
     assert run.run_ids == {run_id}
     recorded = tracking_result(run).summary()

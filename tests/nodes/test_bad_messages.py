@@ -382,3 +382,27 @@ def test_inboxes_ignore_and_count_another_runs_data():
     node.callbacks["line/vehicle"](String(data=with_document_header(TRAIN_TEXT, RUN_A)))
     node.callbacks["plan/profile"](table_msg("plan/profile", profile_rows(), RUN_A))
     assert len(ready) == 1 and len(profiles) == 1
+
+
+def test_the_recorder_keeps_only_its_runs_messages():
+    from rclpy.serialization import serialize_message
+
+    from metro_ato.nodes.identity import with_document_header
+    from metro_ato.nodes.messages import RowCodec, json_msg
+    from metro_ato.nodes.recorder import own_message
+
+    table = own_message("std_msgs/msg/Float64MultiArray", "/train/state", RUN_A)
+    assert table(RowCodec("train/state", run_id=RUN_A).encode_cdr(GOOD_STATE))
+    assert not table(RowCodec("train/state", run_id=RUN_B).encode_cdr(GOOD_STATE))
+    assert not table(RowCodec("train/state").encode_cdr(GOOD_STATE))
+    status = own_message("std_msgs/msg/String", "/train/status", RUN_A)
+    assert status(serialize_message(json_msg({"state": "running"}, RUN_A)))
+    # another run's status naming this run among its foreign sources is still another run's
+    assert not status(serialize_message(json_msg(
+        {"foreign_messages": [{"source_run_id": RUN_A}], "note": f'"run_id": "{RUN_A}"'},
+        RUN_B)))
+    document = own_message("std_msgs/msg/String", "/line/description", RUN_A)
+    assert document(serialize_message(String(data=with_document_header(LINE_TEXT, RUN_A))))
+    assert not document(serialize_message(String(data=LINE_TEXT)))
+    assert own_message("rosgraph_msgs/msg/Clock", "/clock", RUN_A) is None
+    assert own_message("std_msgs/msg/Float64MultiArray", "/train/state", "") is None

@@ -38,7 +38,8 @@ def test_each_node_declares_exactly_the_table(ros_context, tmp_path, node):
     instance = getattr(import_module(spec.module), spec.class_name)(
         context=context, parameter_overrides=overrides)
     try:
-        declared = {name for name in instance._parameters if name != "use_sim_time"}
+        builtin = {"use_sim_time", "start_type_description_service"}  # rclpy's own
+        declared = {name for name in instance._parameters if name not in builtin}
         assert declared == {p.name for p in spec.parameters}
         for p in spec.parameters:
             descriptor = instance.describe_parameter(p.name)
@@ -92,8 +93,9 @@ def test_run_ato_help_loads_no_ros_and_shows_the_table(capsys):
     code = ("import sys; from metro_ato.launch.options import build_parser\n"
             "try:\n    build_parser().parse_args(['--help'])\nexcept SystemExit:\n    pass\n"
             "print('rclpy' in sys.modules)")
+    import os
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         cwd=REPO, timeout=60)
+                         cwd=REPO, timeout=60, env=dict(os.environ, COLUMNS="400"))
     assert out.returncode == 0, out.stderr
     assert out.stdout.strip().endswith("False")   # no ROS loaded for --help
     assert "true minus nominal resistance [%] ([-100, 400]; default 0.0)" in out.stdout

@@ -109,7 +109,7 @@ def main() -> int:
     args = p.parse_args()
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     os.environ.setdefault("RCUTILS_LOGGING_SEVERITY_THRESHOLD", "ERROR")
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     rows = []
     cases = {**CASES, "controller SIGKILLed at 40 s, restarted": {},

@@ -2,9 +2,11 @@
 """The default scenario through the whole node graph (recording on, lockstep, 10 ms step)
 against the core-only closed loop of the same profile, measured in one run.
 
-Each repeat runs the graph twice, as built by default (the launcher reads /clock for the
-shared sim time) and with `clock_from_recorder` (the recorder's /clock subscription drives the
-shared sim time: one /clock reader), then the core loop. Besides the wall-clock speed it
+Each repeat runs the graph three times: as `run_ato.py` builds it (a run id in every message,
+the launcher reads /clock for the shared sim time), without a run id (nodes that accept any
+run: the cost of the per-message run check is the difference), and with `clock_from_recorder`
+(the recorder's /clock subscription drives the shared sim time: one /clock reader); then the
+core loop. Besides the wall-clock speed it
 reports the CPU time of the spinning thread per step: on this shared 2-core machine the wall
 clock also counts the time other processes held the CPU, the CPU time does not.
 
@@ -24,7 +26,9 @@ import metro_ato
 from benchmarks_md import write_section
 
 REPO = Path(__file__).resolve().parents[1]
-CONFIGS = {"default": False, "clock from recorder": True}
+# config -> (clock from the recorder, a run id in every message)
+CONFIGS = {"default": (False, True), "no run id": (False, False),
+           "clock from recorder": (True, True)}
 
 
 def _stamp_cpu_time():
@@ -96,14 +100,19 @@ def main() -> None:
     p.add_argument("--executor", choices=("events", "single"), default="events")
     args = p.parse_args()
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
-    from metro_ato.nodes.graph import Scenario
+    from dataclasses import replace
+
+    from metro_ato.launch.isolation import release_domain_id, reserve_domain_id
+    from metro_ato.launch.scenario import Scenario
+    from metro_ato.nodes.identity import new_run_id
     _stamp_cpu_time()
-    scenario = Scenario()
     rows = []
     load_start = os.getloadavg()[0]
+    domain = reserve_domain_id()
     for i in range(args.repeat):
-        for k, (config, from_recorder) in enumerate(CONFIGS.items()):
-            trip = graph_trip(scenario, args.executor, 90 + 2 * i + k, from_recorder)
+        for config, (from_recorder, with_run_id) in CONFIGS.items():
+            scenario = replace(Scenario(), run_id=new_run_id() if with_run_id else "")
+            trip = graph_trip(scenario, args.executor, domain, from_recorder)
             core, core_wall = core_trip(trip["run"], scenario)
             row = {"repeat": i + 1, "config": config, **trip,
                    "speed": trip["sim"] / trip["wall"], "cpu_speed": trip["sim"] / trip["cpu"],
@@ -113,10 +122,11 @@ def main() -> None:
                   f" wall, {trip['cpu'] / trip['steps'] * 1e6:.0f} us CPU per step, "
                   f"{row['cpu_speed']:.1f}x per CPU second), core {row['core']:.0f}x, "
                   f"{trip['outcome']}, load {row['load']:.1f}", flush=True)
+    release_domain_id(domain)
     best = {c: max(r["speed"] for r in rows if r["config"] == c) for c in CONFIGS}
     best_cpu = {c: max(r["cpu_speed"] for r in rows if r["config"] == c) for c in CONFIGS}
     text = "\n".join([
-        "## Node graph (issue 5)",
+        "## Node graph",
         "",
         f"Measured {time.strftime('%Y-%m-%d %H:%M')} on {platform.machine()}, Python "
         f"{platform.python_version()}, 2 cores shared with other jobs: load average "
@@ -126,8 +136,10 @@ def main() -> None:
         f"{args.executor} executor, lockstep, 10 ms step, recording on; the trip only (planning "
         f"excluded). Core: {metro_ato.BUILD}. The core loop is `run_closed_loop` on the "
         "recorded profile, same run. "
-        "*default*: the graph as built by default (the launcher's /clock subscription drives "
-        "the nodes' sim clocks); *clock from recorder*: `GraphRun(clock_from_recorder=True)`, "
+        "*default*: the graph as `run_ato.py` builds it (a run id in every message; the "
+        "launcher's /clock subscription drives the nodes' sim clocks); *no run id*: the same "
+        "nodes accepting any run (the difference is the cost of the per-message run check); "
+        "*clock from recorder*: `GraphRun(clock_from_recorder=True)`, "
         "the recorder's /clock subscription drives them (one /clock reader less). CPU = CPU "
         "time of the spinning thread, which runs every callback; the wall clock also counts "
         "the time other processes held the CPU.",

@@ -122,7 +122,7 @@ def chunk_record_bytes_per_msg(stream: list[list[tuple[str, bytes]]]) -> float:
 
 def memory_growth(path: Path, small: int, large: int) -> dict:
     """Python memory the writer holds after `small` and after `large` messages (tracemalloc):
-    what a long run (issue 6: 1-hour shuttle service) accumulates per message."""
+    what a long run (a 1-hour shuttle service) accumulates per message."""
     import tracemalloc
     payloads = step_messages(7)
     tracemalloc.start()

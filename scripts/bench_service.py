@@ -37,7 +37,8 @@ def main() -> int:
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
 
-    from metro_ato.nodes.graph import GraphRun, Scenario
+    from metro_ato.launch.scenario import Scenario
+    from metro_ato.nodes.graph import GraphRun
     from metro_ato.recording.reader import RecordingReader
 
     context = Context()
@@ -77,7 +78,7 @@ def main() -> int:
     growth = (rss[-1] - rss[half]) / max(1, len(rss) - 1 - half)  # KiB per trip, 2nd half
     lost = {t: published[t] - in_file.get(t, 0) for t in published}
     lines = [
-        "## Service: repeated trips through one graph (issue 6)",
+        "## Service: repeated trips through one graph",
         "",
         f"`.venv/bin/python scripts/bench_service.py --hours {args.hours:g} --method {args.method}` on "
         f"{platform.machine()} / Python {platform.python_version()} (2 shared cores, load "

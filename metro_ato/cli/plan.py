@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from metro_ato.cli.common import (add_scenario_arguments, load_scenario, plot_file,
+from metro_ato.cli.common import (add_scenario_arguments, int_in, load_scenario, plot_file,
                                   positive_float, positive_int, write_json)
 from metro_ato.names import one_of
 from metro_ato.planning import METHODS, PlanningProblem, plan
@@ -14,12 +14,7 @@ from metro_ato.planning import METHODS, PlanningProblem, plan
 MAX_BUDGET = 10_000_000  # evaluations; more would run for days
 
 
-def _budget(text: str) -> int:
-    value = positive_int(text)
-    if value > MAX_BUDGET:
-        raise argparse.ArgumentTypeError(f"{value} is not allowed: expected a positive integer "
-                                         f"<= {MAX_BUDGET}")
-    return value
+_budget = int_in(1, MAX_BUDGET)
 
 
 HELP = "plan a speed profile (rr-abc, abc, ga, cruise or the exact optimum)"

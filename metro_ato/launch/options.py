@@ -79,12 +79,7 @@ def namespace(text: str) -> str:
     return text
 
 
-def domain_id(text: str) -> int:
-    value = non_negative_int(text)
-    if value > MAX_DOMAIN_ID:
-        raise argparse.ArgumentTypeError(f"{value} is not allowed: expected a ROS domain id "
-                                         f"in [0, {MAX_DOMAIN_ID}]")
-    return value
+domain_id = int_in(0, MAX_DOMAIN_ID)  # a ROS domain id
 
 
 def add_table_options(p: argparse.ArgumentParser, fields=tuple(TABLE_OPTIONS)) -> None:

@@ -1,9 +1,9 @@
 """Scalar look-up tables of the train model for step loops (compiled with mypyc,
 metro_ato/_compiled.py).
 
-The vectorised functions of `metro_ato.model.dynamics` cost tens of microseconds per scalar
-call; a 10 ms control loop at 1000x real time has ~10 us per step for everything. So the
-envelopes F_t,max(v), F_b,max(v) (Eq. 2, 4) are tabulated over speed (linear interpolation,
+The vectorised functions of `metro_ato.model.dynamics` are made for arrays and are slow per
+scalar call, while a 10 ms control loop at 1000x real time has 10 us of CPU per step for
+everything (BENCHMARKS.md, tracking). So the envelopes F_t,max(v), F_b,max(v) (Eq. 2, 4) are tabulated over speed (linear interpolation,
 `speed_step_mps`), and the line resistance R_c (Eq. 7-8) is stored per unit mass as a
 piecewise-constant function of position with exact breakpoints at gradient and tunnel
 boundaries. Curves vary continuously (clothoids): on lines with curves the pieces are

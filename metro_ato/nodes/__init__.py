@@ -1,1 +1,1 @@
-"""rclpy nodes: thin adapters that convert messages, call the core and publish (issue 5)."""
+"""rclpy nodes: thin adapters that convert messages, call the core and publish (docs/NODES.md)."""

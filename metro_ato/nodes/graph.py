@@ -25,7 +25,7 @@ from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.messages import clock_ns_from_cdr, json_from_msg, json_msg
 from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
-from metro_ato.nodes.runtime import SliceWaker, make_executor, spin_until
+from metro_ato.nodes.runtime import SliceWaker, drain, make_executor, spin_until
 
 NODE_MODULES = {name: (spec.module, spec.class_name) for name, spec in NODES.items()}
 
@@ -133,15 +133,14 @@ def share_sim_time(owner: Node, nodes: list[Node], recorder=None):
     """Drive the ROS clocks of `owner` and `nodes` from one raw /clock subscription on `owner`,
     or, given the in-process `recorder`, from the recorder's own /clock subscription.
 
-    Every node on sim time subscribes to /clock by itself; in one process that multiplied the
-    cost of a lockstep step (each extra /clock reader cost ~90 us per step here, more than the
-    plant and the controller together). The nodes keep `use_sim_time = true` and their clocks
-    keep following /clock; only the subscription is shared. It is raw and parsed with struct:
-    rclpy's own (typed Clock, then one `set_ros_time_override` per clock) cost ~45 us per step,
-    this ~10 us. rclpy has no public handle on a node's time source, hence `_time_source`
-    (pinned rclpy; tests/launch cover it). Driven by the recorder, the graph has one /clock
-    reader instead of two (~10 % of a lockstep step here); the owner then does not subscribe to
-    /clock at all. Returns the owner's subscription, or None.
+    Every node on sim time subscribes to /clock by itself, and in one process each extra /clock
+    reader adds more to a lockstep step than the plant and the controller together
+    (docs/RECORDING.md has the figures). The nodes keep `use_sim_time = true` and their clocks
+    keep following /clock; only the subscription is shared. It is raw and parsed with struct,
+    cheaper than rclpy's typed Clock and one `set_ros_time_override` per clock. rclpy has no
+    public handle on a node's time source, hence `_time_source` (pinned rclpy; tests/launch
+    cover it). Driven by the recorder, the graph has one /clock reader instead of two; the owner
+    then does not subscribe to /clock at all. Returns the owner's subscription, or None.
     """
     source = owner._time_source
     for node in nodes:
@@ -262,21 +261,11 @@ class GraphRun:
             return "plan-failed"
         return train_state() or "timeout"
 
-    def drain(self, quiet_s: float = 0.3, timeout_s: float = 5.0) -> None:
-        """Spin until the recorder has received nothing new for `quiet_s` (what the nodes sent
-        last, e.g. the final state after the arrival status, is still on its way)."""
+    def drain(self) -> None:
+        """Let the recorder take in what is still on its way (`runtime.drain`)."""
         recorder = self.nodes.get("recorder")
-        if recorder is None:
-            return
-        deadline = time.monotonic() + timeout_s
-        last, quiet_since = -1, time.monotonic()
-        while time.monotonic() < deadline and self.context.ok():
-            self.executor.spin_once(timeout_sec=0.02)
-            total = sum(recorder.received.values())
-            if total != last:
-                last, quiet_since = total, time.monotonic()
-            elif time.monotonic() - quiet_since >= quiet_s:
-                return
+        if recorder is not None:
+            drain(self.executor, recorder, self.context)
 
     def close(self) -> None:
         """Finish the recording first, then destroy every node."""

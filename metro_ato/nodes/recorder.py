@@ -5,8 +5,7 @@ launcher waits until every publisher is matched before the train departs. Log ti
 receive time on the node's clock (sim time under `use_sim_time`). Publish time is the DDS source
 timestamp on the wall clock (as rosbag2 records it), except under `use_sim_time`: there it is the
 receive time on the sim clock, which in lockstep is the send time too (no sim time passes in
-transit), keeps the recording deterministic, and spares the message-info conversion (~3 us a
-message). `clock_listeners` are called with every /clock time received (a graph in one process
+transit), keeps the recording deterministic, and spares the per-message info conversion. `clock_listeners` are called with every /clock time received (a graph in one process
 drives its nodes' clocks from here instead of a second /clock reader). `close()` finishes the
 file; it runs on shutdown, Ctrl-C and SIGTERM.
 

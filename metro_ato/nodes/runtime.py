@@ -39,7 +39,8 @@ def spin_until(executor, done: Callable[[], bool], timeout_s: float | None,
 
     With a `waker`, the executor spins in C++ (`spin_until_future_complete`) for slices that
     the waker's steady timer ends every `step_s`, instead of returning to Python after every
-    event: the per-event overhead of a `spin_once` loop was a third of a lockstep step here.
+    event (the per-event overhead of a `spin_once` loop is a large share of a lockstep step:
+    docs/RECORDING.md).
     (EventsExecutor's timeout alone is not a way out: it never returns while events keep
     coming, so a busy graph would ignore Ctrl-C until the trip ended.)
     """
@@ -101,6 +102,21 @@ class StopRequest:
         return self.signal_name is not None
 
 
+def drain(executor, recorder, context: Context, quiet_s: float = 0.3,
+          timeout_s: float = 5.0) -> None:
+    """Spin until `recorder` has received nothing new for `quiet_s` (what the nodes sent last,
+    e.g. the final state after the arrival status, is still on its way), `timeout_s` at most."""
+    deadline = time.monotonic() + timeout_s
+    last, quiet_since = -1, time.monotonic()
+    while time.monotonic() < deadline and context.ok():
+        executor.spin_once(timeout_sec=0.02)
+        total = sum(recorder.received.values())
+        if total != last:
+            last, quiet_since = total, time.monotonic()
+        elif time.monotonic() - quiet_since >= quiet_s:
+            return
+
+
 def run_node(node_class, argv: list[str], executor_kind: str = "events") -> int:
     """Entry point of one node in its own process: init, spin until SIGINT/SIGTERM, clean up."""
     context = Context()
@@ -126,14 +142,7 @@ def run_node(node_class, argv: list[str], executor_kind: str = "events") -> int:
         while context.ok() and not stop["now"] and not getattr(node, "exit_requested", False):
             executor.spin_once(timeout_sec=0.1)
         if hasattr(node, "received"):  # a recorder: take in what is still on its way
-            last, quiet_since, deadline = -1, time.monotonic(), time.monotonic() + 5.0
-            while context.ok() and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.02)
-                total = sum(node.received.values())
-                if total != last:
-                    last, quiet_since = total, time.monotonic()
-                elif time.monotonic() - quiet_since > 0.3:
-                    break
+            drain(executor, node, context)
         return 0
     except MetroAtoError as exc:
         print(f"error: {exc}", file=sys.stderr)

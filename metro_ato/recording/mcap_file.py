@@ -2,7 +2,7 @@
 
 `mcap.writer.Writer` builds a `Message` object, a statistics update and six small writes into a
 `BytesIO` per message; here a message is one `struct.pack` and two appends to the open chunk,
-plus two appends to its channel's index (measured side by side: ~6x cheaper per message).
+plus two appends to its channel's index (cheaper per message: BENCHMARKS.md, recording).
 Everything else (schemas, channels, chunks, indexes, the summary) is rare and written with
 `mcap.records`. The layout is the one `mcap.writer.Writer` produces with its defaults: schemas
 and channels inside the first chunk that follows them, one message index per channel after each
@@ -18,7 +18,7 @@ from array import array
 from typing import Callable, Protocol
 
 # Compressors are imported with the module (as mcap.writer does), not at the first chunk, so no
-# import stalls a running recording (zstandard: ~8 ms here).
+# import stalls a running recording.
 import lz4.frame
 import zstandard
 from mcap.data_stream import RecordBuilder

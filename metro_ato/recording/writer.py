@@ -38,8 +38,8 @@ PROFILE = "ros2"
 MESSAGE_ENCODING = "cdr"
 LIBRARY = f"metro_ato-recording/{__version__}"
 COMPRESSIONS = tuple(COMPRESSORS)
-# Measured by scripts/bench_recording.py (10 ms control loop: state, command, clock): 112 B of
-# chunk records per message, so 48 KiB close a chunk every ~440 messages (0.9 s at 500 msg/s).
+# 48 KiB close a chunk about every second of a 10 ms control loop's streams (the figures:
+# BENCHMARKS.md, recording, from scripts/bench_recording.py).
 DEFAULT_CHUNK_SIZE_BYTES = 48 * 1024
 DEFAULT_MAX_CHUNK_AGE_S = 1.0
 _UINT64_MAX = 2**64 - 1

@@ -1,4 +1,4 @@
-"""A whole trip through the node graph in one process (issue 5): KPIs, recording, contract."""
+"""A whole trip through the node graph in one process: KPIs, recording, contract."""
 from __future__ import annotations
 
 import numpy as np
@@ -19,7 +19,8 @@ def default_trip(tmp_path_factory):
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
 
-    from metro_ato.nodes.graph import GraphRun, Scenario
+    from metro_ato.launch.scenario import Scenario
+    from metro_ato.nodes.graph import GraphRun
 
     domain = reserve_test_domain()
     context = Context()
@@ -155,7 +156,7 @@ def _trip(tmp, scenario, domain_offset=0):
 
 def test_lockstep_is_deterministic(default_trip, tmp_path):
     """The same inputs give the same recording: every state and command, bit for bit."""
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     mcap, _ = default_trip
     first = load_recorded_run(str(mcap))
@@ -171,7 +172,7 @@ def test_real_time_rate_paces_the_plant(tmp_path):
     """--rate 5: the 147 s trip takes about 29 s of wall time. 5x leaves room on a loaded
     2-core machine (the graph does ~23x in lockstep); the watchdog hold is 1 s here, since at
     5x a 60 ms scheduling hiccup is already 0.3 s of simulated time."""
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     outcome, wall, run = _trip(tmp_path, Scenario(method="cruise", rate=5.0,
                                                   watchdog_hold_s=1.0))

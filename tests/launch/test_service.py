@@ -12,7 +12,8 @@ pytestmark = pytest.mark.dds  # every test here starts DDS participants
 
 
 def test_trips_in_a_row(ros_context, tmp_path):
-    from metro_ato.nodes.graph import GraphRun, Scenario
+    from metro_ato.launch.scenario import Scenario
+    from metro_ato.nodes.graph import GraphRun
 
     context, _ = ros_context
     mcap = tmp_path / "service.mcap"

@@ -1,4 +1,4 @@
-"""Faults injected into the running node graph (issue 6): a controller killed and restarted,
+"""Faults injected into the running node graph: a controller killed and restarted,
 message loss and delay spikes, a slow or failing planner, a profile of another interval."""
 from __future__ import annotations
 
@@ -84,7 +84,7 @@ def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
     command timeout, holds the last command for 0.3 s of simulated time, then applies the safe
     brake; a new controller process gets the latched line data and profile, takes over, and
     the trip completes under the EBI limit."""
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     run, plant, braked_at = _kill_and_restart_controller(ros_context, tmp_path,
                                                          Scenario(method="cruise"))
@@ -108,7 +108,7 @@ def test_controller_killed_and_restarted_in_real_time_mode(ros_context, tmp_path
     """The same kill in `--rate` mode (5x real time): the plant steps on its own clock, holds
     the last command for 0.3 s of simulated time, brakes, and the new controller takes over
     from the recovery reference; no lockstep timeout is involved."""
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     # At 5x a second of wall time without a controller is 5 s of delay, and a new controller
     # process takes 4-12 s to start on a loaded machine: the trip may end a minute late.
@@ -134,7 +134,7 @@ def test_controller_killed_and_restarted_in_real_time_mode(ros_context, tmp_path
 def test_five_percent_message_loss_and_delay_spikes(ros_context, tmp_path):
     """5 % of states and commands lost, and 0.25 s delay spikes on both links: the trip
     completes under the EBI limit; the KPIs say how much worse it got (RELIABILITY.md)."""
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     faults = dict(state_drop_rate=0.05, command_drop_rate=0.05, state_spike_rate=0.001,
                   command_spike_rate=0.001, state_spike_s=0.25, command_spike_s=0.25)
@@ -165,7 +165,7 @@ def test_five_percent_message_loss_and_delay_spikes(ros_context, tmp_path):
 def test_a_spike_longer_than_the_watchdog_hold_brakes_and_recovers(ros_context, tmp_path):
     """Command delay spikes of 0.5 s (> the 0.3 s hold): the plant brakes during each one,
     says so, and gives control back when commands return; the trip still completes."""
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     graph = _graph(ros_context, tmp_path, Scenario(method="cruise", command_spike_rate=0.0005,
                                                    command_spike_s=0.5, state_spike_rate=0.0005,
@@ -186,7 +186,7 @@ def test_a_spike_longer_than_the_watchdog_hold_brakes_and_recovers(ros_context, 
 
 def test_failing_planner_keeps_the_train_at_the_platform(ros_context, tmp_path):
     """An infeasible trip time: the planner says why, the train never departs."""
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     graph = _graph(ros_context, tmp_path, Scenario(trip_time_s=120.0))
     try:
@@ -206,7 +206,7 @@ def test_failing_planner_keeps_the_train_at_the_platform(ros_context, tmp_path):
 def test_planner_crash_is_reported_not_hung(ros_context, tmp_path, monkeypatch):
     """A bug inside the planner (not a MetroAtoError) ends the run at once with its message."""
     import metro_ato.nodes.planner_node as planner_node
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     def broken(*args, **kwargs):
         raise ZeroDivisionError("injected planner bug")
@@ -228,7 +228,7 @@ def test_slow_planner_train_waits_then_runs(ros_context, tmp_path, monkeypatch):
     """Planning takes 3 s of wall time: the train waits at the platform (no state, status
     'waiting') while the planner reports 'planning', then departs and arrives."""
     import metro_ato.nodes.planner_node as planner_node
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
 
     real_plan = planner_node.plan
 
@@ -256,7 +256,7 @@ def test_no_departure_on_a_profile_of_another_interval(ros_context, tmp_path):
     """A reference that does not end at this interval's stop: the plant refuses to depart,
     the controller rejects it, both say why; the right profile then runs normally."""
     from metro_ato.io import load_interval, load_train
-    from metro_ato.nodes.graph import Scenario
+    from metro_ato.launch.scenario import Scenario
     from metro_ato.nodes.messages import table_msg
     from metro_ato.nodes.qos import publisher
     from metro_ato.planning.api import plan

@@ -1,4 +1,4 @@
-"""The recorder node as its own process, stopped by SIGINT, SIGTERM or SIGKILL (issue 6).
+"""The recorder node as its own process, stopped by SIGINT, SIGTERM or SIGKILL.
 
 SIGINT and SIGTERM: the MCAP is complete (summary, footer) and holds every message published
 before the signal. SIGKILL: everything up to the last flushed chunk reads back in order, and

@@ -54,6 +54,7 @@ def source_path(module: str, package_dir: Path = PACKAGE_DIR) -> Path:
 
 
 def source_digest(module: str, package_dir: Path = PACKAGE_DIR) -> str:
+    """SHA-256 of a module's source file, as the manifest records it."""
     return hashlib.sha256(source_path(module, package_dir).read_bytes()).hexdigest()
 
 

@@ -20,6 +20,7 @@ def traction_energy_j(s_m: ArrayLike, traction_n: ArrayLike) -> float:
 
 
 def running_time_s(t_s: ArrayLike) -> float:
+    """Time from the departure to the arrival of a sampled run."""
     t = np.asarray(t_s, dtype=float)
     return float(t[-1] - t[0])
 
@@ -69,6 +70,7 @@ def min_safety_margin_mps(s_m: ArrayLike, v_mps: ArrayLike, limit_at) -> float:
 
 @dataclass(frozen=True)
 class RunKpis:
+    """The KPIs of a run (Table 9 and more)."""
     running_time_s: float
     arrival_time_error_s: float
     energy_kJ: float

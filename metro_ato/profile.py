@@ -19,6 +19,7 @@ PROFILE_FIELDS = ("t_s", "s_m", "v_mps", "a_mps2", "mode")
 
 @dataclass(frozen=True, eq=False)
 class SpeedProfile:
+    """A speed profile over time and distance: what a planner produces and a controller tracks."""
     t_s: np.ndarray
     s_m: np.ndarray
     v_mps: np.ndarray

@@ -26,6 +26,7 @@ COMMAND_FIELDS = ("step", "t_s", "a_cmd_mps2", "s_ref_m", "v_ref_mps", "status")
 
 @dataclass
 class RecordedRun:
+    """What a recording holds of one run: line, train, profile, states, commands, statuses."""
     path: str
     vehicle: Vehicle | None = None
     line: Line | None = None
@@ -81,6 +82,7 @@ def _suffix(topic: str) -> str:
 
 
 def load_recorded_run(path: str) -> RecordedRun:
+    """Read a run back from its MCAP file (a truncated file up to its last complete chunk)."""
     reader = RecordingReader(path)
     run = RecordedRun(path=str(path), truncated=reader.truncated)
     states, commands = {}, {}

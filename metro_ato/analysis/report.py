@@ -69,6 +69,7 @@ def _step_of(run: RecordedRun) -> float:
 
 
 def report(path: str) -> dict[str, Any]:
+    """The KPIs and counts of a recording, as `scripts/report.py` prints them."""
     run = load_recorded_run(path)
     result = tracking_result(run)
     return {"recording": path, "truncated": run.truncated, "warnings": run.warnings,

@@ -33,12 +33,14 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def load_scenario(args: argparse.Namespace) -> tuple[Vehicle, Line]:
+    """The train and the interval named by --line/--train/--from-stop/--to-stop."""
     line = load_interval(args.line, args.from_stop, args.to_stop)
     vehicle = load_train(args.train, regenerative_braking=not args.no_regen)
     return vehicle, line
 
 
 def non_negative_int(text: str) -> int:
+    """An argparse type: an integer >= 0."""
     try:
         value = int(text)
     except ValueError:
@@ -49,6 +51,7 @@ def non_negative_int(text: str) -> int:
 
 
 def positive_int(text: str) -> int:
+    """An argparse type: an integer > 0."""
     value = non_negative_int(text)
     if value == 0:
         raise argparse.ArgumentTypeError("0 is not allowed: expected a positive integer")
@@ -67,10 +70,12 @@ def _float_arg(text: str, ok, allowed: str) -> float:
 
 
 def positive_float(text: str) -> float:
+    """An argparse type: a finite number > 0."""
     return _float_arg(text, lambda v: v > 0, "a finite number > 0")
 
 
 def non_negative_float(text: str) -> float:
+    """An argparse type: a finite number >= 0."""
     return _float_arg(text, lambda v: v >= 0, "a finite number >= 0")
 
 
@@ -119,6 +124,7 @@ def _jsonable(value: Any) -> Any:
 
 
 def write_json(path: str, payload: dict[str, Any]) -> None:
+    """Write `payload` as JSON (numpy values converted, non-finite numbers as null)."""
     out = Path(path)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)
@@ -144,6 +150,7 @@ def plot_file(text: str) -> str:
 
 
 def prepare_output(path: str) -> Path:
+    """Create the folder of an output file, or raise a clear error naming it."""
     out = Path(path)
     try:
         out.parent.mkdir(parents=True, exist_ok=True)

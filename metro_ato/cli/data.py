@@ -12,10 +12,12 @@ HELP = "list the bundled lines and trains (names for --line and --train)"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `data`."""
     parser.add_argument("--json", metavar="OUT", help="write the list as JSON")
 
 
 def run(args: argparse.Namespace) -> int:
+    """List the bundled lines and trains; 0."""
     lines, trains = [], []
     for name, path in bundled_lines().items():
         line = load_line(name)

@@ -14,6 +14,7 @@ HELP = "print an interval, its speed limits and its minimum running time"
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `line`."""
     add_scenario_arguments(parser)
     parser.add_argument("--json", metavar="OUT", help="write the figures and limits as JSON")
     parser.add_argument("--plot", metavar="OUT.png", type=plot_file,
@@ -21,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Describe the interval and its limits; 0."""
     vehicle, line = load_scenario(args)
     limits = compute_safety_limits(vehicle, line)
     fastest_line = speed_ceiling(vehicle, line)

@@ -6,7 +6,7 @@ import sys
 
 import numpy as np
 
-from metro_ato.cli.common import (add_scenario_arguments, int_in, load_scenario, plot_file,
+from metro_ato.cli.common import (add_scenario_arguments, load_scenario, plot_file,
                                   positive_float, positive_int, write_json)
 from metro_ato.names import one_of
 from metro_ato.planning import METHODS, PlanningProblem, plan
@@ -14,7 +14,12 @@ from metro_ato.planning import METHODS, PlanningProblem, plan
 MAX_BUDGET = 10_000_000  # evaluations; more would run for days
 
 
-_budget = int_in(1, MAX_BUDGET)
+def _budget(text: str) -> int:
+    value = positive_int(text)
+    if value > MAX_BUDGET:
+        raise argparse.ArgumentTypeError(f"{value} is not allowed: expected a positive integer "
+                                         f"<= {MAX_BUDGET}")
+    return value
 
 
 HELP = "plan a speed profile (rr-abc, abc, ga, cruise or the exact optimum)"
@@ -27,6 +32,7 @@ def _method(text: str) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `plan`."""
     add_scenario_arguments(parser)
     parser.add_argument("--trip-time", type=positive_float, required=True, metavar="T",
                         help="planned running time T_D [s]")
@@ -57,6 +63,7 @@ def _progress(quiet: bool):
 
 
 def run(args: argparse.Namespace) -> int:
+    """Plan a profile and report it; 0."""
     vehicle, line = load_scenario(args)
     problem = PlanningProblem(vehicle, line, args.trip_time, speed_limit=args.speed_limit)
     problem.check_trip_time()

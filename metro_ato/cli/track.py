@@ -33,6 +33,7 @@ PLAN_HEADROOM = (1.0, 0.9, 0.2)  # as scripts/run_ato.py --headroom (traction, b
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `track`."""
     add_scenario_arguments(parser)
     ref = parser.add_mutually_exclusive_group(required=True)
     ref.add_argument("--profile", metavar="PLAN.json",
@@ -89,6 +90,7 @@ def load_profile(path: str) -> SpeedProfile:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Track a profile in the core closed loop and report the KPIs; 0."""
     vehicle, line = load_scenario(args)
     limits = compute_safety_limits(vehicle, line)
     if args.profile:

@@ -90,6 +90,7 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
                        saturated: int = 0, invalid: int = 0,
                        meta: dict[str, Any] | None = None,
                        atp_events: tuple = ()) -> TrackingResult:
+    """The TrackingResult of a step log (see the module docstring)."""
     before, after = states[:-1], states[1:]
     t_all = np.arange(len(before)) * dt_s
     end = len(before) - still if stopped else len(before) - 1

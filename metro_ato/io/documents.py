@@ -37,6 +37,7 @@ def _radius(r: float) -> Any:
 
 
 def line_to_document(line: Line) -> dict[str, Any]:
+    """A line as a project document in SI units."""
     return {
         "format": project_yaml.LINE_FORMAT, "name": line.name, "source": line.source or "-",
         "units": dict(SI_LINE_UNITS), "length": float(line.length_m),
@@ -66,6 +67,7 @@ def _envelope(env) -> dict[str, Any]:
 
 
 def train_to_document(vehicle: Vehicle) -> dict[str, Any]:
+    """A train as a project document in SI units."""
     eb = vehicle.emergency_brake
     doc: dict[str, Any] = {
         "format": project_yaml.TRAIN_FORMAT, "name": vehicle.name, "source": vehicle.source or "-",
@@ -90,6 +92,7 @@ def train_to_document(vehicle: Vehicle) -> dict[str, Any]:
 
 
 def dump(document: dict[str, Any]) -> str:
+    """A document as YAML text, keys in their order."""
     return yaml.safe_dump(document, sort_keys=False)
 
 
@@ -102,6 +105,7 @@ def line_from_text(text: str, origin: str) -> Line:
 
 
 def train_from_text(text: str, origin: str) -> Vehicle:
+    """Parse a train document received as text; `origin` names it in errors."""
     try:
         return project_yaml.train_from_document(origin, parse_yaml(text, origin))
     except ParameterError as exc:

@@ -25,6 +25,7 @@ def _bad_number(origin: str) -> DataFileError:
 
 
 def parse_yaml(text: str, origin: str) -> Any:
+    """YAML text as data, or a DataFileError naming `path` and where the text is bad."""
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError as exc:
@@ -39,6 +40,7 @@ def parse_yaml(text: str, origin: str) -> Any:
 
 
 def parse_json(text: str, origin: str) -> Any:
+    """JSON text as data, or a DataFileError naming `path` and where the text is bad."""
     try:
         return json.loads(text)
     except json.JSONDecodeError as exc:

@@ -86,6 +86,7 @@ def _sections(doc: Fields, key: str, length_m: float, pos_factor: float, value_f
 
 
 def line_from_document(path: str, data: Any) -> Line:
+    """A Line from a project line document (`format: metro_ato.line/1`)."""
     doc = Fields(path, data)
     doc.only(("format", "name", "source", "units", "length", "stations", "gradients",
               "speed_limits", "curves", "tunnels"))
@@ -208,6 +209,7 @@ def _envelope(doc: Fields, key: str, u: dict[str, float], top_speed_mps: float):
 
 
 def train_from_document(path: str, data: Any) -> Vehicle:
+    """A Vehicle from a project train document (`format: metro_ato.train/1`)."""
     doc = Fields(path, data)
     doc.only(("format", "name", "source", "units", "mass", "rotary_mass_factor", "length",
               "max_speed", "davis", "traction", "braking", "max_acceleration",

@@ -78,6 +78,7 @@ def _metadata(doc: Fields) -> str:
 
 
 def track_from_document(path: str, data: Any) -> Line:
+    """A whole TTOBench track as a Line, its stops as stations."""
     doc = Fields(path, data)
     doc.only(("metadata", "altitude", "stops", "speed limits", "gradients", "curvatures",
               "tunnels", "ETCS braking data"))

@@ -83,6 +83,7 @@ domain_id = int_in(0, MAX_DOMAIN_ID)  # a ROS domain id
 
 
 def add_table_options(p: argparse.ArgumentParser, fields=tuple(TABLE_OPTIONS)) -> None:
+    """Add the options that set node parameters, typed and bounded by the table."""
     for field in fields:
         flag, metavar = TABLE_OPTIONS[field]
         param = field_parameter(field)
@@ -93,6 +94,7 @@ def add_table_options(p: argparse.ArgumentParser, fields=tuple(TABLE_OPTIONS)) -
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of `scripts/run_ato.py`."""
     p = argparse.ArgumentParser(
         prog="run_ato.py", description="Run the metro_ato node graph for one trip: line data "
         "server, profile planner, tracking controller, delayed train plant and recorder.")
@@ -141,6 +143,7 @@ def _data_file(resolve, spec: str) -> str:
 
 
 def scenario_from(args: argparse.Namespace, run_id: str = "") -> Scenario:
+    """The Scenario of parsed options; exit 2 on an option the parser cannot check alone."""
     if args.to_stop is not None and args.to_stop <= args.from_stop:
         raise _bad_input(f"--to-stop {args.to_stop} is not allowed: expected a stop after "
                          f"--from-stop {args.from_stop}")

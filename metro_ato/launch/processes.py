@@ -23,6 +23,7 @@ STOP_TIMEOUT_S = 20.0
 
 
 def write_params_file(scenario: Scenario, output_mcap: str | None, path: Path) -> Path:
+    """Write every node's parameters for `scenario` into one ROS params file."""
     params = node_parameters(scenario, output_mcap)
     doc = {f"/**/{name}": {"ros__parameters": values} for name, values in params.items()}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
@@ -31,6 +32,7 @@ def write_params_file(scenario: Scenario, output_mcap: str | None, path: Path) -
 
 def start_nodes(scenario: Scenario, output_mcap: str | None, params_file: Path,
                 domain: int, log_dir: Path) -> dict[str, subprocess.Popen]:
+    """Start every node of the scenario in its own process; {node: process}."""
     return {name: start_node(name, params_file, domain, log_dir / f"{name}.log",
                              scenario.namespace)
             for name in NODES if name != "recorder" or output_mcap is not None}
@@ -67,5 +69,6 @@ def stop_nodes(children: dict[str, subprocess.Popen]) -> dict[str, int]:
 
 
 def dead_children(children: dict[str, subprocess.Popen]) -> list[str]:
+    """'node (exit N)' of each child process that has ended."""
     return [f"{name} (exit {p.returncode})" for name, p in children.items()
             if p.poll() is not None]

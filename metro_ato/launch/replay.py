@@ -108,6 +108,7 @@ class Replayer(Node):
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The parser of `scripts/replay.py`."""
     p = argparse.ArgumentParser(prog="replay.py", description=__doc__.splitlines()[0])
     p.add_argument("recording", help="an MCAP file written by run_ato.py (or rosbag2)")
     pace = p.add_mutually_exclusive_group()
@@ -139,6 +140,7 @@ def _namespace_of(topics: Iterable[str]) -> str:
 
 
 def replay(args: argparse.Namespace, context, domain: int) -> int:
+    """Republish a recording on `domain`; the exit status."""
     from metro_ato.nodes.runtime import StopRequest
     replayer = Replayer(args.recording, args.topics, None if args.max else args.rate,
                         context=context)
@@ -166,6 +168,7 @@ def replay(args: argparse.Namespace, context, domain: int) -> int:
 
 
 def rerun(args: argparse.Namespace, context, domain: int) -> int:
+    """The recorded plan through a live controller and plant; the exit status."""
     from dataclasses import replace
     from pathlib import Path
 
@@ -227,6 +230,7 @@ def rerun(args: argparse.Namespace, context, domain: int) -> int:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of `scripts/replay.py`."""
     import os
     import sys
 

@@ -29,6 +29,7 @@ from metro_ato.launch.summary import EXIT_BAD_INPUT, EXIT_FAILED, finish_run
 
 
 class Interrupted(Exception):
+    """SIGTERM, raised in the main thread to stop the run cleanly."""
     pass
 
 
@@ -37,6 +38,7 @@ def _raise_interrupted(signum, _frame):
 
 
 def versions() -> dict[str, str]:
+    """The versions of the software a run used, for summary.json."""
     out = {"metro_ato": __version__, "python": platform.python_version()}
     for dist in ("rclpy", "ros-kilted-rclpy", "numpy", "scipy", "mcap", "mcap-ros2-support"):
         try:
@@ -64,6 +66,7 @@ def precheck(scenario) -> float:
 
 
 def warn_collision(message: str) -> None:
+    """Print a collision with another run at once, on stderr."""
     print(f"warning: {message}", file=sys.stderr, flush=True)
 
 
@@ -91,6 +94,7 @@ def _progress_printer(graph):
 
 
 def run_in_process(scenario, mcap: Path, domain: int, executor: str) -> dict[str, Any]:
+    """Every node in this process on one executor; what the run did."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -132,6 +136,7 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str) -> dict[str
 
 
 def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any]:
+    """Every node in its own process, watched from here; what the run did."""
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
@@ -197,6 +202,7 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Entry point of `scripts/run_ato.py`; the exit status."""
     from metro_ato.launch.options import build_parser, scenario_from
     from metro_ato.nodes.identity import new_run_id
 

@@ -21,6 +21,7 @@ KPI_ROWS = (("arrival_time_error_s", "arrival time error", "s", 2),
 
 
 def kpi_table(kpis: dict[str, Any]) -> str:
+    """The KPI table printed at the end of a run."""
     lines = [f"  {'KPI':<28}{'value':>14}  unit"]
     for key, label, unit, digits in KPI_ROWS:
         if key in kpis and kpis[key] is not None:
@@ -30,6 +31,7 @@ def kpi_table(kpis: dict[str, Any]) -> str:
 
 def finish_run(scenario, args, info: dict[str, Any], mcap: Path, out: Path,
                versions: dict[str, str]) -> int:
+    """KPIs from the recording, summary.json and the plots; the exit status."""
     from metro_ato.analysis.recorded_run import load_recorded_run
     from metro_ato.analysis.report import tracking_result
 

@@ -71,6 +71,7 @@ class PiecewiseConstant:
 
 @dataclass(frozen=True)
 class Station:
+    """A stopping place on a line, by name and position."""
     name: str
     position_m: float
 
@@ -88,6 +89,7 @@ class CurveSection:
 
 @dataclass(frozen=True)
 class Tunnel:
+    """A tunnel section: where it starts, how long it is, its cross section."""
     start_m: float
     length_m: float
     cross_section_m2: float

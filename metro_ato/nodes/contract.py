@@ -29,6 +29,7 @@ def contract_path() -> Path:
 
 @dataclass(frozen=True)
 class TopicSpec:
+    """One topic of the contract: name, type, QoS, publisher, subscribers, fields."""
     name: str              # relative (no leading slash) or absolute
     type_name: str         # e.g. std_msgs/msg/Float64MultiArray
     qos_name: str
@@ -40,6 +41,7 @@ class TopicSpec:
 
 @lru_cache(maxsize=1)
 def load_contract() -> dict[str, TopicSpec]:
+    """Every topic of msg_config/topics.yaml, by name."""
     path = contract_path()
     doc = yaml.safe_load(path.read_text())
     qos = {name: QosSpec(**spec) for name, spec in doc["qos"].items()}
@@ -56,6 +58,7 @@ def load_contract() -> dict[str, TopicSpec]:
 
 
 def topic(name: str) -> TopicSpec:
+    """The contract's entry for `name`, or a clear error listing the topics."""
     contract = load_contract()
     if name not in contract:
         raise KeyError(f"topic {name!r} is not in the contract; known: {', '.join(contract)}")

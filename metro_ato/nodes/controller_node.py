@@ -148,6 +148,7 @@ class TrackingControllerNode(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the node in its own process."""
     return run_node(TrackingControllerNode, sys.argv if args is None else args)
 
 

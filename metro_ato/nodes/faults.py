@@ -20,6 +20,7 @@ from metro_ato.errors import require
 
 @dataclass(frozen=True)
 class LinkFaults:
+    """The faults injected on one link: loss rate, spike rate and spike length."""
     drop_rate: float = 0.0     # probability that a message is lost
     spike_rate: float = 0.0    # probability per message that a delay spike starts
     spike_s: float = 0.0       # duration of a delay spike [s]: its messages miss their step

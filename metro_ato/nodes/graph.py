@@ -122,6 +122,7 @@ class Launcher(Node):
 
 
 def build_node(name: str, context: Context, parameters: dict[str, Any], namespace: str):
+    """Node `name` of the graph on `context`, with `parameters`, in `namespace`."""
     module_name, class_name = NODE_MODULES[name]
     from importlib import import_module
     cls = getattr(import_module(module_name), class_name)

@@ -32,6 +32,7 @@ class ForeignMessage(MessageError):
 
 
 def describe(run_id: str | None) -> str:
+    """'run <id>' or 'no run', for messages."""
     return f"run {run_id}" if run_id else "no run (it carries no run id)"
 
 
@@ -61,6 +62,7 @@ def run_id_of_rows_label(label: str) -> str | None:
 
 
 def is_rows_label(label: str) -> bool:
+    """True for the rows label of a table, with or without a run id."""
     return label == ROWS_LABEL or label.startswith(ROWS_LABEL + "@")
 
 
@@ -70,6 +72,7 @@ def with_document_header(text: str, run_id: str) -> str:
 
 
 def run_id_of_document(text: str) -> str | None:
+    """The run id a document's header names, or None."""
     first = text.split("\n", 1)[0]
     return first[len(_DOC_HEADER):].strip() if first.startswith(_DOC_HEADER) else None
 

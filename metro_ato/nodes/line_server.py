@@ -35,6 +35,7 @@ TYPES = {"line_file": (str, "a bundled name or a file path (string)"),
 
 
 def check_types(values: dict) -> None:
+    """ParameterError for a data parameter of the wrong type (they are dynamically typed)."""
     for name, value in values.items():
         expected, allowed = TYPES[name]
         if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
@@ -99,6 +100,7 @@ class LineDataServer(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the node in its own process."""
     return run_node(LineDataServer, sys.argv if args is None else args)
 
 

@@ -231,6 +231,7 @@ class RowCodec:
 
 
 def record(topic_name: str, row: np.ndarray) -> dict[str, float]:
+    """A table row as {field: value}."""
     return dict(zip(topic(topic_name).fields, (float(x) for x in row)))
 
 

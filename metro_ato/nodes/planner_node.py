@@ -149,6 +149,7 @@ class ProfilePlanner(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the node in its own process."""
     return run_node(ProfilePlanner, sys.argv if args is None else args)
 
 

@@ -286,6 +286,7 @@ def _steady() -> Clock:
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the node in its own process."""
     return run_node(TrainPlantNode, sys.argv if args is None else args)
 
 

@@ -15,6 +15,7 @@ _HISTORY = {"keep_last": HistoryPolicy.KEEP_LAST, "keep_all": HistoryPolicy.KEEP
 
 
 def qos_profile(spec: QosSpec, depth: int | None = None) -> QoSProfile:
+    """The rclpy QoS profile of a contract QoS (optionally another depth)."""
     return QoSProfile(reliability=_RELIABILITY[spec.reliability],
                       durability=_DURABILITY[spec.durability], history=_HISTORY[spec.history],
                       depth=spec.depth if depth is None else depth)
@@ -27,6 +28,7 @@ def message_class(type_name: str):
 
 
 def publisher(node: Node, name: str):
+    """A publisher of contract topic `name` with its type and QoS."""
     spec: TopicSpec = topic(name)
     return node.create_publisher(message_class(spec.type_name), spec.name, qos_profile(spec.qos))
 
@@ -38,6 +40,7 @@ LATCHED_READER_DEPTH = 16
 
 
 def subscription(node: Node, name: str, callback, *, raw: bool = False, depth: int | None = None):
+    """A subscription to contract topic `name` with its type and QoS."""
     spec: TopicSpec = topic(name)
     if depth is None and spec.qos.durability == "transient_local":
         depth = max(spec.qos.depth, LATCHED_READER_DEPTH)

@@ -137,6 +137,7 @@ class Recorder(Node):
 
 
 def main(args: list[str] | None = None) -> int:
+    """Entry point of the node in its own process."""
     return run_node(Recorder, sys.argv if args is None else args)
 
 

@@ -25,6 +25,7 @@ EXECUTORS = ("events", "single")
 
 
 def make_executor(kind: str, context: Context):
+    """An executor of `kind` (events or single) on `context`."""
     if kind == "events":
         from rclpy.experimental import EventsExecutor
         return EventsExecutor(context=context)

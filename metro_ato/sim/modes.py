@@ -22,6 +22,7 @@ from metro_ato.model.vehicle import Vehicle
 
 
 class Mode(IntEnum):
+    """The driving mode of a step: traction, cruise, coast or brake."""
     TRACTION = 0
     CRUISE = 1
     COAST = 2

@@ -11,6 +11,7 @@ from metro_ato.viz.figures import new_figure, save
 
 def plot_line_limits(line: Line, limits: SafetyLimits, path: str,
                      fastest: SpeedCeiling | None = None) -> None:
+    """The fixed, EBI and warning/safety limits over the gradient, like the paper's Fig. 9."""
     fig, (ax, axg) = new_figure(2, 3.6)
     s = limits.fixed.s_m
     ax.plot(s, limits.fixed.v_mps * 3.6, "k-", lw=1.6, label="fixed speed limit")

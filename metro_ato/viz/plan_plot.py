@@ -8,6 +8,7 @@ from metro_ato.viz.figures import new_figure, save
 
 
 def plot_plan(problem, result, path: str) -> None:
+    """Planned profiles over distance with their limits."""
     track = problem.track
     limits = track.limits
     fig, (ax, axe) = new_figure(2, 3.6)

@@ -183,7 +183,7 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                  Parameter("seed", 1, "seed of the noise", 0, SEED_MAX,
                            sets="TrainPlant(rng)", scenario="seed"),
                  Parameter("rate", 0.0, "0: lockstep as fast as possible; r > 0: r x real "
-                           "time", 0.0, 1000.0, sets="nodes.plant_node (pacing)",
+                           "time", 0.0, 1000.0, sets="nodes.pacing.Pacer (rate)",
                            scenario="rate"),
                  Parameter("dwell_s", 2.0, "standstill that ends the trip [s]", 0.0, 600.0,
                            sets="plant.trip.PlantTrip.dwell_s"),

@@ -1,13 +1,11 @@
 """Delayed train plant node: the simulated train (`plant/trip.py`) and the source of `/clock`.
 
-Lockstep (rate 0, the default): after `train/depart` (and once it has the line, the train and a
-profile of this interval, and every named reader is matched: `departure.py`) the plant
-publishes the state of step k with `/clock`, waits for the controller's command for step k,
-applies it (`PlantTrip.step_with`) and publishes step k + 1. A command lost on the way
-(injected faults) or never sent (a controller silent for `command_timeout_s` of wall time)
-leaves the step to the trip's command watchdog (`PlantTrip.step_without`); without its
-controller the plant steps at real-time pace. Real time (rate r > 0): a steady timer steps
-every dt / r seconds with the latest fresh command (`PlantTrip.offer`).
+After `train/depart`, once it has the line, the train and a profile of this interval and
+every named reader is matched (`departure.py`), the plant publishes the state of step k with
+`/clock` and steps on the controller's commands: in lockstep (rate 0, the default) each command
+for step k makes step k + 1 at once; at a rate r > 0 a steady timer steps at r x real time
+(`pacing.py`). A command lost on the way (injected faults) or never sent leaves the step to the
+trip's command watchdog (`PlantTrip.step_without`).
 
 Repeated trips (a service): a `train/depart` after the end of a trip starts the next one on the
 same interval from its first platform; `/clock` runs on across trips, while `step` and `t_s`
@@ -19,7 +17,6 @@ import sys
 import time
 
 import numpy as np
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from metro_ato.control.base import ReferenceTable
@@ -31,10 +28,11 @@ from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.messages import RowCodec, clock_cdr, json_from_msg, json_msg
+from metro_ato.nodes.pacing import Pacer, steady_clock
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
-from metro_ato.plant.trip import OFFER_FRESH, OFFER_STALE, PlantTrip
+from metro_ato.plant.trip import PlantTrip
 
 NAME = "train_plant"
 _PLANT_FIELDS = ("dt_s", "delay_s", "lag_s", "mass_error_pct", "resistance_error_pct",
@@ -55,12 +53,11 @@ class TrainPlantNode(Node):
         self.profile = None
         self.trips = 0                # trips started
         self.events: list[dict] = []
-        self.stale_commands = 0       # --rate: commands older than the watchdog hold
+        self.pacer: Pacer | None = None
         self._clock_base_steps = 0    # /clock steps of the trips before this one
         self._depart_requested = False
-        self._command_for_step: float | None = None
-        self._step_wall_s = self.wall_departed_s = self.wall_finished_s = 0.0
-        self._timer = self._gate_timer = None
+        self.wall_departed_s = self.wall_finished_s = 0.0
+        self._gate_timer = None
         self._command_faults = make_injector(self, "fault_command_", self.params.dt_s)
         self._codecs = {t: RowCodec(t, run_id=self.run_id)
                         for t in ("train/state", "train/command")}
@@ -89,6 +86,11 @@ class TrainPlantNode(Node):
     @property
     def finished(self) -> bool:
         return self.trip is not None and self.trip.finished
+
+    @property
+    def stale_commands(self) -> int:
+        """--rate: commands of this trip older than the watchdog hold, never applied."""
+        return 0 if self.pacer is None else self.pacer.stale_commands
 
     @property
     def states_published(self) -> int:
@@ -128,15 +130,7 @@ class TrainPlantNode(Node):
         row = self.guard.decode(self._codecs["train/command"].decode_cdr, data)
         if row is None:
             return
-        step, a_cmd = int(row[0]), float(row[2])
-        if self.settings["rate"] > 0:  # real time: the newest fresh command is applied
-            verdict = trip.offer(step)
-            self.stale_commands += verdict == OFFER_STALE
-            if verdict == OFFER_FRESH and not self._lost():
-                trip.command_arrived(a_cmd, step)
-                self._command_for_step = a_cmd
-        elif step == trip.k:  # lockstep answers the current step only
-            self._advance(None if self._lost() else a_cmd, step)
+        self.pacer.command(int(row[0]), float(row[2]), self._lost)
 
     def _lost(self) -> bool:
         """Whether the injected faults lose this command."""
@@ -159,7 +153,8 @@ class TrainPlantNode(Node):
             return
         if not self._gate.ready():
             if self._gate_timer is None:  # look again every 20 ms
-                self._gate_timer = self.create_timer(0.02, self._maybe_depart, clock=_steady())
+                self._gate_timer = self.create_timer(0.02, self._maybe_depart,
+                                                     clock=steady_clock())
             return
         if self._gate_timer is not None:
             self.destroy_timer(self._gate_timer)
@@ -182,46 +177,9 @@ class TrainPlantNode(Node):
                              **{k: getattr(self.params, k) for k in _PLANT_FIELDS})
         if self._gate.late:
             self._event("readers-missing", self._gate.late)
-        rate = s["rate"]
-        if rate > 0:
-            self._timer = self.create_timer(dt / rate, self._on_tick, clock=_steady())
-        else:  # the lockstep command timeout; real-time pace while the controller is silent
-            self._timer = self.create_timer(min(dt, s["command_timeout_s"] / 2),
-                                            self._on_watchdog_tick, clock=_steady())
+        self.pacer = Pacer(self, self.trip, s["rate"], s["command_timeout_s"],
+                           self._after_step)
         self._publish_step()
-
-    def _on_watchdog_tick(self) -> None:
-        """Lockstep: step without the controller once it has been silent too long."""
-        trip = self.trip
-        timeout = self.settings["command_timeout_s"]
-        if trip is None or trip.finished:
-            return
-        if time.perf_counter() - self._step_wall_s >= (self.params.dt_s if trip.silent
-                                                       else timeout):
-            trip.controller_silent(timeout)
-            self._advance(None)
-
-    def _on_tick(self) -> None:
-        """Real time: catch up with the wall clock (a late tick takes several steps, each with
-        the latest command), so the pace holds even when ticks are late."""
-        trip = self.trip
-        due = int((time.perf_counter() - self.wall_departed_s) * self.settings["rate"]
-                  / self.params.dt_s)
-        while not trip.finished and trip.k + trip.lead_steps < due:
-            command, self._command_for_step = self._command_for_step, None
-            if command is None:
-                trip.step_without()
-            else:
-                trip.step_held(command)
-            self._after_step()
-
-    def _advance(self, a_cmd: float | None, command_step: int = 0) -> None:
-        """One lockstep step with `a_cmd` fresh, or None: the watchdog's hold or brake."""
-        if a_cmd is None:
-            self.trip.step_without()
-        else:
-            self.trip.step_with(a_cmd, command_step)
-        self._after_step()
 
     def _after_step(self) -> None:
         trip = self.trip
@@ -236,7 +194,6 @@ class TrainPlantNode(Node):
         st = self.plant.state
         dt = self.params.dt_s
         sim_ns = int(round((self._clock_base_steps + trip.k + trip.lead_steps) * dt * 1e9))
-        self._step_wall_s = time.perf_counter()
         # Serialized here (struct) and published raw: building message objects cost more than
         # the plant and the controller together.
         self._pubs["/clock"].publish(clock_cdr(sim_ns))
@@ -246,9 +203,7 @@ class TrainPlantNode(Node):
 
     def _finish(self) -> None:
         self.wall_finished_s = time.perf_counter()
-        if self._timer is not None:
-            self.destroy_timer(self._timer)
-            self._timer = None
+        self.pacer.stop()
         trip, st = self.trip, self.plant.state
         extra = {"t_s": trip.k * self.params.dt_s, "s_m": st.s_m, "trip": self.trips,
                  "events": len(self.events)}
@@ -279,10 +234,6 @@ class TrainPlantNode(Node):
     def missing_readers(self) -> list[str]:
         """The readers the departure still waits for (`DepartureGate.missing`)."""
         return self._gate.missing()
-
-
-def _steady() -> Clock:
-    return Clock(clock_type=ClockType.STEADY_TIME)
 
 
 def main(args: list[str] | None = None) -> int:

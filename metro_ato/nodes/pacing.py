@@ -1,0 +1,89 @@
+"""How the plant node paces its trip: lockstep or a wall-clock rate.
+
+Lockstep (rate 0): a command for the current step makes the next step at once; a steady timer
+notices a controller silent for `command_timeout_s` of wall time, after which the trip steps at
+real-time pace on its watchdog (`PlantTrip.step_without`) until commands return. At a rate
+r > 0 a steady timer steps every dt / r seconds, catching up when a tick is late, each step
+with the newest fresh command (`PlantTrip.offer`) or on the watchdog.
+"""
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from metro_ato.plant.trip import OFFER_FRESH, OFFER_STALE, PlantTrip
+
+
+def steady_clock() -> Clock:
+    return Clock(clock_type=ClockType.STEADY_TIME)
+
+
+class Pacer:
+    """Steps `trip` on commands and timers; `after_step()` runs after every step."""
+
+    def __init__(self, node: Node, trip: PlantTrip, rate: float, command_timeout_s: float,
+                 after_step: Callable[[], None]) -> None:
+        self.trip, self.rate, self.timeout_s = trip, rate, command_timeout_s
+        self._after_step = after_step
+        self._dt = trip.dt_s
+        self._command: tuple[float, int] | None = None   # the newest fresh one (rate > 0)
+        self.stale_commands = 0          # rate > 0: commands older than the watchdog hold
+        self.started_wall_s = self.step_wall_s = time.perf_counter()
+        if rate > 0:
+            self._timer = node.create_timer(self._dt / rate, self._on_tick, clock=steady_clock())
+        else:
+            self._timer = node.create_timer(min(self._dt, command_timeout_s / 2),
+                                            self._on_watchdog_tick, clock=steady_clock())
+        self._node = node
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._node.destroy_timer(self._timer)
+            self._timer = None
+
+    def command(self, step: int, a_cmd_mps2: float, lost: Callable[[], bool]) -> None:
+        """A command for `step` arrived; `lost()` says whether the injected faults lose it
+        (asked only of a command that would be used)."""
+        trip = self.trip
+        if self.rate > 0:  # real time: the newest fresh command is applied
+            verdict = trip.offer(step)
+            self.stale_commands += verdict == OFFER_STALE
+            if verdict == OFFER_FRESH and not lost():
+                trip.command_arrived(a_cmd_mps2, step)
+                self._command = (a_cmd_mps2, step)
+        elif step == trip.k:  # lockstep answers the current step only
+            if lost():
+                trip.step_without()
+            else:
+                trip.step_with(a_cmd_mps2, step)
+            self._stepped()
+
+    def _on_watchdog_tick(self) -> None:
+        """Lockstep: step without the controller once it has been silent too long."""
+        trip = self.trip
+        if trip.finished:
+            return
+        if time.perf_counter() - self.step_wall_s >= (self._dt if trip.silent
+                                                      else self.timeout_s):
+            trip.controller_silent(self.timeout_s)
+            trip.step_without()
+            self._stepped()
+
+    def _on_tick(self) -> None:
+        """Real time: catch up with the wall clock, each step with the latest command."""
+        trip = self.trip
+        due = int((time.perf_counter() - self.started_wall_s) * self.rate / self._dt)
+        while not trip.finished and trip.k + trip.lead_steps < due:
+            command, self._command = self._command, None
+            if command is None:
+                trip.step_without()
+            else:
+                trip.step_held(command[0])
+            self._stepped()
+
+    def _stepped(self) -> None:
+        self.step_wall_s = time.perf_counter()
+        self._after_step()

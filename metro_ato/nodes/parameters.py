@@ -193,7 +193,7 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            scenario="max_overrun_s"),
                  Parameter("command_timeout_s", 1.0, "lockstep: wall time the plant waits for "
                            "a command before stepping without it [s]", 0.001, 600.0,
-                           sets="plant.trip.PlantTrip.controller_silent",
+                           sets="nodes.pacing.Pacer (lockstep)",
                            scenario="command_timeout_s"),
                  Parameter("watchdog_hold_s", 0.3, "the last command is held this long "
                            "without a fresh one, then the safe brake [s]", 0.0, 10.0,

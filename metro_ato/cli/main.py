@@ -17,6 +17,8 @@ COMMANDS = {
     "line": "metro_ato.cli.line",
     "plan": "metro_ato.cli.plan",
     "track": "metro_ato.cli.track",
+    "sweep": "metro_ato.cli.sweep",
+    "sweep-report": "metro_ato.cli.sweep_report",
 }
 
 

@@ -12,7 +12,6 @@ sweep here, with the spec field that set it.
 from __future__ import annotations
 
 import hashlib
-import itertools
 import json
 import math
 from contextlib import contextmanager
@@ -50,26 +49,33 @@ class Point:
 def expand(spec: SweepSpec) -> list[Point]:
     """Every point of `spec`, checked; raises SpecError naming the field of a bad value."""
     draws = draw_values(spec)
-    combos = list(itertools.product(*spec.grid.values())) if spec.grid else [()]
+    grid = dict(spec.grid)
+    if spec.fixed.get(SECTION) == ALL_SECTIONS:  # every section: the outermost grid field
+        grid = {SECTION: [ALL_SECTIONS], **grid}
     cases = spec.cases or [{}]
-    total = len(combos) * len(cases) * spec.random_count
-    if total > MAX_POINTS:
-        raise SpecError(spec.path, "grid", f"{total} points: expected at most {MAX_POINTS}")
+    combos: list[dict[str, Any]] = []
+    for stage in ("before", "after"):  # counting 'all' sections once, then each
+        if stage == "after":
+            combos = list(_combinations(spec, grid))
+        n_combos = math.prod(len(v) for v in grid.values()) if stage == "before" \
+            else len(combos)
+        total = n_combos * len(cases) * spec.random_count
+        if total > MAX_POINTS:
+            raise SpecError(spec.path, "grid", f"{total} points (grid x cases x random.count)"
+                            f": expected at most {MAX_POINTS}")
     points: list[Point] = []
     seen: dict[str, int] = {}
     controllers: set[tuple] = set()
     for raw, origin in _raw_points(spec, combos, cases, draws):
-        for inputs in _resolved(spec, raw, origin):
-            _check(spec, inputs, origin, controllers)
-            pid = point_id(spec.run, inputs)
-            if pid in seen:
-                raise SpecError(spec.path, origin.get(SECTION, "grid"), f"point {len(points)} "
-                                f"repeats point {seen[pid]} (the same inputs): list each "
-                                "combination once")
-            seen[pid] = len(points)
-            points.append(Point(len(points), pid, inputs))
-            if len(points) > MAX_POINTS:
-                raise SpecError(spec.path, "grid", f"more than {MAX_POINTS} points")
+        inputs = _resolved(spec, raw, origin)
+        _check(spec, inputs, origin, controllers)
+        pid = point_id(spec.run, inputs)
+        if pid in seen:
+            raise SpecError(spec.path, origin.get(SECTION, "grid"), f"point {len(points)} "
+                            f"repeats point {seen[pid]} (the same inputs): list each "
+                            "combination once")
+        seen[pid] = len(points)
+        points.append(Point(len(points), pid, inputs))
     return points
 
 
@@ -107,14 +113,48 @@ def _draw(rng: np.random.Generator, d: Draw, n: int) -> list[Any]:
     return [float(v) for v in values]
 
 
+def _combinations(spec: SweepSpec, grid: dict[str, list]) -> Iterator[dict[str, Any]]:
+    """The grid's combinations, the last field fastest; 'all' sections of the line that the
+    combination (or fixed) has."""
+    names = list(grid)
+
+    def walk(k: int, combo: dict[str, Any]) -> Iterator[dict[str, Any]]:
+        if k == len(names):
+            yield dict(combo)
+            return
+        name = names[k]
+        for value in grid[name]:
+            if name == SECTION and value == ALL_SECTIONS:
+                for section in _all_sections(spec, combo):
+                    yield from walk(k + 1, {**combo, name: section})
+            else:
+                yield from walk(k + 1, {**combo, name: value})
+    yield from walk(0, {})
+
+
+def _all_sections(spec: SweepSpec, combo: dict[str, Any]) -> list[tuple[int, int]]:
+    where = f"grid.{SECTION}" if SECTION in spec.grid else f"fixed.{SECTION}"
+    if any(SECTION in case or "line" in case for case in spec.cases) or "line" in spec.draws:
+        raise SpecError(spec.path, where, "'all' takes the sections of the line in fixed or "
+                        "in the grid before section; here the line comes from cases or random")
+    line = _data_file(combo.get("line", spec.fixed.get("line", INPUTS["line"].default)),
+                      bundled_lines(), spec.folder)
+    direction = combo.get("direction", spec.fixed.get("direction", "up"))
+    origin = {"line": f"grid.line" if "line" in combo else "fixed.line",
+              "direction": "grid.direction" if "direction" in combo else "fixed.direction"}
+    with _named(spec.path, origin, "line"):
+        stops = scenario.stop_count(line, direction)
+    return [(k, k + 1) for k in range(stops - 1)]
+
+
 def _raw_points(spec, combos, cases, draws) -> Iterator[tuple[dict, dict]]:
     for combo in combos:
         for k, case in enumerate(cases):
             for i in range(spec.random_count):
                 raw = dict(spec.fixed)
                 origin = {name: f"fixed.{name}" for name in spec.fixed}
-                raw.update(zip(spec.grid, combo))
-                origin.update({name: f"grid.{name}" for name in spec.grid})
+                raw.update(combo)
+                origin.update({name: f"grid.{name}" for name in combo})
                 raw.update(case)
                 origin.update({name: f"cases[{k}].{name}" for name in case})
                 for name, values in draws.items():
@@ -123,8 +163,8 @@ def _raw_points(spec, combos, cases, draws) -> Iterator[tuple[dict, dict]]:
                 yield raw, origin
 
 
-def _resolved(spec: SweepSpec, raw: dict, origin: dict) -> Iterator[dict[str, Any]]:
-    """The point's inputs with defaults filled in; one per section for section 'all'."""
+def _resolved(spec: SweepSpec, raw: dict, origin: dict) -> dict[str, Any]:
+    """The point's inputs with defaults filled in."""
     names = input_names(spec.run)
     headroom = PLAN_ONLY_HEADROOM if spec.run == "plan" else TRACK_HEADROOM
     inputs = {}
@@ -140,16 +180,14 @@ def _resolved(spec: SweepSpec, raw: dict, origin: dict) -> Iterator[dict[str, An
     if spec.run == "plan+track" and inputs.get("reference") != "plan":
         raise SpecError(spec.path, origin.get("reference", "reference"), "a plan+track study "
                         "tracks its plan: reference must be 'plan' (use run: track for 'coast')")
-    section = raw.get(SECTION, (0, 1))
-    where = origin.get(SECTION, "section (default [0, 1])")
+    first, last = raw.get(SECTION, (0, 1))
     with _named(spec.path, origin, "line"):
         stops = scenario.stop_count(inputs["line"], inputs["direction"])
-    pairs = [(k, k + 1) for k in range(stops - 1)] if section == ALL_SECTIONS else [section]
-    for first, last in pairs:
-        if last >= stops:
-            raise SpecError(spec.path, where, f"[{first}, {last}] is not allowed: "
-                            f"{inputs['line']} has stops 0 to {stops - 1}")
-        yield dict(inputs, from_stop=first, to_stop=last)
+    if last >= stops:
+        raise SpecError(spec.path, origin.get(SECTION, "section (default [0, 1])"),
+                        f"[{first}, {last}] is not allowed: {inputs['line']} has stops 0 to "
+                        f"{stops - 1}")
+    return dict(inputs, from_stop=first, to_stop=last)
 
 
 def _data_file(value: str, bundled: dict, folder: Path) -> str:

@@ -1,0 +1,30 @@
+"""Small studies for the sweep tests: a few short Qingdao runs on a cruise-mode plan (the
+cheapest planner), so a sweep through a real process pool takes seconds."""
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+# 2 controllers x 2 delays x 3 seeded trains = 12 closed loops, one shared plan.
+SMALL_TRACK = {
+    "study": "small_track",
+    "run": "track",
+    "fixed": {"trip_time_s": 150.0, "method": "cruise", "noise_std_mps": 0.01},
+    "grid": {"controller": ["atsmc-dob", "pid"], "delay_s": [0.5, 1.0]},
+    "random": {"count": 3, "seed": 11, "draws": {
+        "mass_error_pct": {"normal": [0, 3], "clip": [-5, 5]},
+        "seed": {"integers": [0, 1000]}}},
+}
+
+
+def write_spec(folder: Path, spec: dict, name: str = "spec.yaml") -> Path:
+    path = folder / name
+    path.write_text(yaml.safe_dump(spec, sort_keys=False), encoding="utf-8")
+    return path
+
+
+@pytest.fixture
+def small_track(tmp_path) -> Path:
+    return write_spec(tmp_path, SMALL_TRACK)

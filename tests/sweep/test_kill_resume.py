@@ -1,0 +1,68 @@
+"""SIGKILL a sweep half-way (the whole process group: the sweep and its pool), run it again:
+no finished row is lost, re-run or duplicated, and the final table is an uninterrupted run's."""
+from __future__ import annotations
+
+import copy
+import os
+import signal
+import subprocess
+import sys
+import time
+
+from metro_ato.cli.main import main
+from metro_ato.sweep.params import TIMING_COLUMNS
+from metro_ato.sweep.store import read_rows
+from tests.conftest import REPO
+from tests.sweep.conftest import SMALL_TRACK, write_spec
+
+KILL_AFTER_ROWS = 10
+TIMEOUT_S = 120.0
+
+
+def _strip(rows):
+    return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
+
+
+def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path):
+    spec_doc = copy.deepcopy(SMALL_TRACK)
+    spec_doc["random"]["count"] = 10  # 40 points
+    spec = write_spec(tmp_path, spec_doc)
+    whole, out = tmp_path / "whole", tmp_path / "killed"
+    assert main(["sweep", str(spec), "--out", str(whole), "--workers", "2", "--quiet"]) == 0
+    reference = read_rows(whole).to_pylist()
+    assert len(reference) == 40
+
+    env = dict(os.environ, PYTHONPATH=str(REPO))
+    proc = subprocess.Popen([sys.executable, "-m", "metro_ato", "sweep", str(spec), "--out",
+                             str(out), "--workers", "2"], cwd=REPO, env=env,
+                            start_new_session=True, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.PIPE)
+    deadline = time.monotonic() + TIMEOUT_S
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if (out / "sweep.json").exists() and len(read_rows(out)) >= KILL_AFTER_ROWS:
+                break
+            time.sleep(0.02)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait(timeout=30)
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
+    assert list((out / "journal").glob("*.arrows")), "the journal of the killed run"
+    kept = read_rows(out).to_pylist()
+    assert KILL_AFTER_ROWS <= len(kept) < 40, "killed half-way"
+
+    again = subprocess.run([sys.executable, "-m", "metro_ato", "sweep", str(spec), "--out",
+                            str(out), "--workers", "2"], cwd=REPO, env=env,
+                           capture_output=True, text=True, timeout=TIMEOUT_S)
+    assert again.returncode == 0, again.stderr
+    assert f"40 points: {len(kept)} already done, {40 - len(kept)} run (0 failed)" in \
+        again.stdout
+    assert again.stderr == ""  # no progress bar without a terminal
+    final = read_rows(out).to_pylist()
+    assert [r["point"] for r in final] == list(range(40))
+    assert len({r["point_id"] for r in final}) == 40
+    by_id = {r["point_id"]: r for r in final}
+    assert all(by_id[r["point_id"]] == r for r in kept)  # kept rows, timing too: not re-run
+    assert _strip(final) == _strip(reference)
+    assert not list((out / "journal").glob("*.arrows"))  # all in results.parquet now

@@ -1,0 +1,147 @@
+"""Sweeps through the real engines: a point is the run the `track`/`plan` commands make, the
+local pool and a Dask LocalCluster give the same rows, a failed point is a row, a dead worker
+fails only its point, a finished study is not run again, and the report's numbers are the
+rows'."""
+from __future__ import annotations
+
+import csv
+import json
+
+import numpy as np
+import pytest
+
+from metro_ato.cli.main import main
+from metro_ato.sweep.engines import EngineFailure, LocalEngine
+from metro_ato.sweep.params import ERROR_COLUMN, PLAN_KPIS, TIMING_COLUMNS, TRACK_KPIS
+from metro_ato.sweep.report import _num, write_report
+from metro_ato.sweep.store import read_rows
+from tests.sweep.conftest import SMALL_TRACK, write_spec
+
+
+def rows_without_timing(out) -> list[dict]:
+    return [{k: v for k, v in row.items() if k not in TIMING_COLUMNS}
+            for row in read_rows(out).to_pylist()]
+
+
+@pytest.fixture(scope="module")
+def local_run(tmp_path_factory):
+    """SMALL_TRACK on the local pool, 2 workers, with the CSV copy."""
+    folder = tmp_path_factory.mktemp("local_run")
+    spec = write_spec(folder, SMALL_TRACK)
+    out = folder / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2", "--csv",
+                 "--quiet"]) == 0
+    return spec, out
+
+
+def test_local_pool_and_dask_give_the_same_rows(local_run, tmp_path, capsys):
+    spec, out = local_run
+    rows = rows_without_timing(out)
+    assert [r["point"] for r in rows] == list(range(12))
+    assert all(r[ERROR_COLUMN] is None and r["stopped"] for r in rows)
+    assert len({r["avg_speed_error_mps"] for r in rows}) == 12  # 12 different runs
+    dask_out = tmp_path / "dask"
+    assert main(["sweep", str(spec), "--out", str(dask_out), "--engine", "dask-local",
+                 "--workers", "2"]) == 0
+    assert "on dask-local with 2 worker(s)" in capsys.readouterr().out
+    assert rows_without_timing(dask_out) == rows
+
+
+def test_a_finished_study_runs_nothing_again(local_run, capsys):
+    spec, out = local_run
+    before = read_rows(out).to_pylist()
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 0
+    assert "12 points: 12 already done, 0 run (0 failed)" in capsys.readouterr().out
+    assert read_rows(out).to_pylist() == before  # timing columns too: nothing re-ran
+
+
+def test_csv_copy_holds_the_table(local_run):
+    _, out = local_run
+    with open(out / "results.csv", newline="") as f:
+        table = list(csv.DictReader(f))
+    rows = read_rows(out).to_pylist()
+    assert [r["point_id"] for r in table] == [r["point_id"] for r in rows]
+    assert [float(r["stop_error_m"]) for r in table] == [r["stop_error_m"] for r in rows]
+
+
+def test_report_tables_are_the_rows_statistics(local_run):
+    _, out = local_run
+    text, files = write_report(out)
+    assert {p.name for p in files} == {"summary.md", "speed_error_by_controller.png"}
+    rows = [r for r in read_rows(out).to_pylist() if r["controller"] == "pid"]
+    speed = np.array([r["avg_speed_error_mps"] for r in rows])
+    stop = np.abs([r["stop_error_m"] for r in rows])
+    line = next(s for s in text.splitlines() if s.startswith("| pid |"))
+    cells = [c.strip() for c in line.strip("|").split("|")]
+    assert cells[1:3] == ["6", "0"]
+    assert cells[3] == " / ".join(_num(v) for v in (np.median(speed), np.percentile(speed, 95),
+                                                    speed.max()))
+    assert cells[5] == " / ".join(_num(v) for v in (np.median(stop), np.percentile(stop, 95),
+                                                    stop.max()))
+
+
+def test_a_point_is_the_track_command(tmp_path, capsys):
+    """Defaults as `track --trip-time`: RR-ABC seed 1, headroom 1/0.9/0.2 m/s."""
+    spec = write_spec(tmp_path, {"run": "plan+track", "fixed": {
+        "trip_time_s": 150.0, "controller": "pid", "delay_s": 1.0, "lag_s": 0.2,
+        "mass_error_pct": 5.0, "noise_std_mps": 0.02, "seed": 7}})
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    track_json = tmp_path / "track.json"
+    main(["track", "--trip-time", "150", "--controller", "pid", "--delay", "1.0", "--lag",
+          "0.2", "--mass-error", "5", "--noise", "0.02", "--seed", "7", "--json",
+          str(track_json)])
+    kpis = json.loads(track_json.read_text())
+    (row,) = read_rows(out).to_pylist()
+    assert {k: row[k] for k in TRACK_KPIS} == {k: kpis[k] for k in TRACK_KPIS}
+    assert row["plan_success"] and row["plan_time_error_s"] == pytest.approx(
+        150.0 - row["plan_running_time_s"])
+
+
+def test_a_plan_point_is_the_plan_command(tmp_path, capsys):
+    spec = write_spec(tmp_path, {"run": "plan", "fixed": {"trip_time_s": 155.0},
+                                 "grid": {"method": ["cruise", "ga"]},
+                                 "cases": [{"plan_seed": 3, "budget": 300}]})
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    rows = read_rows(out).to_pylist()
+    for row in rows:
+        plan_json = tmp_path / f"{row['method']}.json"
+        assert main(["plan", "--trip-time", "155", "--method", row["method"], "--seed", "3",
+                     "--budget", "300", "--json", str(plan_json), "--quiet"]) == 0
+        payload = json.loads(plan_json.read_text())
+        assert row["plan_energy_kJ"] == payload["energy_kJ"]
+        assert row["plan_evaluations"] == payload["evaluations"]
+        assert set(PLAN_KPIS) <= set(row)
+
+
+def test_a_failed_point_is_a_row(tmp_path, capsys):
+    """A 148 s coast reference cannot be driven (the coast driver uses 90 % traction): its
+    points fail in the worker, the 153 s ones run."""
+    spec = write_spec(tmp_path, {"run": "track", "fixed": {"reference": "coast",
+                                                           "controller": "pid"},
+                                 "grid": {"trip_time_s": [148.0, 153.0]}})
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2"]) == 1
+    assert "1 point(s) failed: their rows hold the error" in capsys.readouterr().out
+    failed, ok = read_rows(out).to_pylist()
+    assert failed[ERROR_COLUMN].startswith("its reference failed: InfeasibleError: "
+                                           "trip_time_s = 148 s is too short")
+    assert failed["stop_error_m"] is None
+    assert ok[ERROR_COLUMN] is None and ok["stopped"]
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1",
+                 "--retry-failed"]) == 1
+    assert "2 points: 1 already done, 1 run (1 failed)" in capsys.readouterr().out
+    assert len(read_rows(out)) == 2
+
+
+def test_a_dead_worker_fails_only_its_point():
+    engine = LocalEngine(2)
+    engine.start()
+    try:
+        from tests.sweep.crashing import double_or_die
+        results = dict(engine.run(double_or_die, [(k, (k,)) for k in range(7)]))
+    finally:
+        engine.close()
+    assert isinstance(results.pop(3), EngineFailure)
+    assert results == {k: 2 * k for k in (0, 1, 2, 4, 5, 6)}

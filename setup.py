@@ -79,8 +79,11 @@ setup(
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
         (f"share/{PACKAGE}/msg_config", glob("msg_config/*.yaml")),
+        (f"share/{PACKAGE}/msg_config/sweeps", glob("msg_config/sweeps/*.yaml")),
     ],
-    install_requires=["numpy", "scipy", "pyyaml", "matplotlib", "mypy_extensions"],
+    install_requires=["numpy", "scipy", "pyyaml", "matplotlib", "mypy_extensions",
+                      # the sweep command (metro_ato/sweep)
+                      "pyarrow", "tqdm", "psutil", "dask", "distributed"],
     python_requires=">=3.11",
     zip_safe=False,
     maintainer="metro_ato developers",

@@ -73,10 +73,16 @@ class LocalEngine:
         # processes as tasks arrive; the sweep's timing should not include the imports).
         # Each warm-up task holds its worker a moment, so the next goes to another one.
         deadline = time.monotonic() + WARM_UP_TIMEOUT_S
-        while len(self._pids) < self.workers and time.monotonic() < deadline:
-            futures = [self._pool.submit(worker.worker_pid, WARM_UP_HOLD_S)
-                       for _ in range(self.workers)]
-            self._pids.update(f.result() for f in futures)
+        try:
+            while len(self._pids) < self.workers and time.monotonic() < deadline:
+                futures = [self._pool.submit(worker.worker_pid, WARM_UP_HOLD_S)
+                           for _ in range(self.workers)]
+                self._pids.update(f.result() for f in futures)
+        except (BrokenProcessPool, OSError) as exc:
+            self.close()
+            raise EngineError(f"the local pool's worker processes did not start ({exc}); a "
+                              "script that calls the sweep needs `if __name__ == '__main__':`"
+                              ) from None
 
     def share(self, reference_id: str, path: str) -> str:
         """Workers read a reference from its file (they share this machine's disk)."""
@@ -163,11 +169,16 @@ class DaskEngine:
         self._shared: dict[str, Any] = {}
 
     def start(self) -> None:
-        from distributed import Client, LocalCluster  # noqa: PLC0415 (only when used)
+        import dask  # noqa: PLC0415 (only when used)
+        from distributed import Client, LocalCluster  # noqa: PLC0415
         if self.address is None:
-            self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
-                                         processes=self.processes, dashboard_address=None,
-                                         silence_logs=logging.ERROR)
+            # The scheduler sends every submitted task to a worker at once (no root-task
+            # queuing): the sweep bounds what is in flight itself, and a worker then never
+            # waits a scheduler round trip between two points.
+            with dask.config.set({"distributed.scheduler.worker-saturation": float("inf")}):
+                self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
+                                             processes=self.processes, dashboard_address=None,
+                                             silence_logs=logging.ERROR)
             self.client = Client(self._cluster)
         else:
             try:

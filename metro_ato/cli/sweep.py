@@ -46,7 +46,7 @@ def run(args: argparse.Namespace) -> int:
     from metro_ato.sweep.engines import make_engine  # noqa: PLC0415
     from metro_ato.sweep.expand import expand  # noqa: PLC0415
     from metro_ato.sweep.spec import load_spec  # noqa: PLC0415
-    from metro_ato.sweep.store import check_out_dir  # noqa: PLC0415
+    from metro_ato.sweep.store import check_out_dir, missing_points  # noqa: PLC0415
 
     if args.scheduler and (args.workers or args.engine != "local"):
         raise MetroAtoError("--scheduler runs on that cluster's workers: --workers and "
@@ -56,7 +56,8 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     check_out_dir(out, spec)
     engine = make_engine(args.engine, args.workers, args.scheduler, args.connect_timeout)
-    engine.start()
+    if missing_points(out, spec.run, (p.point_id for p in points), args.retry_failed):
+        engine.start()  # (a finished study has nothing to run: no engine)
     try:
         outcome = run_sweep(spec, points, out, engine,
                             spec_text=Path(args.spec).read_text(encoding="utf-8"),

@@ -49,32 +49,37 @@ def _bar(total: int, label: str, enabled: bool):
 def run_sweep(spec: SweepSpec, points: list[Point], out_dir: Path, engine: Any, *,
               spec_text: str, progress: bool = False, retry_failed: bool = False,
               csv: bool = False) -> SweepOutcome:
-    """Run the points of `spec` that have no row in `out_dir` on the started `engine`."""
+    """Run the points of `spec` that have no row in `out_dir` on `engine` (started, unless
+    every point has its row already)."""
     start = time.perf_counter()
     store = ResultStore(out_dir, spec, len(points), spec_text)
-    cpu_start = engine.worker_cpu_s()
+    cpu_start = None
     ran = failed = 0
     loop_cpu_s = 0.0
     try:
         done = store.finished_ids(retry_failed)
         todo = [p for p in points if p.point_id not in done]
+        if todo:
+            cpu_start = engine.worker_cpu_s()
         handles, failures = ({}, {}) if spec.run == "plan" else \
             _references(todo, engine, store, progress)
         rows = _rows(spec, todo, engine, handles, failures)
         with _bar(len(todo), spec.name, progress) as bar:
+            bar.set_postfix_str("failed 0", refresh=False)
             for row in rows:
                 store.append(row)
                 ran += 1
-                failed += row.get(ERROR_COLUMN) is not None
+                if row.get(ERROR_COLUMN) is not None:
+                    failed += 1
+                    bar.set_postfix_str(f"failed {failed}", refresh=False)
                 loop_cpu_s += row.get("loop_cpu_s") or 0.0
                 bar.update(1)
-                if failed:
-                    bar.set_postfix_str(f"failed {failed}", refresh=False)
     finally:
         table = store.finish(csv=csv)
     return SweepOutcome(points=len(points), already_done=len(points) - len(todo), ran=ran,
                         failed=failed, wall_s=time.perf_counter() - start,
-                        worker_cpu_s=engine.worker_cpu_s() - cpu_start,
+                        worker_cpu_s=0.0 if cpu_start is None
+                        else engine.worker_cpu_s() - cpu_start,
                         loop_cpu_s=loop_cpu_s,
                         failed_total=len(table) - table.column(ERROR_COLUMN).null_count,
                         results=out_dir / RESULTS)

@@ -30,6 +30,12 @@ WARM_UP_TIMEOUT_S = 120.0
 ENGINES = ("local", "dask-local", "dask")
 
 Task = tuple[Any, tuple]          # (key, arguments of the task function)
+# The LocalCluster's scheduler sends every submitted task to a worker at once (no root-task
+# queuing: the sweep bounds what is in flight itself, and a worker never waits a scheduler
+# round trip between two points), and its workers do not sample their own stacks every 10 ms
+# (the statistical profiler of the dashboard, which the sweep does not start).
+LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.worker-saturation": float("inf"),
+                        "distributed.worker.profile.enabled": False}
 
 
 class EngineFailure(NamedTuple):
@@ -172,10 +178,7 @@ class DaskEngine:
         import dask  # noqa: PLC0415 (only when used)
         from distributed import Client, LocalCluster  # noqa: PLC0415
         if self.address is None:
-            # The scheduler sends every submitted task to a worker at once (no root-task
-            # queuing): the sweep bounds what is in flight itself, and a worker then never
-            # waits a scheduler round trip between two points.
-            with dask.config.set({"distributed.scheduler.worker-saturation": float("inf")}):
+            with dask.config.set(LOCAL_CLUSTER_CONFIG):
                 self._cluster = LocalCluster(n_workers=self.workers, threads_per_worker=1,
                                              processes=self.processes, dashboard_address=None,
                                              silence_logs=logging.ERROR)

@@ -207,6 +207,9 @@ def _check(spec: SweepSpec, inputs: dict[str, Any], origin: dict, controllers: s
     with _named(path, origin, SECTION):
         scenario.scenario(inputs)
     with _named(path, origin):
+        for name in ("seed", "plan_seed"):  # numpy's generators take seeds >= 0
+            if inputs.get(name, 0) < 0:
+                raise ParameterError(name, inputs[name], "a seed >= 0")
         if inputs.get("reference", "plan") == "plan":
             check_method(inputs["method"])
             _check_budget(inputs["budget"])

@@ -204,6 +204,9 @@ def _mapping(path: str, where: str, value: Any, empty_ok: bool = False) -> dict:
 def _field(path: str, where: str, name: str, run: str, allowed: list[str]) -> None:
     if name in allowed:
         return
+    if name in ("from_stop", "to_stop"):
+        raise SpecError(path, where, f"'{name}' is set through section: [from_stop, to_stop] "
+                        "(or section: all)")
     if name in INPUTS:
         raise SpecError(path, where, f"'{name}' has no effect in a '{run}' study (it is read "
                         f"by {INPUTS[name].stage} runs); allowed: {', '.join(allowed)}")

@@ -72,6 +72,19 @@ def check_out_dir(out_dir: Path, spec: SweepSpec) -> None:
                          "(a folder holds one study; the same spec resumes there)")
 
 
+def missing_points(out_dir: Path, run: str, point_ids: Iterable[str],
+                   retry_failed: bool = False) -> int:
+    """How many of `point_ids` have no row in `out_dir` (or only a failed one, when
+    `retry_failed`)."""
+    ids = list(point_ids)
+    if not (out_dir / STUDY).exists():
+        return len(ids)
+    table = read_rows(out_dir, schema(run))
+    rows = zip(table.column("point_id").to_pylist(), table.column(ERROR_COLUMN).to_pylist())
+    done = {pid for pid, error in rows if error is None or not retry_failed}
+    return sum(pid not in done for pid in ids)
+
+
 class ResultStore:
     """Rows of one study in `out_dir`: `append` each finished row, `finish` writes the table."""
 

@@ -44,6 +44,8 @@ CASES = [
     (["fixed", "dt_s"], 2.0, ["fixed.dt_s:", "dt_s = 2.0"]),
     (["fixed", "section"], [0, 5], ["fixed.section:", "[0, 5]", "stops 0 to 1"]),
     (["fixed", "direction"], "down", ["fixed.direction:", "'down'", "reversed Line"]),
+    (["fixed", "seed"], -1, ["fixed.seed:", "seed = -1 is not allowed: expected a seed >= 0"]),
+    (["fixed", "to_stop"], 3, ["fixed.to_stop:", "set through section: [from_stop, to_stop]"]),
     # empty grids and draws
     (["grid", "delay_s"], [], ["grid.delay_s: an empty list"]),
     (["grid"], {}, ["grid: empty"]),
@@ -118,3 +120,10 @@ def test_missing_and_malformed_spec_files(tmp_path, capsys):
     assert main(["sweep", str(bad), "--out", str(tmp_path / "o")]) == 2
     assert "invalid YAML" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def test_report_of_a_folder_without_a_sweep(tmp_path, capsys):
+    assert main(["sweep-report", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"error: {tmp_path}: no sweep.json: not a sweep folder (expected the --out " \
+        "folder of `python -m metro_ato sweep`)"

@@ -59,11 +59,13 @@ def run_sweep(spec: SweepSpec, points: list[Point], out_dir: Path, engine: Any, 
     try:
         done = store.finished_ids(retry_failed)
         todo = [p for p in points if p.point_id not in done]
+        handles: dict[str, Any] = {}
+        failures: dict[str, str] = {}
         if todo:
             cpu_start = engine.worker_cpu_s()
-        handles, failures = ({}, {}) if spec.run == "plan" else \
-            _references(todo, engine, store, progress)
-        rows = _rows(spec, todo, engine, handles, failures)
+            if spec.run != "plan":
+                handles, failures = _references(todo, engine, store, progress)
+        rows = _rows(spec, todo, engine, handles, failures) if todo else iter(())
         with _bar(len(todo), spec.name, progress) as bar:
             bar.set_postfix_str("failed 0", refresh=False)
             for row in rows:

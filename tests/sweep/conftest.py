@@ -7,13 +7,13 @@ from pathlib import Path
 import pytest
 import yaml
 
-# 2 controllers x 2 delays x 3 seeded trains = 12 closed loops, one shared plan.
+# 2 controllers x 2 delays x 10 seeded trains = 40 closed loops, one shared plan.
 SMALL_TRACK = {
     "study": "small_track",
     "run": "track",
     "fixed": {"trip_time_s": 150.0, "method": "cruise", "noise_std_mps": 0.01},
     "grid": {"controller": ["atsmc-dob", "pid"], "delay_s": [0.5, 1.0]},
-    "random": {"count": 3, "seed": 11, "draws": {
+    "random": {"count": 10, "seed": 11, "draws": {
         "mass_error_pct": {"normal": [0, 3], "clip": [-5, 5]},
         "seed": {"integers": [0, 1000]}}},
 }
@@ -25,6 +25,13 @@ def write_spec(folder: Path, spec: dict, name: str = "spec.yaml") -> Path:
     return path
 
 
-@pytest.fixture
-def small_track(tmp_path) -> Path:
-    return write_spec(tmp_path, SMALL_TRACK)
+@pytest.fixture(scope="session")
+def small_run(tmp_path_factory) -> tuple[Path, Path]:
+    """(spec, out) of SMALL_TRACK run on the local pool, 2 workers, with the CSV copy."""
+    from metro_ato.cli.main import main
+    folder = tmp_path_factory.mktemp("small_run")
+    spec = write_spec(folder, SMALL_TRACK)
+    out = folder / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2", "--csv",
+                 "--quiet"]) == 0
+    return spec, out

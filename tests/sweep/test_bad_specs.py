@@ -44,7 +44,8 @@ CASES = [
     (["fixed", "dt_s"], 2.0, ["fixed.dt_s:", "dt_s = 2.0"]),
     (["fixed", "section"], [0, 5], ["fixed.section:", "[0, 5]", "stops 0 to 1"]),
     (["fixed", "direction"], "down", ["fixed.direction:", "'down'", "reversed Line"]),
-    (["fixed", "seed"], -1, ["fixed.seed:", "seed = -1 is not allowed: expected a seed >= 0"]),
+    (["fixed", "plan_seed"], -1, ["fixed.plan_seed:", "plan_seed = -1 is not allowed: "
+                                     "expected a seed >= 0"]),
     (["fixed", "to_stop"], 3, ["fixed.to_stop:", "set through section: [from_stop, to_stop]"]),
     # empty grids and draws
     (["grid", "delay_s"], [], ["grid.delay_s: an empty list"]),

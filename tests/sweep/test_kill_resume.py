@@ -1,8 +1,8 @@
 """SIGKILL a sweep half-way (the whole process group: the sweep and its pool), run it again:
-no finished row is lost, re-run or duplicated, and the final table is an uninterrupted run's."""
+no finished row is lost, re-run or duplicated, and the final table is an uninterrupted run's
+(the session's `small_run`)."""
 from __future__ import annotations
 
-import copy
 import os
 import signal
 import subprocess
@@ -13,7 +13,6 @@ from metro_ato.cli.main import main
 from metro_ato.sweep.params import TIMING_COLUMNS
 from metro_ato.sweep.store import read_rows
 from tests.conftest import REPO
-from tests.sweep.conftest import SMALL_TRACK, write_spec
 
 KILL_AFTER_ROWS = 10
 TIMEOUT_S = 120.0
@@ -23,12 +22,9 @@ def _strip(rows):
     return [{k: v for k, v in r.items() if k not in TIMING_COLUMNS} for r in rows]
 
 
-def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path):
-    spec_doc = copy.deepcopy(SMALL_TRACK)
-    spec_doc["random"]["count"] = 10  # 40 points
-    spec = write_spec(tmp_path, spec_doc)
-    whole, out = tmp_path / "whole", tmp_path / "killed"
-    assert main(["sweep", str(spec), "--out", str(whole), "--workers", "2", "--quiet"]) == 0
+def test_killed_sweep_resumes_to_the_uninterrupted_table(small_run, tmp_path, capsys):
+    spec, whole = small_run
+    out = tmp_path / "killed"
     reference = read_rows(whole).to_pylist()
     assert len(reference) == 40
 
@@ -52,13 +48,11 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table(tmp_path):
     kept = read_rows(out).to_pylist()
     assert KILL_AFTER_ROWS <= len(kept) < 40, "killed half-way"
 
-    again = subprocess.run([sys.executable, "-m", "metro_ato", "sweep", str(spec), "--out",
-                            str(out), "--workers", "2"], cwd=REPO, env=env,
-                           capture_output=True, text=True, timeout=TIMEOUT_S)
-    assert again.returncode == 0, again.stderr
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2"]) == 0
+    captured = capsys.readouterr()
     assert f"40 points: {len(kept)} already done, {40 - len(kept)} run (0 failed)" in \
-        again.stdout
-    assert again.stderr == ""  # no progress bar without a terminal
+        captured.out
+    assert captured.err == ""  # no progress bar without a terminal
     final = read_rows(out).to_pylist()
     assert [r["point"] for r in final] == list(range(40))
     assert len({r["point_id"] for r in final}) == 40

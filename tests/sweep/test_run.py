@@ -23,23 +23,12 @@ def rows_without_timing(out) -> list[dict]:
             for row in read_rows(out).to_pylist()]
 
 
-@pytest.fixture(scope="module")
-def local_run(tmp_path_factory):
-    """SMALL_TRACK on the local pool, 2 workers, with the CSV copy."""
-    folder = tmp_path_factory.mktemp("local_run")
-    spec = write_spec(folder, SMALL_TRACK)
-    out = folder / "out"
-    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2", "--csv",
-                 "--quiet"]) == 0
-    return spec, out
-
-
-def test_local_pool_and_dask_give_the_same_rows(local_run, tmp_path, capsys):
-    spec, out = local_run
+def test_local_pool_and_dask_give_the_same_rows(small_run, tmp_path, capsys):
+    spec, out = small_run
     rows = rows_without_timing(out)
-    assert [r["point"] for r in rows] == list(range(12))
+    assert [r["point"] for r in rows] == list(range(40))
     assert all(r[ERROR_COLUMN] is None and r["stopped"] for r in rows)
-    assert len({r["avg_speed_error_mps"] for r in rows}) == 12  # 12 different runs
+    assert len({r["avg_speed_error_mps"] for r in rows}) == 40  # 40 different runs
     dask_out = tmp_path / "dask"
     assert main(["sweep", str(spec), "--out", str(dask_out), "--engine", "dask-local",
                  "--workers", "2"]) == 0
@@ -47,16 +36,16 @@ def test_local_pool_and_dask_give_the_same_rows(local_run, tmp_path, capsys):
     assert rows_without_timing(dask_out) == rows
 
 
-def test_a_finished_study_runs_nothing_again(local_run, capsys):
-    spec, out = local_run
+def test_a_finished_study_runs_nothing_again(small_run, capsys):
+    spec, out = small_run
     before = read_rows(out).to_pylist()
     assert main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 0
-    assert "12 points: 12 already done, 0 run (0 failed)" in capsys.readouterr().out
+    assert "40 points: 40 already done, 0 run (0 failed)" in capsys.readouterr().out
     assert read_rows(out).to_pylist() == before  # timing columns too: nothing re-ran
 
 
-def test_csv_copy_holds_the_table(local_run):
-    _, out = local_run
+def test_csv_copy_holds_the_table(small_run):
+    _, out = small_run
     with open(out / "results.csv", newline="") as f:
         table = list(csv.DictReader(f))
     rows = read_rows(out).to_pylist()
@@ -64,8 +53,8 @@ def test_csv_copy_holds_the_table(local_run):
     assert [float(r["stop_error_m"]) for r in table] == [r["stop_error_m"] for r in rows]
 
 
-def test_report_tables_are_the_rows_statistics(local_run):
-    _, out = local_run
+def test_report_tables_are_the_rows_statistics(small_run):
+    _, out = small_run
     text, files = write_report(out)
     assert {p.name for p in files} == {"summary.md", "speed_error_by_controller.png"}
     rows = [r for r in read_rows(out).to_pylist() if r["controller"] == "pid"]
@@ -73,7 +62,7 @@ def test_report_tables_are_the_rows_statistics(local_run):
     stop = np.abs([r["stop_error_m"] for r in rows])
     line = next(s for s in text.splitlines() if s.startswith("| pid |"))
     cells = [c.strip() for c in line.strip("|").split("|")]
-    assert cells[1:3] == ["6", "0"]
+    assert cells[1:3] == ["20", "0"]
     assert cells[3] == " / ".join(_num(v) for v in (np.median(speed), np.percentile(speed, 95),
                                                     speed.max()))
     assert cells[5] == " / ".join(_num(v) for v in (np.median(stop), np.percentile(stop, 95),
@@ -122,7 +111,7 @@ def test_a_failed_point_is_a_row(tmp_path, capsys):
                                                            "controller": "pid"},
                                  "grid": {"trip_time_s": [148.0, 153.0]}})
     out = tmp_path / "out"
-    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2"]) == 1
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 1
     assert "1 point(s) failed: their rows hold the error" in capsys.readouterr().out
     failed, ok = read_rows(out).to_pylist()
     assert failed[ERROR_COLUMN].startswith("its reference failed: InfeasibleError: "

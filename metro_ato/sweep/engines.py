@@ -207,9 +207,9 @@ class DaskEngine:
     def share(self, reference_id: str, path: str) -> Any:
         """Send the reference to every worker once; tasks take it as an argument."""
         assert self.client is not None
-        if reference_id not in self._shared:
+        if reference_id not in self._shared:  # (in a list: a dict would scatter its values)
             self._shared[reference_id] = self.client.scatter(
-                worker.load_reference(path), broadcast=True, hash=False)
+                [worker.load_reference(path)], broadcast=True, hash=False)[0]
         return self._shared[reference_id]
 
     def worker_cpu_s(self) -> float:
@@ -236,10 +236,15 @@ class DaskEngine:
         submit(IN_FLIGHT_PER_WORKER * max(self.workers, 1) + 2)
         for future in completed:
             key = keys.pop(future.key)
-            if future.status == "finished":
-                yield key, future.result()
-            else:
-                yield key, EngineFailure(worker.error_text(future.exception()))
+            try:
+                value = future.result()
+            except Exception as exc:  # noqa: BLE001 (the task's, or the cluster's)
+                if self.client.status != "running":
+                    raise EngineError(f"lost the Dask scheduler ({worker.error_text(exc)}): "
+                                      "the finished rows are kept; run the sweep again to "
+                                      "finish") from None
+                value = EngineFailure(worker.error_text(exc))  # e.g. KilledWorker
+            yield key, value
             future.release()
             submit(1)
 
@@ -256,7 +261,8 @@ class DaskEngine:
 def make_engine(engine: str, workers: int | None, scheduler: str | None,
                 connect_timeout_s: float = 10.0):
     """The engine named on the command line (`scheduler` implies dask)."""
-    n = workers or len(os.sched_getaffinity(0))
+    n = workers or (len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity")
+                    else os.cpu_count() or 1)
     if scheduler:
         return DaskEngine(scheduler, connect_timeout_s=connect_timeout_s)
     if engine == "dask-local":

@@ -11,9 +11,12 @@ import numpy as np
 import pytest
 
 from metro_ato.cli.main import main
-from metro_ato.sweep.engines import EngineFailure, LocalEngine
+from metro_ato.sweep.driver import run_sweep
+from metro_ato.sweep.engines import DaskEngine, EngineFailure, LocalEngine
+from metro_ato.sweep.expand import expand
 from metro_ato.sweep.params import ERROR_COLUMN, PLAN_KPIS, TIMING_COLUMNS, TRACK_KPIS
 from metro_ato.sweep.report import _num, write_report
+from metro_ato.sweep.spec import load_spec
 from metro_ato.sweep.store import read_rows
 from tests.sweep.conftest import SMALL_TRACK, write_spec
 
@@ -34,6 +37,27 @@ def test_local_pool_and_dask_give_the_same_rows(small_run, tmp_path, capsys):
                  "--workers", "2"]) == 0
     assert "on dask-local with 2 worker(s)" in capsys.readouterr().out
     assert rows_without_timing(dask_out) == rows
+
+
+def test_dask_in_process_with_several_references(tmp_path):
+    """Two plans (two trip times), each shared with the Dask workers once: every point gets
+    its own, as on the local pool."""
+    doc = {"run": "plan+track", "fixed": {"method": "cruise", "controller": "pid"},
+           "grid": {"trip_time_s": [150.0, 156.0], "delay_s": [0.5, 1.0]}}
+    spec_path = write_spec(tmp_path, doc)
+    assert main(["sweep", str(spec_path), "--out", str(tmp_path / "local"), "--workers", "1",
+                 "--quiet"]) == 0
+    spec = load_spec(str(spec_path))
+    engine = DaskEngine(None, workers=2, processes=False)
+    engine.start()
+    try:
+        run_sweep(spec, expand(spec), tmp_path / "dask", engine, spec_text="")
+    finally:
+        engine.close()
+    rows = rows_without_timing(tmp_path / "dask")
+    assert rows == rows_without_timing(tmp_path / "local")
+    assert len({(r["trip_time_s"], r["plan_running_time_s"]) for r in rows}) == 2
+    assert all(abs(r["plan_running_time_s"] - r["trip_time_s"]) < 1.0 for r in rows)
 
 
 def test_a_finished_study_runs_nothing_again(small_run, capsys):

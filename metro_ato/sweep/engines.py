@@ -71,6 +71,7 @@ class LocalEngine:
         self.workers = workers
         self._pool: ProcessPoolExecutor | None = None
         self._pids: set[int] = set()
+        self._retired_cpu_s = 0.0   # of the pools replaced after a worker died
 
     def start(self) -> None:
         self._pool = ProcessPoolExecutor(self.workers, initializer=_ignore_interrupt,
@@ -96,7 +97,7 @@ class LocalEngine:
 
     def worker_cpu_s(self) -> float:
         """CPU time the worker processes have used so far."""
-        return _process_cpu_s(self._pids)
+        return self._retired_cpu_s + _process_cpu_s(self._pids)
 
     def run(self, fn: Callable, tasks: Iterable[Task]) -> Iterator[tuple[Any, Any]]:
         """Yield (key, result or EngineFailure) for every task. A worker that dies takes the
@@ -125,17 +126,20 @@ class LocalEngine:
             for future in done:
                 key, args = inflight.pop(future)
                 try:
-                    yield key, future.result()
+                    value = future.result()
                 except BrokenProcessPool:
                     lost.append((key, args))
+                    continue
                 except Exception as exc:  # noqa: BLE001 (sending the task or its result)
-                    yield key, EngineFailure(worker.error_text(exc))
+                    value = EngineFailure(worker.error_text(exc))
+                yield key, value
             if not lost:
                 for key, args in _take(source, window - len(inflight)):
                     inflight[self._pool.submit(fn, *args)] = (key, args)
         return lost
 
     def _restart(self) -> None:
+        self._retired_cpu_s += _process_cpu_s(self._pids)  # (a dead process has no figure)
         if self._pool is not None:
             self._pool.shutdown(wait=True, cancel_futures=True)
         self._pids.clear()

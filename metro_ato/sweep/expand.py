@@ -53,16 +53,10 @@ def expand(spec: SweepSpec) -> list[Point]:
     if spec.fixed.get(SECTION) == ALL_SECTIONS:  # every section: the outermost grid field
         grid = {SECTION: [ALL_SECTIONS], **grid}
     cases = spec.cases or [{}]
-    combos: list[dict[str, Any]] = []
-    for stage in ("before", "after"):  # counting 'all' sections once, then each
-        if stage == "after":
-            combos = list(_combinations(spec, grid))
-        n_combos = math.prod(len(v) for v in grid.values()) if stage == "before" \
-            else len(combos)
-        total = n_combos * len(cases) * spec.random_count
-        if total > MAX_POINTS:
-            raise SpecError(spec.path, "grid", f"{total} points (grid x cases x random.count)"
-                            f": expected at most {MAX_POINTS}")
+    per_combination = len(cases) * spec.random_count
+    _check_count(spec, math.prod(len(v) for v in grid.values()) * per_combination)
+    combos = list(_combinations(spec, grid))  # (the count above took 'all' as one section)
+    _check_count(spec, len(combos) * per_combination)
     points: list[Point] = []
     seen: dict[str, int] = {}
     controllers: set[tuple] = set()
@@ -77,6 +71,12 @@ def expand(spec: SweepSpec) -> list[Point]:
         seen[pid] = len(points)
         points.append(Point(len(points), pid, inputs))
     return points
+
+
+def _check_count(spec: SweepSpec, total: int) -> None:
+    if total > MAX_POINTS:
+        raise SpecError(spec.path, "grid", f"{total} points (grid x cases x random.count): "
+                        f"expected at most {MAX_POINTS}")
 
 
 def point_id(run: str, inputs: dict[str, Any]) -> str:

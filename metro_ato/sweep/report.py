@@ -116,13 +116,17 @@ def group_table(cols: dict[str, list], fields: Sequence[str]) -> tuple[list[str]
     for k in range(n):
         groups[tuple(key(cols, k) for key in keys)].append(k)
     kpis = views(cols)
-    header = [*(fields or ["all"]), "points", "failed"] + [label for _, label, _, _ in kpis]
+    track = "stopped" in cols
+    header = [*(fields or ["all"]), "points", "failed"] + (["not stopped"] if track else []) \
+        + [label for _, label, _, _ in kpis]
     rows = []
     for group in sorted(groups, key=lambda g: tuple(map(sort_key, g))):
         index = groups[group]
         ok = [k for k in index if cols[ERROR_COLUMN][k] is None]
         row: list[Any] = list(group) if fields else ["all"]
         row += [len(index), len(index) - len(ok)]
+        if track:
+            row.append(sum(cols["stopped"][k] is False for k in ok))
         for column, _, magnitude, high_bad in kpis:
             row.append(_cell(_stats([cols[column][k] for k in ok], magnitude, high_bad)))
         rows.append(row)

@@ -142,6 +142,9 @@ def parse_spec(doc: Any, path: str, folder: Path = Path(".")) -> SweepSpec:
             case = _mapping(path, f"cases[{k}]", case)
             for name, value in case.items():
                 _field(path, f"cases[{k}].{name}", name, run, allowed)
+                if name == SECTION and value == ALL_SECTIONS:
+                    raise SpecError(path, f"cases[{k}].{name}", "'all' is for fixed or grid; "
+                                    "a case lists one [from_stop, to_stop]")
                 case[name] = _value(path, f"cases[{k}].{name}", name, value)
             cases.append(case)
     count, seed, draws = 1, 0, {}

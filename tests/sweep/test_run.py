@@ -86,10 +86,10 @@ def test_report_tables_are_the_rows_statistics(small_run):
     stop = np.abs([r["stop_error_m"] for r in rows])
     line = next(s for s in text.splitlines() if s.startswith("| pid |"))
     cells = [c.strip() for c in line.strip("|").split("|")]
-    assert cells[1:3] == ["20", "0"]
-    assert cells[3] == " / ".join(_num(v) for v in (np.median(speed), np.percentile(speed, 95),
+    assert cells[1:4] == ["20", "0", "0"]  # points, failed, not stopped
+    assert cells[4] == " / ".join(_num(v) for v in (np.median(speed), np.percentile(speed, 95),
                                                     speed.max()))
-    assert cells[5] == " / ".join(_num(v) for v in (np.median(stop), np.percentile(stop, 95),
+    assert cells[6] == " / ".join(_num(v) for v in (np.median(stop), np.percentile(stop, 95),
                                                     stop.max()))
 
 

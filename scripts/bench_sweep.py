@@ -180,6 +180,17 @@ def kill_and_resume(spec_path: Path, folder: Path, uninterrupted: dict) -> dict:
             "resume_s": resume_s}
 
 
+def _busy_note(runs: dict) -> str:
+    """A warning when other jobs held the cores: two workers then get no more CPU than one."""
+    cores = os.cpu_count() or 1
+    peak = max(max(r["load_start"], r["load_end"]) for rs in runs.values() for r in rs)
+    if peak < cores:
+        return ""
+    return (f" The load average reached {peak:.1f} on {cores} cores: other jobs held the CPUs, "
+            "so a second worker found no free core and this speed-up says little; run the "
+            "script on a quiet machine.")
+
+
 def report(runs: dict, starts: dict, over: dict, kill: dict, draws: int, repeats: int,
            started_at: datetime, total_s: float) -> str:
     lines = [
@@ -216,7 +227,7 @@ def report(runs: dict, starts: dict, over: dict, kill: dict, draws: int, repeats
         one, two = best[(name, 1)], best[(name, 2)]
         speedups.append(f"{name} {one['wall_s'] / two['wall_s']:.2f}x")
     lines += ["", "Speed-up of 2 workers over 1 (best wall times): " + ", ".join(speedups)
-              + " (target >= 1.8x).", ""]
+              + " (target >= 1.8x)." + _busy_note(runs), ""]
     o = over
     share = 100 * o["loop_cpu_s"] / o["worker_cpu_s"]
     lines += [

@@ -68,6 +68,14 @@ class PiecewiseConstant:
                                                    np.asarray(self.values)[keep]]
         return PiecewiseConstant(tuple(new_starts), tuple(new_values))
 
+    def mirrored(self, length_m: float, sign: float = 1.0) -> "PiecewiseConstant":
+        """The profile over s -> length_m - s (values times `sign`): section i, which holds on
+        [starts_m[i], end_i), holds on [length_m - end_i, length_m - starts_m[i])."""
+        ends = list(self.starts_m[1:]) + [length_m]
+        starts = tuple(0.0 if i == 0 else length_m - ends[-1 - i]
+                       for i in range(len(ends)))
+        return PiecewiseConstant(starts, tuple(sign * v + 0.0 for v in reversed(self.values)))
+
 
 @dataclass(frozen=True)
 class Station:
@@ -166,23 +174,63 @@ class Line:
         if not (0 <= from_stop < n and 0 <= to_stop < n and from_stop < to_stop):
             raise ParameterError("from_stop/to_stop", (from_stop, to_stop),
                                  f"stop indices 0 <= from < to <= {n - 1}", self.name)
-        start = self.stations[from_stop].position_m
-        end = self.stations[to_stop].position_m
-        length = end - start
+        first, last = self.stations[from_stop], self.stations[to_stop]
+        return self.between(first.position_m, last.position_m, first.name, last.name)
+
+    def between(self, start_m: float, end_m: float, start_name: str = "start",
+                end_name: str = "end") -> "Line":
+        """The part from `start_m` to `end_m`, re-based to 0, with two stations at its ends;
+        a clothoid cut at an end keeps the curvature it has there."""
+        require(0.0 <= start_m < end_m <= self.length_m + 1e-9, "start_m/end_m",
+                (start_m, end_m), f"positions 0 <= start < end <= {self.length_m:g} m",
+                self.name)
+        start, end = float(start_m), min(float(end_m), self.length_m)
         curves = tuple(
             CurveSection(max(c.start_m, start) - start, min(c.end_m, end) - start,
-                         c.radius_start_m, c.radius_end_m)
+                         _radius_at(c, max(c.start_m, start)), _radius_at(c, min(c.end_m, end)))
             for c in self.curves if c.end_m > start and c.start_m < end)
         tunnels = tuple(
             Tunnel(max(t.start_m, start) - start,
                    min(t.start_m + t.length_m, end) - max(t.start_m, start), t.cross_section_m2)
             for t in self.tunnels if t.start_m + t.length_m > start and t.start_m < end)
-        stations = tuple(Station(st.name, st.position_m - start)
-                         for st in self.stations[from_stop: to_stop + 1])
+        length = end - start
         return Line(
-            name=f"{self.name} [{self.stations[from_stop].name} -> {self.stations[to_stop].name}]",
-            length_m=length,
+            name=f"{self.name} [{start_name} -> {end_name}]", length_m=length,
             gradients_permille=self.gradients_permille.shifted(start, length),
             speed_limits_mps=self.speed_limits_mps.shifted(start, length),
-            stations=(stations[0], stations[-1]),
+            stations=(Station(start_name, 0.0), Station(end_name, length)),
             curves=curves, tunnels=tunnels, source=self.source)
+
+    def reversed(self) -> "Line":
+        """The line run the other way: positions mirrored (s -> L - s), gradients negated,
+        limits, curves (hand flipped), tunnels and stations in reverse order. Reversing twice
+        gives the original (up to rounding of L - (L - s))."""
+        length = self.length_m
+        name = (self.name[:-len(REVERSED_SUFFIX)] if self.name.endswith(REVERSED_SUFFIX)
+                else self.name + REVERSED_SUFFIX)
+        return Line(
+            name=name, length_m=length,
+            gradients_permille=self.gradients_permille.mirrored(length, sign=-1.0),
+            speed_limits_mps=self.speed_limits_mps.mirrored(length),
+            stations=tuple(Station(st.name, length - st.position_m)
+                           for st in reversed(self.stations)),
+            curves=tuple(CurveSection(length - c.end_m, length - c.start_m, -c.radius_end_m,
+                                      -c.radius_start_m) for c in reversed(self.curves)),
+            tunnels=tuple(Tunnel(length - t.start_m - t.length_m, t.length_m,
+                                 t.cross_section_m2) for t in reversed(self.tunnels)),
+            source=self.source)
+
+
+REVERSED_SUFFIX = " (reversed)"
+
+
+def _radius_at(curve: CurveSection, position_m: float) -> float:
+    """Signed radius of `curve` at `position_m` (curvature linear along the clothoid)."""
+    if position_m <= curve.start_m or curve.radius_start_m == curve.radius_end_m:
+        return curve.radius_start_m
+    if position_m >= curve.end_m:
+        return curve.radius_end_m
+    k0, k1 = 1.0 / curve.radius_start_m, 1.0 / curve.radius_end_m
+    frac = (position_m - curve.start_m) / max(curve.end_m - curve.start_m, 1e-12)
+    k = k0 + (k1 - k0) * frac
+    return math.inf if k == 0.0 else 1.0 / k

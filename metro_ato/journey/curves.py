@@ -1,0 +1,140 @@
+"""Each section's energy against running time, and the convex lower hull allocation uses.
+
+A point is one plan of the section at a requested trip time: its running time, traction
+energy and (exact method) certified lower bound, which holds for every profile of the grid
+model that meets the requested time. The fastest run (flat-out under the speed limit) is a
+point at the minimum running time for free. The hull of the points (running time, energy) is
+convex and piecewise linear, so allocating time over sections is a linear program; its
+slopes are the marginal energy per second the optimal allocation equalises.
+`section_curve` is the one place curves are computed, so a faster curve method of the
+planner can replace the per-time solves here.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, replace
+from typing import Any, Sequence
+
+import numpy as np
+
+from metro_ato.errors import InfeasibleError
+from metro_ato.planning import PlanningProblem, PlanResult, plan
+
+
+@dataclass(frozen=True, eq=False)
+class CurvePoint:
+    requested_time_s: float
+    running_time_s: float
+    energy_j: float
+    lower_bound_j: float            # NaN when the method certifies none
+    result: PlanResult | None = None  # None: the fastest run
+
+
+@dataclass(frozen=True, eq=False)
+class SectionCurve:
+    """Points of one section, sorted by running time, and their convex lower hull."""
+
+    min_time_s: float
+    points: tuple[CurvePoint, ...]
+    method: str
+
+    def __post_init__(self) -> None:
+        if not self.points:
+            raise InfeasibleError("a section curve needs at least one planned point")
+        ordered = tuple(sorted(self.points, key=lambda p: p.running_time_s))
+        object.__setattr__(self, "points", ordered)
+        t = np.array([p.running_time_s for p in ordered])
+        e = np.array([p.energy_j for p in ordered])
+        object.__setattr__(self, "_hull", _lower_hull(t, e))
+
+    @property
+    def hull_time_s(self) -> np.ndarray:
+        return self._hull[0]
+
+    @property
+    def hull_energy_j(self) -> np.ndarray:
+        return self._hull[1]
+
+    @property
+    def max_time_s(self) -> float:
+        return float(self._hull[0][-1])
+
+    def energy_at(self, time_s: float) -> float:
+        """Hull energy at `time_s` (clamped to the sampled range)."""
+        return float(np.interp(time_s, *self._hull))
+
+    def marginal_j_per_s(self, time_s: float) -> float:
+        """dE/dT of the hull just right of `time_s` (<= 0 where more time saves energy)."""
+        t, e = self._hull
+        if len(t) < 2:
+            return 0.0
+        k = int(np.clip(np.searchsorted(t, time_s, side="right") - 1, 0, len(t) - 2))
+        return float((e[k + 1] - e[k]) / (t[k + 1] - t[k]))
+
+    def lines(self) -> tuple[np.ndarray, np.ndarray]:
+        """(slope, intercept) of each hull segment: E(T) = max_j slope_j T + intercept_j."""
+        t, e = self._hull
+        if len(t) < 2:
+            return np.zeros(1), np.array([e[0]])
+        slope = np.diff(e) / np.diff(t)
+        return slope, e[:-1] - slope * t[:-1]
+
+    def with_points(self, points: Sequence[CurvePoint]) -> "SectionCurve":
+        return SectionCurve(self.min_time_s, self.points + tuple(points), self.method)
+
+    def nearest(self, time_s: float) -> CurvePoint | None:
+        """The planned point (with a profile) whose running time is closest to `time_s`."""
+        planned = [p for p in self.points if p.result is not None]
+        if not planned:
+            return None
+        return min(planned, key=lambda p: abs(p.running_time_s - time_s))
+
+
+def _lower_hull(t: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices of the lower convex hull of points (t, e), t increasing (monotone chain);
+    of points at one time the lowest is kept."""
+    keep: list[int] = []
+    for i in range(len(t)):
+        if keep and abs(t[i] - t[keep[-1]]) <= 1e-9:
+            if e[i] >= e[keep[-1]]:
+                continue
+            keep.pop()
+        while len(keep) >= 2:
+            a, b = keep[-2], keep[-1]
+            cross = (t[b] - t[a]) * (e[i] - e[a]) - (e[b] - e[a]) * (t[i] - t[a])
+            if cross > 0:
+                break
+            keep.pop()
+        keep.append(i)
+    return t[keep].copy(), e[keep].copy()
+
+
+def fastest_point(problem: PlanningProblem) -> CurvePoint:
+    """The flat-out run of the grid model: the least running time and its energy."""
+    track = problem.track
+    return CurvePoint(track.minimum_running_time_s, track.minimum_running_time_s,
+                      track.energy_scale_j, math.nan)
+
+
+def plan_point(problem: PlanningProblem, time_s: float, method: str = "optimal",
+               rng: np.random.Generator | None = None, **options: Any) -> CurvePoint:
+    """One plan of the section at `time_s`, as a curve point."""
+    result = plan(replace(problem, trip_time_s=time_s), method, rng=rng, **options)
+    bound = math.nan if result.lower_bound_j is None else result.lower_bound_j
+    return CurvePoint(time_s, result.running_time_s, result.energy_j, bound, result)
+
+
+def section_curve(problem: PlanningProblem, times_s: Sequence[float], method: str = "optimal",
+                  rng: np.random.Generator | None = None, **options: Any) -> SectionCurve:
+    """The curve of `problem`'s section from plans at `times_s` (and the fastest run);
+    times below the minimum running time are skipped."""
+    minimum = problem.track.minimum_running_time_s
+    points = [fastest_point(problem)]
+    for time_s in times_s:
+        if time_s <= minimum:
+            continue
+        try:
+            points.append(plan_point(problem, float(time_s), method, rng, **options))
+        except InfeasibleError:
+            continue
+    return SectionCurve(minimum, tuple(points), method)

@@ -1,0 +1,253 @@
+"""Re-plan a journey from any train state: a new allocation of the remaining time and a new
+profile from the state to the next stop.
+
+At a stop (standing, late or early) the remaining legs keep their curves; the first leg is
+planned at its new time (a curve point that runs exactly that long is reused). Mid-section,
+the remainder of the section from (s, v) is a leg of its own. Its curve, for the allocation
+only, is made of the tails from s of the section's planned profiles (time and energy left
+after s; an approximation: those tails start at their own speed at s, not at v) and the exact
+fastest run from (s, v) on the planning grid. The remainder is then planned from v with the
+exact method; when the planner refuses that start speed, it is planned from a virtual run-up
+instead (rest at s - d, d the distance full traction needs to reach v) and the part after s
+is kept (an approximation: the optimum from rest need not pass s at v; the mismatch is
+reported). The downstream legs are re-allocated with the remainder's planned time fixed.
+When the windows left cannot all be met, the allocation has the least total violation, then
+the least energy (allocation.py); `Replan.misses` lists what is missed and by how much.
+
+Pure: `replan(plan, state)` reads the plan and the state only and returns a new value.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from metro_ato.errors import InfeasibleError, ParameterError, require
+from metro_ato.journey.allocation import Allocation, Boundary, WindowMiss, allocate
+from metro_ato.journey.curves import CurvePoint, SectionCurve, plan_point
+from metro_ato.journey.planner import JourneyPlan, inner_points, leg_point
+from metro_ato.journey.timetable import section_problem
+from metro_ato.planning import PlanningProblem
+from metro_ato.profile import SpeedProfile
+
+AT_STOP_M = 1.0          # a train standing this close to a stop is at the stop
+STANDING_MPS = 0.05
+RUN_UP_MIN_ACCEL_MPS2 = 0.2   # the run-up searched is at most v^2 / (2 of this)
+
+
+@dataclass(frozen=True)
+class TrainState:
+    """The train at `time_s` [s, journey time], `position_m` along the journey's line, moving
+    at `speed_mps`."""
+
+    time_s: float
+    position_m: float
+    speed_mps: float = 0.0
+
+    def __post_init__(self) -> None:
+        for name in ("time_s", "position_m", "speed_mps"):
+            require(math.isfinite(getattr(self, name)), name, getattr(self, name),
+                    "a finite number", "TrainState")
+        require(self.speed_mps >= 0.0, "speed_mps", self.speed_mps, "a speed >= 0",
+                "TrainState")
+
+
+@dataclass(frozen=True, eq=False)
+class Replan:
+    """The new allocation over the remaining legs (leg 0 starts at the state) and the
+    profile from the state to the next stop, in journey time and position."""
+
+    state: TrainState
+    section: int                 # the section the train is in, or departs on
+    at_stop: bool
+    allocation: Allocation
+    profile: SpeedProfile        # t_s journey time, s_m along the journey's line
+    energy_j: float              # traction energy of `profile`
+    approximation: str = ""      # "" when the remainder was planned from the state exactly
+
+    @property
+    def misses(self) -> tuple[WindowMiss, ...]:
+        return self.allocation.misses
+
+    @property
+    def running_time_s(self) -> float:
+        return self.profile.running_time_s
+
+    @property
+    def remaining_energy_j(self) -> float:
+        """This profile's energy plus the hull energy of the legs after it."""
+        return self.energy_j + float(np.sum(self.allocation.predicted_energy_j[1:]))
+
+
+def locate(plan: JourneyPlan, state: TrainState) -> tuple[int, bool]:
+    """(section, at_stop) of the state; raises when it is outside the journey."""
+    stops = plan.journey.stops
+    if not stops[0].position_m - AT_STOP_M <= state.position_m < stops[-1].position_m - 1e-6:
+        raise ParameterError("position_m", state.position_m, f"a position before the last "
+                             f"stop, in [{stops[0].position_m:g}, {stops[-1].position_m:g}) m",
+                             "TrainState")
+    for k, stop in enumerate(stops[:-1]):
+        if abs(state.position_m - stop.position_m) <= AT_STOP_M and \
+                state.speed_mps <= STANDING_MPS:
+            return k, True
+    return plan.journey.section_of(state.position_m), False
+
+
+def _work_to(point: CurvePoint, position_m: float) -> tuple[float, float]:
+    """(time, traction work) of the point's plan from its start to `position_m`."""
+    p, traction = point.result.profile, point.result.traction_n
+    t = float(np.interp(position_m, p.s_m, p.t_s - p.t_s[0]))
+    work = np.concatenate([[0.0], np.cumsum(np.maximum(traction[:-1], 0.0) * np.diff(p.s_m))])
+    return t, float(np.interp(position_m, p.s_m, work))
+
+
+def fastest_from(problem: PlanningProblem, speed_mps: float) -> CurvePoint:
+    """Flat-out from `speed_mps` at the start of `problem`'s line on its grid (full traction
+    capped by the braking curve; Track.ceiling_e from a moving start)."""
+    track = problem.track
+    e = np.empty(track.n_cells + 1)
+    e[0] = min(0.5 * speed_mps ** 2, track.brake_curve_e[0]) if speed_mps > 0 else 0.0
+    for k in range(track.n_cells):
+        v = np.sqrt(np.array([2.0 * e[k]]))
+        e[k + 1] = min(e[k] + track.ds_m * float(track.traction_accel(k, v)[0]),
+                       track.brake_curve_e[k + 1])
+    v = np.sqrt(2.0 * np.maximum(e, 0.0))
+    if np.any(v[1:-1] <= 1e-6):
+        raise InfeasibleError(f"{problem.vehicle.name} cannot reach the stop from "
+                              f"{speed_mps:.2f} m/s on {problem.line.name}")
+    time_s = float(np.sum(2.0 * track.ds_m / (v[:-1] + v[1:])))
+    force = track.m_eff_kg * (np.diff(e) / track.ds_m
+                              + track.resistance(np.arange(track.n_cells), v[:-1]))
+    return CurvePoint(time_s, time_s, float(np.sum(np.maximum(force, 0.0)) * track.ds_m),
+                      math.nan)
+
+
+def _remainder_curve(plan: JourneyPlan, section: int, local_m: float,
+                     fastest: CurvePoint) -> SectionCurve:
+    tails = []
+    for point in plan.curves[section].points:
+        if point.result is None:
+            continue
+        t, work = _work_to(point, local_m)
+        if point.running_time_s - t > fastest.running_time_s:
+            tails.append(CurvePoint(point.running_time_s - t, point.running_time_s - t,
+                                    max(point.energy_j - work, 0.0), math.nan))
+    return SectionCurve(fastest.running_time_s, (fastest, *tails), "tails")
+
+
+def _tail(result, from_m: float):
+    """Profile arrays (positions relative to `from_m`), traction and energy of `result` from
+    its grid point nearest `from_m` on."""
+    p = result.profile
+    k = int(np.argmin(np.abs(p.s_m - from_m)))
+    arrays = {"t_s": p.t_s[k:] - p.t_s[k], "s_m": p.s_m[k:] - from_m, "v_mps": p.v_mps[k:],
+              "a_mps2": p.a_mps2[k:], "mode": p.mode[k:]}
+    traction = result.traction_n[k:]
+    energy = float(np.sum(np.maximum(traction[:-1], 0.0) * np.diff(p.s_m[k:])))
+    return arrays, traction, energy
+
+
+def _run_up(plan: JourneyPlan, state: TrainState) -> tuple[float, float, bool]:
+    """(length, time, cut short) of full traction from rest that reaches the state's speed
+    at its position, on the line before it (cut short where the line begins)."""
+    reach = min(state.position_m, state.speed_mps ** 2 / (2.0 * RUN_UP_MIN_ACCEL_MPS2)
+                + plan.template.step_m)
+    if reach < 1.0:
+        return 0.0, 0.0, True
+    line = plan.journey.line.between(state.position_m - reach, state.position_m)
+    track = section_problem(plan.template, line, 1.0).track
+    e, k, time_s = 0.5 * state.speed_mps ** 2, track.n_cells, 0.0
+    while k > 0 and e > 0.0:   # backwards under full traction: E_{k-1} = E_k - ds a(v_k)
+        v = math.sqrt(2.0 * e)
+        e_before = max(e - track.ds_m * max(float(
+            track.traction_accel(k - 1, np.array([v]))[0]), 1e-3), 0.0)
+        time_s += 2.0 * track.ds_m / (v + math.sqrt(2.0 * e_before))
+        e, k = e_before, k - 1
+    return (track.n_cells - k) * track.ds_m, time_s, e > 0.0
+
+
+def _plan_remainder(plan: JourneyPlan, state: TrainState, section: int, time_s: float):
+    """(profile arrays, traction, energy, approximation) from the state to the next stop."""
+    stop = plan.journey.stops[section + 1]
+    settings = plan.settings
+    line = plan.journey.line.between(state.position_m, stop.position_m, "train", stop.name)
+    try:
+        problem = section_problem(plan.template, line, time_s, start_speed_mps=state.speed_mps)
+    except ParameterError as exc:
+        if exc.field != "start_speed_mps":
+            raise
+    else:
+        trip = max(time_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
+        result = plan_point(problem, trip, settings.method, settings.rng(section, 7),
+                            **settings.options()).result
+        return _tail(result, 0.0) + ("",)
+    run_up, head_s, short = _run_up(plan, state)
+    whole = plan.journey.line.between(state.position_m - run_up, stop.position_m, "run-up",
+                                      stop.name)
+    problem = section_problem(plan.template, whole, 1.0)
+    trip = max(time_s + head_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
+    result = plan_point(problem, trip, settings.method, settings.rng(section, 7),
+                        **settings.options()).result
+    arrays, traction, energy = _tail(result, run_up)
+    note = (f"the planner refuses start speed {state.speed_mps:.2f} m/s: planned from rest "
+            f"{run_up:.0f} m before the state (virtual run-up) and cut there; the plan passes "
+            f"the state at {float(arrays['v_mps'][0]):.2f} m/s")
+    if short:
+        note += " (the line before the state is shorter than the run-up)"
+    return arrays, traction, energy, note
+
+
+def _boundaries(plan: JourneyPlan, section: int, at_stop: bool, state: TrainState):
+    rest = plan.boundaries[section + 1:]
+    if at_stop:
+        first = plan.boundaries[section]
+        return (Boundary(first.name, None, first.departure, 0.0, True),) + rest
+    return (Boundary(f"train at {state.position_m:.0f} m", None, None, 0.0, False),) + rest
+
+
+def reallocate(plan: JourneyPlan, state: TrainState) -> tuple[Allocation, int, bool]:
+    """The allocation of the remaining time from `state` (no profile is planned)."""
+    section, at_stop = locate(plan, state)
+    curves = list(plan.curves[section:])
+    if not at_stop:
+        start = plan.journey.stops[section].position_m
+        local = state.position_m - start
+        rest_line = plan.journey.line.between(state.position_m,
+                                              plan.journey.stops[section + 1].position_m)
+        fastest = fastest_from(section_problem(plan.template, rest_line, 1.0), state.speed_mps)
+        curves[0] = _remainder_curve(plan, section, local, fastest)
+    inner = inner_points(plan.journey, [plan.curves[section]] + curves[1:], section)
+    if not at_stop:
+        inner = tuple(p for p in inner if p.leg > 0)
+    boundaries = _boundaries(plan, section, at_stop, state)
+    return allocate(curves, boundaries, "optimal", state.time_s, inner,
+                    start_known=True), section, at_stop
+
+
+def replan(plan: JourneyPlan, state: TrainState) -> Replan:
+    """A new allocation and the profile from `state` to the next stop (see the module doc)."""
+    alloc, section, at_stop = reallocate(plan, state)
+    first_time = float(alloc.running_time_s[0])
+    if at_stop:
+        problem = section_problem(plan.template, plan.journey.section_lines[section], 1.0)
+        point = leg_point(problem, plan.curves[section], first_time, plan.settings, section, 7)
+        arrays, traction, energy = _tail(point.result, 0.0)
+        note = ""
+        start_m = plan.journey.stops[section].position_m
+    else:
+        arrays, traction, energy, note = _plan_remainder(plan, state, section, first_time)
+        start_m = state.position_m
+    running = float(arrays["t_s"][-1])
+    if abs(running - first_time) > 1e-6:   # the downstream legs get what the first one left
+        curves = [SectionCurve(running, (CurvePoint(running, running, energy, math.nan),),
+                               "fixed")] + list(plan.curves[section + 1:])
+        inner = tuple(p for p in inner_points(plan.journey, [plan.curves[section]]
+                                              + curves[1:], section) if p.leg > 0)
+        alloc = allocate(curves, _boundaries(plan, section, at_stop, state), "optimal",
+                         state.time_s, inner, start_known=True)
+    departure = float(alloc.departure_s[0])
+    profile = SpeedProfile.from_arrays(
+        {**arrays, "t_s": arrays["t_s"] + departure, "s_m": arrays["s_m"] + start_m},
+        method=plan.settings.method, section=section)
+    return Replan(state, section, at_stop, alloc, profile, energy, note)

@@ -71,7 +71,7 @@ setup(
     name=PACKAGE,
     version="0.1.0",
     packages=find_packages(include=[PACKAGE, f"{PACKAGE}.*"]),
-    package_data={PACKAGE: ["data/*.yaml", "data/*.md", "data/ttobench/*",
+    package_data={PACKAGE: ["data/*.yaml", "data/*.md", "data/journeys/*", "data/ttobench/*",
                             "data/ttobench/*/*", "_compiled_manifest.json"]},
     ext_modules=_ext_modules(),
     cmdclass={"build_ext": OptionalBuildExt},

@@ -14,6 +14,7 @@ from metro_ato.errors import MetroAtoError
 
 COMMANDS = {
     "data": "metro_ato.cli.data",
+    "journey": "metro_ato.cli.journey",
     "line": "metro_ato.cli.line",
     "plan": "metro_ato.cli.plan",
     "track": "metro_ato.cli.track",

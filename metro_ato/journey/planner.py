@@ -1,13 +1,15 @@
-"""Plan a whole journey: curves per leg, an allocation, and each leg re-planned at its time.
+"""Plan a whole journey: curves per leg, an allocation, and each leg planned at its time.
 
-Legs are the journey's sections (stop to stop). A passing point with a time window inside a
-leg is honoured through the allocation: its passing time is linearised over the leg's planned
-profiles, t_p = departure + offset + rate T (split.py splits the leg at the point instead when
-the planner accepts the speed there as a start and end speed). After the allocation every leg is
-planned at its allocated time; with `refine_rounds`, the optimal allocation adds those plans
-to the curves and is recomputed where it moved (the hull is then exact at the chosen times).
-A leg whose plan runs shorter than allocated arrives early and waits: departures keep the
-allocated times.
+Legs (legs.py) are the journey's sections, split at passing points with a time window when
+`CurveSettings.split_passing` holds and the planner accepts the speed there as an end and a
+start speed: the journey is first planned unsplit (the window linearised inside its leg), then
+split at the speed the unsplit plan has at the point (clamped to the point's bounds) and
+planned again with the window as an exact boundary. After the allocation every leg is planned
+at its allocated time (a curve point that runs exactly that long is reused: the optimal
+allocation mostly lands on hull vertices, which are such points); with `refine_rounds` the new
+plans join the curves and the allocation is recomputed where it moved. Each leg's plan is
+certified at its allocated time (planning.bound). A leg that runs shorter than allocated
+arrives early and waits: departures keep the allocated times.
 """
 from __future__ import annotations
 
@@ -20,8 +22,8 @@ import numpy as np
 from metro_ato.errors import InfeasibleError, ParameterError
 from metro_ato.journey.allocation import Allocation, Boundary, InnerPoint, allocate
 from metro_ato.journey.curves import CurvePoint, SectionCurve, plan_point, section_curve
+from metro_ato.journey.legs import Leg, inner_points, journey_legs, leg_problem, passing_time_s
 from metro_ato.journey.model import Journey, TimingPoint
-from metro_ato.journey.timetable import section_problem
 from metro_ato.planning import PlanningProblem
 from metro_ato.planning.bound import lower_bound
 from metro_ato.sim.modes import Mode
@@ -42,6 +44,7 @@ class CurveSettings:
     plan_options: dict[str, Any] = field(default_factory=lambda: dict(PLAN_OPTIONS))
     refine_rounds: int = 2
     certify: bool = True
+    split_passing: bool = True
     seed: int = 1
 
     def __post_init__(self) -> None:
@@ -72,15 +75,28 @@ class LegPlan:
     """One leg as planned: allocated time, the plan at it, and its times in the journey.
     `lower_bound_j` is certified for every profile that meets the allocated time."""
 
-    from_stop: str
-    to_stop: str
-    start_m: float
-    length_m: float
+    leg: Leg
     min_time_s: float
     allocated_time_s: float
     point: CurvePoint
     departure_s: float
     lower_bound_j: float = math.nan
+
+    @property
+    def from_stop(self) -> str:
+        return self.leg.from_name
+
+    @property
+    def to_stop(self) -> str:
+        return self.leg.to_name
+
+    @property
+    def start_m(self) -> float:
+        return self.leg.start_m
+
+    @property
+    def length_m(self) -> float:
+        return self.leg.length_m
 
     @property
     def running_time_s(self) -> float:
@@ -104,11 +120,13 @@ class JourneyPlan:
     journey: Journey
     template: PlanningProblem
     settings: CurveSettings
-    curves: tuple[SectionCurve, ...]
+    curves: tuple[SectionCurve, ...]       # per leg
     boundaries: tuple[Boundary, ...]
     inner: tuple[InnerPoint, ...]
     allocation: Allocation
     legs: tuple[LegPlan, ...]
+    split: tuple[int, ...] = ()            # passing points the journey is split at
+    notes: tuple[str, ...] = ()
 
     @property
     def energy_j(self) -> float:
@@ -121,6 +139,13 @@ class JourneyPlan:
     @property
     def journey_time_s(self) -> float:
         return self.legs[-1].arrival_s - self.legs[0].departure_s
+
+    def leg_of(self, position_m: float) -> int:
+        """Index of the leg that contains `position_m` (a leg's start belongs to it)."""
+        for i, leg in enumerate(self.legs):
+            if position_m < leg.leg.end_m:
+                return i
+        return len(self.legs) - 1
 
     def arrays(self) -> dict[str, np.ndarray]:
         """The whole journey's profile: t_s, s_m (along journey.line), v_mps, a_mps2, mode;
@@ -135,7 +160,7 @@ def stitch(legs: Sequence[LegPlan]) -> dict[str, np.ndarray]:
         p = leg.profile
         t = p.t_s - p.t_s[0] + leg.departure_s
         mode = p.mode.astype(np.int8).copy()
-        if i + 1 < len(legs):
+        if i + 1 < len(legs) and leg.leg.end_speed_mps == 0.0:
             mode[-1] = Mode.HOLD
         cut = slice(None)
         if parts["t_s"] and t[0] <= parts["t_s"][-1][-1] + 1e-9:   # no dwell: one sample
@@ -148,69 +173,26 @@ def stitch(legs: Sequence[LegPlan]) -> dict[str, np.ndarray]:
     return {k: np.concatenate(v) for k, v in parts.items()}
 
 
-def boundaries_of(journey: Journey) -> tuple[Boundary, ...]:
-    out = []
-    for b, stop in enumerate(journey.stops):
-        inner_stop = 0 < b < journey.n_sections
-        out.append(Boundary(stop.name, stop.arrival, stop.departure,
-                            stop.min_dwell_s if inner_stop else 0.0, True))
-    return tuple(out)
-
-
-def passing_time_s(point: CurvePoint, position_m: float) -> float:
-    """Time from the leg's start to `position_m` (metres into the leg) on the point's plan."""
-    p = point.result.profile
-    return float(np.interp(position_m, p.s_m, p.t_s - p.t_s[0]))
-
-
-def inner_points(journey: Journey, curves: Sequence[SectionCurve],
-                 first_leg: int = 0) -> tuple[InnerPoint, ...]:
-    """Passing windows inside legs `first_leg`.., with t_p linear in T fitted over the leg's
-    plans (leg indices counted from `first_leg`)."""
-    out = []
-    for leg in range(first_leg, journey.n_sections):
-        start = journey.stops[leg].position_m
-        curve = curves[leg - first_leg]
-        for point in journey.passing_in(leg):
-            if not point.has_window:
-                continue
-            planned = [p for p in curve.points if p.result is not None]
-            if not planned:
-                raise InfeasibleError(f"passing point at {point.position_m:.0f} m: its leg "
-                                      "has no planned profile to time it")
-            t = np.array([p.running_time_s for p in planned])
-            tp = np.array([passing_time_s(p, point.position_m - start) for p in planned])
-            if len(planned) >= 2 and np.ptp(t) > 1e-6:
-                rate, offset = np.polyfit(t, tp, 1)
-            else:
-                rate, offset = tp[0] / t[0], 0.0
-            out.append(InnerPoint(f"{point.position_m:.0f} m", leg - first_leg, point,
-                                  float(offset), float(rate)))
-    return tuple(out)
-
-
-def check_reachable(journey: Journey, min_times_s: Sequence[float]) -> None:
+def check_reachable(journey: Journey, boundaries: Sequence[Boundary], legs: Sequence[Leg],
+                    min_times_s: Sequence[float]) -> None:
     """Raise InfeasibleError naming the first window the fastest run cannot meet."""
-    boundaries = boundaries_of(journey)
-    t = boundaries[0].departure.earliest_s or 0.0
+    first = boundaries[0].departure
+    t = first.earliest_s if first is not None and first.earliest_s is not None else 0.0
     for b, boundary in enumerate(boundaries[1:], start=1):
         t += min_times_s[b - 1]
+        position = legs[b - 1].end_m
         checks = [("arrival at", boundary.arrival, t)]
-        if b < journey.n_sections:
+        if b < len(legs) and boundary.is_stop:
             earliest = boundary.departure.earliest_s
             t = max(t + boundary.min_dwell_s, earliest if earliest is not None else -math.inf)
             checks.append(("departure from", boundary.departure, t))
         for what, point, time_s in checks:
-            if point.latest_s is not None and time_s > point.latest_s + 1e-6:
+            if point is not None and point.latest_s is not None and \
+                    time_s > point.latest_s + 1e-6:
                 raise InfeasibleError(
-                    f"journey {journey.name}: {what} {boundary.name} "
-                    f"({journey.stops[b].position_m:.0f} m) has latest time "
-                    f"{point.latest_s:g} s, {time_s - point.latest_s:.2f} s earlier than the "
-                    f"fastest run reaches it ({time_s:.2f} s)")
-
-
-def leg_problems(journey: Journey, template: PlanningProblem) -> list[PlanningProblem]:
-    return [section_problem(template, line, 1.0) for line in journey.section_lines]
+                    f"journey {journey.name}: {what} {boundary.name} ({position:.0f} m) has "
+                    f"latest time {point.latest_s:g} s, {time_s - point.latest_s:.2f} s earlier "
+                    f"than the fastest run reaches it ({time_s:.2f} s)")
 
 
 def journey_supplement(journey: Journey, min_times_s: Sequence[float]) -> float:
@@ -224,17 +206,21 @@ def journey_supplement(journey: Journey, min_times_s: Sequence[float]) -> float:
     return max((target - start - dwell) / sum(min_times_s) - 1.0, 0.0)
 
 
-def journey_curves(journey: Journey, template: PlanningProblem,
-                   settings: CurveSettings = CurveSettings(),
-                   problems: Sequence[PlanningProblem] | None = None
-                   ) -> tuple[SectionCurve, ...]:
+def leg_curves(journey: Journey, problems: Sequence[PlanningProblem],
+               settings: CurveSettings) -> tuple[SectionCurve, ...]:
     """The curve of every leg at T_min (1 + f) for f in `settings.sample_fractions`."""
-    problems = problems or leg_problems(journey, template)
     minimum = [p.track.minimum_running_time_s for p in problems]
     fractions = settings.sample_fractions(journey_supplement(journey, minimum))
     return tuple(section_curve(problem, [m * (1.0 + f) for f in fractions], settings.method,
                                settings.rng(leg), **settings.options())
                  for leg, (problem, m) in enumerate(zip(problems, minimum)))
+
+
+def journey_curves(journey: Journey, template: PlanningProblem,
+                   settings: CurveSettings = CurveSettings()) -> tuple[SectionCurve, ...]:
+    """The curves of the journey's sections (unsplit legs), for reuse across allocations."""
+    legs, _ = journey_legs(journey)
+    return leg_curves(journey, [leg_problem(template, journey, leg) for leg in legs], settings)
 
 
 def leg_point(problem: PlanningProblem, curve: SectionCurve, time_s: float,
@@ -256,52 +242,91 @@ def certify(problem: PlanningProblem, point: CurvePoint, time_s: float) -> float
     return lower_bound(replace(problem, trip_time_s=trip), seeds=seeds).energy_j
 
 
-def plan_journey(journey: Journey, template: PlanningProblem, rule: str = "optimal",
-                 settings: CurveSettings = CurveSettings(),
-                 curves: Sequence[SectionCurve] | None = None) -> JourneyPlan:
-    """Plan `journey` with `template`'s train and settings under allocation `rule`
-    (optimal, proportional, uniform); `curves` reuses curves computed before."""
-    problems = leg_problems(journey, template)
-    check_reachable(journey, [p.track.minimum_running_time_s for p in problems])
+def _plan_legs(journey, template, rule, settings, legs, boundaries, curves, split, notes):
+    problems = [leg_problem(template, journey, leg) for leg in legs]
+    check_reachable(journey, boundaries, legs, [p.track.minimum_running_time_s
+                                                for p in problems])
     curves = list(curves) if curves is not None else list(
-        journey_curves(journey, template, settings, problems))
-    boundaries = boundaries_of(journey)
-    start = boundaries[0].departure.earliest_s or 0.0
-    inner = inner_points(journey, curves)
-    alloc = allocate(curves, boundaries, rule, start, inner)
+        leg_curves(journey, problems, settings))
+    first = boundaries[0].departure
+    start = first.earliest_s if first.earliest_s is not None else 0.0
+    alloc = allocate(curves, boundaries, rule, start,
+                     inner_points(journey, legs, curves, split))
     if alloc.misses and rule == "optimal":
         raise InfeasibleError(f"journey {journey.name}: the windows cannot all be met: "
                               + "; ".join(m.describe() for m in alloc.misses))
     points = [leg_point(problems[i], curves[i], t, settings, i)
               for i, t in enumerate(alloc.running_time_s)]
     for r in range(settings.refine_rounds if rule == "optimal" else 0):
-        curves = [c.with_points([p]) if p not in c.points else c
-                  for c, p in zip(curves, points)]
-        inner = inner_points(journey, curves)
-        again = allocate(curves, boundaries, rule, start, inner)
+        curves = [c if p in c.points else c.with_points([p]) for c, p in zip(curves, points)]
+        again = allocate(curves, boundaries, rule, start,
+                         inner_points(journey, legs, curves, split))
         moved = np.abs(again.running_time_s - alloc.running_time_s) > REPLAN_TOL_S
         if not np.any(moved):
             break
         alloc = again
         points = [leg_point(problems[i], curves[i], t, settings, i, r + 1) if moved[i]
                   else points[i] for i, t in enumerate(alloc.running_time_s)]
-    legs = tuple(
-        LegPlan(journey.stops[i].name, journey.stops[i + 1].name,
-                journey.stops[i].position_m, journey.section_lines[i].length_m,
-                curves[i].min_time_s, float(alloc.running_time_s[i]), points[i],
+    plans = tuple(
+        LegPlan(leg, curves[i].min_time_s, float(alloc.running_time_s[i]), points[i],
                 float(alloc.departure_s[i]),
                 certify(problems[i], points[i], float(alloc.running_time_s[i]))
                 if settings.certify and settings.method == "optimal" else math.nan)
-        for i in range(journey.n_sections))
-    return JourneyPlan(journey, template, settings, tuple(curves), boundaries, inner, alloc,
-                       legs)
+        for i, leg in enumerate(legs))
+    return JourneyPlan(journey, template, settings, tuple(curves), boundaries,
+                       inner_points(journey, legs, curves, split), alloc, plans,
+                       tuple(split), tuple(notes))
+
+
+def _split_speeds(plan: JourneyPlan) -> tuple[dict[int, float], list[str]]:
+    """Speeds to split the journey at: each windowed passing point at the speed the plan has
+    there, within the point's bounds, where the planner accepts it."""
+    speeds, notes = {}, []
+    for i, point in enumerate(plan.journey.passing_points):
+        if not point.has_window:
+            continue
+        leg = plan.legs[plan.leg_of(point.position_m)]
+        v = float(np.interp(point.position_m - leg.start_m, leg.profile.s_m, leg.profile.v_mps))
+        v = max(v, point.min_speed_mps or 0.0)
+        v = min(v, point.max_speed_mps if point.max_speed_mps is not None else v)
+        try:
+            leg_problem(plan.template, plan.journey, replace(leg.leg, end_m=point.position_m,
+                                                             end_speed_mps=v))
+        except ParameterError as exc:
+            notes.append(f"passing point {point.position_m:.0f} m not split (its window is "
+                         f"linearised inside the leg): the planner refuses {v:.2f} m/s as an "
+                         f"end speed ({exc.allowed})")
+            continue
+        speeds[i] = v
+    return speeds, notes
+
+
+def plan_journey(journey: Journey, template: PlanningProblem, rule: str = "optimal",
+                 settings: CurveSettings = CurveSettings(),
+                 curves: Sequence[SectionCurve] | None = None) -> JourneyPlan:
+    """Plan `journey` with `template`'s train and settings under allocation `rule`
+    (optimal, proportional, uniform); `curves` (per section) reuses curves computed before."""
+    legs, boundaries = journey_legs(journey)
+    plan = _plan_legs(journey, template, rule, settings, legs, boundaries, curves, (), ())
+    if not settings.split_passing or not any(p.has_window for p in journey.passing_points):
+        return plan
+    speeds, notes = _split_speeds(plan)
+    if not speeds:
+        return replace(plan, notes=tuple(notes))
+    legs, boundaries = journey_legs(journey, speeds)
+    known = {leg.leg: curve for leg, curve in zip(plan.legs, plan.curves)}
+    problems = [leg_problem(template, journey, leg) for leg in legs]
+    fresh = leg_curves(journey, problems, settings)
+    split_curves = [known.get(leg, curve) for leg, curve in zip(legs, fresh)]
+    return _plan_legs(journey, template, rule, settings, legs, boundaries, split_curves,
+                      tuple(speeds), notes)
 
 
 def passing_report(plan: JourneyPlan) -> list[dict[str, Any]]:
     """Time and speed at every passing point as planned, against its window and bounds."""
     out = []
     for point in plan.journey.passing_points:
-        leg = plan.legs[plan.journey.section_of(point.position_m)]
+        leg = plan.legs[plan.leg_of(point.position_m)]
         local = point.position_m - leg.start_m
         t = leg.departure_s + passing_time_s(leg.point, local)
         v = float(np.interp(local, leg.profile.s_m, leg.profile.v_mps))

@@ -5,8 +5,8 @@ At a stop (standing, late or early) the remaining legs keep their curves; the fi
 planned at its new time (a curve point that runs exactly that long is reused). Mid-section,
 the remainder of the section from (s, v) is a leg of its own. Its curve, for the allocation
 only, is made of the tails from s of the section's planned profiles (time and energy left
-after s; an approximation: those tails start at their own speed at s, not at v) and the exact
-fastest run from (s, v) on the planning grid. The remainder is then planned from v with the
+after s, corrected by the kinetic energy between their speed at s and v: an approximation)
+and the exact fastest run from (s, v) on the planning grid. The remainder is then planned from v with the
 exact method; when the planner refuses that start speed, it is planned from a virtual run-up
 instead (rest at s - d, d the distance full traction needs to reach v) and the part after s
 is kept (an approximation: the optimum from rest need not pass s at v; the mismatch is
@@ -19,14 +19,15 @@ Pure: `replan(plan, state)` reads the plan and the state only and returns a new 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from metro_ato.errors import InfeasibleError, ParameterError, require
 from metro_ato.journey.allocation import Allocation, Boundary, WindowMiss, allocate
 from metro_ato.journey.curves import CurvePoint, SectionCurve, plan_point
-from metro_ato.journey.planner import JourneyPlan, inner_points, leg_point
+from metro_ato.journey.legs import inner_points, leg_problem
+from metro_ato.journey.planner import JourneyPlan, leg_point
 from metro_ato.journey.timetable import section_problem
 from metro_ato.planning import PlanningProblem
 from metro_ato.profile import SpeedProfile
@@ -34,6 +35,8 @@ from metro_ato.profile import SpeedProfile
 AT_STOP_M = 1.0          # a train standing this close to a stop is at the stop
 STANDING_MPS = 0.05
 RUN_UP_MIN_ACCEL_MPS2 = 0.2   # the run-up searched is at most v^2 / (2 of this)
+RUN_UP_SOLVES = 2             # solves of the run-up problem (the second corrects the time)
+RUN_UP_TIME_TOL_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -59,7 +62,7 @@ class Replan:
     profile from the state to the next stop, in journey time and position."""
 
     state: TrainState
-    section: int                 # the section the train is in, or departs on
+    leg: int                     # the leg the train runs on, or departs on
     at_stop: bool
     allocation: Allocation
     profile: SpeedProfile        # t_s journey time, s_m along the journey's line
@@ -81,17 +84,17 @@ class Replan:
 
 
 def locate(plan: JourneyPlan, state: TrainState) -> tuple[int, bool]:
-    """(section, at_stop) of the state; raises when it is outside the journey."""
-    stops = plan.journey.stops
-    if not stops[0].position_m - AT_STOP_M <= state.position_m < stops[-1].position_m - 1e-6:
+    """(leg, at_stop) of the state: the leg it runs on, or departs on when it stands at a
+    stop; raises when it is outside the journey."""
+    first, last = plan.legs[0].start_m, plan.legs[-1].leg.end_m
+    if not first - AT_STOP_M <= state.position_m < last - 1e-6:
         raise ParameterError("position_m", state.position_m, f"a position before the last "
-                             f"stop, in [{stops[0].position_m:g}, {stops[-1].position_m:g}) m",
-                             "TrainState")
-    for k, stop in enumerate(stops[:-1]):
-        if abs(state.position_m - stop.position_m) <= AT_STOP_M and \
-                state.speed_mps <= STANDING_MPS:
-            return k, True
-    return plan.journey.section_of(state.position_m), False
+                             f"stop, in [{first:g}, {last:g}) m", "TrainState")
+    if state.speed_mps <= STANDING_MPS:
+        for i, leg in enumerate(plan.legs):
+            if plan.boundaries[i].is_stop and abs(state.position_m - leg.start_m) <= AT_STOP_M:
+                return i, True
+    return plan.leg_of(state.position_m), False
 
 
 def _work_to(point: CurvePoint, position_m: float) -> tuple[float, float]:
@@ -123,16 +126,23 @@ def fastest_from(problem: PlanningProblem, speed_mps: float) -> CurvePoint:
                       math.nan)
 
 
-def _remainder_curve(plan: JourneyPlan, section: int, local_m: float,
+def _remainder_curve(plan: JourneyPlan, leg: int, local_m: float, speed_mps: float,
                      fastest: CurvePoint) -> SectionCurve:
+    """For the allocation: the tails after `local_m` of the leg's plans, each corrected by
+    the kinetic energy between its speed there and the train's (a train slower than the tail
+    needs that much more traction to join it, a faster one that much less, down to 0)."""
+    m_eff = plan.template.vehicle.effective_mass_kg
     tails = []
-    for point in plan.curves[section].points:
+    for point in plan.curves[leg].points:
         if point.result is None:
             continue
         t, work = _work_to(point, local_m)
+        p = point.result.profile
+        v_tail = float(np.interp(local_m, p.s_m, p.v_mps))
+        energy = point.energy_j - work + 0.5 * m_eff * (v_tail ** 2 - speed_mps ** 2)
         if point.running_time_s - t > fastest.running_time_s:
             tails.append(CurvePoint(point.running_time_s - t, point.running_time_s - t,
-                                    max(point.energy_j - work, 0.0), math.nan))
+                                    max(energy, 0.0), math.nan))
     return SectionCurve(fastest.running_time_s, (fastest, *tails), "tails")
 
 
@@ -157,39 +167,52 @@ def _run_up(plan: JourneyPlan, state: TrainState) -> tuple[float, float, bool]:
         return 0.0, 0.0, True
     line = plan.journey.line.between(state.position_m - reach, state.position_m)
     track = section_problem(plan.template, line, 1.0).track
-    e, k, time_s = 0.5 * state.speed_mps ** 2, track.n_cells, 0.0
+    e, k, length_m, time_s = 0.5 * state.speed_mps ** 2, track.n_cells, 0.0, 0.0
     while k > 0 and e > 0.0:   # backwards under full traction: E_{k-1} = E_k - ds a(v_k)
         v = math.sqrt(2.0 * e)
-        e_before = max(e - track.ds_m * max(float(
-            track.traction_accel(k - 1, np.array([v]))[0]), 1e-3), 0.0)
-        time_s += 2.0 * track.ds_m / (v + math.sqrt(2.0 * e_before))
-        e, k = e_before, k - 1
-    return (track.n_cells - k) * track.ds_m, time_s, e > 0.0
+        accel = max(float(track.traction_accel(k - 1, np.array([v]))[0]), 1e-3)
+        step = min(track.ds_m, e / accel)   # the last step ends at rest inside the cell
+        e_before = max(e - step * accel, 0.0)
+        time_s += 2.0 * step / (v + math.sqrt(2.0 * e_before))
+        e, k, length_m = e_before, k - 1, length_m + step
+    return length_m, time_s, e > 0.0
 
 
-def _plan_remainder(plan: JourneyPlan, state: TrainState, section: int, time_s: float):
-    """(profile arrays, traction, energy, approximation) from the state to the next stop."""
-    stop = plan.journey.stops[section + 1]
+def _remainder(plan: JourneyPlan, state: TrainState, leg: int):
+    """The leg from the state to the end of leg `leg` (its end speed kept)."""
+    spec = plan.legs[leg].leg
+    return replace(spec, start_m=state.position_m, from_name="train",
+                   start_speed_mps=state.speed_mps)
+
+
+def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: float):
+    """(profile arrays, traction, energy, approximation) from the state to the leg's end."""
     settings = plan.settings
-    line = plan.journey.line.between(state.position_m, stop.position_m, "train", stop.name)
+    rest = _remainder(plan, state, leg)
     try:
-        problem = section_problem(plan.template, line, time_s, start_speed_mps=state.speed_mps)
+        problem = leg_problem(plan.template, plan.journey, rest, time_s)
     except ParameterError as exc:
         if exc.field != "start_speed_mps":
             raise
     else:
         trip = max(time_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
-        result = plan_point(problem, trip, settings.method, settings.rng(section, 7),
+        result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
                             **settings.options()).result
         return _tail(result, 0.0) + ("",)
     run_up, head_s, short = _run_up(plan, state)
-    whole = plan.journey.line.between(state.position_m - run_up, stop.position_m, "run-up",
-                                      stop.name)
-    problem = section_problem(plan.template, whole, 1.0)
-    trip = max(time_s + head_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
-    result = plan_point(problem, trip, settings.method, settings.rng(section, 7),
-                        **settings.options()).result
-    arrays, traction, energy = _tail(result, run_up)
+    problem = leg_problem(plan.template, plan.journey,
+                          replace(rest, start_m=state.position_m - run_up, from_name="run-up",
+                                  start_speed_mps=0.0))
+    trip = time_s + head_s
+    for _ in range(RUN_UP_SOLVES):   # the optimum from rest need not reach s in head_s
+        trip = max(trip, problem.track.minimum_running_time_s * (1.0 + 1e-6))
+        result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
+                            **settings.options()).result
+        arrays, traction, energy = _tail(result, run_up)
+        error = time_s - float(arrays["t_s"][-1])
+        if abs(error) <= RUN_UP_TIME_TOL_S:
+            break
+        trip += error
     note = (f"the planner refuses start speed {state.speed_mps:.2f} m/s: planned from rest "
             f"{run_up:.0f} m before the state (virtual run-up) and cut there; the plan passes "
             f"the state at {float(arrays['v_mps'][0]):.2f} m/s")
@@ -198,56 +221,58 @@ def _plan_remainder(plan: JourneyPlan, state: TrainState, section: int, time_s: 
     return arrays, traction, energy, note
 
 
-def _boundaries(plan: JourneyPlan, section: int, at_stop: bool, state: TrainState):
-    rest = plan.boundaries[section + 1:]
+def _boundaries(plan: JourneyPlan, leg: int, at_stop: bool, state: TrainState):
+    rest = plan.boundaries[leg + 1:]
     if at_stop:
-        first = plan.boundaries[section]
+        first = plan.boundaries[leg]
         return (Boundary(first.name, None, first.departure, 0.0, True),) + rest
     return (Boundary(f"train at {state.position_m:.0f} m", None, None, 0.0, False),) + rest
 
 
+def _inner(plan: JourneyPlan, leg: int, curves, at_stop: bool):
+    """Passing windows of the legs left (inside the remainder of a leg: checked only)."""
+    specs = [lp.leg for lp in plan.legs[leg:]]
+    inner = inner_points(plan.journey, specs, [plan.curves[leg]] + list(curves[1:]),
+                         plan.split)
+    return inner if at_stop else tuple(p for p in inner if p.leg > 0)
+
+
 def reallocate(plan: JourneyPlan, state: TrainState) -> tuple[Allocation, int, bool]:
     """The allocation of the remaining time from `state` (no profile is planned)."""
-    section, at_stop = locate(plan, state)
-    curves = list(plan.curves[section:])
+    leg, at_stop = locate(plan, state)
+    curves = list(plan.curves[leg:])
     if not at_stop:
-        start = plan.journey.stops[section].position_m
-        local = state.position_m - start
-        rest_line = plan.journey.line.between(state.position_m,
-                                              plan.journey.stops[section + 1].position_m)
-        fastest = fastest_from(section_problem(plan.template, rest_line, 1.0), state.speed_mps)
-        curves[0] = _remainder_curve(plan, section, local, fastest)
-    inner = inner_points(plan.journey, [plan.curves[section]] + curves[1:], section)
-    if not at_stop:
-        inner = tuple(p for p in inner if p.leg > 0)
-    boundaries = _boundaries(plan, section, at_stop, state)
-    return allocate(curves, boundaries, "optimal", state.time_s, inner,
-                    start_known=True), section, at_stop
+        rest = _remainder(plan, state, leg)
+        start_free = replace(rest, start_speed_mps=0.0)
+        fastest = fastest_from(leg_problem(plan.template, plan.journey, start_free),
+                               state.speed_mps)
+        curves[0] = _remainder_curve(plan, leg, state.position_m - plan.legs[leg].start_m,
+                                     state.speed_mps, fastest)
+    return allocate(curves, _boundaries(plan, leg, at_stop, state), "optimal", state.time_s,
+                    _inner(plan, leg, curves, at_stop), start_known=True), leg, at_stop
 
 
 def replan(plan: JourneyPlan, state: TrainState) -> Replan:
     """A new allocation and the profile from `state` to the next stop (see the module doc)."""
-    alloc, section, at_stop = reallocate(plan, state)
+    alloc, leg, at_stop = reallocate(plan, state)
     first_time = float(alloc.running_time_s[0])
     if at_stop:
-        problem = section_problem(plan.template, plan.journey.section_lines[section], 1.0)
-        point = leg_point(problem, plan.curves[section], first_time, plan.settings, section, 7)
+        problem = leg_problem(plan.template, plan.journey, plan.legs[leg].leg)
+        point = leg_point(problem, plan.curves[leg], first_time, plan.settings, leg, 7)
         arrays, traction, energy = _tail(point.result, 0.0)
         note = ""
-        start_m = plan.journey.stops[section].position_m
+        start_m = plan.legs[leg].start_m
     else:
-        arrays, traction, energy, note = _plan_remainder(plan, state, section, first_time)
+        arrays, traction, energy, note = _plan_remainder(plan, state, leg, first_time)
         start_m = state.position_m
     running = float(arrays["t_s"][-1])
-    if abs(running - first_time) > 1e-6:   # the downstream legs get what the first one left
+    if abs(running - first_time) > 1e-6:   # the legs after get what the first one leaves
         curves = [SectionCurve(running, (CurvePoint(running, running, energy, math.nan),),
-                               "fixed")] + list(plan.curves[section + 1:])
-        inner = tuple(p for p in inner_points(plan.journey, [plan.curves[section]]
-                                              + curves[1:], section) if p.leg > 0)
-        alloc = allocate(curves, _boundaries(plan, section, at_stop, state), "optimal",
-                         state.time_s, inner, start_known=True)
+                               "fixed")] + list(plan.curves[leg + 1:])
+        alloc = allocate(curves, _boundaries(plan, leg, at_stop, state), "optimal",
+                         state.time_s, _inner(plan, leg, curves, at_stop), start_known=True)
     departure = float(alloc.departure_s[0])
     profile = SpeedProfile.from_arrays(
         {**arrays, "t_s": arrays["t_s"] + departure, "s_m": arrays["s_m"] + start_m},
-        method=plan.settings.method, section=section)
-    return Replan(state, section, at_stop, alloc, profile, energy, note)
+        method=plan.settings.method, leg=leg)
+    return Replan(state, leg, at_stop, alloc, profile, energy, note)

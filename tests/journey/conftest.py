@@ -1,0 +1,30 @@
+"""A small journey planned once per module: stops 1..3 of the Yizhuang line (two sections,
+1275 m and 2366 m) with the Beijing train, 30 s dwell, 8 % supplement."""
+import pytest
+
+from metro_ato.io import load_line, load_train
+from metro_ato.journey.planner import plan_journey
+from metro_ato.journey.timetable import plain_journey
+from metro_ato.planning import PlanningProblem
+
+YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
+
+
+@pytest.fixture(scope="session")
+def track():
+    return load_line(YIZHUANG)
+
+
+@pytest.fixture(scope="session")
+def template(track):
+    return PlanningProblem(load_train("ttobench:CN_Beijing_Subway"), track.interval(0, 1), 1.0)
+
+
+@pytest.fixture(scope="session")
+def small_journey(track, template):
+    return plain_journey(track, template, 1, 3, "up", 30.0, supplement=0.08)
+
+
+@pytest.fixture(scope="session")
+def small_plan(small_journey, template):
+    return plan_journey(small_journey, template, "optimal")

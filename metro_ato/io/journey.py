@@ -63,7 +63,9 @@ def _rows(doc: Fields) -> list[TimingPoint]:
             raise DataFileError(doc.path, f"{name}[0]", None, "a position (it cannot be null)")
         values = [None if v is None else check_number(doc.path, f"{name}[{j}]", v) * f
                   for j, (v, f) in enumerate(zip(raw, factors))]
-        points.append(TimingPoint(*values))
+        position = values[0]
+        assert position is not None
+        points.append(TimingPoint(position, values[1], values[2], values[3], values[4]))
     return points
 
 

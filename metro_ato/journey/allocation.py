@@ -96,7 +96,8 @@ class _Times:
 
     def __init__(self, n_legs: int, boundaries: Sequence[Boundary], start_time_s: float):
         self.n = n_legs + len(boundaries)
-        self.arrival, self.departure = [], []
+        self.arrival: list[tuple[np.ndarray, float]] = []
+        self.departure: list[tuple[np.ndarray, float]] = []
         coef, const = np.zeros(self.n), float(start_time_s)
         for b in range(len(boundaries)):
             if b:
@@ -163,22 +164,23 @@ def _optimal(curves, boundaries, inner, start_time_s, start_known) -> np.ndarray
     windows = _windows(boundaries, inner, times, n_legs, start_known)
     n_x, n_z, n_v = times.n, n_legs, len(windows)
     n = n_x + n_z + n_v
-    a_ub, b_ub = [], []
+    rows: list[np.ndarray] = []
+    rhs: list[float] = []
     for j, (_, kind, coef, const, bound) in enumerate(windows):
         row = np.zeros(n)
         sign = 1.0 if kind == "late" else -1.0   # late: t - v <= bound; early: -t - v <= -bound
         row[:n_x] = sign * coef
         row[n_x + n_z + j] = -1.0
-        a_ub.append(row)
-        b_ub.append(sign * (bound - const))
+        rows.append(row)
+        rhs.append(sign * (bound - const))
     for leg, curve in enumerate(curves):
         slopes, intercepts = curve.lines()
         for slope, intercept in zip(slopes, intercepts):   # slope T - z <= -intercept
             row = np.zeros(n)
             row[leg] = slope
             row[n_x + leg] = -1.0
-            a_ub.append(row)
-            b_ub.append(-intercept)
+            rows.append(row)
+            rhs.append(-intercept)
     bounds = [(c.min_time_s, max(c.max_time_s, c.min_time_s)) for c in curves]
     last = n_b - 1
     for b, boundary in enumerate(boundaries):
@@ -187,7 +189,7 @@ def _optimal(curves, boundaries, inner, start_time_s, start_known) -> np.ndarray
         else:
             bounds.append((0.0, 0.0))
     bounds += [(None, None)] * n_z + [(0.0, None)] * n_v
-    a_ub, b_ub = np.array(a_ub), np.array(b_ub)
+    a_ub, b_ub = np.array(rows), np.array(rhs)
     cost = np.zeros(n)
     cost[n_x + n_z:] = 1.0
     first = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")

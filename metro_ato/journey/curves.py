@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import cached_property
 from typing import Any, Sequence
 
 import numpy as np
@@ -29,6 +30,14 @@ class CurvePoint:
     lower_bound_j: float            # NaN when the method certifies none
     result: PlanResult | None = None  # None: the fastest run
 
+    @property
+    def plan(self) -> PlanResult:
+        """The plan behind the point (the fastest run and derived points have none)."""
+        if self.result is None:
+            raise InfeasibleError(f"the curve point at {self.running_time_s:.2f} s has no "
+                                  "planned profile")
+        return self.result
+
 
 @dataclass(frozen=True, eq=False)
 class SectionCurve:
@@ -43,9 +52,12 @@ class SectionCurve:
             raise InfeasibleError("a section curve needs at least one planned point")
         ordered = tuple(sorted(self.points, key=lambda p: p.running_time_s))
         object.__setattr__(self, "points", ordered)
-        t = np.array([p.running_time_s for p in ordered])
-        e = np.array([p.energy_j for p in ordered])
-        object.__setattr__(self, "_hull", _lower_hull(t, e))
+
+    @cached_property
+    def _hull(self) -> tuple[np.ndarray, np.ndarray]:
+        t = np.array([p.running_time_s for p in self.points])
+        e = np.array([p.energy_j for p in self.points])
+        return _lower_hull(t, e)
 
     @property
     def hull_time_s(self) -> np.ndarray:

@@ -81,7 +81,7 @@ def leg_problem(template: PlanningProblem, journey: Journey, leg: Leg,
 
 def passing_time_s(point: CurvePoint, position_m: float) -> float:
     """Time from the leg's start to `position_m` (metres into the leg) on the point's plan."""
-    p = point.result.profile
+    p = point.plan.profile
     return float(np.interp(position_m, p.s_m, p.t_s - p.t_s[0]))
 
 

@@ -26,6 +26,7 @@ from metro_ato.journey.legs import Leg, inner_points, journey_legs, leg_problem,
 from metro_ato.journey.model import Journey, TimingPoint
 from metro_ato.planning import PlanningProblem
 from metro_ato.planning.bound import lower_bound
+from metro_ato.profile import SpeedProfile
 from metro_ato.sim.modes import Mode
 
 CURVE_SPREAD = (0.4, 0.8, 1.25, 2.0)   # curve samples at T_min (1 + spread x supplement)
@@ -111,8 +112,8 @@ class LegPlan:
         return self.point.energy_j
 
     @property
-    def profile(self):
-        return self.point.result.profile
+    def profile(self) -> SpeedProfile:
+        return self.point.plan.profile
 
 
 @dataclass(frozen=True, eq=False)
@@ -183,7 +184,7 @@ def check_reachable(journey: Journey, boundaries: Sequence[Boundary], legs: Sequ
         position = legs[b - 1].end_m
         checks = [("arrival at", boundary.arrival, t)]
         if b < len(legs) and boundary.is_stop:
-            earliest = boundary.departure.earliest_s
+            earliest = boundary.departure.earliest_s if boundary.departure else None
             t = max(t + boundary.min_dwell_s, earliest if earliest is not None else -math.inf)
             checks.append(("departure from", boundary.departure, t))
         for what, point, time_s in checks:
@@ -218,9 +219,13 @@ def leg_curves(journey: Journey, problems: Sequence[PlanningProblem],
 
 def journey_curves(journey: Journey, template: PlanningProblem,
                    settings: CurveSettings = CurveSettings()) -> tuple[SectionCurve, ...]:
-    """The curves of the journey's sections (unsplit legs), for reuse across allocations."""
-    legs, _ = journey_legs(journey)
-    return leg_curves(journey, [leg_problem(template, journey, leg) for leg in legs], settings)
+    """The curves of the journey's sections (unsplit legs), for reuse across allocations;
+    raises first when the fastest run misses a window."""
+    legs, boundaries = journey_legs(journey)
+    problems = [leg_problem(template, journey, leg) for leg in legs]
+    check_reachable(journey, boundaries, legs, [p.track.minimum_running_time_s
+                                                for p in problems])
+    return leg_curves(journey, problems, settings)
 
 
 def leg_point(problem: PlanningProblem, curve: SectionCurve, time_s: float,
@@ -238,7 +243,7 @@ def leg_point(problem: PlanningProblem, curve: SectionCurve, time_s: float,
 def certify(problem: PlanningProblem, point: CurvePoint, time_s: float) -> float:
     """Certified lower bound on the energy of every profile that meets `time_s`."""
     trip = max(time_s, point.running_time_s)
-    seeds = [0.5 * point.result.profile.v_mps ** 2]
+    seeds = [0.5 * point.plan.profile.v_mps ** 2]
     return lower_bound(replace(problem, trip_time_s=trip), seeds=seeds).energy_j
 
 
@@ -249,7 +254,7 @@ def _plan_legs(journey, template, rule, settings, legs, boundaries, curves, spli
     curves = list(curves) if curves is not None else list(
         leg_curves(journey, problems, settings))
     first = boundaries[0].departure
-    start = first.earliest_s if first.earliest_s is not None else 0.0
+    start = first.earliest_s if first is not None and first.earliest_s is not None else 0.0
     alloc = allocate(curves, boundaries, rule, start,
                      inner_points(journey, legs, curves, split))
     if alloc.misses and rule == "optimal":

@@ -29,7 +29,7 @@ from metro_ato.journey.curves import CurvePoint, SectionCurve, plan_point
 from metro_ato.journey.legs import inner_points, leg_problem
 from metro_ato.journey.planner import JourneyPlan, leg_point
 from metro_ato.journey.timetable import section_problem
-from metro_ato.planning import PlanningProblem
+from metro_ato.planning import PlanningProblem, PlanResult
 from metro_ato.profile import SpeedProfile
 
 AT_STOP_M = 1.0          # a train standing this close to a stop is at the stop
@@ -99,7 +99,7 @@ def locate(plan: JourneyPlan, state: TrainState) -> tuple[int, bool]:
 
 def _work_to(point: CurvePoint, position_m: float) -> tuple[float, float]:
     """(time, traction work) of the point's plan from its start to `position_m`."""
-    p, traction = point.result.profile, point.result.traction_n
+    p, traction = point.plan.profile, point.plan.traction_n
     t = float(np.interp(position_m, p.s_m, p.t_s - p.t_s[0]))
     work = np.concatenate([[0.0], np.cumsum(np.maximum(traction[:-1], 0.0) * np.diff(p.s_m))])
     return t, float(np.interp(position_m, p.s_m, work))
@@ -137,7 +137,7 @@ def _remainder_curve(plan: JourneyPlan, leg: int, local_m: float, speed_mps: flo
         if point.result is None:
             continue
         t, work = _work_to(point, local_m)
-        p = point.result.profile
+        p = point.plan.profile
         v_tail = float(np.interp(local_m, p.s_m, p.v_mps))
         energy = point.energy_j - work + 0.5 * m_eff * (v_tail ** 2 - speed_mps ** 2)
         if point.running_time_s - t > fastest.running_time_s:
@@ -146,7 +146,7 @@ def _remainder_curve(plan: JourneyPlan, leg: int, local_m: float, speed_mps: flo
     return SectionCurve(fastest.running_time_s, (fastest, *tails), "tails")
 
 
-def _tail(result, from_m: float):
+def _tail(result: PlanResult, from_m: float):
     """Profile arrays (positions relative to `from_m`), traction and energy of `result` from
     its grid point nearest `from_m` on."""
     p = result.profile
@@ -197,7 +197,7 @@ def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: floa
     else:
         trip = max(time_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
         result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
-                            **settings.options()).result
+                            **settings.options()).plan
         return _tail(result, 0.0) + ("",)
     run_up, head_s, short = _run_up(plan, state)
     problem = leg_problem(plan.template, plan.journey,
@@ -207,7 +207,7 @@ def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: floa
     for _ in range(RUN_UP_SOLVES):   # the optimum from rest need not reach s in head_s
         trip = max(trip, problem.track.minimum_running_time_s * (1.0 + 1e-6))
         result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
-                            **settings.options()).result
+                            **settings.options()).plan
         arrays, traction, energy = _tail(result, run_up)
         error = time_s - float(arrays["t_s"][-1])
         if abs(error) <= RUN_UP_TIME_TOL_S:
@@ -259,7 +259,7 @@ def replan(plan: JourneyPlan, state: TrainState) -> Replan:
     if at_stop:
         problem = leg_problem(plan.template, plan.journey, plan.legs[leg].leg)
         point = leg_point(problem, plan.curves[leg], first_time, plan.settings, leg, 7)
-        arrays, traction, energy = _tail(point.result, 0.0)
+        arrays, traction, energy = _tail(point.plan, 0.0)
         note = ""
         start_m = plan.legs[leg].start_m
     else:

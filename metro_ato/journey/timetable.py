@@ -87,7 +87,7 @@ def plain_journey(track: Line, template: PlanningProblem, from_stop: int | None 
                                  "a supplement in [0, 200] %")
         total = (1.0 + supplement) * minimum + sum(dwells)
     else:
-        total = float(journey_time_s)
+        total = float(journey_time_s or 0.0)
         least = minimum + sum(dwells)
         if not (math.isfinite(total) and total >= least):
             raise InfeasibleError(

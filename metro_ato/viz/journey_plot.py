@@ -2,12 +2,15 @@
 limits, and the energy of every section under each allocation."""
 from __future__ import annotations
 
-from typing import Mapping
+from typing import TYPE_CHECKING, Mapping
 
 import numpy as np
 
 from metro_ato.safety import compute_safety_limits
 from metro_ato.viz.figures import new_figure, save
+
+if TYPE_CHECKING:
+    from metro_ato.journey.planner import JourneyPlan
 
 COLOURS = {"optimal": "tab:green", "proportional": "tab:orange", "uniform": "tab:blue"}
 
@@ -31,7 +34,8 @@ def _windows(ax, journey) -> None:
     ax.plot([], [], color="k", lw=3, alpha=0.35, label="time windows (| a fixed time)")
 
 
-def plot_journey(plans: Mapping[str, object], main: str, path: str) -> None:
+def plot_journey(plans: Mapping[str, "JourneyPlan"], main: str, path: str) -> None:
+    """The figure of `plans[main]`, with the other allocations in `plans` beside it."""
     plan = plans[main]
     journey = plan.journey
     fig, (ax_t, ax_v, ax_e) = new_figure(3, 3.4, sharex=False)

@@ -32,7 +32,14 @@ from metro_ato.sim.modes import Mode
 CURVE_SPREAD = (0.4, 0.8, 1.25, 2.0)   # curve samples at T_min (1 + spread x supplement)
 MIN_SUPPLEMENT = 0.02     # the supplement the samples are spread over is at least this
 REPLAN_TOL_S = 0.05       # a leg is re-planned when its allocated time moves more than this
-PLAN_OPTIONS = {"certify": False, "max_levels": 400}   # certify: at the allocated time
+# Options of the exact method. A curve sample only needs some point of the curve, so its
+# multiplier search stops within CURVE_TIME_TOL_S of the time asked for; a leg planned at an
+# allocated time that is no curve point is searched to the planner's default tolerance. The
+# E grid stays at its first 400 levels (docs/LINE_PLANNING.md has what refining changes);
+# certification is separate, at the allocated time (`certify`).
+CURVE_TIME_TOL_S = 1.0
+PLAN_OPTIONS = {"certify": False, "max_levels": 400}
+CURVE_OPTIONS = {**PLAN_OPTIONS, "time_tol_s": CURVE_TIME_TOL_S}
 
 
 @dataclass(frozen=True)
@@ -43,6 +50,7 @@ class CurveSettings:
     method: str = "optimal"
     fractions: tuple[float, ...] | None = None
     plan_options: dict[str, Any] = field(default_factory=lambda: dict(PLAN_OPTIONS))
+    curve_options: dict[str, Any] = field(default_factory=lambda: dict(CURVE_OPTIONS))
     refine_rounds: int = 2
     certify: bool = True
     split_passing: bool = True
@@ -57,8 +65,11 @@ class CurveSettings:
             raise ParameterError("refine_rounds", self.refine_rounds, "an integer >= 0",
                                  "CurveSettings")
 
-    def options(self) -> dict[str, Any]:
-        return dict(self.plan_options) if self.method == "optimal" else {}
+    def options(self, curve: bool = False) -> dict[str, Any]:
+        """Planner options of a curve sample or of a leg's plan (exact method only)."""
+        if self.method != "optimal":
+            return {}
+        return dict(self.curve_options if curve else self.plan_options)
 
     def rng(self, leg: int, salt: int = 0) -> np.random.Generator | None:
         if self.method == "optimal":
@@ -213,7 +224,7 @@ def leg_curves(journey: Journey, problems: Sequence[PlanningProblem],
     minimum = [p.track.minimum_running_time_s for p in problems]
     fractions = settings.sample_fractions(journey_supplement(journey, minimum))
     return tuple(section_curve(problem, [m * (1.0 + f) for f in fractions], settings.method,
-                               settings.rng(leg), **settings.options())
+                               settings.rng(leg), **settings.options(curve=True))
                  for leg, (problem, m) in enumerate(zip(problems, minimum)))
 
 

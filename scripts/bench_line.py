@@ -1,0 +1,264 @@
+#!/usr/bin/env python3
+"""Line-planning benchmarks: regenerate the line section of BENCHMARKS.md.
+
+    .venv/bin/python scripts/bench_line.py            # both directions, 4/8/15 % (~15 min)
+    .venv/bin/python scripts/bench_line.py --quick    # up, 8 % only
+
+On ttobench:CN_Songjiazhuang_Yizhuang (13 sections) with ttobench:CN_Beijing_Subway, 30 s dwell:
+energy of the optimal, proportional and uniform allocations (each leg planned at its
+allocated time with the exact method and certified there), CPU of a whole-line plan, of a
+re-allocation after a delay and of a re-plan from a mid-section state, a 20 s late departure
+from the journey's stop 4 at 8 %, the re-simulation of every planned profile (metro_ato.sim),
+and the bundled journeys. Writes BENCHMARKS.md between <!-- line:begin --> and
+<!-- line:end --> and docs/figures/journey_up_8.png.
+"""
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+
+from metro_ato.io import load_line, load_train
+from metro_ato.io.journey import load_journey
+from metro_ato.journey.allocation import RULES
+from metro_ato.journey.legs import leg_problem
+from metro_ato.journey.planner import (CurveSettings, certify, journey_curves, leg_point,
+                                       passing_report, plan_journey)
+from metro_ato.journey.replan import TrainState, reallocate, replan
+from metro_ato.journey.timetable import plain_journey
+from metro_ato.journey.verify import verify_plan
+from metro_ato.planning import PlanningProblem
+from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
+
+ROOT = Path(__file__).resolve().parents[1]
+TRACK = "ttobench:CN_Songjiazhuang_Yizhuang"
+TRAIN = "ttobench:CN_Beijing_Subway"
+SUPPLEMENTS = (0.04, 0.08, 0.15)
+LATE_STOP, LATE_S = 4, 20.0
+NO_CERTIFY = CurveSettings(certify=False)
+
+
+def say(text: str = "") -> None:
+    print(text, flush=True)
+
+
+def table(header: list[str], rows: list[list[str]]) -> list[str]:
+    out = ["| " + " | ".join(header) + " |", "|" + "|".join("---" for _ in header) + "|"]
+    return out + ["| " + " | ".join(r) + " |" for r in rows]
+
+
+def certified(plan) -> tuple[object, float]:
+    """The plan with each leg certified at its allocated time, and the CPU that took."""
+    start = time.process_time()
+    legs = tuple(replace(leg, lower_bound_j=certify(
+        leg_problem(plan.template, plan.journey, leg.leg), leg.point, leg.allocated_time_s))
+        for leg in plan.legs)
+    return replace(plan, legs=legs), time.process_time() - start
+
+
+def plan_config(track, template, direction, supplement, checks):
+    journey = plain_journey(track, template, None, None, direction, 30.0, supplement)
+    c0 = time.process_time()
+    curves = journey_curves(journey, template, NO_CERTIFY)
+    cpu_curves = time.process_time() - c0
+    plans, cpu = {}, {}
+    for rule in RULES:
+        c0 = time.process_time()
+        plan = plan_journey(journey, template, rule, NO_CERTIFY, curves)
+        cpu_plan = time.process_time() - c0
+        plans[rule], cpu_cert = certified(plan)
+        cpu[rule] = (cpu_plan, cpu_cert)
+        checks.extend(verify_plan(plans[rule]))
+    return journey, curves, plans, cpu_curves, cpu
+
+
+def energy_rows(results) -> tuple[list[list[str]], list[str]]:
+    rows, notes = [], []
+    for (direction, supplement), (_, _, plans, cpu_curves, cpu) in results.items():
+        opt = plans["optimal"]
+        gap = 100 * (opt.energy_j / opt.lower_bound_j - 1)
+        row = [direction, f"{100 * supplement:g} %", f"{opt.energy_j / 1e6:.2f}",
+               f"{opt.lower_bound_j / 1e6:.2f}", f"{gap:.3f} %"]
+        for rule in ("proportional", "uniform"):
+            p = plans[rule]
+            saving = 100 * (1 - opt.energy_j / p.energy_j)
+            certain = 100 * (1 - opt.energy_j / p.lower_bound_j)
+            row += [f"{p.energy_j / 1e6:.2f} ({100 * (p.energy_j / p.lower_bound_j - 1):.2f} %)",
+                    f"{saving:+.2f} % ({certain:+.2f} %)"]
+        total = cpu_curves + sum(cpu["optimal"])
+        row += [f"{cpu_curves:.1f} + {cpu['optimal'][0]:.1f} + {cpu['optimal'][1]:.1f} = "
+                f"{total:.1f}"]
+        rows.append(row)
+        early = opt.journey.stops[-1].arrival.latest_s - opt.legs[-1].arrival_s
+        notes.append(f"{direction} {100 * supplement:g} %: journey {opt.journey_time_s:.2f} s "
+                     f"of {opt.journey.stops[-1].arrival.latest_s:.2f} s (last plan "
+                     f"{early:.2f} s short), optimal legs at a curve vertex: "
+                     f"{sum(leg.point in c.points for leg, c in zip(opt.legs, opt.curves))}"
+                     f"/{len(opt.legs)}")
+    return rows, notes
+
+
+def replan_study(plan, checks) -> dict:
+    """CPU of re-allocations after departure delays and of mid-section re-plans."""
+    realloc, mid, mismatch, missed = [], [], [], 0
+    for k, leg in enumerate(plan.legs[:-1]):
+        for delay in (5.0, 20.0, 60.0):
+            state = TrainState(leg.departure_s + delay, leg.start_m, 0.0)
+            c0 = time.process_time()
+            alloc, _, _ = reallocate(plan, state)
+            realloc.append(time.process_time() - c0)
+            missed += bool(alloc.misses)
+    for leg in plan.legs:
+        p = leg.profile
+        for fraction, dv, dt in ((0.3, -2.0, 3.0), (0.6, 1.0, -2.0)):
+            k = int(fraction * (len(p.s_m) - 1))
+            state = TrainState(leg.departure_s + p.t_s[k] + dt, leg.start_m + p.s_m[k],
+                               max(float(p.v_mps[k]) + dv, 0.5))
+            c0 = time.process_time()
+            r = replan(plan, state)
+            mid.append(time.process_time() - c0)
+            mismatch.append(abs(float(r.profile.v_mps[0]) - state.speed_mps))
+    return {"realloc": np.array(realloc), "mid": np.array(mid), "mismatch": np.array(mismatch),
+            "realloc_missed": missed, "approximate": bool(r.approximation)}
+
+
+def late_departure(plan) -> dict:
+    """A LATE_S late departure from the journey's stop LATE_STOP: re-planned or not."""
+    leg = plan.legs[LATE_STOP]
+    state = TrainState(leg.departure_s + LATE_S, leg.start_m, 0.0)
+    c0 = time.process_time()
+    r = replan(plan, state)
+    cpu = time.process_time() - c0
+    energy = r.energy_j
+    for i, t in enumerate(r.allocation.running_time_s[1:], start=LATE_STOP + 1):
+        lp = plan.legs[i]
+        point = leg_point(leg_problem(plan.template, plan.journey, lp.leg), plan.curves[i], t,
+                          plan.settings, i, 9)
+        energy += point.energy_j
+    end = plan.journey.stops[-1].arrival.latest_s
+    kept = sum(lp.energy_j for lp in plan.legs[LATE_STOP:])
+    slack = sum(lp.allocated_time_s - lp.min_time_s for lp in plan.legs[LATE_STOP:])
+    return {"stop": plan.journey.stops[LATE_STOP].name, "cpu": cpu, "energy": energy,
+            "kept": kept, "slack": slack, "late": r.allocation.arrival_s[-1] - end,
+            "late_kept": plan.legs[-1].arrival_s + LATE_S - end,
+            "misses": [m.describe() for m in r.misses]}
+
+
+def journeys_study(template, checks) -> list[list[str]]:
+    rows = []
+    for jid in ("CN_Songjiazhuang_Yizhuang_Journey_01", "CN_Songjiazhuang_Yizhuang_Journey_02"):
+        journey = load_journey(jid, min_dwell_s=30.0)
+        c0 = time.process_time()
+        plan = plan_journey(journey, replace(template, line=journey.section_lines[0]))
+        cpu = time.process_time() - c0
+        prop = plan_journey(journey, plan.template, "proportional", plan.settings, None)
+        checks.extend(verify_plan(plan))
+        passing = passing_report(plan)
+        rows.append([jid, journey.direction, f"{plan.energy_j / 1e6:.2f}",
+                     f"{100 * (plan.energy_j / plan.lower_bound_j - 1):.3f} %",
+                     f"{prop.energy_j / 1e6:.2f} ({len(prop.allocation.misses)} missed)",
+                     "all met" if not plan.allocation.misses else "missed",
+                     ", ".join(f"{p['position_m']:.0f} m at {p['time_s']:.1f} s "
+                               f"{p['speed_mps'] * 3.6:.0f} km/h "
+                               f"({'met' if p['meets'] else 'missed'})" for p in passing) or "-",
+                     f"{cpu:.1f}"])
+    return rows
+
+
+def density_study(track, template) -> str:
+    """The optimal allocation with 8 curve samples per section against the default 4."""
+    journey = plain_journey(track, template, None, None, "up", 30.0, 0.08)
+    dense = CurveSettings(certify=False, fractions=tuple(0.08 * f for f in
+                                                         (0.25, 0.5, 0.75, 1.0, 1.25, 1.5,
+                                                          2.0, 2.5)))
+    a = plan_journey(journey, template, "optimal", NO_CERTIFY)
+    b = plan_journey(journey, template, "optimal", dense)
+    return (f"Curve density (up, 8 %): 4 samples per section {a.energy_j / 1e6:.3f} MJ, 8 samples "
+            f"{b.energy_j / 1e6:.3f} MJ ({100 * (b.energy_j / a.energy_j - 1):+.3f} %).")
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="up, 8 % only")
+    parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
+    args = parser.parse_args(argv)
+    started = time.perf_counter()
+    track, train = load_line(TRACK), load_train(TRAIN)
+    template = PlanningProblem(train, track.interval(0, 1), 1.0)
+    configs = [("up", 0.08)] if args.quick else [(d, s) for d in ("up", "down")
+                                                  for s in SUPPLEMENTS]
+    checks, results = [], {}
+    for direction, supplement in configs:
+        results[(direction, supplement)] = plan_config(track, template, direction, supplement,
+                                                       checks)
+        opt = results[(direction, supplement)][2]["optimal"]
+        say(f"{direction} {100 * supplement:g} %: optimal {opt.energy_j / 1e6:.3f} MJ, bound "
+            f"{opt.lower_bound_j / 1e6:.3f} MJ")
+    rows, notes = energy_rows(results)
+    studies = {d: replan_study(results[(d, 0.08)][2]["optimal"], checks)
+               for d in ("up", "down") if (d, 0.08) in results}
+    late = {d: late_departure(results[(d, 0.08)][2]["optimal"]) for d in studies}
+    journey_rows = journeys_study(template, checks)
+    density = "" if args.quick else density_study(track, template)
+    from metro_ato.viz.journey_plot import plot_journey
+    plot_journey(results[("up", 0.08)][2], "optimal", str(ROOT / "docs/figures/journey_up_8.png"))
+
+    cmd = "`.venv/bin/python scripts/bench_line.py" + (" --quick`" if args.quick else "`")
+    md = [f"## Line planning ({time.strftime('%Y-%m-%d')}, {cmd})", "",
+          f"{TRACK} (13 sections, 22.7 km) with {TRAIN}, 30 s dwell, plain timetable (first "
+          "departure at 0, terminus arrival at the total time). Every leg is planned with the "
+          "exact method at its allocated time and certified there (planning.bound at the "
+          "allocated time: no profile meeting that time uses less). Savings are measured "
+          "energies; in brackets the saving over the baseline's certified bound, i.e. what it "
+          "could not beat even with a perfect solver at its times.", ""]
+    md += table(["dir", "supplement", "optimal [MJ]", "sum of bounds [MJ]", "gap",
+                 "proportional [MJ] (gap)", "saving vs proportional", "uniform [MJ] (gap)",
+                 "saving vs uniform", "CPU curves + plan + certify [s]"], rows)
+    md += [""] + [f"- {n}" for n in notes]
+    if density:
+        md += ["", density]
+    md += ["", "### Re-planning (optimal plans at 8 %)", ""]
+    rows = []
+    for d, st in studies.items():
+        rows.append([d, f"{np.median(st['realloc']) * 1e3:.1f} / {st['realloc'].max() * 1e3:.1f}",
+                     f"{np.median(st['mid']):.2f} / {st['mid'].max():.2f}",
+                     f"{np.median(st['mismatch']):.2f} / {st['mismatch'].max():.2f}",
+                     "virtual run-up" if st["approximate"] else "exact start speed"])
+    md += table(["dir", "re-allocation CPU median / max [ms] (36 delays)",
+                 "mid-section re-plan CPU median / max [s] (26 states)",
+                 "|v_plan - v| at the state median / max [m/s]", "remainder planned by"], rows)
+    md += [""]
+    for d, lt in late.items():
+        md += [f"- {d}: {LATE_S:g} s late from {lt['stop']} (slack left {lt['slack']:.1f} s): "
+               f"re-planned arrives {lt['late']:+.2f} s against the timetable using "
+               f"{lt['energy'] / 1e6:.2f} MJ to the terminus (re-plan {lt['cpu']:.2f} s CPU); "
+               f"not re-planned arrives {lt['late_kept']:+.2f} s using {lt['kept'] / 1e6:.2f} MJ "
+               f"({100 * (lt['energy'] / lt['kept'] - 1):+.1f} % energy to keep the timetable)"
+               + (f"; missed: {'; '.join(lt['misses'])}" if lt["misses"] else "")]
+    md += ["", "### Bundled journeys (optimal; proportional for comparison)", ""]
+    md += table(["journey", "dir", "optimal [MJ]", "gap", "proportional [MJ]", "windows",
+                 "passing points", "CPU [s]"], journey_rows)
+    t_err = max(abs(c.time_error) for c in checks)
+    e_err = max(abs(c.energy_error) for c in checks)
+    mu = max(c.worst_control_factor for c in checks)
+    margin = min(c.min_safety_margin_mps for c in checks)
+    md += ["", f"Re-simulation (metro_ato.sim.simulate_phases, cell by cell) of all {len(checks)} "
+           f"planned legs: largest |time error| {100 * t_err:.4f} %, largest |energy error| "
+           f"{100 * e_err:.4f} %, largest control factor {mu:.5f}, least safety-limit margin "
+           f"{margin:+.4f} m/s.", ""]
+    load = os.getloadavg()[0]
+    md += [f"Benchmark run time: {time.perf_counter() - started:.0f} s wall, "
+           f"{time.process_time():.0f} s CPU (load average {load:.1f} at the end, "
+           f"{os.cpu_count()} cores shared with other jobs)."]
+    write_section("line", "\n".join(md), Path(args.out))
+    say("\n".join(md))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

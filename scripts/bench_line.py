@@ -33,6 +33,7 @@ from metro_ato.journey.replan import TrainState, reallocate, replan
 from metro_ato.journey.timetable import plain_journey
 from metro_ato.journey.verify import verify_plan
 from metro_ato.planning import PlanningProblem
+from metro_ato.planning import plan as plan_section
 from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -143,7 +144,8 @@ def late_departure(plan) -> dict:
     end = plan.journey.stops[-1].arrival.latest_s
     kept = sum(lp.energy_j for lp in plan.legs[LATE_STOP:])
     slack = sum(lp.allocated_time_s - lp.min_time_s for lp in plan.legs[LATE_STOP:])
-    return {"stop": plan.journey.stops[LATE_STOP].name, "cpu": cpu, "energy": energy,
+    return {"stop": f"journey stop {LATE_STOP} ({plan.journey.stops[LATE_STOP].name})",
+            "cpu": cpu, "energy": energy,
             "kept": kept, "slack": slack, "late": r.allocation.arrival_s[-1] - end,
             "late_kept": plan.legs[-1].arrival_s + LATE_S - end,
             "misses": [m.describe() for m in r.misses]}
@@ -170,16 +172,38 @@ def journeys_study(template, checks) -> list[list[str]]:
     return rows
 
 
-def density_study(track, template) -> str:
-    """The optimal allocation with 8 curve samples per section against the default 4."""
+def density_study(track, template) -> list[str]:
+    """The optimal allocation with the default samples (4 per section and one adaptive round)
+    against 8 per section without the adaptive round and 4 without; and the E grid the legs
+    are planned on (400 levels) against the planner's refinement (up to 1600)."""
     journey = plain_journey(track, template, None, None, "up", 30.0, 0.08)
-    dense = CurveSettings(certify=False, fractions=tuple(0.08 * f for f in
-                                                         (0.25, 0.5, 0.75, 1.0, 1.25, 1.5,
-                                                          2.0, 2.5)))
-    a = plan_journey(journey, template, "optimal", NO_CERTIFY)
-    b = plan_journey(journey, template, "optimal", dense)
-    return (f"Curve density (up, 8 %): 4 samples per section {a.energy_j / 1e6:.3f} MJ, 8 samples "
-            f"{b.energy_j / 1e6:.3f} MJ ({100 * (b.energy_j / a.energy_j - 1):+.3f} %).")
+    dense = CurveSettings(certify=False, adaptive_rounds=0, fractions=tuple(
+        0.08 * f for f in (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5)))
+    runs = {}
+    for name, settings in (("default", NO_CERTIFY), ("4, no adaptive round",
+                                                    replace(NO_CERTIFY, adaptive_rounds=0)),
+                           ("8, no adaptive round", dense)):
+        c0 = time.process_time()
+        runs[name] = (plan_journey(journey, template, "optimal", settings).energy_j,
+                      time.process_time() - c0)
+    base = runs["default"][0]
+    out = ["Curve samples (up, 8 %; the default was chosen on this case): " + ", ".join(
+        f"{name} {e / 1e6:.3f} MJ ({100 * (e / base - 1):+.3f} %, {cpu:.1f} s CPU)"
+        for name, (e, cpu) in runs.items()) + "."]
+    energy = {400: 0.0, 1600: 0.0}
+    cpu = {400: 0.0, 1600: 0.0}
+    for line in journey.section_lines:
+        problem = replace(template, line=line)
+        trip = 1.08 * problem.track.minimum_running_time_s
+        for levels in energy:
+            c0 = time.process_time()
+            energy[levels] += plan_section(replace(problem, trip_time_s=trip), "optimal",
+                                           certify=False, max_levels=levels).energy_j
+            cpu[levels] += time.process_time() - c0
+    out.append(f"E grid (13 sections at 1.08 T_min): 400 levels {energy[400] / 1e6:.3f} MJ in "
+               f"{cpu[400]:.1f} s CPU, refined up to 1600 {energy[1600] / 1e6:.3f} MJ "
+               f"({100 * (energy[1600] / energy[400] - 1):+.4f} %) in {cpu[1600]:.1f} s.")
+    return out
 
 
 def main(argv=None) -> int:
@@ -204,7 +228,7 @@ def main(argv=None) -> int:
                for d in ("up", "down") if (d, 0.08) in results}
     late = {d: late_departure(results[(d, 0.08)][2]["optimal"]) for d in studies}
     journey_rows = journeys_study(template, checks)
-    density = "" if args.quick else density_study(track, template)
+    density = [] if args.quick else density_study(track, template)
     from metro_ato.viz.journey_plot import plot_journey
     plot_journey(results[("up", 0.08)][2], "optimal", str(ROOT / "docs/figures/journey_up_8.png"))
 
@@ -220,8 +244,7 @@ def main(argv=None) -> int:
                  "proportional [MJ] (gap)", "saving vs proportional", "uniform [MJ] (gap)",
                  "saving vs uniform", "CPU curves + plan + certify [s]"], rows)
     md += [""] + [f"- {n}" for n in notes]
-    if density:
-        md += ["", density]
+    md += [""] + [f"- {d}" for d in density] if density else []
     md += ["", "### Re-planning (optimal plans at 8 %)", ""]
     rows = []
     for d, st in studies.items():

@@ -151,6 +151,10 @@ def _totals(plan) -> dict:
             "gap_percent": 100.0 * (plan.energy_j / plan.lower_bound_j - 1.0)}
 
 
+def _kj(value: float) -> str:
+    return "-" if math.isnan(value) else f"{value:.0f} kJ"
+
+
 def run(args: argparse.Namespace) -> int:
     _check_combination(args)
     start = time.process_time()
@@ -195,9 +199,9 @@ def run(args: argparse.Namespace) -> int:
     for row in _section_rows(plan):
         print(f"  {row['from_stop']:>14} -> {row['to_stop']:<14} {row['length_m']:6.0f} m  "
               f"min {row['min_time_s']:6.1f} s  allocated {row['allocated_time_s']:6.1f} s  "
-              f"{row['energy_kJ']:9.0f} kJ (bound {row['lower_bound_kJ']:9.0f})")
+              f"{row['energy_kJ']:9.0f} kJ (bound {_kj(row['lower_bound_kJ'])})")
     for rule, p in plans.items():
-        print(f"{rule:<13} {p.energy_j / 1e3:10.0f} kJ, bound {p.lower_bound_j / 1e3:10.0f} kJ, "
+        print(f"{rule:<13} {p.energy_j / 1e3:10.0f} kJ, bound {_kj(p.lower_bound_j / 1e3)}, "
               f"journey {p.journey_time_s:.1f} s")
     for note in plan.notes:
         print(f"note      {note}")

@@ -32,6 +32,8 @@ from metro_ato.sim.modes import Mode
 CURVE_SPREAD = (0.4, 0.8, 1.25, 2.0)   # curve samples at T_min (1 + spread x supplement)
 MIN_SUPPLEMENT = 0.02     # the supplement the samples are spread over is at least this
 REPLAN_TOL_S = 0.05       # a leg is re-planned when its allocated time moves more than this
+ADAPTIVE_MIN_SPAN_S = 4.0  # hull segments shorter than this get no adaptive sample
+PASSING_SOLVES = 3         # plans of a leg that runs short into a passing point
 # Options of the exact method. A curve sample only needs some point of the curve, so its
 # multiplier search stops within CURVE_TIME_TOL_S of the time asked for; a leg planned at an
 # allocated time that is no curve point is searched to the planner's default tolerance. The
@@ -52,6 +54,7 @@ class CurveSettings:
     plan_options: dict[str, Any] = field(default_factory=lambda: dict(PLAN_OPTIONS))
     curve_options: dict[str, Any] = field(default_factory=lambda: dict(CURVE_OPTIONS))
     refine_rounds: int = 2
+    adaptive_rounds: int = 1
     certify: bool = True
     split_passing: bool = True
     seed: int = 1
@@ -61,9 +64,10 @@ class CurveSettings:
                 not self.fractions or any(not (0.0 < f <= 3.0) for f in self.fractions)):
             raise ParameterError("fractions", self.fractions, "supplements in (0, 3]",
                                  "CurveSettings")
-        if self.refine_rounds < 0:
-            raise ParameterError("refine_rounds", self.refine_rounds, "an integer >= 0",
-                                 "CurveSettings")
+        for name in ("refine_rounds", "adaptive_rounds"):
+            if getattr(self, name) < 0:
+                raise ParameterError(name, getattr(self, name), "an integer >= 0",
+                                     "CurveSettings")
 
     def options(self, curve: bool = False) -> dict[str, Any]:
         """Planner options of a curve sample or of a leg's plan (exact method only)."""
@@ -218,11 +222,11 @@ def journey_supplement(journey: Journey, min_times_s: Sequence[float]) -> float:
     return max((target - start - dwell) / sum(min_times_s) - 1.0, 0.0)
 
 
-def leg_curves(journey: Journey, problems: Sequence[PlanningProblem],
-               settings: CurveSettings) -> tuple[SectionCurve, ...]:
+def leg_curves(problems: Sequence[PlanningProblem], settings: CurveSettings,
+               supplement: float) -> tuple[SectionCurve, ...]:
     """The curve of every leg at T_min (1 + f) for f in `settings.sample_fractions`."""
     minimum = [p.track.minimum_running_time_s for p in problems]
-    fractions = settings.sample_fractions(journey_supplement(journey, minimum))
+    fractions = settings.sample_fractions(supplement)
     return tuple(section_curve(problem, [m * (1.0 + f) for f in fractions], settings.method,
                                settings.rng(leg), **settings.options(curve=True))
                  for leg, (problem, m) in enumerate(zip(problems, minimum)))
@@ -234,9 +238,9 @@ def journey_curves(journey: Journey, template: PlanningProblem,
     raises first when the fastest run misses a window."""
     legs, boundaries = journey_legs(journey)
     problems = [leg_problem(template, journey, leg) for leg in legs]
-    check_reachable(journey, boundaries, legs, [p.track.minimum_running_time_s
-                                                for p in problems])
-    return leg_curves(journey, problems, settings)
+    minimum = [p.track.minimum_running_time_s for p in problems]
+    check_reachable(journey, boundaries, legs, minimum)
+    return leg_curves(problems, settings, journey_supplement(journey, minimum))
 
 
 def leg_point(problem: PlanningProblem, curve: SectionCurve, time_s: float,
@@ -251,6 +255,19 @@ def leg_point(problem: PlanningProblem, curve: SectionCurve, time_s: float,
                       **settings.options())
 
 
+def _around(curve: SectionCurve, time_s: float) -> list[float]:
+    """Times halfway to the hull vertices on either side of `time_s`, where they are more
+    than ADAPTIVE_MIN_SPAN_S away (the adaptive samples of a round)."""
+    t = curve.hull_time_s
+    out = []
+    below, above = t[t < time_s - 1e-6], t[t > time_s + 1e-6]
+    if len(below) and time_s - below[-1] > ADAPTIVE_MIN_SPAN_S:
+        out.append(0.5 * (time_s + below[-1]))
+    if len(above) and above[0] - time_s > ADAPTIVE_MIN_SPAN_S:
+        out.append(0.5 * (time_s + above[0]))
+    return out
+
+
 def certify(problem: PlanningProblem, point: CurvePoint, time_s: float) -> float:
     """Certified lower bound on the energy of every profile that meets `time_s`."""
     trip = max(time_s, point.running_time_s)
@@ -258,40 +275,81 @@ def certify(problem: PlanningProblem, point: CurvePoint, time_s: float) -> float
     return lower_bound(replace(problem, trip_time_s=trip), seeds=seeds).energy_j
 
 
-def _plan_legs(journey, template, rule, settings, legs, boundaries, curves, split, notes):
+def _plan_legs(journey, template, rule, settings, legs, boundaries, curves, split, notes,
+               strict=True):
     problems = [leg_problem(template, journey, leg) for leg in legs]
-    check_reachable(journey, boundaries, legs, [p.track.minimum_running_time_s
-                                                for p in problems])
+    minimum = [p.track.minimum_running_time_s for p in problems]
+    check_reachable(journey, boundaries, legs, minimum)
     curves = list(curves) if curves is not None else list(
-        leg_curves(journey, problems, settings))
+        leg_curves(problems, settings, journey_supplement(journey, minimum)))
     first = boundaries[0].departure
     start = first.earliest_s if first is not None and first.earliest_s is not None else 0.0
     alloc = allocate(curves, boundaries, rule, start,
                      inner_points(journey, legs, curves, split))
-    if alloc.misses and rule == "optimal":
+    if alloc.misses and rule == "optimal" and strict:
         raise InfeasibleError(f"journey {journey.name}: the windows cannot all be met: "
                               + "; ".join(m.describe() for m in alloc.misses))
     points = [leg_point(problems[i], curves[i], t, settings, i)
               for i, t in enumerate(alloc.running_time_s)]
-    for r in range(settings.refine_rounds if rule == "optimal" else 0):
-        curves = [c if p in c.points else c.with_points([p]) for c, p in zip(curves, points)]
+    rounds = settings.refine_rounds + settings.adaptive_rounds if rule == "optimal" else 0
+    for r in range(rounds):
+        extra = [[] if p in c.points else [p] for c, p in zip(curves, points)]
+        if r < settings.adaptive_rounds:
+            for i, t in enumerate(alloc.running_time_s):
+                extra[i] += [plan_point(problems[i], mid, settings.method, settings.rng(i, 50 + r),
+                                        **settings.options(curve=True))
+                             for mid in _around(curves[i], float(t))]
+        curves = [c.with_points(e) if e else c for c, e in zip(curves, extra)]
         again = allocate(curves, boundaries, rule, start,
                          inner_points(journey, legs, curves, split))
         moved = np.abs(again.running_time_s - alloc.running_time_s) > REPLAN_TOL_S
         if not np.any(moved):
-            break
+            if r + 1 >= settings.adaptive_rounds:
+                break
+            continue
         alloc = again
         points = [leg_point(problems[i], curves[i], t, settings, i, r + 1) if moved[i]
                   else points[i] for i, t in enumerate(alloc.running_time_s)]
-    plans = tuple(
-        LegPlan(leg, curves[i].min_time_s, float(alloc.running_time_s[i]), points[i],
-                float(alloc.departure_s[i]),
-                certify(problems[i], points[i], float(alloc.running_time_s[i]))
-                if settings.certify and settings.method == "optimal" else math.nan)
-        for i, leg in enumerate(legs))
+    alloc, points = _no_short_passing(problems, curves, boundaries, inner_points(
+        journey, legs, curves, split), alloc, points, settings, start, rule)
+    plans: list[LegPlan] = []
+    for i, leg in enumerate(legs):
+        departure = float(alloc.departure_s[i])
+        if i and not boundaries[i].is_stop:   # no waiting at a passing point
+            departure = plans[-1].arrival_s
+        bound = (certify(problems[i], points[i], float(alloc.running_time_s[i]))
+                 if settings.certify and settings.method == "optimal" else math.nan)
+        plans.append(LegPlan(leg, curves[i].min_time_s, float(alloc.running_time_s[i]),
+                             points[i], departure, bound))
     return JourneyPlan(journey, template, settings, tuple(curves), boundaries,
-                       inner_points(journey, legs, curves, split), alloc, plans,
+                       inner_points(journey, legs, curves, split), alloc, tuple(plans),
                        tuple(split), tuple(notes))
+
+
+def _no_short_passing(problems, curves, boundaries, inner, alloc, points, settings, start,
+                      rule):
+    """A leg that ends at a split passing point cannot wait there: when its plan runs short of
+    the allocation, it is planned again at a longer request until it runs at least the
+    allocated time (PASSING_SOLVES tries), and the legs after it are re-allocated with the
+    legs up to it fixed at their plans."""
+    points = list(points)
+    for i in range(len(points) - 1):
+        if boundaries[i + 1].is_stop:
+            continue
+        target = float(alloc.running_time_s[i])
+        request = target
+        for k in range(PASSING_SOLVES):
+            short = target - points[i].running_time_s
+            if short <= REPLAN_TOL_S:
+                break
+            request += short + REPLAN_TOL_S
+            points[i] = plan_point(problems[i], request, settings.method,
+                                   settings.rng(i, 90 + k), **settings.options())
+        fixed = [SectionCurve(p.running_time_s, (p,), "fixed") for p in points[:i + 1]]
+        alloc = allocate(fixed + list(curves[i + 1:]), boundaries, rule, start, inner)
+        points[i + 1:] = [leg_point(problems[j], curves[j], float(alloc.running_time_s[j]),
+                                    settings, j, 95) for j in range(i + 1, len(points))]
+    return alloc, points
 
 
 def _split_speeds(plan: JourneyPlan) -> tuple[dict[int, float], list[str]]:
@@ -323,17 +381,25 @@ def plan_journey(journey: Journey, template: PlanningProblem, rule: str = "optim
     """Plan `journey` with `template`'s train and settings under allocation `rule`
     (optimal, proportional, uniform); `curves` (per section) reuses curves computed before."""
     legs, boundaries = journey_legs(journey)
-    plan = _plan_legs(journey, template, rule, settings, legs, boundaries, curves, (), ())
-    if not settings.split_passing or not any(p.has_window for p in journey.passing_points):
+    may_split = settings.split_passing and any(p.has_window for p in journey.passing_points)
+    plan = _plan_legs(journey, template, rule, settings, legs, boundaries, curves, (), (),
+                      strict=not may_split)
+    if not may_split:
         return plan
     speeds, notes = _split_speeds(plan)
     if not speeds:
+        if plan.allocation.misses and rule == "optimal":
+            raise InfeasibleError(f"journey {journey.name}: the windows cannot all be met: "
+                                  + "; ".join(m.describe() for m in plan.allocation.misses)
+                                  + "; " + "; ".join(notes))
         return replace(plan, notes=tuple(notes))
     legs, boundaries = journey_legs(journey, speeds)
     known = {leg.leg: curve for leg, curve in zip(plan.legs, plan.curves)}
-    problems = [leg_problem(template, journey, leg) for leg in legs]
-    fresh = leg_curves(journey, problems, settings)
-    split_curves = [known.get(leg, curve) for leg, curve in zip(legs, fresh)]
+    new = [leg for leg in legs if leg not in known]
+    supplement = journey_supplement(journey, [c.min_time_s for c in plan.curves])
+    fresh = dict(zip(new, leg_curves([leg_problem(template, journey, leg) for leg in new],
+                                     settings, supplement)))
+    split_curves = [known[leg] if leg in known else fresh[leg] for leg in legs]
     return _plan_legs(journey, template, rule, settings, legs, boundaries, split_curves,
                       tuple(speeds), notes)
 

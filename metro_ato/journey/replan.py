@@ -3,13 +3,13 @@ profile from the state to the next stop.
 
 At a stop (standing, late or early) the remaining legs keep their curves; the first leg is
 planned at its new time (a curve point that runs exactly that long is reused). Mid-section,
-the remainder of the section from (s, v) is a leg of its own. Its curve, for the allocation
-only, is made of the tails from s of the section's planned profiles (time and energy left
-after s, corrected by the kinetic energy between their speed at s and v: an approximation)
-and the exact fastest run from (s, v) on the planning grid. The remainder is then planned from v with the
-exact method; when the planner refuses that start speed, it is planned from a virtual run-up
-instead (rest at s - d, d the distance full traction needs to reach v) and the part after s
-is kept (an approximation: the optimum from rest need not pass s at v; the mismatch is
+the remainder of the leg from (s, v) is a leg of its own. Its curve, for the allocation only,
+is made of the tails from s of the leg's planned profiles (time and energy left after s,
+corrected by the kinetic energy between their speed at s and v: an approximation) and the
+exact fastest run from (s, v) on the planning grid. The remainder is then planned from v with
+the exact method; when the planner refuses that start speed, it is planned from a virtual
+run-up instead (rest at s - d, d the distance full traction needs to reach v) and the part
+after s is kept (an approximation: the optimum from rest need not pass s at v; the mismatch is
 reported). The downstream legs are re-allocated with the remainder's planned time fixed.
 When the windows left cannot all be met, the allocation has the least total violation, then
 the least energy (allocation.py); `Replan.misses` lists what is missed and by how much.

@@ -54,12 +54,15 @@ def resimulate(vehicle: Vehicle, line: Line, profile: SpeedProfile, planned_ener
     mu_t = np.where(need > 0, need / np.maximum(f_trac, 1e-9), 0.0)
     mu_b = np.where(need < 0, -need / np.maximum(f_brake, 1e-9), 0.0)
     phases = []
+    moving_end = v[-1] > 1e-6     # a leg that ends at a passing point: stop at its end
     for k in range(len(s) - 1):
-        end = float(s[k + 1]) if k < len(s) - 2 else float("inf")
+        end = float(s[k + 1]) if k < len(s) - 2 or moving_end else float("inf")
         if need[k] > 1e-6:
             phases.append(Phase(Mode.TRACTION, min(mu_t[k], 1.0), until_s_m=end))
-        elif need[k] < -1e-6:
-            phases.append(Phase(Mode.BRAKE, min(mu_b[k], 1.0), until_s_m=end))
+        elif need[k] < -1e-6:   # the last braking cell of a moving end ends at its speed
+            speed = float(v[-1]) if moving_end and k == len(s) - 2 else None
+            phases.append(Phase(Mode.BRAKE, min(mu_b[k], 1.0), until_s_m=end,
+                                until_v_mps=speed))
         else:
             phases.append(Phase(Mode.COAST, 0.0, until_s_m=end))
     run = simulate_phases(vehicle, line, phases, dt_s=10.0, v0_mps=float(v[0]))
@@ -73,5 +76,5 @@ def verify_plan(plan: JourneyPlan, vehicle: Vehicle | None = None) -> list[Resim
     """Every leg of `plan` re-simulated against the journey line's safety limit."""
     vehicle = vehicle or plan.template.vehicle
     limit = compute_safety_limits(vehicle, plan.journey.line).safety
-    return [resimulate(vehicle, line, leg.profile, leg.energy_j, limit, leg.start_m)
-            for leg, line in zip(plan.legs, plan.journey.section_lines)]
+    return [resimulate(vehicle, plan.journey.line.between(leg.start_m, leg.leg.end_m),
+                       leg.profile, leg.energy_j, limit, leg.start_m) for leg in plan.legs]

@@ -45,6 +45,16 @@ def test_the_plot_compares_the_allocations(tmp_path, capsys):
     assert plan["journey_time_s"] <= 100.0 + 1e-6
 
 
+def test_any_planner_method_plans_the_curves(tmp_path, capsys):
+    out = tmp_path / "cruise.json"
+    code = main(["journey", *YIZHUANG, "--from-stop", "1", "--to-stop", "3", "--supplement",
+                 "8", "--method", "cruise", "--json", str(out)])
+    assert code == 0, capsys.readouterr().err
+    plan = json.loads(out.read_text())
+    assert plan["method"] == "cruise" and plan["lower_bound_kJ"] is None
+    assert plan["journey_time_s"] == pytest.approx(plan["stops"][-1]["arrival_s"])
+
+
 @pytest.fixture(scope="module")
 def bad_journey(tmp_path_factory):
     doc = json.load(open(bundled_journeys()["CN_Songjiazhuang_Yizhuang_Journey_01"]))

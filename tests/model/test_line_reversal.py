@@ -76,7 +76,8 @@ def test_between_cuts_a_clothoid_at_its_curvature_there():
     s = np.linspace(0.0, part.length_m - 1e-6, 301)
     np.testing.assert_allclose(part.curvature_per_m_at(s), line.curvature_per_m_at(s + 175.35),
                                rtol=1e-9, atol=1e-12)
-    np.testing.assert_array_equal(part.gradient_permille_at(s), line.gradient_permille_at(s + 175.35))
+    np.testing.assert_array_equal(part.gradient_permille_at(s),
+                                  line.gradient_permille_at(s + 175.35))
     assert [st.name for st in part.stations] == ["x", "y"]
     assert part.interval(0, 1) == part.between(0.0, part.length_m, "x", "y")
     with pytest.raises(ParameterError, match="start_m/end_m"):

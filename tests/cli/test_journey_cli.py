@@ -35,14 +35,14 @@ def test_a_small_journey_writes_its_plan(tmp_path, capsys):
 def test_the_plot_compares_the_allocations(tmp_path, capsys):
     out, png = tmp_path / "plan.json", tmp_path / "plan.png"
     code = main(["journey", *YIZHUANG, "--from-stop", "2", "--to-stop", "1", "--direction",
-                 "down", "--journey-time", "100", "--allocation", "uniform", "--json", str(out),
+                 "down", "--journey-time", "92", "--allocation", "uniform", "--json", str(out),
                  "--plot", str(png)])
     assert code == 0, capsys.readouterr().err
     plan = json.loads(out.read_text())
     assert png.stat().st_size > 10_000
     assert set(plan["comparison"]) == {"optimal", "proportional", "uniform"}
     assert plan["direction"] == "down" and plan["allocation"] == "uniform"
-    assert plan["journey_time_s"] <= 100.0 + 1e-6
+    assert plan["journey_time_s"] <= 92.0 + 1e-6
 
 
 def test_any_planner_method_plans_the_curves(tmp_path, capsys):

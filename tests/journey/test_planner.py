@@ -44,8 +44,8 @@ def test_the_journey_profile_is_one_run_with_dwells(small_plan):
 
 
 def test_baselines_on_the_same_curves(small_plan, small_journey, template):
-    prop = plan_journey(small_journey, template, "proportional", small_plan.settings,
-                        curves=small_plan.curves)
+    prop = plan_journey(small_journey, template, "proportional",
+                        replace(small_plan.settings, certify=False), curves=small_plan.curves)
     t_min = np.array([leg.min_time_s for leg in prop.legs])
     np.testing.assert_allclose(prop.allocation.running_time_s / t_min,
                                prop.allocation.running_time_s[0] / t_min[0])

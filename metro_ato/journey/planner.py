@@ -6,10 +6,12 @@ start speed: the journey is first planned unsplit (the window linearised inside 
 split at the speed the unsplit plan has at the point (clamped to the point's bounds) and
 planned again with the window as an exact boundary. After the allocation every leg is planned
 at its allocated time (a curve point that runs exactly that long is reused: the optimal
-allocation mostly lands on hull vertices, which are such points); with `refine_rounds` the new
-plans join the curves and the allocation is recomputed where it moved. Each leg's plan is
-certified at its allocated time (planning.bound). A leg that runs shorter than allocated
-arrives early and waits: departures keep the allocated times.
+allocation mostly lands on hull vertices, which are such points). With `adaptive_rounds` each
+leg is then sampled halfway to the hull vertices beside its allocated time and the allocation
+recomputed; with `refine_rounds` the legs' new plans join the curves and the allocation is
+recomputed where it moved. Each leg's plan is certified at its allocated time
+(planning.bound). A leg that runs shorter than allocated arrives early and waits at its stop;
+into a split passing point, where it cannot wait, it is planned again until it runs its time.
 """
 from __future__ import annotations
 
@@ -37,8 +39,8 @@ PASSING_SOLVES = 3         # plans of a leg that runs short into a passing point
 # Options of the exact method. A curve sample only needs some point of the curve, so its
 # multiplier search stops within CURVE_TIME_TOL_S of the time asked for; a leg planned at an
 # allocated time that is no curve point is searched to the planner's default tolerance. The
-# E grid stays at its first 400 levels (docs/LINE_PLANNING.md has what refining changes);
-# certification is separate, at the allocated time (`certify`).
+# E grid stays at its first 400 levels (BENCHMARKS.md, line section, has what refining
+# changes); certification is separate, at the allocated time (`certify`).
 CURVE_TIME_TOL_S = 1.0
 PLAN_OPTIONS = {"certify": False, "max_levels": 400}
 CURVE_OPTIONS = {**PLAN_OPTIONS, "time_tol_s": CURVE_TIME_TOL_S}

@@ -216,7 +216,8 @@ def main(argv=None) -> int:
     template = PlanningProblem(train, track.interval(0, 1), 1.0)
     configs = [("up", 0.08)] if args.quick else [(d, s) for d in ("up", "down")
                                                   for s in SUPPLEMENTS]
-    checks, results = [], {}
+    checks: list = []
+    results: dict = {}
     for direction, supplement in configs:
         results[(direction, supplement)] = plan_config(track, template, direction, supplement,
                                                        checks)

@@ -16,179 +16,21 @@ into a split passing point, where it cannot wait, it is planned again until it r
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
-from typing import Any, Sequence
+from dataclasses import replace
+from typing import Sequence
 
 import numpy as np
 
 from metro_ato.errors import InfeasibleError, ParameterError
-from metro_ato.journey.allocation import Allocation, Boundary, InnerPoint, allocate
+from metro_ato.journey.allocation import Boundary, allocate
 from metro_ato.journey.curves import CurvePoint, SectionCurve, plan_point, section_curve
-from metro_ato.journey.legs import Leg, inner_points, journey_legs, leg_problem, passing_time_s
-from metro_ato.journey.model import Journey, TimingPoint
+from metro_ato.journey.legs import Leg, inner_points, journey_legs, leg_problem
+from metro_ato.journey.model import Journey
+from metro_ato.journey.result import JourneyPlan, LegPlan, passing_report, stitch
+from metro_ato.journey.settings import (ADAPTIVE_MIN_SPAN_S, MIN_SUPPLEMENT, PASSING_SOLVES,
+                                        REPLAN_TOL_S, CurveSettings)
 from metro_ato.planning import PlanningProblem
 from metro_ato.planning.bound import lower_bound
-from metro_ato.profile import SpeedProfile
-from metro_ato.sim.modes import Mode
-
-CURVE_SPREAD = (0.4, 0.8, 1.25, 2.0)   # curve samples at T_min (1 + spread x supplement)
-MIN_SUPPLEMENT = 0.02     # the supplement the samples are spread over is at least this
-REPLAN_TOL_S = 0.05       # a leg is re-planned when its allocated time moves more than this
-ADAPTIVE_MIN_SPAN_S = 4.0  # hull segments shorter than this get no adaptive sample
-PASSING_SOLVES = 3         # plans of a leg that runs short into a passing point
-# Options of the exact method. A curve sample only needs some point of the curve, so its
-# multiplier search stops within CURVE_TIME_TOL_S of the time asked for; a leg planned at an
-# allocated time that is no curve point is searched to the planner's default tolerance. The
-# E grid stays at its first 400 levels (BENCHMARKS.md, line section, has what refining
-# changes); certification is separate, at the allocated time (`certify`).
-CURVE_TIME_TOL_S = 1.0
-PLAN_OPTIONS = {"certify": False, "max_levels": 400}
-CURVE_OPTIONS = {**PLAN_OPTIONS, "time_tol_s": CURVE_TIME_TOL_S}
-
-
-@dataclass(frozen=True)
-class CurveSettings:
-    """How curves are sampled, legs planned and plans certified. `fractions` None: the
-    samples spread over the journey's own supplement (CURVE_SPREAD)."""
-
-    method: str = "optimal"
-    fractions: tuple[float, ...] | None = None
-    plan_options: dict[str, Any] = field(default_factory=lambda: dict(PLAN_OPTIONS))
-    curve_options: dict[str, Any] = field(default_factory=lambda: dict(CURVE_OPTIONS))
-    refine_rounds: int = 2
-    adaptive_rounds: int = 1
-    certify: bool = True
-    split_passing: bool = True
-    seed: int = 1
-
-    def __post_init__(self) -> None:
-        if self.fractions is not None and (
-                not self.fractions or any(not (0.0 < f <= 3.0) for f in self.fractions)):
-            raise ParameterError("fractions", self.fractions, "supplements in (0, 3]",
-                                 "CurveSettings")
-        for name in ("refine_rounds", "adaptive_rounds"):
-            if getattr(self, name) < 0:
-                raise ParameterError(name, getattr(self, name), "an integer >= 0",
-                                     "CurveSettings")
-
-    def options(self, curve: bool = False) -> dict[str, Any]:
-        """Planner options of a curve sample or of a leg's plan (exact method only)."""
-        if self.method != "optimal":
-            return {}
-        return dict(self.curve_options if curve else self.plan_options)
-
-    def rng(self, leg: int, salt: int = 0) -> np.random.Generator | None:
-        if self.method == "optimal":
-            return None
-        return np.random.default_rng([self.seed, leg, salt])
-
-    def sample_fractions(self, supplement: float) -> tuple[float, ...]:
-        if self.fractions is not None:
-            return self.fractions
-        return tuple(max(supplement, MIN_SUPPLEMENT) * f for f in CURVE_SPREAD)
-
-
-@dataclass(frozen=True, eq=False)
-class LegPlan:
-    """One leg as planned: allocated time, the plan at it, and its times in the journey.
-    `lower_bound_j` is certified for every profile that meets the allocated time."""
-
-    leg: Leg
-    min_time_s: float
-    allocated_time_s: float
-    point: CurvePoint
-    departure_s: float
-    lower_bound_j: float = math.nan
-
-    @property
-    def from_stop(self) -> str:
-        return self.leg.from_name
-
-    @property
-    def to_stop(self) -> str:
-        return self.leg.to_name
-
-    @property
-    def start_m(self) -> float:
-        return self.leg.start_m
-
-    @property
-    def length_m(self) -> float:
-        return self.leg.length_m
-
-    @property
-    def running_time_s(self) -> float:
-        return self.point.running_time_s
-
-    @property
-    def arrival_s(self) -> float:
-        return self.departure_s + self.running_time_s
-
-    @property
-    def energy_j(self) -> float:
-        return self.point.energy_j
-
-    @property
-    def profile(self) -> SpeedProfile:
-        return self.point.plan.profile
-
-
-@dataclass(frozen=True, eq=False)
-class JourneyPlan:
-    journey: Journey
-    template: PlanningProblem
-    settings: CurveSettings
-    curves: tuple[SectionCurve, ...]       # per leg
-    boundaries: tuple[Boundary, ...]
-    inner: tuple[InnerPoint, ...]
-    allocation: Allocation
-    legs: tuple[LegPlan, ...]
-    split: tuple[int, ...] = ()            # passing points the journey is split at
-    notes: tuple[str, ...] = ()
-
-    @property
-    def energy_j(self) -> float:
-        return float(sum(leg.energy_j for leg in self.legs))
-
-    @property
-    def lower_bound_j(self) -> float:
-        return float(sum(leg.lower_bound_j for leg in self.legs))
-
-    @property
-    def journey_time_s(self) -> float:
-        return self.legs[-1].arrival_s - self.legs[0].departure_s
-
-    def leg_of(self, position_m: float) -> int:
-        """Index of the leg that contains `position_m` (a leg's start belongs to it)."""
-        for i, leg in enumerate(self.legs):
-            if position_m < leg.leg.end_m:
-                return i
-        return len(self.legs) - 1
-
-    def arrays(self) -> dict[str, np.ndarray]:
-        """The whole journey's profile: t_s, s_m (along journey.line), v_mps, a_mps2, mode;
-        a dwell is two samples at the stop in mode HOLD."""
-        return stitch(self.legs)
-
-
-def stitch(legs: Sequence[LegPlan]) -> dict[str, np.ndarray]:
-    parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t_s", "s_m", "v_mps", "a_mps2",
-                                                           "mode")}
-    for i, leg in enumerate(legs):
-        p = leg.profile
-        t = p.t_s - p.t_s[0] + leg.departure_s
-        mode = p.mode.astype(np.int8).copy()
-        if i + 1 < len(legs) and leg.leg.end_speed_mps == 0.0:
-            mode[-1] = Mode.HOLD
-        cut = slice(None)
-        if parts["t_s"] and t[0] <= parts["t_s"][-1][-1] + 1e-9:   # no dwell: one sample
-            cut = slice(1, None)
-        parts["t_s"].append(t[cut])
-        parts["s_m"].append(p.s_m[cut] + leg.start_m)
-        parts["v_mps"].append(p.v_mps[cut])
-        parts["a_mps2"].append(p.a_mps2[cut])
-        parts["mode"].append(mode[cut])
-    return {k: np.concatenate(v) for k, v in parts.items()}
 
 
 def check_reachable(journey: Journey, boundaries: Sequence[Boundary], legs: Sequence[Leg],
@@ -406,23 +248,5 @@ def plan_journey(journey: Journey, template: PlanningProblem, rule: str = "optim
                       tuple(speeds), notes)
 
 
-def passing_report(plan: JourneyPlan) -> list[dict[str, Any]]:
-    """Time and speed at every passing point as planned, against its window and bounds."""
-    out = []
-    for point in plan.journey.passing_points:
-        leg = plan.legs[plan.leg_of(point.position_m)]
-        local = point.position_m - leg.start_m
-        t = leg.departure_s + passing_time_s(leg.point, local)
-        v = float(np.interp(local, leg.profile.s_m, leg.profile.v_mps))
-        out.append({"position_m": point.position_m, "time_s": t, "speed_mps": v,
-                    "meets": meets(point, t, v)})
-    return out
-
-
-def meets(point: TimingPoint, t: float, v: float, tol_s: float = 0.5,
-          tol_mps: float = 0.05) -> bool:
-    """True when time `t` and speed `v` at the point are within its window and bounds."""
-    return ((point.earliest_s is None or t >= point.earliest_s - tol_s)
-            and (point.latest_s is None or t <= point.latest_s + tol_s)
-            and (point.min_speed_mps is None or v >= point.min_speed_mps - tol_mps)
-            and (point.max_speed_mps is None or v <= point.max_speed_mps + tol_mps))
+__all__ = ["CurveSettings", "JourneyPlan", "LegPlan", "certify", "journey_curves",
+           "leg_point", "passing_report", "plan_journey", "stitch"]

@@ -14,12 +14,13 @@ from metro_ato.safety.limits import SafetyLimits, compute_safety_limits
 
 
 def oriented(line: Line, direction: str) -> Line:
-    """The whole line as run in `direction`: "up" as stored. "down" (the line run the other
-    way) waits for a reversed Line (issue 13); then this returns `line.reversed()`."""
+    """The whole line as run in `direction`: "up" as stored, "down" the other way
+    (`Line.reversed`: positions mirrored, gradients negated, stations reversed)."""
     if direction == "up":
         return line
-    raise ParameterError("direction", direction, "'up' (running a line 'down', the other way, "
-                         "needs a reversed Line, which this version does not have)")
+    if direction == "down":
+        return line.reversed()
+    raise ParameterError("direction", direction, "'up' or 'down'")
 
 
 @lru_cache(maxsize=32)

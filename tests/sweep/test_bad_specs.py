@@ -43,7 +43,7 @@ CASES = [
                                        "146.57"]),
     (["fixed", "dt_s"], 2.0, ["fixed.dt_s:", "dt_s = 2.0"]),
     (["fixed", "section"], [0, 5], ["fixed.section:", "[0, 5]", "stops 0 to 1"]),
-    (["fixed", "direction"], "down", ["fixed.direction:", "'down'", "reversed Line"]),
+    (["fixed", "direction"], "sideways", ["fixed.direction", "'sideways'", "up, down"]),
     (["fixed", "plan_seed"], -1, ["fixed.plan_seed:", "plan_seed = -1 is not allowed: "
                                      "expected a seed >= 0"]),
     (["fixed", "to_stop"], 3, ["fixed.to_stop:", "set through section: [from_stop, to_stop]"]),

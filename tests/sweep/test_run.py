@@ -158,3 +158,24 @@ def test_a_dead_worker_fails_only_its_point():
         engine.close()
     assert isinstance(results.pop(3), EngineFailure)
     assert results == {k: 2 * k for k in (0, 1, 2, 4, 5, 6)}
+
+
+def test_a_down_point_runs_the_reversed_line(tmp_path):
+    """direction: down plans the section of the line run the other way: Yizhuang 0 -> 1 down
+    is the last section up, reversed (its gradients negated), so its minimum time differs."""
+    from metro_ato.io import load_line, load_train
+    from metro_ato.planning import PlanningProblem
+
+    line = "ttobench:CN_Songjiazhuang_Yizhuang"
+    spec = write_spec(tmp_path, {"run": "plan", "fixed": {
+        "line": line, "train": "ttobench:CN_Beijing_Subway", "section": [0, 1],
+        "method": "cruise", "trip_time_factor": 1.2}, "grid": {"direction": ["up", "down"]}})
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
+    rows = {r["direction"]: r for r in read_rows(out).to_pylist()}
+    assert rows["up"][ERROR_COLUMN] is None and rows["down"][ERROR_COLUMN] is None
+    train = load_train("ttobench:CN_Beijing_Subway")
+    down = load_line(line).reversed().interval(0, 1)
+    minimum = PlanningProblem(train, down, 1000.0).track.minimum_running_time_s
+    assert rows["down"]["trip_time_s"] == pytest.approx(1.2 * minimum, abs=1e-3)
+    assert rows["down"]["trip_time_s"] != pytest.approx(rows["up"]["trip_time_s"], rel=1e-3)

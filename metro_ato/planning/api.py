@@ -6,6 +6,7 @@ population methods share one evaluation budget rule, so a comparison is one loop
 """
 from __future__ import annotations
 
+import math
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any, Callable
@@ -15,19 +16,19 @@ import numpy as np
 from metro_ato.errors import ParameterError
 from metro_ato.metrics import average_jerk_mps3, traction_energy_j
 from metro_ato.names import one_of
-from metro_ato.planning.batch import make_objective
 from metro_ato.planning.bee_colony import ABC_SETTINGS, RR_ABC_SETTINGS, bee_colony
 from metro_ato.planning.cruise import solve_cruise
 from metro_ato.planning.decoding import decode, profile_arrays
-from metro_ato.planning.fitness import score
+from metro_ato.planning.fitness import Objective, score
 from metro_ato.planning.ga import GaSettings, genetic_algorithm
-from metro_ato.planning.optimal import solve_optimal
+from metro_ato.planning.optimal import GAP_TARGET, TIME_TOLERANCE_S, solve_optimal
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
 from metro_ato.profile import SpeedProfile
 
 DEFAULT_BUDGET = 2000
-OPTIMAL_GAP_TARGET = 0.01
+# objective_factory(problem, budget) -> the Objective a population search calls
+ObjectiveFactory = Callable[[PlanningProblem, int], Objective]
 
 
 @dataclass(frozen=True, eq=False)
@@ -53,7 +54,7 @@ class PlanResult:
 
 
 def _population(search: Callable, settings_default):
-    def run(problem, rng, budget, callback, **options):
+    def run(problem, rng, budget, callback, objective_factory, **options):
         if rng is None:
             raise ParameterError("rng", None, "a numpy.random.Generator (randomness is injected)",
                                  "plan")
@@ -62,7 +63,7 @@ def _population(search: Callable, settings_default):
         except TypeError as exc:
             raise ParameterError("options", sorted(options), f"fields of "
                                  f"{type(settings_default).__name__}: {exc}", "plan") from None
-        objective = make_objective(problem, budget or DEFAULT_BUDGET)
+        objective = objective_factory(problem, budget or DEFAULT_BUDGET)
         scale = problem.track.energy_scale_j
         inner = None if callback is None else (lambda it, nf, best: callback(it, nf, best * scale))
         out = search(objective, rng, settings, inner)
@@ -71,29 +72,25 @@ def _population(search: Callable, settings_default):
     return run
 
 
-def _cruise(problem, rng, budget, callback, **options):
+def _cruise(problem, rng, budget, callback, objective_factory, **options):
     _no_options("cruise", options)
     x, nfev = solve_cruise(problem)
     return x, 1, nfev, "uniform cruise speed bisected to the trip time", (), None, {}
 
 
-def _optimal(problem, rng, budget, callback, **options):
-    allowed = ("levels", "tolerance", "max_levels", "time_tol_s", "max_solves", "certify")
+def _optimal(problem, rng, budget, callback, objective_factory, **options):
+    allowed = ("levels", "batch", "certify", "polish_path")
     unknown = sorted(set(options) - set(allowed))
     if unknown:
         raise ParameterError("options", unknown, "options of optimal: " + ", ".join(allowed),
                              "plan")
     sol = solve_optimal(problem, callback=callback, **options)
     details = {"multiplier_j_per_s": sol.multiplier_j_per_s, "levels": sol.levels,
-               "refinement_change": sol.refinement_change, "dual_value_j": sol.dual_value_j,
-               "bound_rounds": sol.bound_rounds, "e": sol.e, "a": sol.a_mps2,
-               "mode": sol.mode}
-    gap = sol.energy_j / sol.lower_bound_j - 1.0
-    what = (f"the certified bound (LP relaxation, {sol.bound_rounds} cut rounds)"
-            if options.get("certify", True) else "the DP's dual estimate (not certified)")
-    msg = (f"dynamic program: gap {100 * gap:.3f} % to {what}, E grid of {sol.levels} levels "
-           f"(last refinement moved the energy {100 * sol.refinement_change:.3f} %)")
-    return None, sol.solves, sol.solves, msg, (), sol.lower_bound_j, details
+               "dp_energy_j": sol.dp_energy_j, "dp_time_s": sol.dp_time_s,
+               "polish_iterations": sol.polish_iterations, "bound_rounds": sol.bound_rounds,
+               "e": sol.e, "a": sol.a_mps2, "mode": sol.mode}
+    bound = None if math.isnan(sol.lower_bound_j) else sol.lower_bound_j
+    return None, sol.solves, sol.solves, sol.message, (), bound, details
 
 
 def _no_options(method: str, options: dict) -> None:
@@ -119,6 +116,14 @@ def check_method(method: str) -> None:
 def plan(problem: PlanningProblem, method: str = "rr-abc", rng: np.random.Generator | None = None,
          budget: int | None = None, callback: Callback = None, **options: Any) -> PlanResult:
     """Plan a speed profile for `problem` with `method` (see METHODS)."""
+    return plan_with(problem, method, rng, budget, callback, Objective, **options)
+
+
+def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | None,
+              budget: int | None, callback: Callback, objective_factory: ObjectiveFactory,
+              **options: Any) -> PlanResult:
+    """`plan` with the population searches' objective built by `objective_factory` (for
+    example one that shares its fitness batches with other searches: `batch.plan_many`)."""
     check_method(method)
     if budget is not None and (isinstance(budget, bool)
                                or not isinstance(budget, (int, np.integer)) or budget < 1):
@@ -126,7 +131,7 @@ def plan(problem: PlanningProblem, method: str = "rr-abc", rng: np.random.Genera
     problem.check_trip_time()
     start = time.perf_counter()
     x, nit, nfev, message, history, bound, details = METHODS[method](
-        problem, rng, budget, callback, **options)
+        problem, rng, budget, callback, objective_factory, **options)
     wall = time.perf_counter() - start
     track = problem.track
     if x is not None:
@@ -151,9 +156,9 @@ def plan(problem: PlanningProblem, method: str = "rr-abc", rng: np.random.Genera
         peak = float(np.max(np.abs(np.diff(a)) / width))
     error = problem.trip_time_s - running
     pen = problem.penalties
-    if bound is not None:
-        gap = energy / bound - 1.0
-        success = gap <= OPTIMAL_GAP_TARGET and abs(error) <= pen.max_time_error_s
+    if method == "optimal":
+        gap = math.nan if bound is None else energy / bound - 1.0
+        success = abs(error) <= TIME_TOLERANCE_S and (bound is None or gap <= GAP_TARGET)
     else:
         success = abs(error) <= pen.max_time_error_s and peak <= pen.max_jerk_mps3
         if not success:

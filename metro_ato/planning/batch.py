@@ -14,10 +14,9 @@ import threading
 
 import numpy as np
 
+from metro_ato.planning.api import PlanResult, plan_with
 from metro_ato.planning.fitness import Objective, score
 from metro_ato.planning.problem import PlanningProblem
-
-_LOCAL = threading.local()
 
 
 class _Pool:
@@ -69,35 +68,25 @@ class _SharedObjective(Objective):
         return fit / self.problem.track.energy_scale_j
 
 
-def make_objective(problem: PlanningProblem, budget: int) -> Objective:
-    """The objective of a search: shared when called inside `plan_many`."""
-    pool = getattr(_LOCAL, "pool", None)
-    if pool is None:
-        return Objective(problem, budget)
-    return _SharedObjective(problem, budget, pool, _LOCAL.wid)
-
-
 def plan_many(problem: PlanningProblem, method: str, seeds: list[int],
-              budget: int | None = None, **options) -> list:
+              budget: int | None = None, **options) -> list[PlanResult]:
     """`plan(problem, method, rng=default_rng(seed), budget, **options)` for every seed, the
     fitness batches of all seeds decoded together (see module doc)."""
-    from metro_ato.planning.api import plan   # api imports this module
-
     problem.check_trip_time()   # builds the shared (cached) tables before the threads start
     problem.track.energy_scale_j, problem.track.sections
     pool = _Pool(problem, len(seeds))
-    results: list = [None] * len(seeds)
+    results: list[PlanResult] = [None] * len(seeds)  # type: ignore[list-item]
     errors: list[BaseException] = []
 
     def work(i: int, seed: int) -> None:
-        _LOCAL.pool, _LOCAL.wid = pool, i
+        def shared(p: PlanningProblem, b: int) -> Objective:
+            return _SharedObjective(p, b, pool, i)
         try:
-            results[i] = plan(problem, method, rng=np.random.default_rng(seed), budget=budget,
-                              **options)
+            results[i] = plan_with(problem, method, np.random.default_rng(seed), budget, None,
+                                   shared, **options)
         except BaseException as exc:  # re-raised in the caller
             errors.append(exc)
         finally:
-            _LOCAL.pool = None
             pool.leave()
 
     threads = [threading.Thread(target=work, args=(i, s)) for i, s in enumerate(seeds)]

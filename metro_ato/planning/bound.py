@@ -40,10 +40,10 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linprog
-from scipy.sparse import coo_matrix
 from scipy.spatial import ConvexHull, QhullError
 
 from metro_ato.errors import InfeasibleError
+from metro_ato.planning.lp_rows import Rows
 from metro_ato.planning.problem import TABLE_STEP_MPS, PlanningProblem, Track
 
 SAFETY = 1e-6
@@ -165,8 +165,9 @@ class _Envelopes:
 class _Relaxation:
     """The LP of one problem, per unit effective mass (E and work in J/kg)."""
 
-    def __init__(self, problem: PlanningProblem) -> None:
+    def __init__(self, problem: PlanningProblem, trip_time_s: float | None = None) -> None:
         track: Track = problem.track
+        self.trip_time_s = problem.trip_time_s if trip_time_s is None else float(trip_time_s)
         self.track, self.problem = track, problem
         self.n, self.ds = track.n_cells, track.ds_m
         n = self.n
@@ -250,7 +251,7 @@ class _Relaxation:
             ceil[j] = low[-1, 0]
             top = low
         ceil = np.minimum(ceil, self.cap_e)
-        slow = time[:-1] > self.problem.trip_time_s * (1.0 + 1e-9)
+        slow = time[:-1] > self.trip_time_s * (1.0 + 1e-9)
         floor[1:-1] = np.where(slow, lv[:-1], 0.0).max(axis=0)[1:-1]
         return np.minimum(floor, ceil), ceil
 
@@ -271,10 +272,10 @@ class _Relaxation:
             s_all[k] = np.concatenate([s, np.full(pad, s[-1])])
         return c_all, s_all
 
-    def _static_rows(self) -> "_Rows":
+    def _static_rows(self) -> "Rows":
         n, ds = self.n, self.ds
         k = np.arange(n)
-        rows = _Rows()
+        rows = Rows()
         # Traction: E_{k+1} - E_k <= ds (line(E_k) - static_k) per line, and <= ds a_max.
         cs, ss = self._per_cell("trac")
         for j in range(MAX_LINES):
@@ -294,15 +295,49 @@ class _Relaxation:
         for j in range(MAX_LINES):
             rows.add([(k + 1, 1.0), (k, -1.0 + ds * ss[:, j]), (self.iw + k, -1.0)],
                      -ds * (cs[:, j] + self.stat_lo))
+        # Power: w_k <= rho_k P_k tau_k (see _power_rows).
+        self._power_rows(rows)
         # Time: sum_k tau_k <= T_D.
-        rows.add([(self.it + k, 1.0)], np.array([self.problem.trip_time_s]), one_row=True)
+        rows.add([(self.it + k, 1.0)], np.array([self.trip_time_s]), one_row=True)
         return rows
 
-    def _cut_rows(self, a: np.ndarray, b: np.ndarray) -> "_Rows":
+    def _power_rows(self, rows: "Rows") -> None:
+        """w_k <= rho_k P_k tau_k. A member's traction force F_k (held at v_k) is at most the
+        envelope, so F_k v_k <= P_k, the largest F_max(v) v over the cell's speed span; its
+        work F_k ds = F_k v_k ds / v_k <= P_k tau_k (v_k + v_{k+1}) / (2 v_k), and the speed
+        ratio is at most rho_k = (1 + sqrt(1 + 2 ds A_hi / v_lo^2)) / 2 with v_lo the cell's
+        floor speed and A_hi the largest acceleration over its span."""
+        n, ds, track = self.n, self.ds, self.track
+        speeds = np.arange(len(track.trac_tab)) * TABLE_STEP_MPS
+        force = track.trac_tab + track.davis_tab            # share F_max(v) / m
+        v_lo = np.sqrt(2.0 * self.floor_e[:-1])
+        v_hi = np.sqrt(2.0 * self.ceil_e[:-1])
+        i_lo = np.maximum(np.floor(v_lo / TABLE_STEP_MPS).astype(int) - 1, 0)
+        i_hi = np.minimum(np.ceil(v_hi / TABLE_STEP_MPS).astype(int) + 1, len(speeds) - 1)
+        power = force * speeds
+        accel = track.trac_tab
+        k_ok, p_k, rho_k = [], [], []
+        for k in range(n):
+            if v_lo[k] <= 0.5:
+                continue
+            p_max = float(np.max(power[i_lo[k]:i_hi[k] + 1]))
+            a_hi = float(np.max(accel[i_lo[k]:i_hi[k] + 1])) - float(self.stat_lo[k])
+            if self.a_max is not None:
+                a_hi = min(a_hi, self.a_max)
+            a_hi = max(a_hi, 0.0)
+            k_ok.append(k)
+            p_k.append(p_max)
+            rho_k.append(0.5 * (1.0 + math.sqrt(1.0 + 2.0 * ds * a_hi / v_lo[k] ** 2)))
+        if k_ok:
+            kk = np.array(k_ok)
+            rows.add([(self.iw + kk, 1.0), (self.it + kk, -np.array(rho_k) * np.array(p_k))],
+                     np.zeros(len(kk)))
+
+    def _cut_rows(self, a: np.ndarray, b: np.ndarray) -> "Rows":
         """Tangent planes of t_k at (E_k, E_{k+1}) = (a, b), and the r1 v_k inequality."""
         n, ds = self.n, self.ds
         k = np.arange(n)
-        rows = _Rows()
+        rows = Rows()
         # E_0 and E_n are fixed: their cells get the tangent of t in the free end only.
         a, b = np.maximum(a, E_FLOOR), np.maximum(b, E_FLOOR)
         a[0], b[-1] = self.e_start, self.e_end
@@ -334,7 +369,7 @@ class _Relaxation:
         n, p = self.n, self.problem
         self.floor_e, self.ceil_e = self.speed_bounds()
         self._rest = self._per_cell("rest") if self.r1 > 0.0 else None
-        rows = _Rows.join([self._static_rows()] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
+        rows = Rows.join([self._static_rows()] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
         bounds = [(float(lo), float(hi)) for lo, hi in zip(self.floor_e, self.ceil_e)]
         bounds[0] = (self.e_start,) * 2
         bounds[n] = (self.e_end,) * 2
@@ -347,13 +382,13 @@ class _Relaxation:
             a_ub, b_ub = rows.matrix(self.nv)
             res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
             if res.status != 0:
-                raise InfeasibleError(f"the relaxation at the trip time {p.trip_time_s:g} s "
+                raise InfeasibleError(f"the relaxation at the trip time {self.trip_time_s:g} s "
                                       f"has no solution: {res.message}")
             e = res.x[:n + 1]
             slack = float(np.sum(self._time(e[:-1], e[1:])) - np.sum(res.x[self.it:]))
             if slack <= time_tol_s or rounds >= max_rounds:
                 break
-            rows = _Rows.join([rows, self._cut_rows(e[:-1], e[1:])])
+            rows = Rows.join([rows, self._cut_rows(e[:-1], e[1:])])
         value = float(res.fun) * self.track.m_eff_kg
         return LowerBound(value * (1.0 - SAFETY), rounds, max(slack, 0.0), e)
 
@@ -372,7 +407,7 @@ class _Relaxation:
         w = np.maximum(a + track.resistance(np.arange(n), v[:-1]), 0.0) * ds
         t = self._time(e[:-1], e[1:])
         x = np.concatenate([e, w, t])
-        rows = _Rows.join([self._static_rows(), self._cut_rows(e[:-1], e[1:])])
+        rows = Rows.join([self._static_rows(), self._cut_rows(e[:-1], e[1:])])
         a_ub, b_ub = rows.matrix(self.nv)
         scale = np.maximum(np.abs(a_ub).max(axis=1).toarray().ravel(), 1.0)
         rows_v = float(np.max((a_ub @ x - b_ub) / scale))
@@ -384,48 +419,13 @@ class _Relaxation:
         return 2.0 * self.ds / np.maximum(v, 1e-12)
 
 
-class _Rows:
-    """Inequality rows A x <= b in coordinate form; each `add` appends a block of rows."""
-
-    def __init__(self) -> None:
-        self.r, self.c, self.v, self.b = [], [], [], []
-        self.count = 0
-
-    def add(self, entries, rhs: np.ndarray, one_row: bool = False) -> None:
-        rhs = np.atleast_1d(np.asarray(rhs, dtype=float))
-        size = len(rhs)
-        for col, val in entries:
-            col = np.asarray(col)
-            idx = (np.zeros(len(col), dtype=np.int64) if one_row else np.arange(size)) + self.count
-            self.r.append(idx)
-            self.c.append(col)
-            self.v.append(np.broadcast_to(np.asarray(val, dtype=float), col.shape))
-        self.b.append(rhs)
-        self.count += size
-
-    @classmethod
-    def join(cls, parts: list["_Rows"]) -> "_Rows":
-        out = cls()
-        for part in parts:
-            out.r += [r + out.count for r in part.r]
-            out.c += part.c
-            out.v += part.v
-            out.b += part.b
-            out.count += part.count
-        return out
-
-    def matrix(self, nv: int):
-        a = coo_matrix((np.concatenate(self.v), (np.concatenate(self.r), np.concatenate(self.c))),
-                       shape=(self.count, nv)).tocsr()
-        return a, np.concatenate(self.b)
-
-
 def lower_bound(problem: PlanningProblem, seeds: list[np.ndarray] | None = None,
+                trip_time_s: float | None = None,
                 time_tol_s: float = 1e-3, max_rounds: int = 60) -> LowerBound:
     """Certified lower bound on the traction work of every profile of the grid model that
-    meets `problem.trip_time_s` (see module doc). `seeds`: E profiles (n+1,) at which the
+    meets `trip_time_s` (default problem.trip_time_s; see module doc). `seeds`: E profiles (n+1,) at which the
     first time tangents are placed (for example the DP's profile); the ceiling is always one."""
-    relax = _Relaxation(problem)
+    relax = _Relaxation(problem, trip_time_s)
     track = problem.track
     start = [np.maximum(track.ceiling_e, E_FLOOR)]
     for e in seeds or []:

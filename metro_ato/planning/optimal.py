@@ -1,35 +1,39 @@
-"""The energy optimum of the grid model for a trip time: dynamic programming over (s, E).
+"""The energy optimum of the grid model for a trip time, with a certified lower bound.
 
-min sum_k F_k ds subject to the same cells, envelopes and speed cap as the heuristics, and
-sum_k dt_k = T_D. The time constraint is priced by a Lagrange multiplier lambda [J/s]:
-V_k(E) = min_a [ F(a) ds + lambda dt(a) + V_{k+1}(E + a ds) ], with E = v^2 / 2 on a fine grid
-and V interpolated linearly between its levels. The actions are those Pontryagin's principle
-leaves for this problem (no regenerative braking): full traction, speed holding (cruise),
-coasting and full braking; every next state is clamped under the full-braking curve towards the
-cap and the stop, which yields the partial braking or traction that rides a speed limit.
+min sum_k F_k ds over the paths of the grid model (`problem.py`) that meet T_D, in three
+stages:
 
-The policy is then driven forward from the true start state (no grid snapping), so the
-returned profile is a feasible trajectory of the model; lambda is bisected until its running
-time meets T_D, and the E grid is refined until the energy moves by less than `tolerance`.
-The dual value V_0(E_0) - lambda T_D is weak duality only for the interpolated program (linear
-interpolation of V can err either way), so it is kept as an estimate (`dual_value_j`); the
-stated `lower_bound_j` is the certified bound of `bound.py`, a linear relaxation of the same
-grid model that every feasible profile meeting T_D satisfies.
+1. global (`dynamic_program.py`): dynamic programming over (s, E = v^2/2) with the time
+   priced by a Lagrange multiplier lambda; one pass solves a batch of multipliers spread over
+   six decades, a second pass a batch inside the bracket around T_D. The feasible path that
+   runs longest within T_D starts the next stage (the fastest profile if none does).
+2. local (`polish.py`): sequential linear programs on inner restrictions of the grid model
+   around the path, each solution a feasible path meeting T_D with less energy; they end on
+   the time constraint, so T_R = T_D up to the LP's rounding.
+3. certificate (`bound.py`): a linear relaxation of the grid model that every path meeting T_D
+   satisfies; its optimum is below the energy of every profile planned on the grid.
+
 No jerk limit applies here: the optimum bounds the jerk-limited heuristics from below.
+`energy_time_curve` solves several trip times with one sweep (the multiplier sweep yields the
+energy-versus-time curve of the section, each point with its bound).
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
-from metro_ato.errors import InfeasibleError, require
+from metro_ato.errors import InfeasibleError, ParameterError, require
+from metro_ato.planning import dynamic_program as dp
 from metro_ato.planning.bound import lower_bound
+from metro_ato.planning.polish import polish
 from metro_ato.planning.problem import PlanningProblem, Track
 from metro_ato.sim.modes import Mode
 
-BIG = 1e30
+GAP_TARGET = 0.005        # certified gap (energy - bound) / bound
+TIME_TOLERANCE_S = 0.05   # |T_R - T_D|
+FIRST_DECADES = (-3.0, 3.0)   # first multiplier batch: E_ref / T_D times 10^these
 
 
 @dataclass(frozen=True)
@@ -39,167 +43,179 @@ class OptimalSolution:
     mode: np.ndarray         # (n,)
     energy_j: float
     time_s: float
-    lower_bound_j: float     # certified (bound.py)
-    multiplier_j_per_s: float
-    levels: int              # E levels of the final grid
-    refinement_change: float  # relative energy change at the last refinement
-    solves: int
-    dual_value_j: float = math.nan   # the DP's dual estimate (not a certificate)
-    bound_rounds: int = 0            # cutting-plane rounds of the certified bound
+    lower_bound_j: float     # certified (bound.py); NaN without certify
+    multiplier_j_per_s: float  # of the DP path the polish started from
+    levels: int              # E levels per grid point of the DP
+    solves: int              # multipliers solved by the DP
+    dp_energy_j: float       # the DP path's energy and time before the polish
+    dp_time_s: float
+    polish_iterations: int
+    bound_rounds: int = 0
+    message: str = ""
 
 
-class _Stage:
-    """Accelerations of the four actions at every E level of one grid point."""
-
-    def __init__(self, track: Track, k: int, e: np.ndarray) -> None:
-        v = np.sqrt(2.0 * np.maximum(e, 0.0))
-        resist = track.resistance(k, v)
-        a_tr = track.traction_accel(k, v)
-        d_br = track.braking_decel(k, v)
-        hold = np.where(a_tr >= 0.0, 0.0, a_tr)  # cannot hold: full traction instead
-        self.a = np.stack([a_tr, hold, -resist, -d_br])
-        self.resist = resist
-        self.v = v
-
-
-def _transition(track: Track, k: int, e: np.ndarray, stage: _Stage):
+def _modes(track: Track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     ds = track.ds_m
-    e_next = np.minimum(e + ds * stage.a, track.brake_curve_e[k + 1])
-    e_next = np.maximum(e_next, 0.0)
-    acc = (e_next - e) / ds
-    energy = np.maximum(track.m_eff_kg * (acc + stage.resist), 0.0) * ds
-    v_next = np.sqrt(2.0 * e_next)
-    dt = 2.0 * ds / np.maximum(stage.v + v_next, 1e-9)
-    return e_next, acc, energy, dt
+    acc = np.diff(e) / ds
+    v = np.sqrt(2.0 * np.maximum(e[:-1], 0.0))
+    force = acc + track.resistance(np.arange(track.n_cells), v)
+    mode = np.where(force < -1e-6, Mode.BRAKE,
+                    np.where(force <= 1e-6, Mode.COAST,
+                             np.where(acc > 1e-4, Mode.TRACTION, Mode.CRUISE))).astype(np.int8)
+    return acc, mode
 
 
-def _backward(track: Track, levels: np.ndarray, stages: list[_Stage], lam: float,
-              e_end: float) -> list[np.ndarray]:
-    """V_k on levels[k] (each grid point has its own levels, from 0 to the braking curve, so
-    the curve itself is a level and interpolation never mixes in infeasible states)."""
-    n = track.n_cells
-    values = [None] * (n + 1)
-    for k in range(n - 1, -1, -1):
-        e = levels[k]
-        e_next, acc, energy, dt = _transition(track, k, e, stages[k])
-        if k == n - 1:
-            q = _last_cell(track, k, e, stages[k], lam, e_end)
-            values[k] = q
-            continue
-        future = np.interp(e_next, levels[k + 1], values[k + 1])
-        q = energy + lam * dt + future
-        q = np.where(e_next <= 1e-12, BIG, q)  # stopping before the stop is not allowed
-        values[k] = np.minimum(q.min(axis=0), BIG)
-    return values
+def _first_batch(track: Track, trip_time_s: float, count: int) -> np.ndarray:
+    lam0 = track.energy_scale_j / max(trip_time_s, 1.0)
+    return lam0 * np.logspace(*FIRST_DECADES, count)
 
 
-def _last_cell(track, k, e, stage, lam, e_end):
-    """Exactly to the end speed in the last cell, when the envelopes allow it."""
-    ds = track.ds_m
-    acc = (e_end - e) / ds
-    ok = (acc <= stage.a[0] + 1e-12) & (acc >= stage.a[3] - 1e-12)
-    energy = np.maximum(track.m_eff_kg * (acc + stage.resist), 0.0) * ds
-    dt = 2.0 * ds / np.maximum(stage.v + math.sqrt(2.0 * e_end), 1e-9)
-    return np.where(ok, energy + lam * dt, BIG)
+def _bracket(paths: list[dp.DpPath], target_s: float, count: int) -> np.ndarray | None:
+    """Multipliers between the largest one that runs late and the smallest that meets T."""
+    lam = np.array([p.multiplier_j_per_s for p in paths])
+    t = np.array([p.time_s for p in paths])
+    late, ok = lam[t > target_s], lam[t <= target_s]
+    if ok.size == 0:
+        return np.max(lam) * np.logspace(0.5, 4.0, count)
+    if late.size == 0:
+        return np.min(lam) * np.logspace(-4.0, -0.5, count)
+    lo, hi = float(late.max()), float(ok.min())
+    if hi <= lo:
+        return None
+    return np.geomspace(lo, hi, count + 2)[1:-1]
 
 
-def _forward(track: Track, levels, values, lam: float, e0: float, e_end: float):
-    n, ds = track.n_cells, track.ds_m
-    e_path = np.empty(n + 1)
-    acc_path = np.empty(n)
-    mode = np.empty(n, dtype=np.int8)
-    e = e0
-    e_path[0] = e
-    for k in range(n):
-        stage = _Stage(track, k, np.array([e]))
-        if k == n - 1:
-            e_next = e_end
-            acc = (e_next - e) / ds
-        else:
-            e_nexts, accs, energy, dt = _transition(track, k, np.array([e]), stage)
-            q = (energy[:, 0] + lam * dt[:, 0]
-                 + np.interp(e_nexts[:, 0], levels[k + 1], values[k + 1]))
-            q = np.where(e_nexts[:, 0] <= 1e-12, BIG, q)
-            j = int(np.argmin(q))
-            e_next, acc = float(e_nexts[j, 0]), float(accs[j, 0])
-        force = acc + float(stage.resist[0])
-        mode[k] = (Mode.BRAKE if force < -1e-6 else Mode.COAST if force <= 1e-6
-                   else Mode.TRACTION if acc > 1e-4 else Mode.CRUISE)
-        acc_path[k] = acc
-        e = e_next
-        e_path[k + 1] = e
-    v = np.sqrt(2.0 * np.maximum(e_path, 0.0))
-    resist = track.resistance(np.arange(n), v[:-1])
-    energy = float(np.sum(np.maximum(track.m_eff_kg * (acc_path + resist), 0.0)) * ds)
-    time = float(np.sum(2.0 * ds / np.maximum(v[:-1] + v[1:], 1e-9)))
-    return e_path, acc_path, mode, energy, time
+def _best_start(track: Track, paths: list[dp.DpPath], target_s: float) -> dp.DpPath:
+    """The feasible path that runs longest within T (least energy on ties); the fastest
+    profile when none meets T."""
+    ok = [p for p in paths if p.time_s <= target_s]
+    if ok:
+        return max(ok, key=lambda p: (round(p.time_s, 9), -p.energy_j))
+    e = np.maximum(track.ceiling_e, 0.0)
+    work, time = dp.path_totals(track, e)
+    return dp.DpPath(e, float(work), float(time), math.inf)
 
 
-def _solve_levels(problem: PlanningProblem, m_levels: int, time_tol_s: float,
-                  max_solves: int, callback=None, done: int = 0):
-    track = problem.track
-    tops = np.maximum(track.brake_curve_e, 1e-9)
-    levels = tops[:, None] * np.linspace(0.0, 1.0, m_levels)[None, :]
-    e0 = 0.5 * problem.start_speed_mps ** 2
-    e_end = 0.5 * problem.end_speed_mps ** 2
-    stages = [_Stage(track, k, levels[k]) for k in range(track.n_cells)]
-    target = problem.trip_time_s
-    scale = track.energy_scale_j / max(target, 1.0)
-    lo, hi = 0.0, None
-    best = None
-    solves = 0
-    lam = scale
-    while solves < max_solves:
-        values = _backward(track, levels, stages, lam, e_end)
-        path = _forward(track, levels, values, lam, e0, e_end)
-        solves += 1
-        t = path[4]
-        if callback is not None:  # progress: (solve, solve, energy of this multiplier's path)
-            callback(done + solves, done + solves, path[3])
-        if t <= target:
-            dual = float(np.interp(e0, levels[0], values[0])) - lam * target
-            if best is None or path[3] < best[0][3] or t >= best[0][4]:
-                best = (path, dual, lam)
-            hi = lam
-            if target - t <= time_tol_s:
-                break
-        else:
-            lo = lam
-        if hi is not None and hi - lo <= 1e-4 * hi:
-            break  # the running time jumps here: the best feasible side is kept
-        lam = 0.5 * (lo + hi) if hi is not None else 2.0 * lam
-    if best is None:
-        raise InfeasibleError(f"no profile on the grid meets {target:g} s")
-    return best, solves, m_levels
-
-
-def solve_optimal(problem: PlanningProblem, levels: int = 400, tolerance: float = 1e-3,
-                  max_levels: int = 1600, time_tol_s: float = 0.05,
-                  max_solves: int = 40, callback=None, certify: bool = True) -> OptimalSolution:
-    """Energy optimum of `problem` on its grid, refined until converged (see module doc).
-    `callback(solve, solve, energy_j)` is called after every multiplier tried. With
-    `certify=False` the certified bound is skipped (lower_bound_j is then the dual estimate)."""
-    require(isinstance(levels, int) and levels >= 50, "levels", levels, "an integer >= 50",
+def _check_options(levels: int, batch: int) -> None:
+    require(isinstance(levels, int) and levels >= 20, "levels", levels, "an integer >= 20",
             "solve_optimal")
-    problem.check_trip_time()
-    (path, dual, lam), solves, m = _solve_levels(problem, levels, time_tol_s, max_solves,
-                                                 callback)
-    change = math.nan
-    while 2 * m <= max_levels:
-        (path2, dual2, lam2), more, m2 = _solve_levels(problem, 2 * m, time_tol_s, max_solves,
-                                                       callback, solves)
-        solves += more
-        change = abs(path2[3] - path[3]) / path2[3]
-        path, dual, lam, m = path2, dual2, lam2, m2
-        if change < tolerance:
-            break
-    e, acc, mode, energy, time = path
-    if certify:
-        bound = lower_bound(problem, seeds=[e])
-        certified, rounds = bound.energy_j, bound.rounds
+    require(isinstance(batch, int) and batch >= 4, "batch", batch, "an integer >= 4",
+            "solve_optimal")
+
+
+def _dp_paths(problem: PlanningProblem, targets_s: list[float], levels: int, batch: int,
+              callback=None) -> tuple[list[dp.DpPath], int]:
+    """DP paths of a first batch of multipliers and of a second batch inside the bracket of
+    every target trip time (all second batches in one backward pass)."""
+    track = problem.track
+    grid = dp.LevelGrid(problem, levels)
+    paths = dp.sweep(grid, _first_batch(track, float(np.median(targets_s)), batch))
+    solves = len(paths)
+    if callback is not None:
+        callback(1, solves, min(p.energy_j for p in paths))
+    second = [b for b in (_bracket(paths, t, batch) for t in targets_s) if b is not None]
+    if second:
+        more = dp.sweep(grid, np.concatenate(second))
+        solves += len(more)
+        paths += more
+        if callback is not None:
+            callback(2, solves, min(p.energy_j for p in more))
+    return paths, solves
+
+
+def _solve_from(problem: PlanningProblem, start: dp.DpPath, target_s: float, levels: int,
+                solves: int, certify: bool, do_polish: bool) -> OptimalSolution:
+    track = problem.track
+    if do_polish:
+        pol = polish(problem, start.e, target_s)
+        e, energy, time, its = pol.e, pol.energy_j, pol.time_s, pol.iterations
     else:
-        certified, rounds = dual, 0
-    return OptimalSolution(e=e, a_mps2=acc, mode=mode, energy_j=energy, time_s=time,
-                           lower_bound_j=certified, multiplier_j_per_s=lam,
-                           levels=m, refinement_change=change, solves=solves,
-                           dual_value_j=dual, bound_rounds=rounds)
+        e, energy, time, its = start.e, start.energy_j, start.time_s, 0
+    bound, rounds = math.nan, 0
+    if certify:
+        lb = lower_bound(problem, seeds=[e], trip_time_s=target_s)
+        bound, rounds = lb.energy_j, lb.rounds
+    acc, mode = _modes(track, e)
+    sol = OptimalSolution(e=e, a_mps2=acc, mode=mode, energy_j=energy, time_s=time,
+                          lower_bound_j=bound, multiplier_j_per_s=start.multiplier_j_per_s,
+                          levels=levels, solves=solves, dp_energy_j=start.energy_j,
+                          dp_time_s=start.time_s, polish_iterations=its, bound_rounds=rounds)
+    return _with_message(sol, target_s, certify)
+
+
+def _with_message(sol: OptimalSolution, target_s: float, certified: bool) -> OptimalSolution:
+    parts = [f"DP over {sol.levels} E levels ({sol.solves} multipliers), "
+             f"{sol.polish_iterations} polishing LPs"]
+    short = target_s - sol.time_s
+    if abs(short) > TIME_TOLERANCE_S:
+        parts.append(f"running time {sol.time_s:.2f} s misses T_D = {target_s:g} s by "
+                     f"{short:+.2f} s (more than {TIME_TOLERANCE_S:g} s): the polish stopped "
+                     f"before the time constraint was reached")
+    if certified:
+        gap = sol.energy_j / sol.lower_bound_j - 1.0
+        parts.append(f"certified gap {100 * gap:.3f} % to the LP relaxation "
+                     f"({sol.bound_rounds} cut rounds)")
+        if gap > GAP_TARGET:
+            parts.append(f"gap above the {100 * GAP_TARGET:g} % target: the relaxation's "
+                         "envelope hulls and speed floors are loose here")
+    return replace(sol, message="; ".join(parts))
+
+
+def solve_optimal(problem: PlanningProblem, levels: int = 160, batch: int = 16,
+                  certify: bool = True, polish_path: bool = True,
+                  callback=None) -> OptimalSolution:
+    """Energy optimum of `problem` on its grid (see module doc). `callback(pass, solves,
+    energy_j)` is called after each DP pass. `certify=False` skips the bound (lower_bound_j
+    NaN); `polish_path=False` returns the DP path itself."""
+    _check_options(levels, batch)
+    problem.check_trip_time()
+    paths, solves = _dp_paths(problem, [problem.trip_time_s], levels, batch, callback)
+    start = _best_start(problem.track, paths, problem.trip_time_s)
+    return _solve_from(problem, start, problem.trip_time_s, levels, solves, certify,
+                       polish_path)
+
+
+@dataclass(frozen=True)
+class EnergyTimeCurve:
+    """Solved points of one section's energy-versus-running-time curve (increasing times)."""
+
+    running_time_s: np.ndarray
+    energy_j: np.ndarray
+    lower_bound_j: np.ndarray    # certified at each point's own running time (NaN: skipped)
+    trip_time_s: np.ndarray      # the trip time each point was solved for
+
+    def lower_hull(self) -> "EnergyTimeCurve":
+        """The points on the convex lower hull of (running time, energy)."""
+        t, e = self.running_time_s, self.energy_j
+        keep: list[int] = []
+        for i in range(len(t)):
+            while len(keep) >= 2:
+                a, b = keep[-2], keep[-1]
+                cross = (t[b] - t[a]) * (e[i] - e[a]) - (e[b] - e[a]) * (t[i] - t[a])
+                if cross > 0:
+                    break
+                keep.pop()
+            keep.append(i)
+        idx = np.array(keep, dtype=int)
+        return EnergyTimeCurve(t[idx], e[idx], self.lower_bound_j[idx], self.trip_time_s[idx])
+
+
+def energy_time_curve(problem: PlanningProblem, trip_times_s, levels: int = 160,
+                      batch: int = 12, certify: bool = True) -> EnergyTimeCurve:
+    """Optimum and certified bound at each trip time (problem.trip_time_s is ignored): one
+    DP sweep shared by all of them, then a polish and a bound per point."""
+    times = sorted(float(t) for t in np.atleast_1d(trip_times_s))
+    if not times or not all(math.isfinite(t) for t in times):
+        raise ParameterError("trip_times_s", trip_times_s, "one or more finite trip times",
+                             "energy_time_curve")
+    _check_options(levels, batch)
+    minimum = problem.track.minimum_running_time_s
+    if times[0] < minimum:
+        raise InfeasibleError(f"trip time {times[0]:g} s is below the minimum running time "
+                              f"{minimum:.2f} s of this section: choose trip times >= "
+                              f"{minimum:.2f} s")
+    paths, solves = _dp_paths(problem, times, levels, batch)
+    out = [_solve_from(problem, _best_start(problem.track, paths, t), t, levels, solves,
+                       certify, True) for t in times]
+    return EnergyTimeCurve(np.array([s.time_s for s in out]), np.array([s.energy_j for s in out]),
+                           np.array([s.lower_bound_j for s in out]), np.array(times))

@@ -3,10 +3,14 @@
 The train model is discretised over distance on a uniform grid s_0 = 0 < ... < s_n = L. In
 cell k the acceleration a_k is constant, so E = v^2 / 2 changes linearly,
 E_{k+1} = E_k + a_k ds, and the cell takes 2 ds / (v_k + v_{k+1}) (exact for constant a). The
-forces are held at their value at the start of the cell, as `metro_ato.sim` holds them over a
-time step: traction F_k = m(1+gamma) a_k + R(s_k, v_k) when positive, braking otherwise, and
-the traction work is E = sum F_k ds (Eq. 11-13). Every planner (heuristic and exact) plans on
-this same grid, with the same envelopes and the same speed limit.
+traction or braking force and the train's own resistance R_b(v) are held at their value at the
+start of the cell (as `metro_ato.sim` holds them over a time step); the line's resistance
+R_c(s) (gradient, curves, tunnels; Eq. 7-8) is its mean over the cell, so a cell's energy
+balance is exact for the gradient wherever a gradient changes inside the cell (the work of
+the gradient force over a cell is m g times the height gained). Traction
+F_k = m(1+gamma) a_k + R_b(v_k) + mean R_c when positive, braking otherwise, and the traction
+work is E = sum F_k ds (Eq. 11-13). Every planner (heuristic and exact) plans on this same
+grid, with the same envelopes and the same speed limit.
 
 `Track` holds what every evaluation needs, tabulated once: the speed cap at each grid point
 (the smaller limit of the two adjacent cells, so a cell whose speed is monotone between its
@@ -84,10 +88,13 @@ class PlanningProblem:
                 self.step_m, "a grid step in [0.5, 50] m", owner)
         require(math.isfinite(self.trip_time_s) and self.trip_time_s > 0, "trip_time_s",
                 self.trip_time_s, "a trip time > 0 s", owner)
-        for name in ("start_speed_mps", "end_speed_mps"):
-            value = getattr(self, name)
-            require(math.isfinite(value) and 0.0 <= value <= 2.0, name, value,
-                    "a crawling speed in [0, 2] m/s", owner)
+        require(math.isfinite(self.start_speed_mps)
+                and 0.0 <= self.start_speed_mps <= self.vehicle.max_speed_mps,
+                "start_speed_mps", self.start_speed_mps,
+                f"a speed in [0, {self.vehicle.max_speed_mps:g}] m/s (the train's top speed; "
+                "Track checks it against the limit at the start)", owner)
+        require(math.isfinite(self.end_speed_mps) and 0.0 <= self.end_speed_mps <= 2.0,
+                "end_speed_mps", self.end_speed_mps, "a crawling speed in [0, 2] m/s", owner)
         for name in ("traction_share", "braking_share"):
             value = getattr(self, name)
             require(math.isfinite(value) and 0.5 <= value <= 1.0, name, value,
@@ -129,6 +136,8 @@ class Track:
         self.cap_mps = np.maximum(
             self._cap_on_grid(self.limit_curve, vehicle.max_speed_mps) - problem.speed_margin_mps,
             0.1)
+        self._check_start_speed()
+        # A train already moving may start between the margin and the limit itself.
         self.cap_mps[0] = max(self.cap_mps[0], problem.start_speed_mps)
         speeds = np.arange(0.0, vehicle.max_speed_mps + 3 * TABLE_STEP_MPS, TABLE_STEP_MPS)
         davis = vehicle.davis.force_n(speeds)
@@ -137,14 +146,51 @@ class Track:
         self.trac_tab = (problem.traction_share * vehicle.traction.force_n(top) - davis) / m
         self.brake_tab = (problem.braking_share * vehicle.braking.force_n(top) + davis) / m
         self.davis_tab = davis / m
-        static = line_resistance_n(vehicle, line, self.s_m, np.zeros_like(self.s_m))
-        quad = line_resistance_n(vehicle, line, self.s_m, np.ones_like(self.s_m)) - static
-        self.static = static / m
+        static, quad = self._cell_mean_line_resistance()
+        self.static = static / m   # per cell (the last entry repeats the last cell)
         self.quad = quad / m
         self.a_max = vehicle.max_acceleration_mps2
         self.d_max = vehicle.max_deceleration_mps2
         self.brake_curve_e = self._braking_curve(1.0)
         self.service_curve_e = self._braking_curve(problem.braking_margin)
+        e0 = 0.5 * problem.start_speed_mps ** 2
+        if e0 > self.brake_curve_e[0] * (1.0 + 1e-9) + 1e-9:
+            v_max = math.sqrt(2.0 * self.brake_curve_e[0])
+            raise InfeasibleError(
+                f"start speed {problem.start_speed_mps:g} m/s on {line.name}: "
+                f"{vehicle.name} cannot brake in time for the limit or the stop ahead; "
+                f"the highest start speed that can is {v_max:.2f} m/s")
+
+    def _check_start_speed(self) -> None:
+        problem = self.problem
+        at_start = float(min(self.limit_curve.at(np.array([0.0]))[0],
+                             problem.vehicle.max_speed_mps))
+        if problem.start_speed_mps > at_start + 1e-9:
+            raise InfeasibleError(
+                f"start speed {problem.start_speed_mps:g} m/s is above the {problem.speed_limit}"
+                f" speed limit {at_start:.2f} m/s at the start of {problem.line.name}: "
+                f"choose a start speed <= {at_start:.2f} m/s")
+
+    def _cell_mean_line_resistance(self) -> tuple[np.ndarray, np.ndarray]:
+        """Mean over each cell of R_c(s, v) = static(s) + quad(s) v^2 [N]: exact for the
+        piecewise-constant gradients and tunnels, midpoint rule between curve breakpoints."""
+        vehicle, line = self.problem.vehicle, self.problem.line
+        cuts = list(line.gradients_permille.starts_m)
+        cuts += [c.start_m for c in line.curves] + [c.end_m for c in line.curves]
+        cuts += [t.start_m for t in line.tunnels] + [t.start_m + t.length_m for t in line.tunnels]
+        inner = [c for c in cuts if 0.0 < c < line.length_m]
+        edges = np.unique(np.concatenate([self.s_m, np.asarray(inner, dtype=float)]))
+        mid = 0.5 * (edges[:-1] + edges[1:])
+        width = np.diff(edges)
+        cell = np.clip(np.searchsorted(self.s_m, mid, side="right") - 1, 0, self.n_cells - 1)
+        zero = line_resistance_n(vehicle, line, mid, np.zeros_like(mid))
+        quad = line_resistance_n(vehicle, line, mid, np.ones_like(mid)) - zero
+        out = []
+        for values in (zero, quad):
+            total = np.bincount(cell, weights=values * width, minlength=self.n_cells)
+            mean = total / self.ds_m
+            out.append(np.append(mean, mean[-1]))
+        return out[0], out[1]
 
     @staticmethod
     def _cap_on_grid_points(curve: SpeedCurve, grid: np.ndarray, ds: float) -> np.ndarray:
@@ -172,16 +218,19 @@ class Track:
         """R(s_k, v) / m_eff."""
         return self._lookup(self.davis_tab, v) + self.static[k] + self.quad[k] * v * v
 
-    def traction_accel(self, k, v: np.ndarray) -> np.ndarray:
-        """Net acceleration under full traction at grid point k."""
+    def traction_accel(self, k, v: np.ndarray, capped: bool = True) -> np.ndarray:
+        """Net acceleration under full traction in cell k (`capped`: at most the vehicle's
+        max acceleration)."""
         a = self._lookup(self.trac_tab, v) - self.static[k] - self.quad[k] * v * v
-        return a if self.a_max is None else np.minimum(a, self.a_max)
+        return a if (self.a_max is None or not capped) else np.minimum(a, self.a_max)
 
-    def braking_decel(self, k, v: np.ndarray) -> np.ndarray:
-        """Net deceleration (> 0) under full braking at grid point k."""
-        resist = self.resistance(k, v)
+    def braking_decel(self, k, v: np.ndarray, capped: bool = True) -> np.ndarray:
+        """Net deceleration (> 0) under full braking in cell k (`capped`: at most the
+        vehicle's max deceleration, but never below coasting's)."""
         d = self._lookup(self.brake_tab, v) + self.static[k] + self.quad[k] * v * v
-        return d if self.d_max is None else np.maximum(np.minimum(d, self.d_max), resist)
+        if self.d_max is None or not capped:
+            return d
+        return np.maximum(np.minimum(d, self.d_max), self.resistance(k, v))
 
     def _braking_curve(self, share: float) -> np.ndarray:
         """Highest E_k from which braking with `share` of F_b,max (forces held at the cell

@@ -1,0 +1,207 @@
+"""Global stage of the exact method: dynamic programming over (s, E) with multipliers on time.
+
+V_k(E) = min over E' of [ W(E, E') + lambda dt(E, E') + V_{k+1}(E') ] on the grid model of
+`problem.py`: in cell k the train goes from E = v^2/2 to any E' its envelopes allow,
+E - ds D_k(E) <= E' <= E + ds A_k(E), under the full-braking curve (`Track.brake_curve_e`),
+W = m ds max(0, (E' - E)/ds + R_k(E)) is the traction work and dt = 2 ds / (v + v') the
+cell's time. Each grid point has M levels of E, uniform from 0 to the braking curve. The
+candidates E' of a level are every level of the next point inside its reachable interval
+(partial traction and partial braking at the level spacing) and, off the levels with V
+interpolated linearly, the four extreme actions: full traction, speed holding, coasting and
+full braking (clamped under the braking curve, which rides a limit). Without the partial
+actions the running time jumps by whole cells of traction as lambda moves (on a short
+section with a descent, 3 MJ at a time); with them it moves by a level.
+
+Several multipliers are solved in one backward pass (numpy over lambda, the per-cell Python
+loop is paid once), then each policy is driven forward from the true start state without
+snapping, so every returned path is a feasible trajectory of the grid model. `sweep` returns
+one path per multiplier; `optimal.py` brackets the trip time with it and polishes the path.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from metro_ato.planning.problem import PlanningProblem, Track
+
+BIG = 1e30
+MAX_WINDOW = 48      # next-point levels per state (a wider reach is strided)
+ZERO_E = 1e-12       # stopping inside the interval is not allowed
+
+
+@dataclass(frozen=True)
+class DpPath:
+    """One multiplier's policy driven from the start: E at the grid points and its totals."""
+
+    e: np.ndarray              # (n+1,) v^2/2
+    energy_j: float
+    time_s: float
+    multiplier_j_per_s: float
+
+
+class LevelGrid:
+    """The E levels of every grid point and the envelopes at them (per unit mass)."""
+
+    def __init__(self, problem: PlanningProblem, m_levels: int) -> None:
+        track = problem.track
+        self.track, self.m = track, int(m_levels)
+        self.e_start = 0.5 * problem.start_speed_mps ** 2
+        self.e_end = 0.5 * problem.end_speed_mps ** 2
+        self.top = np.maximum(track.brake_curve_e, 1e-9)
+        self.step = self.top / (self.m - 1)
+        self.levels = self.step[:, None] * np.arange(self.m)[None, :]
+        cells = np.arange(track.n_cells)[:, None]
+        v = np.sqrt(2.0 * self.levels[:-1])
+        self.v = v
+        self.resist = track.resistance(cells, v)
+        self.a_trac = track.traction_accel(cells, v)
+        self.d_brake = track.braking_decel(cells, v)
+
+
+def _candidates(track: Track, k: int, e, v, resist, a_trac, d_brake, top_next, step_next, m):
+    """Next-state candidates (..., C) of states e (...): the four extreme actions first,
+    then the reachable levels of point k+1; invalid ones are NaN."""
+    ds = track.ds_m
+    lo = np.maximum(e - ds * d_brake, 0.0)
+    hi = np.minimum(e + ds * a_trac, top_next)
+    hold = np.where(a_trac >= 0.0, e, e + ds * a_trac)
+    ext = np.stack([e + ds * a_trac, hold, e - ds * resist, e - ds * d_brake], axis=-1)
+    ext = np.minimum(np.maximum(ext, lo[..., None]), hi[..., None])
+    j_lo = np.maximum(np.ceil(lo / step_next - 1e-9), 1.0)
+    j_hi = np.minimum(np.floor(hi / step_next + 1e-9), m - 1.0)
+    width = int(np.max(j_hi - j_lo, initial=-1.0)) + 1
+    if width > 0:
+        stride = max(1, math.ceil(width / MAX_WINDOW))
+        offs = np.arange(0, width, stride, dtype=float)
+        j = j_lo[..., None] + offs
+        lev = np.where(j <= j_hi[..., None], j * step_next, np.nan)
+        cand = np.concatenate([ext, lev], axis=-1)
+    else:
+        cand = ext
+    ok = (cand > ZERO_E) & (lo <= hi)[..., None]
+    return np.where(ok, cand, np.nan)
+
+
+def _weights(e: np.ndarray, step: float, m: int) -> tuple[np.ndarray, np.ndarray]:
+    """Lower level index and weight of the upper one for linear interpolation at e on the
+    uniform levels 0, step, ..., (m-1) step (NaN entries read level 0)."""
+    x = np.clip(np.nan_to_num(e, nan=0.0) / step, 0.0, m - 1.0)
+    j0 = np.minimum(x.astype(np.int64), m - 2)
+    return j0, x - j0
+
+
+def _interp_shared(values: np.ndarray, e: np.ndarray, step: float) -> np.ndarray:
+    """values (L, M) at the same states e (S, C) for every row: (L, S, C)."""
+    j0, w = _weights(e, step, values.shape[1])
+    return values[:, j0] * (1.0 - w) + values[:, j0 + 1] * w
+
+
+def _interp_rows(values: np.ndarray, e: np.ndarray, step: float) -> np.ndarray:
+    """values (L, M) at states e (L, C) of their own row: (L, C)."""
+    j0, w = _weights(e, step, values.shape[1])
+    lower = np.take_along_axis(values, j0, axis=1)
+    upper = np.take_along_axis(values, j0 + 1, axis=1)
+    return lower * (1.0 - w) + upper * w
+
+
+def _stage_costs(track: Track, e, v, resist, cand):
+    """Traction work per unit mass [J/kg] and time [s] of moving from e to every candidate."""
+    ds = track.ds_m
+    work = np.maximum((cand - e[..., None]) / ds + resist[..., None], 0.0) * ds
+    v_next = np.sqrt(2.0 * np.nan_to_num(cand, nan=1.0))
+    dt = 2.0 * ds / np.maximum(v[..., None] + v_next, 1e-9)
+    return work, dt
+
+
+def _last_cell(track: Track, grid: LevelGrid, lam: np.ndarray) -> np.ndarray:
+    """V_{n-1}: exactly to the end speed in the last cell, when the envelopes allow it."""
+    k, ds = track.n_cells - 1, track.ds_m
+    e, v = grid.levels[k], grid.v[k]
+    acc = (grid.e_end - e) / ds
+    ok = (acc <= grid.a_trac[k] + 1e-12) & (acc >= -grid.d_brake[k] - 1e-12)
+    work = np.maximum(acc + grid.resist[k], 0.0) * ds * track.m_eff_kg
+    dt = 2.0 * ds / np.maximum(v + math.sqrt(2.0 * grid.e_end), 1e-9)
+    return np.where(ok[None, :], work[None, :] + lam[:, None] * dt[None, :], BIG)
+
+
+def backward(grid: LevelGrid, lam: np.ndarray) -> list[np.ndarray]:
+    """V_k (L, M) at the levels of every grid point k < n, for every multiplier in lam (L,)."""
+    track = grid.track
+    n, m_eff = track.n_cells, track.m_eff_kg
+    values: list[np.ndarray] = [None] * n  # type: ignore[list-item]
+    values[n - 1] = _last_cell(track, grid, lam)
+    lam3 = lam[:, None, None]
+    for k in range(n - 2, -1, -1):
+        e = grid.levels[k]
+        cand = _candidates(track, k, e, grid.v[k], grid.resist[k], grid.a_trac[k],
+                           grid.d_brake[k], grid.top[k + 1], grid.step[k + 1], grid.m)
+        work, dt = _stage_costs(track, e, grid.v[k], grid.resist[k], cand)
+        future = _interp_shared(values[k + 1], cand, grid.step[k + 1])
+        q = (m_eff * work)[None] + lam3 * dt[None] + future
+        q = np.where(np.isnan(cand)[None], BIG, q)
+        values[k] = np.minimum(q.min(axis=2), BIG)
+    return values
+
+
+def forward(grid: LevelGrid, values: list[np.ndarray], lam: np.ndarray) -> np.ndarray:
+    """E paths (L, n+1) of every multiplier's policy from the true start state."""
+    track = grid.track
+    n, m_eff = track.n_cells, track.m_eff_kg
+    count = len(lam)
+    path = np.empty((count, n + 1))
+    e = np.full(count, grid.e_start)
+    path[:, 0] = e
+    for k in range(n - 1):
+        v = np.sqrt(2.0 * np.maximum(e, 0.0))
+        resist = track.resistance(k, v)
+        a_trac = track.traction_accel(k, v)
+        d_brake = track.braking_decel(k, v)
+        cand = _candidates(track, k, e, v, resist, a_trac, d_brake, grid.top[k + 1],
+                           grid.step[k + 1], grid.m)
+        work, dt = _stage_costs(track, e, v, resist, cand)
+        future = _interp_rows(values[k + 1], cand, grid.step[k + 1])
+        q = m_eff * work + lam[:, None] * dt + future
+        q = np.where(np.isnan(cand), np.inf, q)
+        best = np.argmin(q, axis=1)
+        nxt = cand[np.arange(count), best]
+        e = np.where(np.isfinite(nxt), nxt, e)   # a dead end keeps E (reported as infeasible)
+        path[:, k + 1] = e
+    path[:, n] = grid.e_end
+    return path
+
+
+def path_totals(track: Track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(traction work [J], running time [s]) of E paths (..., n+1) on the grid."""
+    ds = track.ds_m
+    v = np.sqrt(2.0 * np.maximum(e, 0.0))
+    a = np.diff(e, axis=-1) / ds
+    resist = track.resistance(np.arange(track.n_cells), v[..., :-1])
+    work = np.sum(np.maximum(a + resist, 0.0), axis=-1) * ds * track.m_eff_kg
+    time = np.sum(2.0 * ds / np.maximum(v[..., :-1] + v[..., 1:], 1e-9), axis=-1)
+    return work, time
+
+
+def sweep(grid: LevelGrid, multipliers_j_per_s: np.ndarray) -> list[DpPath]:
+    """One path per multiplier (one backward pass for all of them)."""
+    lam = np.asarray(multipliers_j_per_s, dtype=float)
+    values = backward(grid, lam)
+    paths = forward(grid, values, lam)
+    work, time = path_totals(grid.track, paths)
+    ok = _feasible(grid.track, paths)
+    return [DpPath(paths[i], float(work[i]), float(time[i]) if ok[i] else math.inf,
+                   float(lam[i])) for i in range(len(lam))]
+
+
+def _feasible(track: Track, paths: np.ndarray) -> np.ndarray:
+    """Rows that move within the envelopes in every cell and never stop before the end."""
+    ds = track.ds_m
+    v = np.sqrt(2.0 * np.maximum(paths[:, :-1], 0.0))
+    cells = np.arange(track.n_cells)
+    acc = np.diff(paths, axis=1) / ds
+    tol = 1e-9
+    ok = np.all(acc <= track.traction_accel(cells, v) + tol, axis=1)
+    ok &= np.all(acc >= -track.braking_decel(cells, v) - tol, axis=1)
+    ok &= np.all(paths[:, 1:-1] > ZERO_E, axis=1)
+    return ok

@@ -40,7 +40,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linprog
-from scipy.spatial import ConvexHull, QhullError
 
 from metro_ato.errors import InfeasibleError
 from metro_ato.planning.lp_rows import Rows
@@ -50,8 +49,9 @@ SAFETY = 1e-6
 MAX_LINES = 24
 E_FLOOR = 1e-4     # tangent points are kept off E = 0, where dt/dE is unbounded
 COARSE_EVERY = 1   # table entries per hull point
-FLOOR_LEVELS = 64  # speeds tried as per-cell floors
+FLOOR_BISECTIONS = 10  # halvings of the speed range of each per-point floor
 SPAN_LEVELS = 128  # speeds at which hull spans may end
+THIN_TOL = 1e-4    # [m/s^2] a hull edge is dropped when its neighbours stay this close
 
 
 @dataclass(frozen=True)
@@ -64,21 +64,24 @@ class LowerBound:
 
 def _hull(x: np.ndarray, y: np.ndarray, upper: bool) -> np.ndarray:
     """Indices (x increasing) of the upper concave or lower convex hull of the points, x
-    increasing: qhull's counter-clockwise vertex cycle runs along the lower chain from the
-    leftmost to the rightmost point, then back along the upper chain."""
-    if len(x) >= 3:
-        try:
-            # Scale both axes to [0, 1]: the hull is invariant, qhull's tolerances are not.
-            xs = (x - x[0]) / max(x[-1] - x[0], 1e-300)
-            ys = (y - y.min()) / max(float(np.ptp(y)), 1e-300)
-            cyc = ConvexHull(np.column_stack([xs, ys])).vertices
-        except QhullError:   # all points (nearly) on one line
-            return np.array([0, len(x) - 1])
-        cyc = np.roll(cyc, -int(np.argmin(cyc)))          # start at the leftmost point
-        right = int(np.flatnonzero(cyc == len(x) - 1)[0])
-        chain = (np.append(cyc[right:], cyc[0])[::-1] if upper else cyc[:right + 1])
-        return np.asarray(chain)
-    return np.arange(len(x))
+    strictly increasing. A point on or below (above) the segment of its two neighbours is not
+    a vertex, so all such points are dropped at once, until none is left."""
+    # Scale both axes to [0, 1]: the hull is invariant, the tolerance is not.
+    xs = (x - x[0]) / max(float(x[-1] - x[0]), 1e-300)
+    ys = (y - y.min()) / max(float(np.ptp(y)), 1e-300)
+    if not upper:
+        ys = -ys
+    idx = np.arange(len(x))
+    while len(idx) >= 3:
+        a, b, c = idx[:-2], idx[1:-1], idx[2:]
+        cross = (xs[b] - xs[a]) * (ys[c] - ys[a]) - (ys[b] - ys[a]) * (xs[c] - xs[a])
+        drop = cross >= -1e-15
+        if not drop.any():
+            break
+        keep = np.ones(len(idx), dtype=bool)
+        keep[1:-1] = ~drop
+        idx = idx[keep]
+    return idx
 
 
 def _hull_check(x: np.ndarray, y: np.ndarray, idx: np.ndarray, upper: bool) -> bool:
@@ -104,10 +107,42 @@ def _lines(x: np.ndarray, y: np.ndarray, upper: bool) -> tuple[np.ndarray, np.nd
     x0, x1, y0, y1 = x[idx[:-1]], x[idx[1:]], y[idx[:-1]], y[idx[1:]]
     slope = (y1 - y0) / (x1 - x0)
     intercept = y0 - slope * x0
+    keep = _thin(x[idx], y[idx], intercept, slope, upper)
+    slope, intercept = slope[keep], intercept[keep]
     if len(slope) > MAX_LINES:
         keep = np.unique(np.round(np.linspace(0, len(slope) - 1, MAX_LINES)).astype(int))
         slope, intercept = slope[keep], intercept[keep]
     return intercept, slope
+
+
+def _thin(xv: np.ndarray, yv: np.ndarray, intercept: np.ndarray, slope: np.ndarray,
+          upper: bool) -> np.ndarray:
+    """Edges to keep. Any subset of the edge lines keeps the envelope on the safe side, so
+    the choice only trades tightness for rows: in each pass every other interior edge is
+    dropped where the lines of its kept neighbours stay within THIN_TOL of the hull at the
+    edge's two vertices."""
+    sign = 1.0 if upper else -1.0
+    keep = np.arange(len(slope))
+    idle, parity = 0, 0
+    while len(keep) >= 3 and idle < 2:
+        parity = 1 - parity
+        j = np.arange(1 + parity, len(keep) - 1, 2)
+        if j.size == 0:
+            idle += 1
+            continue
+        prev, cur, nxt = keep[j - 1], keep[j], keep[j + 1]
+        worst = np.zeros(len(j))
+        for vertex in (cur, cur + 1):
+            xs = xv[vertex]
+            a = intercept[prev] + slope[prev] * xs
+            b = intercept[nxt] + slope[nxt] * xs
+            env = np.minimum(a, b) if upper else np.maximum(a, b)
+            worst = np.maximum(worst, sign * (env - yv[vertex]))
+        drop = np.zeros(len(keep), dtype=bool)
+        drop[j] = worst <= THIN_TOL
+        idle = 0 if drop.any() else idle + 1
+        keep = keep[~drop]
+    return keep
 
 
 def _coarse(tab: np.ndarray, pick, every: int) -> tuple[np.ndarray, np.ndarray]:
@@ -160,6 +195,16 @@ class _Envelopes:
             x, y, upper = self.points[name]
             self._cache[key] = _lines(x[first:last + 1], y[first:last + 1], upper)
         return self._cache[key]
+
+
+def _distinct(slopes: np.ndarray):
+    """(j, cells) for each line column j: the cells whose j-th line is not a repeat of their
+    (j-1)-th (`_per_cell` pads cells with fewer lines by repeating the last one)."""
+    yield 0, np.ones(slopes.shape[0], dtype=bool)
+    for j in range(1, slopes.shape[1]):
+        mask = slopes[:, j] != slopes[:, j - 1]
+        if mask.any():
+            yield j, mask
 
 
 class _Relaxation:
@@ -217,9 +262,10 @@ class _Relaxation:
         """floor_k <= E_k <= ceil_k for every member.
 
         ceil: the pointwise largest E that the relaxed envelopes allow (forward from the
-        start, backward from the stop). floor: with E_k <= e at one cell k, that largest E
+        start, backward from the stop). floor: with E_k <= e at one point k, that largest E
         (now also through the cap e at k) takes longer than T_D when e < floor_k; since t_k
-        decreases in both of its speeds, it is a lower bound of every such member's time."""
+        decreases in both of its speeds, it is a lower bound of every such member's time.
+        The largest such e is bisected per point (FLOOR_BISECTIONS halvings of the speed)."""
         n = self.n
         floor = np.zeros(n + 1)
         floor[0], floor[-1] = self.e_start, self.e_end
@@ -227,33 +273,55 @@ class _Relaxation:
         if steps is None:
             return floor, self.cap_e.copy()
         phi, psi = steps
-        levels = 0.5 * np.linspace(0.0, float(np.max(self.track.cap_mps)), FLOOR_LEVELS) ** 2
-        levels[-1] = np.inf                        # the last scenario has no cap at all
-        kk = np.arange(n + 1)[None, :]
-        lv = levels[:, None]                       # scenario (level, cell of the cap)
-        up = np.empty((n + 1, FLOOR_LEVELS, n + 1))
-        cur = np.where(kk == 0, np.minimum(self.e_start, lv), self.e_start)
-        up[0] = cur
+        fwd, bwd = np.empty(n + 1), np.empty(n + 1)
+        fwd[0], bwd[n] = self.e_start, self.e_end
         for j in range(n):
-            cur = np.minimum(phi(j, cur), self.cap_e[j + 1])
-            up[j + 1] = np.where(kk == j + 1, np.minimum(cur, lv), cur)
-            cur = up[j + 1]
-        cur = np.where(kk == n, np.minimum(self.e_end, lv), self.e_end)
-        top = np.minimum(up[n], cur)
-        ceil = np.empty(n + 1)
-        ceil[n] = top[-1, 0]
-        time = np.zeros((FLOOR_LEVELS, n + 1))
+            fwd[j + 1] = min(float(phi(j, fwd[j])), self.cap_e[j + 1])
         for j in range(n - 1, -1, -1):
-            cur = np.minimum(psi(j, cur), self.cap_e[j])
-            cur = np.where(kk == j, np.minimum(cur, lv), cur)
-            low = np.minimum(up[j], cur)
-            time += self._time(low, top)
-            ceil[j] = low[-1, 0]
-            top = low
-        ceil = np.minimum(ceil, self.cap_e)
-        slow = time[:-1] > self.trip_time_s * (1.0 + 1e-9)
-        floor[1:-1] = np.where(slow, lv[:-1], 0.0).max(axis=0)[1:-1]
+            bwd[j] = min(float(psi(j, bwd[j + 1])), self.cap_e[j])
+        ceil = np.minimum(np.minimum(fwd, bwd), self.cap_e)
+        slack = self.trip_time_s * (1.0 + 1e-9) - float(np.sum(self._time(ceil[:-1], ceil[1:])))
+        points = np.arange(1, n)
+        lo = np.zeros(n - 1)
+        hi = np.sqrt(2.0 * ceil[1:-1])
+        for _ in range(FLOOR_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            slow = self._extra_time(points, 0.5 * mid * mid, fwd, bwd, ceil, phi, psi,
+                                    slack) > slack
+            lo, hi = np.where(slow, mid, lo), np.where(slow, hi, mid)
+        floor[1:-1] = 0.5 * lo * lo
         return np.minimum(floor, ceil), ceil
+
+    def _extra_time(self, points, e, fwd, bwd, ceil, phi, psi, stop_at: float) -> np.ndarray:
+        """Time above the ceiling's of the largest relaxed profile capped at e_i at point k_i
+        (vectorised over the points; a sum stops growing once it exceeds `stop_at`)."""
+        n = self.n
+        cap = np.minimum(ceil[points], e)
+        extra = np.zeros(len(points))
+        for direction in (1, -1):
+            idx = np.arange(len(points))
+            at, cur, low = points.copy(), cap.copy(), cap.copy()
+            while idx.size:
+                if direction == 1:
+                    nxt = np.minimum(phi(at, cur), self.cap_e[at + 1])
+                    low_next = np.minimum(nxt, bwd[at + 1])
+                    extra[idx] += (self._time(low, low_next)
+                                   - self._time(ceil[at], ceil[at + 1]))
+                    merged = nxt >= fwd[at + 1] * (1.0 - 1e-12)
+                    at = at + 1
+                    done = merged | (at >= n)
+                else:
+                    nxt = np.minimum(psi(at - 1, cur), self.cap_e[at - 1])
+                    low_next = np.minimum(nxt, fwd[at - 1])
+                    extra[idx] += (self._time(low_next, low)
+                                   - self._time(ceil[at - 1], ceil[at]))
+                    merged = nxt >= bwd[at - 1] * (1.0 - 1e-12)
+                    at = at - 1
+                    done = merged | (at <= 0)
+                done |= extra[idx] > stop_at
+                keep = ~done
+                idx, at, cur, low = idx[keep], at[keep], nxt[keep], low_next[keep]
+        return extra
 
     # ---------------------------------------------------------------- LP rows
     def _per_cell(self, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -261,12 +329,15 @@ class _Relaxation:
         every member's E_k lies (cells with fewer lines repeat their last one)."""
         c_all = np.empty((self.n, MAX_LINES))
         s_all = np.empty((self.n, MAX_LINES))
-        # Spans end at the next of SPAN_LEVELS speeds above ceil_k, so cells share hulls.
+        # Spans end at the next of SPAN_LEVELS speeds above ceil_k and start at the one below
+        # floor_k, so cells share hulls (a wider span is still valid).
         grid = np.linspace(0.0, float(np.sqrt(2.0 * np.max(self.ceil_e))) + 1e-9, SPAN_LEVELS)
         ceil = 0.5 * grid[np.minimum(np.searchsorted(grid, np.sqrt(2.0 * self.ceil_e)),
                                      SPAN_LEVELS - 1)] ** 2
+        floor = 0.5 * grid[np.maximum(np.searchsorted(grid, np.sqrt(2.0 * self.floor_e),
+                                                      side="right") - 1, 0)] ** 2
         for k in range(self.n):
-            c, s = self.env.lines(name, float(self.floor_e[k]), float(ceil[k]))
+            c, s = self.env.lines(name, float(floor[k]), float(ceil[k]))
             pad = MAX_LINES - len(c)
             c_all[k] = np.concatenate([c, np.full(pad, c[-1])])
             s_all[k] = np.concatenate([s, np.full(pad, s[-1])])
@@ -278,23 +349,25 @@ class _Relaxation:
         rows = Rows()
         # Traction: E_{k+1} - E_k <= ds (line(E_k) - static_k) per line, and <= ds a_max.
         cs, ss = self._per_cell("trac")
-        for j in range(MAX_LINES):
-            rows.add([(k + 1, 1.0), (k, -1.0 - ds * ss[:, j])], ds * (cs[:, j] - self.stat_lo))
+        for j, m in _distinct(ss):
+            rows.add([(k[m] + 1, 1.0), (k[m], -1.0 - ds * ss[m, j])],
+                     ds * (cs[m, j] - self.stat_lo[m]))
         if self.a_max is not None:
             rows.add([(k + 1, 1.0), (k, -1.0)], np.full(n, ds * self.a_max))
         # Braking: E_k - E_{k+1} <= ds D_k(E_k), D_k <= line + static_k (each line) and,
         # with a deceleration limit, D_k <= max(d_max, davis_max + static_k).
         cs, ss = self._per_cell("brake")
-        for j in range(MAX_LINES):
-            rows.add([(k, 1.0 - ds * ss[:, j]), (k + 1, -1.0)], ds * (cs[:, j] + self.stat_hi))
+        for j, m in _distinct(ss):
+            rows.add([(k[m], 1.0 - ds * ss[m, j]), (k[m] + 1, -1.0)],
+                     ds * (cs[m, j] + self.stat_hi[m]))
         if self.d_max is not None:
             rows.add([(k, 1.0), (k + 1, -1.0)],
                      ds * np.maximum(self.d_max, self.env.davis_max + self.stat_hi))
         # Work: w_k >= E_{k+1} - E_k + ds (R_lo(E_k) + static_k) (and w_k >= 0: bounds).
         cs, ss = self._per_cell("res")
-        for j in range(MAX_LINES):
-            rows.add([(k + 1, 1.0), (k, -1.0 + ds * ss[:, j]), (self.iw + k, -1.0)],
-                     -ds * (cs[:, j] + self.stat_lo))
+        for j, m in _distinct(ss):
+            rows.add([(k[m] + 1, 1.0), (k[m], -1.0 + ds * ss[m, j]), (self.iw + k[m], -1.0)],
+                     -ds * (cs[m, j] + self.stat_lo[m]))
         # Power: w_k <= rho_k P_k tau_k (see _power_rows).
         self._power_rows(rows)
         # Time: sum_k tau_k <= T_D.

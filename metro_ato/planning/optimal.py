@@ -161,7 +161,7 @@ def _with_message(sol: OptimalSolution, target_s: float, certified: bool) -> Opt
     return replace(sol, message="; ".join(parts))
 
 
-def solve_optimal(problem: PlanningProblem, levels: int = 160, batch: int = 16,
+def solve_optimal(problem: PlanningProblem, levels: int = 60, batch: int = 16,
                   certify: bool = True, polish_path: bool = True,
                   callback=None) -> OptimalSolution:
     """Energy optimum of `problem` on its grid (see module doc). `callback(pass, solves,
@@ -200,7 +200,7 @@ class EnergyTimeCurve:
         return EnergyTimeCurve(t[idx], e[idx], self.lower_bound_j[idx], self.trip_time_s[idx])
 
 
-def energy_time_curve(problem: PlanningProblem, trip_times_s, levels: int = 160,
+def energy_time_curve(problem: PlanningProblem, trip_times_s, levels: int = 60,
                       batch: int = 12, certify: bool = True) -> EnergyTimeCurve:
     """Optimum and certified bound at each trip time (problem.trip_time_s is ignored): one
     DP sweep shared by all of them, then a polish and a bound per point."""

@@ -22,7 +22,7 @@ one-sided derivative): those are the points sampled. Every LP solution is theref
 the grid model that meets T_D, with a traction work at most the LP's objective, and the current
 path is feasible for the LP: the energy falls monotonically from the DP's path. The restriction
 costs O(r) against the true model, so the radius shrinks when an iteration gains little, and
-the iteration stops when the radius or the gain is negligible.
+the iteration stops after two such iterations in a row (or at `max_iterations`).
 """
 from __future__ import annotations
 
@@ -220,19 +220,24 @@ def polish(problem: PlanningProblem, e_start: np.ndarray, trip_time_s: float | N
     lp = _Restriction(problem, target)
     e = np.array(e_start, dtype=float)
     energy, time = (float(x) for x in path_totals(track, e))
-    radius, count = float(radius_mps), 0
-    while count < max_iterations and radius >= MIN_RADIUS_MPS:
+    radius, count, stalled = float(radius_mps), 0, 0
+    while count < max_iterations and radius >= MIN_RADIUS_MPS and stalled < 2:
         count += 1
         trial = lp.solve(e, radius)
         if trial is None:
             radius *= SHRINK
+            stalled += 1
             continue
         t_energy, t_time = (float(x) for x in path_totals(track, trial))
         if t_energy > energy or t_time > target + 1e-6:
             radius *= SHRINK   # rounding of the LP: keep the current path
+            stalled += 1
             continue
         gain = (energy - t_energy) / max(energy, 1.0)
         e, energy, time = trial, t_energy, t_time
         if gain < tolerance:
-            radius *= SHRINK
+            radius *= SHRINK   # two small gains in a row end the polish
+            stalled += 1
+        else:
+            stalled = 0
     return Polished(e, energy, time, count, radius)

@@ -52,6 +52,8 @@ COARSE_EVERY = 1   # table entries per hull point
 FLOOR_BISECTIONS = 10  # halvings of the speed range of each per-point floor
 SPAN_LEVELS = 128  # speeds at which hull spans may end
 THIN_TOL = 1e-4    # [m/s^2] a hull edge is dropped when its neighbours stay this close
+GAIN_TOL = 2e-5    # cut rounds stop when the next could gain less than this share
+LP_METHOD = "highs-ipm"   # (with crossover) about twice as fast as simplex on these LPs
 
 
 @dataclass(frozen=True)
@@ -442,7 +444,9 @@ class _Relaxation:
         n, p = self.n, self.problem
         self.floor_e, self.ceil_e = self.speed_bounds()
         self._rest = self._per_cell("rest") if self.r1 > 0.0 else None
-        rows = Rows.join([self._static_rows()] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
+        static = self._static_rows()
+        time_row = static.count - 1      # sum tau <= T_D is the last static row
+        rows = Rows.join([static] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
         bounds = [(float(lo), float(hi)) for lo, hi in zip(self.floor_e, self.ceil_e)]
         bounds[0] = (self.e_start,) * 2
         bounds[n] = (self.e_end,) * 2
@@ -453,13 +457,17 @@ class _Relaxation:
         while True:
             rounds += 1
             a_ub, b_ub = rows.matrix(self.nv)
-            res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+            res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method=LP_METHOD)
             if res.status != 0:
                 raise InfeasibleError(f"the relaxation at the trip time {self.trip_time_s:g} s "
                                       f"has no solution: {res.message}")
             e = res.x[:n + 1]
             slack = float(np.sum(self._time(e[:-1], e[1:])) - np.sum(res.x[self.it:]))
-            if slack <= time_tol_s or rounds >= max_rounds:
+            # More cuts could raise the LP by about (time price) x slack: stop when that is
+            # negligible (the bound is valid after every round either way).
+            price = abs(float(res.ineqlin.marginals[time_row]))
+            if (slack <= time_tol_s or price * slack <= GAIN_TOL * float(res.fun)
+                    or rounds >= max_rounds):
                 break
             rows = Rows.join([rows, self._cut_rows(e[:-1], e[1:])])
         value = float(res.fun) * self.track.m_eff_kg

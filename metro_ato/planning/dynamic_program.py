@@ -58,6 +58,13 @@ class LevelGrid:
         self.resist = track.resistance(cells, v)
         self.a_trac = track.traction_accel(cells, v)
         self.d_brake = track.braking_decel(cells, v)
+        self._stages: dict[int, "_Stage"] = {}
+
+    def stage(self, k: int) -> "_Stage":
+        """Cell k's multiplier-free transition data (computed once per grid)."""
+        if k not in self._stages:
+            self._stages[k] = _Stage(self, k)
+        return self._stages[k]
 
 
 def _candidates(track: Track, k: int, e, v, resist, a_trac, d_brake, top_next, step_next, m):
@@ -92,12 +99,6 @@ def _weights(e: np.ndarray, step: float, m: int) -> tuple[np.ndarray, np.ndarray
     return j0, x - j0
 
 
-def _interp_shared(values: np.ndarray, e: np.ndarray, step: float) -> np.ndarray:
-    """values (L, M) at the same states e (S, C) for every row: (L, S, C)."""
-    j0, w = _weights(e, step, values.shape[1])
-    return values[:, j0] * (1.0 - w) + values[:, j0 + 1] * w
-
-
 def _interp_rows(values: np.ndarray, e: np.ndarray, step: float) -> np.ndarray:
     """values (L, M) at states e (L, C) of their own row: (L, C)."""
     j0, w = _weights(e, step, values.shape[1])
@@ -126,21 +127,32 @@ def _last_cell(track: Track, grid: LevelGrid, lam: np.ndarray) -> np.ndarray:
     return np.where(ok[None, :], work[None, :] + lam[:, None] * dt[None, :], BIG)
 
 
+class _Stage:
+    """What cell k's transitions cost from every level of point k, whatever the multiplier:
+    interpolation indices and weights into the next point's levels, work and time."""
+
+    def __init__(self, grid: LevelGrid, k: int) -> None:
+        track = grid.track
+        e = grid.levels[k]
+        cand = _candidates(track, k, e, grid.v[k], grid.resist[k], grid.a_trac[k],
+                           grid.d_brake[k], grid.top[k + 1], grid.step[k + 1], grid.m)
+        work, self.dt = _stage_costs(track, e, grid.v[k], grid.resist[k], cand)
+        self.j0, self.w = _weights(cand, grid.step[k + 1], grid.m)
+        self.cost = np.where(np.isnan(cand), BIG, track.m_eff_kg * work)
+
+
 def backward(grid: LevelGrid, lam: np.ndarray) -> list[np.ndarray]:
     """V_k (L, M) at the levels of every grid point k < n, for every multiplier in lam (L,)."""
     track = grid.track
-    n, m_eff = track.n_cells, track.m_eff_kg
+    n = track.n_cells
     values: list[np.ndarray] = [None] * n  # type: ignore[list-item]
     values[n - 1] = _last_cell(track, grid, lam)
     lam3 = lam[:, None, None]
     for k in range(n - 2, -1, -1):
-        e = grid.levels[k]
-        cand = _candidates(track, k, e, grid.v[k], grid.resist[k], grid.a_trac[k],
-                           grid.d_brake[k], grid.top[k + 1], grid.step[k + 1], grid.m)
-        work, dt = _stage_costs(track, e, grid.v[k], grid.resist[k], cand)
-        future = _interp_shared(values[k + 1], cand, grid.step[k + 1])
-        q = (m_eff * work)[None] + lam3 * dt[None] + future
-        q = np.where(np.isnan(cand)[None], BIG, q)
+        st = grid.stage(k)
+        v_next = values[k + 1]
+        future = v_next[:, st.j0] * (1.0 - st.w) + v_next[:, st.j0 + 1] * st.w
+        q = st.cost[None] + lam3 * st.dt[None] + future
         values[k] = np.minimum(q.min(axis=2), BIG)
     return values
 

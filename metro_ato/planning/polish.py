@@ -39,6 +39,7 @@ START_RADIUS_MPS = 1.0
 MIN_RADIUS_MPS = 2e-3
 SHRINK = 0.35
 DERIVATIVE_STEP = 1e-7   # relative step of the one-sided derivative samples
+LP_METHOD = "highs"   # dual simplex: faster than the interior point on these box-tight LPs
 
 
 @dataclass(frozen=True)
@@ -202,7 +203,7 @@ class _Restriction:
         keep = np.isfinite(b_ub)
         cost = np.zeros(self.layout.size)
         cost[self.layout.iw:self.layout.it] = 1.0
-        res = linprog(cost, A_ub=a_ub[keep], b_ub=b_ub[keep], bounds=bounds, method="highs")
+        res = linprog(cost, A_ub=a_ub[keep], b_ub=b_ub[keep], bounds=bounds, method=LP_METHOD)
         if res.status != 0:
             return None
         e = np.array(res.x[:self.n + 1])

@@ -29,7 +29,7 @@ from metro_ato.errors import InfeasibleError, require
 from metro_ato.model.dynamics import line_resistance_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
-from metro_ato.safety.limits import SpeedCurve, compute_safety_limits
+from metro_ato.safety.limits import SafetyLimits, SpeedCurve, compute_safety_limits
 
 SPEED_LIMIT_KINDS = ("safety", "line")
 TABLE_STEP_MPS = 0.01
@@ -118,6 +118,16 @@ class PlanningProblem:
                 f"{self.speed_limit} speed limit: choose a trip time >= {minimum:.2f} s")
 
 
+def _fixed_limit_curve(line: Line, step_m: float = 1.0) -> SpeedCurve:
+    """The fixed line limits V_L on a 1 m grid, the smaller side where a limit changes inside
+    a cell (as `compute_safety_limits` samples its `fixed` curve)."""
+    grid = np.linspace(0.0, line.length_m, int(math.ceil(line.length_m / step_m)) + 1)
+    limits = line.speed_limits_mps
+    left = limits.minimum_over(grid, np.append(grid[1:], grid[-1]))
+    right = limits.minimum_over(np.insert(grid[:-1], 0, grid[0]), grid)
+    return SpeedCurve(grid, np.minimum(left, right))
+
+
 class Track:
     """Grid, limits and force tables of a problem (accelerations in m/s^2 per unit mass)."""
 
@@ -129,10 +139,8 @@ class Track:
         self.ds_m = float(self.s_m[1] - self.s_m[0])
         self.n_cells = n
         self.m_eff_kg = vehicle.effective_mass_kg
-        limits = compute_safety_limits(vehicle, line)
-        self.limit_curve: SpeedCurve = (limits.safety if problem.speed_limit == "safety"
-                                        else limits.fixed)
-        self.limits = limits
+        self.limit_curve: SpeedCurve = (self.limits.safety if problem.speed_limit == "safety"
+                                        else _fixed_limit_curve(line))
         self.cap_mps = np.maximum(
             self._cap_on_grid(self.limit_curve, vehicle.max_speed_mps) - problem.speed_margin_mps,
             0.1)
@@ -192,6 +200,12 @@ class Track:
             out.append(np.append(mean, mean[-1]))
         return out[0], out[1]
 
+    @cached_property
+    def limits(self) -> SafetyLimits:
+        """The safety limits of Sec. 4.1 (computed when first asked for: planning under the
+        line limits does not need them)."""
+        return compute_safety_limits(self.problem.vehicle, self.problem.line)
+
     @staticmethod
     def _cap_on_grid_points(curve: SpeedCurve, grid: np.ndarray, ds: float) -> np.ndarray:
         fine = np.linspace(0.0, grid[-1], int(math.ceil(grid[-1] / min(0.5, ds / 4))) + 1)
@@ -232,33 +246,54 @@ class Track:
             return d
         return np.maximum(np.minimum(d, self.d_max), self.resistance(k, v))
 
+    def _scalar(self, table: np.ndarray):
+        """The look-up of `_lookup` for one float speed, on Python floats (the recursions
+        below are sequential, where numpy's per-call cost would dominate)."""
+        tab = table.tolist()
+        last = len(tab) - 2
+        inv = 1.0 / TABLE_STEP_MPS
+
+        def at(v: float) -> float:
+            x = v * inv
+            i = min(int(x), last)
+            return tab[i] + (x - i) * (tab[i + 1] - tab[i])
+        return at
+
     def _braking_curve(self, share: float) -> np.ndarray:
         """Highest E_k from which braking with `share` of F_b,max (forces held at the cell
         start) keeps v under the cap and reaches the end speed at the stop."""
-        cap_e = 0.5 * self.cap_mps ** 2
-        e = np.empty(self.n_cells + 1)
+        cap_e = (0.5 * self.cap_mps ** 2).tolist()
+        brake, davis = self._scalar(self.brake_tab), self._scalar(self.davis_tab)
+        static, quad = self.static.tolist(), self.quad.tolist()
+        d_max = math.inf if self.d_max is None else self.d_max
+        e = [0.0] * (self.n_cells + 1)
         e[-1] = 0.5 * self.problem.end_speed_mps ** 2
         ds = self.ds_m
         for k in range(self.n_cells - 1, -1, -1):
             guess = e[k + 1]
             for _ in range(4):  # E_k - ds d(v_k) = E_{k+1}, solved by fixed point
-                v = np.sqrt(np.array([2.0 * guess]))
-                resist = float(self.resistance(k, v)[0])
-                decel = resist + share * (float(self.braking_decel(k, v)[0]) - resist)
-                guess = e[k + 1] + ds * decel
+                v = math.sqrt(2.0 * guess)
+                line = static[k] + quad[k] * v * v
+                resist = davis(v) + line
+                full = max(min(brake(v) + line, d_max), resist)
+                guess = e[k + 1] + ds * (resist + share * (full - resist))
             e[k] = min(cap_e[k], guess)
-        return e
+        return np.array(e)
 
     @cached_property
     def ceiling_e(self) -> np.ndarray:
         """Fastest profile on the grid: full traction, capped by the full-braking curve."""
-        e = np.empty(self.n_cells + 1)
+        trac = self._scalar(self.trac_tab)
+        static, quad = self.static.tolist(), self.quad.tolist()
+        a_max = math.inf if self.a_max is None else self.a_max
+        top = self.brake_curve_e.tolist()
+        e = [0.0] * (self.n_cells + 1)
         e[0] = 0.5 * self.problem.start_speed_mps ** 2
         for k in range(self.n_cells):
-            v = np.sqrt(np.array([2.0 * e[k]]))
-            e[k + 1] = min(e[k] + self.ds_m * float(self.traction_accel(k, v)[0]),
-                           self.brake_curve_e[k + 1])
-        return e
+            v = math.sqrt(2.0 * max(e[k], 0.0))
+            a = min(trac(v) - static[k] - quad[k] * v * v, a_max)
+            e[k + 1] = min(e[k] + self.ds_m * a, top[k + 1])
+        return np.array(e)
 
     @cached_property
     def minimum_running_time_s(self) -> float:

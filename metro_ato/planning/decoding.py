@@ -33,7 +33,7 @@ from metro_ato.sim.modes import Mode
 CRUISE_LOW_FRACTION = 0.3
 NO_COAST = 0.999
 JERK_RANGE_MPS3 = (0.3, 1.5)
-TIME_FLOOR_SPEED_MPS = 0.5   # dt estimate of the jerk limit at crawling speed
+MIN_TIME_ACCEL = 0.05        # [m/s^2] acceleration of the cell-time estimate where traction is weak
 MIN_E = 0.5 * 0.05 ** 2      # below 5 cm/s inside the interval the candidate has stalled
 
 
@@ -141,7 +141,11 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         a_tr = np.minimum(row[0] - line_r, a_max)
         d_br = np.maximum(np.minimum(row[1] + line_r, d_max), resist)
         d_srv = resist + share * (d_br - resist)
-        jdt = jerk * ds / np.maximum(v, TIME_FLOOR_SPEED_MPS)
+        # The cell's time at full traction: a lower estimate of its time, so the jerk limit
+        # |a_k - a_{k-1}| <= j dt is kept, and at low speed the estimate stays finite (from
+        # standstill the first cell takes sqrt(2 ds / a), not ds / v).
+        dt = 2.0 * ds / (v + np.sqrt(v * v + 2.0 * ds * np.maximum(a_tr, MIN_TIME_ACCEL)))
+        jdt = jerk * dt
         jdt2 = jdt * jdt
         # Look ahead along the curve by the time a jerk-limited brake onset takes, so a train
         # riding a limit starts braking before the curve bends down, not at the bend.

@@ -1,0 +1,132 @@
+"""The planners on lines they were not tuned on: TTOBench sections with their natural trains.
+
+Short sections only (about 100-170 cells), so each case takes about a second; the full study of
+every section of every line is scripts/bench_lines.py (BENCHMARKS.md, lines section).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from metro_ato.errors import InfeasibleError
+from metro_ato.io import load_interval, load_train
+from metro_ato.model.dynamics import gradient_force_n
+from metro_ato.model.line import Line, PiecewiseConstant, Station
+from metro_ato.planning import PlanningProblem, energy_time_curve, plan
+from metro_ato.planning.optimal import GAP_TARGET, TIME_TOLERANCE_S
+
+YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
+BEIJING = "ttobench:CN_Beijing_Subway"
+
+
+@pytest.fixture(scope="module")
+def beijing():
+    return load_train(BEIJING)
+
+
+def _problem(train, section: int, factor: float, **kw) -> PlanningProblem:
+    line = load_interval(YIZHUANG, section, section + 1)
+    fastest = PlanningProblem(train, line, 1e4, speed_limit="line", **kw)
+    t = round(factor * fastest.track.minimum_running_time_s, 1)
+    return PlanningProblem(train, line, t, speed_limit="line", **kw)
+
+
+def _exact_ok(problem: PlanningProblem, result) -> None:
+    assert abs(result.running_time_s - problem.trip_time_s) <= TIME_TOLERANCE_S
+    assert result.lower_bound_j <= result.energy_j <= result.lower_bound_j * (1 + GAP_TARGET)
+    assert result.success, result.message
+
+
+@pytest.mark.parametrize("section, factor", [(4, 1.05), (4, 1.30), (1, 1.15)])
+def test_exact_meets_time_and_gap_on_yizhuang(beijing, section, factor):
+    problem = _problem(beijing, section, factor)
+    _exact_ok(problem, plan(problem, "optimal"))
+
+
+def test_exact_from_standstill_and_crawling_start_on_stadelhofen():
+    """The case of issue 12: from standstill the previous DP returned 14,553 kJ in 105.7 s
+    with a 9.7 % gap; from 0.1 m/s, 13,176 kJ (ms-eetc, an NLP solver: 13,175 kJ)."""
+    train = load_train("ttobench:CH_Stadler_FLIRT_TPF", regenerative_braking=False)
+    line = load_interval("ttobench:CH_Stadelhofen_Altstetten", 0, 1)
+    results = {}
+    for v0 in (0.0, 0.1):
+        problem = PlanningProblem(train, line, 107.6, speed_limit="line", start_speed_mps=v0,
+                                  end_speed_mps=v0)
+        results[v0] = plan(problem, "optimal")
+        _exact_ok(problem, results[v0])
+    assert results[0.0].energy_j / 1e3 <= 13175.0 * 1.02
+    assert results[0.0].energy_j > results[0.1].energy_j   # the crawl saves the first metres
+
+
+def test_exact_from_a_moving_start(beijing):
+    """A re-plan from mid-section: the train already runs at 15 m/s at the start."""
+    problem = _problem(beijing, 4, 1.15, start_speed_mps=15.0)
+    r = plan(problem, "optimal")
+    _exact_ok(problem, r)
+    assert r.profile.v_mps[0] == pytest.approx(15.0)
+    standstill = plan(_problem(beijing, 4, 1.15), "optimal", certify=False)
+    assert r.energy_j < standstill.energy_j   # the kinetic energy is already there
+
+
+def test_start_speed_is_checked_against_the_limit_and_the_brakes(beijing):
+    line = load_interval(YIZHUANG, 4, 5)
+    with pytest.raises(InfeasibleError, match=r"above the line speed limit 16\.67 m/s"):
+        PlanningProblem(beijing, line, 80.0, speed_limit="line", start_speed_mps=20.0).track
+    # 16 m/s 20 m before the stop: the train cannot brake in time.
+    stub = Line("stub", 20.0, PiecewiseConstant((0.0,), (0.0,)),
+                PiecewiseConstant((0.0,), (16.67,)), (Station("a", 0.0), Station("b", 20.0)))
+    with pytest.raises(InfeasibleError, match="cannot brake in time"):
+        PlanningProblem(beijing, stub, 30.0, speed_limit="line", start_speed_mps=16.0).track
+
+
+def test_energy_time_curve(beijing):
+    problem = _problem(beijing, 4, 1.0)
+    t_min = problem.track.minimum_running_time_s
+    times = [1.05 * t_min, 1.15 * t_min, 1.3 * t_min]
+    curve = energy_time_curve(problem, times)
+    assert np.all(np.abs(curve.running_time_s - np.array(times)) <= TIME_TOLERANCE_S)
+    assert np.all(np.diff(curve.energy_j) < 0)                  # more time, less energy
+    assert np.all(curve.lower_bound_j <= curve.energy_j)
+    assert np.all(curve.energy_j <= curve.lower_bound_j * (1 + GAP_TARGET))
+    hull = curve.lower_hull()
+    assert 2 <= len(hull.energy_j) <= 3 and hull.running_time_s[0] == curve.running_time_s[0]
+    with pytest.raises(InfeasibleError, match="below the minimum running time"):
+        energy_time_curve(problem, [0.9 * t_min])
+
+
+def test_energy_accounting_agrees_with_an_independent_integration(beijing):
+    """Yizhuang 2 -> 3: the gradient changes from +2 to -20.4 per mille 34 m after the start,
+    inside a cell crossed at full traction. The planner books each cell's gradient force as its
+    mean over the cell (m g times the height gained); integrated here from the line's own
+    gradient function, cell by cell, the energy agrees. Sampling the gradient at the cell start
+    instead (the previous accounting) books that cell 600 kJ too high."""
+    problem = _problem(beijing, 2, 1.15)
+    r = plan(problem, "optimal", certify=False)
+    vehicle, line, p = problem.vehicle, problem.line, r.profile
+    s, v = p.s_m, p.v_mps
+    ds = np.diff(s)
+    a = np.diff(v ** 2) / (2 * ds)
+    fine = (np.arange(400) + 0.5) / 400
+    points = s[:-1, None] + fine[None, :] * ds[:, None]
+    grade_mean = gradient_force_n(vehicle, line, points.ravel()).reshape(points.shape).mean(1)
+    davis = vehicle.davis.force_n(v[:-1])
+    m_eff = vehicle.effective_mass_kg
+    energy = float(np.sum(np.maximum(m_eff * a + davis + grade_mean, 0.0) * ds))
+    assert energy == pytest.approx(r.energy_j, rel=1e-4)
+    at_start = float(np.sum(np.maximum(m_eff * a + davis + gradient_force_n(
+        vehicle, line, s[:-1]), 0.0) * ds))
+    assert at_start - energy > 300e3
+
+
+def test_rr_abc_near_the_optimum_on_a_held_out_section(beijing):
+    """Yizhuang 7 -> 8 is not in the tuning set (docs/PLANNING.md)."""
+    problem = _problem(beijing, 7, 1.15)
+    r = plan(problem, "rr-abc", rng=np.random.default_rng(1))
+    at = max(problem.trip_time_s, r.running_time_s)
+    best = plan(replace(problem, trip_time_s=at), "optimal", certify=False)
+    assert r.success, r.message
+    assert r.energy_j <= best.energy_j * 1.02
+    assert math.isfinite(r.peak_jerk_mps3) and r.peak_jerk_mps3 <= 1.0

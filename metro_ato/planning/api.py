@@ -26,7 +26,7 @@ from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
 from metro_ato.profile import SpeedProfile
 
-DEFAULT_BUDGET = 2000
+DEFAULT_BUDGET = 6000
 # objective_factory(problem, budget) -> the Objective a population search calls
 ObjectiveFactory = Callable[[PlanningProblem, int], Objective]
 

@@ -67,9 +67,9 @@ class BeeColonySettings:
 
 
 ABC_SETTINGS = BeeColonySettings(n_sources=5, limit=60)
-RR_ABC_SETTINGS = BeeColonySettings(n_sources=40, limit=60, dims_per_move=4,
+RR_ABC_SETTINGS = BeeColonySettings(n_sources=80, limit=60, dims_per_move=4,
                                     chaotic_mirror_init=True, onlooker_radius=True,
-                                    elite_size=4, refine_share=0.3, refine_step=0.1)
+                                    elite_size=4, refine_share=0.15, refine_step=0.1)
 
 
 def _chaotic(rng: np.random.Generator, count: int, dim: int) -> np.ndarray:

@@ -70,7 +70,7 @@ class Objective:
         """Indices of the coast-start genes and of the coast-strategy genes (decoding.py)."""
         enc = Encoding.for_track(self.problem.track)
         s = enc.n_sections
-        return np.arange(s, 2 * s), np.arange(2 * s, 2 * s + len(enc.drops))
+        return np.arange(0, 2 * s), np.arange(2 * s, 2 * s + len(enc.drops))
 
     @property
     def remaining(self) -> int:

@@ -151,9 +151,8 @@ def curve_on(history, grid):
 
 @functools.lru_cache(maxsize=None)
 def _optimum_at(trip_time_s: float) -> float:
-    # One E grid of 400 levels (no refinement): within 0.05 % of the refined optimum on
-    # these trip times, a third of the cost; no certified bound (only the energy is used).
-    return plan(qingdao(trip_time_s), "optimal", certify=False, max_levels=400).energy_j
+    # No certified bound: only the energy is used.
+    return plan(qingdao(trip_time_s), "optimal", certify=False).energy_j
 
 
 def equal_time_gap(result) -> float:

@@ -40,7 +40,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=positive_int, default=1,
                         help="seed of the random generator (default 1)")
     parser.add_argument("--budget", type=_budget, metavar="N",
-                        help="fitness evaluations of the population methods (default 2000)")
+                        help="fitness evaluations of the population methods (default 6000)")
     parser.add_argument("--speed-limit", choices=("safety", "line"), default="safety",
                         help="plan under the safety limit (default) or the fixed line limits")
     parser.add_argument("--json", metavar="OUT", required=True, help="write the profile here")

@@ -130,3 +130,15 @@ def test_rr_abc_near_the_optimum_on_a_held_out_section(beijing):
     assert r.success, r.message
     assert r.energy_j <= best.energy_j * 1.02
     assert math.isfinite(r.peak_jerk_mps3) and r.peak_jerk_mps3 <= 1.0
+
+
+def test_profiles_of_a_power_limited_train_satisfy_the_relaxation(beijing):
+    """The bound's rows (the power rows included) hold for every profile planned on the grid:
+    the exact one and a heuristic's, each at its own running time when late."""
+    from metro_ato.planning.bound import _Relaxation
+    problem = _problem(beijing, 4, 1.15)
+    for method in ("optimal", "rr-abc"):
+        options = {"certify": False} if method == "optimal" else {"budget": 1500}
+        r = plan(problem, method, rng=np.random.default_rng(3), **options)
+        at = replace(problem, trip_time_s=max(problem.trip_time_s, r.running_time_s))
+        assert _Relaxation(at).violation(0.5 * r.profile.v_mps ** 2) <= 1e-9, method

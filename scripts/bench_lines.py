@@ -257,14 +257,27 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
 
 
 # --------------------------------------------------------------------------- tuning
+# The settings compared on the tuning set, as changes from the defaults (the defaults are the
+# winners: lowest median gap, medians within 0.05 % decided by the mean gap). "budget" is the
+# evaluation budget (default 6000); the previous defaults were tuned on Qingdao alone at 2000.
 TUNE_GRID = {
-    "rr-abc": [{}, {"n_sources": 40, "refine_share": 0.3}, {"n_sources": 160},
-               {"elite_size": 8}, {"limit": 120}, {"refine_share": 0.3}, {"refine_share": 0.0},
-               {"dims_per_move": 6}, {"limit": 30}],
-    "ga": [{}, {"population": 40}, {"population": 80}, {"population": 40, "mutation_rate": 3.0},
-           {"population": 80, "mutation_rate": 3.0}],
-    "abc": [{}, {"n_sources": 10}, {"n_sources": 20}, {"n_sources": 40},
-            {"n_sources": 20, "limit": 120}, {"n_sources": 40, "limit": 120}],
+    "rr-abc": [{}, {"budget": 2000, "n_sources": 40, "dims_per_move": 4, "refine_share": 0.3},
+               {"budget": 4000, "n_sources": 40, "dims_per_move": 4, "refine_share": 0.3},
+               {"n_sources": 40, "dims_per_move": 4, "refine_share": 0.3},
+               {"dims_per_move": 4}, {"dims_per_move": 4, "refine_share": 0.3},
+               {"n_sources": 160, "dims_per_move": 4}, {"n_sources": 120, "dims_per_move": 4},
+               {"n_sources": 60, "dims_per_move": 4}, {"dims_per_move": 2},
+               {"dims_per_move": 4, "elite_size": 8}, {"dims_per_move": 4, "limit": 120},
+               {"dims_per_move": 4, "limit": 30}, {"dims_per_move": 4, "refine_share": 0.0},
+               {"dims_per_move": 4, "refine_step": 0.05}, {"dims_per_move": 4, "max_scouts": 3},
+               {"dims_per_move": 4, "elite_pull": 1.0}, {"dims_per_move": 4, "elite_pull": 2.0},
+               {"dims_per_move": 4, "radius_offset": 0.3},
+               {"dims_per_move": 4, "onlooker_radius": False}],
+    "ga": [{}, {"budget": 2000, "population": 20, "mutation_rate": 5.0},
+           {"population": 20, "mutation_rate": 5.0}, {"mutation_rate": 5.0},
+           {"population": 80, "mutation_rate": 5.0}, {"population": 80}],
+    "abc": [{}, {"budget": 2000, "n_sources": 5}, {"n_sources": 5}, {"n_sources": 10},
+            {"n_sources": 40}, {"limit": 120}, {"n_sources": 40, "limit": 120}],
 }
 
 

@@ -17,11 +17,11 @@ from metro_ato.planning.search import Callback, Progress, SearchOutcome, outcome
 
 @dataclass(frozen=True)
 class GaSettings:
-    population: int = 20
+    population: int = 40
     crossover_prob: float = 0.9
     eta_crossover: float = 15.0
     eta_mutation: float = 5.0
-    mutation_rate: float = 5.0   # expected mutated genes per child
+    mutation_rate: float = 3.0   # expected mutated genes per child
     elites: int = 2
 
     def __post_init__(self) -> None:

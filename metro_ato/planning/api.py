@@ -13,7 +13,7 @@ from typing import Any, Callable
 
 import numpy as np
 
-from metro_ato.errors import ParameterError
+from metro_ato.errors import InfeasibleError, ParameterError
 from metro_ato.metrics import average_jerk_mps3, traction_energy_j
 from metro_ato.names import one_of
 from metro_ato.planning.bee_colony import ABC_SETTINGS, RR_ABC_SETTINGS, bee_colony
@@ -108,6 +108,19 @@ METHODS: dict[str, Callable] = {
 }
 
 
+def _check_heuristic_start(problem: PlanningProblem) -> None:
+    """The decoders brake along the service curve (`braking_margin` of F_b,max): a start above
+    it could only be decoded by braking harder than the envelope allows."""
+    track = problem.track
+    e0 = 0.5 * problem.start_speed_mps ** 2
+    if e0 > track.service_curve_e[0] * (1.0 + 1e-9) + 1e-9:
+        v_max = math.sqrt(2.0 * track.service_curve_e[0])
+        raise InfeasibleError(
+            f"start speed {problem.start_speed_mps:g} m/s is above the service braking curve "
+            f"({v_max:.2f} m/s at the start) the heuristic planners brake along: choose a start "
+            f"speed <= {v_max:.2f} m/s or method 'optimal' (full braking)")
+
+
 def check_method(method: str) -> None:
     if method not in METHODS:
         raise ParameterError("method", method, one_of(str(method), METHODS), "plan")
@@ -129,6 +142,8 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
                                or not isinstance(budget, (int, np.integer)) or budget < 1):
         raise ParameterError("budget", budget, "a positive integer number of evaluations", "plan")
     problem.check_trip_time()
+    if method != "optimal":
+        _check_heuristic_start(problem)
     start = time.perf_counter()
     x, nit, nfev, message, history, bound, details = METHODS[method](
         problem, rng, budget, callback, objective_factory, **options)

@@ -4,31 +4,36 @@ The grid model (`problem.py`): states E_k = v_k^2 / 2 at the grid points, E_0 an
 (start and end speed), in each cell a_k = (E_{k+1} - E_k) / ds with
 -D_k(E_k) <= a_k <= A_k(E_k) (braking and traction envelopes), E_k <= cap_k, running time
 sum_k t_k(E_k, E_{k+1}) <= T_D with t_k = 2 ds / (v_k + v_{k+1}), and the traction work
-W = m ds sum_k max(a_k + R_k(E_k), 0) (Eq. 11-13). The DP (`optimal.py`) minimises W over it;
-every heuristic's profile is a member of it too (its decoder clamps the same envelopes and caps).
+W = m ds sum_k max(a_k + R_k(E_k), 0) (Eq. 11-13). The exact method (`optimal.py`) minimises W
+over it; every heuristic's profile is a member of it too (its decoder clamps the same envelopes
+and caps).
 
 This module relaxes the model into a linear program whose optimum is <= W of every member:
 
 1. Speed bounds: floor_k <= E_k <= ceil_k for every member (`_Relaxation.speed_bounds`): the
    ceiling is the pointwise largest E the relaxed envelopes allow; a floor e holds when even the
-   largest profile through a cap e at cell k takes longer than T_D.
+   largest profile through a cap e at point k takes longer than T_D (bisected per point).
 2. The envelopes A_k, D_k are replaced by larger concave functions of E: lines of the upper
    concave hull, over [floor_k, ceil_k], of their 0.01 m/s tables read as functions of E, each
    entry raised to the max of itself and its neighbours (so the lines bound every look-up
    between two table speeds, interpolated or nearest-entry as the decoders read it). Concave
    upper bounds make the envelope constraints linear inequalities.
-3. The resistance R_k is replaced by a smaller convex function (lower-hull lines of the
+3. Power: w_k <= rho_k P_k tau_k, the traction work of a cell bounded by its time
+   (`_Relaxation._power_rows`); above the corner speed the traction envelope is convex in E and
+   its hull alone would allow much faster acceleration.
+4. The resistance R_k is replaced by a smaller convex function (lower-hull lines of the
    neighbour minima). A Davis term r1 v is concave in E, so its hull is a chord; every cell also
    gets v_k >= 2 ds / tau_k - v_{k+1}, with 2 ds / tau bounded from below by tangents of the
    convex 1 / tau and v_{k+1} from above by tangents of the concave sqrt(2 E).
-4. t_k is convex in (E_k, E_{k+1}) (1 / (a concave positive function)), so t_k >= each of its
+5. t_k is convex in (E_k, E_{k+1}) (1 / (a concave positive function)), so t_k >= each of its
    tangent planes; the LP carries tau_k >= a set of tangent planes and sum tau_k <= T_D. The
    planes are placed at the seeds and added at the LP solution (Kelley's cutting planes) until
-   the relaxation is tight to `time_tol_s`; the bound is valid after every round.
+   the relaxation is tight to `time_tol_s` (or the next round could gain less than GAIN_TOL of
+   the bound); the bound is valid after every round.
 
 Any member, with tau_k = t_k and w_k its cell work, is a feasible point of the LP with an
 objective <= its W (`_Relaxation.violation` checks this for a given profile), so the LP optimum
-(scipy's HiGHS) is a lower bound of every profile planned on this grid that meets T_D. It bounds
+(scipy's HiGHS, interior point with crossover) is a lower bound of every profile planned on this grid that meets T_D. It bounds
 the grid model (the model every method plans on), not the continuous-time train: the grid's
 held-force cells are part of the model being bounded. HiGHS solves to a relative tolerance of
 about 1e-9, so the value is lowered by `SAFETY` = 1e-6 of itself before it is returned.
@@ -504,8 +509,9 @@ def lower_bound(problem: PlanningProblem, seeds: list[np.ndarray] | None = None,
                 trip_time_s: float | None = None,
                 time_tol_s: float = 1e-3, max_rounds: int = 60) -> LowerBound:
     """Certified lower bound on the traction work of every profile of the grid model that
-    meets `trip_time_s` (default problem.trip_time_s; see module doc). `seeds`: E profiles (n+1,) at which the
-    first time tangents are placed (for example the DP's profile); the ceiling is always one."""
+    meets `trip_time_s` (default: problem.trip_time_s; see module doc). `seeds`: E profiles
+    (n+1,) at which the first time tangents are placed (for example the exact method's path);
+    the ceiling is always one."""
     relax = _Relaxation(problem, trip_time_s)
     track = problem.track
     start = [np.maximum(track.ceiling_e, E_FLOOR)]

@@ -33,7 +33,7 @@ from metro_ato.sim.modes import Mode
 CRUISE_LOW_FRACTION = 0.3
 NO_COAST = 0.999
 JERK_RANGE_MPS3 = (0.3, 1.5)
-MIN_TIME_ACCEL = 0.05        # [m/s^2] acceleration of the cell-time estimate where traction is weak
+MIN_TIME_ACCEL = 0.05        # [m/s^2] floor of the cell-time estimate's acceleration
 MIN_E = 0.5 * 0.05 ** 2      # below 5 cm/s inside the interval the candidate has stalled
 
 

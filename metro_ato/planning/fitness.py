@@ -67,7 +67,8 @@ class Objective:
         self.last_time_s = np.empty(0)
 
     def structural_genes(self) -> tuple[np.ndarray, np.ndarray]:
-        """Indices of the coast-start genes and of the coast-strategy genes (decoding.py)."""
+        """Indices of the genes a structural move sets to 1 (cruise speed at the section's top,
+        no coast) and of the coast-strategy genes it flips (decoding.py)."""
         enc = Encoding.for_track(self.problem.track)
         s = enc.n_sections
         return np.arange(0, 2 * s), np.arange(2 * s, 2 * s + len(enc.drops))

@@ -27,11 +27,12 @@ MAX_STEP = 0.25
 
 def _jumps(x: np.ndarray, jumps: tuple[np.ndarray, np.ndarray],
            slope: np.ndarray | None) -> np.ndarray:
-    """Structural moves: each coast gene set to 'no coast' (1) and each strategy gene flipped
-    (x1 <-> x2), time-compensated with the steepest other gene when slopes are known."""
-    coast, strategy = jumps
+    """Structural moves: each cruise and coast gene set to 1 (top speed, no coast) and each
+    strategy gene flipped (x1 <-> x2), time-compensated with the steepest other gene when
+    slopes are known."""
+    to_one, strategy = jumps
     out = []
-    for d in coast:
+    for d in to_one:
         y = x.copy()
         y[d] = 1.0
         out.append(y)
@@ -41,7 +42,7 @@ def _jumps(x: np.ndarray, jumps: tuple[np.ndarray, np.ndarray],
         out.append(y)
     out = np.array(out).reshape(-1, len(x))
     if slope is not None and len(out):
-        for y, d in zip(out, list(coast) + list(strategy)):
+        for y, d in zip(out, list(to_one) + list(strategy)):
             others = np.abs(slope).copy()
             others[d] = 0.0
             c = int(np.argmax(others))
@@ -54,7 +55,7 @@ def pattern_search(objective, progress: Progress, x0: np.ndarray, f0: float, bud
                    step: float, jumps: tuple[np.ndarray, np.ndarray] | None = None
                    ) -> tuple[np.ndarray, float]:
     """Refine x0 (fitness f0) with at most `budget` evaluations; returns the best point.
-    `jumps`: (coast genes, strategy genes) for the structural moves, or None."""
+    `jumps`: (genes set to 1, strategy genes) for the structural moves, or None."""
     dim = len(x0)
     x, f = np.array(x0, dtype=float), float(f0)
     delta = np.full(dim, step)

@@ -57,7 +57,7 @@ COARSE_EVERY = 1   # table entries per hull point
 FLOOR_BISECTIONS = 10  # halvings of the speed range of each per-point floor
 SPAN_LEVELS = 128  # speeds at which hull spans may end
 THIN_TOL = 1e-4    # [m/s^2] a hull edge is dropped when its neighbours stay this close
-GAIN_TOL = 2e-5    # cut rounds stop when the next could gain less than this share
+GAIN_TOL = 1e-4    # cut rounds stop when the next could gain less than this share
 LP_METHOD = "highs-ipm"   # (with crossover) about twice as fast as simplex on these LPs
 
 

@@ -4,31 +4,36 @@ The grid model (`problem.py`): states E_k = v_k^2 / 2 at the grid points, E_0 an
 (start and end speed), in each cell a_k = (E_{k+1} - E_k) / ds with
 -D_k(E_k) <= a_k <= A_k(E_k) (braking and traction envelopes), E_k <= cap_k, running time
 sum_k t_k(E_k, E_{k+1}) <= T_D with t_k = 2 ds / (v_k + v_{k+1}), and the traction work
-W = m ds sum_k max(a_k + R_k(E_k), 0) (Eq. 11-13). The DP (`optimal.py`) minimises W over it;
-every heuristic's profile is a member of it too (its decoder clamps the same envelopes and caps).
+W = m ds sum_k max(a_k + R_k(E_k), 0) (Eq. 11-13). The exact method (`optimal.py`) minimises W
+over it; every heuristic's profile is a member of it too (its decoder clamps the same envelopes
+and caps).
 
 This module relaxes the model into a linear program whose optimum is <= W of every member:
 
 1. Speed bounds: floor_k <= E_k <= ceil_k for every member (`_Relaxation.speed_bounds`): the
    ceiling is the pointwise largest E the relaxed envelopes allow; a floor e holds when even the
-   largest profile through a cap e at cell k takes longer than T_D.
+   largest profile through a cap e at point k takes longer than T_D (bisected per point).
 2. The envelopes A_k, D_k are replaced by larger concave functions of E: lines of the upper
    concave hull, over [floor_k, ceil_k], of their 0.01 m/s tables read as functions of E, each
    entry raised to the max of itself and its neighbours (so the lines bound every look-up
    between two table speeds, interpolated or nearest-entry as the decoders read it). Concave
    upper bounds make the envelope constraints linear inequalities.
-3. The resistance R_k is replaced by a smaller convex function (lower-hull lines of the
+3. Power: w_k <= rho_k P_k tau_k, the traction work of a cell bounded by its time
+   (`_Relaxation._power_rows`); above the corner speed the traction envelope is convex in E and
+   its hull alone would allow much faster acceleration.
+4. The resistance R_k is replaced by a smaller convex function (lower-hull lines of the
    neighbour minima). A Davis term r1 v is concave in E, so its hull is a chord; every cell also
    gets v_k >= 2 ds / tau_k - v_{k+1}, with 2 ds / tau bounded from below by tangents of the
    convex 1 / tau and v_{k+1} from above by tangents of the concave sqrt(2 E).
-4. t_k is convex in (E_k, E_{k+1}) (1 / (a concave positive function)), so t_k >= each of its
+5. t_k is convex in (E_k, E_{k+1}) (1 / (a concave positive function)), so t_k >= each of its
    tangent planes; the LP carries tau_k >= a set of tangent planes and sum tau_k <= T_D. The
    planes are placed at the seeds and added at the LP solution (Kelley's cutting planes) until
-   the relaxation is tight to `time_tol_s`; the bound is valid after every round.
+   the relaxation is tight to `time_tol_s` (or the next round could gain less than GAIN_TOL of
+   the bound); the bound is valid after every round.
 
 Any member, with tau_k = t_k and w_k its cell work, is a feasible point of the LP with an
 objective <= its W (`_Relaxation.violation` checks this for a given profile), so the LP optimum
-(scipy's HiGHS) is a lower bound of every profile planned on this grid that meets T_D. It bounds
+(scipy's HiGHS, interior point with crossover) is a lower bound of every profile planned on this grid that meets T_D. It bounds
 the grid model (the model every method plans on), not the continuous-time train: the grid's
 held-force cells are part of the model being bounded. HiGHS solves to a relative tolerance of
 about 1e-9, so the value is lowered by `SAFETY` = 1e-6 of itself before it is returned.
@@ -40,18 +45,20 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linprog
-from scipy.sparse import coo_matrix
-from scipy.spatial import ConvexHull, QhullError
 
 from metro_ato.errors import InfeasibleError
+from metro_ato.planning.lp_rows import Rows
 from metro_ato.planning.problem import TABLE_STEP_MPS, PlanningProblem, Track
 
 SAFETY = 1e-6
 MAX_LINES = 24
 E_FLOOR = 1e-4     # tangent points are kept off E = 0, where dt/dE is unbounded
 COARSE_EVERY = 1   # table entries per hull point
-FLOOR_LEVELS = 64  # speeds tried as per-cell floors
+FLOOR_BISECTIONS = 10  # halvings of the speed range of each per-point floor
 SPAN_LEVELS = 128  # speeds at which hull spans may end
+THIN_TOL = 1e-4    # [m/s^2] a hull edge is dropped when its neighbours stay this close
+GAIN_TOL = 1e-4    # cut rounds stop when the next could gain less than this share
+LP_METHOD = "highs-ipm"   # (with crossover) about twice as fast as simplex on these LPs
 
 
 @dataclass(frozen=True)
@@ -64,21 +71,24 @@ class LowerBound:
 
 def _hull(x: np.ndarray, y: np.ndarray, upper: bool) -> np.ndarray:
     """Indices (x increasing) of the upper concave or lower convex hull of the points, x
-    increasing: qhull's counter-clockwise vertex cycle runs along the lower chain from the
-    leftmost to the rightmost point, then back along the upper chain."""
-    if len(x) >= 3:
-        try:
-            # Scale both axes to [0, 1]: the hull is invariant, qhull's tolerances are not.
-            xs = (x - x[0]) / max(x[-1] - x[0], 1e-300)
-            ys = (y - y.min()) / max(float(np.ptp(y)), 1e-300)
-            cyc = ConvexHull(np.column_stack([xs, ys])).vertices
-        except QhullError:   # all points (nearly) on one line
-            return np.array([0, len(x) - 1])
-        cyc = np.roll(cyc, -int(np.argmin(cyc)))          # start at the leftmost point
-        right = int(np.flatnonzero(cyc == len(x) - 1)[0])
-        chain = (np.append(cyc[right:], cyc[0])[::-1] if upper else cyc[:right + 1])
-        return np.asarray(chain)
-    return np.arange(len(x))
+    strictly increasing. A point on or below (above) the segment of its two neighbours is not
+    a vertex, so all such points are dropped at once, until none is left."""
+    # Scale both axes to [0, 1]: the hull is invariant, the tolerance is not.
+    xs = (x - x[0]) / max(float(x[-1] - x[0]), 1e-300)
+    ys = (y - y.min()) / max(float(np.ptp(y)), 1e-300)
+    if not upper:
+        ys = -ys
+    idx = np.arange(len(x))
+    while len(idx) >= 3:
+        a, b, c = idx[:-2], idx[1:-1], idx[2:]
+        cross = (xs[b] - xs[a]) * (ys[c] - ys[a]) - (ys[b] - ys[a]) * (xs[c] - xs[a])
+        drop = cross >= -1e-15
+        if not drop.any():
+            break
+        keep = np.ones(len(idx), dtype=bool)
+        keep[1:-1] = ~drop
+        idx = idx[keep]
+    return idx
 
 
 def _hull_check(x: np.ndarray, y: np.ndarray, idx: np.ndarray, upper: bool) -> bool:
@@ -104,10 +114,42 @@ def _lines(x: np.ndarray, y: np.ndarray, upper: bool) -> tuple[np.ndarray, np.nd
     x0, x1, y0, y1 = x[idx[:-1]], x[idx[1:]], y[idx[:-1]], y[idx[1:]]
     slope = (y1 - y0) / (x1 - x0)
     intercept = y0 - slope * x0
+    keep = _thin(x[idx], y[idx], intercept, slope, upper)
+    slope, intercept = slope[keep], intercept[keep]
     if len(slope) > MAX_LINES:
         keep = np.unique(np.round(np.linspace(0, len(slope) - 1, MAX_LINES)).astype(int))
         slope, intercept = slope[keep], intercept[keep]
     return intercept, slope
+
+
+def _thin(xv: np.ndarray, yv: np.ndarray, intercept: np.ndarray, slope: np.ndarray,
+          upper: bool) -> np.ndarray:
+    """Edges to keep. Any subset of the edge lines keeps the envelope on the safe side, so
+    the choice only trades tightness for rows: in each pass every other interior edge is
+    dropped where the lines of its kept neighbours stay within THIN_TOL of the hull at the
+    edge's two vertices."""
+    sign = 1.0 if upper else -1.0
+    keep = np.arange(len(slope))
+    idle, parity = 0, 0
+    while len(keep) >= 3 and idle < 2:
+        parity = 1 - parity
+        j = np.arange(1 + parity, len(keep) - 1, 2)
+        if j.size == 0:
+            idle += 1
+            continue
+        prev, cur, nxt = keep[j - 1], keep[j], keep[j + 1]
+        worst = np.zeros(len(j))
+        for vertex in (cur, cur + 1):
+            xs = xv[vertex]
+            a = intercept[prev] + slope[prev] * xs
+            b = intercept[nxt] + slope[nxt] * xs
+            env = np.minimum(a, b) if upper else np.maximum(a, b)
+            worst = np.maximum(worst, sign * (env - yv[vertex]))
+        drop = np.zeros(len(keep), dtype=bool)
+        drop[j] = worst <= THIN_TOL
+        idle = 0 if drop.any() else idle + 1
+        keep = keep[~drop]
+    return keep
 
 
 def _coarse(tab: np.ndarray, pick, every: int) -> tuple[np.ndarray, np.ndarray]:
@@ -162,11 +204,22 @@ class _Envelopes:
         return self._cache[key]
 
 
+def _distinct(slopes: np.ndarray):
+    """(j, cells) for each line column j: the cells whose j-th line is not a repeat of their
+    (j-1)-th (`_per_cell` pads cells with fewer lines by repeating the last one)."""
+    yield 0, np.ones(slopes.shape[0], dtype=bool)
+    for j in range(1, slopes.shape[1]):
+        mask = slopes[:, j] != slopes[:, j - 1]
+        if mask.any():
+            yield j, mask
+
+
 class _Relaxation:
     """The LP of one problem, per unit effective mass (E and work in J/kg)."""
 
-    def __init__(self, problem: PlanningProblem) -> None:
+    def __init__(self, problem: PlanningProblem, trip_time_s: float | None = None) -> None:
         track: Track = problem.track
+        self.trip_time_s = problem.trip_time_s if trip_time_s is None else float(trip_time_s)
         self.track, self.problem = track, problem
         self.n, self.ds = track.n_cells, track.ds_m
         n = self.n
@@ -216,9 +269,10 @@ class _Relaxation:
         """floor_k <= E_k <= ceil_k for every member.
 
         ceil: the pointwise largest E that the relaxed envelopes allow (forward from the
-        start, backward from the stop). floor: with E_k <= e at one cell k, that largest E
+        start, backward from the stop). floor: with E_k <= e at one point k, that largest E
         (now also through the cap e at k) takes longer than T_D when e < floor_k; since t_k
-        decreases in both of its speeds, it is a lower bound of every such member's time."""
+        decreases in both of its speeds, it is a lower bound of every such member's time.
+        The largest such e is bisected per point (FLOOR_BISECTIONS halvings of the speed)."""
         n = self.n
         floor = np.zeros(n + 1)
         floor[0], floor[-1] = self.e_start, self.e_end
@@ -226,33 +280,55 @@ class _Relaxation:
         if steps is None:
             return floor, self.cap_e.copy()
         phi, psi = steps
-        levels = 0.5 * np.linspace(0.0, float(np.max(self.track.cap_mps)), FLOOR_LEVELS) ** 2
-        levels[-1] = np.inf                        # the last scenario has no cap at all
-        kk = np.arange(n + 1)[None, :]
-        lv = levels[:, None]                       # scenario (level, cell of the cap)
-        up = np.empty((n + 1, FLOOR_LEVELS, n + 1))
-        cur = np.where(kk == 0, np.minimum(self.e_start, lv), self.e_start)
-        up[0] = cur
+        fwd, bwd = np.empty(n + 1), np.empty(n + 1)
+        fwd[0], bwd[n] = self.e_start, self.e_end
         for j in range(n):
-            cur = np.minimum(phi(j, cur), self.cap_e[j + 1])
-            up[j + 1] = np.where(kk == j + 1, np.minimum(cur, lv), cur)
-            cur = up[j + 1]
-        cur = np.where(kk == n, np.minimum(self.e_end, lv), self.e_end)
-        top = np.minimum(up[n], cur)
-        ceil = np.empty(n + 1)
-        ceil[n] = top[-1, 0]
-        time = np.zeros((FLOOR_LEVELS, n + 1))
+            fwd[j + 1] = min(float(phi(j, fwd[j])), self.cap_e[j + 1])
         for j in range(n - 1, -1, -1):
-            cur = np.minimum(psi(j, cur), self.cap_e[j])
-            cur = np.where(kk == j, np.minimum(cur, lv), cur)
-            low = np.minimum(up[j], cur)
-            time += self._time(low, top)
-            ceil[j] = low[-1, 0]
-            top = low
-        ceil = np.minimum(ceil, self.cap_e)
-        slow = time[:-1] > self.problem.trip_time_s * (1.0 + 1e-9)
-        floor[1:-1] = np.where(slow, lv[:-1], 0.0).max(axis=0)[1:-1]
+            bwd[j] = min(float(psi(j, bwd[j + 1])), self.cap_e[j])
+        ceil = np.minimum(np.minimum(fwd, bwd), self.cap_e)
+        slack = self.trip_time_s * (1.0 + 1e-9) - float(np.sum(self._time(ceil[:-1], ceil[1:])))
+        points = np.arange(1, n)
+        lo = np.zeros(n - 1)
+        hi = np.sqrt(2.0 * ceil[1:-1])
+        for _ in range(FLOOR_BISECTIONS):
+            mid = 0.5 * (lo + hi)
+            slow = self._extra_time(points, 0.5 * mid * mid, fwd, bwd, ceil, phi, psi,
+                                    slack) > slack
+            lo, hi = np.where(slow, mid, lo), np.where(slow, hi, mid)
+        floor[1:-1] = 0.5 * lo * lo
         return np.minimum(floor, ceil), ceil
+
+    def _extra_time(self, points, e, fwd, bwd, ceil, phi, psi, stop_at: float) -> np.ndarray:
+        """Time above the ceiling's of the largest relaxed profile capped at e_i at point k_i
+        (vectorised over the points; a sum stops growing once it exceeds `stop_at`)."""
+        n = self.n
+        cap = np.minimum(ceil[points], e)
+        extra = np.zeros(len(points))
+        for direction in (1, -1):
+            idx = np.arange(len(points))
+            at, cur, low = points.copy(), cap.copy(), cap.copy()
+            while idx.size:
+                if direction == 1:
+                    nxt = np.minimum(phi(at, cur), self.cap_e[at + 1])
+                    low_next = np.minimum(nxt, bwd[at + 1])
+                    extra[idx] += (self._time(low, low_next)
+                                   - self._time(ceil[at], ceil[at + 1]))
+                    merged = nxt >= fwd[at + 1] * (1.0 - 1e-12)
+                    at = at + 1
+                    done = merged | (at >= n)
+                else:
+                    nxt = np.minimum(psi(at - 1, cur), self.cap_e[at - 1])
+                    low_next = np.minimum(nxt, fwd[at - 1])
+                    extra[idx] += (self._time(low_next, low)
+                                   - self._time(ceil[at - 1], ceil[at]))
+                    merged = nxt >= bwd[at - 1] * (1.0 - 1e-12)
+                    at = at - 1
+                    done = merged | (at <= 0)
+                done |= extra[idx] > stop_at
+                keep = ~done
+                idx, at, cur, low = idx[keep], at[keep], nxt[keep], low_next[keep]
+        return extra
 
     # ---------------------------------------------------------------- LP rows
     def _per_cell(self, name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -260,49 +336,88 @@ class _Relaxation:
         every member's E_k lies (cells with fewer lines repeat their last one)."""
         c_all = np.empty((self.n, MAX_LINES))
         s_all = np.empty((self.n, MAX_LINES))
-        # Spans end at the next of SPAN_LEVELS speeds above ceil_k, so cells share hulls.
+        # Spans end at the next of SPAN_LEVELS speeds above ceil_k and start at the one below
+        # floor_k, so cells share hulls (a wider span is still valid).
         grid = np.linspace(0.0, float(np.sqrt(2.0 * np.max(self.ceil_e))) + 1e-9, SPAN_LEVELS)
         ceil = 0.5 * grid[np.minimum(np.searchsorted(grid, np.sqrt(2.0 * self.ceil_e)),
                                      SPAN_LEVELS - 1)] ** 2
+        floor = 0.5 * grid[np.maximum(np.searchsorted(grid, np.sqrt(2.0 * self.floor_e),
+                                                      side="right") - 1, 0)] ** 2
         for k in range(self.n):
-            c, s = self.env.lines(name, float(self.floor_e[k]), float(ceil[k]))
+            c, s = self.env.lines(name, float(floor[k]), float(ceil[k]))
             pad = MAX_LINES - len(c)
             c_all[k] = np.concatenate([c, np.full(pad, c[-1])])
             s_all[k] = np.concatenate([s, np.full(pad, s[-1])])
         return c_all, s_all
 
-    def _static_rows(self) -> "_Rows":
+    def _static_rows(self) -> "Rows":
         n, ds = self.n, self.ds
         k = np.arange(n)
-        rows = _Rows()
+        rows = Rows()
         # Traction: E_{k+1} - E_k <= ds (line(E_k) - static_k) per line, and <= ds a_max.
         cs, ss = self._per_cell("trac")
-        for j in range(MAX_LINES):
-            rows.add([(k + 1, 1.0), (k, -1.0 - ds * ss[:, j])], ds * (cs[:, j] - self.stat_lo))
+        for j, m in _distinct(ss):
+            rows.add([(k[m] + 1, 1.0), (k[m], -1.0 - ds * ss[m, j])],
+                     ds * (cs[m, j] - self.stat_lo[m]))
         if self.a_max is not None:
             rows.add([(k + 1, 1.0), (k, -1.0)], np.full(n, ds * self.a_max))
         # Braking: E_k - E_{k+1} <= ds D_k(E_k), D_k <= line + static_k (each line) and,
         # with a deceleration limit, D_k <= max(d_max, davis_max + static_k).
         cs, ss = self._per_cell("brake")
-        for j in range(MAX_LINES):
-            rows.add([(k, 1.0 - ds * ss[:, j]), (k + 1, -1.0)], ds * (cs[:, j] + self.stat_hi))
+        for j, m in _distinct(ss):
+            rows.add([(k[m], 1.0 - ds * ss[m, j]), (k[m] + 1, -1.0)],
+                     ds * (cs[m, j] + self.stat_hi[m]))
         if self.d_max is not None:
             rows.add([(k, 1.0), (k + 1, -1.0)],
                      ds * np.maximum(self.d_max, self.env.davis_max + self.stat_hi))
         # Work: w_k >= E_{k+1} - E_k + ds (R_lo(E_k) + static_k) (and w_k >= 0: bounds).
         cs, ss = self._per_cell("res")
-        for j in range(MAX_LINES):
-            rows.add([(k + 1, 1.0), (k, -1.0 + ds * ss[:, j]), (self.iw + k, -1.0)],
-                     -ds * (cs[:, j] + self.stat_lo))
+        for j, m in _distinct(ss):
+            rows.add([(k[m] + 1, 1.0), (k[m], -1.0 + ds * ss[m, j]), (self.iw + k[m], -1.0)],
+                     -ds * (cs[m, j] + self.stat_lo[m]))
+        # Power: w_k <= rho_k P_k tau_k (see _power_rows).
+        self._power_rows(rows)
         # Time: sum_k tau_k <= T_D.
-        rows.add([(self.it + k, 1.0)], np.array([self.problem.trip_time_s]), one_row=True)
+        rows.add([(self.it + k, 1.0)], np.array([self.trip_time_s]), one_row=True)
         return rows
 
-    def _cut_rows(self, a: np.ndarray, b: np.ndarray) -> "_Rows":
+    def _power_rows(self, rows: "Rows") -> None:
+        """w_k <= rho_k P_k tau_k. A member's traction force F_k (held at v_k) is at most the
+        envelope, so F_k v_k <= P_k, the largest F_max(v) v over the cell's speed span; its
+        work F_k ds = F_k v_k ds / v_k <= P_k tau_k (v_k + v_{k+1}) / (2 v_k), and the speed
+        ratio is at most rho_k = (1 + sqrt(1 + 2 ds A_hi / v_lo^2)) / 2 with v_lo the cell's
+        floor speed and A_hi the largest acceleration over its span."""
+        n, ds, track = self.n, self.ds, self.track
+        speeds = np.arange(len(track.trac_tab)) * TABLE_STEP_MPS
+        force = track.trac_tab + track.davis_tab            # share F_max(v) / m
+        v_lo = np.sqrt(2.0 * self.floor_e[:-1])
+        v_hi = np.sqrt(2.0 * self.ceil_e[:-1])
+        i_lo = np.maximum(np.floor(v_lo / TABLE_STEP_MPS).astype(int) - 1, 0)
+        i_hi = np.minimum(np.ceil(v_hi / TABLE_STEP_MPS).astype(int) + 1, len(speeds) - 1)
+        power = force * speeds
+        accel = track.trac_tab
+        k_ok, p_k, rho_k = [], [], []
+        for k in range(n):
+            if v_lo[k] <= 0.5:
+                continue
+            p_max = float(np.max(power[i_lo[k]:i_hi[k] + 1]))
+            a_hi = float(np.max(accel[i_lo[k]:i_hi[k] + 1])) - float(self.stat_lo[k])
+            if self.a_max is not None:
+                a_hi = min(a_hi, self.a_max)
+            a_hi = max(a_hi, 0.0)
+            k_ok.append(k)
+            p_k.append(p_max)
+            rho_k.append(0.5 * (1.0 + math.sqrt(1.0 + 2.0 * ds * a_hi / v_lo[k] ** 2)))
+        if k_ok:
+            kk = np.array(k_ok)
+            rows.add([(self.iw + kk, 1.0), (self.it + kk, -np.array(rho_k) * np.array(p_k))],
+                     np.zeros(len(kk)))
+
+    def _cut_rows(self, a: np.ndarray, b: np.ndarray) -> "Rows":
         """Tangent planes of t_k at (E_k, E_{k+1}) = (a, b), and the r1 v_k inequality."""
         n, ds = self.n, self.ds
         k = np.arange(n)
-        rows = _Rows()
+        rows = Rows()
         # E_0 and E_n are fixed: their cells get the tangent of t in the free end only.
         a, b = np.maximum(a, E_FLOOR), np.maximum(b, E_FLOOR)
         a[0], b[-1] = self.e_start, self.e_end
@@ -334,7 +449,9 @@ class _Relaxation:
         n, p = self.n, self.problem
         self.floor_e, self.ceil_e = self.speed_bounds()
         self._rest = self._per_cell("rest") if self.r1 > 0.0 else None
-        rows = _Rows.join([self._static_rows()] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
+        static = self._static_rows()
+        time_row = static.count - 1      # sum tau <= T_D is the last static row
+        rows = Rows.join([static] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
         bounds = [(float(lo), float(hi)) for lo, hi in zip(self.floor_e, self.ceil_e)]
         bounds[0] = (self.e_start,) * 2
         bounds[n] = (self.e_end,) * 2
@@ -345,15 +462,19 @@ class _Relaxation:
         while True:
             rounds += 1
             a_ub, b_ub = rows.matrix(self.nv)
-            res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+            res = linprog(cost, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method=LP_METHOD)
             if res.status != 0:
-                raise InfeasibleError(f"the relaxation at the trip time {p.trip_time_s:g} s "
+                raise InfeasibleError(f"the relaxation at the trip time {self.trip_time_s:g} s "
                                       f"has no solution: {res.message}")
             e = res.x[:n + 1]
             slack = float(np.sum(self._time(e[:-1], e[1:])) - np.sum(res.x[self.it:]))
-            if slack <= time_tol_s or rounds >= max_rounds:
+            # More cuts could raise the LP by about (time price) x slack: stop when that is
+            # negligible (the bound is valid after every round either way).
+            price = abs(float(res.ineqlin.marginals[time_row]))
+            if (slack <= time_tol_s or price * slack <= GAIN_TOL * float(res.fun)
+                    or rounds >= max_rounds):
                 break
-            rows = _Rows.join([rows, self._cut_rows(e[:-1], e[1:])])
+            rows = Rows.join([rows, self._cut_rows(e[:-1], e[1:])])
         value = float(res.fun) * self.track.m_eff_kg
         return LowerBound(value * (1.0 - SAFETY), rounds, max(slack, 0.0), e)
 
@@ -372,7 +493,7 @@ class _Relaxation:
         w = np.maximum(a + track.resistance(np.arange(n), v[:-1]), 0.0) * ds
         t = self._time(e[:-1], e[1:])
         x = np.concatenate([e, w, t])
-        rows = _Rows.join([self._static_rows(), self._cut_rows(e[:-1], e[1:])])
+        rows = Rows.join([self._static_rows(), self._cut_rows(e[:-1], e[1:])])
         a_ub, b_ub = rows.matrix(self.nv)
         scale = np.maximum(np.abs(a_ub).max(axis=1).toarray().ravel(), 1.0)
         rows_v = float(np.max((a_ub @ x - b_ub) / scale))
@@ -384,48 +505,14 @@ class _Relaxation:
         return 2.0 * self.ds / np.maximum(v, 1e-12)
 
 
-class _Rows:
-    """Inequality rows A x <= b in coordinate form; each `add` appends a block of rows."""
-
-    def __init__(self) -> None:
-        self.r, self.c, self.v, self.b = [], [], [], []
-        self.count = 0
-
-    def add(self, entries, rhs: np.ndarray, one_row: bool = False) -> None:
-        rhs = np.atleast_1d(np.asarray(rhs, dtype=float))
-        size = len(rhs)
-        for col, val in entries:
-            col = np.asarray(col)
-            idx = (np.zeros(len(col), dtype=np.int64) if one_row else np.arange(size)) + self.count
-            self.r.append(idx)
-            self.c.append(col)
-            self.v.append(np.broadcast_to(np.asarray(val, dtype=float), col.shape))
-        self.b.append(rhs)
-        self.count += size
-
-    @classmethod
-    def join(cls, parts: list["_Rows"]) -> "_Rows":
-        out = cls()
-        for part in parts:
-            out.r += [r + out.count for r in part.r]
-            out.c += part.c
-            out.v += part.v
-            out.b += part.b
-            out.count += part.count
-        return out
-
-    def matrix(self, nv: int):
-        a = coo_matrix((np.concatenate(self.v), (np.concatenate(self.r), np.concatenate(self.c))),
-                       shape=(self.count, nv)).tocsr()
-        return a, np.concatenate(self.b)
-
-
 def lower_bound(problem: PlanningProblem, seeds: list[np.ndarray] | None = None,
+                trip_time_s: float | None = None,
                 time_tol_s: float = 1e-3, max_rounds: int = 60) -> LowerBound:
     """Certified lower bound on the traction work of every profile of the grid model that
-    meets `problem.trip_time_s` (see module doc). `seeds`: E profiles (n+1,) at which the
-    first time tangents are placed (for example the DP's profile); the ceiling is always one."""
-    relax = _Relaxation(problem)
+    meets `trip_time_s` (default: problem.trip_time_s; see module doc). `seeds`: E profiles
+    (n+1,) at which the first time tangents are placed (for example the exact method's path);
+    the ceiling is always one."""
+    relax = _Relaxation(problem, trip_time_s)
     track = problem.track
     start = [np.maximum(track.ceiling_e, E_FLOOR)]
     for e in seeds or []:

@@ -199,7 +199,12 @@ def train_from_document(path: str, data: Any, regenerative_braking: bool = True)
                 raise doc.error(f"tunnel resistance.values[{i}]", [area, coefficient],
                                 "a cross section > 0 m^2 and a coefficient >= 0")
         tunnel = [(a, c) for a, c in rows]
-    brake = EmergencyBrake()
+    # Without ETCS data the train has no separate emergency brake figure: the emergency brake
+    # is its braking envelope (and `max deceleration`), which Vehicle.emergency_deceleration_mps2
+    # applies; the declared rate is the envelope's peak so that it takes nothing away. The
+    # stage times keep EmergencyBrake's defaults (docs/MODEL.md, safety section).
+    peak = (reg_force + pn) / (mass * (1.0 + rho))
+    brake = EmergencyBrake(deceleration_mps2=peak)
     if doc.has("ETCS braking data"):
         etcs = doc.sub("ETCS braking data")
         etcs.only(("A_brake_emergency", "A_brake_service", "K_dry_rst", "K_wet_rst",

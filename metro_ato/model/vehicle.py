@@ -48,6 +48,8 @@ class EmergencyBrake:
     brakes at `deceleration_mps2` (a guaranteed rate, before gradients) or, when the table
     `deceleration_table` of (speed m/s, deceleration m/s^2) is given, at its interpolated value.
     The paper gives no numbers; the defaults are typical metro values (1.0 s, 1.0 s, 1.0 m/s^2).
+    These are the declared figures: what the limits and the ATP count on is
+    `Vehicle.emergency_deceleration_mps2`, capped by the train's braking envelope.
     """
 
     deceleration_mps2: float = 1.0
@@ -117,6 +119,19 @@ class Vehicle:
     def effective_mass_kg(self) -> float:
         """m (1 + gamma): the mass that accelerates, rotating parts included (Eq. 1)."""
         return self.mass_kg * (1.0 + self.rotary_mass_factor)
+
+    def emergency_deceleration_mps2(self, speed_mps: ArrayLike) -> np.ndarray:
+        """a_e(v), the emergency deceleration the safety limits and the ATP may count on
+        (before gradients, Davis resistance ignored): the emergency brake's figure, never more
+        than the braking envelope gives, F_b,max(v) / (m (1 + gamma)) (Eq. 4), nor more than
+        `max_deceleration_mps2` when the train has one."""
+        v = np.asarray(speed_mps, dtype=float)
+        decel = np.minimum(self.emergency_brake.deceleration_at(v),
+                           np.asarray(self.braking.force_n(v), dtype=float)
+                           / self.effective_mass_kg)
+        if self.max_deceleration_mps2 is not None:
+            decel = np.minimum(decel, self.max_deceleration_mps2)
+        return decel
 
     def tunnel_coefficient_n_per_mps2(self, cross_section_m2: float) -> float:
         """Tunnel resistance coefficient for a cross section, interpolated in the table."""

@@ -4,28 +4,31 @@ EBI curve (paper Sec. 4.1, Fig. 7) and the emergency brake (issue 6, Safety).
 The EBI curve of `metro_ato.safety` is where a *generic* train must be given the emergency
 brake so that it stays under the emergency braking curve, assuming the worst case of full
 traction for `traction_cutoff_s`. Here the EBI curve itself must never be crossed, so the
-ATP triggers earlier, by what the simulated train can still gain after the trigger:
+ATP triggers earlier, by what the simulated train can still do after the trigger:
 
 1. detection: the check runs on the state at the end of every step; the reaction starts with
-   the next step (one step `dt` at the current acceleration);
+   the next step;
 2. traction cut-off: the ATP acts on the drive directly (a hard-wired safety loop, not the
    ATO's command path, so no transport delay T_d), the traction force decays with the
    actuator lag tau: at most F_trigger / m * tau more speed;
 3. brake build-up (`brake_build_up_s` of the vehicle's emergency brake): the service brake in
-   force at the trigger is held and the train may coast, gaining at most the worst downhill
-   pull of the next metres (`-min g_line`) for that long;
-4. emergency brake: F_eb = m_true (1 + gamma_true) a_e(v), held until standstill; then the ATP
-   releases and the ATO may drive on.
+   force at the trigger is held while the line pulls the train (at worst `-min g_line` of
+   the next metres), for R = tau + t_build + 2 dt at most;
+4. emergency brake: F_eb = m_true (1 + gamma_true) a_e(v), a_e the train's emergency
+   deceleration (`Vehicle.emergency_deceleration_mps2`, never more than its braking envelope
+   gives), held until standstill; then the ATP releases and the ATO may drive on.
 
-    trigger when  v + dv_max >= min EBI(s .. s + W) - margin,
-    dv_max = max(a, 0) dt + F_t / m tau + max(-g_min - F_b / m, 0) (t_build + dt)
-
-with W the distance the train can cover during stages 1-3 at the line's highest EBI speed.
-Stage 4 decelerates at least as fast as the EBI curve falls in a braking region (the curve is
-the emergency braking curve shifted ahead, built with the same a_e), so the speed stays
-under it; the property tests of tests/plant/test_atp.py check the whole chain over random runs.
-Everything is tabulated once on the EBI grid (1 m), so the check costs a few float
-operations per step.
+During stages 1-3 the speed is bounded by v(t) <= v + F_t / m tau + a_c t with
+a_c = -g_min - F_b / m (negative for a braking train), and the position by its integral. The
+ATP triggers when, on any of `SUB_INTERVALS` pieces of [0, R], that bound reaches the smallest
+EBI over the distance the train may have covered by the end of the piece, minus
+`atp_margin_mps`. Stage 4 decelerates at least as fast as the EBI curve falls in a braking
+region (there the curve is the emergency braking curve shifted ahead, built with the same
+a_e), so the speed stays under it; the property tests of tests/plant/test_atp.py check the
+whole chain over random runs. Everything is tabulated once on the EBI grid (1 m): a quick
+test against the smallest EBI over the longest reach decides most steps in a few float
+operations, and only a train near the curve walks the pieces (a sparse table gives each
+window minimum in two look-ups).
 """
 from __future__ import annotations
 
@@ -40,6 +43,8 @@ from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.safety.limits import SpeedCurve
 
+SUB_INTERVALS = 8  # pieces of the reaction on which the speed bound is checked
+
 
 class AtpEvent(NamedTuple):
     """One emergency brake intervention: where and why it was triggered, and its end."""
@@ -49,14 +54,14 @@ class AtpEvent(NamedTuple):
     s_m: float
     v_mps: float            # true speed at the trigger
     ebi_mps: float          # EBI at s_m
-    supervised_mps: float   # the smallest EBI over the reaction distance ahead
-    peak_bound_mps: float   # v + dv_max: what the train could still reach
+    supervised_mps: float   # the smallest EBI over the reach of the piece that triggered
+    peak_bound_mps: float   # the highest speed the train could still reach
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class AtpTables:
-    """Supervision tables of one (true) train on one line: EBI minimum ahead and the worst
-    line pull ahead, per grid cell; reaction constants."""
+    """Supervision tables of one (true) train on one line: EBI minima ahead (per cell and
+    as a sparse table) and the worst line pull ahead, per grid cell; reaction constants."""
 
     def __init__(self, vehicle: Vehicle, line: Line, ebi: SpeedCurve, static_n,
                  effective_mass_kg: float, lag_s: float, dt_s: float,
@@ -70,14 +75,23 @@ class AtpTables:
         self.margin_mps = margin_mps
         reaction_s = dt_s + lag_s + brake.brake_build_up_s + dt_s
         self.reaction_s = reaction_s  # how long the line may pull before the brake acts
+        # A train whose speed bound stays under the highest EBI covers at most this many
+        # cells during the reaction; one whose bound goes above it is braked anyway.
         window_m = float(np.max(v)) * reaction_s + 2.0 * self.step_m
         cells = int(math.ceil(window_m / self.step_m)) + 1
-        # min over [k, k + cells]: a forward-looking window (origin shifted to the left).
+        self.max_cells = cells
+        # The EBI between grid points: the smaller neighbour (as SpeedCurve.at reads it).
         pair = np.minimum(v, np.append(v[1:], v[-1]))
         ahead = _min_ahead(pair, cells)
         self.ebi_ahead = ahead.tolist()
-        self.trigger_mps = (ahead - margin_mps).tolist()  # v + gain at or above: brake
+        self.trigger_mps = (ahead - margin_mps).tolist()  # quick test: under it, no brake
         self.ebi = v.tolist()
+        levels = [pair]
+        while (1 << len(levels)) <= cells + 1:
+            prev, half = levels[-1], 1 << (len(levels) - 1)
+            levels.append(np.minimum(prev, np.append(prev[half:], np.full(half, prev[-1]))))
+        self._levels = [level.tolist() for level in levels]
+        self._log2 = [0, 0] + [int(math.floor(math.log2(w))) for w in range(2, cells + 2)]
         # Line pull per unit effective mass (gradient + curves), worst over the same window.
         pull = np.asarray([static_n(x) for x in s]) / effective_mass_kg
         pull = np.minimum(pull, np.append(pull[1:], pull[-1]))
@@ -85,11 +99,45 @@ class AtpTables:
         self.last = len(s) - 1
         speeds = np.linspace(0.0, vehicle.max_speed_mps * 1.2 + 1.0, 512)
         self._eb_speeds_step = float(speeds[1])
-        self._eb_decel = brake.deceleration_at(speeds).tolist()
+        self._eb_decel = vehicle.emergency_deceleration_mps2(speeds).tolist()
 
     def cell(self, s_m: float) -> int:
         k = int(s_m * self.inv_step) if s_m > 0.0 else 0
         return k if k < self.last else self.last
+
+    def window_min(self, first: int, last: int) -> float:
+        """The smallest EBI between grid cells `first` and `last` (both included, last
+        clipped to the longest reach)."""
+        if last > first + self.max_cells:
+            last = first + self.max_cells
+        if last > self.last:
+            last = self.last
+        if last < first:
+            last = first
+        j = self._log2[last - first + 1]
+        table = self._levels[j]
+        a, b = table[first], table[last - (1 << j) + 1]
+        return a if a < b else b
+
+    def reaction_crossing(self, cell: int, s_m: float, v_mps: float, traction_gain_mps: float,
+                          accel_mps2: float) -> float:
+        """The smallest EBI the speed bound of the reaction reaches (module docstring), or
+        -1 when it stays under the curve: the speed bound is v + traction_gain + a_c t, with
+        a_c = `accel_mps2` (the line pull less the held service brake)."""
+        h = self.reaction_s / SUB_INTERVALS
+        v0 = v_mps + traction_gain_mps
+        reach = 0.0
+        margin = self.margin_mps
+        for j in range(SUB_INTERVALS):
+            v_hi = v0 + accel_mps2 * (h * (j + 1) if accel_mps2 > 0.0 else h * j)
+            if v_hi <= 0.0:
+                return -1.0  # stopped before the brake acts: it cannot reach anything further
+            reach += v_hi * h
+            x = s_m + reach
+            supervised = self.window_min(cell, int(x * self.inv_step) if x > 0.0 else 0)
+            if v_hi >= supervised - margin:
+                return supervised
+        return -1.0
 
     def eb_deceleration(self, v_mps: float) -> float:
         """a_e(v) of the vehicle's emergency brake [m/s^2] (step table, the lower side)."""

@@ -252,11 +252,13 @@ class TrainPlant:
                 if c > atp.last:
                     c = atp.last
                 inv_m = self._inv_m_true
-                pull = -atp.pull_min[c] - braking * inv_m
-                gain = traction * inv_m * self._lag + (
-                    pull * atp.reaction_s if pull > 0.0 else 0.0)
-                if v_end + gain >= atp.trigger_mps[c]:
-                    self._trigger(c, v_end, gain, traction, braking)
+                pull = -atp.pull_min[c] - braking * inv_m  # a_c: line pull less held brake
+                traction_gain = traction * inv_m * self._lag
+                gain = traction_gain + (pull * atp.reaction_s if pull > 0.0 else 0.0)
+                if v_end + gain >= atp.trigger_mps[c]:  # near the curve: walk the reaction
+                    supervised = atp.reaction_crossing(c, s, v_end, traction_gain, pull)
+                    if supervised >= 0.0:
+                        self._trigger(c, v_end, gain, supervised, traction, braking)
         s_meas, v_meas = s, v_end
         if self._noisy:
             p = self.params
@@ -268,7 +270,7 @@ class TrainPlant:
                                                       ac, s_meas, v_meas))
         return state
 
-    def _trigger(self, cell: int, v: float, gain: float, traction: float,
+    def _trigger(self, cell: int, v: float, gain: float, supervised: float, traction: float,
                  braking: float) -> None:
         """The ATP applies the emergency brake from the next step on (module atp)."""
         atp = self.atp_tables
@@ -277,7 +279,7 @@ class TrainPlant:
         self._eb_steps = 0
         self._eb_traction, self._eb_service = traction, braking
         self.atp_events.append(AtpEvent(self._steps, self._t, self._s, v, atp.ebi[cell],
-                                        atp.ebi_ahead[cell], v + gain))
+                                        supervised, v + gain))
 
     def _emergency_forces(self, v: float) -> tuple[float, float]:
         """(traction, braking) [N] under the emergency brake: the traction decays with the

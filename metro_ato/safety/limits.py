@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
-from scipy.ndimage import minimum_filter1d
 
 from metro_ato.errors import require
 from metro_ato.model.dynamics import gradient_force_n
@@ -71,21 +70,28 @@ def _fixed_limit_on_grid(line: Line, grid: np.ndarray) -> np.ndarray:
 
 def _emergency_braking_curve(vehicle: Vehicle, line: Line, grid: np.ndarray,
                              fixed: np.ndarray) -> np.ndarray:
-    """EBD by backward integration of the emergency brake, d(v^2/2)/ds = -(a_e + g_eff)."""
-    brake = vehicle.emergency_brake
+    """EBD by backward integration of the emergency brake, d(v^2/2)/ds = -(a_e + g_eff), with
+    a_e(v) = `Vehicle.emergency_deceleration_mps2` (what the train's brakes give)."""
     grade = (gradient_force_n(vehicle, line, grid) / vehicle.effective_mass_kg).tolist()
-    table_v = np.linspace(0.0, max(float(fixed.max()), 1.0) * 1.01, 2049)
-    table_d = brake.deceleration_at(table_v).tolist()
-    step_v = float(table_v[1])
+    top = max(float(fixed.max()), 1.0) * 1.01
+    table_v = np.linspace(0.0, top, 2049)
+    # Running minimum from standstill up: over a cell the speed runs from v_next up to the
+    # reachable speed, and reading a_e at the upper end of this table never counts more
+    # braking than the train has anywhere in between.
+    table_d = np.minimum.accumulate(vehicle.emergency_deceleration_mps2(table_v)).tolist()
+    inv_step = 1.0 / float(table_v[1])
     limit = fixed.tolist()
     ebd = list(limit)
     for k in range(len(ebd) - 2, -1, -1):
         ds = float(grid[k + 1] - grid[k])
         v_next = ebd[k + 1]
-        decel = table_d[min(int(v_next / step_v), 2048)] + 0.5 * (grade[k] + grade[k + 1])
-        if decel <= 0.0:  # a downhill steeper than the brake: nothing can be gained
-            reachable = v_next
-        else:
+        g = 0.5 * (grade[k] + grade[k + 1])
+        reachable = v_next
+        for _ in range(2):  # a_e at the upper end of the cell's speeds, found in two passes
+            decel = table_d[min(int(reachable * inv_step) + 1, 2048)] + g
+            if decel <= 0.0:  # a downhill steeper than the brake: nothing can be gained
+                reachable = v_next
+                break
             reachable = math.sqrt(v_next * v_next + 2.0 * decel * ds)
         ebd[k] = min(limit[k], reachable)
     return np.asarray(ebd)
@@ -129,6 +135,37 @@ def _ebi_curve(vehicle: Vehicle, line: Line, grid: np.ndarray, ebd: np.ndarray,
     return lo
 
 
+def window_min(values: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
+    """min(values[first[k] : last[k] + 1]) for every k (indices clipped to the array), by a
+    sparse table: O(n log w) for windows of up to w samples."""
+    n = len(values)
+    first = np.clip(np.asarray(first, dtype=np.int64), 0, n - 1)
+    last = np.clip(np.asarray(last, dtype=np.int64), first, n - 1)
+    width = last - first + 1
+    levels = [np.asarray(values, dtype=float)]
+    while (1 << len(levels)) <= int(width.max()):
+        prev, half = levels[-1], 1 << (len(levels) - 1)
+        levels.append(np.minimum(prev, np.append(prev[half:], np.full(half, prev[-1]))))
+    k = np.floor(np.log2(width)).astype(np.int64)
+    out = np.empty(len(first))
+    for j, table in enumerate(levels):
+        at = k == j
+        if np.any(at):
+            out[at] = np.minimum(table[first[at]], table[last[at] - (1 << j) + 1])
+    return out
+
+
+def _warning_limit(ebi: np.ndarray, step_m: float, length_m: float,
+                   reaction_s: float) -> np.ndarray:
+    """W(s) = min EBI over [s - L, s + max(L, EBI(s) t_r)]: the train-length buffers (Fig. 8)
+    and, ahead, the distance covered at the EBI speed while the ATP reacts (t_r: stages 1-2
+    of the train's emergency brake), so a train on W is not on the EBI when the ATP looks."""
+    behind = int(math.ceil(length_m / step_m - 1e-9))
+    ahead = np.maximum(behind, np.ceil(ebi * reaction_s / step_m - 1e-9).astype(np.int64))
+    index = np.arange(len(ebi))
+    return window_min(ebi, index - behind, index + ahead)
+
+
 def compute_safety_limits(vehicle: Vehicle, line: Line, grid_step_m: float = 1.0,
                           stage_step_s: float = 0.1, bisection_iterations: int = 22,
                           train_length_m: float | None = None) -> SafetyLimits:
@@ -143,9 +180,9 @@ def compute_safety_limits(vehicle: Vehicle, line: Line, grid_step_m: float = 1.0
     fixed = _fixed_limit_on_grid(line, grid)
     ebd = _emergency_braking_curve(vehicle, line, grid, fixed)
     ebi = _ebi_curve(vehicle, line, grid, ebd, stage_step_s, bisection_iterations)
-    step = grid[1] - grid[0]
-    half_window = int(math.ceil(length / step - 1e-9))
-    warning = minimum_filter1d(ebi, size=2 * half_window + 1, mode="nearest")
+    brake = vehicle.emergency_brake
+    warning = _warning_limit(ebi, float(grid[1] - grid[0]), length,
+                             brake.traction_cutoff_s + brake.brake_build_up_s)
     return SafetyLimits(fixed=SpeedCurve(grid, fixed), emergency_braking=SpeedCurve(grid, ebd),
                         ebi=SpeedCurve(grid, ebi), warning=SpeedCurve(grid, warning),
                         train_length_m=length)

@@ -104,8 +104,13 @@ def test_an_overspeed_is_braked_to_standstill_and_recorded(scenario):
     build_up = int(vehicle.emergency_brake.brake_build_up_s / 0.01) + 40
     assert all(b <= a + 1e-12 for a, b in zip(after[build_up:stop], after[build_up + 1:stop]))
     assert max(after[:stop]) <= event.peak_bound_mps + 1e-9  # the bound the trigger used
-    braking = [st.braking_n for st in states[event.step + build_up:event.step + stop]]
-    assert min(braking) > 0.9 * vehicle.effective_mass_kg  # the emergency brake, ~1 m/s^2
+    braked = states[event.step + build_up:event.step + stop]
+    # the emergency brake: the train's own emergency deceleration (here its braking envelope)
+    a_e = vehicle.emergency_deceleration_mps2([st.v_mps for st in braked])
+    assert np.all(np.array([st.braking_n for st in braked])
+                  >= 0.999 * vehicle.effective_mass_kg * a_e)
+    assert np.all(a_e <= vehicle.braking.force_n([st.v_mps for st in braked])
+                  / vehicle.effective_mass_kg + 1e-12)
     assert not plant.emergency_braking or states[-1].v_mps == 0.0
     assert ebi_excess(limits, [st.s_m for st in states], [st.v_mps for st in states]) <= 0.0
 

@@ -31,7 +31,7 @@ def three_stage_trajectory(vehicle, line, s0, v0, dt=0.001):
         elif t < eb.traction_cutoff_s + eb.brake_build_up_s:
             a = -grade
         else:
-            a = -float(eb.deceleration_at(v)) - grade
+            a = -float(vehicle.emergency_deceleration_mps2(v)) - grade
         s, v, t = s + v * dt, v + a * dt, t + dt
         path.append((s, v))
     return np.array(path) if path else np.zeros((0, 2))

@@ -34,6 +34,8 @@ from metro_ato.safety.limits import SafetyLimits, compute_safety_limits
 TUNING_CASES = ((0.6, 0.15, 0.0), (1.1, 0.35, 0.01))
 TUNING_PAIRS = tuple((d, tau) for d, tau, _ in TUNING_CASES)
 TUNING_TRIP_TIME_S = 160.0                 # evaluation: 153 s
+# The sections (line name -> section indices) the tuning procedure ran on.
+TRAINING_SECTIONS: dict[str, tuple[int, ...]] = {"qingdao": (0,)}
 
 # name -> {parameter: (low, high, "log" | "lin" | list of choices)}
 SEARCH_SPACES: dict[str, dict[str, tuple]] = {

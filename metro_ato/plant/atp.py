@@ -19,10 +19,12 @@ ATP triggers earlier, by what the simulated train can still do after the trigger
    gives), held until standstill; then the ATP releases and the ATO may drive on.
 
 During stages 1-3 the speed is bounded by v(t) <= v + F_t / m tau + a_c t with
-a_c = -g_min - F_b / m (negative for a braking train), and the position by its integral. The
-ATP triggers when, on any of `SUB_INTERVALS` pieces of [0, R], that bound reaches the smallest
-EBI over the distance the train may have covered by the end of the piece, minus
-`atp_margin_mps`. Stage 4 decelerates at least as fast as the EBI curve falls in a braking
+a_c = -g_min - F_b / m (negative for a braking train; g_min the lowest line resistance within
+the distance the train can cover), and the position by its integral. The ATP triggers when,
+on any of `SUB_INTERVALS` pieces of [0, R], that bound reaches the smallest EBI over the
+distance the train may have covered by the end of the piece, minus `atp_margin_mps` (the
+same check with the train's own reaction figures defines the permitted speed that the
+safety limit leaves the ATP, `metro_ato.safety.supervision`). Stage 4 decelerates at least as fast as the EBI curve falls in a braking
 region (there the curve is the emergency braking curve shifted ahead, built with the same
 a_e), so the speed stays under it; the property tests of tests/plant/test_atp.py check the
 whole chain over random runs. Everything is tabulated once on the EBI grid (1 m): a quick
@@ -42,8 +44,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.safety.limits import SpeedCurve
-
-SUB_INTERVALS = 8  # pieces of the reaction on which the speed bound is checked
+from metro_ato.safety.supervision import SUB_INTERVALS, SparseMin, pair_min, window_cells
 
 
 class AtpEvent(NamedTuple):
@@ -60,8 +61,9 @@ class AtpEvent(NamedTuple):
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class AtpTables:
-    """Supervision tables of one (true) train on one line: EBI minima ahead (per cell and
-    as a sparse table) and the worst line pull ahead, per grid cell; reaction constants."""
+    """Supervision tables of one (true) train on one line: the EBI and the line pull as
+    sparse tables of window minima, the minima over the longest reach per grid cell for the
+    quick test, and the reaction constants."""
 
     def __init__(self, vehicle: Vehicle, line: Line, ebi: SpeedCurve, static_n,
                  effective_mass_kg: float, lag_s: float, dt_s: float,
@@ -77,25 +79,22 @@ class AtpTables:
         self.reaction_s = reaction_s  # how long the line may pull before the brake acts
         # A train whose speed bound stays under the highest EBI covers at most this many
         # cells during the reaction; one whose bound goes above it is braked anyway.
-        window_m = float(np.max(v)) * reaction_s + 2.0 * self.step_m
-        cells = int(math.ceil(window_m / self.step_m)) + 1
+        cells = window_cells(float(np.max(v)), reaction_s, self.step_m)
         self.max_cells = cells
         # The EBI between grid points: the smaller neighbour (as SpeedCurve.at reads it).
-        pair = np.minimum(v, np.append(v[1:], v[-1]))
-        ahead = _min_ahead(pair, cells)
+        ebi_pair = pair_min(v)
+        ahead = _min_ahead(ebi_pair, cells)
         self.ebi_ahead = ahead.tolist()
         self.trigger_mps = (ahead - margin_mps).tolist()  # quick test: under it, no brake
         self.ebi = v.tolist()
-        levels = [pair]
-        while (1 << len(levels)) <= cells + 1:
-            prev, half = levels[-1], 1 << (len(levels) - 1)
-            levels.append(np.minimum(prev, np.append(prev[half:], np.full(half, prev[-1]))))
-        self._levels = [level.tolist() for level in levels]
+        # Line resistance per unit effective mass (gradient + curves; < 0 pulls the train
+        # on), the lower side between grid points.
+        resistance = pair_min(np.asarray([static_n(x) for x in s]) / effective_mass_kg)
+        self.pull_min = _min_ahead(resistance, cells).tolist()  # over the longest reach
+        self._ebi_levels = [level.tolist() for level in SparseMin(ebi_pair, cells + 1).levels]
+        self._res_levels = [level.tolist()
+                            for level in SparseMin(resistance, cells + 1).levels]
         self._log2 = [0, 0] + [int(math.floor(math.log2(w))) for w in range(2, cells + 2)]
-        # Line pull per unit effective mass (gradient + curves), worst over the same window.
-        pull = np.asarray([static_n(x) for x in s]) / effective_mass_kg
-        pull = np.minimum(pull, np.append(pull[1:], pull[-1]))
-        self.pull_min = _min_ahead(pull, cells).tolist()
         self.last = len(s) - 1
         speeds = np.linspace(0.0, vehicle.max_speed_mps * 1.2 + 1.0, 512)
         self._eb_speeds_step = float(speeds[1])
@@ -105,9 +104,9 @@ class AtpTables:
         k = int(s_m * self.inv_step) if s_m > 0.0 else 0
         return k if k < self.last else self.last
 
-    def window_min(self, first: int, last: int) -> float:
-        """The smallest EBI between grid cells `first` and `last` (both included, last
-        clipped to the longest reach)."""
+    def _window(self, levels: list[list[float]], first: int, last: int) -> float:
+        """min over grid cells [first, last] of a sparse table (last clipped to the longest
+        reach and to the line)."""
         if last > first + self.max_cells:
             last = first + self.max_cells
         if last > self.last:
@@ -115,26 +114,36 @@ class AtpTables:
         if last < first:
             last = first
         j = self._log2[last - first + 1]
-        table = self._levels[j]
+        table = levels[j]
         a, b = table[first], table[last - (1 << j) + 1]
         return a if a < b else b
 
+    def ebi_min(self, first: int, last: int) -> float:
+        """The smallest EBI between grid cells `first` and `last` (both included)."""
+        return self._window(self._ebi_levels, first, last)
+
     def reaction_crossing(self, cell: int, s_m: float, v_mps: float, traction_gain_mps: float,
-                          accel_mps2: float) -> float:
+                          held_brake_mps2: float) -> float:
         """The smallest EBI the speed bound of the reaction reaches (module docstring), or
-        -1 when it stays under the curve: the speed bound is v + traction_gain + a_c t, with
-        a_c = `accel_mps2` (the line pull less the held service brake)."""
-        h = self.reaction_s / SUB_INTERVALS
+        -1 when it stays under the curve. The bound is v + traction_gain + a_c t with
+        a_c = -min(line resistance over the reach) - the held service brake."""
+        R = self.reaction_s
         v0 = v_mps + traction_gain_mps
+        far = -self.pull_min[cell] - held_brake_mps2  # a_c over the longest reach
+        reach_max = (v0 + (far * R if far > 0.0 else 0.0)) * R
+        x = s_m + reach_max
+        a_c = -self._window(self._res_levels, cell,
+                            int(x * self.inv_step) + 1 if x > 0.0 else 0) - held_brake_mps2
+        h = R / SUB_INTERVALS
         reach = 0.0
         margin = self.margin_mps
         for j in range(SUB_INTERVALS):
-            v_hi = v0 + accel_mps2 * (h * (j + 1) if accel_mps2 > 0.0 else h * j)
+            v_hi = v0 + a_c * (h * (j + 1) if a_c > 0.0 else h * j)
             if v_hi <= 0.0:
                 return -1.0  # stopped before the brake acts: it cannot reach anything further
             reach += v_hi * h
             x = s_m + reach
-            supervised = self.window_min(cell, int(x * self.inv_step) if x > 0.0 else 0)
+            supervised = self.ebi_min(cell, int(x * self.inv_step) if x > 0.0 else 0)
             if v_hi >= supervised - margin:
                 return supervised
         return -1.0

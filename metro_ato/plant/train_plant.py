@@ -252,11 +252,12 @@ class TrainPlant:
                 if c > atp.last:
                     c = atp.last
                 inv_m = self._inv_m_true
-                pull = -atp.pull_min[c] - braking * inv_m  # a_c: line pull less held brake
+                held = braking * inv_m
+                pull = -atp.pull_min[c] - held  # a_c at worst: line pull less held brake
                 traction_gain = traction * inv_m * self._lag
                 gain = traction_gain + (pull * atp.reaction_s if pull > 0.0 else 0.0)
                 if v_end + gain >= atp.trigger_mps[c]:  # near the curve: walk the reaction
-                    supervised = atp.reaction_crossing(c, s, v_end, traction_gain, pull)
+                    supervised = atp.reaction_crossing(c, s, v_end, traction_gain, held)
                     if supervised >= 0.0:
                         self._trigger(c, v_end, gain, supervised, traction, braking)
         s_meas, v_meas = s, v_end

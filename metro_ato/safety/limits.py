@@ -2,17 +2,22 @@
 
 1. Fixed limit V_L(s): the line's speed limits.
 2. EBD(s): the emergency braking curve, the highest speed from which the emergency brake
-   (stage 3) keeps the train under V_L everywhere ahead (backward integration from every
-   limit drop).
+   (stage 3, at the train's a_e(v) = `Vehicle.emergency_deceleration_mps2`, never more than
+   its braking envelope gives) keeps the train under V_L everywhere ahead (backward
+   integration from every limit drop).
 3. EBI(s) (Fig. 7): the highest speed v at s such that, when the emergency brake is commanded
    there, stage 1 (full traction for `traction_cutoff_s`) and stage 2 (coasting for
    `brake_build_up_s`) keep v <= EBD, after which stage 3 follows EBD. Stages 1-2 ignore the
    Davis resistance (it only helps), gradients count with their sign.
-4. Warning limit (Fig. 8): the single mass point ignores the train length, so every point of
-   the EBI curve is held for one train length before and after: W(s) = min EBI on
-   [s - L, s + L]. A higher limit thus starts once the whole train has passed the lower zone and
-   a lower limit is met one train length early.
-5. Safety limit = W: every profile must stay under it.
+4. Permitted speed P(s) (not in the paper, `metro_ato.safety.supervision`): the EBI less the
+   room the ATP needs, so that a train on P is not braked by it: what the line can add during
+   the ATP's reaction (stages 1-2 again) and the distance covered meanwhile.
+5. Warning limit (Fig. 8): the single mass point ignores the train length, so every point of
+   the EBI is held for one train length before and after, min EBI on [s - L, s + L] (a
+   higher limit thus starts once the whole train has passed the lower zone and a lower limit
+   is met one train length early), and the warning limit is the lower of that and P:
+   W(s) = min(min EBI on [s - L, s + L], P(s)).
+6. Safety limit = W: every profile must stay under it.
 All curves are sampled on a uniform grid; `SpeedCurve.at` reads the smaller neighbour, so a
 sampled curve never reads above the true one at a step.
 """
@@ -23,11 +28,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike
+from scipy.ndimage import minimum_filter1d
 
 from metro_ato.errors import require
 from metro_ato.model.dynamics import gradient_force_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
+from metro_ato.safety.supervision import permitted_limit
 
 
 @dataclass(frozen=True)
@@ -50,7 +57,8 @@ class SafetyLimits:
     fixed: SpeedCurve       # V_L
     emergency_braking: SpeedCurve  # EBD
     ebi: SpeedCurve         # EBI
-    warning: SpeedCurve     # W, with the train-length buffers
+    permitted: SpeedCurve   # P: the EBI less the ATP's room (metro_ato.safety.supervision)
+    warning: SpeedCurve     # W: the EBI with the train-length buffers, at most P
     train_length_m: float
 
     @property
@@ -135,37 +143,6 @@ def _ebi_curve(vehicle: Vehicle, line: Line, grid: np.ndarray, ebd: np.ndarray,
     return lo
 
 
-def window_min(values: np.ndarray, first: np.ndarray, last: np.ndarray) -> np.ndarray:
-    """min(values[first[k] : last[k] + 1]) for every k (indices clipped to the array), by a
-    sparse table: O(n log w) for windows of up to w samples."""
-    n = len(values)
-    first = np.clip(np.asarray(first, dtype=np.int64), 0, n - 1)
-    last = np.clip(np.asarray(last, dtype=np.int64), first, n - 1)
-    width = last - first + 1
-    levels = [np.asarray(values, dtype=float)]
-    while (1 << len(levels)) <= int(width.max()):
-        prev, half = levels[-1], 1 << (len(levels) - 1)
-        levels.append(np.minimum(prev, np.append(prev[half:], np.full(half, prev[-1]))))
-    k = np.floor(np.log2(width)).astype(np.int64)
-    out = np.empty(len(first))
-    for j, table in enumerate(levels):
-        at = k == j
-        if np.any(at):
-            out[at] = np.minimum(table[first[at]], table[last[at] - (1 << j) + 1])
-    return out
-
-
-def _warning_limit(ebi: np.ndarray, step_m: float, length_m: float,
-                   reaction_s: float) -> np.ndarray:
-    """W(s) = min EBI over [s - L, s + max(L, EBI(s) t_r)]: the train-length buffers (Fig. 8)
-    and, ahead, the distance covered at the EBI speed while the ATP reacts (t_r: stages 1-2
-    of the train's emergency brake), so a train on W is not on the EBI when the ATP looks."""
-    behind = int(math.ceil(length_m / step_m - 1e-9))
-    ahead = np.maximum(behind, np.ceil(ebi * reaction_s / step_m - 1e-9).astype(np.int64))
-    index = np.arange(len(ebi))
-    return window_min(ebi, index - behind, index + ahead)
-
-
 def compute_safety_limits(vehicle: Vehicle, line: Line, grid_step_m: float = 1.0,
                           stage_step_s: float = 0.1, bisection_iterations: int = 22,
                           train_length_m: float | None = None) -> SafetyLimits:
@@ -180,9 +157,10 @@ def compute_safety_limits(vehicle: Vehicle, line: Line, grid_step_m: float = 1.0
     fixed = _fixed_limit_on_grid(line, grid)
     ebd = _emergency_braking_curve(vehicle, line, grid, fixed)
     ebi = _ebi_curve(vehicle, line, grid, ebd, stage_step_s, bisection_iterations)
-    brake = vehicle.emergency_brake
-    warning = _warning_limit(ebi, float(grid[1] - grid[0]), length,
-                             brake.traction_cutoff_s + brake.brake_build_up_s)
+    permitted = permitted_limit(vehicle, line, grid, ebi, bisection_iterations)
+    half_window = int(math.ceil(length / float(grid[1] - grid[0]) - 1e-9))
+    buffered = minimum_filter1d(ebi, size=2 * half_window + 1, mode="nearest")
+    warning = np.minimum(buffered, permitted)
     return SafetyLimits(fixed=SpeedCurve(grid, fixed), emergency_braking=SpeedCurve(grid, ebd),
-                        ebi=SpeedCurve(grid, ebi), warning=SpeedCurve(grid, warning),
-                        train_length_m=length)
+                        ebi=SpeedCurve(grid, ebi), permitted=SpeedCurve(grid, permitted),
+                        warning=SpeedCurve(grid, warning), train_length_m=length)

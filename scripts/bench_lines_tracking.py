@@ -1,0 +1,226 @@
+#!/usr/bin/env python3
+"""Tracking on every section of every bundled line (issue 12): BENCHMARKS.md section
+"Tracking on every line".
+
+Every stop-to-stop section of every bundled line with its natural train, planned as the node
+graph plans it (RR-ABC, seed 1, the graph's tracking headroom 1, 0.9, 0.2 m/s) for 1.05, 1.15
+and 1.30 times the minimum running time of that planning problem (the fastest plan under the
+safety limit with the headroom), tracked by each controller for (T_d, tau) = (0.5, 0.1) and
+(1.2, 0.4) s with the ATP on. One row per line and controller: how many runs meet every
+target, and the median and worst run of each index (with its section, factor and pair).
+Whether a section served to tune the controllers (metro_ato.control.tuning.TRAINING_SECTIONS)
+is reported apart: "held-out" rows are sections no tuning ever saw.
+
+    python scripts/bench_lines_tracking.py                 # everything (see BENCHMARKS.md)
+    python scripts/bench_lines_tracking.py --skip-long     # without the 00_* reference tracks
+    python scripts/bench_lines_tracking.py --lines ttobench:CN_Songjiazhuang_Yizhuang \\
+        --controllers atsmc-dob --json out/lines.json --no-write
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from datetime import date
+from pathlib import Path
+
+import numpy as np
+
+from metro_ato.control import make_controller, run_closed_loop
+from metro_ato.control.tuning import TRAINING_SECTIONS
+from metro_ato.io import load_interval, load_line, load_train
+from metro_ato.metrics import average_jerk_mps3
+from metro_ato.plant import PlantParams, TrainPlant
+from metro_ato.planning.api import plan
+from metro_ato.planning.problem import PlanningProblem
+from metro_ato.safety import compute_safety_limits
+
+from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
+
+LINES = (
+    ("qingdao", "qingdao"),
+    ("ttobench:CN_Songjiazhuang_Yizhuang", "ttobench:CN_Beijing_Subway"),
+    ("ttobench:CH_Stadelhofen_Altstetten", "ttobench:CH_Stadler_FLIRT_TPF"),
+    ("ttobench:00_reference", "ttobench:CH_Stadler_FLIRT_TPF"),
+    ("ttobench:00_var_gradient_plus_10", "ttobench:CH_Stadler_FLIRT_TPF"),
+    ("ttobench:00_var_speed_limit_wind", "ttobench:CH_Stadler_FLIRT_TPF"),
+)
+LONG = {"ttobench:00_reference", "ttobench:00_var_gradient_plus_10",
+        "ttobench:00_var_speed_limit_wind"}
+FACTORS = (1.05, 1.15, 1.30)
+PAIRS = ((0.5, 0.1), (1.2, 0.4))
+NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
+HEADROOM = (1.0, 0.9, 0.2)  # the graph's default (metro_ato/launch/options.py --headroom)
+PLAN_SEED = 1
+# index -> (target, how the run's value is compared): the targets of issue 12.
+TARGETS = {"atp_interventions": 0, "avg_speed_error_mps": 0.05, "stop_error_m": 0.1,
+           "arrival_time_error_s": 0.5, "energy_excess_pct": 1.0, "avg_jerk_mps3": 0.04}
+SHOWN = (("avg_speed_error_mps", "speed error [m/s]", "{:.4f}", abs),
+         ("stop_error_m", "stop error [m]", "{:+.3f}", abs),
+         ("arrival_time_error_s", "arrival error [s]", "{:+.2f}", abs),
+         ("energy_excess_pct", "energy [%]", "{:+.2f}", lambda x: x),
+         ("avg_jerk_mps3", "jerk [m/s^3]", "{:.4f}", lambda x: x))
+
+
+def meets(row: dict) -> bool:
+    return (row["atp_interventions"] == 0 and row["stopped"]
+            and all(abs(row[k]) <= v for k, v in TARGETS.items() if k != "atp_interventions"))
+
+
+def n_sections(line_name: str) -> int:
+    return len(load_line(line_name).stations) - 1
+
+
+def run_section(job: tuple) -> list[dict]:
+    """All factors, pairs and controllers on one section (one worker process)."""
+    line_name, train_name, section, factors, pairs, names = job
+    vehicle = load_train(train_name)
+    line = load_interval(line_name, section, section + 1)
+    limits = compute_safety_limits(vehicle, line)
+    base = PlanningProblem(vehicle, line, 1e6, traction_share=HEADROOM[0],
+                           braking_share=HEADROOM[1], speed_margin_mps=HEADROOM[2])
+    t_min = base.track.minimum_running_time_s
+    rows = []
+    for factor in factors:
+        trip = round(factor * t_min, 2)
+        cpu = time.process_time()
+        problem = PlanningProblem(vehicle, line, trip, traction_share=HEADROOM[0],
+                                  braking_share=HEADROOM[1], speed_margin_mps=HEADROOM[2])
+        profile = plan(problem, method="rr-abc", rng=np.random.default_rng(PLAN_SEED)).profile
+        plan_cpu = time.process_time() - cpu
+        ref_jerk = average_jerk_mps3(profile.t_s, profile.a_mps2)
+        for delay, lag in pairs:
+            for name in names:
+                cpu = time.process_time()
+                plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag),
+                                   limits=limits)
+                ctrl = make_controller(name, delay, lag, envelope=plant.nominal_tables)
+                result = run_closed_loop(profile, ctrl, plant, limit=limits.safety)
+                summary = result.summary()
+                row = {k: summary[k] for k in (
+                    "controller", "atp_interventions", "avg_speed_error_mps",
+                    "max_speed_error_mps", "stop_error_m", "arrival_time_error_s",
+                    "energy_excess_pct", "avg_jerk_mps3", "min_safety_margin_mps", "stopped")}
+                row.update(line=line_name, train=train_name, section=section, factor=factor,
+                           trip_time_s=trip, min_time_s=t_min, delay_s=delay, lag_s=lag,
+                           length_m=line.length_m, reference_jerk_mps3=ref_jerk,
+                           plan_cpu_s=plan_cpu, run_cpu_s=time.process_time() - cpu,
+                           training=section in TRAINING_SECTIONS.get(line_name, ()))
+                row["meets"] = meets(row)
+                rows.append(row)
+    return rows
+
+
+def _where(row: dict) -> str:
+    return f"{row['section']}, x{row['factor']:g}, {row['delay_s']:g}/{row['lag_s']:g}"
+
+
+def table(rows: list[dict], title: str) -> list[str]:
+    """One row per (line, controller): runs meeting every target, median and worst."""
+    out = [f"**{title}**", "",
+           "| line | controller | runs | all targets | ATP | "
+           + " | ".join(f"{label} median / worst (section, factor, pair)"
+                        for _, label, _, _ in SHOWN) + " |",
+           "|---|---|---|---|---|" + "---|" * len(SHOWN)]
+    keys = sorted({(r["line"], r["controller"]) for r in rows},
+                  key=lambda k: ([x for x, _ in LINES].index(k[0]), NAMES.index(k[1])))
+    for line_name, name in keys:
+        group = [r for r in rows if r["line"] == line_name and r["controller"] == name]
+        cells = []
+        for key, _, fmt, mag in SHOWN:
+            values = np.array([r[key] for r in group])
+            worst = max(group, key=lambda r: mag(r[key]))
+            cells.append(f"{fmt.format(float(np.median(values)))} / "
+                         f"{fmt.format(worst[key])} ({_where(worst)})")
+        atp = sum(r["atp_interventions"] for r in group)
+        met = sum(r["meets"] for r in group)
+        out.append(f"| {line_name.replace('ttobench:', '')} | {name} | {len(group)} | "
+                   f"{met}/{len(group)} | {atp} | " + " | ".join(cells) + " |")
+    return out + [""]
+
+
+def failures(rows: list[dict]) -> list[str]:
+    """The ATSMC+DOB runs that miss a target, with the indices they miss."""
+    out = []
+    for r in rows:
+        if r["controller"] != "atsmc-dob" or r["meets"]:
+            continue
+        missed = [k for k, v in TARGETS.items()
+                  if (r[k] > v if k == "atp_interventions" else abs(r[k]) > v)]
+        if not r["stopped"]:
+            missed.append("not stopped")
+        out.append(f"- {r['line'].replace('ttobench:', '')} section {_where(r)}: "
+                   + ", ".join(f"{k} {r[k]:+.4g}" if k in r else k for k in missed)
+                   + f" (plan jerk {r['reference_jerk_mps3']:.4f})")
+    return out
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--lines", nargs="+", default=[x for x, _ in LINES],
+                    choices=[x for x, _ in LINES])
+    ap.add_argument("--controllers", nargs="+", default=list(NAMES), choices=NAMES)
+    ap.add_argument("--sections", type=int, nargs="+", help="only these section indices")
+    ap.add_argument("--skip-long", action="store_true",
+                    help="leave out the long TTOBench reference tracks (00_*)")
+    ap.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    ap.add_argument("--json", metavar="OUT", help="write every run's row")
+    ap.add_argument("--no-write", action="store_true", help="do not touch BENCHMARKS.md")
+    args = ap.parse_args()
+    trains = dict(LINES)
+    jobs = []
+    for line_name in args.lines:
+        if args.skip_long and line_name in LONG:
+            continue
+        for i in range(n_sections(line_name)):
+            if args.sections is None or i in args.sections:
+                jobs.append((line_name, trains[line_name], i, FACTORS, PAIRS,
+                             tuple(args.controllers)))
+    wall, cpu = time.time(), time.process_time()
+    rows: list[dict] = []
+    with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
+        for result in pool.map(run_section, jobs):
+            rows.extend(result)
+            r = result[0]
+            ok = sum(x["meets"] for x in result if x["controller"] == "atsmc-dob")
+            n = sum(x["controller"] == "atsmc-dob" for x in result)
+            print(f"{r['line']} section {r['section']} ({r['length_m']:.0f} m): ATSMC+DOB "
+                  f"meets every target in {ok}/{n} runs", flush=True)
+    wall = time.time() - wall
+    worker_cpu = sum(r["plan_cpu_s"] for r in rows if r["controller"] == rows[0]["controller"]
+                     and r["delay_s"] == PAIRS[0][0]) + sum(r["run_cpu_s"] for r in rows)
+    if args.json:
+        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.json).write_text(json.dumps(rows, indent=1))
+    held = [r for r in rows if not r["training"]]
+    trained = [r for r in rows if r["training"]]
+    command = "python scripts/bench_lines_tracking.py " + " ".join(sys.argv[1:])
+    text = [f"## Tracking on every line ({date.today().isoformat()})", "",
+            f"`{command.strip()}`; {len(rows)} closed-loop runs, {wall:.0f} s wall, "
+            f"{worker_cpu:.0f} s CPU in the workers (planning and closed loops), "
+            f"load average {os.getloadavg()[0]:.1f} at the end.", "",
+            "Every stop-to-stop section of the bundled lines with their natural trains; the "
+            "graph's plan (RR-ABC seed 1, headroom 1/0.9/0.2 m/s) for 1.05/1.15/1.30 x the "
+            "minimum running time of that problem; (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s; "
+            "ATP on. Targets: no ATP intervention, average speed error <= 0.05 m/s, |stop "
+            "error| <= 0.1 m, |arrival error| <= 0.5 s, energy <= +1 % over the reference, "
+            "average jerk <= 0.04 m/s^3. The worst run of each index is named by (section, "
+            "trip-time factor, T_d/tau).", ""]
+    text += table(held, "Held-out sections (never seen by the tuning procedure)")
+    if trained:
+        text += table(trained, "Training sections (metro_ato.control.tuning."
+                               "TRAINING_SECTIONS)")
+    missed = failures(rows)
+    text += ["ATSMC+DOB runs missing a target: " + (str(len(missed)) if missed else "none")]
+    text += [""] + missed
+    print("\n".join(text))
+    if not args.no_write:
+        write_section("lines-tracking", "\n".join(text))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

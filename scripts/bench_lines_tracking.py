@@ -29,10 +29,12 @@ from pathlib import Path
 
 import numpy as np
 
-from metro_ato.control import make_controller, run_closed_loop
+from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
+from metro_ato.control.reference import profile_energy_j
 from metro_ato.control.tuning import TRAINING_SECTIONS
 from metro_ato.io import load_interval, load_line, load_train
 from metro_ato.metrics import average_jerk_mps3
+from metro_ato.model.tables import TrainTables
 from metro_ato.plant import PlantParams, TrainPlant
 from metro_ato.planning.api import plan
 from metro_ato.planning.problem import PlanningProblem
@@ -65,6 +67,25 @@ SHOWN = (("avg_speed_error_mps", "speed error [m/s]", "{:.4f}", abs),
          ("avg_jerk_mps3", "jerk [m/s^3]", "{:.4f}", lambda x: x))
 
 
+def plan_check(profile, vehicle, line, dt_s: float = 0.02) -> tuple[float, float]:
+    """What exact tracking of `profile` asks of the nominal train: the speed [m/s] the plan
+    gains beyond the traction and braking envelopes (integrated excess acceleration), and the
+    traction work [kJ] it needs (m a + R(s, v), traction part, on the true line)."""
+    ref = ReferenceTable.from_profile(profile, dt_s)
+    tables = TrainTables(vehicle, line)
+    m = vehicle.effective_mass_kg
+    beyond = work = 0.0
+    for k in range(int(ref.end_time_s / dt_s)):
+        s, v, a = ref.at(k * dt_s)
+        need = m * a + tables.resistance_n(s, v)
+        if need > 0.0:
+            work += need * v * dt_s
+            beyond += max(need - tables.max_traction_n(s, v), 0.0) / m * dt_s
+        else:
+            beyond += max(-need - tables.max_braking_n(s, v), 0.0) / m * dt_s
+    return beyond, work / 1e3
+
+
 def meets(row: dict) -> bool:
     return (row["atp_interventions"] == 0 and row["stopped"]
             and all(abs(row[k]) <= v for k, v in TARGETS.items() if k != "atp_interventions"))
@@ -92,6 +113,8 @@ def run_section(job: tuple) -> list[dict]:
         profile = plan(problem, method="rr-abc", rng=np.random.default_rng(PLAN_SEED)).profile
         plan_cpu = time.process_time() - cpu
         ref_jerk = average_jerk_mps3(profile.t_s, profile.a_mps2)
+        beyond, work_kJ = plan_check(profile, vehicle, line)
+        planned_kJ = profile_energy_j(profile, vehicle, line) / 1e3
         for delay, lag in pairs:
             for name in names:
                 cpu = time.process_time()
@@ -107,6 +130,8 @@ def run_section(job: tuple) -> list[dict]:
                 row.update(line=line_name, train=train_name, section=section, factor=factor,
                            trip_time_s=trip, min_time_s=t_min, delay_s=delay, lag_s=lag,
                            length_m=line.length_m, reference_jerk_mps3=ref_jerk,
+                           plan_beyond_envelope_mps=beyond,
+                           plan_exact_energy_pct=100.0 * (work_kJ / planned_kJ - 1.0),
                            plan_cpu_s=plan_cpu, run_cpu_s=time.process_time() - cpu,
                            training=section in TRAINING_SECTIONS.get(line_name, ()))
                 row["meets"] = meets(row)
@@ -154,7 +179,9 @@ def failures(rows: list[dict]) -> list[str]:
             missed.append("not stopped")
         out.append(f"- {r['line'].replace('ttobench:', '')} section {_where(r)}: "
                    + ", ".join(f"{k} {r[k]:+.4g}" if k in r else k for k in missed)
-                   + f" (plan jerk {r['reference_jerk_mps3']:.4f})")
+                   + f" (plan: jerk {r['reference_jerk_mps3']:.4f}, "
+                   f"{r['plan_beyond_envelope_mps']:.3f} m/s beyond the envelopes, exact "
+                   f"tracking {r['plan_exact_energy_pct']:+.2f} % energy)")
     return out
 
 

@@ -11,7 +11,8 @@ under docs/figures/track_*.png.
 
     python scripts/bench_tracking.py            # full run, a few minutes
     python scripts/bench_tracking.py --quick    # two delay pairs, fewer cases
-    python scripts/bench_tracking.py --tune     # rerun the tuning procedure first (slow)
+
+The controllers' gains come from scripts/tune_controllers.py (docs/CONTROL.md).
 """
 from __future__ import annotations
 
@@ -30,7 +31,7 @@ import numpy as np
 import metro_ato
 from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
 from metro_ato.control.reference import coast_reference, profile_energy_j, profile_traction_n
-from metro_ato.control.tuning import TUNING_CASES, TUNING_TRIP_TIME_S, tune
+from metro_ato.control.tuning import TRAINING_FACTORS, TUNING_CASES
 from metro_ato.io import load_interval, load_train
 from metro_ato.metrics import average_jerk_mps3
 from metro_ato.plant import PlantParams, TrainPlant
@@ -236,9 +237,6 @@ def figures(results: dict, robust: dict, fig_dir: Path, reference_work) -> list[
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="two delay pairs, fewer cases")
-    parser.add_argument("--tune", action="store_true", help="rerun the tuning procedure")
-    parser.add_argument("--budget", type=int, default=80, help="random candidates (--tune)")
-    parser.add_argument("--refine", type=int, default=40, help="local steps (--tune)")
     parser.add_argument("--benchmarks", default=str(REPO / "BENCHMARKS.md"))
     parser.add_argument("--figures", default=str(REPO / "docs" / "figures"))
     parser.add_argument("--speed-json", metavar="PROFILE.pkl",
@@ -253,13 +251,6 @@ def main(argv=None) -> int:
         profile = pickle.loads(Path(args.speed_json).read_bytes())
         print(json.dumps(speed_rows(scenario, profile, args.repeats)))
         return 0
-    if args.tune:
-        tuning_ref = planned(scenario, TUNING_TRIP_TIME_S, "rr-abc")
-        for name in NAMES:
-            r = tune(name, vehicle, line, tuning_ref, np.random.default_rng(2020),
-                     budget=args.budget, refine=args.refine)
-            print(f"tuned {name}: score {r.best_score:.3f} with {r.best}")
-        print("copy these into metro_ato/control/registry.py TUNED, then rerun")
     pairs = PAIRS[::3] if args.quick else PAIRS
     profiles = {f"{m} {t:g} s": planned(scenario, t, m) for t, m in PLANS}
     for label, prof in profiles.items():
@@ -345,9 +336,11 @@ def main(argv=None) -> int:
         + "`; do not edit by hand. Qingdao Line 6 Zhuomashan -> Heluobu (2045 m), nominal "
         "train (339.6 t, gamma 0.08), 10 ms control and plant step, plant ATP on (EBI "
         "supervision), controllers with the defaults of `metro_ato/control/registry.py` "
-        f"(tuned on the {TUNING_TRIP_TIME_S:g} s RR-ABC profile and (T_d, tau, speed noise) = "
+        "(tuned by `scripts/tune_controllers.py` on the training sections of every bundled "
+        f"train at {', '.join(f'{x:g}' for x in TRAINING_FACTORS)} x the minimum running time "
+        "and (T_d, tau, speed noise) = "
         + ", ".join(f"({d:g}, {t:g}, {n:g})" for d, t, n in TUNING_CASES)
-        + ", not on the evaluation cases; docs/CONTROL.md).", "",
+        + ", not on these evaluation cases; docs/CONTROL.md).", "",
         "References: the planner's profiles, `metro_ato.planning.api.plan` (RR-ABC with "
         f"seed {PLAN_SEED} and its default budget, or the exact optimum), tracking headroom "
         f"PlanningProblem(traction_share, braking_share, speed_margin_mps) = ({hr_text}), "

@@ -16,12 +16,14 @@ import numpy as np
 from metro_ato.errors import ParameterError, require
 from metro_ato.model.tables import TrainTables, speed_table_value
 from metro_ato.profile import SpeedProfile
+from metro_ato.sim.modes import Mode
 
 STATUS_OK = "ok"
 STATUS_SATURATED = "saturated"
 STATUS_INVALID_INPUT = "invalid-input"
 STATUS_HOLD = "hold"  # stopped at the platform: holding brake
 POSITION_STEP_M = 0.5  # grid of ReferenceTable.speed_at_position
+COAST_MODE = int(Mode.COAST)
 
 
 def at_platform(t_s: float, s_m: float, v_mps: float, reference: "ReferenceTable",
@@ -56,10 +58,10 @@ class ReferenceTable:
     """
 
     __slots__ = ("dt_s", "_inv", "_s", "_v", "_a", "_n", "end_time_s", "stop_m", "_s0",
-                 "_pos_inv", "_v_pos", "_pos_last")
+                 "_pos_inv", "_v_pos", "_pos_last", "_coast")
 
     def __init__(self, s_m: list[float], v_mps: list[float], a_mps2: list[float],
-                 dt_s: float) -> None:
+                 dt_s: float, coast: list[bool] | None = None) -> None:
         require(math.isfinite(dt_s) and dt_s > 0, "dt_s", dt_s, "a step > 0 s",
                 "ReferenceTable")
         n = len(s_m)
@@ -69,6 +71,10 @@ class ReferenceTable:
         self.dt_s, self._inv = dt_s, 1.0 / dt_s
         self._s, self._v, self._a = list(s_m), list(v_mps), list(a_mps2)
         self._n = n
+        if coast is not None and len(coast) != n:
+            raise ParameterError("coast", len(coast), f"one flag per sample ({n})",
+                                 "ReferenceTable")
+        self._coast = [bool(c) for c in coast] if coast is not None else [False] * n
         self.end_time_s = (n - 1) * dt_s
         self.stop_m = self._s[-1]
         # The reference speed over position (POSITION_STEP_M grid) for speed_at_position.
@@ -93,7 +99,17 @@ class ReferenceTable:
         grid = t0 + _grid(profile, dt_s)
         s, v, a = resample_profile(profile, grid)
         v[-1], a[-1] = 0.0, 0.0
-        return cls(s.tolist(), v.tolist(), a.tolist(), dt_s)
+        k = np.clip(np.searchsorted(profile.t_s, grid, side="right") - 1, 0,
+                    len(profile.t_s) - 2)
+        coast = np.asarray(profile.mode)[k] == COAST_MODE
+        coast[-1] = False
+        return cls(s.tolist(), v.tolist(), a.tolist(), dt_s, coast.tolist())
+
+    def coasting(self, t_s: float) -> bool:
+        """True where the reference coasts (the profile's mode: no force, the train runs
+        on its own resistance)."""
+        i = int(t_s * self._inv) if t_s > 0.0 else 0
+        return self._coast[i] if i < self._n else False
 
     def preview(self, t_s: float, ahead_s: float) -> tuple[float, float, float]:
         """(s(t), v(t), a(t + ahead_s)) in one look-up: the state to track and the

@@ -62,6 +62,7 @@ class PIDParams:
     catch_up_speed_mps: float = 0.08  # ... of at most this much above the reference
     hold_window_m: float = 0.3        # stopping logic shared with the SMCs
     hold_brake_mps2: float = -0.5
+    coast_dead_zone_mps2: float = 0.01  # coasting where the reference coasts (smc.py)
     delay_s: float = 0.5              # nominal T_d and tau: the precision stop's predictor
     lag_s: float = 0.1
     stop: PrecisionStopParams = PrecisionStopParams()
@@ -78,6 +79,9 @@ class PIDParams:
                 "a control step in (0, 1] s", owner)
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
+        require(isinstance(self.coast_dead_zone_mps2, (int, float))
+                and math.isfinite(self.coast_dead_zone_mps2), "coast_dead_zone_mps2",
+                self.coast_dead_zone_mps2, "a finite number (< 0: no coasting logic)", owner)
         check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
         check_gain(owner, "catch_up_speed_mps", self.catch_up_speed_mps, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
@@ -156,7 +160,15 @@ class PIDController:
         ki_int = p.ki_per_s2 * self._integral
         if es > self._es_max:  # far behind: catch up without overspeeding
             es = self._es_max
-        u = a_ff + p.kp_per_s * ev + ki_int + p.kd * self._dev + p.kx_per_s2 * es
+        u = p.kp_per_s * ev + p.kd * self._dev + p.kx_per_s2 * es  # the feedback
+        dz = p.coast_dead_zone_mps2
+        coasting = dz >= 0.0 and reference.coasting(t_s + p.feedforward_preview_s)
+        if es >= self._es_max:
+            dz = 0.0  # far behind: the bounded catch-up, even where the reference coasts
+        if coasting:  # zero force, the feedback beyond the dead zone (as the SMCs)
+            u = u - dz if u > dz else u + dz if u < -dz else 0.0
+        else:
+            u += a_ff + ki_int
         status = STATUS_OK
         if self._range is not None:
             u, clipped = self._range.clip(u, s_m, v_mps, u_max, u_min)
@@ -166,7 +178,7 @@ class PIDController:
             u, status = u_max, STATUS_SATURATED
         elif u < u_min:
             u, status = u_min, STATUS_SATURATED
-        if not (status == STATUS_SATURATED and (ev > 0) == (u > 0)):
+        if not coasting and not (status == STATUS_SATURATED and (ev > 0) == (u > 0)):
             self._integral += ev * p.dt_s
             if p.ki_per_s2 > 0.0:
                 cap = p.integral_limit_mps2 / p.ki_per_s2

@@ -1,4 +1,14 @@
-"""The four controllers by name (a plain dict of factories, with helpful failures)."""
+"""The four controllers by name (a plain dict of factories, with helpful failures), their
+tuned gains, and what every controller takes from the nominal train model.
+
+A controller is built from three layers, later ones overriding earlier ones:
+1. what the train model fixes (`train_settings`, from the nominal tables: envelopes and
+   mass): the command range the drive can deliver, the precision stop's deceleration range
+   and the holding brake; the delay and lag are the controller's own arguments;
+2. the gains of the tuning procedure (`TUNED`, metro_ato.control.tuning, docs/CONTROL.md),
+   the same for every train: they were tuned on training sections of every bundled train;
+3. the caller's overrides.
+"""
 from __future__ import annotations
 
 from dataclasses import replace
@@ -8,16 +18,16 @@ from metro_ato.control.base import Controller
 from metro_ato.control.dob import DisturbanceObserver, DisturbanceObserverParams
 from metro_ato.control.pid import PIDController, PIDParams
 from metro_ato.control.smc import TerminalSlidingModeController, TerminalSlidingModeParams
+from metro_ato.control.stopping import PrecisionStopParams
 from metro_ato.errors import ParameterError
-from metro_ato.names import one_of
 from metro_ato.model.tables import TrainTables
+from metro_ato.names import one_of
 
 TUNED_SMC = TerminalSlidingModeParams()
 TUNED_PID = PIDParams()
 TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
-# on the planner's 160 s RR-ABC profile; regenerate with `python scripts/bench_tracking.py
-# --tune`). "preview_factor" scales the PID's
+# regenerate with `python scripts/tune_controllers.py`). "preview_factor" scales the PID's
 # feed-forward preview with T_d + tau.
 TUNED: dict[str, dict[str, Any]] = {  # tuning scores 2.418, 9.311, 2.269, 1.025
     "pid": {"kp_per_s": 0.6129, "ki_per_s2": 0.1910, "kd": 0.1815, "kx_per_s2": 0.1839,
@@ -30,6 +40,41 @@ TUNED: dict[str, dict[str, Any]] = {  # tuning scores 2.418, 9.311, 2.269, 1.025
                   "pq": (9, 7), "power_band_mps": 0.006853, "a_rate": 0.002,
                   "dob_filter_s": 1.5},
 }
+STOP_SPEED_MPS = 10.0      # the precision stop's deceleration is what the train has below this
+HOLD_BRAKE_SHARE = 0.5     # the holding brake at the platform: this share of that deceleration
+
+
+def train_settings(envelope: TrainTables) -> dict[str, Any]:
+    """Overrides of every controller's parameters fixed by the nominal train: the command
+    range [-F_b,max / m, F_t,max / m] of its envelopes at their peaks (Eq. 2, 4; the
+    position-dependent net limits are the command range's, `base.CommandRange`), the
+    precision stop's largest deceleration b_stop (what the braking envelope and the net
+    limit give below STOP_SPEED_MPS) and the holding brake (HOLD_BRAKE_SHARE of b_stop)."""
+    trac, brake, inv_step, _ = envelope.speed_tables()
+    m = envelope.effective_mass_kg
+    b_stop = min(brake[:max(2, int(STOP_SPEED_MPS * inv_step))]) / m
+    if envelope.vehicle.max_deceleration_mps2 is not None:
+        b_stop = min(b_stop, envelope.vehicle.max_deceleration_mps2)
+    stop = PrecisionStopParams()
+    return {"max_command_mps2": max(trac) / m, "min_command_mps2": -max(brake) / m,
+            "hold_brake_mps2": -HOLD_BRAKE_SHARE * b_stop,
+            "stop": replace(stop, max_deceleration_mps2=b_stop,
+                            min_deceleration_mps2=min(stop.min_deceleration_mps2,
+                                                      0.5 * b_stop))}
+
+
+def to_overrides(name: str, sample: dict[str, Any], delay_s: float,
+                 lag_s: float) -> dict[str, Any]:
+    """A tuning sample (the search space's names, metro_ato.control.tuning) -> the keyword
+    overrides of make_controller."""
+    out = dict(sample)
+    if "pq" in out:
+        out["p"], out["q"] = out.pop("pq")
+    if "a_rate" in out:
+        out["adaptation_rates"] = (out.pop("a_rate"), 0.0, 0.0)
+    if "preview_factor" in out:
+        out["feedforward_preview_s"] = out.pop("preview_factor") * (delay_s + lag_s)
+    return out
 
 
 def _smc(adaptive: bool, dob: bool) -> Callable[..., Controller]:
@@ -73,10 +118,11 @@ CONTROLLERS: dict[str, Callable[..., Controller]] = {
 def make_controller(name: str, delay_s: float, lag_s: float, dt_s: float = 0.01,
                     envelope: TrainTables | None = None, **overrides: Any) -> Controller:
     """A controller for a plant with nominal delay T_d = `delay_s` and lag tau = `lag_s`;
-    `envelope` (the nominal train's tables) bounds its commands by the drive's limits."""
+    `envelope` (the nominal train's tables) bounds its commands by the drive's limits and
+    fixes what `train_settings` derives from it."""
     if name not in CONTROLLERS:
         raise ParameterError("controller", name, one_of(name, CONTROLLERS))
-    from metro_ato.control.tuning import to_overrides  # noqa: PLC0415 (cycle)
-    merged = dict(to_overrides(name, TUNED[name], delay_s, lag_s))
+    merged = train_settings(envelope) if envelope is not None else {}
+    merged.update(to_overrides(name, TUNED[name], delay_s, lag_s))
     merged.update(overrides)
     return CONTROLLERS[name](delay_s, lag_s, dt_s, envelope, **merged)

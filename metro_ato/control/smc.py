@@ -104,6 +104,9 @@ class TerminalSlidingModeParams:
     catch_up_speed_mps: float = 0.08  # ... of at most this much above the reference
     hold_window_m: float = 0.3        # stopping logic: hold the brake within this of the stop
     hold_brake_mps2: float = -0.5
+    # Where the reference coasts the train coasts too (zero force, no feed-forward of the
+    # plan's acceleration), corrected only by the feedback beyond this dead zone; < 0: off.
+    coast_dead_zone_mps2: float = 0.01
     stop: PrecisionStopParams = PrecisionStopParams()
 
     def __post_init__(self) -> None:
@@ -130,6 +133,9 @@ class TerminalSlidingModeParams:
         check_limits(owner, self.max_command_mps2, self.min_command_mps2)
         check_gain(owner, "standstill_mps", self.standstill_mps)
         check_gain(owner, "hold_window_m", self.hold_window_m)
+        require(isinstance(self.coast_dead_zone_mps2, (int, float))
+                and math.isfinite(self.coast_dead_zone_mps2), "coast_dead_zone_mps2",
+                self.coast_dead_zone_mps2, "a finite number (< 0: no coasting logic)", owner)
         check_gain(owner, "catch_up_limit_m", self.catch_up_limit_m, strict=True)
         check_gain(owner, "catch_up_speed_mps", self.catch_up_speed_mps, strict=True)
         require(math.isfinite(self.hold_brake_mps2) and
@@ -175,7 +181,7 @@ class TerminalSlidingModeController:
                    1.0 / params.boundary_layer, params.standstill_mps, params.max_command_mps2,
                    params.min_command_mps2, params.adaptive, params.dt_s,
                    self._catch_up_m(params, r), self._horizon, self._lag, r - 1.0,
-                   self._engage_m, safe_lo, safe_hi)
+                   self._engage_m, safe_lo, safe_hi, params.coast_dead_zone_mps2)
         # The known line resistance (DOB with the line known, module docstring).
         self._known = (LineResistance(envelope) if observer is not None
                        and envelope is not None else None)
@@ -201,7 +207,8 @@ class TerminalSlidingModeController:
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command:
         (beta, r, r_eq, c_eq, band, band_r, band_eq, k_sw, inv_phi, still, u_max, u_min,
-         adaptive, dt, e1_max, horizon, lag, r_m1, engage_m, safe_lo, safe_hi) = self._k
+         adaptive, dt, e1_max, horizon, lag, r_m1, engage_m, safe_lo, safe_hi,
+         coast_dz) = self._k
         t_pred = t_s + horizon
         sr, vr, a_ff = reference.preview(t_pred, lag)
         if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
@@ -211,9 +218,9 @@ class TerminalSlidingModeController:
         d_known = known.at(s_m, v_mps) if known is not None else 0.0
         obs = self.observer
         if obs is None:
-            d_hat = 0.0
+            d_hat = d_obs = 0.0
         else:
-            d_hat = obs.update(u_prev, v_mps, d_known)
+            d_hat = d_obs = obs.update(u_prev, v_mps, d_known)
             if known is not None:
                 d_hat += d_known
         stop = self.stop
@@ -247,15 +254,18 @@ class TerminalSlidingModeController:
             v_pred = 0.0
         if s_pred < s_m:
             s_pred = s_m
-        if known is not None:  # the known resistance where the command will act
-            d_hat += known.at(s_pred, v_pred) - d_known
+        if known is not None:  # the known resistance where the command will act: read,
+            # as a_ff is, tau beyond t + T_d (so a gradient change moves both at once)
+            d_hat += known.at(s_pred + v_pred * lag, v_pred) - d_known
         e1 = s_pred - sr
+        dz = coast_dz
         if e1 < 0.0:  # behind: never slower than the reference where the train will be
             v_here = reference.speed_at_position(s_pred)
             if v_here > vr:  # (braking ahead of the train): follow the reference's curve
                 vr, e1 = v_here, 0.0
             elif e1 < -e1_max:  # far behind (after a saturation): catch up, bounded
                 e1 = -e1_max
+                dz = 0.0  # ... even where the reference coasts
         e2 = v_pred - vr
         ae2 = e2 if e2 >= 0.0 else -e2
         if ae2 < band:  # linear band of the fractional powers
@@ -267,7 +277,12 @@ class TerminalSlidingModeController:
         surface = beta * e1 + pow_r
         sat = surface * inv_phi
         sat = 1.0 if sat > 1.0 else -1.0 if sat < -1.0 else sat
-        u = a_ff - d_hat - c_eq * pow_eq - k_sw * sat
+        u = -c_eq * pow_eq - k_sw * sat  # the feedback
+        coasting = coast_dz >= 0.0 and reference.coasting(t_pred + lag)
+        if coasting:  # zero force, what the model misses, feedback beyond the dead zone
+            u = (u - dz if u > dz else u + dz if u < -dz else 0.0) - d_obs
+        else:
+            u += a_ff - d_hat
         if safe_lo < u < safe_hi and u_min < u < u_max:
             status = STATUS_OK  # inside the envelope at every speed: no look-up
         else:
@@ -281,7 +296,7 @@ class TerminalSlidingModeController:
                 u, status = u_min, STATUS_SATURATED
             else:
                 status = STATUS_OK
-        if adaptive and v_mps > still and status is STATUS_OK:
+        if adaptive and v_mps > still and status is STATUS_OK and not coasting:
             step = r * (band_r if ae2 < band else ae2 ** r_m1) * surface * dt
             if self._a_only:
                 a_hat = self.a_hat - self._l7 * step

@@ -1,17 +1,22 @@
-"""The tuning procedure every controller goes through (docs/CONTROL.md).
+"""The tuning procedure every controller goes through (docs/CONTROL.md, "Tuning procedure").
 
 Random search (log-uniform where a gain spans decades) over a controller's gains, then a
-local (1+1) refinement around the best, each candidate scored on *tuning* scenarios that
-differ from the evaluation ones of Tables 8-9 (another trip time: the planner's RR-ABC
-profile for 160 s; other delay pairs; one with speed noise), so no controller is fitted to
-the benchmark. The
-score is the mean over scenarios of the five indices of Table 9, each divided by its target:
+local (1+1) refinement around the best, each candidate scored on *training* scenarios: the
+sections of `TRAINING_SECTIONS` (every bundled train, a few sections of each of its short
+lines), planned as the node graph plans them for `TRAINING_FACTORS` times their minimum
+running time, tracked at the `TUNING_CASES` delay pairs (one with speed noise). None of them
+is an evaluation case: scripts/bench_lines_tracking.py evaluates on the other sections (the
+held-out set), at other trip-time factors and other delay pairs, and reports the training
+sections apart; Tables 8-9 (scripts/bench_tracking.py) use other trip times and pairs.
+The score is the mean over scenarios of the five indices of Table 9, each divided by its
+target,
 
     score = |T_err|/0.5 s + E_excess/1 % + jerk/0.04 m/s^3 + e_v/0.05 m/s + |stop|/0.1 m
 
-plus 100 for a trip that does not end at standstill. The same budget, seed and scenarios
-are used for all four controllers. The result becomes the registry's defaults
-(`metro_ato.control.registry.TUNED`); `scripts/bench_tracking.py --tune` reruns it.
+plus 100 for a trip that does not end at standstill and 10 per ATP intervention. The same
+budget, seed and scenarios are used for all four controllers. The result becomes the
+registry's defaults (`metro_ato.control.registry.TUNED`); `scripts/tune_controllers.py`
+reruns it.
 """
 from __future__ import annotations
 
@@ -22,32 +27,56 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from metro_ato.control.closed_loop import TrackingResult, run_closed_loop
-from metro_ato.control.registry import make_controller
+from metro_ato.control.registry import make_controller, to_overrides
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import SafetyLimits, compute_safety_limits
 
-# (T_d, tau, speed noise std): none of Table 8's pairs; one noisy case so that a gain set
-# that amplifies measurement noise (chattering, jerk) loses.
+# (T_d, tau, speed noise std): none of the evaluation pairs; one noisy case so that a gain
+# set that amplifies measurement noise (chattering, jerk) loses.
 TUNING_CASES = ((0.6, 0.15, 0.0), (1.1, 0.35, 0.01))
 TUNING_PAIRS = tuple((d, tau) for d, tau, _ in TUNING_CASES)
-TUNING_TRIP_TIME_S = 160.0                 # evaluation: 153 s
-# The sections (line name -> section indices) the tuning procedure ran on.
-TRAINING_SECTIONS: dict[str, tuple[int, ...]] = {"qingdao": (0,)}
+# line name -> the section indices the tuning runs on (every train, short lines only)
+TRAINING_SECTIONS: dict[str, tuple[int, ...]] = {
+    "qingdao": (0,),
+    "ttobench:CN_Songjiazhuang_Yizhuang": (1, 5, 8, 11),
+    "ttobench:CH_Stadelhofen_Altstetten": (1,),
+}
+TRAINING_TRAINS = {"qingdao": "qingdao",
+                   "ttobench:CN_Songjiazhuang_Yizhuang": "ttobench:CN_Beijing_Subway",
+                   "ttobench:CH_Stadelhofen_Altstetten": "ttobench:CH_Stadler_FLIRT_TPF"}
+TRAINING_FACTORS = (1.10, 1.22)  # x the minimum running time (evaluation: 1.05, 1.15, 1.30)
 
-# name -> {parameter: (low, high, "log" | "lin" | list of choices)}
+# name -> {parameter: (low, high, "log" | "lin") or a tuple of choices}
+_COAST = {"coast_dead_zone_mps2": (-0.01, 0.03, "lin")}  # < 0: no coasting logic
 SEARCH_SPACES: dict[str, dict[str, tuple]] = {
     "pid": {"kp_per_s": (0.1, 4.0, "log"), "ki_per_s2": (0.002, 1.0, "log"),
             "kd": (0.0, 1.0, "lin"), "kx_per_s2": (0.005, 1.0, "log"),
-            "preview_factor": (0.0, 1.5, "lin")},
+            "preview_factor": (0.0, 1.5, "lin"), **_COAST},
     "stsmc": {"beta_per_s": (0.05, 2.0, "log"), "switching_gain_mps2": (0.05, 1.0, "log"),
               "boundary_layer": (0.02, 1.0, "log"), "pq": ((7, 5), (5, 3), (9, 7), (11, 7)),
-              "power_band_mps": (0.005, 0.2, "log")},
+              "power_band_mps": (0.005, 0.2, "log"), **_COAST},
 }
 SEARCH_SPACES["atsmc"] = dict(SEARCH_SPACES["stsmc"], a_rate=(0.002, 0.5, "log"))
 SEARCH_SPACES["atsmc-dob"] = dict(SEARCH_SPACES["atsmc"], dob_filter_s=(0.1, 1.5, "log"))
+
+
+@dataclass(frozen=True)
+class TuningScenario:
+    """One training section with its planned reference (and its limits, computed once)."""
+
+    vehicle: Vehicle
+    line: Line
+    profile: SpeedProfile
+    limits: SafetyLimits
+    label: str = ""
+
+
+def scenario(vehicle: Vehicle, line: Line, profile: SpeedProfile,
+             label: str = "") -> TuningScenario:
+    return TuningScenario(vehicle, line, profile, compute_safety_limits(vehicle, line), label)
 
 
 def score(result: TrackingResult) -> float:
@@ -56,22 +85,7 @@ def score(result: TrackingResult) -> float:
     value = (abs(k.arrival_time_error_s) / 0.5 + max(result.energy_excess_pct, 0.0) / 1.0
              + k.avg_jerk_mps3 / 0.04 + k.avg_speed_error_mps / 0.05
              + abs(k.stop_error_m) / 0.1)
-    return value + (0.0 if result.stopped else 100.0)
-
-
-def to_overrides(name: str, sample: dict[str, Any], delay_s: float,
-                 lag_s: float) -> dict[str, Any]:
-    """Search-space sample -> make_controller keyword overrides."""
-    out = dict(sample)
-    if "pq" in out:
-        out["p"], out["q"] = out.pop("pq")
-    if "a_rate" in out:
-        out["adaptation_rates"] = (out.pop("a_rate"), 0.0, 0.0)
-    if "dob_filter_s" in out:
-        out["dob_filter_s"] = out.pop("dob_filter_s")
-    if "preview_factor" in out:
-        out["feedforward_preview_s"] = out.pop("preview_factor") * (delay_s + lag_s)
-    return out
+    return value + (0.0 if result.stopped else 100.0) + 10.0 * len(result.atp_events)
 
 
 def _draw(space: dict[str, tuple], rng: np.random.Generator) -> dict[str, Any]:
@@ -94,18 +108,19 @@ class TuningResult:
     evaluations: int
 
 
-def evaluate(name: str, sample: dict[str, Any], vehicle: Vehicle, line: Line,
-             profile: SpeedProfile, cases: Sequence[tuple[float, float, float]],
-             limits: SafetyLimits | None = None) -> float:
-    limits = limits or compute_safety_limits(vehicle, line)
+def evaluate(name: str, sample: dict[str, Any], scenarios: Sequence[TuningScenario],
+             cases: Sequence[tuple[float, float, float]] = TUNING_CASES) -> float:
+    """The mean score of `sample` over every scenario and case."""
     scores = []
-    for delay_s, lag_s, noise in cases:
-        plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay_s, lag_s=lag_s,
-                                                      speed_noise_std_mps=noise),
-                           np.random.default_rng(99), limits=limits)
-        ctrl = make_controller(name, delay_s, lag_s, envelope=plant.nominal_tables,
-                               **to_overrides(name, sample, delay_s, lag_s))
-        scores.append(score(run_closed_loop(profile, ctrl, plant)))
+    for sc in scenarios:
+        for delay_s, lag_s, noise in cases:
+            plant = TrainPlant(sc.vehicle, sc.line,
+                               PlantParams(delay_s=delay_s, lag_s=lag_s,
+                                           speed_noise_std_mps=noise),
+                               np.random.default_rng(99), limits=sc.limits)
+            ctrl = make_controller(name, delay_s, lag_s, envelope=plant.nominal_tables,
+                                   **to_overrides(name, sample, delay_s, lag_s))
+            scores.append(score(run_closed_loop(sc.profile, ctrl, plant)))
     return float(np.mean(scores))
 
 
@@ -127,19 +142,21 @@ def _perturb(space: dict[str, tuple], sample: dict[str, Any], sigma: float,
     return out
 
 
-def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
-         rng: np.random.Generator, budget: int = 80, refine: int = 40,
+def tune(name: str, scenarios: Sequence[TuningScenario], rng: np.random.Generator,
+         budget: int = 80, refine: int = 40,
          cases: Sequence[tuple[float, float, float]] = TUNING_CASES,
+         start: dict[str, Any] | None = None,
          progress: Callable[[int, float], None] | None = None) -> TuningResult:
-    """Random search of `budget` candidates (log-uniform), then `refine` steps of a (1+1)
-    local search around the best (log-normal steps, halved after 8 failures in a row)."""
+    """Random search of `budget` candidates (log-uniform; `start`, e.g. the current
+    defaults, is the first), then `refine` steps of a (1+1) local search around the best
+    (log-normal steps, halved after 8 failures in a row)."""
     space = SEARCH_SPACES[name]
-    limits = compute_safety_limits(vehicle, line)
-    best, best_score = {}, math.inf
+    best: dict[str, Any] = {}
+    best_score = math.inf
     for i in range(budget):
-        sample = _draw(space, rng)
+        sample = dict(start) if (i == 0 and start) else _draw(space, rng)
         try:
-            value = evaluate(name, sample, vehicle, line, profile, cases, limits)
+            value = evaluate(name, sample, scenarios, cases)
         except ValueError:  # an invalid combination (rejected by the parameter checks)
             continue
         if value < best_score:
@@ -150,7 +167,7 @@ def tune(name: str, vehicle: Vehicle, line: Line, profile: SpeedProfile,
     for i in range(refine):
         sample = _perturb(space, best, sigma, rng)
         try:
-            value = evaluate(name, sample, vehicle, line, profile, cases, limits)
+            value = evaluate(name, sample, scenarios, cases)
         except ValueError:
             continue
         if value < best_score:

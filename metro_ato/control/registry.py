@@ -42,25 +42,45 @@ TUNED: dict[str, dict[str, Any]] = {  # tuning scores 2.418, 9.311, 2.269, 1.025
 }
 STOP_SPEED_MPS = 10.0      # the precision stop's deceleration is what the train has below this
 HOLD_BRAKE_SHARE = 0.5     # the holding brake at the platform: this share of that deceleration
+ESTIMATE_MARGIN = 1.5      # resistance estimates may reach this many times the largest one
 
 
-def train_settings(envelope: TrainTables) -> dict[str, Any]:
-    """Overrides of every controller's parameters fixed by the nominal train: the command
+def largest_resistance_mps2(envelope: TrainTables) -> float:
+    """The largest resistance of the nominal train on its line as an acceleration: the
+    steepest gradient (with its curves) plus the Davis and tunnel drag at top speed (Eq. 6-8)."""
+    _, static_per_kg, quad = envelope.line_tables()
+    v = envelope.vehicle.max_speed_mps
+    line = max(abs(x) for x in static_per_kg) * envelope.mass_kg
+    drag = (envelope.r0_n + (envelope.r1_n_per_mps + (envelope.r2_n_per_mps2 + max(quad)) * v)
+            * v)
+    return (line + drag) / envelope.effective_mass_kg
+
+
+def train_settings(name: str, envelope: TrainTables) -> dict[str, Any]:
+    """Overrides of controller `name`'s parameters fixed by the nominal train: the command
     range [-F_b,max / m, F_t,max / m] of its envelopes at their peaks (Eq. 2, 4; the
     position-dependent net limits are the command range's, `base.CommandRange`), the
-    precision stop's largest deceleration b_stop (what the braking envelope and the net
-    limit give below STOP_SPEED_MPS) and the holding brake (HOLD_BRAKE_SHARE of b_stop)."""
+    precision stop's largest deceleration b_stop (what the braking envelope and the net limit
+    give below STOP_SPEED_MPS), the holding brake (HOLD_BRAKE_SHARE of b_stop), and the
+    bound of the resistance estimate (ATSMC's a_hat, the PID's integral):
+    ESTIMATE_MARGIN x `largest_resistance_mps2`."""
     trac, brake, inv_step, _ = envelope.speed_tables()
     m = envelope.effective_mass_kg
     b_stop = min(brake[:max(2, int(STOP_SPEED_MPS * inv_step))]) / m
     if envelope.vehicle.max_deceleration_mps2 is not None:
         b_stop = min(b_stop, envelope.vehicle.max_deceleration_mps2)
     stop = PrecisionStopParams()
-    return {"max_command_mps2": max(trac) / m, "min_command_mps2": -max(brake) / m,
-            "hold_brake_mps2": -HOLD_BRAKE_SHARE * b_stop,
-            "stop": replace(stop, max_deceleration_mps2=b_stop,
-                            min_deceleration_mps2=min(stop.min_deceleration_mps2,
-                                                      0.5 * b_stop))}
+    bound = ESTIMATE_MARGIN * largest_resistance_mps2(envelope)
+    out: dict[str, Any] = {
+        "max_command_mps2": max(trac) / m, "min_command_mps2": -max(brake) / m,
+        "hold_brake_mps2": -HOLD_BRAKE_SHARE * b_stop,
+        "stop": replace(stop, max_deceleration_mps2=b_stop,
+                        min_deceleration_mps2=min(stop.min_deceleration_mps2, 0.5 * b_stop))}
+    if name == "pid":
+        out["integral_limit_mps2"] = bound
+    else:
+        out["a_hat_bounds_mps2"] = (-bound, bound)
+    return out
 
 
 def to_overrides(name: str, sample: dict[str, Any], delay_s: float,
@@ -122,7 +142,7 @@ def make_controller(name: str, delay_s: float, lag_s: float, dt_s: float = 0.01,
     fixes what `train_settings` derives from it."""
     if name not in CONTROLLERS:
         raise ParameterError("controller", name, one_of(name, CONTROLLERS))
-    merged = train_settings(envelope) if envelope is not None else {}
+    merged = train_settings(name, envelope) if envelope is not None else {}
     merged.update(to_overrides(name, TUNED[name], delay_s, lag_s))
     merged.update(overrides)
     return CONTROLLERS[name](delay_s, lag_s, dt_s, envelope, **merged)

@@ -1,7 +1,9 @@
 """The plant's ATP (metro_ato.plant.atp): the true speed never crosses the EBI curve.
 
-Property-based (hypothesis, derandomised, no example database): random references (the
-coast reference scaled in speed, many of them deliberately far over the safety limit),
+Property-based (hypothesis, derandomised, no example database), on the Qingdao interval and
+on a TTOBench section whose train has no friction brake and no length (Beijing Subway on the
+-24 per mille descent of CN_Songjiazhuang_Yizhuang, stop 2 -> 3): random references (the
+coast reference or the graph's plan scaled in speed, many of them far over the safety limit),
 random delays and lags, model mismatch, measurement noise and gusts, every controller; and
 the plant alone under random command sequences (an ATO gone wrong). Deterministic tests pin
 the event record, the hold to standstill and that the check can fail (ATP off).
@@ -131,3 +133,79 @@ def test_a_nominal_trip_has_no_intervention(scenario, reference_153):
     ctrl = make_controller("atsmc-dob", 0.8, 0.2, envelope=plant.nominal_tables)
     result = run_closed_loop(reference_153, ctrl, plant)
     assert plant.atp_events == [] and result.summary()["atp_interventions"] == 0
+
+
+@pytest.fixture(scope="module")
+def beijing():
+    """Beijing Subway on CN_Songjiazhuang_Yizhuang stop 2 -> 3 and the graph's plan for it."""
+    from metro_ato.io import load_interval, load_train
+    from metro_ato.planning.api import plan
+    from metro_ato.planning.problem import PlanningProblem
+    from metro_ato.safety import compute_safety_limits
+
+    vehicle = load_train("ttobench:CN_Beijing_Subway")
+    line = load_interval("ttobench:CN_Songjiazhuang_Yizhuang", 2, 3)
+    problem = PlanningProblem(vehicle, line, 150.0, traction_share=1.0, braking_share=0.9,
+                              speed_margin_mps=0.2)
+    profile = plan(problem, method="rr-abc", rng=np.random.default_rng(1)).profile
+    return vehicle, line, compute_safety_limits(vehicle, line), profile
+
+
+@PROPERTY
+@given(factor=st.floats(0.9, 1.3),
+       delay=st.sampled_from([0.0, 0.5, 1.2, 1.5]), lag=st.floats(0.05, 0.5),
+       mass=st.floats(-10.0, 10.0), resistance=st.floats(-20.0, 20.0),
+       name=st.sampled_from(["atsmc-dob", "atsmc", "stsmc", "pid"]))
+def test_no_run_of_a_train_without_friction_brake_crosses_the_ebi_curve(
+        beijing, factor, delay, lag, mass, resistance, name):
+    vehicle, line, limits, profile = beijing
+    params = PlantParams(delay_s=delay, lag_s=lag, mass_error_pct=mass,
+                         resistance_error_pct=resistance)
+    plant = TrainPlant(vehicle, line, params, limits=limits)
+    ctrl = make_controller(name, delay, max(lag, 0.05), envelope=plant.nominal_tables)
+    result = run_closed_loop(scaled(profile, factor), ctrl, plant, max_overrun_s=20.0)
+    event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
+    assert ebi_excess(limits, result.s_m, result.v_mps) <= 0.0, plant.atp_events
+    # the emergency brake is what the (nominal) train's brakes give, never more
+    if plant.atp_events and mass == 0.0:
+        braking = np.asarray(result.braking_n)
+        v = np.asarray(result.v_mps)[:len(braking)]
+        assert np.all(braking <= vehicle.braking.force_n(v) * 1.001 + 1.0)
+
+
+@PROPERTY
+@given(s0=st.floats(0.0, 2300.0), v0_share=st.floats(0.3, 1.0),
+       delay=st.floats(0.0, 1.5), lag=st.floats(0.0, 0.5), mass=st.floats(-20.0, 20.0),
+       levels=st.lists(st.floats(-0.6, 3.0), min_size=1, max_size=4),
+       hold_steps=st.integers(300, 3000))
+def test_a_train_without_friction_brake_alone_never_crosses_the_ebi_curve(
+        beijing, s0, v0_share, delay, lag, mass, levels, hold_steps):
+    vehicle, line, limits, _ = beijing
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag,
+                                                  mass_error_pct=mass), limits=limits)
+    v0 = v0_share * float(limits.ebi.at(s0)) * 0.95
+    plant.reset(s0_m=s0, v0_mps=v0)
+    s, v = [s0], [v0]
+    for level in levels:
+        for _ in range(hold_steps):
+            state = plant.step(level)
+            s.append(state.s_m)
+            v.append(state.v_mps)
+            if state.s_m >= line.length_m:
+                break
+    event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
+    assert ebi_excess(limits, s, v) <= 0.0, plant.atp_events
+
+
+def test_the_graphs_plan_on_a_ttobench_section_has_no_intervention(beijing):
+    """The brief's case: before the train's own braking figures and the ATP's room, the
+    ATP braked this run in its final brake and the train arrived ~19 s late."""
+    vehicle, line, limits, profile = beijing
+    for delay, lag in ((0.5, 0.1), (1.2, 0.4)):
+        plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag),
+                           limits=limits)
+        ctrl = make_controller("atsmc-dob", delay, lag, envelope=plant.nominal_tables)
+        result = run_closed_loop(profile, ctrl, plant, limit=limits.safety)
+        summary = result.summary()
+        assert summary["atp_interventions"] == 0, plant.atp_events
+        assert abs(summary["arrival_time_error_s"]) < 0.5 and result.stopped

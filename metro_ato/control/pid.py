@@ -14,8 +14,10 @@ Anti-windup by conditional integration: the integral stops while the output satu
 direction of the error (against the nominal envelope when given), and its contribution is clamped to `integral_limit_mps2`. The
 derivative is of the filtered speed error. The ATO functions around it are the SMCs': the
 departure against the holding brake and the precision stop (`metro_ato.control.stopping`,
-with a Pade predictor of the commands in flight, PIDParams.delay_s/lag_s), and at the
-platform the shared stopping logic (`at_platform`) holds the brake. Gains come from the tuning procedure of
+with a Pade predictor of the commands in flight, PIDParams.delay_s/lag_s), coasting where the
+reference coasts (zero force and the feedback beyond `coast_dead_zone_mps2`, no feed-forward
+and no integration there), and at the platform the shared stopping logic (`at_platform`)
+holds the brake. Gains come from the tuning procedure of
 `metro_ato.control.tuning` (docs/CONTROL.md), not from the paper, which gives none.
 """
 from __future__ import annotations

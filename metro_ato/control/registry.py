@@ -29,16 +29,17 @@ TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
 # regenerate with `python scripts/tune_controllers.py`). "preview_factor" scales the PID's
 # feed-forward preview with T_d + tau.
-TUNED: dict[str, dict[str, Any]] = {  # tuning scores 2.418, 9.311, 2.269, 1.025
-    "pid": {"kp_per_s": 0.6129, "ki_per_s2": 0.1910, "kd": 0.1815, "kx_per_s2": 0.1839,
-            "preview_factor": 1.0112},
-    "stsmc": {"beta_per_s": 0.9253, "switching_gain_mps2": 0.3185, "boundary_layer": 0.1492,
-              "pq": (5, 3), "power_band_mps": 0.007321},
-    "atsmc": {"beta_per_s": 0.1011, "switching_gain_mps2": 0.2125, "boundary_layer": 0.2137,
-              "pq": (9, 7), "power_band_mps": 0.005940, "a_rate": 0.3916},
-    "atsmc-dob": {"beta_per_s": 0.1144, "switching_gain_mps2": 0.06683, "boundary_layer": 0.5547,
-                  "pq": (9, 7), "power_band_mps": 0.006853, "a_rate": 0.002,
-                  "dob_filter_s": 1.5},
+TUNED: dict[str, dict[str, Any]] = {  # training scores 4.521, 6.332, 4.435, 1.651
+    "pid": {"kp_per_s": 0.5637, "ki_per_s2": 0.0048, "kd": 0.2082, "kx_per_s2": 0.141,
+            "preview_factor": 1.0369, "coast_dead_zone_mps2": 0.0229},
+    "stsmc": {"beta_per_s": 0.1151, "switching_gain_mps2": 0.3063, "boundary_layer": 0.082,
+              "pq": (5, 3), "power_band_mps": 0.1045, "coast_dead_zone_mps2": 0.03},
+    "atsmc": {"beta_per_s": 0.441, "switching_gain_mps2": 0.1371, "boundary_layer": 0.0745,
+              "pq": (5, 3), "power_band_mps": 0.1308, "coast_dead_zone_mps2": 0.0294,
+              "a_rate": 0.4017},
+    "atsmc-dob": {"beta_per_s": 0.1518, "switching_gain_mps2": 0.0544, "boundary_layer": 0.5565,
+                  "pq": (5, 3), "power_band_mps": 0.1131, "coast_dead_zone_mps2": 0.0067,
+                  "a_rate": 0.0033, "dob_filter_s": 1.476},
 }
 STOP_SPEED_MPS = 10.0      # the precision stop's deceleration is what the train has below this
 HOLD_BRAKE_SHARE = 0.5     # the holding brake at the platform: this share of that deceleration

@@ -48,8 +48,14 @@ Departures from the paper (its derivation is garbled, docs/MODEL.md):
   controller brakes to the stopping point instead of tracking time. As a fallback, past the
   end of the reference a train at rest within `hold_window_m` of the stop gets the holding
   brake instead of creeping on.
-- Adaptation uses projection onto bounds and stops at standstill (the brake holds the train,
-  there is nothing to learn).
+- Coasting (not in the paper): where the reference coasts (its mode, read tau beyond
+  t + T_d), the command is zero force less the observer's estimate of what the nominal model
+  misses, plus only the feedback beyond `coast_dead_zone_mps2` (all of it for a train at the
+  catch-up bound); the plan's acceleration is not fed forward there (the planner's cells
+  coast on the gradient at their start, not on the train's) and nothing is adapted.
+- Adaptation uses projection onto bounds (from the train's largest resistance,
+  metro_ato.control.registry.train_settings) and stops at standstill (the brake holds the
+  train, there is nothing to learn).
 """
 from __future__ import annotations
 

@@ -246,8 +246,16 @@ class TerminalSlidingModeController:
             d_hat -= self.a_hat if self._a_only else (
                 self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps)
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
-        # The command sent last step is now in flight; then predict over T_d.
-        d_move = d_hat if v_mps > still else 0.0
+        # The command sent last step is now in flight; then predict over T_d, with the known
+        # resistance averaged over the path ahead (Simpson: here, half-way, at the end).
+        if v_mps <= still:
+            d_move = 0.0
+        elif known is not None and horizon > 0.0:
+            ahead = v_mps * horizon
+            d_move = d_hat + (4.0 * known.at(s_m + 0.5 * ahead, v_mps)
+                              + known.at(s_m + ahead, v_mps) - 5.0 * d_known) / 6.0
+        else:
+            d_move = d_hat
         predictor = self._predictor
         s_pred, v_pred = predictor.advance(u_prev, s_m, v_mps, d_move)
         if stop.engaged or ended or stop_m - s_pred <= engage_m:

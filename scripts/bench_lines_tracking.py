@@ -167,6 +167,30 @@ def table(rows: list[dict], title: str) -> list[str]:
     return out + [""]
 
 
+def causes(rows: list[dict]) -> list[str]:
+    """Each missed ATSMC+DOB target next to what the plan itself asks (a plan whose own
+    jerk is over the target, a plan beyond the train's envelopes, a plan whose exact
+    tracking costs more energy than the target allows), counted."""
+    counts: dict[str, int] = {}
+    for r in rows:
+        if r["controller"] != "atsmc-dob" or r["meets"]:
+            continue
+        for k, v in TARGETS.items():
+            value = r[k] if k == "atp_interventions" else abs(r[k])
+            if value <= v:
+                continue
+            if k == "avg_jerk_mps3" and r["reference_jerk_mps3"] > 0.95 * v:
+                why = "jerk: the plan's own average jerk is >= 0.038 m/s^3"
+            elif k == "avg_speed_error_mps" and r["plan_beyond_envelope_mps"] >= 0.1:
+                why = "speed error: the plan asks >= 0.1 m/s beyond the train's envelopes"
+            elif k == "energy_excess_pct" and r["plan_exact_energy_pct"] >= 0.8 * v:
+                why = "energy: exact tracking of the plan alone costs >= +0.8 %"
+            else:
+                why = f"{k}: the controller's"
+            counts[why] = counts.get(why, 0) + 1
+    return [f"- {n} x {why}" for why, n in sorted(counts.items(), key=lambda x: -x[1])]
+
+
 def failures(rows: list[dict]) -> list[str]:
     """The ATSMC+DOB runs that miss a target, with the indices they miss."""
     out = []
@@ -242,7 +266,9 @@ def main() -> int:
                                "TRAINING_SECTIONS)")
     missed = failures(rows)
     text += ["ATSMC+DOB runs missing a target: " + (str(len(missed)) if missed else "none")]
-    text += [""] + missed
+    if missed:
+        text += ["", "Missed targets, by what the plan asks (a run can miss several):", ""]
+        text += causes(rows) + ["", "The runs:", ""] + missed
     print("\n".join(text))
     if not args.no_write:
         write_section("lines-tracking", "\n".join(text))

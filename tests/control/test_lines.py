@@ -102,8 +102,8 @@ def test_where_the_reference_coasts_small_errors_are_left_alone(name):
 
 # Short sections the whole study (BENCHMARKS.md, "Tracking on every line") shows meeting
 # every target with ATSMC+DOB at both delay pairs; neither is a training section.
-PINNED = (("ttobench:CN_Songjiazhuang_Yizhuang", "ttobench:CN_Beijing_Subway", 9, 1.3),
-          ("ttobench:CH_Stadelhofen_Altstetten", "ttobench:CH_Stadler_FLIRT_TPF", 2, 1.05))
+PINNED = (("ttobench:CN_Songjiazhuang_Yizhuang", "ttobench:CN_Beijing_Subway", 3, 1.3),
+          ("ttobench:CH_Stadelhofen_Altstetten", "ttobench:CH_Stadler_FLIRT_TPF", 2, 1.3))
 
 
 @pytest.fixture(scope="module", params=PINNED, ids=lambda c: f"{c[0][9:]}-{c[2]}-x{c[3]:g}")

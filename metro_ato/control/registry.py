@@ -29,17 +29,17 @@ TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
 # regenerate with `python scripts/tune_controllers.py`). "preview_factor" scales the PID's
 # feed-forward preview with T_d + tau.
-TUNED: dict[str, dict[str, Any]] = {  # training scores 4.521, 6.332, 4.435, 1.651
-    "pid": {"kp_per_s": 0.5637, "ki_per_s2": 0.0048, "kd": 0.2082, "kx_per_s2": 0.141,
-            "preview_factor": 1.0369, "coast_dead_zone_mps2": 0.0229},
-    "stsmc": {"beta_per_s": 0.1151, "switching_gain_mps2": 0.3063, "boundary_layer": 0.082,
+TUNED: dict[str, dict[str, Any]] = {  # training scores 4.485, 6.333, 4.418, 1.629
+    "pid": {"kp_per_s": 0.572, "ki_per_s2": 0.0049, "kd": 0.2231, "kx_per_s2": 0.1349,
+            "preview_factor": 1.0443, "coast_dead_zone_mps2": 0.026},
+    "stsmc": {"beta_per_s": 0.1152, "switching_gain_mps2": 0.3059, "boundary_layer": 0.0819,
               "pq": (5, 3), "power_band_mps": 0.1045, "coast_dead_zone_mps2": 0.03},
-    "atsmc": {"beta_per_s": 0.441, "switching_gain_mps2": 0.1371, "boundary_layer": 0.0745,
-              "pq": (5, 3), "power_band_mps": 0.1308, "coast_dead_zone_mps2": 0.0294,
-              "a_rate": 0.4017},
-    "atsmc-dob": {"beta_per_s": 0.1518, "switching_gain_mps2": 0.0544, "boundary_layer": 0.5565,
-                  "pq": (5, 3), "power_band_mps": 0.1131, "coast_dead_zone_mps2": 0.0067,
-                  "a_rate": 0.0033, "dob_filter_s": 1.476},
+    "atsmc": {"beta_per_s": 0.4386, "switching_gain_mps2": 0.1358, "boundary_layer": 0.076,
+              "pq": (5, 3), "power_band_mps": 0.13, "coast_dead_zone_mps2": 0.0294,
+              "a_rate": 0.4031},
+    "atsmc-dob": {"beta_per_s": 0.152, "switching_gain_mps2": 0.0501, "boundary_layer": 0.5045,
+                  "pq": (5, 3), "power_band_mps": 0.0991, "coast_dead_zone_mps2": 0.0068,
+                  "a_rate": 0.003, "dob_filter_s": 1.4995},
 }
 STOP_SPEED_MPS = 10.0      # the precision stop's deceleration is what the train has below this
 HOLD_BRAKE_SHARE = 0.5     # the holding brake at the platform: this share of that deceleration

@@ -2,17 +2,22 @@
 
 1. Fixed limit V_L(s): the line's speed limits.
 2. EBD(s): the emergency braking curve, the highest speed from which the emergency brake
-   (stage 3) keeps the train under V_L everywhere ahead (backward integration from every
-   limit drop).
+   (stage 3, at the train's a_e(v) = `Vehicle.emergency_deceleration_mps2`, never more than
+   its braking envelope gives) keeps the train under V_L everywhere ahead (backward
+   integration from every limit drop).
 3. EBI(s) (Fig. 7): the highest speed v at s such that, when the emergency brake is commanded
    there, stage 1 (full traction for `traction_cutoff_s`) and stage 2 (coasting for
    `brake_build_up_s`) keep v <= EBD, after which stage 3 follows EBD. Stages 1-2 ignore the
    Davis resistance (it only helps), gradients count with their sign.
-4. Warning limit (Fig. 8): the single mass point ignores the train length, so every point of
-   the EBI curve is held for one train length before and after: W(s) = min EBI on
-   [s - L, s + L]. A higher limit thus starts once the whole train has passed the lower zone and
-   a lower limit is met one train length early.
-5. Safety limit = W: every profile must stay under it.
+4. Permitted speed P(s) (not in the paper, `metro_ato.safety.supervision`): the EBI less the
+   room the ATP needs, so that a train on P is not braked by it: what the line can add during
+   the ATP's reaction (stages 1-2 again) and the distance covered meanwhile.
+5. Warning limit (Fig. 8): the single mass point ignores the train length, so every point of
+   the EBI is held for one train length before and after, min EBI on [s - L, s + L] (a
+   higher limit thus starts once the whole train has passed the lower zone and a lower limit
+   is met one train length early), and the warning limit is the lower of that and P:
+   W(s) = min(min EBI on [s - L, s + L], P(s)).
+6. Safety limit = W: every profile must stay under it.
 All curves are sampled on a uniform grid; `SpeedCurve.at` reads the smaller neighbour, so a
 sampled curve never reads above the true one at a step.
 """
@@ -29,6 +34,7 @@ from metro_ato.errors import require
 from metro_ato.model.dynamics import gradient_force_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
+from metro_ato.safety.supervision import permitted_limit
 
 
 @dataclass(frozen=True)
@@ -51,7 +57,8 @@ class SafetyLimits:
     fixed: SpeedCurve       # V_L
     emergency_braking: SpeedCurve  # EBD
     ebi: SpeedCurve         # EBI
-    warning: SpeedCurve     # W, with the train-length buffers
+    permitted: SpeedCurve   # P: the EBI less the ATP's room (metro_ato.safety.supervision)
+    warning: SpeedCurve     # W: the EBI with the train-length buffers, at most P
     train_length_m: float
 
     @property
@@ -71,21 +78,28 @@ def _fixed_limit_on_grid(line: Line, grid: np.ndarray) -> np.ndarray:
 
 def _emergency_braking_curve(vehicle: Vehicle, line: Line, grid: np.ndarray,
                              fixed: np.ndarray) -> np.ndarray:
-    """EBD by backward integration of the emergency brake, d(v^2/2)/ds = -(a_e + g_eff)."""
-    brake = vehicle.emergency_brake
+    """EBD by backward integration of the emergency brake, d(v^2/2)/ds = -(a_e + g_eff), with
+    a_e(v) = `Vehicle.emergency_deceleration_mps2` (what the train's brakes give)."""
     grade = (gradient_force_n(vehicle, line, grid) / vehicle.effective_mass_kg).tolist()
-    table_v = np.linspace(0.0, max(float(fixed.max()), 1.0) * 1.01, 2049)
-    table_d = brake.deceleration_at(table_v).tolist()
-    step_v = float(table_v[1])
+    top = max(float(fixed.max()), 1.0) * 1.01
+    table_v = np.linspace(0.0, top, 2049)
+    # Running minimum from standstill up: over a cell the speed runs from v_next up to the
+    # reachable speed, and reading a_e at the upper end of this table never counts more
+    # braking than the train has anywhere in between.
+    table_d = np.minimum.accumulate(vehicle.emergency_deceleration_mps2(table_v)).tolist()
+    inv_step = 1.0 / float(table_v[1])
     limit = fixed.tolist()
     ebd = list(limit)
     for k in range(len(ebd) - 2, -1, -1):
         ds = float(grid[k + 1] - grid[k])
         v_next = ebd[k + 1]
-        decel = table_d[min(int(v_next / step_v), 2048)] + 0.5 * (grade[k] + grade[k + 1])
-        if decel <= 0.0:  # a downhill steeper than the brake: nothing can be gained
-            reachable = v_next
-        else:
+        g = 0.5 * (grade[k] + grade[k + 1])
+        reachable = v_next
+        for _ in range(2):  # a_e at the upper end of the cell's speeds, found in two passes
+            decel = table_d[min(int(reachable * inv_step) + 1, 2048)] + g
+            if decel <= 0.0:  # a downhill steeper than the brake: nothing can be gained
+                reachable = v_next
+                break
             reachable = math.sqrt(v_next * v_next + 2.0 * decel * ds)
         ebd[k] = min(limit[k], reachable)
     return np.asarray(ebd)
@@ -143,9 +157,10 @@ def compute_safety_limits(vehicle: Vehicle, line: Line, grid_step_m: float = 1.0
     fixed = _fixed_limit_on_grid(line, grid)
     ebd = _emergency_braking_curve(vehicle, line, grid, fixed)
     ebi = _ebi_curve(vehicle, line, grid, ebd, stage_step_s, bisection_iterations)
-    step = grid[1] - grid[0]
-    half_window = int(math.ceil(length / step - 1e-9))
-    warning = minimum_filter1d(ebi, size=2 * half_window + 1, mode="nearest")
+    permitted = permitted_limit(vehicle, line, grid, ebi, bisection_iterations)
+    half_window = int(math.ceil(length / float(grid[1] - grid[0]) - 1e-9))
+    buffered = minimum_filter1d(ebi, size=2 * half_window + 1, mode="nearest")
+    warning = np.minimum(buffered, permitted)
     return SafetyLimits(fixed=SpeedCurve(grid, fixed), emergency_braking=SpeedCurve(grid, ebd),
-                        ebi=SpeedCurve(grid, ebi), warning=SpeedCurve(grid, warning),
-                        train_length_m=length)
+                        ebi=SpeedCurve(grid, ebi), permitted=SpeedCurve(grid, permitted),
+                        warning=SpeedCurve(grid, warning), train_length_m=length)

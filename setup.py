@@ -78,7 +78,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/msg_config", glob("msg_config/*.yaml")),
+        (f"share/{PACKAGE}/msg_config", glob("msg_config/*.yaml") + glob("msg_config/*.json")),
     ],
     install_requires=["numpy", "scipy", "pyyaml", "matplotlib", "mypy_extensions"],
     python_requires=">=3.11",

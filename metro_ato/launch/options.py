@@ -15,6 +15,7 @@ from metro_ato.cli.common import float_in, int_in, non_negative_int
 from metro_ato.errors import MetroAtoError
 from metro_ato.io.catalog import resolve_line, resolve_train
 from metro_ato.launch.isolation import MAX_DOMAIN_ID
+from metro_ato.launch.live_view import add_foxglove_options
 from metro_ato.launch.scenario import Scenario, field_parameter, field_range
 from metro_ato.names import one_of
 
@@ -123,6 +124,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=("events", "single"), default="events",
                    help="executor of the one-process graph (default events: ~10x faster)")
     p.add_argument("--no-plots", action="store_true")
+    add_foxglove_options(p)
     return p
 
 

@@ -22,6 +22,7 @@ from rosgraph_msgs.msg import Clock as ClockMsg
 from metro_ato.cli.common import float_in, int_in
 from metro_ato.control.registry import CONTROLLERS
 from metro_ato.errors import MetroAtoError
+from metro_ato.launch.live_view import add_foxglove_options
 from metro_ato.launch.options import domain_id
 from metro_ato.nodes.qos import message_class
 from metro_ato.recording import RecordingReader, replay_qos
@@ -44,8 +45,10 @@ class Replayer(Node):
     end. `pending` counts what is left."""
 
     def __init__(self, path: str, topics: Iterable[str] | None = None, rate: float | None = 1.0,
-                 **kwargs) -> None:
+                 tap=None, **kwargs) -> None:
+        """`tap(topic, cdr, log_time_ns)` is called with every message published."""
         super().__init__("replayer", **kwargs)
+        self.tap = tap
         if rate is not None and not rate > 0:
             raise MetroAtoError(f"replay rate {rate!r} is not allowed: expected a factor > 0 "
                                 "(or --max)")
@@ -95,6 +98,8 @@ class Replayer(Node):
                 self._clock_pub.publish(clock)
             self._pubs[m.topic].publish(m.data)
             self.published[m.topic] += 1
+            if self.tap is not None:
+                self.tap(m.topic, m.data, m.log_time_ns)
             self._next = next(self._messages, None)
         return self._next is not None
 
@@ -129,6 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
                        help="transport delay [s] (default: the recorded one)")
     rerun.add_argument("--lag", type=float_in(0.0, 10.0, low_open=True), default=None,
                        metavar="tau", help="actuator lag [s] (default: the recorded one)")
+    add_foxglove_options(p)
     return p
 
 
@@ -139,11 +145,13 @@ def _namespace_of(topics: Iterable[str]) -> str:
     return ""
 
 
-def replay(args: argparse.Namespace, context, domain: int) -> int:
-    """Republish a recording on `domain`; the exit status."""
+def replay(args: argparse.Namespace, context, domain: int, view=None) -> int:
+    """Republish a recording on `domain` (and serve it on the Foxglove `view`); the exit
+    status."""
+    from metro_ato.launch.live_view import wait_for_client
     from metro_ato.nodes.runtime import StopRequest
     replayer = Replayer(args.recording, args.topics, None if args.max else args.rate,
-                        context=context)
+                        tap=None if view is None else view.forward, context=context)
     try:
         for w in replayer.warnings:
             print(f"warning: {w}")
@@ -155,6 +163,8 @@ def replay(args: argparse.Namespace, context, domain: int) -> int:
                     raise MetroAtoError(f"no {args.wait_subscribers} subscribers on {first} "
                                         "after 30 s")
                 time.sleep(0.05)
+        if not wait_for_client(view, args):
+            return 130
         print(f"replaying {args.recording} ({len(replayer.topics)} topics) at "
               f"{'max speed' if args.max else f'{args.rate:g}x'} on domain {domain}", flush=True)
         with StopRequest() as stop:
@@ -164,6 +174,8 @@ def replay(args: argparse.Namespace, context, domain: int) -> int:
         print(f"published {total} messages" + (f"; stopped by {stop.signal_name}" if stop else ""))
         return 130 if stop else 0
     finally:
+        if view is not None:
+            view.close()
         replayer.destroy_node()
 
 
@@ -238,10 +250,21 @@ def main(argv: list[str] | None = None) -> int:
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
 
+    from metro_ato.launch.live_view import recording_topics, start_view
     from metro_ato.launch.run import choose_domain
 
     args = build_parser().parse_args(argv)
     os.environ.setdefault("ROS_AUTOMATIC_DISCOVERY_RANGE", "LOCALHOST")
+    view = None
+    try:   # before any node: a port in use is bad input
+        if args.foxglove and args.rerun:
+            raise MetroAtoError("--foxglove serves a replay; to watch a --rerun, run it and "
+                                "replay its recording with --foxglove")
+        if args.foxglove:
+            view = start_view(args, *recording_topics(args.recording))
+    except MetroAtoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if args.rerun:  # a run of its own: a domain of its own, as run_ato.py
         domain, _ = choose_domain(args.domain_id)
     else:  # a replay is there to be watched: the domain the user's tools are on
@@ -250,10 +273,13 @@ def main(argv: list[str] | None = None) -> int:
     context = Context()
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     try:
-        return (rerun if args.rerun else replay)(args, context, domain)
+        return rerun(args, context, domain) if args.rerun else replay(args, context, domain,
+                                                                      view)
     except MetroAtoError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     finally:
+        if view is not None:
+            view.close()
         if context.ok():
             rclpy.shutdown(context=context)

@@ -25,7 +25,7 @@ from typing import Any
 from metro_ato import __version__
 from metro_ato.errors import MetroAtoError
 from metro_ato.launch.isolation import reserve_domain_id, try_reserve_domain_id
-from metro_ato.launch.summary import EXIT_BAD_INPUT, EXIT_FAILED, finish_run
+from metro_ato.launch.summary import EXIT_BAD_INPUT, EXIT_FAILED, EXIT_INTERRUPTED, finish_run
 
 
 class Interrupted(Exception):
@@ -93,8 +93,10 @@ def _progress_printer(graph):
     return show
 
 
-def run_in_process(scenario, mcap: Path, domain: int, executor: str) -> dict[str, Any]:
-    """Every node in this process on one executor; what the run did."""
+def run_in_process(scenario, mcap: Path, domain: int, executor: str,
+                   view=None) -> dict[str, Any]:
+    """Every node in this process on one executor (the `view` taps the recorder); what the
+    run did."""
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -109,6 +111,9 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str) -> dict[str
     try:
         graph = GraphRun(scenario, context, str(mcap), executor_kind=executor,
                          on_collision=warn_collision)
+        if view is not None:
+            from metro_ato.nodes.foxglove_bridge import tap_recorder
+            tap_recorder(graph.nodes["recorder"], view)
         with StopRequest() as stop:
             info["outcome"] = graph.run_trip(progress=_progress_printer(graph), stop=stop)
             if stop:
@@ -135,8 +140,9 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str) -> dict[str
     return info
 
 
-def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any]:
-    """Every node in its own process, watched from here; what the run did."""
+def run_processes(scenario, mcap: Path, domain: int, out: Path, view=None) -> dict[str, Any]:
+    """Every node in its own process, watched from here (and the `view`'s bridge node); what
+    the run did."""
     import rclpy
     from rclpy.context import Context
     from rclpy.parameter import Parameter
@@ -158,13 +164,18 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any
     context = Context()
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     children = {}
-    launcher = executor = None
+    launcher = executor = bridge = None
     try:
         launcher = Launcher(scenario.run_id, warn_collision, context=context,
                             namespace=scenario.namespace or "/",
                             parameter_overrides=[Parameter("use_sim_time", value=True)])
         executor = make_executor("events", context)
         executor.add_node(launcher)
+        if view is not None:
+            from metro_ato.nodes.foxglove_bridge import FoxgloveBridge
+            bridge = FoxgloveBridge(view, scenario.run_id, context=context,
+                                    namespace=scenario.namespace or "/")
+            executor.add_node(bridge)
         children = start_nodes(scenario, str(mcap), params, domain, logs)
         expected = set(children)
         ok = spin_until(executor, lambda: not launcher.unmatched(expected) or
@@ -196,6 +207,8 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any
             executor.shutdown()
         if launcher is not None:
             launcher.destroy_node()
+        if bridge is not None:
+            bridge.destroy_node()
         if context.ok():
             rclpy.shutdown(context=context)
     return info
@@ -203,6 +216,8 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path) -> dict[str, Any
 
 def main(argv: list[str] | None = None) -> int:
     """Entry point of `scripts/run_ato.py`; the exit status."""
+    from metro_ato.launch.live_view import contract_topics, start_view, view_summary, \
+        wait_for_client
     from metro_ato.launch.options import build_parser, scenario_from
     from metro_ato.nodes.identity import new_run_id
 
@@ -219,6 +234,7 @@ def main(argv: list[str] | None = None) -> int:
                                     "another --out")
             mcap.unlink()
         precheck(scenario)
+        view = start_view(args, contract_topics(scenario.namespace), scenario.namespace)
     except MetroAtoError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
@@ -229,6 +245,8 @@ def main(argv: list[str] | None = None) -> int:
         domain, shared = choose_domain(args.domain_id)
     except RuntimeError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        if view is not None:
+            view.close()
         return EXIT_FAILED
     previous = signal.signal(signal.SIGTERM, _raise_interrupted)
     print(f"metro_ato {__version__}: {scenario.method} plan for {scenario.trip_time_s:g} s, "
@@ -240,14 +258,19 @@ def main(argv: list[str] | None = None) -> int:
         warn_collision(shared)
     started = time.perf_counter()
     try:
+        if not wait_for_client(view, args):
+            return EXIT_INTERRUPTED
         try:
             if args.processes:
-                info = run_processes(scenario, mcap, domain, out)
+                info = run_processes(scenario, mcap, domain, out, view)
             else:
-                info = run_in_process(scenario, mcap, domain, args.executor)
+                info = run_in_process(scenario, mcap, domain, args.executor, view)
         except MetroAtoError as exc:
             print(f"error: {exc}", file=sys.stderr)
             return EXIT_FAILED
+        if view is not None:
+            view.close()
+            info["foxglove"] = view_summary(view)
         info["total_wall_s"] = time.perf_counter() - started
         info["isolation"] = {
             "domain_id": domain, "domain_reserved": shared is None,
@@ -256,4 +279,6 @@ def main(argv: list[str] | None = None) -> int:
             "collisions": ([shared] if shared else []) + info.pop("collisions", [])}
         return finish_run(scenario, args, info, mcap, out, versions())
     finally:
+        if view is not None:
+            view.close()
         signal.signal(signal.SIGTERM, previous)

@@ -6,8 +6,10 @@ receive time on the node's clock (sim time under `use_sim_time`). Publish time i
 timestamp on the wall clock (as rosbag2 records it), except under `use_sim_time`: there it is the
 receive time on the sim clock, which in lockstep is the send time too (no sim time passes in
 transit), keeps the recording deterministic, and spares the per-message info conversion. `clock_listeners` are called with every /clock time received (a graph in one process
-drives its nodes' clocks from here instead of a second /clock reader). `close()` finishes the
-file; it runs on shutdown, Ctrl-C and SIGTERM.
+drives its nodes' clocks from here instead of a second /clock reader). `taps` are called with
+every message recorded, as (topic, raw CDR, log time) (the live Foxglove view takes the run's
+messages from here instead of readers of its own). `close()` finishes the file; it runs on
+shutdown, Ctrl-C and SIGTERM.
 
 With a `run_id`, only the run's own messages are recorded (`own_message`): another run's, or a
 stray publisher's, are counted in `foreign` and left out, so a recording never mixes runs.
@@ -70,6 +72,7 @@ class Recorder(Node):
         self.foreign: dict[str, int] = {}
         self._latest_clock_ns = [-1]
         self.clock_listeners: list[Callable[[int], None]] = []
+        self.taps: list[Callable[[str, bytes, int], None]] = []
         self._raw_subs = []
         with_info = not self.get_parameter("use_sim_time").value
         for spec in load_contract().values():
@@ -98,7 +101,7 @@ class Recorder(Node):
     def _callback(self, name: str, own):
         writer, clock, received, foreign = self.writer, self.get_clock(), self.received, self.foreign
         sim_time = self.get_parameter("use_sim_time").value
-        latest, listeners = self._latest_clock_ns, self.clock_listeners
+        latest, listeners, taps = self._latest_clock_ns, self.clock_listeners, self.taps
         if name == "/clock" and sim_time:
             def on_clock(data: bytes) -> None:
                 # The receive time on sim time is the clock just received: parse the CDR
@@ -109,6 +112,8 @@ class Recorder(Node):
                 received[name] += 1
                 for listener in listeners:
                     listener(now)
+                for tap in taps:
+                    tap(name, data, now)
             return on_clock
         if sim_time:
             def on_message_sim(data: bytes) -> None:
@@ -118,6 +123,8 @@ class Recorder(Node):
                 now = latest[0] if latest[0] >= 0 else clock.now().nanoseconds
                 writer.write(name, data, now, now)
                 received[name] += 1
+                for tap in taps:
+                    tap(name, data, now)
             return on_message_sim
 
         def on_message(data, info=None) -> None:
@@ -130,6 +137,8 @@ class Recorder(Node):
             sent = info.get("source_timestamp")
             writer.write(name, data, now, sent if type(sent) is int and sent > 0 else now)
             received[name] += 1
+            for tap in taps:
+                tap(name, data, now)
         return on_message
 
     def close(self) -> None:

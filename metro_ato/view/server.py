@@ -1,0 +1,213 @@
+"""A Foxglove WebSocket server for one run: its ROS 2 messages as they are, and the decoded view.
+
+`FoxgloveView.forward(topic, cdr, log_time_ns)` takes every message of the run (the live graph's
+recorder hands them over, a replay reads them from the file) and logs it twice:
+- unchanged, on a channel of the topic's name with message encoding `cdr` and the `ros2msg`
+  schema the recorder writes (`recording.schema.type_definition`), so Foxglove decodes it as it
+  decodes the recording;
+- decoded (`ViewBuilder`), as JSON on the view topics (`view/train`, `view/line`, `view/plan`,
+  `view/events`; metro_ato/view/topics.py).
+Log time is the message's log time (simulated time in the graph), and the server advertises the
+`time` capability and broadcasts that time as it advances: Lichtblick stamps live messages with
+the server's time, so both apps plot on the simulated time axis at any `--rate`.
+
+The server never holds the run up: `log` hands a message to the SDK's own threads and returns,
+a client that reads too slowly loses the oldest messages of its queue (the SDK's
+`message_backlog_size`), and a failure inside the view is reported once and switches the view
+off instead of reaching the caller. The SDK drops what is logged before a client subscribes:
+the latched topics (line, plan, statuses, the events log) keep their last messages and send them
+again when a client subscribes (every client subscribed to that topic gets them once more).
+"""
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass
+from typing import Callable, Iterable
+
+import foxglove
+import orjson
+from foxglove import Channel, Schema
+from foxglove.websocket import Capability
+
+from metro_ato.errors import MetroAtoError
+from metro_ato.recording.schema import SCHEMA_ENCODING, type_definition
+from metro_ato.view.builder import ViewBuilder
+from metro_ato.view.topics import view_topics
+
+DEFAULT_PORT = 8765
+BACKLOG_MESSAGES = 4096   # per client: the oldest are dropped beyond this
+
+
+@dataclass(frozen=True)
+class ServedTopic:
+    """A ROS 2 topic the server forwards: its name, type and how many of its last messages a
+    client that subscribes late gets (0: a stream, none)."""
+
+    name: str
+    type_name: str
+    history: int = 0
+
+
+class _History:
+    """The last messages of a latched topic, for clients that subscribe later."""
+
+    def __init__(self, depth: int) -> None:
+        self.items: deque[tuple[bytes, int]] = deque(maxlen=depth)
+        self.depth = depth
+        self.version = 0
+
+    def add(self, data: bytes, log_time_ns: int) -> None:
+        self.items.append((data, log_time_ns))
+        self.version += 1
+
+
+class _Listener:
+    """The SDK calls this from its own thread (with the GIL) when a client subscribes."""
+
+    def __init__(self, view: "FoxgloveView") -> None:
+        self.view = view
+
+    def on_subscribe(self, client, channel) -> None:
+        self.view._on_subscribe(channel.id)
+
+    def on_unsubscribe(self, client, channel) -> None:
+        self.view.subscriptions -= 1
+
+
+class FoxgloveView:
+    """The server, its channels and the view builder of one run; see the module docstring."""
+
+    def __init__(self, topics: Iterable[ServedTopic], namespace: str = "",
+                 host: str = "127.0.0.1", port: int = DEFAULT_PORT,
+                 name: str = "metro_ato") -> None:
+        self.subscriptions = 0            # active client subscriptions
+        self.subscribed_once = False      # a client has subscribed to something
+        self.forwarded = 0
+        self.view_messages = 0
+        self.failure: str | None = None
+        self._time_ns = -1
+        self._closed = False
+        self._context = foxglove.Context()
+        self._channels: dict[str, tuple[Channel, _History | None]] = {}
+        self._histories: dict[int, tuple[Channel, _History]] = {}
+        for topic in topics:
+            definition = type_definition(topic.type_name)
+            schema = Schema(name=definition.type_name, encoding=SCHEMA_ENCODING,
+                            data=definition.schema_data)
+            self._add(topic.name, Channel(topic.name, schema=schema, message_encoding="cdr",
+                                          context=self._context), topic.history)
+        self.view_topics = view_topics(namespace)
+        self._view: dict[str, tuple[Channel, _History | None]] = {}
+        for view_topic in self.view_topics.values():
+            channel = Channel(view_topic.name, schema=view_topic.schema, context=self._context)
+            self._view[view_topic.name] = self._add(view_topic.name, channel, view_topic.history)
+        self._train_channel = self._view[self.view_topics["train"].name][0]
+        self.builder = ViewBuilder(namespace)
+        try:
+            self._server = foxglove.start_server(
+                name=name, host=host, port=port, capabilities=[Capability.Time],
+                server_listener=_Listener(self), context=self._context,
+                message_backlog_size=BACKLOG_MESSAGES)
+        except Exception as exc:   # the SDK raises RuntimeError with the OS's reason
+            raise MetroAtoError(f"--foxglove: cannot serve on {host}:{port}: {exc} (choose "
+                                "another --foxglove-port, or 0 for any free port)") from None
+        self.host = host
+
+    def _add(self, name: str, channel: Channel, depth: int) -> tuple[Channel, _History | None]:
+        history = _History(depth) if depth > 0 else None
+        self._channels[name] = (channel, history)
+        if history is not None:
+            self._histories[channel.id()] = (channel, history)
+        return channel, history
+
+    @property
+    def port(self) -> int:
+        return self._server.port
+
+    @property
+    def url(self) -> str:
+        host = "localhost" if self.host in ("127.0.0.1", "localhost") else self.host
+        return f"ws://{host}:{self.port}"
+
+    @property
+    def topics(self) -> list[str]:
+        """Every topic the server advertises."""
+        return list(self._channels)
+
+    # -- the run's messages --------------------------------------------------------------------
+    def forward(self, topic: str, data: bytes, log_time_ns: int) -> None:
+        """Serve one message of the run (raw CDR as received or recorded) and its view."""
+        if self.failure is not None:
+            return
+        try:
+            if log_time_ns > self._time_ns:
+                self._time_ns = log_time_ns
+                self._server.broadcast_time(log_time_ns)
+            served = self._channels.get(topic)
+            if served is not None:
+                channel, history = served
+                if history is not None:
+                    history.add(data, log_time_ns)
+                channel.log(data, log_time=log_time_ns)
+                self.forwarded += 1
+            outputs = self.builder.feed(topic, data, log_time_ns)
+            if outputs:
+                self._log_view(outputs)
+        except Exception as exc:  # noqa: BLE001 - the run goes on without its view
+            self._fail(exc)
+
+    def _log_view(self, outputs) -> None:
+        train = self._train_channel
+        for name, payload, log_time_ns in outputs:
+            channel, history = self._view[name]
+            if history is None and channel is train and not train.has_sinks():
+                continue   # nobody watches the train now: skip the encoding
+            data = orjson.dumps(payload)
+            if history is not None:
+                history.add(data, log_time_ns)
+            channel.log(data, log_time=log_time_ns)
+            self.view_messages += 1
+
+    def _fail(self, exc: Exception) -> None:
+        self.failure = f"{type(exc).__name__}: {exc}"
+        print(f"warning: the Foxglove view stopped ({self.failure}); the run goes on",
+              file=sys.stderr, flush=True)
+
+    def _on_subscribe(self, channel_id: int) -> None:
+        self.subscriptions += 1
+        self.subscribed_once = True
+        entry = self._histories.get(channel_id)
+        if entry is None:
+            return
+        channel, history = entry
+        while True:   # again if the run replaced a latched message meanwhile
+            version = history.version
+            for data, log_time_ns in list(history.items):
+                channel.log(data, log_time=log_time_ns)
+            if history.depth > 1 or history.version == version:
+                return   # (a history's new entries reach the new client directly)
+
+    # -- waiting and closing -------------------------------------------------------------------
+    def wait_for_client(self, timeout_s: float | None, stop: Callable[[], bool]) -> bool:
+        """Block until a client has subscribed (True), `stop()` or the timeout (False)."""
+        deadline = None if timeout_s is None else time.monotonic() + timeout_s
+        while not self.subscribed_once:
+            if stop() or deadline is not None and time.monotonic() > deadline:
+                return False
+            time.sleep(0.05)
+        return True
+
+    def close(self) -> None:
+        """Send the last states, then stop the server (clients see the connection close);
+        again: nothing."""
+        if self._closed:
+            return
+        self._closed = True
+        if self.failure is None:
+            try:
+                self._log_view(self.builder.finish())
+            except Exception as exc:  # noqa: BLE001
+                self._fail(exc)
+        self._server.stop()

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import argparse
 
-from metro_ato.cli.common import int_in
+from metro_ato.cli.common import float_in, int_in
 from metro_ato.view.topics import contract_suffix
 
 LAYOUT = "msg_config/foxglove_layout.json"  # metro_ato/view/layout.py writes it
@@ -25,6 +25,9 @@ def add_foxglove_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--foxglove-host", default="127.0.0.1", metavar="ADDRESS",
                    help="address the server binds (default 127.0.0.1: this machine only; "
                    "0.0.0.0 opens it to every network the machine is on)")
+    g.add_argument("--foxglove-max-hz", type=float_in(0.0, 100000.0), default=200.0,
+                   metavar="HZ", help="plant steps served per wall second at most (default "
+                   "200: every step up to --rate 2; 0: every step); the recording keeps all")
     g.add_argument("--foxglove-wait", action="store_true",
                    help="start the trip (or the replay) only once a client has subscribed")
 
@@ -63,7 +66,8 @@ def start_view(args: argparse.Namespace, topics: list, namespace: str):
         return None
     from metro_ato.view.layout import layout_path
     from metro_ato.view.server import FoxgloveView
-    view = FoxgloveView(topics, namespace, host=args.foxglove_host, port=args.foxglove_port)
+    view = FoxgloveView(topics, namespace, host=args.foxglove_host, port=args.foxglove_port,
+                        max_step_hz=args.foxglove_max_hz)
     print(f"foxglove: serving on {view.url} (Foxglove or Lichtblick: open connection, "
           f"Foxglove WebSocket; layout {layout_path()})", flush=True)
     return view

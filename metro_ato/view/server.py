@@ -11,16 +11,21 @@ Log time is the message's log time (simulated time in the graph), and the server
 `time` capability and broadcasts that time as it advances: Lichtblick stamps live messages with
 the server's time, so both apps plot on the simulated time axis at any `--rate`.
 
-The server never holds the run up: `log` hands a message to the SDK's own threads and returns,
-a client that reads too slowly loses the oldest messages of its queue (the SDK's
-`message_backlog_size`), and a failure inside the view is reported once and switches the view
-off instead of reaching the caller. The SDK drops what is logged before a client subscribes:
+The server never holds the run up. The plant steps (the state, the command that answers it,
+`/clock`, the step's view) are served whole, at most `max_step_hz` of them per wall second
+(every step of a run at --rate 1 or 2; about one in twenty of a 40x lockstep run, whose
+recording keeps them all); latched topics, statuses, events and the last state of a trip always.
+Nothing is encoded or sent on a channel nobody subscribed to. `log` hands a message to the
+SDK's own threads and returns, a client that reads too slowly loses the oldest messages of its
+queue (the SDK's `message_backlog_size`), and a failure inside the view is reported once and
+switches the view off instead of reaching the caller. The SDK drops what is logged before a client subscribes:
 the latched topics (line, plan, statuses, the events log) keep their last messages and send them
 again when a client subscribes (every client subscribed to that topic gets them once more).
 """
 from __future__ import annotations
 
 import sys
+import threading
 import time
 from collections import deque
 from dataclasses import dataclass
@@ -34,10 +39,13 @@ from foxglove.websocket import Capability
 from metro_ato.errors import MetroAtoError
 from metro_ato.recording.schema import SCHEMA_ENCODING, type_definition
 from metro_ato.view.builder import ViewBuilder
-from metro_ato.view.topics import view_topics
+from metro_ato.view.topics import contract_suffix, view_topics
 
 DEFAULT_PORT = 8765
 BACKLOG_MESSAGES = 4096   # per client: the oldest are dropped beyond this
+STOP_TIMEOUT_S = 2.0      # at the end, clients get this long to take what is queued
+DEFAULT_MAX_STEP_HZ = 200.0   # every 10 ms step up to twice real time
+_STEP, _OF_STEP, _OTHER = "step", "of step", "other"
 
 
 @dataclass(frozen=True)
@@ -64,7 +72,7 @@ class _History:
 
 
 class _Listener:
-    """The SDK calls this from its own thread (with the GIL) when a client subscribes."""
+    """The SDK calls this from its own thread (with the GIL) as clients come and go."""
 
     def __init__(self, view: "FoxgloveView") -> None:
         self.view = view
@@ -73,7 +81,7 @@ class _Listener:
         self.view._on_subscribe(channel.id)
 
     def on_unsubscribe(self, client, channel) -> None:
-        self.view.subscriptions -= 1
+        self.view._on_unsubscribe(channel.id)
 
 
 class FoxgloveView:
@@ -81,7 +89,14 @@ class FoxgloveView:
 
     def __init__(self, topics: Iterable[ServedTopic], namespace: str = "",
                  host: str = "127.0.0.1", port: int = DEFAULT_PORT,
-                 name: str = "metro_ato") -> None:
+                 max_step_hz: float = DEFAULT_MAX_STEP_HZ, name: str = "metro_ato") -> None:
+        """`max_step_hz`: plant steps served per wall second at most (0: every step)."""
+        if not max_step_hz >= 0:
+            raise MetroAtoError(f"max_step_hz = {max_step_hz!r} is not allowed: expected a "
+                                "rate >= 0 per second (0: every step)")
+        self._step_period_s = 1.0 / max_step_hz if max_step_hz else 0.0
+        self._next_step_s = 0.0
+        self._send_step = False
         self.subscriptions = 0            # active client subscriptions
         self.subscribed_once = False      # a client has subscribed to something
         self.forwarded = 0
@@ -103,8 +118,11 @@ class FoxgloveView:
         for view_topic in self.view_topics.values():
             channel = Channel(view_topic.name, schema=view_topic.schema, context=self._context)
             self._view[view_topic.name] = self._add(view_topic.name, channel, view_topic.history)
-        self._train_channel = self._view[self.view_topics["train"].name][0]
+        self._train_id = self._view[self.view_topics["train"].name][0].id()
         self.builder = ViewBuilder(namespace)
+        self.builder.watch_train = False
+        self._watched: dict[int, int] = {}   # channel id -> clients subscribed to it
+        self._routes: dict[str, tuple] = {}
         try:
             self._server = foxglove.start_server(
                 name=name, host=host, port=port, capabilities=[Capability.Time],
@@ -142,32 +160,70 @@ class FoxgloveView:
         if self.failure is not None:
             return
         try:
-            if log_time_ns > self._time_ns:
-                self._time_ns = log_time_ns
-                self._server.broadcast_time(log_time_ns)
-            served = self._channels.get(topic)
-            if served is not None:
-                channel, history = served
+            route = self._routes.get(topic)
+            if route is None:
+                route = self._route(topic)
+            kind, channel_id, log, history, read = route
+            watched = self._watched
+            if kind is _STEP:   # a new plant step: serve it or skip it, with its command
+                send = self._send_step = bool(watched) and self._step_due()
+                self.builder.watch_train = send and self._train_id in watched
+            elif kind is _OF_STEP:
+                send = self._send_step
+            else:
+                send = True
                 if history is not None:
                     history.add(data, log_time_ns)
-                channel.log(data, log_time=log_time_ns)
-                self.forwarded += 1
-            outputs = self.builder.feed(topic, data, log_time_ns)
-            if outputs:
-                self._log_view(outputs)
+            if send and channel_id in watched:
+                if log_time_ns > self._time_ns:
+                    self._time_ns = log_time_ns
+                    self._server.broadcast_time(log_time_ns)
+                log(data, log_time_ns, None)
+            self.forwarded += 1
+            if read is not None:
+                outputs = read(data, log_time_ns)
+                if outputs:
+                    self._log_view(outputs)
         except Exception as exc:  # noqa: BLE001 - the run goes on without its view
             self._fail(exc)
 
+    def _step_due(self) -> bool:
+        """True when the next plant step may be served (`max_step_hz` per wall second)."""
+        if self._step_period_s == 0.0:
+            return True
+        now = time.monotonic()
+        if now < self._next_step_s:
+            return False
+        self._next_step_s = max(self._next_step_s + self._step_period_s, now)
+        return True
+
+    def _route(self, topic: str):
+        """(kind, channel id, its log function, its history, the builder's reader) of a
+        topic; kind: the step's state, part of the step (command, clock), or any other."""
+        channel, history = self._channels.get(topic, (None, None))
+        suffix = contract_suffix(topic)
+        kind = _STEP if suffix == "train/state" else _OF_STEP if suffix in (
+            "train/command", "/clock") else _OTHER
+        # `base.log(data, log_time, sink_id)` is what `Channel.log` calls for bytes, without
+        # its per-call type checks
+        route = (kind, channel.id() if channel else -1, channel.base.log if channel else None,
+                 history, self.builder.reader(topic))
+        self._routes[topic] = route
+        return route
+
     def _log_view(self, outputs) -> None:
-        train = self._train_channel
+        watched = self._watched
         for name, payload, log_time_ns in outputs:
             channel, history = self._view[name]
-            if history is None and channel is train and not train.has_sinks():
-                continue   # nobody watches the train now: skip the encoding
+            if history is None and channel.id() not in watched:
+                continue   # a stream nobody watches now: skip the encoding
             data = orjson.dumps(payload)
             if history is not None:
                 history.add(data, log_time_ns)
-            channel.log(data, log_time=log_time_ns)
+            if watched and log_time_ns > self._time_ns:
+                self._time_ns = log_time_ns
+                self._server.broadcast_time(log_time_ns)
+            channel.base.log(data, log_time_ns, None)
             self.view_messages += 1
 
     def _fail(self, exc: Exception) -> None:
@@ -178,6 +234,9 @@ class FoxgloveView:
     def _on_subscribe(self, channel_id: int) -> None:
         self.subscriptions += 1
         self.subscribed_once = True
+        self._watched[channel_id] = self._watched.get(channel_id, 0) + 1
+        if channel_id == self._train_id:
+            self.builder.watch_train = True
         entry = self._histories.get(channel_id)
         if entry is None:
             return
@@ -188,6 +247,16 @@ class FoxgloveView:
                 channel.log(data, log_time=log_time_ns)
             if history.depth > 1 or history.version == version:
                 return   # (a history's new entries reach the new client directly)
+
+    def _on_unsubscribe(self, channel_id: int) -> None:
+        self.subscriptions -= 1
+        count = self._watched.get(channel_id, 0) - 1
+        if count > 0:
+            self._watched[channel_id] = count
+        else:
+            self._watched.pop(channel_id, None)
+            if channel_id == self._train_id:
+                self.builder.watch_train = False
 
     # -- waiting and closing -------------------------------------------------------------------
     def wait_for_client(self, timeout_s: float | None, stop: Callable[[], bool]) -> bool:
@@ -210,4 +279,12 @@ class FoxgloveView:
                 self._log_view(self.builder.finish())
             except Exception as exc:  # noqa: BLE001
                 self._fail(exc)
-        self._server.stop()
+        # The SDK's stop waits until every client has its queue and the close handshake; one
+        # that stopped reading would hold the run's end up until its TCP connection dies.
+        stopping = threading.Thread(target=self._server.stop, name="foxglove-stop", daemon=True)
+        stopping.start()
+        stopping.join(STOP_TIMEOUT_S)
+        if stopping.is_alive():
+            print(f"warning: a Foxglove client did not take its last messages within "
+                  f"{STOP_TIMEOUT_S:g} s: the server stops without it", file=sys.stderr,
+                  flush=True)

@@ -33,7 +33,7 @@ class FoxgloveTestClient:
         while True:
             try:
                 self.ws = connect(url, subprotocols=[SUBPROTOCOL], max_size=None,
-                                  open_timeout=5)
+                                  open_timeout=5, close_timeout=1)
                 break
             except OSError:
                 if time.monotonic() > deadline:

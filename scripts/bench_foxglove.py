@@ -221,8 +221,8 @@ def main() -> None:
         "`--foxglove-max-hz 0` or `50` (the others serve at most 200 plant steps per wall "
         "second, the default); *bridge node*: "
         "the view fed by `FoxgloveBridge` (readers of its own) instead of the recorder tap, "
-        "with the layout client. CPU = CPU time of the spinning thread per plant step (what limits the "
-        "lockstep speed); process = the whole process's CPU time per step, the SDK's threads "
+        "with the layout client. CPU = CPU time of the spinning thread per plant step (what "
+        "limits the lockstep speed); process = the whole process's CPU time per step, the SDK's threads "
         "included.",
         "",
         "| run | configuration | x real time (wall) | CPU per step [us] | process CPU per step "

@@ -101,7 +101,8 @@ class Recorder(Node):
     def _callback(self, name: str, own):
         writer, clock, received, foreign = self.writer, self.get_clock(), self.received, self.foreign
         sim_time = self.get_parameter("use_sim_time").value
-        latest, listeners, taps = self._latest_clock_ns, self.clock_listeners, self.taps
+        latest, listeners = self._latest_clock_ns, self.clock_listeners
+        taps = self.taps
         if name == "/clock" and sim_time:
             def on_clock(data: bytes) -> None:
                 # The receive time on sim time is the clock just received: parse the CDR

@@ -5,9 +5,11 @@
 log time):
 - `view/train`, one per plant step: the state of step k with the command that answered it
   (sent once that command came; without one, once the plant is `REORDER_STEPS` further or the
-  trip ended, with the last command, the one the plant holds), the speed and position errors, the limits at the train's position and
-  the traction energy so far (Eq. 11-13, summed as `metrics.traction_energy_j` sums it: the
-  force a state reports acted over the distance since the previous state);
+  trip ended, with the last command, the one the plant holds), the speed and position errors,
+  the limits at the train's position and the traction energy so far (Eq. 11-13, summed as
+  `metrics.traction_energy_j` sums it: the force a state reports acted over the distance since
+  the previous state); with `watch_train` off, only the sums are kept (the last state of a trip
+  is shown all the same);
 - `view/line` (the limits and the plan on one distance grid) and `view/plan` (the profile),
   whenever the limits or the profile arrive;
 - `view/events`, one foxglove.Log entry per status, event and departure.

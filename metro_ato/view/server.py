@@ -18,9 +18,10 @@ recording keeps them all); latched topics, statuses, events and the last state o
 Nothing is encoded or sent on a channel nobody subscribed to. `log` hands a message to the
 SDK's own threads and returns, a client that reads too slowly loses the oldest messages of its
 queue (the SDK's `message_backlog_size`), and a failure inside the view is reported once and
-switches the view off instead of reaching the caller. The SDK drops what is logged before a client subscribes:
-the latched topics (line, plan, statuses, the events log) keep their last messages and send them
-again when a client subscribes (every client subscribed to that topic gets them once more).
+switches the view off instead of reaching the caller. The SDK drops what is logged before a
+client subscribes: the latched topics (line, plan, statuses, the events log) keep their last
+messages and send them again when a client subscribes (every client subscribed to that topic
+gets them once more).
 """
 from __future__ import annotations
 

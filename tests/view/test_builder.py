@@ -169,7 +169,8 @@ def test_statuses_events_and_departures_become_log_entries():
     b = ViewBuilder("/train1")
     assert b.train_topic == "/train1/view/train" == view_topics("/train1")["train"].name
     out = feed_all(b, [
-        ("/train1/plan/status", m.status({"state": "failed", "message": "no plan"}), 3_500_000_000),
+        ("/train1/plan/status", m.status({"state": "failed", "message": "no plan"}),
+         3_500_000_000),
         ("/train1/train/depart", m.status({"trip": 2}), 4),
         ("/train1/train/events", m.status({"event": "watchdog-brake", "message": "no command",
                                            "step": 12, "t_s": 0.12, "s_m": 3.5}), 5),

@@ -183,7 +183,7 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                  Parameter("seed", 1, "seed of the noise", 0, SEED_MAX,
                            sets="TrainPlant(rng)", scenario="seed"),
                  Parameter("rate", 0.0, "0: lockstep as fast as possible; r > 0: r x real "
-                           "time", 0.0, 1000.0, sets="nodes.plant_node (pacing)",
+                           "time", 0.0, 1000.0, sets="nodes.pacing.Pacer (rate)",
                            scenario="rate"),
                  Parameter("dwell_s", 2.0, "standstill that ends the trip [s]", 0.0, 600.0,
                            sets="plant.trip.PlantTrip.dwell_s"),
@@ -193,7 +193,7 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            scenario="max_overrun_s"),
                  Parameter("command_timeout_s", 1.0, "lockstep: wall time the plant waits for "
                            "a command before stepping without it [s]", 0.001, 600.0,
-                           sets="plant.trip.PlantTrip.controller_silent",
+                           sets="nodes.pacing.Pacer (lockstep)",
                            scenario="command_timeout_s"),
                  Parameter("watchdog_hold_s", 0.3, "the last command is held this long "
                            "without a fresh one, then the safe brake [s]", 0.0, 10.0,

@@ -8,8 +8,9 @@ recorder hands them over, a replay reads them from the file) and logs it twice:
 - decoded (`ViewBuilder`), as JSON on the view topics (`view/train`, `view/line`, `view/plan`,
   `view/events`; metro_ato/view/topics.py).
 Log time is the message's log time (simulated time in the graph), and the server advertises the
-`time` capability and broadcasts that time as it advances: Lichtblick stamps live messages with
-the server's time, so both apps plot on the simulated time axis at any `--rate`.
+`time` capability and broadcasts that time as it advances: Lichtblick's player (forked from
+Foxglove's) stamps live messages with the time the server broadcasts, so plots use the
+simulated time axis at any `--rate`.
 
 The server never holds the run up. The plant steps (the state, the command that answers it,
 `/clock`, the step's view) are served whole, at most `max_step_hz` of them per wall second

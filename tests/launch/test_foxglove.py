@@ -143,7 +143,8 @@ def test_the_decoded_view_is_the_recording_in_simulated_time(served_run):
     assert final["step"] == max(states)
     assert final["energy_kJ"] == pytest.approx(summary["kpis"]["energy_kJ"], rel=1e-9)
     cdr = client.received.messages["/train/state"]
-    assert {round(load_row(data)[0]) for _, data in cdr} >= set(steps) - {max(states)}
+    # each shown step's state was served too, but the trip's last ones (shown at its end)
+    assert {round(load_row(data)[0]) for _, data in cdr} >= set(steps[:-2])
     assert all(data == recorded_state[round(load_row(data)[0])] and
                t == state_time[round(load_row(data)[0])] for t, data in cdr)
     assert client.received.times == sorted(client.received.times)

@@ -11,6 +11,7 @@ import pytest
 from metro_ato.errors import MetroAtoError
 from metro_ato.launch.live_view import contract_topics
 from metro_ato.recording.schema import type_definition
+from metro_ato.view.cdr import read_table
 from metro_ato.view.server import FoxgloveView
 from tests.view import messages as m
 from tests.view.test_builder import LIMITS
@@ -19,7 +20,7 @@ from tests.view.ws_client import FoxgloveTestClient
 
 @pytest.fixture
 def view():
-    served = FoxgloveView(contract_topics(""), port=0)
+    served = FoxgloveView(contract_topics(""), port=0, max_step_hz=0)
     try:
         yield served
     finally:
@@ -75,6 +76,27 @@ def test_a_late_client_gets_the_latched_data_then_the_stream_in_sim_time(view):
     assert train_time == 1_050_000_000
     assert (record["step"], record["v_ref_mps"], record["safety_limit_mps"]) == (5, 12.5, 13.0)
     assert 1_050_000_000 in client.received.times
+
+
+def test_at_most_max_step_hz_steps_are_served_whole_and_the_last_one_always():
+    view = FoxgloveView(contract_topics(""), port=0, max_step_hz=5)
+    client = FoxgloveTestClient(view.url)
+    try:
+        client.subscribe(["/view/train", "/train/state", "/train/command"])
+        client.collect(stop_after=0, timeout_s=0.5)   # (the subscription arrives)
+        for k in range(3000):   # a fast lockstep: far more steps than 5 per wall second
+            view.forward("/train/state", m.state(k, 0.01 * k, 1.0), k)
+            view.forward("/train/command", m.command(k, 0.0, 0.01 * k, 1.0), k)
+        view.forward("/train/status", m.status({"state": "arrived", "message": ""}), 3000)
+        got = client.collect(timeout_s=1.0).messages
+    finally:
+        client.close()
+        view.close()
+    shown = [orjson.loads(p)["step"] for _, p in got["/view/train"]]
+    states = [round(read_table(d).rows[0][0]) for _, d in got["/train/state"]]
+    commands = [round(read_table(d).rows[0][0]) for _, d in got["/train/command"]]
+    assert shown[0] == 0 and shown[-1] == 2999 and len(shown) < 50
+    assert states == commands == shown[:-1]   # whole steps; the last one: its view only
 
 
 def test_a_view_that_fails_stops_alone_and_says_so(view, capsys):

@@ -5,8 +5,9 @@ Each repeat runs the trip once per configuration, interleaved (the machine is sh
 drifts): *no view* (the graph as run_ato.py builds it), *view, no client* (`--foxglove`, nobody
 connected), *view, layout client* (one client in another process subscribed to the topics of
 the shipped layout, reading everything), *view, every channel* (a client subscribed to every
-advertised channel), *view, layout client, every step* and *50 Hz* (the layout client,
-`--foxglove-max-hz 0` or 50; the others serve the default 200 steps per wall second), and
+advertised channel), *view, layout client, every step* and *200 Hz* (the layout client,
+`--foxglove-max-hz 0` or 200; the others serve the lockstep default, 50 steps per wall second),
+and
 *bridge node* (the view fed by `FoxgloveBridge`, a node with readers of its own, instead of the
 recorder tap; with the layout client). Figures: the CPU time of the
 spinning thread per plant step (`time.thread_time`, as scripts/bench_graph.py measures it: on
@@ -38,7 +39,7 @@ import metro_ato
 from bench_graph import _stamp_cpu_time
 from benchmarks_md import write_section
 
-CONFIGS = ("no view", "view, no client", "view, layout client", "view, layout client, 50 Hz",
+CONFIGS = ("no view", "view, no client", "view, layout client", "view, layout client, 200 Hz",
            "view, layout client, every step", "view, every channel", "bridge node")
 KPIS = ("energy_kJ", "avg_speed_error_mps", "max_speed_error_mps", "stop_error_m",
         "avg_jerk_mps3", "arrival_time_error_s")
@@ -81,7 +82,7 @@ def trip(config: str, scenario, domain: int) -> dict:
 
     from metro_ato.analysis.recorded_run import load_recorded_run
     from metro_ato.analysis.report import tracking_result
-    from metro_ato.launch.live_view import contract_topics
+    from metro_ato.launch.live_view import contract_topics, default_max_step_hz
     from metro_ato.nodes.foxglove_bridge import FoxgloveBridge, tap_recorder
     from metro_ato.nodes.graph import GraphRun
     from metro_ato.view.layout import panels
@@ -93,7 +94,7 @@ def trip(config: str, scenario, domain: int) -> dict:
     view = client = bridge = None
     if config != "no view":
         view = FoxgloveView(contract_topics(""), port=0, max_step_hz=0.0 if config.endswith(
-            "every step") else 50.0 if config.endswith("50 Hz") else 200.0)
+            "every step") else 200.0 if config.endswith("200 Hz") else default_max_step_hz(False))
     if config not in ("no view", "view, no client"):
         topics = ["*"] if config == "view, every channel" else sorted(
             set().union(*(p.topics for p in panels())))
@@ -190,8 +191,9 @@ def main() -> None:
                   f"CPU per step ({row['process_us']:.0f} process), {row['frames']} frames, "
                   f"{row['outcome']}, load {row['load']:.1f}", flush=True)
     release_domain_id(domain)
+    from metro_ato.launch.live_view import default_max_step_hz
     alone = isolated(rows[0]["mcap"])
-    served_hz = 200.0
+    served_hz = default_max_step_hz(False)
     steps_per_s = statistics.median(r["speed"] for r in rows if r["config"] == "no view") * 100
     amortized = alone["no client"] + (alone["every step served"] - alone["no client"]) * min(
         1.0, served_hz / steps_per_s)
@@ -217,13 +219,13 @@ def main() -> None:
         f"on, the trip only. Core: {metro_ato.BUILD}. The client is another process "
         "(scripts/bench_foxglove.py --client) that reads every frame; *layout client*: "
         "subscribed to the topics of msg_config/foxglove_layout.json, as Foxglove with that "
-        "layout is; *every channel*: to all of them; *every step*, *50 Hz*: "
-        "`--foxglove-max-hz 0` or `50` (the others serve at most 200 plant steps per wall "
-        "second, the default); *bridge node*: "
+        "layout is; *every channel*: to all of them; *every step*, *200 Hz*: "
+        "`--foxglove-max-hz 0` or `200` (the others serve the lockstep default: at most "
+        f"{default_max_step_hz(False):g} plant steps per wall second); *bridge node*: "
         "the view fed by `FoxgloveBridge` (readers of its own) instead of the recorder tap, "
         "with the layout client. CPU = CPU time of the spinning thread per plant step (what "
-        "limits the lockstep speed); process = the whole process's CPU time per step, the SDK's threads "
-        "included.",
+        "limits the lockstep speed); process = the whole process's CPU time per step, the "
+        "SDK's threads included.",
         "",
         "| run | configuration | x real time (wall) | CPU per step [us] | process CPU per step "
         "[us] | frames to the client | load |",
@@ -239,7 +241,8 @@ def main() -> None:
         f"The view's own work, outside the graph (every message of the first trip through "
         f"`FoxgloveView.forward` in a loop): {alone['no client']:.1f} us per step with nobody "
         f"subscribed, {alone['every step served']:.1f} us per step when every step is served "
-        f"to the layout client; at {served_hz:g} steps per wall second of a "
+        f"to the layout client; at {served_hz:g} steps per wall second (the lockstep "
+        f"default) of a "
         f"{steps_per_s / 100:.0f}x trip that is {amortized:.1f} us per step, "
         f"{amortized / base['cpu_us'] * 100:.1f} % of the no-view step. In the graph the same "
         "work costs more (its code and data leave the caches between two steps), and a "

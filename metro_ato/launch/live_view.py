@@ -12,6 +12,16 @@ from metro_ato.cli.common import float_in, int_in
 from metro_ato.view.topics import contract_suffix
 
 LAYOUT = "msg_config/foxglove_layout.json"  # metro_ato/view/layout.py writes it
+# Plant steps served per wall second by default: a lockstep run goes as fast as the machine
+# allows, and each step served costs it (BENCHMARKS.md, Live view); a paced run waits between
+# steps anyway, and gets every step up to --rate 2 at 10 ms.
+LOCKSTEP_MAX_STEP_HZ = 50.0
+PACED_MAX_STEP_HZ = 200.0
+
+
+def default_max_step_hz(paced: bool) -> float:
+    """The default of --foxglove-max-hz for a paced run (--rate) or a lockstep one."""
+    return PACED_MAX_STEP_HZ if paced else LOCKSTEP_MAX_STEP_HZ
 
 
 def add_foxglove_options(p: argparse.ArgumentParser) -> None:
@@ -25,9 +35,10 @@ def add_foxglove_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--foxglove-host", default="127.0.0.1", metavar="ADDRESS",
                    help="address the server binds (default 127.0.0.1: this machine only; "
                    "0.0.0.0 opens it to every network the machine is on)")
-    g.add_argument("--foxglove-max-hz", type=float_in(0.0, 100000.0), default=200.0,
-                   metavar="HZ", help="plant steps served per wall second at most (default "
-                   "200: every step up to --rate 2; 0: every step); the recording keeps all")
+    g.add_argument("--foxglove-max-hz", type=float_in(0.0, 100000.0), default=None,
+                   metavar="HZ", help=f"plant steps served per wall second at most (default "
+                   f"{LOCKSTEP_MAX_STEP_HZ:g} in lockstep or at --max, {PACED_MAX_STEP_HZ:g} at "
+                   "--rate: every step up to --rate 2; 0: every step); the recording keeps all")
     g.add_argument("--foxglove-wait", action="store_true",
                    help="start the trip (or the replay) only once a client has subscribed")
 
@@ -59,15 +70,17 @@ def recording_topics(path: str) -> tuple[list, str]:
     return topics, namespace
 
 
-def start_view(args: argparse.Namespace, topics: list, namespace: str):
-    """The running FoxgloveView of `--foxglove` (None without it); MetroAtoError when it
-    cannot serve (the port is in use, the address is not this machine's)."""
+def start_view(args: argparse.Namespace, topics: list, namespace: str, paced: bool):
+    """The running FoxgloveView of `--foxglove` (None without it) for a `paced` run or a
+    lockstep one; MetroAtoError when it cannot serve (the port is in use, the address is not
+    this machine's)."""
     if not args.foxglove:
         return None
     from metro_ato.view.layout import layout_path
     from metro_ato.view.server import FoxgloveView
+    max_hz = args.foxglove_max_hz
     view = FoxgloveView(topics, namespace, host=args.foxglove_host, port=args.foxglove_port,
-                        max_step_hz=args.foxglove_max_hz)
+                        max_step_hz=default_max_step_hz(paced) if max_hz is None else max_hz)
     print(f"foxglove: serving on {view.url} (Foxglove or Lichtblick: open connection, "
           f"Foxglove WebSocket; layout {layout_path()})", flush=True)
     return view

@@ -261,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
             raise MetroAtoError("--foxglove serves a replay; to watch a --rerun, run it and "
                                 "replay its recording with --foxglove")
         if args.foxglove:
-            view = start_view(args, *recording_topics(args.recording))
+            view = start_view(args, *recording_topics(args.recording), paced=not args.max)
     except MetroAtoError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2

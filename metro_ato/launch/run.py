@@ -234,7 +234,8 @@ def main(argv: list[str] | None = None) -> int:
                                     "another --out")
             mcap.unlink()
         precheck(scenario)
-        view = start_view(args, contract_topics(scenario.namespace), scenario.namespace)
+        view = start_view(args, contract_topics(scenario.namespace), scenario.namespace,
+                          paced=scenario.rate > 0)
     except MetroAtoError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

@@ -13,9 +13,9 @@ Foxglove's) stamps live messages with the time the server broadcasts, so plots u
 simulated time axis at any `--rate`.
 
 The server never holds the run up. The plant steps (the state, the command that answers it,
-`/clock`, the step's view) are served whole, at most `max_step_hz` of them per wall second
-(every step of a run at --rate 1 or 2; about one in twenty of a 40x lockstep run, whose
-recording keeps them all); latched topics, statuses, events and the last state of a trip always.
+`/clock`, the step's view) are served whole, at most `max_step_hz` of them per wall second (the
+recording keeps them all); latched topics, statuses, events and the last state of a trip
+always.
 Nothing is encoded or sent on a channel nobody subscribed to. `log` hands a message to the
 SDK's own threads and returns, a client that reads too slowly loses the oldest messages of its
 queue (the SDK's `message_backlog_size`), and a failure inside the view is reported once and
@@ -46,7 +46,8 @@ from metro_ato.view.topics import contract_suffix, view_topics
 DEFAULT_PORT = 8765
 BACKLOG_MESSAGES = 4096   # per client: the oldest are dropped beyond this
 STOP_TIMEOUT_S = 2.0      # at the end, clients get this long to take what is queued
-DEFAULT_MAX_STEP_HZ = 200.0   # every 10 ms step up to twice real time
+FLUSH_S = 0.2             # and the last states this long before the server stops
+DEFAULT_MAX_STEP_HZ = 200.0   # every 10 ms step up to twice real time (launch/live_view.py)
 _STEP, _OF_STEP, _OTHER = "step", "of step", "other"
 
 
@@ -134,6 +135,8 @@ class FoxgloveView:
             raise MetroAtoError(f"--foxglove: cannot serve on {host}:{port}: {exc} (choose "
                                 "another --foxglove-port, or 0 for any free port)") from None
         self.host = host
+        self.url = f"ws://{'localhost' if host in ('127.0.0.1', 'localhost') else host}:" \
+                   f"{self._server.port}"
 
     def _add(self, name: str, channel: Channel, depth: int) -> tuple[Channel, _History | None]:
         history = _History(depth) if depth > 0 else None
@@ -145,11 +148,6 @@ class FoxgloveView:
     @property
     def port(self) -> int:
         return self._server.port
-
-    @property
-    def url(self) -> str:
-        host = "localhost" if self.host in ("127.0.0.1", "localhost") else self.host
-        return f"ws://{host}:{self.port}"
 
     @property
     def topics(self) -> list[str]:
@@ -278,7 +276,10 @@ class FoxgloveView:
         self._closed = True
         if self.failure is None:
             try:
-                self._log_view(self.builder.finish())
+                last = self.builder.finish()
+                self._log_view(last)
+                if last and self._watched:
+                    time.sleep(FLUSH_S)   # the SDK's stop may drop what its queues still hold
             except Exception as exc:  # noqa: BLE001
                 self._fail(exc)
         # The SDK's stop waits until every client has its queue and the close handshake; one

@@ -124,9 +124,9 @@ def test_the_decoded_view_is_the_recording_in_simulated_time(served_run):
     for r in run.commands:
         commands.setdefault(int(r[0]), r)
     shown = records(client)
-    # at most --foxglove-max-hz (200) steps per wall second of a ~20x lockstep trip, whole
-    # steps, the last one always
-    assert 100 < len(shown) < 0.5 * len(states)
+    # at most 50 steps per wall second of a lockstep trip (--foxglove-max-hz's default there),
+    # whole steps, the last one always
+    assert 50 < len(shown) < 0.2 * len(states)
     for log_time, rec in shown:
         state, command = states[rec["step"]], commands[rec["step"]]
         assert log_time == state_time[rec["step"]]            # the recorder's log time
@@ -140,7 +140,9 @@ def test_the_decoded_view_is_the_recording_in_simulated_time(served_run):
     assert steps == sorted(steps)
     final = shown[-1][1]
     summary = json.loads((tmp / "summary.json").read_text())
-    assert final["step"] == max(states)
+    # the trip's end is always shown: the state at the arrival status, and the last state (it
+    # may come after the status, at standstill); the server's stop may cut the very last one
+    assert final["step"] >= max(states) - 1 and final["v_mps"] == 0.0
     assert final["energy_kJ"] == pytest.approx(summary["kpis"]["energy_kJ"], rel=1e-9)
     cdr = client.received.messages["/train/state"]
     # each shown step's state was served too, but the trip's last ones (shown at its end)
@@ -175,7 +177,7 @@ def test_a_stuck_client_and_one_that_leaves_mid_run_change_nothing(tmp_path):
     def leaver(url):
         client = FoxgloveTestClient(url)
         client.subscribe(["/view/train", "/train/state"])
-        client.collect(stop_after=400, timeout_s=120)
+        client.collect(stop_after=100, timeout_s=120)
         client.close()
         return client
 

@@ -5,15 +5,16 @@ already filtered to the run's own (`recorder.own_message`) and stamped with its 
 time), goes on to the view in the same callback, and no reader is added to the graph (a reader
 more costs each 100 Hz publish a delivery; docs/NODES.md "Live view" has the figures). With
 `--processes` the nodes run elsewhere and `FoxgloveBridge`, a node in the launcher's process,
-reads every contract topic itself: latched topics reliable and transient local (so it gets
-them when it joins late), streams best effort (the writers never wait for it), each message of
+reads every contract topic itself with the contract's QoS, as the recorder does (latched
+topics transient local, so it gets them when it joins late; streams reliable: the energy sums
+every state, and a best-effort reader lost thousands of a trip's states to another process;
+the writers keep the last samples, so a slow bridge never holds them up), each message of
 another run left out with the recorder's own predicate, log time from `/clock` as the recorder
 takes it.
 """
 from __future__ import annotations
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 
 from metro_ato.nodes.contract import load_contract
 from metro_ato.nodes.messages import clock_ns_from_cdr
@@ -43,8 +44,7 @@ class FoxgloveBridge(Node):
             if spec.qos.durability == "transient_local":
                 qos = qos_profile(spec.qos, max(spec.qos.depth, LATCHED_READER_DEPTH))
             else:
-                qos = QoSProfile(depth=STREAM_DEPTH,
-                                 reliability=ReliabilityPolicy.BEST_EFFORT)
+                qos = qos_profile(spec.qos, STREAM_DEPTH)
             self._subs.append(self.create_subscription(
                 message_class(spec.type_name), name,
                 self._callback(name, own_message(spec.type_name, name, run_id)), qos,

@@ -204,6 +204,13 @@ def main() -> None:
                   for k in ("cpu_us", "process_us", "speed")} for c in CONFIGS}
     base = median["no view"]
 
+    met = median["view, layout client"]["cpu_us"] <= 1.1 * base["cpu_us"]
+    verdict = "met" if met else "not met"
+
+    def spread(config: str) -> str:
+        values = [r["cpu_us"] for r in rows if r["config"] == config]
+        return f"{min(values):.0f}-{max(values):.0f} us"
+
     def cost(config: str, key: str) -> str:
         return f"{(median[config][key] / base[key] - 1) * 100:+.1f} %"
 
@@ -250,8 +257,12 @@ def main() -> None:
         "2-core machine.",
         "",
         "Target: the view with one client costs at most 10 % of the lockstep real-time factor, "
-        "i.e. at most 10 % more CPU per step of the spinning thread. KPIs of every trip equal "
-        "the first trip's: " + ("yes" if not changed else "NO: " + ", ".join(changed))
+        "i.e. at most 10 % more CPU per step of the spinning thread. With the layout client "
+        f"and the defaults, the median here is {cost('view, layout client', 'cpu_us')} "
+        f"({verdict}); the same configuration's runs spread over {spread('no view')} (no view) and "
+        f"{spread('view, layout client')} (layout client) on this shared machine, so one "
+        "bench resolves the target only roughly. KPIs of every trip equal the first trip's: "
+        + ("yes" if not changed else "NO: " + ", ".join(changed))
         + "; view failures: " + (", ".join(failures) if failures else "none") + ".",
     ])
     print(text)

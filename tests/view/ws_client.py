@@ -33,7 +33,7 @@ class FoxgloveTestClient:
         while True:
             try:
                 self.ws = connect(url, subprotocols=[SUBPROTOCOL], max_size=None,
-                                  open_timeout=5, close_timeout=1)
+                                  open_timeout=5, close_timeout=1, legacy=True)
                 break
             except OSError:
                 if time.monotonic() > deadline:

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Tracking on every section of every bundled line (issue 12): BENCHMARKS.md section
+"""Tracking on every section of every bundled line: BENCHMARKS.md section
 "Tracking on every line".
 
 Every stop-to-stop section of every bundled line with its natural train, planned as the node
@@ -57,7 +57,7 @@ PAIRS = ((0.5, 0.1), (1.2, 0.4))
 NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
 HEADROOM = (1.0, 0.9, 0.2)  # the graph's default (metro_ato/launch/options.py --headroom)
 PLAN_SEED = 1
-# index -> (target, how the run's value is compared): the targets of issue 12.
+# index -> (target, how the run's value is compared): the tracking targets (docs/CONTROL.md).
 TARGETS = {"atp_interventions": 0, "avg_speed_error_mps": 0.05, "stop_error_m": 0.1,
            "arrival_time_error_s": 0.5, "energy_excess_pct": 1.0, "avg_jerk_mps3": 0.04}
 SHOWN = (("avg_speed_error_mps", "speed error [m/s]", "{:.4f}", abs),

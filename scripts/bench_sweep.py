@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Regenerate the sweep section of BENCHMARKS.md (issue 18, docs/SWEEPS.md).
+"""Regenerate the sweep section of BENCHMARKS.md (docs/SWEEPS.md).
 
 1. Throughput: the same closed-loop sweep (Qingdao, 147 s RR-ABC reference planned once
    beforehand, the robustness spec's random trains) on the local pool and on a Dask
@@ -194,7 +194,7 @@ def _busy_note(runs: dict) -> str:
 def report(runs: dict, starts: dict, over: dict, kill: dict, draws: int, repeats: int,
            started_at: datetime, total_s: float) -> str:
     lines = [
-        "## Sweeps (issue 18)",
+        "## Sweeps",
         "",
         f"Measured {started_at:%Y-%m-%d %H:%M} on {platform.machine()}, Python "
         f"{platform.python_version()}, {os.cpu_count()} cores shared with other jobs, core "

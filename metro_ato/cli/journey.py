@@ -69,6 +69,7 @@ def _method(text: str) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `python -m metro_ato journey`."""
     parser.add_argument("--line", metavar="NAME|FILE",
                         help="a bundled line (qingdao, ttobench:<id>) or a track file "
                         "(default: the journey's track, else qingdao)")
@@ -156,6 +157,7 @@ def _kj(value: float) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Plan (and optionally re-plan and re-simulate) a journey; the exit status."""
     _check_combination(args)
     start = time.process_time()
     vehicle = load_train(args.train, regenerative_braking=not args.no_regen)

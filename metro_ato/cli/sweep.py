@@ -21,6 +21,7 @@ def _address(text: str) -> str:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `python -m metro_ato sweep`."""
     parser.add_argument("spec", metavar="SPEC.yaml", help="the study (msg_config/sweeps/ has "
                         "examples)")
     parser.add_argument("--out", required=True, metavar="DIR",
@@ -41,6 +42,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Run or resume the study of a sweep spec; the exit status."""
     from metro_ato.errors import MetroAtoError  # noqa: PLC0415 (the sweep imports are heavy)
     from metro_ato.sweep.driver import describe, run_sweep, show_progress  # noqa: PLC0415
     from metro_ato.sweep.engines import make_engine  # noqa: PLC0415

@@ -9,6 +9,7 @@ HELP = "summarise a sweep folder: tables per group (median, p95, worst) and plot
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    """The options of `python -m metro_ato sweep-report`."""
     parser.add_argument("dir", metavar="DIR", help="the --out folder of `sweep`")
     parser.add_argument("--by", metavar="FIELD[,FIELD...]",
                         help="group by these fields together (default: each field the grid "
@@ -19,6 +20,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    """Tables and plots of a sweep's results; the exit status."""
     from metro_ato.sweep.report import write_report  # noqa: PLC0415 (matplotlib)
 
     by = [f.strip() for f in args.by.split(",") if f.strip()] if args.by else None

@@ -36,6 +36,7 @@ def at_platform(t_s: float, s_m: float, v_mps: float, reference: "ReferenceTable
 
 
 class Command(NamedTuple):
+    """One controller output: the commanded acceleration a_t (Eq. 28) and what produced it."""
     a_cmd_mps2: float   # commanded acceleration a_t (Eq. 28), force per nominal effective mass
     status: str
 
@@ -191,6 +192,7 @@ def resample_profile(profile: SpeedProfile,
 
 
 class Controller(Protocol):
+    """What the closed loop and the controller node call: reset, then a step per period."""
     name: str
 
     def reset(self) -> None: ...
@@ -207,6 +209,7 @@ def check_gain(owner: str, name: str, value: float, strict: bool = False) -> Non
 
 
 def check_limits(owner: str, max_command_mps2: float, min_command_mps2: float) -> None:
+    """ParameterError unless traction limit > 0 > braking limit (both finite)."""
     check_gain(owner, "max_command_mps2", max_command_mps2, strict=True)
     require(math.isfinite(min_command_mps2) and min_command_mps2 < 0, "min_command_mps2",
             min_command_mps2, "a finite braking command < 0 m/s^2", owner)

@@ -32,6 +32,7 @@ from metro_ato.plant.actuator import DelayLine, lag_factor
 @mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class DisturbanceObserverParams:
+    """Nominal delay and lag of the observer's inverse model, its Q-filter (Sec. 5.3)."""
     delay_s: float = 0.5        # T_n
     lag_s: float = 0.1          # tau_n
     filter_s: float = 0.4       # T_q of Q(s)

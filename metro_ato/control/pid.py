@@ -49,6 +49,7 @@ from metro_ato.model.tables import TrainTables
 @mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class PIDParams:
+    """Gains of the PID baseline on speed and position error, with feedforward and anti-windup."""
     kp_per_s: float = 1.0
     ki_per_s2: float = 0.1
     kd: float = 0.0

@@ -31,6 +31,7 @@ from metro_ato.sim.modes import Mode
 
 @dataclass(frozen=True)
 class CoastReferenceParams:
+    """How a coasting reference is rebuilt for tracking: envelope shares, margin and smoothing."""
     traction_mu: float = 0.9       # leaves the controller headroom above the reference
     brake_mu: float = 0.85
     margin_mps: float = 0.3        # below the safety limit

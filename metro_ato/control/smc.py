@@ -88,6 +88,7 @@ from metro_ato.model.tables import TrainTables
 @mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class TerminalSlidingModeParams:
+    """Nominal plant (T_d, tau), sliding surface (Eq. 37) and reaching law (Eq. 44)."""
     delay_s: float = 0.5              # nominal T_d (Eq. 28)
     lag_s: float = 0.1                # nominal tau
     dt_s: float = 0.01

@@ -33,6 +33,7 @@ from metro_ato.errors import require
 @mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
 @dataclass(frozen=True)
 class PrecisionStopParams:
+    """Where the controller starts stopping on the stopping point; its deceleration range."""
     engage_distance_m: float = 25.0     # switch from time tracking to the stopping point
     speed_gain_per_s: float = 0.8       # k_v
     min_deceleration_mps2: float = 0.15

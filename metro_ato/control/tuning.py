@@ -76,6 +76,7 @@ class TuningScenario:
 
 def scenario(vehicle: Vehicle, line: Line, profile: SpeedProfile,
              label: str = "") -> TuningScenario:
+    """A tuning scenario of a train, line and reference profile with its safety limits."""
     return TuningScenario(vehicle, line, profile, compute_safety_limits(vehicle, line), label)
 
 
@@ -102,6 +103,7 @@ def _draw(space: dict[str, tuple], rng: np.random.Generator) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class TuningResult:
+    """The best gains found for one controller, their score and the evaluations spent."""
     name: str
     best: dict[str, Any]
     best_score: float

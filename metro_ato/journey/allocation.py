@@ -61,6 +61,7 @@ class InnerPoint:
 
 @dataclass(frozen=True)
 class WindowMiss:
+    """A timetable window the allocation could not meet, and by how much."""
     point: str       # e.g. "arrival at stop 7"
     kind: str        # "late" or "early"
     by_s: float
@@ -74,6 +75,7 @@ class WindowMiss:
 
 @dataclass(frozen=True, eq=False)
 class Allocation:
+    """Running times and dwells per leg, the timetable they give and the predicted energy."""
     rule: str
     running_time_s: np.ndarray     # per leg
     dwell_s: np.ndarray            # per boundary (0 at the end and at passing points)

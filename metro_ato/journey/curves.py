@@ -24,6 +24,7 @@ from metro_ato.planning import PlanningProblem, PlanResult, plan
 
 @dataclass(frozen=True, eq=False)
 class CurvePoint:
+    """One point of a section's energy-time curve: the plan at a requested running time."""
     requested_time_s: float
     running_time_s: float
     energy_j: float

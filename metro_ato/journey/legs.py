@@ -39,6 +39,7 @@ class Leg:
 
 
 def passing_name(position_m: float) -> str:
+    """The name of a timed passing point at `position_m`."""
     return f"passing point {position_m:.0f} m"
 
 

@@ -64,6 +64,7 @@ class LegPlan:
 
 @dataclass(frozen=True, eq=False)
 class JourneyPlan:
+    """A planned journey: the curves per leg, the allocation and the legs' profiles."""
     journey: Journey
     template: PlanningProblem
     settings: CurveSettings
@@ -101,6 +102,7 @@ class JourneyPlan:
 
 
 def stitch(legs: Sequence[LegPlan]) -> dict[str, np.ndarray]:
+    """The legs' profiles as one journey profile on the journey's clock (dwells included)."""
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t_s", "s_m", "v_mps", "a_mps2",
                                                            "mode")}
     for i, leg in enumerate(legs):

@@ -26,6 +26,7 @@ from metro_ato.sim import Mode, Phase, simulate_phases
 
 @dataclass(frozen=True)
 class Resimulation:
+    """A journey's plan against its cell-by-cell re-simulation."""
     planned_time_s: float
     planned_energy_j: float
     simulated_time_s: float

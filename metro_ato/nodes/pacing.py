@@ -18,6 +18,7 @@ from metro_ato.plant.trip import OFFER_FRESH, OFFER_STALE, PlantTrip
 
 
 def steady_clock() -> Clock:
+    """A clock on monotonic time, unaffected by /clock and wall-clock jumps."""
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 

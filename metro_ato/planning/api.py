@@ -33,6 +33,7 @@ ObjectiveFactory = Callable[[PlanningProblem, int], Objective]
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
+    """A planned speed profile with its energy, running time, fitness (Eq. 18) and certificate."""
     x: np.ndarray | None          # decision vector in the unit cube (None: optimal)
     fun: float                    # fitness of Eq. 18 [J]
     success: bool
@@ -122,6 +123,7 @@ def _check_heuristic_start(problem: PlanningProblem) -> None:
 
 
 def check_method(method: str) -> None:
+    """Raise ParameterError naming the methods unless `method` is one of them."""
     if method not in METHODS:
         raise ParameterError("method", method, one_of(str(method), METHODS), "plan")
 

@@ -34,6 +34,7 @@ from metro_ato.planning.search import Callback, Progress, SearchOutcome, outcome
 
 @dataclass(frozen=True)
 class BeeColonySettings:
+    """Colony size, scout limit and the RR-ABC options (Sec. 4.2-4.3, Eq. 20-26)."""
     n_sources: int = 20             # SN: employed bees = onlookers = food sources
     limit: int = 30                 # trials before a scout replaces a source
     dims_per_move: int = 1          # W

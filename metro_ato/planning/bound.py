@@ -63,6 +63,7 @@ LP_METHOD = "highs-ipm"   # (with crossover) about twice as fast as simplex on t
 
 @dataclass(frozen=True)
 class LowerBound:
+    """A certified lower bound on the energy of any feasible profile, and its LP solution."""
     energy_j: float       # the certified bound
     rounds: int           # cutting-plane rounds
     time_slack_s: float   # sum_k t_k(E*) - sum_k tau_k at the LP solution (>= 0)

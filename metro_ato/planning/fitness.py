@@ -43,6 +43,7 @@ def comfort_penalty_j(peak_jerk_mps3: np.ndarray, penalties: Penalties,
 
 @dataclass(frozen=True)
 class Scored:
+    """Fitness (Eq. 18) of a batch of decision vectors with their decoded profiles."""
     fitness_j: np.ndarray
     batch: Batch
 

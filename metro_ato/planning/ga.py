@@ -17,6 +17,7 @@ from metro_ato.planning.search import Callback, Progress, SearchOutcome, outcome
 
 @dataclass(frozen=True)
 class GaSettings:
+    """Population and SBX / polynomial-mutation settings of the GA baseline."""
     population: int = 40
     crossover_prob: float = 0.9
     eta_crossover: float = 15.0
@@ -61,6 +62,7 @@ def _polynomial_mutation(x: np.ndarray, eta: float, rate: float,
 
 def genetic_algorithm(objective, rng: np.random.Generator, settings: GaSettings,
                       callback: Callback = None) -> SearchOutcome:
+    """Minimise `objective` over the unit cube with a real-coded GA (the paper's baseline)."""
     progress = Progress(callback)
     n, dim = settings.population, objective.dim
     x = rng.uniform(0.0, 1.0, (min(n, objective.remaining), dim))

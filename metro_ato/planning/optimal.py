@@ -38,6 +38,7 @@ FIRST_DECADES = (-3.0, 3.0)   # first multiplier batch: E_ref / T_D times 10^the
 
 @dataclass(frozen=True)
 class OptimalSolution:
+    """The exact method's profile in v^2/2 per cell, its energy, time and certified bound."""
     e: np.ndarray            # (n+1,) v^2/2 along the profile
     a_mps2: np.ndarray       # (n,)
     mode: np.ndarray         # (n,)

@@ -44,6 +44,7 @@ LP_METHOD = "highs"   # dual simplex: faster than the interior point on these bo
 
 @dataclass(frozen=True)
 class Polished:
+    """A path after the sequential-LP polish that meets the running time."""
     e: np.ndarray            # (n+1,) v^2/2 of the final path
     energy_j: float
     time_s: float

@@ -37,6 +37,7 @@ class Progress:
 
 @dataclass(frozen=True)
 class SearchOutcome:
+    """What a population search returns: the best vector, its fitness and why it stopped."""
     x: np.ndarray
     fun: float            # in units of E_ref
     nit: int
@@ -46,6 +47,7 @@ class SearchOutcome:
 
 
 def outcome(progress: Progress, nfev: int, budget: int) -> SearchOutcome:
+    """The search outcome of `progress` after `nfev` of `budget` evaluations."""
     why = ("stopped by the callback" if progress.stopped_by_callback
            else f"evaluation budget used ({nfev} of {budget})")
     return SearchOutcome(progress.best_x, progress.best_f, progress.nit, nfev,

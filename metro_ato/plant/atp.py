@@ -1,5 +1,5 @@
 """Automatic train protection (ATP) of the plant: supervision of the true speed against the
-EBI curve (paper Sec. 4.1, Fig. 7) and the emergency brake (issue 6, Safety).
+EBI curve (paper Sec. 4.1, Fig. 7) and the emergency brake.
 
 The EBI curve of `metro_ato.safety` is where a *generic* train must be given the emergency
 brake so that it stays under the emergency braking curve, assuming the worst case of full

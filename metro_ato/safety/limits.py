@@ -54,6 +54,7 @@ class SpeedCurve:
 
 @dataclass(frozen=True)
 class SafetyLimits:
+    """The speed curves of the safety model: V_L, EBD, EBI, permitted and warning (Sec. 2.2)."""
     fixed: SpeedCurve       # V_L
     emergency_braking: SpeedCurve  # EBD
     ebi: SpeedCurve         # EBI

@@ -24,6 +24,7 @@ from metro_ato.sweep.store import RESULTS, ResultStore
 
 @dataclass
 class SweepOutcome:
+    """Counts and times of one sweep run."""
     points: int             # of the study
     already_done: int       # rows found in DIR when the run started
     ran: int                # rows written by this run

@@ -39,6 +39,7 @@ LOCAL_CLUSTER_CONFIG = {"distributed.scheduler.worker-saturation": float("inf"),
 
 
 class EngineFailure(NamedTuple):
+    """A point the engine could not run (the worker died or raised outside the point)."""
     message: str
 
 

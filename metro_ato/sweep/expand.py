@@ -41,6 +41,7 @@ PLAN_INPUTS = ("speed_limit", "method", "plan_seed", "budget", "traction_share",
 
 @dataclass(frozen=True)
 class Point:
+    """One run of a study: its inputs and their digest."""
     index: int          # position in the expansion order
     point_id: str       # digest of the run kind and the inputs
     inputs: dict[str, Any]
@@ -80,6 +81,7 @@ def _check_count(spec: SweepSpec, total: int) -> None:
 
 
 def point_id(run: str, inputs: dict[str, Any]) -> str:
+    """A digest of the run kind and its inputs: the same inputs give the same id."""
     text = json.dumps({"run": run, **inputs}, sort_keys=True)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -91,6 +93,7 @@ def reference_inputs(inputs: dict[str, Any]) -> dict[str, Any]:
 
 
 def reference_id(inputs: dict[str, Any]) -> str:
+    """The id of the planned reference a tracking point uses."""
     return point_id("reference", reference_inputs(inputs))
 
 

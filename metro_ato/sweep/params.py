@@ -96,6 +96,7 @@ def input_names(run: str) -> list[str]:
 
 
 def kpi_columns(run: str) -> dict[str, type]:
+    """KPI columns (name: type) of a run kind."""
     if run == "plan":
         return dict(PLAN_KPIS)
     if run == "track":

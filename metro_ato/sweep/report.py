@@ -134,6 +134,7 @@ def group_table(cols: dict[str, list], fields: Sequence[str]) -> tuple[list[str]
 
 
 def markdown(header: list[str], rows: list[list]) -> str:
+    """A markdown table of `rows` under `header`."""
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
     return "\n".join(lines)

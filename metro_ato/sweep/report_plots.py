@@ -33,6 +33,7 @@ def _ok(cols: dict[str, list], column: str) -> list[int]:
 
 
 def draw_plots(record: dict[str, Any], cols: dict[str, list], folder: Path) -> list[Path]:
+    """The plots the varied fields of a study call for, written to `folder`."""
     varied = set(record.get("varied", []))
     files = []
     if {"delay_s", "lag_s"} <= varied and "stop_error_m" in cols:

@@ -25,11 +25,13 @@ def oriented(line: Line, direction: str) -> Line:
 
 @lru_cache(maxsize=32)
 def train(spec: str, regenerative_braking: bool) -> Vehicle:
+    """The train of a spec (cached by the loader)."""
     return load_train(spec, regenerative_braking=regenerative_braking)
 
 
 @lru_cache(maxsize=16)
 def stop_count(line_spec: str, direction: str) -> int:
+    """How many stops the line has in `direction`."""
     return len(oriented(load_line(line_spec), direction).stations)
 
 
@@ -42,6 +44,7 @@ def interval(line_spec: str, from_stop: int, to_stop: int, direction: str) -> Li
 
 
 def scenario(point: Mapping[str, Any]) -> tuple[Vehicle, Line]:
+    """The train and interval of a point."""
     return (train(point["train"], point["regenerative_braking"]),
             interval(point["line"], point["from_stop"], point["to_stop"], point["direction"]))
 
@@ -54,6 +57,7 @@ def _limits(train_spec: str, regen: bool, line_spec: str, from_stop: int, to_sto
 
 
 def safety_limits(point: Mapping[str, Any]) -> SafetyLimits:
+    """The safety limits of a point's train and interval."""
     return _limits(point["train"], point["regenerative_braking"], point["line"],
                    point["from_stop"], point["to_stop"], point["direction"])
 
@@ -63,6 +67,7 @@ PROBLEM_INPUTS = ("train", "regenerative_braking", "line", "from_stop", "to_stop
 
 
 def planning_problem(point: Mapping[str, Any], trip_time_s: float) -> PlanningProblem:
+    """The planning problem of a point at `trip_time_s`."""
     vehicle, line = scenario(point)
     return PlanningProblem(vehicle, line, trip_time_s, speed_limit=point["speed_limit"],
                            traction_share=point["traction_share"],

@@ -70,6 +70,7 @@ class Draw:
 
 @dataclass(frozen=True)
 class SweepSpec:
+    """A validated sweep spec: fixed fields, grid, cases and random draws."""
     path: str
     name: str
     run: str
@@ -114,6 +115,7 @@ def load_spec(path: str) -> SweepSpec:
 
 
 def parse_spec(doc: Any, path: str, folder: Path = Path(".")) -> SweepSpec:
+    """The spec in `doc` (read from `path`), or SpecError naming the field."""
     if not isinstance(doc, dict):
         raise SpecError(path, "", f"a {type(doc).__name__} at the top: expected a mapping with "
                         f"fields {', '.join(TOP_FIELDS)}")

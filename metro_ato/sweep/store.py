@@ -45,10 +45,12 @@ class StoreError(MetroAtoError):
 
 
 def schema(run: str) -> pa.Schema:
+    """The Arrow schema of a run kind's results."""
     return pa.schema([(name, _ARROW_TYPES[kind]) for name, kind in columns(run).items()])
 
 
 def study_record(spec: SweepSpec, n_points: int) -> dict[str, Any]:
+    """What results.parquet records about the study that wrote it."""
     return {"study": spec.name, "spec": str(spec.path), "digest": spec.digest, "run": spec.run,
             "points": n_points, "varied": spec.varied, "drawn": list(spec.draws)}
 

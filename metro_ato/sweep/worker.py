@@ -44,6 +44,7 @@ def plant_params(inputs: Mapping[str, Any]) -> PlantParams:
 
 
 def error_text(exc: BaseException) -> str:
+    """An exception as one bounded line for the error column."""
     text = f"{type(exc).__name__}: {exc}".replace("\n", " ")
     return text if len(text) <= MAX_ERROR_CHARS else text[:MAX_ERROR_CHARS - 3] + "..."
 
@@ -56,6 +57,7 @@ def _plan(inputs: Mapping[str, Any]) -> tuple[PlanResult, float]:
 
 
 def plan_kpis(result: PlanResult, minimum_s: float) -> dict[str, Any]:
+    """The planning KPIs of a point's result."""
     bound = result.lower_bound_j
     return {
         "plan_min_running_time_s": minimum_s, "plan_energy_kJ": result.energy_j / 1e3,
@@ -110,6 +112,7 @@ def save_reference(payload: dict[str, Any], path: Path) -> None:
 
 
 def load_reference(path: str | Path) -> dict[str, Any]:
+    """A planned reference saved by a plan point (header and profile arrays)."""
     with np.load(path) as data:
         head = json.loads(str(data["_meta"]))
         arrays = {k: data[k] for k in PROFILE_FIELDS}

@@ -1,4 +1,4 @@
-"""Closed-loop targets of issue 4 on the 153 s reference (tolerances = the targets)."""
+"""Closed-loop tracking targets (Table 8) on the 153 s reference (tolerances = the targets)."""
 from __future__ import annotations
 
 import json

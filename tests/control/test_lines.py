@@ -1,4 +1,4 @@
-"""Controllers work from the train and line data alone (issue 12): what they take from the
+"""Controllers work from the train and line data alone: what they take from the
 nominal train, the coasting where the reference coasts, and a few short TTOBench sections
 tracked to every target (the whole study: scripts/bench_lines_tracking.py)."""
 from __future__ import annotations

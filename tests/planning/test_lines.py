@@ -47,8 +47,8 @@ def test_exact_meets_time_and_gap_on_yizhuang(beijing, section, factor):
 
 
 def test_exact_from_standstill_and_crawling_start_on_stadelhofen():
-    """The case of issue 12: from standstill the previous DP returned 14,553 kJ in 105.7 s
-    with a 9.7 % gap; from 0.1 m/s, 13,176 kJ (ms-eetc, an NLP solver: 13,175 kJ)."""
+    """Stadelhofen 0 -> 1 at 107.6 s from standstill: within 2 % of ms-eetc's 13,175 kJ (an
+    NLP solver); a start and stop at 0.1 m/s costs less (the first metres are not driven)."""
     train = load_train("ttobench:CH_Stadler_FLIRT_TPF", regenerative_braking=False)
     line = load_interval("ttobench:CH_Stadelhofen_Altstetten", 0, 1)
     results = {}

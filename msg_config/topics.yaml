@@ -20,7 +20,7 @@ qos:
   # to publish, once a reader that died (SIGKILL) leaves its queue unacknowledged, until DDS
   # drops the dead reader (its lease, ~20 s); measured in tests/nodes/test_faults.py. 5000 (50 s of 100 Hz)
   # so that a live recorder in its own process on a loaded machine is never that far behind
-  # (1000 once lost 233 states in --processes under a full test suite); no slower than 1000.
+  # (docs/NODES.md, QoS; BENCHMARKS.md has the measured losses); no slower than 1000.
   stream: {reliability: reliable, durability: volatile, history: keep_last, depth: 5000}
   clock: {reliability: reliable, durability: volatile, history: keep_last, depth: 5000}
 topics:

@@ -203,7 +203,7 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def accounting_rows() -> list[list[str]]:
     """The planner's energy against independent integrations of its own profile (Yizhuang,
-    T = 1.15 x T_min): gradient force at the cell start (the previous accounting), at the cell
+    T = 1.15 x T_min): gradient force at the cell start, at the cell
     midpoint, and its mean over the cell (the planner's model)."""
     rows = []
     line_name, train_name = LINES[0][:2]
@@ -270,7 +270,7 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
 # --------------------------------------------------------------------------- tuning
 # The settings compared on the tuning set, as changes from the defaults (the defaults are the
 # winners: lowest median gap, medians within 0.05 % decided by the mean gap). "budget" is the
-# evaluation budget (default 6000); the previous defaults were tuned on Qingdao alone at 2000.
+# evaluation budget (default 6000); the second entry is the setting tuned on Qingdao alone at 2000.
 TUNE_GRID = {
     "rr-abc": [{}, {"budget": 2000, "n_sources": 40, "dims_per_move": 4, "refine_share": 0.3},
                {"budget": 4000, "n_sources": 40, "dims_per_move": 4, "refine_share": 0.3},

@@ -113,7 +113,7 @@ def test_energy_accounting_agrees_with_an_independent_integration(beijing):
     inside a cell crossed at full traction. The planner books each cell's gradient force as its
     mean over the cell (m g times the height gained); integrated here from the line's own
     gradient function, cell by cell, the energy agrees. Sampling the gradient at the cell start
-    instead (the previous accounting) books that cell 600 kJ too high."""
+    instead books that cell 600 kJ too high."""
     problem = _problem(beijing, 2, 1.15)
     r = plan(problem, "optimal", certify=False)
     vehicle, line, p = problem.vehicle, problem.line, r.profile

@@ -20,6 +20,7 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError
 from metro_ato.planning import PlanningProblem, PlanResult, plan
+from metro_ato.planning.hull import lower_hull_indices
 
 
 @dataclass(frozen=True, eq=False)
@@ -58,7 +59,8 @@ class SectionCurve:
     def _hull(self) -> tuple[np.ndarray, np.ndarray]:
         t = np.array([p.running_time_s for p in self.points])
         e = np.array([p.energy_j for p in self.points])
-        return _lower_hull(t, e)
+        keep = lower_hull_indices(t, e)
+        return t[keep].copy(), e[keep].copy()
 
     @property
     def hull_time_s(self) -> np.ndarray:
@@ -101,25 +103,6 @@ class SectionCurve:
         if not planned:
             return None
         return min(planned, key=lambda p: abs(p.running_time_s - time_s))
-
-
-def _lower_hull(t: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices of the lower convex hull of points (t, e), t increasing (monotone chain);
-    of points at one time the lowest is kept."""
-    keep: list[int] = []
-    for i in range(len(t)):
-        if keep and abs(t[i] - t[keep[-1]]) <= 1e-9:
-            if e[i] >= e[keep[-1]]:
-                continue
-            keep.pop()
-        while len(keep) >= 2:
-            a, b = keep[-2], keep[-1]
-            cross = (t[b] - t[a]) * (e[i] - e[a]) - (e[b] - e[a]) * (t[i] - t[a])
-            if cross > 0:
-                break
-            keep.pop()
-        keep.append(i)
-    return t[keep].copy(), e[keep].copy()
 
 
 def fastest_point(problem: PlanningProblem) -> CurvePoint:

@@ -27,6 +27,7 @@ import numpy as np
 from metro_ato.errors import InfeasibleError, ParameterError, require
 from metro_ato.planning import dynamic_program as dp
 from metro_ato.planning.bound import lower_bound
+from metro_ato.planning.hull import lower_hull_indices
 from metro_ato.planning.polish import polish
 from metro_ato.planning.problem import PlanningProblem, Track
 from metro_ato.sim.modes import Mode
@@ -188,16 +189,7 @@ class EnergyTimeCurve:
     def lower_hull(self) -> "EnergyTimeCurve":
         """The points on the convex lower hull of (running time, energy)."""
         t, e = self.running_time_s, self.energy_j
-        keep: list[int] = []
-        for i in range(len(t)):
-            while len(keep) >= 2:
-                a, b = keep[-2], keep[-1]
-                cross = (t[b] - t[a]) * (e[i] - e[a]) - (e[b] - e[a]) * (t[i] - t[a])
-                if cross > 0:
-                    break
-                keep.pop()
-            keep.append(i)
-        idx = np.array(keep, dtype=int)
+        idx = lower_hull_indices(t, e)
         return EnergyTimeCurve(t[idx], e[idx], self.lower_bound_j[idx], self.trip_time_s[idx])
 
 

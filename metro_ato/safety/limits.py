@@ -34,6 +34,7 @@ from metro_ato.errors import require
 from metro_ato.model.dynamics import gradient_force_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
+from metro_ato.safety.bisect import largest_passing_speed
 from metro_ato.safety.supervision import permitted_limit
 
 
@@ -132,16 +133,7 @@ def _ebi_curve(vehicle: Vehicle, line: Line, grid: np.ndarray, ebd: np.ndarray,
             ok &= v <= ebd_here + 1e-12
         return ok
 
-    lo = np.zeros_like(grid)
-    hi = ebd.copy()
-    good_hi = stays_under(hi)
-    lo[good_hi] = hi[good_hi]
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        ok = stays_under(mid)
-        lo = np.where(ok, mid, lo)
-        hi = np.where(ok | good_hi, hi, mid)
-    return lo
+    return largest_passing_speed(stays_under, ebd, iterations)
 
 
 def compute_safety_limits(vehicle: Vehicle, line: Line, grid_step_m: float = 1.0,

@@ -24,6 +24,7 @@ import numpy as np
 from metro_ato.model.dynamics import gradient_force_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
+from metro_ato.safety.bisect import largest_passing_speed
 
 SUB_INTERVALS = 8  # pieces of the ATP's reaction on which the speed bound is checked
 
@@ -95,13 +96,4 @@ def permitted_limit(vehicle: Vehicle, line: Line, grid: np.ndarray, ebi: np.ndar
             ok &= ~moving | (v_hi < ebi_min.query(index, last))
         return ok
 
-    lo = np.zeros_like(ebi)
-    hi = ebi.copy()
-    good_hi = passes(hi)
-    lo[good_hi] = hi[good_hi]
-    for _ in range(iterations):
-        mid = 0.5 * (lo + hi)
-        ok = passes(mid)
-        lo = np.where(ok, mid, lo)
-        hi = np.where(ok | good_hi, hi, mid)
-    return lo
+    return largest_passing_speed(passes, ebi, iterations)

@@ -174,8 +174,8 @@ def journeys_study(template, checks) -> list[list[str]]:
 
 def density_study(track, template) -> list[str]:
     """The optimal allocation with the default samples (4 per section and one adaptive round)
-    against 8 per section without the adaptive round and 4 without; and the E grid the legs
-    are planned on (400 levels) against the planner's refinement (up to 1600)."""
+    against 8 per section without the adaptive round and 4 without; and the DP's default 60
+    levels against 120."""
     journey = plain_journey(track, template, None, None, "up", 30.0, 0.08)
     dense = CurveSettings(certify=False, adaptive_rounds=0, fractions=tuple(
         0.08 * f for f in (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5)))
@@ -190,19 +190,19 @@ def density_study(track, template) -> list[str]:
     out = ["Curve samples (up, 8 %; the default was chosen on this case): " + ", ".join(
         f"{name} {e / 1e6:.3f} MJ ({100 * (e / base - 1):+.3f} %, {cpu:.1f} s CPU)"
         for name, (e, cpu) in runs.items()) + "."]
-    energy = {400: 0.0, 1600: 0.0}
-    cpu = {400: 0.0, 1600: 0.0}
+    energy = {60: 0.0, 120: 0.0}
+    cpu = {60: 0.0, 120: 0.0}
     for line in journey.section_lines:
         problem = replace(template, line=line)
         trip = 1.08 * problem.track.minimum_running_time_s
         for levels in energy:
             c0 = time.process_time()
             energy[levels] += plan_section(replace(problem, trip_time_s=trip), "optimal",
-                                           certify=False, max_levels=levels).energy_j
+                                           certify=False, levels=levels).energy_j
             cpu[levels] += time.process_time() - c0
-    out.append(f"E grid (13 sections at 1.08 T_min): 400 levels {energy[400] / 1e6:.3f} MJ in "
-               f"{cpu[400]:.1f} s CPU, refined up to 1600 {energy[1600] / 1e6:.3f} MJ "
-               f"({100 * (energy[1600] / energy[400] - 1):+.4f} %) in {cpu[1600]:.1f} s.")
+    out.append(f"DP levels (13 sections at 1.08 T_min): 60 levels {energy[60] / 1e6:.3f} MJ in "
+               f"{cpu[60]:.1f} s CPU, 120 levels {energy[120] / 1e6:.3f} MJ "
+               f"({100 * (energy[120] / energy[60] - 1):+.4f} %) in {cpu[120]:.1f} s.")
     return out
 
 

@@ -1,8 +1,9 @@
 """Drive planned profiles through the project's simulator and check them (metro_ato.sim).
 
 Each cell of a plan has a constant acceleration; the force it needs (the simulator's
-resistance) becomes a control factor mu of the envelope (Eq. 3, 5) and the cells are driven
-with `simulate_phases`, which refuses mu > 1. The simulated running time and traction energy
+resistance averaged over the cell, as the planner books it) becomes a control factor mu of the
+envelope at the cell's start (Eq. 3, 5, as the planner reads it) and the cells are driven with
+`simulate_phases`, which refuses mu > 1. The simulated running time and traction energy
 (Eq. 11-13) are compared with what the plan states, and the simulated speed with the safety
 limit of the whole journey line (Sec. 4.1).
 """
@@ -22,6 +23,9 @@ from metro_ato.profile import SpeedProfile
 from metro_ato.safety import compute_safety_limits
 from metro_ato.safety.limits import SpeedCurve
 from metro_ato.sim import Mode, Phase, simulate_phases
+
+
+CELL_SAMPLES = 16   # sub-cells of the resistance mean of each planned cell
 
 
 @dataclass(frozen=True)
@@ -48,8 +52,8 @@ def resimulate(vehicle: Vehicle, line: Line, profile: SpeedProfile, planned_ener
     """Drive `profile` (positions 0.. on `line`) cell by cell; `limit` is read at
     `offset_m` + position."""
     s, v, a = profile.s_m - profile.s_m[0], profile.v_mps, profile.a_mps2
-    need = vehicle.effective_mass_kg * a[:-1] + total_resistance_n(vehicle, line, s[:-1],
-                                                                  v[:-1])
+    need = (vehicle.effective_mass_kg * a[:-1]
+            + cell_mean_resistance_n(vehicle, line, s, v))
     f_trac = max_traction_force_n(vehicle, line, s[:-1], v[:-1])
     f_brake = max_braking_force_n(vehicle, line, s[:-1], v[:-1])
     mu_t = np.where(need > 0, need / np.maximum(f_trac, 1e-9), 0.0)
@@ -71,6 +75,19 @@ def resimulate(vehicle: Vehicle, line: Line, profile: SpeedProfile, planned_ener
     return Resimulation(profile.running_time_s, planned_energy_j, run.running_time_s,
                         traction_energy_j(run.s_m, run.traction_n),
                         float(max(mu_t.max(), mu_b.max())), margin)
+
+
+def cell_mean_resistance_n(vehicle: Vehicle, line: Line, s_m: np.ndarray, v_mps: np.ndarray,
+                           samples: int = CELL_SAMPLES) -> np.ndarray:
+    """Mean of the resistance (Eq. 4-7) over each cell [s_k, s_k+1] of a profile, by the
+    midpoint rule on `samples` sub-cells, v^2 linear in s inside a cell (constant
+    acceleration), gradient changes inside a cell included."""
+    frac = (np.arange(samples) + 0.5) / samples
+    s0, s1 = s_m[:-1, None], s_m[1:, None]
+    e0, e1 = v_mps[:-1, None] ** 2, v_mps[1:, None] ** 2
+    s = s0 + frac * (s1 - s0)
+    v = np.sqrt(np.maximum(e0 + frac * (e1 - e0), 0.0))
+    return total_resistance_n(vehicle, line, s.ravel(), v.ravel()).reshape(s.shape).mean(axis=1)
 
 
 def verify_plan(plan: JourneyPlan, vehicle: Vehicle | None = None) -> list[Resimulation]:

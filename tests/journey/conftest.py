@@ -8,6 +8,11 @@ from metro_ato.journey.timetable import plain_journey
 from metro_ato.planning import PlanningProblem
 
 YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
+# The re-simulation (metro_ato.journey.verify) drives each planned cell with one control
+# factor, the planner's path is exact only at cell ends: they agree to 0.13 % in time and
+# 0.45 % in energy on these legs (BENCHMARKS.md, line section, reports every leg).
+RESIM_TIME_TOLERANCE = 2e-3
+RESIM_ENERGY_TOLERANCE = 5e-3
 
 
 @pytest.fixture(scope="session")

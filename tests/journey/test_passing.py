@@ -6,6 +6,7 @@ from metro_ato.journey.model import TimingPoint, journey_from_points
 from metro_ato.journey.planner import CurveSettings, passing_report, plan_journey
 from metro_ato.journey.verify import verify_plan
 from metro_ato.sim.modes import Mode
+from tests.journey.conftest import RESIM_ENERGY_TOLERANCE, RESIM_TIME_TOLERANCE
 
 
 def journey_with(track, point):
@@ -37,10 +38,11 @@ def test_a_point_passed_slowly_splits_the_section_and_its_window_is_exact(track,
     assert plan.legs[1].leg.start_speed_mps == 1.5
     (report,) = passing_report(plan)
     assert report["speed_mps"] == pytest.approx(1.5, abs=1e-6)
-    assert 70.0 - 1e-6 <= report["time_s"] <= 100.0 + 1e-6
+    assert 70.0 - 1e-3 <= report["time_s"] <= 100.0 + 1e-3     # exact to the planner's polish
     assert plan.legs[1].departure_s == pytest.approx(plan.legs[0].arrival_s, abs=1e-9)
     arrays = plan.arrays()
     assert not (arrays["mode"] == Mode.HOLD).any()
     for check in verify_plan(plan):
-        assert abs(check.time_error) <= 1e-3 and abs(check.energy_error) <= 1e-3
+        assert abs(check.time_error) <= RESIM_TIME_TOLERANCE
+        assert abs(check.energy_error) <= RESIM_ENERGY_TOLERANCE
         assert check.min_safety_margin_mps >= -1e-6

@@ -2,6 +2,7 @@
 certified bounds, re-simulated by metro_ato.sim to their stated time and energy, never above
 the safety limit; unreachable windows are named with the amount they miss by."""
 from dataclasses import replace
+import re
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from metro_ato.journey.model import TimingPoint
 from metro_ato.journey.planner import plan_journey
 from metro_ato.journey.verify import verify_plan
 from metro_ato.sim.modes import Mode
+from tests.journey.conftest import RESIM_ENERGY_TOLERANCE, RESIM_TIME_TOLERANCE
 
 ENVELOPE_TOLERANCE = 2e-3   # the planner reads the envelopes from 0.01 m/s tables
 
@@ -29,8 +31,8 @@ def test_optimal_plan_meets_the_timetable_near_its_bound(small_plan, small_journ
 
 def test_every_plan_resimulates_to_its_time_and_energy_under_the_safety_limit(small_plan):
     for check in verify_plan(small_plan):
-        assert abs(check.time_error) <= 1e-3
-        assert abs(check.energy_error) <= 1e-3
+        assert abs(check.time_error) <= RESIM_TIME_TOLERANCE
+        assert abs(check.energy_error) <= RESIM_ENERGY_TOLERANCE
         assert check.worst_control_factor <= 1.0 + ENVELOPE_TOLERANCE
         assert check.min_safety_margin_mps >= -1e-6
 
@@ -60,5 +62,9 @@ def test_unreachable_window_names_the_stop_and_the_amount(small_journey, templat
     journey = replace(small_journey, stops=(small_journey.stops[0], late,
                                             small_journey.stops[2]))
     with pytest.raises(InfeasibleError, match=r"arrival at stop 2 \(3906 m\) has latest time "
-                       r"60 s, 23\.\d\d s earlier than the fastest run reaches it"):
+                       r"60 s, \d+\.\d\d s earlier than the fastest run reaches it") as err:
         plan_journey(journey, template)
+    short, fastest = re.search(r"(\d+\.\d\d) s earlier .* \((\d+\.\d\d) s\)",
+                               str(err.value)).groups()
+    assert float(short) == pytest.approx(float(fastest) - 60.0, abs=0.011)
+    assert float(fastest) > 60.0

@@ -45,8 +45,9 @@ class Replayer(Node):
     end. `pending` counts what is left."""
 
     def __init__(self, path: str, topics: Iterable[str] | None = None, rate: float | None = 1.0,
-                 tap=None, **kwargs) -> None:
-        """`tap(topic, cdr, log_time_ns)` is called with every message published."""
+                 tap=None, clock: bool = True, **kwargs) -> None:
+        """`tap(topic, cdr, log_time_ns)` is called with every message published; `clock`
+        False publishes no /clock of its own (a rerun's plant keeps the clock)."""
         super().__init__("replayer", **kwargs)
         self.tap = tap
         if rate is not None and not rate > 0:
@@ -67,7 +68,7 @@ class Replayer(Node):
             info = recorded[name]
             self._pubs[name] = self.create_publisher(
                 message_class(info.type_name), name, _rclpy_qos(replay_qos(info.offered_qos)))
-        self._own_clock = "/clock" not in wanted
+        self._own_clock = clock and "/clock" not in wanted
         if self._own_clock:
             self._clock_pub = self.create_publisher(ClockMsg, "/clock", 10)
         self._messages = iter(self.reader.messages(sorted(wanted), decode=False))
@@ -220,7 +221,7 @@ def rerun(args: argparse.Namespace, context, domain: int) -> int:
                      on_collision=warn_collision)
     info = {"mode": "rerun", "source": args.recording}
     try:
-        feeder = Replayer(args.recording, inputs, rate=None, context=context)
+        feeder = Replayer(args.recording, inputs, rate=None, clock=False, context=context)
         graph.executor.add_node(feeder)
         while feeder.step(50):
             pass

@@ -40,7 +40,7 @@ CASES = [
     (["random", "draws", "mass_error_pct"], {"uniform": [-80, -60]},
      ["random.draws.mass_error_pct (draw ", "mass_error_pct", ">= -50"]),
     (["fixed", "trip_time_s"], 120.0, ["fixed.trip_time_s:", "below the minimum running time",
-                                       "146.57"]),
+                                       "on Qingdao Metro Line 6", "choose a trip time >= 14"]),
     (["fixed", "dt_s"], 2.0, ["fixed.dt_s:", "dt_s = 2.0"]),
     (["fixed", "section"], [0, 5], ["fixed.section:", "[0, 5]", "stops 0 to 1"]),
     (["fixed", "direction"], "sideways", ["fixed.direction", "'sideways'", "up, down"]),

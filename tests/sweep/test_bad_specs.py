@@ -58,7 +58,8 @@ CASES = [
 
 
 @pytest.mark.parametrize("path,value,fragments", CASES,
-                         ids=[".".join(c[0]) + f"={c[1]!r}"[:30] for c in CASES])
+                         ids=[".".join(c[0]) + ("-deleted" if c[1] is _DELETE
+                                                else f"={c[1]!r}"[:30]) for c in CASES])
 def test_bad_spec_exits_2_with_one_line(tmp_path, capsys, path, value, fragments):
     spec = write_spec(tmp_path, _variant(path, value))
     out = tmp_path / "out"

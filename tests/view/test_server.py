@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import socket
+import time
 
 import orjson
 import pytest
@@ -16,6 +17,15 @@ from metro_ato.view.server import FoxgloveView
 from tests.view import messages as m
 from tests.view.test_builder import LIMITS
 from tests.view.ws_client import FoxgloveTestClient
+
+
+def wait_subscribed(view, count: int, timeout_s: float = 10.0) -> None:
+    """Until the server has taken `count` subscriptions (a subscribe message is not answered:
+    messages forwarded before the server read it go nowhere)."""
+    deadline = time.monotonic() + timeout_s
+    while view.subscriptions < count:
+        assert time.monotonic() < deadline, f"{view.subscriptions} of {count} subscriptions"
+        time.sleep(0.01)
 
 
 @pytest.fixture
@@ -56,6 +66,7 @@ def test_a_late_client_gets_the_latched_data_then_the_stream_in_sim_time(view):
     try:
         client.subscribe(["/line/safety_limit", "/view/line", "/plan/status", "/view/events",
                           "/view/train", "/train/state"])
+        wait_subscribed(view, 6)
         client.collect(stop_after=6, timeout_s=10)   # what was there before the client came
         state = m.state(5, 100.2, 12.0, 2e5)
         view.forward("/clock", m.clock(1_050_000_000), 1_050_000_000)
@@ -83,7 +94,7 @@ def test_at_most_max_step_hz_steps_are_served_whole_and_the_last_one_always():
     client = FoxgloveTestClient(view.url)
     try:
         client.subscribe(["/view/train", "/train/state", "/train/command"])
-        client.collect(stop_after=0, timeout_s=0.5)   # (the subscription arrives)
+        wait_subscribed(view, 3)
         for k in range(3000):   # a fast lockstep: far more steps than 5 per wall second
             view.forward("/train/state", m.state(k, 0.01 * k, 1.0), k)
             view.forward("/train/command", m.command(k, 0.0, 0.01 * k, 1.0), k)
@@ -113,12 +124,14 @@ def test_a_client_that_never_reads_costs_the_run_nothing_but_its_own_messages(vi
     """Its queue overflows and loses the oldest; forward never blocks, others are served."""
     stuck = FoxgloveTestClient(view.url)
     stuck.subscribe(list(stuck.channels))
+    wait_subscribed(view, len(stuck.channels))
     for k in range(20_000):
         view.forward("/train/state", m.state(k, 0.01 * k, 1.0), k)
         view.forward("/train/command", m.command(k, 0.0, 0.01 * k, 1.0), k)
     fresh = FoxgloveTestClient(view.url)
     try:
         fresh.subscribe(["/view/train"])
+        wait_subscribed(view, len(stuck.channels) + 1)
         view.forward("/train/state", m.state(20_000, 200.0, 1.0), 20_000)
         view.forward("/train/command", m.command(20_000, 0.0, 200.0, 1.0), 20_000)
         got = fresh.collect(stop_after=1, timeout_s=10).messages

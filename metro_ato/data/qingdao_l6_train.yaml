@@ -14,6 +14,7 @@ units:
   speed: km/h
   acceleration: m/s^2
   time: s
+  power: kW
 mass: 339.6
 rotary_mass_factor: 0.08
 length: 120
@@ -33,3 +34,14 @@ emergency_brake:                            # EBI stages (Sec. 4.1, Fig. 7)
   deceleration: 1.0        # guaranteed emergency deceleration
   traction_cutoff: 1.0     # stage 1: transmission delay + traction cut-off (full traction)
   brake_build_up: 1.0      # stage 2: brake build-up (coasting)
+# Electrical side (docs/MODEL.md, "Energy at the meter"; the paper gives none of it): the
+# efficiencies are those TTOBench gives for its Chinese metro train (CN_Beijing_Subway,
+# data/ttobench/trains/CN_Beijing_Subway.json: traction 70 %, regenerative brake 80 %); the
+# fade-out speed and the auxiliary power (HVAC, lighting, compressors of 6 cars, a
+# warm-season average of 30 kW per car) are documented choices, not measured figures.
+electrical:
+  traction_efficiency: 0.70
+  regeneration_efficiency: 0.80
+  fade_speed: 5            # km/h: the electric brake fades out below, friction takes over
+  auxiliary_power: 180     # kW
+  receptivity: 1.0         # share of the regenerated energy the supply absorbs

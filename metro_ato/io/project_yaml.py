@@ -10,6 +10,7 @@ from typing import Any
 
 from metro_ato.errors import DataFileError
 from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number, check_train_size
+from metro_ato.model.energy import TractionChain
 from metro_ato.model.envelope import (
     PiecewisePolynomialEnvelope,
     PowerLimitedEnvelope,
@@ -208,12 +209,36 @@ def _envelope(doc: Fields, key: str, u: dict[str, float], top_speed_mps: float):
     return envelope
 
 
+def _electrical(doc: Fields, u: dict[str, float]) -> TractionChain:
+    """The optional `electrical` block (model/energy.py); missing keys take its defaults."""
+    if not doc.has("electrical"):
+        return TractionChain()
+    el = doc.sub("electrical")
+    el.only(("traction_efficiency", "regeneration_efficiency", "fade_speed", "auxiliary_power",
+             "receptivity"))
+    values: dict[str, float] = {}
+    for key in ("traction_efficiency", "regeneration_efficiency"):
+        if el.has(key):
+            values[key] = el.number(key, low=0.0, strict_low=True, high=1.0)
+    if el.has("receptivity"):
+        values["receptivity"] = el.number("receptivity", low=0.0, high=1.0)
+    if el.has("fade_speed"):
+        values["fade_speed_mps"] = el.number("fade_speed", low=0.0,
+                                             high=10.0 / u["speed"]) * u["speed"]
+    if el.has("auxiliary_power"):
+        if "power" not in u:
+            raise doc.error("units.power", "<missing>", "'kW' (needed by electrical."
+                            "auxiliary_power)")
+        values["auxiliary_power_w"] = el.number("auxiliary_power", low=0.0) * u["power"]
+    return TractionChain(**values)
+
+
 def train_from_document(path: str, data: Any) -> Vehicle:
     """A Vehicle from a project train document (`format: metro_ato.train/1`)."""
     doc = Fields(path, data)
     doc.only(("format", "name", "source", "units", "mass", "rotary_mass_factor", "length",
               "max_speed", "davis", "traction", "braking", "max_acceleration",
-              "max_deceleration", "emergency_brake", "tunnel_resistance"))
+              "max_deceleration", "emergency_brake", "tunnel_resistance", "electrical"))
     doc.choice("format", [TRAIN_FORMAT])
     u = read_units(doc, ["mass", "length", "force", "speed"],
                    ["power", "acceleration", "time"])
@@ -264,6 +289,7 @@ def train_from_document(path: str, data: Any) -> Vehicle:
         tunnel.append((t.number("cross_section", low=0.0, strict_low=True),
                        t.number("coefficient", low=0.0) * fk / vk ** 2))
     return Vehicle(
+        electrical=_electrical(doc, u),
         name=doc.string("name"),
         mass_kg=mass_kg,
         rotary_mass_factor=doc.number("rotary_mass_factor", low=0.0, high=0.99),

@@ -10,6 +10,7 @@ from typing import Any
 
 from metro_ato.errors import DataFileError
 from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number, check_train_size
+from metro_ato.model.energy import TractionChain
 from metro_ato.model.envelope import PowerLimitedEnvelope
 from metro_ato.model.line import CurveSection, Line, PiecewiseConstant, Station, Tunnel
 from metro_ato.model.vehicle import DavisResistance, EmergencyBrake, Vehicle
@@ -185,8 +186,15 @@ def train_from_document(path: str, data: Any, regenerative_braking: bool = True)
         _quantity(doc, "rolling resistance r1", {"kN/(km/h)": 3.6e3, "N/(m/s)": 1.0}, low=0.0),
         _quantity(doc, "rolling resistance r2", {"kN/(km/h)^2": 3.6 ** 2 * 1e3,
                                                  "N/(m/s)^2": 1.0}, low=0.0))
-    for key in ("efficiency traction", "efficiency reg brake"):
-        _quantity(doc, key, {"%": 0.01}, default=1.0, low=0.0, high=100.0)
+    eta_t, eta_b = (_quantity(doc, key, {"%": 0.01}, default=1.0, low=0.0, strict_low=True,
+                              high=100.0)
+                    for key in ("efficiency traction", "efficiency reg brake"))
+    # TTOBench gives no fade-out speed, auxiliary power or receptivity: the defaults of
+    # model/energy.py (no auxiliaries and full receptivity, as ms-eetc models the supply).
+    electrical = TractionChain(
+        traction_efficiency=eta_t, regeneration_efficiency=eta_b,
+        electric_brake=PowerLimitedEnvelope(max_force_n=reg_force, max_power_w=reg_power,
+                                            top_speed_mps=top))
     limits = {}
     for key in ("max acceleration", "max deceleration"):
         if doc.has(key):
@@ -228,4 +236,4 @@ def train_from_document(path: str, data: Any, regenerative_braking: bool = True)
                    max_acceleration_mps2=limits.get("max acceleration"),
                    max_deceleration_mps2=limits.get("max deceleration"),
                    emergency_brake=brake, tunnel_resistance=tuple(tunnel),
-                   source=f"TTOBench {path}")
+                   source=f"TTOBench {path}", electrical=electrical)

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from metro_ato.errors import ParameterError, require
+from metro_ato.model.energy import TractionChain, electric_brake_force_n
 from metro_ato.model.envelope import ForceEnvelope, check_envelope
 
 
@@ -96,6 +97,7 @@ class Vehicle:
     # Extra aerodynamic resistance in tunnels: (cross section m^2, coefficient N/(m/s)^2).
     tunnel_resistance: tuple[tuple[float, float], ...] = ()
     source: str = ""
+    electrical: TractionChain = field(default_factory=TractionChain)   # model/energy.py
 
     def __post_init__(self) -> None:
         owner = "Vehicle"
@@ -132,6 +134,10 @@ class Vehicle:
         if self.max_deceleration_mps2 is not None:
             decel = np.minimum(decel, self.max_deceleration_mps2)
         return decel
+
+    def electric_brake_force_n(self, speed_mps: ArrayLike) -> np.ndarray:
+        """F_e(v): the regenerative part of the braking envelope (zero below fade-out)."""
+        return electric_brake_force_n(self.electrical, self.braking, speed_mps)
 
     def tunnel_coefficient_n_per_mps2(self, cross_section_m2: float) -> float:
         """Tunnel resistance coefficient for a cross section, interpolated in the table."""

@@ -15,13 +15,19 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError, ParameterError
 from metro_ato.metrics import average_jerk_mps3, traction_energy_j
+from metro_ato.model.energy import ElectricalEnergy
 from metro_ato.names import one_of
 from metro_ato.planning.bee_colony import ABC_SETTINGS, RR_ABC_SETTINGS, bee_colony
 from metro_ato.planning.cruise import solve_cruise
 from metro_ato.planning.decoding import decode, profile_arrays
 from metro_ato.planning.fitness import Objective, score
 from metro_ato.planning.ga import GaSettings, genetic_algorithm
-from metro_ato.planning.optimal import GAP_TARGET, TIME_TOLERANCE_S, solve_optimal
+from metro_ato.planning.optimal import (
+    GAP_TARGET,
+    TIME_TOLERANCE_S,
+    certified_gap,
+    solve_optimal,
+)
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
 from metro_ato.profile import SpeedProfile
@@ -48,7 +54,8 @@ class PlanResult:
     avg_jerk_mps3: float
     peak_jerk_mps3: float
     wall_time_s: float
-    lower_bound_j: float | None = None
+    lower_bound_j: float | None = None   # of the problem's objective
+    electrical: ElectricalEnergy | None = None   # energy at the current collector
     history: tuple[tuple[int, float], ...] = ()   # (nfev, best fitness [J])
     details: dict[str, Any] = field(default_factory=dict)
 
@@ -164,15 +171,16 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
     traction = np.append(np.maximum(track.m_eff_kg * (a + resist), 0.0), 0.0)
     energy = traction_energy_j(arrays["s_m"], traction)
     running = float(arrays["t_s"][-1])
+    electrical = track.electrical_energy(e)
     if x is None:
-        fun = energy
+        fun = electrical.net_j if track.net else energy
         dt = np.diff(arrays["t_s"])
         width = 0.5 * (dt[:-1] + dt[1:])
         peak = float(np.max(np.abs(np.diff(a)) / width))
     error = problem.trip_time_s - running
     pen = problem.penalties
     if method == "optimal":
-        gap = math.nan if bound is None else energy / bound - 1.0
+        gap = math.nan if bound is None else certified_gap(problem, fun, bound, electrical)
         success = abs(error) <= TIME_TOLERANCE_S and (bound is None or gap <= GAP_TARGET)
     else:
         success = abs(error) <= pen.max_time_error_s and peak <= pen.max_jerk_mps3
@@ -190,4 +198,5 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
                       running_time_s=running, time_error_s=error,
                       avg_jerk_mps3=average_jerk_mps3(arrays["t_s"], arrays["a_mps2"]),
                       peak_jerk_mps3=peak, wall_time_s=wall, lower_bound_j=bound,
-                      history=history, details=details)
+                      history=history, details=details, electrical=electrical)
+

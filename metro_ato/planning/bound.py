@@ -178,7 +178,8 @@ class _Envelopes:
         tables = {"trac": (track.trac_tab[:m], np.maximum, True),
                   "brake": (np.maximum(track.brake_tab[:m], davis), np.maximum, True),
                   "res": (davis, np.minimum, False),
-                  "rest": (davis - self.r1 * speeds, np.minimum, False)}   # convex in E
+                  "rest": (davis - self.r1 * speeds, np.minimum, False),   # convex in E
+                  "regen": (track.regen_tab[:m], np.maximum, True)}
         self.points = {}
         for name, (tab, pick, upper) in tables.items():
             idx, y = _coarse(tab, pick, COARSE_EVERY)
@@ -235,7 +236,9 @@ class _Relaxation:
         self.stat_hi = track.static[:-1] + np.maximum(quad, 0.0)   # for D
         self.a_max, self.d_max = track.a_max, track.d_max
         self.ie, self.iw, self.it = 0, n + 1, 2 * n + 1
-        self.nv = 3 * n + 1
+        self.net = track.net
+        self.ig = 3 * n + 1   # objective "net": the cell costs z_k follow tau_k
+        self.nv = 3 * n + 1 + (n if self.net else 0)
         self.floor_e = np.zeros(n + 1)
         self.ceil_e = self.cap_e.copy()
 
@@ -375,11 +378,48 @@ class _Relaxation:
         for j, m in _distinct(ss):
             rows.add([(k[m] + 1, 1.0), (k[m], -1.0 + ds * ss[m, j]), (self.iw + k[m], -1.0)],
                      -ds * (cs[m, j] + self.stat_lo[m]))
+        if self.net:
+            self._regen_rows(rows)
         # Power: w_k <= rho_k P_k tau_k (see _power_rows).
         self._power_rows(rows)
         # Time: sum_k tau_k <= T_D.
         rows.add([(self.it + k, 1.0)], np.array([self.trip_time_s]), one_row=True)
         return rows
+
+    def _regen_rows(self, rows: "Rows") -> None:
+        """Objective "net": z_k, the cell's net electrical energy per unit mass, is at least
+        each piece of a member's max(f_k / eta_t, r eta_b f_k, -r eta_b F_e(v_k)) ds
+        (model/energy.py): f_k ds = E_{k+1} - E_k + ds R_k(E_k) >= the same with every line
+        of the lower resistance hull, and F_e <= every line of its upper concave hull over
+        [floor_k, ceil_k]. `_cut_rows` adds the r1 v_k form of the first two."""
+        n, ds, track = self.n, self.ds, self.track
+        k = np.arange(n)
+        cs, ss = self._per_cell("res")
+        for factor in self._factors:
+            for j, m in _distinct(ss):
+                rows.add([(k[m] + 1, factor), (k[m], factor * (-1.0 + ds * ss[m, j])),
+                          (self.ig + k[m], -1.0)], -factor * ds * (cs[m, j] + self.stat_lo[m]))
+        c = track.regen_credit
+        cs, ss = self._per_cell("regen")
+        for j, m in _distinct(ss):
+            rows.add([(k[m], -c * ds * ss[m, j]), (self.ig + k[m], -1.0)], c * ds * cs[m, j])
+
+    @property
+    def _factors(self) -> tuple[float, float]:
+        """The slopes of the net cost's two pieces in the net force: 1 / eta_t, r eta_b."""
+        return 1.0 / self.track.traction_efficiency, self.track.regen_credit
+
+    def _cost(self) -> np.ndarray:
+        """Traction work sum_k w_k, or (objective "net") the net electrical energy
+        sum_k (z_k + P_aux tau_k / m), per unit effective mass."""
+        cost = np.zeros(self.nv)
+        track = self.track
+        if not self.net:
+            cost[self.iw:self.it] = 1.0
+            return cost
+        cost[self.it:self.ig] = track.aux_power_w_per_kg
+        cost[self.ig:] = 1.0
+        return cost
 
     def _power_rows(self, rows: "Rows") -> None:
         """w_k <= rho_k P_k tau_k. A member's traction force F_k (held at v_k) is at most the
@@ -440,9 +480,14 @@ class _Relaxation:
             ci, si = cs[k, j], ss[k, j]
             r1 = self.r1
             vb_safe = np.maximum(vb, 1e-12)
-            rows.add([(k + 1, 1.0 - ds * r1 / vb_safe), (k, -1.0 + ds * si),
-                      (self.it + k, ds * r1 * q1), (self.iw + k, -1.0)],
-                     -ds * (ci + self.stat_lo) - ds * r1 * (q0 - q1 * t0 - vb + b / vb_safe))
+            coefs = [(k + 1, 1.0 - ds * r1 / vb_safe), (k, -1.0 + ds * si),
+                     (self.it + k, ds * r1 * q1)]
+            rhs = -ds * (ci + self.stat_lo) - ds * r1 * (q0 - q1 * t0 - vb + b / vb_safe)
+            rows.add(coefs + [(self.iw + k, -1.0)], rhs)
+            if self.net:   # the same lower bound of f_k ds in both pieces of z_k
+                for factor in self._factors:
+                    rows.add([(col, factor * val) for col, val in coefs]
+                             + [(self.ig + k, -1.0)], factor * rhs)
         return rows
 
     def solve(self, seeds: list[np.ndarray], time_tol_s: float, max_rounds: int) -> LowerBound:
@@ -455,9 +500,11 @@ class _Relaxation:
         bounds = [(float(lo), float(hi)) for lo, hi in zip(self.floor_e, self.ceil_e)]
         bounds[0] = (self.e_start,) * 2
         bounds[n] = (self.e_end,) * 2
-        bounds += [(0.0, None)] * (2 * n)
-        cost = np.zeros(self.nv)
-        cost[self.iw:self.it] = 1.0
+        bounds += [(0.0, None)] * (2 * n) + [(None, None)] * (self.nv - 3 * n - 1)
+        cost = self._cost()
+        # the net energy may be near zero or negative: gains count against at least 1 % of
+        # the fastest profile's traction work
+        floor_fun = 0.01 * self.track.energy_scale_j / self.track.m_eff_kg if self.net else 0.0
         rounds = 0
         while True:
             rounds += 1
@@ -467,15 +514,20 @@ class _Relaxation:
                 raise InfeasibleError(f"the relaxation at the trip time {self.trip_time_s:g} s "
                                       f"has no solution: {res.message}")
             e = res.x[:n + 1]
-            slack = float(np.sum(self._time(e[:-1], e[1:])) - np.sum(res.x[self.it:]))
+            times = res.x[self.it:self.it + n]
+            slack = float(np.sum(self._time(e[:-1], e[1:])) - np.sum(times))
             # More cuts could raise the LP by about (time price) x slack: stop when that is
             # negligible (the bound is valid after every round either way).
             price = abs(float(res.ineqlin.marginals[time_row]))
-            if (slack <= time_tol_s or price * slack <= GAIN_TOL * float(res.fun)
+            scale = max(abs(float(res.fun)), floor_fun) if self.net else float(res.fun)
+            if (slack <= time_tol_s or price * slack <= GAIN_TOL * scale
                     or rounds >= max_rounds):
                 break
             rows = Rows.join([rows, self._cut_rows(e[:-1], e[1:])])
         value = float(res.fun) * self.track.m_eff_kg
+        if self.net:   # lowered by SAFETY of its size or of 1 % of E_ref, whichever is larger
+            margin = SAFETY * max(abs(value), floor_fun * self.track.m_eff_kg)
+            return LowerBound(value - margin, rounds, max(slack, 0.0), e)
         return LowerBound(value * (1.0 - SAFETY), rounds, max(slack, 0.0), e)
 
     def violation(self, e: np.ndarray) -> float:
@@ -490,9 +542,13 @@ class _Relaxation:
         e = np.asarray(e, dtype=float)
         v = np.sqrt(2.0 * np.maximum(e, 0.0))
         a = np.diff(e) / ds
-        w = np.maximum(a + track.resistance(np.arange(n), v[:-1]), 0.0) * ds
+        force = a + track.resistance(np.arange(n), v[:-1])
+        w = np.maximum(force, 0.0) * ds
         t = self._time(e[:-1], e[1:])
         x = np.concatenate([e, w, t])
+        if self.net:
+            z = track.cell_cost(v[:-1], force, np.zeros(n))
+            x = np.concatenate([x, z])
         rows = Rows.join([self._static_rows(), self._cut_rows(e[:-1], e[1:])])
         a_ub, b_ub = rows.matrix(self.nv)
         scale = np.maximum(np.abs(a_ub).max(axis=1).toarray().ravel(), 1.0)

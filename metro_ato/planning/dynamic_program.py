@@ -74,7 +74,10 @@ def _candidates(track: Track, k: int, e, v, resist, a_trac, d_brake, top_next, s
     lo = np.maximum(e - ds * d_brake, 0.0)
     hi = np.minimum(e + ds * a_trac, top_next)
     hold = np.where(a_trac >= 0.0, e, e + ds * a_trac)
-    ext = np.stack([e + ds * a_trac, hold, e - ds * resist, e - ds * d_brake], axis=-1)
+    actions = [e + ds * a_trac, hold, e - ds * resist, e - ds * d_brake]
+    if track.net:   # the electric brake alone, at its envelope: the most it regenerates
+        actions.append(e - ds * (resist + track.regen_force(v)))
+    ext = np.stack(actions, axis=-1)
     ext = np.minimum(np.maximum(ext, lo[..., None]), hi[..., None])
     j_lo = np.maximum(np.ceil(lo / step_next - 1e-9), 1.0)
     j_hi = np.minimum(np.floor(hi / step_next + 1e-9), m - 1.0)
@@ -110,9 +113,12 @@ def _interp_rows(values: np.ndarray, e: np.ndarray, step: float) -> np.ndarray:
 def _stage_costs(track: Track, e, v, resist, cand):
     """Traction work per unit mass [J/kg] and time [s] of moving from e to every candidate."""
     ds = track.ds_m
-    work = np.maximum((cand - e[..., None]) / ds + resist[..., None], 0.0) * ds
     v_next = np.sqrt(2.0 * np.nan_to_num(cand, nan=1.0))
     dt = 2.0 * ds / np.maximum(v[..., None] + v_next, 1e-9)
+    if track.net:
+        force = (cand - e[..., None]) / ds + resist[..., None]
+        return track.cell_cost(v[..., None], force, dt), dt
+    work = np.maximum((cand - e[..., None]) / ds + resist[..., None], 0.0) * ds
     return work, dt
 
 
@@ -122,8 +128,8 @@ def _last_cell(track: Track, grid: LevelGrid, lam: np.ndarray) -> np.ndarray:
     e, v = grid.levels[k], grid.v[k]
     acc = (grid.e_end - e) / ds
     ok = (acc <= grid.a_trac[k] + 1e-12) & (acc >= -grid.d_brake[k] - 1e-12)
-    work = np.maximum(acc + grid.resist[k], 0.0) * ds * track.m_eff_kg
     dt = 2.0 * ds / np.maximum(v + math.sqrt(2.0 * grid.e_end), 1e-9)
+    work = track.cell_cost(v, acc + grid.resist[k], dt) * track.m_eff_kg
     return np.where(ok[None, :], work[None, :] + lam[:, None] * dt[None, :], BIG)
 
 
@@ -185,13 +191,18 @@ def forward(grid: LevelGrid, values: list[np.ndarray], lam: np.ndarray) -> np.nd
 
 
 def path_totals(track: Track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(traction work [J], running time [s]) of E paths (..., n+1) on the grid."""
+    """(objective [J]: the traction work, or the net electrical energy with the objective
+    "net"; running time [s]) of E paths (..., n+1) on the grid."""
     ds = track.ds_m
     v = np.sqrt(2.0 * np.maximum(e, 0.0))
     a = np.diff(e, axis=-1) / ds
     resist = track.resistance(np.arange(track.n_cells), v[..., :-1])
-    work = np.sum(np.maximum(a + resist, 0.0), axis=-1) * ds * track.m_eff_kg
-    time = np.sum(2.0 * ds / np.maximum(v[..., :-1] + v[..., 1:], 1e-9), axis=-1)
+    dt = 2.0 * ds / np.maximum(v[..., :-1] + v[..., 1:], 1e-9)
+    if track.net:
+        work = np.sum(track.cell_cost(v[..., :-1], a + resist, dt), axis=-1) * track.m_eff_kg
+    else:
+        work = np.sum(np.maximum(a + resist, 0.0), axis=-1) * ds * track.m_eff_kg
+    time = np.sum(dt, axis=-1)
     return work, time
 
 

@@ -25,13 +25,14 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from metro_ato.errors import InfeasibleError, ParameterError, require
+from metro_ato.model.energy import ElectricalEnergy
 from metro_ato.planning import dynamic_program as dp
 from metro_ato.planning.bound import lower_bound
 from metro_ato.planning.polish import polish
 from metro_ato.planning.problem import PlanningProblem, Track
 from metro_ato.sim.modes import Mode
 
-GAP_TARGET = 0.005        # certified gap (energy - bound) / bound
+GAP_TARGET = 0.005        # certified gap (energy - bound) / bound (`certified_gap`)
 TIME_TOLERANCE_S = 0.05   # |T_R - T_D|
 FIRST_DECADES = (-3.0, 3.0)   # first multiplier batch: E_ref / T_D times 10^these
 
@@ -140,10 +141,20 @@ def _solve_from(problem: PlanningProblem, start: dp.DpPath, target_s: float, lev
                           lower_bound_j=bound, multiplier_j_per_s=start.multiplier_j_per_s,
                           levels=levels, solves=solves, dp_energy_j=start.energy_j,
                           dp_time_s=start.time_s, polish_iterations=its, bound_rounds=rounds)
-    return _with_message(sol, target_s, certify)
+    return _with_message(problem, sol, target_s, certify)
 
 
-def _with_message(sol: OptimalSolution, target_s: float, certified: bool) -> OptimalSolution:
+def certified_gap(problem: PlanningProblem, value_j: float, bound_j: float,
+                  electrical: ElectricalEnergy) -> float:
+    """(value - bound) / bound for the traction work; for the objective "net", whose value
+    may be near zero or negative, (value - bound) / the energy drawn."""
+    if not problem.track.net:
+        return value_j / bound_j - 1.0
+    return (value_j - bound_j) / max(electrical.drawn_j, 1.0)
+
+
+def _with_message(problem: PlanningProblem, sol: OptimalSolution, target_s: float,
+                  certified: bool) -> OptimalSolution:
     parts = [f"DP over {sol.levels} E levels ({sol.solves} multipliers), "
              f"{sol.polish_iterations} polishing LPs"]
     short = target_s - sol.time_s
@@ -152,8 +163,10 @@ def _with_message(sol: OptimalSolution, target_s: float, certified: bool) -> Opt
                      f"{short:+.2f} s (more than {TIME_TOLERANCE_S:g} s): the polish stopped "
                      f"before the time constraint was reached")
     if certified:
-        gap = sol.energy_j / sol.lower_bound_j - 1.0
-        parts.append(f"certified gap {100 * gap:.3f} % to the LP relaxation "
+        gap = certified_gap(problem, sol.energy_j, sol.lower_bound_j,
+                            problem.track.electrical_energy(sol.e))
+        of = " of the energy drawn" if problem.track.net else ""
+        parts.append(f"certified gap {100 * gap:.3f} %{of} to the LP relaxation "
                      f"({sol.bound_rounds} cut rounds)")
         if gap > GAP_TARGET:
             parts.append(f"gap above the {100 * GAP_TARGET:g} % target: the relaxation's "

@@ -66,6 +66,9 @@ class _Functions:
     def resistance(self, k, v):
         return self.track.resistance(k, v)
 
+    def regen(self, k, v):
+        return self.track.regen_force(v)
+
 
 def _samples(e_c: np.ndarray, v_lo: np.ndarray, v_hi: np.ndarray, radius: float) -> np.ndarray:
     """E sample points (n, P) per cell: table speeds inside the region, its ends and both sides
@@ -160,12 +163,37 @@ class _Restriction:
         for s in (u_l, u_r):
             rows.add([(k + 1, 1.0), (k, -1.0 + ds * s), (lay.iw + k, -1.0)],
                      -ds * (r_c - s * cell_e))
+        if track.net:
+            self._regen_rows(rows, k, cell_e, samples, (r_c, u_l, u_r))
         self._time_rows(rows, e_c, v_lo, v_hi)
         bounds = [(0.5 * lo * lo, 0.5 * hi * hi) for lo, hi in zip(v_lo, v_hi)]
         bounds[0] = (float(e_c[0]),) * 2
         bounds[n] = (float(e_c[n]),) * 2
-        bounds += [(0.0, None)] * (2 * n)
+        bounds += [(0.0, None)] * (2 * n) + [(None, None)] * (self.size - 3 * n - 1)
         return rows, bounds
+
+    @property
+    def size(self) -> int:
+        """Columns: the layout's, then (objective "net") the cell costs z_k."""
+        return self.layout.size + (self.n if self.track.net else 0)
+
+    def _regen_rows(self, rows: Rows, k: np.ndarray, cell_e: np.ndarray, samples: np.ndarray,
+                    upper_resistance) -> None:
+        """Objective "net": z_k, the cell's net electrical energy per unit mass, is at least
+        each piece of max(f / eta_t, r eta_b f, -r eta_b F_e(E_k)) ds (model/energy.py, with
+        f ds = E_{k+1} - E_k + ds R_k(E_k) taken at both upper lines of R and F_e at both lower
+        lines of it), which is >= the path's own cost: every LP solution costs at most z."""
+        ds, iz = self.ds, self.layout.size
+        track = self.track
+        r_c, u_l, u_r = upper_resistance
+        for factor in (1.0 / track.traction_efficiency, track.regen_credit):
+            for s in (u_l, u_r):
+                rows.add([(k + 1, factor), (k, factor * (-1.0 + ds * s)), (iz + k, -1.0)],
+                         -factor * ds * (r_c - s * cell_e))
+        f_c, s_l, s_r = _secant_slopes(self.fns.regen, k, cell_e, samples, below=True)
+        c = track.regen_credit
+        for s in (s_l, s_r):
+            rows.add([(k, -c * ds * s), (iz + k, -1.0)], c * ds * (f_c - s * cell_e))
 
     def _time_rows(self, rows: Rows, e_c: np.ndarray, v_lo: np.ndarray,
                    v_hi: np.ndarray) -> None:
@@ -199,10 +227,15 @@ class _Restriction:
 
     def solve(self, e_c: np.ndarray, radius: float) -> np.ndarray | None:
         rows, bounds = self.rows(e_c, radius)
-        a_ub, b_ub = rows.matrix(self.layout.size)
+        a_ub, b_ub = rows.matrix(self.size)
         keep = np.isfinite(b_ub)
-        cost = np.zeros(self.layout.size)
-        cost[self.layout.iw:self.layout.it] = 1.0
+        cost = np.zeros(self.size)
+        lay, track = self.layout, self.track
+        if track.net:   # sum z + P_aux tau / m (model/energy.py)
+            cost[lay.it:lay.size] = track.aux_power_w_per_kg
+            cost[lay.size:] = 1.0
+        else:
+            cost[lay.iw:lay.it] = 1.0
         res = linprog(cost, A_ub=a_ub[keep], b_ub=b_ub[keep], bounds=bounds, method=LP_METHOD)
         if res.status != 0:
             return None
@@ -234,7 +267,11 @@ def polish(problem: PlanningProblem, e_start: np.ndarray, trip_time_s: float | N
             radius *= SHRINK   # rounding of the LP: keep the current path
             stalled += 1
             continue
-        gain = (energy - t_energy) / max(energy, 1.0)
+        # the net energy may be near zero or negative: its gains count against at least 1 %
+        # of the fastest profile's traction work
+        scale = (max(abs(energy), 0.01 * track.energy_scale_j) if track.net
+                 else max(energy, 1.0))
+        gain = (energy - t_energy) / scale
         e, energy, time = trial, t_energy, t_time
         if gain < tolerance:
             radius *= SHRINK   # two small gains in a row end the polish

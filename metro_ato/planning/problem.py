@@ -27,6 +27,7 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError, require
 from metro_ato.model.dynamics import line_resistance_n
+from metro_ato.model.energy import OBJECTIVES, ElectricalEnergy
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.safety.limits import SafetyLimits, SpeedCurve, compute_safety_limits
@@ -79,9 +80,14 @@ class PlanningProblem:
     traction_share: float = 1.0
     braking_share: float = 1.0
     speed_margin_mps: float = 0.0
+    # What the planners minimise: "traction", the traction work at the wheel (Eq. 11-13), or
+    # "net", the net electrical energy at the current collector (model/energy.py).
+    objective: str = "traction"
 
     def __post_init__(self) -> None:
         owner = "PlanningProblem"
+        require(self.objective in OBJECTIVES, "objective", self.objective,
+                " or ".join(OBJECTIVES), owner)
         require(self.speed_limit in SPEED_LIMIT_KINDS, "speed_limit", self.speed_limit,
                 " or ".join(SPEED_LIMIT_KINDS), owner)
         require(math.isfinite(self.step_m) and 0.5 <= self.step_m <= 50.0, "step_m",
@@ -154,6 +160,12 @@ class Track:
         self.trac_tab = (problem.traction_share * vehicle.traction.force_n(top) - davis) / m
         self.brake_tab = (problem.braking_share * vehicle.braking.force_n(top) + davis) / m
         self.davis_tab = davis / m
+        chain = vehicle.electrical
+        self.net = problem.objective == "net"
+        self.traction_efficiency = chain.traction_efficiency
+        self.regen_credit = chain.regeneration_credit
+        self.aux_power_w_per_kg = chain.auxiliary_power_w / m
+        self.regen_tab = vehicle.electric_brake_force_n(top) / m   # F_e(v) / m_eff
         static, quad = self._cell_mean_line_resistance()
         self.static = static / m   # per cell (the last entry repeats the last cell)
         self.quad = quad / m
@@ -231,6 +243,37 @@ class Track:
     def resistance(self, k, v: np.ndarray) -> np.ndarray:
         """R(s_k, v) / m_eff."""
         return self._lookup(self.davis_tab, v) + self.static[k] + self.quad[k] * v * v
+
+    def regen_force(self, v: np.ndarray) -> np.ndarray:
+        """F_e(v) / m_eff: the electric brake's envelope (zero below its fade-out speed)."""
+        return self._lookup(self.regen_tab, v)
+
+    def cell_cost(self, v: np.ndarray, force: np.ndarray, dt: np.ndarray) -> np.ndarray:
+        """The objective of cells per unit effective mass [J/kg] from their start speed v,
+        net force `force` = a + R [N/kg] and time dt: the traction work max(force, 0) ds, or
+        with the objective "net" the net electrical energy of model/energy.py,
+        (max(force, 0) / eta_t - r eta_b min(max(-force, 0), F_e(v) / m)) ds + P_aux dt / m."""
+        ds = self.ds_m
+        if not self.net:
+            return np.maximum(force, 0.0) * ds
+        regen = np.minimum(np.maximum(-force, 0.0), self.regen_force(v))
+        return ((np.maximum(force, 0.0) / self.traction_efficiency - self.regen_credit * regen)
+                * ds + self.aux_power_w_per_kg * dt)
+
+    def electrical_energy(self, e: np.ndarray) -> ElectricalEnergy:
+        """Drawn, regenerated and auxiliary energy of the path E (n+1,) on the grid, with the
+        forces held over each cell and F_e read from the planner's table (so that
+        `cell_cost` sums to drawn - regenerated + auxiliary)."""
+        ds = self.ds_m
+        v = np.sqrt(2.0 * np.maximum(e, 0.0))
+        force = np.diff(e) / ds + self.resistance(np.arange(self.n_cells), v[:-1])
+        dt = 2.0 * ds / np.maximum(v[:-1] + v[1:], 1e-9)
+        regen = np.minimum(np.maximum(-force, 0.0), self.regen_force(v[:-1]))
+        m = self.m_eff_kg
+        return ElectricalEnergy(
+            drawn_j=float(np.sum(np.maximum(force, 0.0))) * ds * m / self.traction_efficiency,
+            regenerated_j=self.regen_credit * float(np.sum(regen)) * ds * m,
+            auxiliary_j=self.aux_power_w_per_kg * m * float(np.sum(dt)))
 
     def traction_accel(self, k, v: np.ndarray, capped: bool = True) -> np.ndarray:
         """Net acceleration under full traction in cell k (`capped`: at most the vehicle's

@@ -9,6 +9,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+from metro_ato.model.energy import ElectricalEnergy
 from metro_ato.units import j_to_kwh
 
 
@@ -82,6 +83,11 @@ class RunKpis:
     max_speed_error_mps: float
     stop_error_m: float
     min_safety_margin_mps: float
+    # energy at the current collector (model/energy.py); NaN when the run's train is unknown
+    electrical_drawn_kJ: float = float("nan")
+    regenerated_kJ: float = float("nan")
+    auxiliary_kJ: float = float("nan")
+    net_electrical_kJ: float = float("nan")
 
     def as_dict(self) -> dict[str, float]:
         return asdict(self)
@@ -89,8 +95,10 @@ class RunKpis:
 
 def run_kpis(t_s: ArrayLike, s_m: ArrayLike, v_mps: ArrayLike, a_mps2: ArrayLike,
              traction_n: ArrayLike, *, planned_time_s: float, stop_position_m: float,
-             limit_at=None, v_ref_mps: ArrayLike | None = None) -> RunKpis:
-    """All KPIs of one run (Tables 6 and 9, plus the maxima and the safety margin)."""
+             limit_at=None, v_ref_mps: ArrayLike | None = None,
+             electrical: ElectricalEnergy | None = None) -> RunKpis:
+    """All KPIs of one run (Tables 6 and 9, plus the maxima, the safety margin and, given
+    `electrical`, the energy at the current collector)."""
     energy = traction_energy_j(s_m, traction_n)
     jerk = np.abs(jerk_mps3(t_s, a_mps2))
     errors = speed_errors_mps(v_mps, v_ref_mps) if v_ref_mps is not None else np.zeros(1)
@@ -108,4 +116,5 @@ def run_kpis(t_s: ArrayLike, s_m: ArrayLike, v_mps: ArrayLike, a_mps2: ArrayLike
         stop_error_m=stop_error_m(float(s[-1]), stop_position_m),
         min_safety_margin_mps=(min_safety_margin_mps(s_m, v_mps, limit_at)
                                if limit_at is not None else float("nan")),
+        **(electrical.kpis() if electrical is not None else {}),
     )

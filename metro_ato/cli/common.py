@@ -11,6 +11,7 @@ import numpy as np
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.io import load_interval, load_train
+from metro_ato.model.energy import OBJECTIVES, with_supply
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 
@@ -32,11 +33,33 @@ def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
                         help="TTOBench trains: dissipative (pneumatic) braking only")
 
 
+def add_energy_arguments(parser: argparse.ArgumentParser, objective: bool = True) -> None:
+    """--receptivity/--auxiliary-power-kw (and --objective): energy at the current collector
+    (model/energy.py)."""
+    parser.add_argument("--receptivity", type=float_in(0.0, 1.0), metavar="R",
+                        help="share of the regenerated energy the supply absorbs, in [0, 1] "
+                        "(default: the train file's, else 1)")
+    parser.add_argument("--auxiliary-power-kw", type=non_negative_float, metavar="P",
+                        help="auxiliary power (HVAC, lighting) [kW] >= 0 (default: the train "
+                        "file's, else 0)")
+    if objective:
+        parser.add_argument("--objective", choices=OBJECTIVES, default="traction",
+                            help="minimise the traction work at the wheel (default, the "
+                            "paper's Eq. 11-13) or the net electrical energy")
+
+
+def apply_energy_arguments(vehicle: Vehicle, args: argparse.Namespace) -> Vehicle:
+    """`vehicle` with --receptivity and --auxiliary-power-kw applied (when given)."""
+    return with_supply(vehicle, getattr(args, "receptivity", None),
+                       getattr(args, "auxiliary_power_kw", None))
+
+
 def load_scenario(args: argparse.Namespace) -> tuple[Vehicle, Line]:
-    """The train and the interval named by --line/--train/--from-stop/--to-stop."""
+    """The train and the interval named by --line/--train/--from-stop/--to-stop (with the
+    energy options, when the command has them)."""
     line = load_interval(args.line, args.from_stop, args.to_stop)
     vehicle = load_train(args.train, regenerative_braking=not args.no_regen)
-    return vehicle, line
+    return apply_energy_arguments(vehicle, args), line
 
 
 def non_negative_int(text: str) -> int:

@@ -8,7 +8,13 @@ import time
 
 import numpy as np
 
-from metro_ato.cli.common import non_negative_int, plot_file, write_json
+from metro_ato.cli.common import (
+    add_energy_arguments,
+    apply_energy_arguments,
+    non_negative_int,
+    plot_file,
+    write_json,
+)
 from metro_ato.errors import MetroAtoError
 from metro_ato.io import load_line, load_train
 from metro_ato.io.journey import load_journey
@@ -76,6 +82,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a bundled train or a train file (default: qingdao)")
     parser.add_argument("--no-regen", action="store_true",
                         help="TTOBench trains: dissipative (pneumatic) braking only")
+    add_energy_arguments(parser)   # --objective: of the curves and the allocation
     parser.add_argument("--journey", metavar="ID|FILE",
                         help="a TTOBench journey file (or the id of a bundled one): its timing "
                         "points give the stops and windows")
@@ -128,8 +135,22 @@ def _section_rows(plan) -> list[dict]:
              "length_m": leg.length_m, "min_time_s": leg.min_time_s,
              "allocated_time_s": leg.allocated_time_s, "running_time_s": leg.running_time_s,
              "departure_s": leg.departure_s, "arrival_s": leg.arrival_s,
-             "energy_kJ": leg.energy_j / 1e3, "lower_bound_kJ": leg.lower_bound_j / 1e3}
+             "energy_kJ": _traction_j(leg) / 1e3, **_electrical(leg),
+             "objective_kJ": leg.energy_j / 1e3, "lower_bound_kJ": leg.lower_bound_j / 1e3}
             for leg in plan.legs]
+
+
+def _traction_j(leg) -> float:
+    """The traction work at the wheel of a leg's plan (its point's energy is the objective's)."""
+    return leg.point.result.energy_j if leg.point.result is not None else math.nan
+
+
+def _electrical(leg) -> dict:
+    result = leg.point.result
+    if result is None or result.electrical is None:
+        return {key: math.nan for key in ("electrical_drawn_kJ", "regenerated_kJ",
+                                          "auxiliary_kJ", "net_electrical_kJ")}
+    return result.electrical.kpis()
 
 
 def _stop_rows(plan) -> list[dict]:
@@ -146,9 +167,16 @@ def _stop_rows(plan) -> list[dict]:
 
 
 def _totals(plan) -> dict:
-    return {"journey_time_s": plan.journey_time_s, "energy_kJ": plan.energy_j / 1e3,
-            "lower_bound_kJ": plan.lower_bound_j / 1e3,
-            "gap_percent": 100.0 * (plan.energy_j / plan.lower_bound_j - 1.0)}
+    """Journey totals; `objective_kJ` and its bound are of the planning objective, the gap
+    for "net" in per cent of the energy drawn."""
+    sums = {key: sum(row[key] for row in _section_rows(plan))
+            for key in ("energy_kJ", "electrical_drawn_kJ", "regenerated_kJ", "auxiliary_kJ",
+                        "net_electrical_kJ")}
+    net = plan.template.objective == "net"
+    scale = sums["electrical_drawn_kJ"] * 1e3 if net else plan.lower_bound_j
+    return {"journey_time_s": plan.journey_time_s, **sums,
+            "objective_kJ": plan.energy_j / 1e3, "lower_bound_kJ": plan.lower_bound_j / 1e3,
+            "gap_percent": 100.0 * (plan.energy_j - plan.lower_bound_j) / scale}
 
 
 def _kj(value: float) -> str:
@@ -158,7 +186,8 @@ def _kj(value: float) -> str:
 def run(args: argparse.Namespace) -> int:
     _check_combination(args)
     start = time.process_time()
-    vehicle = load_train(args.train, regenerative_braking=not args.no_regen)
+    vehicle = apply_energy_arguments(
+        load_train(args.train, regenerative_braking=not args.no_regen), args)
     if args.journey:
         track = load_line(args.line) if args.line else None
         journey = load_journey(args.journey, track, args.direction, float(args.dwell))
@@ -169,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
         journey = plain_journey(track, probe, args.from_stop, args.to_stop, direction,
                                 args.dwell, args.supplement, args.journey_time)
     template = PlanningProblem(vehicle, journey.section_lines[0], 1.0,
-                               speed_limit=args.speed_limit)
+                               speed_limit=args.speed_limit, objective=args.objective)
     settings = CurveSettings(method=args.method, seed=args.seed)
     print(f"journey   {journey.name} ({journey.direction}), {len(journey.stops)} stops, "
           f"{journey.line.length_m:.0f} m line, train {vehicle.name}", flush=True)
@@ -185,6 +214,7 @@ def run(args: argparse.Namespace) -> int:
     payload = {
         "journey": journey.name, "line": journey.line.name, "train": vehicle.name,
         "direction": journey.direction, "allocation": args.allocation, "method": args.method,
+        "objective": args.objective, "receptivity": vehicle.electrical.receptivity,
         "speed_limit": args.speed_limit, **_totals(plan),
         "sections": _section_rows(plan), "stops": _stop_rows(plan),
         "missed_windows": [m.describe() for m in plan.allocation.misses],
@@ -199,10 +229,10 @@ def run(args: argparse.Namespace) -> int:
     for row in _section_rows(plan):
         print(f"  {row['from_stop']:>14} -> {row['to_stop']:<14} {row['length_m']:6.0f} m  "
               f"min {row['min_time_s']:6.1f} s  allocated {row['allocated_time_s']:6.1f} s  "
-              f"{row['energy_kJ']:9.0f} kJ (bound {_kj(row['lower_bound_kJ'])})")
+              f"{row['objective_kJ']:9.0f} kJ (bound {_kj(row['lower_bound_kJ'])})")
     for rule, p in plans.items():
-        print(f"{rule:<13} {p.energy_j / 1e3:10.0f} kJ, bound {_kj(p.lower_bound_j / 1e3)}, "
-              f"journey {p.journey_time_s:.1f} s")
+        print(f"{rule:<13} {p.energy_j / 1e3:10.0f} kJ {args.objective}, bound "
+              f"{_kj(p.lower_bound_j / 1e3)}, journey {p.journey_time_s:.1f} s")
     for note in plan.notes:
         print(f"note      {note}")
     print(f"cpu       {cpu:.1f} s")

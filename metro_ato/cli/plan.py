@@ -6,10 +6,11 @@ import sys
 
 import numpy as np
 
-from metro_ato.cli.common import (add_scenario_arguments, load_scenario, plot_file,
-                                  positive_float, positive_int, write_json)
+from metro_ato.cli.common import (add_energy_arguments, add_scenario_arguments, load_scenario,
+                                  plot_file, positive_float, positive_int, write_json)
 from metro_ato.names import one_of
 from metro_ato.planning import METHODS, PlanningProblem, plan
+from metro_ato.planning.optimal import certified_gap
 
 MAX_BUDGET = 10_000_000  # evaluations; more would run for days
 
@@ -34,6 +35,7 @@ def _method(text: str) -> str:
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of `plan`."""
     add_scenario_arguments(parser)
+    add_energy_arguments(parser)
     parser.add_argument("--trip-time", type=positive_float, required=True, metavar="T",
                         help="planned running time T_D [s]")
     parser.add_argument("--method", type=_method, default="rr-abc", metavar="NAME",
@@ -65,7 +67,8 @@ def _progress(quiet: bool):
 def run(args: argparse.Namespace) -> int:
     """Plan a profile and report it; 0."""
     vehicle, line = load_scenario(args)
-    problem = PlanningProblem(vehicle, line, args.trip_time, speed_limit=args.speed_limit)
+    problem = PlanningProblem(vehicle, line, args.trip_time, speed_limit=args.speed_limit,
+                              objective=args.objective)
     problem.check_trip_time()
     print(f"planning {line.name}, {line.length_m:.0f} m, T = {args.trip_time:g} s with "
           f"{args.method} (minimum running time {problem.track.minimum_running_time_s:.2f} s "
@@ -76,7 +79,9 @@ def run(args: argparse.Namespace) -> int:
     payload = {
         "method": result.method, "trip_time_s": args.trip_time,
         "running_time_s": result.running_time_s, "time_error_s": result.time_error_s,
-        "energy_kJ": result.energy_j / 1e3, "avg_jerk_mps3": result.avg_jerk_mps3,
+        "energy_kJ": result.energy_j / 1e3, **result.electrical.kpis(),
+        "objective": args.objective, "receptivity": vehicle.electrical.receptivity,
+        "avg_jerk_mps3": result.avg_jerk_mps3,
         "peak_jerk_mps3": result.peak_jerk_mps3, "evaluations": result.nfev,
         "iterations": result.nit, "wall_time_s": result.wall_time_s,
         "fitness_kJ": result.fun / 1e3, "success": result.success, "message": result.message,
@@ -93,9 +98,15 @@ def run(args: argparse.Namespace) -> int:
     print(f"energy    {result.energy_j / 1e3:.1f} kJ, running time {result.running_time_s:.2f} s "
           f"(error {result.time_error_s:+.2f} s), jerk avg {result.avg_jerk_mps3:.3f} / peak "
           f"{result.peak_jerk_mps3:.2f} m/s^3")
+    el = result.electrical.kpis()
+    print(f"electric  drawn {el['electrical_drawn_kJ']:.1f} kJ, regenerated "
+          f"{el['regenerated_kJ']:.1f} kJ, auxiliary {el['auxiliary_kJ']:.1f} kJ, net "
+          f"{el['net_electrical_kJ']:.1f} kJ (receptivity {vehicle.electrical.receptivity:g})")
     if result.lower_bound_j is not None:
-        print(f"bound     {result.lower_bound_j / 1e3:.1f} kJ "
-              f"(gap {100 * (result.energy_j / result.lower_bound_j - 1):.3f} %)")
+        value = result.electrical.net_j if problem.track.net else result.energy_j
+        gap = certified_gap(problem, value, result.lower_bound_j, result.electrical)
+        print(f"bound     {result.lower_bound_j / 1e3:.1f} kJ of the {args.objective} objective "
+              f"(gap {100 * gap:.3f} %{' of the energy drawn' if problem.track.net else ''})")
     print(f"run       {result.nfev} evaluations, {result.wall_time_s:.2f} s; {result.message}")
     print(f"wrote     {args.json}")
     if args.plot:

@@ -8,6 +8,7 @@ from pathlib import Path
 import numpy as np
 
 from metro_ato.cli.common import (
+    add_energy_arguments,
     add_scenario_arguments,
     load_scenario,
     non_negative_float,
@@ -35,6 +36,7 @@ PLAN_HEADROOM = (1.0, 0.9, 0.2)  # as scripts/run_ato.py --headroom (traction, b
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of `track`."""
     add_scenario_arguments(parser)
+    add_energy_arguments(parser)   # --objective: of the planned reference (--trip-time)
     ref = parser.add_mutually_exclusive_group(required=True)
     ref.add_argument("--profile", metavar="PLAN.json",
                      help="reference profile JSON (arrays t_s, s_m, v_mps, a_mps2, mode)")
@@ -103,7 +105,7 @@ def run(args: argparse.Namespace) -> int:
     else:
         problem = PlanningProblem(vehicle, line, args.trip_time, traction_share=PLAN_HEADROOM[0],
                                   braking_share=PLAN_HEADROOM[1],
-                                  speed_margin_mps=PLAN_HEADROOM[2])
+                                  speed_margin_mps=PLAN_HEADROOM[2], objective=args.objective)
         profile = plan(problem, method="rr-abc", rng=np.random.default_rng(1)).profile
     params = PlantParams(delay_s=args.delay, lag_s=args.lag, dt_s=args.dt,
                          mass_error_pct=args.mass_error,
@@ -126,6 +128,9 @@ def run(args: argparse.Namespace) -> int:
           f"{'stopped' if result.stopped else 'NOT stopped'}")
     print(f"energy      {summary['energy_kJ']:.0f} kJ ({summary['energy_excess_pct']:+.2f} % "
           "vs reference)")
+    print(f"electric    drawn {summary['electrical_drawn_kJ']:.0f} kJ, regenerated "
+          f"{summary['regenerated_kJ']:.0f} kJ, auxiliary {summary['auxiliary_kJ']:.0f} kJ, "
+          f"net {summary['net_electrical_kJ']:.0f} kJ")
     print(f"speed error {summary['avg_speed_error_mps']:.4f} m/s average, "
           f"{summary['max_speed_error_mps']:.3f} m/s max")
     print(f"jerk        {summary['avg_jerk_mps3']:.4f} m/s^3 average, "

@@ -17,6 +17,7 @@ import numpy as np
 from metro_ato.control.base import reference_end_time_s, resample_profile
 from metro_ato.control.reference import profile_energy_j
 from metro_ato.metrics import RunKpis, run_kpis
+from metro_ato.model.energy import vehicle_electrical_energy
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.profile import SpeedProfile
@@ -56,6 +57,10 @@ class TrackingResult:
             "arrival_time_error_s": k.arrival_time_error_s,
             "running_time_s": k.running_time_s,
             "energy_kJ": k.energy_kJ,
+            "electrical_drawn_kJ": k.electrical_drawn_kJ,
+            "regenerated_kJ": k.regenerated_kJ,
+            "auxiliary_kJ": k.auxiliary_kJ,
+            "net_electrical_kJ": k.net_electrical_kJ,
             "reference_energy_kJ": self.reference_energy_kJ,
             "energy_excess_pct": self.energy_excess_pct,
             "avg_jerk_mps3": k.avg_jerk_mps3,
@@ -105,7 +110,9 @@ def summarize_tracking(controller: str, states: np.ndarray, commands: np.ndarray
     a_a[-1] = tr_a[-1] = br_a[-1] = 0.0
     kpis = run_kpis(t_a, s_a, v_a, a_a, tr_a, planned_time_s=profile.running_time_s,
                     stop_position_m=line.stations[-1].position_m,  # the station, not the plan
-                    limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a)
+                    limit_at=limit.at if limit is not None else None, v_ref_mps=vr_a,
+                    electrical=vehicle_electrical_energy(vehicle, s_a, v_a, tr_a, br_a,
+                                                         float(t_a[-1] - t_a[0])))
     ref_energy = profile_energy_j(profile, vehicle, line) / 1e3
     return TrackingResult(controller, t_a, s_a, v_a, a_a, cmd_a, tr_a, br_a, sr_a, vr_a,
                           kpis, ref_energy, stopped, saturated, invalid, dict(meta or {}),

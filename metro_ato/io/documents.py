@@ -84,6 +84,14 @@ def train_to_document(vehicle: Vehicle) -> dict[str, Any]:
         "tunnel_resistance": [{"cross_section": a, "coefficient": c}
                               for a, c in vehicle.tunnel_resistance],
     }
+    chain = vehicle.electrical
+    doc["electrical"] = {"traction_efficiency": chain.traction_efficiency,
+                         "regeneration_efficiency": chain.regeneration_efficiency,
+                         "fade_speed": chain.fade_speed_mps,
+                         "auxiliary_power": chain.auxiliary_power_w,
+                         "receptivity": chain.receptivity}
+    if chain.electric_brake is not None:
+        doc["electrical"]["electric_brake"] = _envelope(chain.electric_brake)
     if vehicle.max_acceleration_mps2 is not None:
         doc["max_acceleration"] = vehicle.max_acceleration_mps2
     if vehicle.max_deceleration_mps2 is not None:

@@ -209,14 +209,16 @@ def _envelope(doc: Fields, key: str, u: dict[str, float], top_speed_mps: float):
     return envelope
 
 
-def _electrical(doc: Fields, u: dict[str, float]) -> TractionChain:
+def _electrical(doc: Fields, u: dict[str, float], top_speed_mps: float) -> TractionChain:
     """The optional `electrical` block (model/energy.py); missing keys take its defaults."""
     if not doc.has("electrical"):
         return TractionChain()
     el = doc.sub("electrical")
     el.only(("traction_efficiency", "regeneration_efficiency", "fade_speed", "auxiliary_power",
-             "receptivity"))
-    values: dict[str, float] = {}
+             "receptivity", "electric_brake"))
+    values: dict[str, Any] = {}
+    if el.has("electric_brake"):
+        values["electric_brake"] = _envelope(el, "electric_brake", u, top_speed_mps)
     for key in ("traction_efficiency", "regeneration_efficiency"):
         if el.has(key):
             values[key] = el.number(key, low=0.0, strict_low=True, high=1.0)
@@ -289,7 +291,7 @@ def train_from_document(path: str, data: Any) -> Vehicle:
         tunnel.append((t.number("cross_section", low=0.0, strict_low=True),
                        t.number("coefficient", low=0.0) * fk / vk ** 2))
     return Vehicle(
-        electrical=_electrical(doc, u),
+        electrical=_electrical(doc, u, top),
         name=doc.string("name"),
         mass_kg=mass_kg,
         rotary_mass_factor=doc.number("rotary_mass_factor", low=0.0, high=0.99),

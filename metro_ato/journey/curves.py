@@ -1,7 +1,8 @@
 """Each section's energy against running time, and the convex lower hull allocation uses.
 
-A point is one plan of the section at a requested trip time: its running time, traction
-energy and (exact method) certified lower bound, which holds for every profile of the grid
+A point is one plan of the section at a requested trip time: its running time, energy of the
+problem's objective (the traction work, or with the objective "net" the net electrical energy)
+and (exact method) certified lower bound of that objective, which holds for every profile of the grid
 model that meets the requested time. The fastest run (flat-out under the speed limit) is a
 point at the minimum running time for free. The hull of the points (running time, energy) is
 convex and piecewise linear, so allocating time over sections is a linear program; its
@@ -124,8 +125,10 @@ def _lower_hull(t: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 def fastest_point(problem: PlanningProblem) -> CurvePoint:
     """The flat-out run of the grid model: the least running time and its energy."""
     track = problem.track
-    return CurvePoint(track.minimum_running_time_s, track.minimum_running_time_s,
-                      track.energy_scale_j, math.nan)
+    energy = (track.electrical_energy(track.ceiling_e).net_j if track.net
+              else track.energy_scale_j)
+    return CurvePoint(track.minimum_running_time_s, track.minimum_running_time_s, energy,
+                      math.nan)
 
 
 def plan_point(problem: PlanningProblem, time_s: float, method: str = "optimal",
@@ -133,7 +136,8 @@ def plan_point(problem: PlanningProblem, time_s: float, method: str = "optimal",
     """One plan of the section at `time_s`, as a curve point."""
     result = plan(replace(problem, trip_time_s=time_s), method, rng=rng, **options)
     bound = math.nan if result.lower_bound_j is None else result.lower_bound_j
-    return CurvePoint(time_s, result.running_time_s, result.energy_j, bound, result)
+    energy = result.electrical.net_j if problem.track.net else result.energy_j
+    return CurvePoint(time_s, result.running_time_s, energy, bound, result)
 
 
 def section_curve(problem: PlanningProblem, times_s: Sequence[float], method: str = "optimal",

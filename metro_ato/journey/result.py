@@ -55,6 +55,7 @@ class LegPlan:
 
     @property
     def energy_j(self) -> float:
+        """The leg's energy of the planning objective (traction work, or net electrical)."""
         return self.point.energy_j
 
     @property

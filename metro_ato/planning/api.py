@@ -40,7 +40,7 @@ ObjectiveFactory = Callable[[PlanningProblem, int], Objective]
 @dataclass(frozen=True, eq=False)
 class PlanResult:
     x: np.ndarray | None          # decision vector in the unit cube (None: optimal)
-    fun: float                    # fitness of Eq. 18 [J]
+    fun: float                    # fitness of Eq. 18 [J] (E: the problem's objective)
     success: bool
     message: str
     nit: int
@@ -72,9 +72,12 @@ def _population(search: Callable, settings_default):
                                  f"{type(settings_default).__name__}: {exc}", "plan") from None
         objective = objective_factory(problem, budget or DEFAULT_BUDGET)
         scale = problem.track.energy_scale_j
-        inner = None if callback is None else (lambda it, nf, best: callback(it, nf, best * scale))
+        offset = problem.track.net_offset_j
+        inner = None if callback is None else (
+            lambda it, nf, best: callback(it, nf, best * scale - offset))
         out = search(objective, rng, settings, inner)
-        history = tuple((nf, best * scale) for nf, best in out.history)
+        offset = problem.track.net_offset_j
+        history = tuple((nf, best * scale - offset) for nf, best in out.history)
         return out.x, out.nit, out.nfev, out.message, history, None, {}
     return run
 
@@ -159,7 +162,7 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
     if x is not None:
         batch, modes = decode(problem, x[None, :], modes=True)
         e, a, mode = batch.e[0], batch.a_mps2[0], modes[0]
-        fun = float(score(problem, x[None, :]).fitness_j[0])
+        fun = float(score(problem, x[None, :]).fitness_j[0]) - track.net_offset_j
         peak = float(batch.peak_jerk_mps3[0])
     else:
         e, a, mode = details.pop("e"), details.pop("a"), details.pop("mode")

@@ -62,7 +62,8 @@ class Batch:
     e: np.ndarray          # (P, n+1) v^2/2 at the grid points
     a_mps2: np.ndarray     # (P, n) acceleration of each cell
     traction_n: np.ndarray  # (P, n)
-    energy_j: np.ndarray   # (P,)
+    energy_j: np.ndarray   # (P,) traction work
+    objective_j: np.ndarray   # (P,) the problem's objective (the traction work, or "net")
     time_s: np.ndarray     # (P,)
     peak_jerk_mps3: np.ndarray  # (P,)
     stalled: np.ndarray    # (P,) bool
@@ -191,10 +192,13 @@ def _summarise(track: Track, e_all: np.ndarray, a_all: np.ndarray) -> Batch:
     traction = np.maximum(track.m_eff_kg * (a_all + resist), 0.0)
     energy = traction.sum(axis=1) * ds
     dt = 2.0 * ds / np.maximum(v[:, :-1] + v[:, 1:], 1e-9)
+    objective = (track.cell_cost(v[:, :-1], a_all + resist, dt).sum(axis=1) * track.m_eff_kg
+                 if track.net else energy)
     width = 0.5 * (dt[:, :-1] + dt[:, 1:])
     jerk = np.abs(np.diff(a_all, axis=1)) / width
     stalled = np.any(e_all[:, 1:-1] <= MIN_E * 1.0001, axis=1)
     return Batch(e=e_all, a_mps2=a_all, traction_n=traction, energy_j=energy,
+                 objective_j=objective,
                  time_s=dt.sum(axis=1), peak_jerk_mps3=jerk.max(axis=1), stalled=stalled)
 
 

@@ -360,6 +360,17 @@ class Track:
         return out
 
     @cached_property
+    def net_offset_j(self) -> float:
+        """What the fitness adds to the net energy (objective "net"; 0 otherwise): r eta_b
+        times the kinetic energy at the start plus the descent's work -sum R_c ds (when
+        positive), about the most the net energy can fall below zero."""
+        if not self.net:
+            return 0.0
+        descent = -float(np.sum(self.static[:-1])) * self.ds_m * self.m_eff_kg
+        start = self.m_eff_kg * 0.5 * self.problem.start_speed_mps ** 2
+        return self.regen_credit * max(descent + start, 0.0)
+
+    @cached_property
     def energy_scale_j(self) -> float:
         """E_ref of the penalties: the traction work of the fastest profile."""
         e = self.ceiling_e

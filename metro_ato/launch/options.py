@@ -11,7 +11,7 @@ import os
 import re
 import sys
 
-from metro_ato.cli.common import float_in, int_in, non_negative_int
+from metro_ato.cli.common import float_in, int_in, non_negative_float, non_negative_int
 from metro_ato.errors import MetroAtoError
 from metro_ato.io.catalog import resolve_line, resolve_train
 from metro_ato.launch.isolation import MAX_DOMAIN_ID
@@ -106,6 +106,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--from-stop", type=non_negative_int, default=0, metavar="I")
     p.add_argument("--to-stop", type=non_negative_int, default=None, metavar="J")
     p.add_argument("--no-regen", action="store_true", help="TTOBench trains: no regen brake")
+    p.add_argument("--receptivity", type=float_in(0.0, 1.0), default=None, metavar="R",
+                   help="share of the regenerated energy the supply absorbs, in [0, 1] "
+                   "(default: the train file's, else 1)")
+    p.add_argument("--auxiliary-power-kw", type=non_negative_float, default=None, metavar="P",
+                   help="auxiliary power (HVAC, lighting) [kW] >= 0 (default: the train "
+                   "file's, else 0)")
     add_table_options(p)
     p.add_argument("--headroom", type=headroom, default=tuple(
         field_parameter(n).default for n in ("traction_share", "braking_share",
@@ -154,7 +160,10 @@ def scenario_from(args: argparse.Namespace, run_id: str = "") -> Scenario:
         line_file=_data_file(resolve_line, args.line),
         train_file=_data_file(resolve_train, args.train),
         from_stop=args.from_stop, to_stop=-1 if args.to_stop is None else args.to_stop,
-        regenerative_braking=not args.no_regen, traction_share=args.headroom[0],
+        regenerative_braking=not args.no_regen,
+        receptivity=-1.0 if args.receptivity is None else args.receptivity,
+        auxiliary_power_kw=-1.0 if args.auxiliary_power_kw is None else args.auxiliary_power_kw,
+        traction_share=args.headroom[0],
         braking_share=args.headroom[1], speed_margin_mps=args.headroom[2],
         namespace=("/" + args.namespace.strip("/")) if args.namespace else "", run_id=run_id,
         **table)

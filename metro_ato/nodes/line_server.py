@@ -1,12 +1,14 @@
 """Line/vehicle data server node: loads a line interval and a train, publishes them latched.
 
 Parameters (msg_config/line_data_server.yaml): line_file, train_file ('' = the Qingdao
-interval and train), from_stop, to_stop (-1 = from_stop + 1), regenerative_braking. A
+interval and train), from_stop, to_stop (-1 = from_stop + 1), regenerative_braking,
+receptivity and auxiliary_power_kw (-1 = the train file's; model/energy.py). A
 parameter change reloads the data and publishes it again; a bad file is rejected (the
 parameter change fails with the loader's message) and the last good data keep being served.
 """
 from __future__ import annotations
 
+import math
 import sys
 
 import numpy as np
@@ -16,6 +18,7 @@ from std_msgs.msg import String
 
 from metro_ato.errors import MetroAtoError, ParameterError
 from metro_ato.io import load_interval, load_train
+from metro_ato.model.energy import with_supply
 from metro_ato.io.documents import dump, line_to_document, train_to_document
 from metro_ato.nodes.declare import declare_parameters
 from metro_ato.nodes.identity import check_run_id, with_document_header
@@ -25,20 +28,27 @@ from metro_ato.nodes.runtime import run_node
 from metro_ato.safety import compute_safety_limits
 
 NAME = "line_data_server"
-DATA_PARAMETERS = ("line_file", "train_file", "from_stop", "to_stop", "regenerative_braking")
+DATA_PARAMETERS = ("line_file", "train_file", "from_stop", "to_stop", "regenerative_braking",
+                   "receptivity", "auxiliary_power_kw")
 # Declared with dynamic typing and checked here: rclpy's own type check answers a runtime
 # change with "Wrong parameter type, expected '4' got '2'", which names neither.
 TYPES = {"line_file": (str, "a bundled name or a file path (string)"),
          "train_file": (str, "a bundled name or a file path (string)"),
          "from_stop": (int, "a stop index (integer)"), "to_stop": (int, "a stop index (integer)"),
-         "regenerative_braking": (bool, "true or false")}
+         "regenerative_braking": (bool, "true or false"),
+         "receptivity": (float, "a share in [0, 1], or -1 (the train file's)"),
+         "auxiliary_power_kw": (float, "a power >= 0 kW, or -1 (the train file's)")}
 
 
 def check_types(values: dict) -> None:
     """ParameterError for a data parameter of the wrong type (they are dynamically typed)."""
     for name, value in values.items():
         expected, allowed = TYPES[name]
-        if not isinstance(value, expected) or (expected is int and isinstance(value, bool)):
+        ok = isinstance(value, expected) or (expected is float and isinstance(value, int))
+        if not ok or (expected in (int, float) and isinstance(value, bool)):
+            raise ParameterError(name, value, allowed, NAME)
+        if expected is float and not (value == -1.0 or (
+                0.0 <= value <= (1.0 if name == "receptivity" else math.inf))):
             raise ParameterError(name, value, allowed, NAME)
 
 
@@ -64,6 +74,9 @@ class LineDataServer(Node):
         line = load_interval(values["line_file"] or None, values["from_stop"], to_stop)
         vehicle = load_train(values["train_file"] or None,
                              regenerative_braking=bool(values["regenerative_braking"]))
+        supply = {name: None if values[name] == -1.0 else float(values[name])
+                  for name in ("receptivity", "auxiliary_power_kw")}
+        vehicle = with_supply(vehicle, **supply)
         limits = compute_safety_limits(vehicle, line)
         return line, vehicle, limits
 

@@ -125,6 +125,14 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            "regenerative brake", sets="io.load_train(regenerative_braking)",
                            scenario="regenerative_braking", read_only=False,
                            dynamic_typing=True),
+                 Parameter("receptivity", -1.0, "share of the regenerated energy the supply "
+                           "absorbs; -1: the train file's", -1.0, 1.0,
+                           sets="model.energy.with_supply(receptivity)", scenario="receptivity",
+                           read_only=False, dynamic_typing=True),
+                 Parameter("auxiliary_power_kw", -1.0, "auxiliary power (HVAC, lighting) "
+                           "[kW]; -1: the train file's", -1.0, 100_000.0,
+                           sets="model.energy.with_supply(auxiliary_power_kw)",
+                           scenario="auxiliary_power_kw", read_only=False, dynamic_typing=True),
                  _run_id())),
     NodeSpec("profile_planner", "metro_ato.nodes.planner_node", "ProfilePlanner",
              "the reference profile, planned in a worker thread", True, (

@@ -8,8 +8,9 @@
 2. The saving of regeneration-aware planning: on the Qingdao interval at 147 s and on a
    Yizhuang section (CN_Songjiazhuang_Yizhuang stop 1 -> 2, CN_Beijing_Subway, 95 s), the net
    energy of the net-optimal plan against the net energy of the traction-optimal plan, for
-   receptivity 1.0, 0.5 and 0 (the train files' efficiencies, fade-out and auxiliaries);
-   and RR-ABC with either objective on Qingdao.
+   receptivity 1.0, 0.5 and 0 (the train files' efficiencies, fade-out and auxiliaries; also
+   at a relaxed trip time); the round-trip efficiency swept on the Yizhuang section; and
+   RR-ABC with either objective on Qingdao.
 3. Tracking: ATSMC+DOB at the four (T_d, tau) pairs of Table 8 on the exact net-optimal and
    traction-optimal Qingdao profiles (147 s, the launcher's headroom), against the targets.
 
@@ -39,9 +40,13 @@ MS_EETC = {"drawn_kJ": 14639.0, "regenerated_kJ": 18344.0, "net_kJ": -3705.0}
 MS_EETC_TARGET = 0.005   # net no more than 0.5 % of the energy drawn above ms-eetc's
 GAP_TARGET = 0.01        # certified gap <= 1 % of the energy drawn
 RECEPTIVITIES = (1.0, 0.5, 0.0)
+EFFICIENCIES = (1.0, 0.98, 0.95, 0.9, 0.8)
 CASES = (("Qingdao L6, 2045 m, 147 s", "qingdao", None, 0, 147.0),
+         ("Qingdao L6, 2045 m, 170 s", "qingdao", None, 0, 170.0),
          ("Yizhuang stop 1 -> 2, 1275 m, 95 s", "ttobench:CN_Beijing_Subway",
-          "ttobench:CN_Songjiazhuang_Yizhuang", 1, 95.0))
+          "ttobench:CN_Songjiazhuang_Yizhuang", 1, 95.0),
+         ("Yizhuang stop 1 -> 2, 1275 m, 110 s", "ttobench:CN_Beijing_Subway",
+          "ttobench:CN_Songjiazhuang_Yizhuang", 1, 110.0))
 
 
 def timed(problem, method="optimal", **kwargs):
@@ -125,6 +130,30 @@ def saving_section(receptivities) -> list[str]:
     return lines
 
 
+def efficiency_section() -> list[str]:
+    """Where regeneration-aware planning starts to pay: the round trip eta_t eta_b swept."""
+    base = load_train("ttobench:CN_Beijing_Subway")
+    line = load_interval("ttobench:CN_Songjiazhuang_Yizhuang", 1, 2)
+    lines = ["", "Round-trip efficiency swept (Yizhuang stop 1 -> 2, CN_Beijing_Subway chain "
+             "with eta_t = eta_b, 110 s, receptivity 1, fade-out 5 km/h):", "",
+             "| eta_t = eta_b | traction-optimal net [kJ] | net-optimal net [kJ] | saving | "
+             "certified gap (of drawn) |", "|---|---|---|---|---|"]
+    for eta in EFFICIENCIES:
+        vehicle = replace(base, electrical=replace(base.electrical, traction_efficiency=eta,
+                                                   regeneration_efficiency=eta))
+        trac = plan(PlanningProblem(vehicle, line, 110.0), "optimal")
+        problem = PlanningProblem(vehicle, line, 110.0, objective="net")
+        counted = problem.track.electrical_energy(0.5 * trac.profile.v_mps ** 2)
+        net = plan(problem, "optimal")
+        el = net.electrical
+        saving = counted.net_j - el.net_j
+        gap = certified_gap(problem, el.net_j, net.lower_bound_j, el)
+        lines.append(f"| {eta:g} | {counted.net_j / 1e3:,.0f} | {el.net_j / 1e3:,.0f} | "
+                     f"{saving / 1e3:,.0f} kJ ({100 * saving / counted.drawn_j:.2f} % of drawn)"
+                     f" | {100 * gap:.3f} % |")
+    return lines
+
+
 def heuristic_section() -> list[str]:
     vehicle = load_train("qingdao")
     line = load_interval("qingdao")
@@ -174,7 +203,7 @@ def main(argv=None) -> int:
     first, _ = ms_eetc_section()
     lines = first + [""] + saving_section((1.0, 0.0) if args.quick else RECEPTIVITIES)
     if not args.quick:
-        lines += heuristic_section() + [""] + tracking_section()
+        lines += efficiency_section() + heuristic_section() + [""] + tracking_section()
     command = "python scripts/bench_energy.py" + (" --quick" if args.quick else "")
     load = os.getloadavg()
     header = ["## Energy at the current collector (issue 16)", "",

@@ -1,10 +1,10 @@
 """Each section's energy against running time, and the convex lower hull allocation uses.
 
 A point is one plan of the section at a requested trip time: its running time, energy of the
-problem's objective (the traction work, or with the objective "net" the net electrical energy)
-and (exact method) certified lower bound of that objective, which holds for every profile of the grid
-model that meets the requested time. The fastest run (flat-out under the speed limit) is a
-point at the minimum running time for free. The hull of the points (running time, energy) is
+problem's objective (the traction work, or with the objective "net" the net electrical
+energy) and (exact method) certified lower bound of that objective, which holds for every
+profile of the grid model that meets the requested time. The fastest run (flat-out under the
+speed limit) is a point at the minimum running time for free. The hull of the points (running time, energy) is
 convex and piecewise linear, so allocating time over sections is a linear program; its
 slopes are the marginal energy per second the optimal allocation equalises.
 `section_curve` is the one place curves are computed, so a faster curve method of the

@@ -116,6 +116,12 @@ class Vehicle:
             problem = check_envelope(getattr(self, name), self.max_speed_mps, name)
             if problem:
                 raise ParameterError(name, type(getattr(self, name)).__name__, problem, owner)
+        electric = self.electrical.electric_brake
+        if electric is not None:
+            problem = check_envelope(electric, self.max_speed_mps, "electric_brake")
+            if problem:
+                raise ParameterError("electrical.electric_brake", type(electric).__name__,
+                                     problem, owner)
 
     @property
     def effective_mass_kg(self) -> float:

@@ -139,7 +139,7 @@ class ProfilePlanner(Node):
         self._publish_status(
             "ready", result.message, method=method, trip_time_s=trip,
             running_time_s=result.running_time_s, energy_kJ=result.energy_j / 1e3,
-            evaluations=result.nfev, wall_time_s=result.wall_time_s, success=result.success)
+            **result.electrical.kpis(), evaluations=result.nfev, wall_time_s=result.wall_time_s, success=result.success)
         if self._pending:
             self._start()
 

@@ -1,4 +1,5 @@
-"""A certified lower bound on the traction work of every feasible profile of the grid model.
+"""A certified lower bound on the traction work (or the net electrical energy) of every
+feasible profile of the grid model.
 
 The grid model (`problem.py`): states E_k = v_k^2 / 2 at the grid points, E_0 and E_n fixed
 (start and end speed), in each cell a_k = (E_{k+1} - E_k) / ds with
@@ -30,6 +31,10 @@ This module relaxes the model into a linear program whose optimum is <= W of eve
    planes are placed at the seeds and added at the LP solution (Kelley's cutting planes) until
    the relaxation is tight to `time_tol_s` (or the next round could gain less than GAIN_TOL of
    the bound); the bound is valid after every round.
+
+With the objective "net" the bound is of the net electrical energy: a column z_k per cell
+at least each piece of the convex cell cost max(f / eta_t, r eta_b f, -r eta_b F_e) ds
+(`_Relaxation._regen_rows`), objective sum z_k + P_aux tau_k / m.
 
 Any member, with tau_k = t_k and w_k its cell work, is a feasible point of the LP with an
 objective <= its W (`_Relaxation.violation` checks this for a given profile), so the LP optimum

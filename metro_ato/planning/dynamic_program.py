@@ -8,7 +8,9 @@ cell's time. Each grid point has M levels of E, uniform from 0 to the braking cu
 candidates E' of a level are every level of the next point inside its reachable interval
 (partial traction and partial braking at the level spacing) and, off the levels with V
 interpolated linearly, the four extreme actions: full traction, speed holding, coasting and
-full braking (clamped under the braking curve, which rides a limit). Without the partial
+full braking (clamped under the braking curve, which rides a limit), and with the objective
+"net" a fifth, the electric brake alone at its envelope (the most a cell regenerates). W is
+then the cell's net electrical energy, `Track.cell_cost`. Without the partial
 actions the running time jumps by whole cells of traction as lambda moves (on a short
 section with a descent, 3 MJ at a time); with them it moves by a level.
 

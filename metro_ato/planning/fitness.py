@@ -1,9 +1,10 @@
 """Fitness of Eq. 18, f = E + R_t + R_com, for a whole population at once.
 
 E is the traction work (Eq. 11-13), or with the objective "net" the net electrical energy
-plus `Track.net_offset_j` (so that f stays >= 0 for the roulette of Eq. 21). The penalties (Eq. 15 and 17) are Gaussian-shaped in the
-error and scaled by the energy of the fastest profile E_ref (see `Penalties`): as printed in
-the paper they are of order 1 against E of order 1e5 kJ and would not constrain anything.
+plus `Track.net_offset_j` (so that f stays >= 0 for the roulette of Eq. 21). The penalties
+(Eq. 15 and 17) are Gaussian-shaped in the error and scaled by the energy of the fastest
+profile E_ref (see `Penalties`): as printed in the paper they are of order 1 against E of
+order 1e5 kJ and would not constrain anything.
 Exponents are capped and continued linearly, so hopeless candidates (a stall, a trip ten times
 too long) stay ordered and finite.
 """

@@ -1,7 +1,7 @@
 """The energy optimum of the grid model for a trip time, with a certified lower bound.
 
-min sum_k F_k ds over the paths of the grid model (`problem.py`) that meet T_D, in three
-stages:
+min sum_k F_k ds over the paths of the grid model (`problem.py`) that meet T_D (with the
+objective "net": the net electrical energy, `Track.cell_cost`), in three stages:
 
 1. global (`dynamic_program.py`): dynamic programming over (s, E = v^2/2) with the time
    priced by a Lagrange multiplier lambda; one pass solves a batch of multipliers spread over

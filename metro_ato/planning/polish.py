@@ -16,6 +16,11 @@ in the region by a piecewise-linear function through its value at E^c on the saf
   its secants to the region's ends lie below it. The eight planes (two secants of h times two
   of each speed) have a maximum above t_k, and sum_k tau_k <= T_D.
 
+With the objective "net" (`Track.cell_cost`) a column z_k per cell is at least each piece of
+max(f / eta_t, r eta_b f, -r eta_b F_e) ds, f from both upper lines of R and F_e from both
+lower lines of the electric brake's envelope (`_Restriction._regen_rows`), and the LP
+minimises sum z_k + P_aux tau_k / m.
+
 The tables are linear in v between entries, hence convex or concave in E on each piece, so a
 secant slope from E^c is extreme at a table speed, at an end of the region or at E^c itself (a
 one-sided derivative): those are the points sampled. Every LP solution is therefore a path of

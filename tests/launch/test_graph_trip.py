@@ -6,6 +6,7 @@ import pytest
 
 from metro_ato.analysis.recorded_run import load_recorded_run
 from metro_ato.analysis.report import tracking_result
+from metro_ato.io import load_train
 from metro_ato.nodes.contract import load_contract
 from tests.conftest import release_domain_id, reserve_test_domain
 
@@ -75,8 +76,11 @@ def test_graph_kpis_equal_the_core_closed_loop(default_trip):
                            limit=compute_safety_limits(v, line).safety).summary()
     for key in ("energy_kJ", "avg_speed_error_mps", "max_speed_error_mps", "stop_error_m",
                 "avg_jerk_mps3", "arrival_time_error_s", "running_time_s",
-                "min_safety_margin_mps"):
+                "min_safety_margin_mps", "electrical_drawn_kJ", "regenerated_kJ",
+                "auxiliary_kJ", "net_electrical_kJ"):
         assert graph[key] == pytest.approx(core[key], rel=1e-12, abs=1e-12), key
+    # the recorded train carries the train file's electrical side (data/qingdao_l6_train.yaml)
+    assert v.electrical == load_train().electrical and graph["auxiliary_kJ"] > 0.0
 
 
 def test_recording_holds_every_message(default_trip):

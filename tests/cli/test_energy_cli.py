@@ -64,15 +64,15 @@ def test_journey_curves_and_allocation_of_the_net_objective(tmp_path, capsys):
     out = tmp_path / "journey.json"
     code = metro_ato_main(["journey", "--line", "ttobench:CN_Songjiazhuang_Yizhuang", "--train",
                            "ttobench:CN_Beijing_Subway", "--from-stop", "1", "--to-stop", "3",
-                           "--supplement", "8", "--objective", "net", "--receptivity", "0.5",
-                           "--json", str(out)])
+                           "--supplement", "8", "--method", "cruise", "--objective", "net",
+                           "--receptivity", "0.5", "--json", str(out)])
     assert code == 0, capsys.readouterr().err
     data = json.loads(out.read_text())
     assert data["objective"] == "net" and data["receptivity"] == 0.5
     for section in data["sections"]:
         # each section's point on its energy-time curve is its plan's net energy
         assert section["objective_kJ"] == pytest.approx(section["net_electrical_kJ"])
-        assert section["lower_bound_kJ"] <= section["objective_kJ"]
     assert data["objective_kJ"] == pytest.approx(sum(s["net_electrical_kJ"]
                                                      for s in data["sections"]))
-    assert 0.0 <= data["gap_percent"] <= 1.0
+    # (cruise plans carry no certified bound: tests/journey/test_net_curves.py has them)
+    assert data["regenerated_kJ"] > 0.0 and data["auxiliary_kJ"] == 0.0

@@ -7,7 +7,7 @@
     from_stop: 0                         # [0, 100000]: index of the departure stop
     to_stop: -1                          # [-1, 100000]: index of the arrival stop; -1: from_stop + 1
     regenerative_braking: true           # true | false: TTOBench trains: include the regenerative brake
-    receptivity: -1.0                    # [-1, 1]: share of the regenerated energy the supply absorbs; -1: the train file's
-    auxiliary_power_kw: -1.0             # [-1, 100000]: auxiliary power (HVAC, lighting) [kW]; -1: the train file's
+    receptivity: -1.0                    # float: share of the regenerated energy the supply absorbs, in [0, 1]; -1: the train file's
+    auxiliary_power_kw: -1.0             # float: auxiliary power (HVAC, lighting) [kW] >= 0; -1: the train file's
     run_id: ""                           # text: this run's id: messages of another run are ignored and reported ('' = accept any, for a node started by hand)
     use_sim_time: true                   # the plant's /clock

@@ -126,11 +126,11 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            scenario="regenerative_braking", read_only=False,
                            dynamic_typing=True),
                  Parameter("receptivity", -1.0, "share of the regenerated energy the supply "
-                           "absorbs; -1: the train file's", -1.0, 1.0,
+                           "absorbs, in [0, 1]; -1: the train file's",
                            sets="model.energy.with_supply(receptivity)", scenario="receptivity",
                            read_only=False, dynamic_typing=True),
                  Parameter("auxiliary_power_kw", -1.0, "auxiliary power (HVAC, lighting) "
-                           "[kW]; -1: the train file's", -1.0, 100_000.0,
+                           "[kW] >= 0; -1: the train file's",
                            sets="model.energy.with_supply(auxiliary_power_kw)",
                            scenario="auxiliary_power_kw", read_only=False, dynamic_typing=True),
                  _run_id())),

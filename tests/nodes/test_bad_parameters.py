@@ -98,6 +98,8 @@ STARTUP_CASES = [
     ("line_data_server", ["-p", "regenerative_braking:=maybe"],
      ["line_data_server.regenerative_braking = 'maybe' is not allowed: expected true or "
       "false"]),
+    ("line_data_server", ["-p", "receptivity:=2.0"],
+     ["line_data_server.receptivity = 2.0 is not allowed: expected a share in [0, 1]"]),
     ("line_data_server", ["-p", "from_stop:=one"],
      ["line_data_server.from_stop = 'one' is not allowed: expected a stop index (integer)"]),
     ("line_data_server", ["-p", "line_file:=3"],
@@ -239,6 +241,10 @@ def test_line_server_rejects_bad_changes_and_keeps_serving_the_last_good_data(
         ([Parameter("regenerative_braking", value="no")],
          "regenerative_braking = 'no' is not allowed: expected true or false"),
         ([Parameter("to_stop", value=2.5)], "to_stop = 2.5 is not allowed"),
+        ([Parameter("receptivity", value=1.5)],
+         "receptivity = 1.5 is not allowed: expected a share in [0, 1], or -1"),
+        ([Parameter("auxiliary_power_kw", value=-3.0)],
+         "auxiliary_power_kw = -3.0 is not allowed: expected a power >= 0 kW, or -1"),
     ]
     for params, fragment in bad_changes:
         result = server.set_parameters(params)[0]

@@ -21,7 +21,7 @@ FADE_SPEED_MPS, no auxiliaries, receptivity 1 (docs/MODEL.md, "Energy at the met
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -31,6 +31,8 @@ from metro_ato.errors import require
 
 if TYPE_CHECKING:
     from metro_ato.model.envelope import ForceEnvelope
+
+Vehicle = Any   # a model.vehicle.Vehicle (which imports this module)
 
 FADE_SPEED_MPS = 5.0 / 3.6   # electric brake fade-out: a typical figure for VVVF EMUs
 OBJECTIVES = ("traction", "net")
@@ -113,20 +115,19 @@ def electrical_energy(chain: TractionChain, electric_brake_n: np.ndarray, s_m: A
         auxiliary_j=chain.auxiliary_power_w * float(duration_s))
 
 
-def vehicle_electrical_energy(vehicle: Any, s_m: ArrayLike, v_mps: ArrayLike,
+def vehicle_electrical_energy(vehicle: Vehicle, s_m: ArrayLike, v_mps: ArrayLike,
                               traction_n: ArrayLike, braking_n: ArrayLike,
                               duration_s: float) -> ElectricalEnergy:
-    """`electrical_energy` of a run of `vehicle` (a model.vehicle.Vehicle)."""
+    """`electrical_energy` of a run of `vehicle`."""
     chain = vehicle.electrical
     return electrical_energy(chain, electric_brake_force_n(chain, vehicle.braking, v_mps),
                              s_m, traction_n, braking_n, duration_s)
 
 
-def with_supply(vehicle: Any, receptivity: float | None = None,
-                auxiliary_power_kw: float | None = None) -> Any:
+def with_supply(vehicle: Vehicle, receptivity: float | None = None,
+                auxiliary_power_kw: float | None = None) -> Vehicle:
     """`vehicle` with the receptivity and the auxiliary power replaced (None: keep the train
     file's)."""
-    from dataclasses import replace
     chain = vehicle.electrical
     if receptivity is not None:
         chain = replace(chain, receptivity=float(receptivity))

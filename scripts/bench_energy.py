@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Regenerate the energy section of BENCHMARKS.md (issue 16: energy at the current collector).
+"""Regenerate the energy section of BENCHMARKS.md (energy at the current collector).
 
 1. ms-eetc comparison: TTOBench CH_Stadelhofen_Altstetten stop 0 -> 1, CH_Stadler_FLIRT_TPF
    with regenerative braking, T = 107.6 s, receptivity 1, no auxiliaries, the electric brake
@@ -206,7 +206,7 @@ def main(argv=None) -> int:
         lines += efficiency_section() + heuristic_section() + [""] + tracking_section()
     command = "python scripts/bench_energy.py" + (" --quick" if args.quick else "")
     load = os.getloadavg()
-    header = ["## Energy at the current collector (issue 16)", "",
+    header = ["## Energy at the current collector", "",
               f"`{command}`, {time.strftime('%Y-%m-%d %H:%M UTC', time.gmtime())}, "
               f"{time.time() - start:.0f} s wall, load average {load[0]:.2f} / {load[1]:.2f} "
               "(2 shared cores); CPU times are time.process_time of one plan.", ""]

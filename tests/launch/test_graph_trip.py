@@ -174,12 +174,13 @@ def test_lockstep_is_deterministic(default_trip, tmp_path):
 
 def test_real_time_rate_paces_the_plant(tmp_path):
     """--rate 5: the 147 s trip takes about 29 s of wall time. 5x leaves room on a loaded
-    2-core machine (the graph does ~23x in lockstep); the watchdog hold is 1 s here, since at
-    5x a 60 ms scheduling hiccup is already 0.3 s of simulated time."""
+    2-core machine (the graph does ~23x in lockstep). The watchdog is not under test here: its
+    hold is 5 s of simulated time (1 s of wall time), since at 5x a 200 ms scheduling stall of
+    a loaded machine (the suite runs two workers) is already 1 s of simulated time."""
     from metro_ato.launch.scenario import Scenario
 
     outcome, wall, run = _trip(tmp_path, Scenario(method="cruise", rate=5.0,
-                                                  watchdog_hold_s=1.0))
+                                                  watchdog_hold_s=5.0))
     assert outcome == "arrived"
     simulated = (run.states[-1, 0] - run.states[0, 0]) * 0.01
     assert simulated / 5.0 * 0.95 < wall < simulated / 5.0 * 1.25

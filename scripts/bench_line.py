@@ -32,8 +32,10 @@ from metro_ato.journey.planner import (CurveSettings, certify, journey_curves, l
 from metro_ato.journey.replan import TrainState, reallocate, replan
 from metro_ato.journey.timetable import plain_journey
 from metro_ato.journey.verify import verify_plan
+from metro_ato.errors import InfeasibleError
 from metro_ato.planning import PlanningProblem
 from metro_ato.planning import plan as plan_section
+from metro_ato.safety import compute_safety_limits
 from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -114,18 +116,27 @@ def replan_study(plan, checks) -> dict:
             alloc, _, _ = reallocate(plan, state)
             realloc.append(time.process_time() - c0)
             missed += bool(alloc.misses)
+    limit = compute_safety_limits(plan.template.vehicle, plan.journey.line).safety
+    refused = []
     for leg in plan.legs:
         p = leg.profile
         for fraction, dv, dt in ((0.3, -2.0, 3.0), (0.6, 1.0, -2.0)):
             k = int(fraction * (len(p.s_m) - 1))
-            state = TrainState(leg.departure_s + p.t_s[k] + dt, leg.start_m + p.s_m[k],
-                               max(float(p.v_mps[k]) + dv, 0.5))
+            position = leg.start_m + float(p.s_m[k])
+            cap = float(limit.at(np.array([position]))[0]) - 0.1   # a train under its limit
+            state = TrainState(leg.departure_s + p.t_s[k] + dt, position,
+                               min(max(float(p.v_mps[k]) + dv, 0.5), cap))
             c0 = time.process_time()
-            r = replan(plan, state)
+            try:
+                r = replan(plan, state)
+            except InfeasibleError as exc:   # e.g. too fast to brake for the stop ahead
+                refused.append(str(exc))
+                continue
             mid.append(time.process_time() - c0)
             mismatch.append(abs(float(r.profile.v_mps[0]) - state.speed_mps))
+            approximate = bool(r.approximation)
     return {"realloc": np.array(realloc), "mid": np.array(mid), "mismatch": np.array(mismatch),
-            "realloc_missed": missed, "approximate": bool(r.approximation)}
+            "realloc_missed": missed, "approximate": approximate, "refused": refused}
 
 
 def late_departure(plan) -> dict:
@@ -254,8 +265,10 @@ def main(argv=None) -> int:
                      f"{np.median(st['mismatch']):.2f} / {st['mismatch'].max():.2f}",
                      "virtual run-up" if st["approximate"] else "exact start speed"])
     md += table(["dir", "re-allocation CPU median / max [ms] (36 delays)",
-                 "mid-section re-plan CPU median / max [s] (26 states)",
+                 "mid-section re-plan CPU median / max [s] (26 states, less refused)",
                  "|v_plan - v| at the state median / max [m/s]", "remainder planned by"], rows)
+    md += [""] + [f"- {d}: {len(st['refused'])} of the 26 states refused: " + "; ".join(
+        st["refused"][:2]) for d, st in studies.items() if st["refused"]]
     md += [""]
     for d, lt in late.items():
         md += [f"- {d}: {LATE_S:g} s late from {lt['stop']} (slack left {lt['slack']:.1f} s): "

@@ -108,7 +108,7 @@ def energy_rows(results) -> tuple[list[list[str]], list[str]]:
 
 def replan_study(plan, checks) -> dict:
     """CPU of re-allocations after departure delays and of mid-section re-plans."""
-    realloc, mid, mismatch, missed = [], [], [], 0
+    realloc, mid, mismatch, missed, approximate = [], [], [], 0, False
     for k, leg in enumerate(plan.legs[:-1]):
         for delay in (5.0, 20.0, 60.0):
             state = TrainState(leg.departure_s + delay, leg.start_m, 0.0)

@@ -13,10 +13,12 @@ MIN_SUPPLEMENT = 0.02     # the supplement the samples are spread over is at lea
 REPLAN_TOL_S = 0.05       # a leg is re-planned when its allocated time moves more than this
 ADAPTIVE_MIN_SPAN_S = 4.0  # hull segments shorter than this get no adaptive sample
 PASSING_SOLVES = 3         # plans of a leg that runs short into a passing point
-# Options of the exact method: its defaults (the polish meets each requested time), without the
-# certified bound, which is computed separately at the allocated times (`certify`).
+# Options of the exact method, without the certified bound (computed separately at the
+# allocated times, `certify`). A curve sample only needs some point of the curve: it is the DP's
+# path at its own running time, not polished to the time asked for (BENCHMARKS.md, line
+# section, compares the polished samples); a leg is planned and polished at its allocated time.
 PLAN_OPTIONS: dict[str, Any] = {"certify": False}
-CURVE_OPTIONS: dict[str, Any] = dict(PLAN_OPTIONS)
+CURVE_OPTIONS: dict[str, Any] = {**PLAN_OPTIONS, "polish_path": False}
 
 
 @dataclass(frozen=True)

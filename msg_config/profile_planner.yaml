@@ -6,6 +6,7 @@
     trip_time_s: 147.0                   # [1, 100000]: planned running time of the interval [s]
     seed: 1                              # [1, 2147483647]: seed of the planner's random generator
     budget: 0                            # [0, 10000000]: fitness evaluations (0: the method's default)
+    objective: traction                  # traction | net: what the plan minimises: the traction work at the wheel (the paper's) or the net electrical energy
     speed_limit: safety                  # safety | line: limit to plan under
     traction_share: 1.0                  # [0.5, 1]: share of the traction envelope the plan may use (tracking headroom)
     braking_share: 0.9                   # [0.5, 1]: share of the braking envelope the plan may use (tracking headroom)

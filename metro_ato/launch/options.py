@@ -22,7 +22,8 @@ from metro_ato.names import one_of
 # scenario field -> (option, metavar); each takes the table's type, range and default
 TABLE_OPTIONS = {
     "trip_time_s": ("--trip-time", "T"), "method": ("--method", "NAME"),
-    "budget": ("--budget", "N"), "speed_limit": ("--speed-limit", "KIND"),
+    "budget": ("--budget", "N"), "objective": ("--objective", "KIND"),
+    "speed_limit": ("--speed-limit", "KIND"),
     "controller": ("--controller", "NAME"), "delay_s": ("--delay", "T_d"),
     "lag_s": ("--lag", "tau"), "mass_error_pct": ("--mass-error", "PCT"),
     "resistance_error_pct": ("--resistance-error", "PCT"),

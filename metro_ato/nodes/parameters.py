@@ -13,6 +13,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from metro_ato.control.registry import CONTROLLERS
+from metro_ato.model.energy import OBJECTIVES
 from metro_ato.planning.api import METHODS
 from metro_ato.planning.problem import SPEED_LIMIT_KINDS
 
@@ -146,6 +147,10 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                  Parameter("budget", 0, "fitness evaluations (0: the method's default)", 0,
                            10_000_000, sets="planning.plan(budget)", scenario="budget",
                            read_only=False),
+                 Parameter("objective", "traction", "what the plan minimises: the traction "
+                           "work at the wheel (the paper's) or the net electrical energy",
+                           choices=OBJECTIVES, sets="PlanningProblem.objective",
+                           scenario="objective", read_only=False),
                  Parameter("speed_limit", "safety", "limit to plan under",
                            choices=tuple(SPEED_LIMIT_KINDS), sets="PlanningProblem.speed_limit",
                            scenario="speed_limit", read_only=False),

@@ -1,7 +1,7 @@
 """Profile planner node: plans a reference profile for the served interval and trip time.
 
 Parameters (msg_config/profile_planner.yaml): method (rr-abc), trip_time_s, seed, budget
-(0: the method's default), speed_limit (safety | line). A trip time on `plan/request`
+(0: the method's default), objective (traction | net), speed_limit (safety | line). A trip time on `plan/request`
 replaces the parameter. Planning runs in a worker thread so the node keeps answering; progress
 goes to `plan/progress`, the result to `plan/profile` (latched) and the outcome to
 `plan/status` (latched JSON).
@@ -104,10 +104,10 @@ class ProfilePlanner(Node):
     def _run(self) -> None:
         vehicle, line = self._scenario
         s = dict(self.settings)
-        method = s["method"]
+        method, objective = s["method"], s["objective"]
         trip = self._trip_time_s
-        self._publish_status("planning", f"{method} for {trip:g} s", method=method,
-                             trip_time_s=trip)
+        self._publish_status("planning", f"{method} for {trip:g} s, objective {objective}",
+                             method=method, objective=objective, trip_time_s=trip)
         start = time.perf_counter()
 
         def progress(iteration: int, evaluations: int, best: float) -> None:
@@ -118,18 +118,19 @@ class ProfilePlanner(Node):
             problem = PlanningProblem(
                 vehicle, line, trip, speed_limit=s["speed_limit"],
                 traction_share=s["traction_share"], braking_share=s["braking_share"],
-                speed_margin_mps=s["speed_margin_mps"])
+                speed_margin_mps=s["speed_margin_mps"], objective=objective)
             rng = np.random.default_rng(s["seed"])
             result = plan(problem, method=method, rng=rng, budget=s["budget"] or None,
                           callback=progress)
         except MetroAtoError as exc:
             self.get_logger().error(f"planning failed: {exc}")
-            self._publish_status("failed", str(exc), method=method, trip_time_s=trip)
+            self._publish_status("failed", str(exc), method=method, objective=objective,
+                                 trip_time_s=trip)
             return
         except Exception as exc:  # noqa: BLE001 - a planner bug must not leave the train waiting
             self.get_logger().error(f"planning failed: internal error: {exc!r}")
             self._publish_status("failed", f"internal error in the planner: {exc!r}",
-                                 method=method, trip_time_s=trip)
+                                 method=method, objective=objective, trip_time_s=trip)
             return
         profile = result.profile
         rows = np.column_stack([getattr(profile, f) for f in PROFILE_FIELDS])
@@ -137,9 +138,10 @@ class ProfilePlanner(Node):
         self.result = result
         self.plans_done += 1
         self._publish_status(
-            "ready", result.message, method=method, trip_time_s=trip,
+            "ready", result.message, method=method, objective=objective, trip_time_s=trip,
             running_time_s=result.running_time_s, energy_kJ=result.energy_j / 1e3,
-            **result.electrical.kpis(), evaluations=result.nfev, wall_time_s=result.wall_time_s, success=result.success)
+            **result.electrical.kpis(), evaluations=result.nfev, wall_time_s=result.wall_time_s,
+            success=result.success)
         if self._pending:
             self._start()
 

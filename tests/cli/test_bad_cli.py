@@ -203,6 +203,8 @@ RUN_ATO_CASES = [
     ("unknown-method", ["--method", "simplex"], ["unknown method 'simplex'", "rr-abc"]),
     ("misspelt-method", ["--method", "rrabc"], ["unknown method 'rrabc'",
                                                  "did you mean 'rr-abc'"]),
+    ("misspelt-objective", ["--objective", "nett"], ["--objective", "unknown objective 'nett'",
+                                                     "traction, net", "did you mean 'net'"]),
     ("unknown-controller", ["--controller", "lqr"], ["unknown controller 'lqr'",
                                                      "atsmc-dob, atsmc, stsmc, pid"]),
     ("misspelt-controller", ["--controller", "atsmc_dob"], ["did you mean 'atsmc-dob'"]),

@@ -107,6 +107,8 @@ STARTUP_CASES = [
       "(string)"]),
     ("profile_planner", ["-p", "method:=rr_abc"],
      ["profile_planner.method = 'rr_abc' is not allowed", "did you mean 'rr-abc'"]),
+    ("profile_planner", ["-p", "objective:=electrical"],
+     ["profile_planner.objective = 'electrical' is not allowed", "traction, net"]),
     ("profile_planner", ["-p", "trip_time_s:=0.5"], ["trip_time_s", "out of range", "Min: 1.0"]),
     ("profile_planner", ["-p", "trip_time_s:=.nan"], ["trip_time_s", "value: nan"]),
     ("profile_planner", ["-p", "seed:=0"], ["seed", "out of range", "Min: 1"]),

@@ -34,8 +34,8 @@ from metro_ato.sweep.worker import plant_params
 _CORE_FIELDS = {"speed_noise_std_mps": "noise_std_mps", "from_stop/to_stop": SECTION,
                 "delay": "delay_s", "lag": "lag_s", "dt": "dt_s"}
 REFERENCE_INPUTS = ("line", "train", "from_stop", "to_stop", "direction", "regenerative_braking",
-                    "trip_time_s")
-PLAN_INPUTS = ("speed_limit", "method", "plan_seed", "budget", "traction_share",
+                    "receptivity", "auxiliary_power_kw", "trip_time_s")
+PLAN_INPUTS = ("speed_limit", "method", "objective", "plan_seed", "budget", "traction_share",
                "braking_share", "speed_margin_mps")
 
 
@@ -205,6 +205,8 @@ def _check(spec: SweepSpec, inputs: dict[str, Any], origin: dict, controllers: s
     """Build what the worker builds for this point, so the core's checks run now; resolve
     trip_time_factor. Raises SpecError naming the spec field."""
     path = spec.path
+    with _named(path, origin):
+        _check_supply(inputs)
     with _named(path, origin, "train"):
         scenario.train(inputs["train"], inputs["regenerative_braking"])
     with _named(path, origin, SECTION):
@@ -255,6 +257,16 @@ def _check_trip_time(inputs: dict[str, Any], minimum_s: float) -> None:
             f"trip time {inputs['trip_time_s']:g} s is below the minimum running time "
             f"{minimum_s:.2f} s of {vehicle.name} on {line.name} under the "
             f"{inputs['speed_limit']} speed limit: choose a trip time >= {minimum_s:.2f} s")
+
+
+def _check_supply(inputs: dict[str, Any]) -> None:
+    receptivity, auxiliary_kw = inputs["receptivity"], inputs["auxiliary_power_kw"]
+    if receptivity is not None and not 0.0 <= receptivity <= 1.0:
+        raise ParameterError("receptivity", receptivity, "a share in [0, 1] (or null: the "
+                             "train file's)")
+    if auxiliary_kw is not None and auxiliary_kw < 0.0:
+        raise ParameterError("auxiliary_power_kw", auxiliary_kw, "a power >= 0 kW (or null: "
+                             "the train file's)")
 
 
 def _check_budget(budget: Any) -> None:

@@ -32,11 +32,17 @@ INPUTS: dict[str, Input] = {i.name: i for i in (
     Input("to_stop", int, 1, SCENARIO, "arrival stop index (spec field 'section')"),
     Input("direction", str, "up", SCENARIO, "up: the line as stored; down: run the other way"),
     Input("regenerative_braking", bool, True, SCENARIO, "TTOBench trains: regenerative braking"),
+    Input("receptivity", float, None, SCENARIO, "share of the regenerated energy the supply "
+          "absorbs, in [0, 1] (null: the train file's)", nullable=True),
+    Input("auxiliary_power_kw", float, None, SCENARIO, "auxiliary power (HVAC, lighting) [kW] "
+          ">= 0 (null: the train file's)", nullable=True),
     Input("speed_limit", str, "safety", PLAN, "plan under the safety or the fixed line limit"),
     Input("trip_time_s", float, None, PLAN, "planned running time T_D [s]"),
     Input("trip_time_factor", float, None, PLAN,
           "T_D as a multiple of the interval's minimum running time", nullable=True),
     Input("method", str, "rr-abc", PLAN, "planning method"),
+    Input("objective", str, "traction", PLAN, "what the plan minimises: traction (the work at "
+          "the wheel, the paper's) or net (the net electrical energy)"),
     Input("plan_seed", int, 1, PLAN, "seed of the planner's random generator"),
     Input("budget", int, None, PLAN, "planner evaluations (null: the method's default)",
           nullable=True),
@@ -68,6 +74,8 @@ PLAN_KPIS: dict[str, type] = {
     "plan_time_error_s": float, "plan_avg_jerk_mps3": float, "plan_peak_jerk_mps3": float,
     "plan_fitness_kJ": float, "plan_lower_bound_kJ": float, "plan_gap_pct": float,
     "plan_success": bool, "plan_iterations": int, "plan_evaluations": int,
+    "plan_electrical_drawn_kJ": float, "plan_regenerated_kJ": float,
+    "plan_auxiliary_kJ": float, "plan_net_electrical_kJ": float,
 }
 TRACK_KPIS: dict[str, type] = {
     "arrival_time_error_s": float, "running_time_s": float, "energy_kJ": float,
@@ -75,6 +83,8 @@ TRACK_KPIS: dict[str, type] = {
     "p95_jerk_mps3": float, "avg_speed_error_mps": float, "max_speed_error_mps": float,
     "stop_error_m": float, "min_safety_margin_mps": float, "stopped": bool,
     "saturated_steps": int, "invalid_input_steps": int, "atp_interventions": int,
+    "electrical_drawn_kJ": float, "regenerated_kJ": float, "auxiliary_kJ": float,
+    "net_electrical_kJ": float,
 }
 # Measured, not computed: they differ from run to run and engine to engine.
 TIMING_COLUMNS: dict[str, type] = {"worker_cpu_s": float, "loop_cpu_s": float,

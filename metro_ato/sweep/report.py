@@ -32,12 +32,14 @@ TRACK_VIEW = (
     ("stop_error_m", "abs stop error [m]", True, True),
     ("arrival_time_error_s", "abs arrival error [s]", True, True),
     ("energy_excess_pct", "energy vs reference [%]", False, True),
+    ("net_electrical_kJ", "net electrical [kJ]", False, True),
     ("avg_jerk_mps3", "avg jerk [m/s^3]", False, True),
     ("min_safety_margin_mps", "safety margin [m/s]", False, False),
     ("atp_interventions", "ATP brakes", False, True),
 )
 PLAN_VIEW = (
     ("plan_energy_kJ", "energy [kJ]", False, True),
+    ("plan_net_electrical_kJ", "net electrical [kJ]", False, True),
     ("plan_time_error_s", "abs time error [s]", True, True),
     ("plan_peak_jerk_mps3", "peak jerk [m/s^3]", False, True),
     ("plan_gap_pct", "gap to bound [%]", False, True),

@@ -7,6 +7,7 @@ from typing import Any, Mapping
 
 from metro_ato.errors import ParameterError
 from metro_ato.io import load_interval, load_line, load_train
+from metro_ato.model.energy import with_supply
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.planning.problem import PlanningProblem
@@ -24,9 +25,12 @@ def oriented(line: Line, direction: str) -> Line:
 
 
 @lru_cache(maxsize=32)
-def train(spec: str, regenerative_braking: bool) -> Vehicle:
-    """The train of a spec (cached by the loader)."""
-    return load_train(spec, regenerative_braking=regenerative_braking)
+def train(spec: str, regenerative_braking: bool, receptivity: float | None = None,
+          auxiliary_power_kw: float | None = None) -> Vehicle:
+    """The train of a spec with the point's supply (None: the train file's receptivity or
+    auxiliary power)."""
+    vehicle = load_train(spec, regenerative_braking=regenerative_braking)
+    return with_supply(vehicle, receptivity, auxiliary_power_kw)
 
 
 @lru_cache(maxsize=16)
@@ -45,7 +49,8 @@ def interval(line_spec: str, from_stop: int, to_stop: int, direction: str) -> Li
 
 def scenario(point: Mapping[str, Any]) -> tuple[Vehicle, Line]:
     """The train and interval of a point."""
-    return (train(point["train"], point["regenerative_braking"]),
+    return (train(point["train"], point["regenerative_braking"], point.get("receptivity"),
+                  point.get("auxiliary_power_kw")),
             interval(point["line"], point["from_stop"], point["to_stop"], point["direction"]))
 
 
@@ -67,12 +72,14 @@ PROBLEM_INPUTS = ("train", "regenerative_braking", "line", "from_stop", "to_stop
 
 
 def planning_problem(point: Mapping[str, Any], trip_time_s: float) -> PlanningProblem:
-    """The planning problem of a point at `trip_time_s`."""
+    """The planning problem of a point at `trip_time_s` (the objective: traction unless the
+    point sets it)."""
     vehicle, line = scenario(point)
     return PlanningProblem(vehicle, line, trip_time_s, speed_limit=point["speed_limit"],
                            traction_share=point["traction_share"],
                            braking_share=point["braking_share"],
-                           speed_margin_mps=point["speed_margin_mps"])
+                           speed_margin_mps=point["speed_margin_mps"],
+                           objective=point.get("objective", "traction"))
 
 
 @lru_cache(maxsize=256)

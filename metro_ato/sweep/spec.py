@@ -29,6 +29,7 @@ from typing import Any
 
 from metro_ato.control.registry import CONTROLLERS
 from metro_ato.errors import MetroAtoError
+from metro_ato.model.energy import OBJECTIVES
 from metro_ato.io.parsing import parse_yaml
 from metro_ato.names import did_you_mean, one_of
 from metro_ato.planning.api import METHODS
@@ -45,6 +46,7 @@ REFERENCES = ("plan", "coast")
 CHOICES: dict[str, tuple[str, ...]] = {
     "direction": DIRECTIONS, "speed_limit": tuple(SPEED_LIMIT_KINDS),
     "reference": REFERENCES, "method": tuple(METHODS), "controller": tuple(CONTROLLERS),
+    "objective": OBJECTIVES,
 }
 MAX_POINTS = 1_000_000
 MAX_RANGE_VALUES = 100_000

@@ -24,6 +24,8 @@ from metro_ato.control.reference import coast_reference
 from metro_ato.control.registry import make_controller
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.planning.api import PlanResult, plan
+from metro_ato.planning.optimal import certified_gap
+from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS, SpeedProfile
 from metro_ato.sweep import scenario
 from metro_ato.sweep.params import ERROR_COLUMN, TRACK_KPIS
@@ -49,25 +51,30 @@ def error_text(exc: BaseException) -> str:
     return text if len(text) <= MAX_ERROR_CHARS else text[:MAX_ERROR_CHARS - 3] + "..."
 
 
-def _plan(inputs: Mapping[str, Any]) -> tuple[PlanResult, float]:
+def _plan(inputs: Mapping[str, Any]) -> tuple[PlanResult, PlanningProblem]:
     problem = scenario.planning_problem(inputs, inputs["trip_time_s"])
     result = plan(problem, inputs["method"], rng=np.random.default_rng(inputs["plan_seed"]),
                   budget=inputs["budget"])
-    return result, problem.track.minimum_running_time_s
+    return result, problem
 
 
-def plan_kpis(result: PlanResult, minimum_s: float) -> dict[str, Any]:
-    """The planning KPIs of a point's result."""
-    bound = result.lower_bound_j
+def plan_kpis(result: PlanResult, problem: PlanningProblem) -> dict[str, Any]:
+    """The planning KPIs of a point's result; the bound and its gap are of the problem's
+    objective (the gap of "net" relative to the energy drawn, `certified_gap`)."""
+    bound, electrical = result.lower_bound_j, result.electrical
+    value = electrical.net_j if problem.track.net else result.energy_j
+    minimum_s = problem.track.minimum_running_time_s
     return {
         "plan_min_running_time_s": minimum_s, "plan_energy_kJ": result.energy_j / 1e3,
         "plan_running_time_s": result.running_time_s, "plan_time_error_s": result.time_error_s,
         "plan_avg_jerk_mps3": result.avg_jerk_mps3,
         "plan_peak_jerk_mps3": result.peak_jerk_mps3, "plan_fitness_kJ": result.fun / 1e3,
         "plan_lower_bound_kJ": None if bound is None else bound / 1e3,
-        "plan_gap_pct": None if bound is None else 100.0 * (result.energy_j / bound - 1.0),
+        "plan_gap_pct": (None if bound is None
+                         else 100.0 * certified_gap(problem, value, bound, electrical)),
         "plan_success": bool(result.success), "plan_iterations": int(result.nit),
         "plan_evaluations": int(result.nfev),
+        **{f"plan_{name}": kj for name, kj in electrical.kpis().items()},
     }
 
 
@@ -88,8 +95,8 @@ def compute_reference(inputs: dict[str, Any], reference_id: str) -> dict[str, An
     start = time.thread_time()
     try:
         if inputs["reference"] == "plan":
-            result, minimum = _plan(inputs)
-            profile, kpis = result.profile, plan_kpis(result, minimum)
+            result, problem = _plan(inputs)
+            profile, kpis = result.profile, plan_kpis(result, problem)
         else:
             vehicle, line = scenario.scenario(inputs)
             profile = coast_reference(vehicle, line, inputs["trip_time_s"],

@@ -94,19 +94,24 @@ def test_report_tables_are_the_rows_statistics(small_run):
 
 
 def test_a_point_is_the_track_command(tmp_path, capsys):
-    """Defaults as `track --trip-time`: RR-ABC seed 1, headroom 1/0.9/0.2 m/s."""
+    """Defaults as `track --trip-time`: RR-ABC seed 1, headroom 1/0.9/0.2 m/s; the supply and
+    the objective as `--receptivity`, `--auxiliary-power-kw` and `--objective` set them."""
     spec = write_spec(tmp_path, {"run": "plan+track", "fixed": {
         "trip_time_s": 150.0, "controller": "pid", "delay_s": 1.0, "lag_s": 0.2,
-        "mass_error_pct": 5.0, "noise_std_mps": 0.02, "seed": 7}})
+        "mass_error_pct": 5.0, "noise_std_mps": 0.02, "seed": 7, "objective": "net",
+        "receptivity": 0.5, "auxiliary_power_kw": 60.0}})
     out = tmp_path / "out"
     assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     track_json = tmp_path / "track.json"
-    main(["track", "--trip-time", "150", "--controller", "pid", "--delay", "1.0", "--lag",
-          "0.2", "--mass-error", "5", "--noise", "0.02", "--seed", "7", "--json",
-          str(track_json)])
+    assert main(["track", "--trip-time", "150", "--controller", "pid", "--delay", "1.0",
+                 "--lag", "0.2", "--mass-error", "5", "--noise", "0.02", "--seed", "7",
+                 "--objective", "net", "--receptivity", "0.5", "--auxiliary-power-kw", "60",
+                 "--json", str(track_json)]) == 0
     kpis = json.loads(track_json.read_text())
     (row,) = read_rows(out).to_pylist()
     assert {k: row[k] for k in TRACK_KPIS} == {k: kpis[k] for k in TRACK_KPIS}
+    assert row["auxiliary_kJ"] == pytest.approx(60.0 * row["running_time_s"])
+    assert row["plan_auxiliary_kJ"] == pytest.approx(60.0 * row["plan_running_time_s"])
     assert row["plan_success"] and row["plan_time_error_s"] == pytest.approx(
         150.0 - row["plan_running_time_s"])
 
@@ -126,6 +131,37 @@ def test_a_plan_point_is_the_plan_command(tmp_path, capsys):
         assert row["plan_energy_kJ"] == payload["energy_kJ"]
         assert row["plan_evaluations"] == payload["evaluations"]
         assert set(PLAN_KPIS) <= set(row)
+
+
+def test_plan_points_minimise_their_objective(tmp_path, capsys):
+    """The exact optimum per objective and receptivity, as `plan --objective --receptivity`
+    gives it: the fitness is the traction work, or the net electrical energy."""
+    spec = write_spec(tmp_path, {"run": "plan", "fixed": {
+        "trip_time_s": 150.0, "method": "optimal", "auxiliary_power_kw": 0.0},
+        "grid": {"objective": ["traction", "net"], "receptivity": [1.0, 0.0]}})
+    out = tmp_path / "out"
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    rows = read_rows(out).to_pylist()
+    assert [(r["objective"], r["receptivity"]) for r in rows] == [
+        ("traction", 1.0), ("traction", 0.0), ("net", 1.0), ("net", 0.0)]
+    electrical = ("electrical_drawn_kJ", "regenerated_kJ", "auxiliary_kJ",
+                  "net_electrical_kJ")
+    for row in rows:
+        plan_json = tmp_path / f"{row['objective']}_{row['receptivity']:g}.json"
+        assert main(["plan", "--trip-time", "150", "--method", "optimal", "--objective",
+                     row["objective"], "--receptivity", str(row["receptivity"]),
+                     "--auxiliary-power-kw", "0", "--json", str(plan_json), "--quiet"]) == 0
+        payload = json.loads(plan_json.read_text())
+        assert row["plan_energy_kJ"] == payload["energy_kJ"]
+        assert {k: row[f"plan_{k}"] for k in electrical} == {k: payload[k] for k in electrical}
+        assert row["plan_lower_bound_kJ"] == payload["lower_bound_kJ"]
+        minimised = (row["plan_net_electrical_kJ"] if row["objective"] == "net"
+                     else row["plan_energy_kJ"])
+        assert row["plan_fitness_kJ"] == pytest.approx(minimised, rel=1e-6)
+        assert 0.0 <= row["plan_gap_pct"] < 1.0
+    by = {(r["objective"], r["receptivity"]): r for r in rows}
+    assert by[("net", 0.0)]["plan_regenerated_kJ"] == 0.0
+    assert by[("net", 1.0)]["plan_regenerated_kJ"] > 0.0
 
 
 def test_a_failed_point_is_a_row(tmp_path, capsys):

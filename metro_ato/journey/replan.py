@@ -13,6 +13,9 @@ after s is kept (an approximation: the optimum from rest need not pass s at v; t
 reported). The downstream legs are re-allocated with the remainder's planned time fixed.
 When the windows left cannot all be met, the allocation has the least total violation, then
 the least energy (allocation.py); `Replan.misses` lists what is missed and by how much.
+Every problem is the plan's template's, so the re-plan minimises the plan's objective, and the
+energies it allocates with (tails, the fastest run, the profile's own) are of that objective
+(`Track.cell_cost`: the traction work, or the net electrical energy).
 
 Pure: `replan(plan, state)` reads the plan and the state only and returns a new value.
 """
@@ -30,6 +33,7 @@ from metro_ato.journey.legs import inner_points, leg_problem
 from metro_ato.journey.planner import JourneyPlan, leg_point
 from metro_ato.journey.timetable import section_problem
 from metro_ato.planning import PlanningProblem, PlanResult
+from metro_ato.planning.problem import Track
 from metro_ato.profile import SpeedProfile
 
 AT_STOP_M = 1.0          # a train standing this close to a stop is at the stop
@@ -67,6 +71,7 @@ class Replan:
     allocation: Allocation
     profile: SpeedProfile        # t_s journey time, s_m along the journey's line
     energy_j: float              # traction energy of `profile`
+    objective_j: float           # `profile`'s energy of the plan's objective
     approximation: str = ""      # "" when the remainder was planned from the state exactly
 
     @property
@@ -79,8 +84,9 @@ class Replan:
 
     @property
     def remaining_energy_j(self) -> float:
-        """This profile's energy plus the hull energy of the legs after it."""
-        return self.energy_j + float(np.sum(self.allocation.predicted_energy_j[1:]))
+        """This profile's energy plus the hull energy of the legs after it, of the plan's
+        objective."""
+        return self.objective_j + float(np.sum(self.allocation.predicted_energy_j[1:]))
 
 
 def locate(plan: JourneyPlan, state: TrainState) -> tuple[int, bool]:
@@ -97,17 +103,28 @@ def locate(plan: JourneyPlan, state: TrainState) -> tuple[int, bool]:
     return plan.leg_of(state.position_m), False
 
 
-def _work_to(point: CurvePoint, position_m: float) -> tuple[float, float]:
-    """(time, traction work) of the point's plan from its start to `position_m`."""
-    p, traction = point.plan.profile, point.plan.traction_n
+def cell_objective_j(track: Track, v_mps: np.ndarray) -> np.ndarray:
+    """The objective's energy [J] of each cell of a path on `track`'s grid with speeds `v_mps`
+    at the grid points (`Track.cell_cost`: the traction work, or the net electrical energy)."""
+    v = np.asarray(v_mps, dtype=float)
+    e = 0.5 * v * v
+    force = np.diff(e) / track.ds_m + track.resistance(np.arange(len(v) - 1), v[:-1])
+    dt = 2.0 * track.ds_m / np.maximum(v[:-1] + v[1:], 1e-9)
+    return track.cell_cost(v[:-1], force, dt) * track.m_eff_kg
+
+
+def _objective_to(track: Track, point: CurvePoint, position_m: float) -> tuple[float, float]:
+    """(time, energy of the objective) of the point's plan from its start to `position_m`."""
+    p = point.plan.profile
     t = float(np.interp(position_m, p.s_m, p.t_s - p.t_s[0]))
-    work = np.concatenate([[0.0], np.cumsum(np.maximum(traction[:-1], 0.0) * np.diff(p.s_m))])
-    return t, float(np.interp(position_m, p.s_m, work))
+    spent = np.concatenate([[0.0], np.cumsum(cell_objective_j(track, p.v_mps))])
+    return t, float(np.interp(position_m, p.s_m, spent))
 
 
 def fastest_from(problem: PlanningProblem, speed_mps: float) -> CurvePoint:
     """Flat-out from `speed_mps` at the start of `problem`'s line on its grid (full traction
-    capped by the braking curve; Track.ceiling_e from a moving start)."""
+    capped by the braking curve; Track.ceiling_e from a moving start); its energy is of the
+    problem's objective."""
     track = problem.track
     e = np.empty(track.n_cells + 1)
     e[0] = min(0.5 * speed_mps ** 2, track.brake_curve_e[0]) if speed_mps > 0 else 0.0
@@ -120,42 +137,47 @@ def fastest_from(problem: PlanningProblem, speed_mps: float) -> CurvePoint:
         raise InfeasibleError(f"{problem.vehicle.name} cannot reach the stop from "
                               f"{speed_mps:.2f} m/s on {problem.line.name}")
     time_s = float(np.sum(2.0 * track.ds_m / (v[:-1] + v[1:])))
-    force = track.m_eff_kg * (np.diff(e) / track.ds_m
-                              + track.resistance(np.arange(track.n_cells), v[:-1]))
-    return CurvePoint(time_s, time_s, float(np.sum(np.maximum(force, 0.0)) * track.ds_m),
-                      math.nan)
+    return CurvePoint(time_s, time_s, float(np.sum(cell_objective_j(track, v))), math.nan)
 
 
 def _remainder_curve(plan: JourneyPlan, leg: int, local_m: float, speed_mps: float,
                      fastest: CurvePoint) -> SectionCurve:
-    """For the allocation: the tails after `local_m` of the leg's plans, each corrected by
-    the kinetic energy between its speed there and the train's (a train slower than the tail
-    needs that much more traction to join it, a faster one that much less, down to 0)."""
+    """For the allocation: the tails after `local_m` of the leg's plans (their energy of the
+    objective), each corrected by the kinetic energy between its speed there and the train's
+    (a train slower than the tail needs that much more traction to join it, a faster one that
+    much less, down to 0 for the traction work; drawn through the traction chain for "net")."""
+    track = leg_problem(plan.template, plan.journey, plan.legs[leg].leg).track
     m_eff = plan.template.vehicle.effective_mass_kg
     tails = []
     for point in plan.curves[leg].points:
         if point.result is None:
             continue
-        t, work = _work_to(point, local_m)
+        t, spent = _objective_to(track, point, local_m)
         p = point.plan.profile
         v_tail = float(np.interp(local_m, p.s_m, p.v_mps))
-        energy = point.energy_j - work + 0.5 * m_eff * (v_tail ** 2 - speed_mps ** 2)
+        kinetic = 0.5 * m_eff * (v_tail ** 2 - speed_mps ** 2)
+        if track.net:
+            energy = point.energy_j - spent + kinetic / track.traction_efficiency
+        else:
+            energy = max(point.energy_j - spent + kinetic, 0.0)
         if point.running_time_s - t > fastest.running_time_s:
             tails.append(CurvePoint(point.running_time_s - t, point.running_time_s - t,
-                                    max(energy, 0.0), math.nan))
+                                    energy, math.nan))
     return SectionCurve(fastest.running_time_s, (fastest, *tails), "tails")
 
 
-def _tail(result: PlanResult, from_m: float):
-    """Profile arrays (positions relative to `from_m`), traction and energy of `result` from
-    its grid point nearest `from_m` on."""
+def _tail(result: PlanResult, track: Track, from_m: float):
+    """Profile arrays (positions relative to `from_m`), traction, traction energy and energy
+    of the objective of `result` (planned on `track`) from its grid point nearest `from_m`
+    on."""
     p = result.profile
     k = int(np.argmin(np.abs(p.s_m - from_m)))
     arrays = {"t_s": p.t_s[k:] - p.t_s[k], "s_m": p.s_m[k:] - from_m, "v_mps": p.v_mps[k:],
               "a_mps2": p.a_mps2[k:], "mode": p.mode[k:]}
     traction = result.traction_n[k:]
     energy = float(np.sum(np.maximum(traction[:-1], 0.0) * np.diff(p.s_m[k:])))
-    return arrays, traction, energy
+    objective = float(np.sum(cell_objective_j(track, p.v_mps)[k:]))
+    return arrays, traction, energy, objective
 
 
 def _run_up(plan: JourneyPlan, state: TrainState) -> tuple[float, float, bool]:
@@ -186,7 +208,8 @@ def _remainder(plan: JourneyPlan, state: TrainState, leg: int):
 
 
 def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: float):
-    """(profile arrays, traction, energy, approximation) from the state to the leg's end."""
+    """(profile arrays, traction, traction energy, energy of the objective, approximation)
+    from the state to the leg's end."""
     settings = plan.settings
     rest = _remainder(plan, state, leg)
     try:
@@ -198,7 +221,7 @@ def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: floa
         trip = max(time_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
         result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
                             **settings.options()).plan
-        return _tail(result, 0.0) + ("",)
+        return _tail(result, problem.track, 0.0) + ("",)
     run_up, head_s, short = _run_up(plan, state)
     problem = leg_problem(plan.template, plan.journey,
                           replace(rest, start_m=state.position_m - run_up, from_name="run-up",
@@ -208,7 +231,7 @@ def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: floa
         trip = max(trip, problem.track.minimum_running_time_s * (1.0 + 1e-6))
         result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
                             **settings.options()).plan
-        arrays, traction, energy = _tail(result, run_up)
+        arrays, traction, energy, objective = _tail(result, problem.track, run_up)
         error = time_s - float(arrays["t_s"][-1])
         if abs(error) <= RUN_UP_TIME_TOL_S:
             break
@@ -218,7 +241,7 @@ def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: floa
             f"the state at {float(arrays['v_mps'][0]):.2f} m/s")
     if short:
         note += " (the line before the state is shorter than the run-up)"
-    return arrays, traction, energy, note
+    return arrays, traction, energy, objective, note
 
 
 def _boundaries(plan: JourneyPlan, leg: int, at_stop: bool, state: TrainState):
@@ -259,15 +282,16 @@ def replan(plan: JourneyPlan, state: TrainState) -> Replan:
     if at_stop:
         problem = leg_problem(plan.template, plan.journey, plan.legs[leg].leg)
         point = leg_point(problem, plan.curves[leg], first_time, plan.settings, leg, 7)
-        arrays, traction, energy = _tail(point.plan, 0.0)
+        arrays, traction, energy, objective = _tail(point.plan, problem.track, 0.0)
         note = ""
         start_m = plan.legs[leg].start_m
     else:
-        arrays, traction, energy, note = _plan_remainder(plan, state, leg, first_time)
+        arrays, traction, energy, objective, note = _plan_remainder(plan, state, leg,
+                                                                    first_time)
         start_m = state.position_m
     running = float(arrays["t_s"][-1])
     if abs(running - first_time) > 1e-6:   # the legs after get what the first one leaves
-        curves = [SectionCurve(running, (CurvePoint(running, running, energy, math.nan),),
+        curves = [SectionCurve(running, (CurvePoint(running, running, objective, math.nan),),
                                "fixed")] + list(plan.curves[leg + 1:])
         alloc = allocate(curves, _boundaries(plan, leg, at_stop, state), "optimal",
                          state.time_s, _inner(plan, leg, curves, at_stop), start_known=True)
@@ -275,4 +299,4 @@ def replan(plan: JourneyPlan, state: TrainState) -> Replan:
     profile = SpeedProfile.from_arrays(
         {**arrays, "t_s": arrays["t_s"] + departure, "s_m": arrays["s_m"] + start_m},
         method=plan.settings.method, leg=leg)
-    return Replan(state, leg, at_stop, alloc, profile, energy, note)
+    return Replan(state, leg, at_stop, alloc, profile, energy, objective, note)

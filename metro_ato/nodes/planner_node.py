@@ -1,10 +1,10 @@
 """Profile planner node: plans a reference profile for the served interval and trip time.
 
 Parameters (msg_config/profile_planner.yaml): method (rr-abc), trip_time_s, seed, budget
-(0: the method's default), objective (traction | net), speed_limit (safety | line). A trip time on `plan/request`
-replaces the parameter. Planning runs in a worker thread so the node keeps answering; progress
-goes to `plan/progress`, the result to `plan/profile` (latched) and the outcome to
-`plan/status` (latched JSON).
+(0: the method's default), objective (traction | net), speed_limit (safety | line). A trip
+time on `plan/request` replaces the parameter. Planning runs in a worker thread so the node
+keeps answering; progress goes to `plan/progress`, the result to `plan/profile` (latched) and
+the outcome, with the objective planned for, to `plan/status` (latched JSON).
 """
 from __future__ import annotations
 

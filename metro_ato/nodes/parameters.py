@@ -257,6 +257,7 @@ def render_markdown_table(node: str) -> str:
     """The parameter table of `node` for docs/NODES.md."""
     rows = ["| parameter | default | allowed | sets | description |", "|---|---|---|---|---|"]
     for p in NODES[node].parameters:
-        rows.append(f"| `{p.name}` | `{_yaml_value(p.default)}` | {p.allowed()} | "
+        allowed = p.allowed().replace("|", "\\|")   # a choice list inside a table cell
+        rows.append(f"| `{p.name}` | `{_yaml_value(p.default)}` | {allowed} | "
                     f"`{p.sets}` | {p.description} |")
     return "\n".join(rows)

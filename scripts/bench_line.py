@@ -125,7 +125,7 @@ def replan_study(plan, checks) -> dict:
             mid.append(time.process_time() - c0)
             mismatch.append(abs(float(r.profile.v_mps[0]) - state.speed_mps))
     return {"realloc": np.array(realloc), "mid": np.array(mid), "mismatch": np.array(mismatch),
-            "realloc_missed": missed, "approximate": bool(r.approximation)}
+            "realloc_missed": missed}
 
 
 def late_departure(plan) -> dict:
@@ -251,11 +251,10 @@ def main(argv=None) -> int:
     for d, st in studies.items():
         rows.append([d, f"{np.median(st['realloc']) * 1e3:.1f} / {st['realloc'].max() * 1e3:.1f}",
                      f"{np.median(st['mid']):.2f} / {st['mid'].max():.2f}",
-                     f"{np.median(st['mismatch']):.2f} / {st['mismatch'].max():.2f}",
-                     "virtual run-up" if st["approximate"] else "exact start speed"])
+                     f"{np.median(st['mismatch']):.2f} / {st['mismatch'].max():.2f}"])
     md += table(["dir", "re-allocation CPU median / max [ms] (36 delays)",
                  "mid-section re-plan CPU median / max [s] (26 states)",
-                 "|v_plan - v| at the state median / max [m/s]", "remainder planned by"], rows)
+                 "|v_plan - v| at the state median / max [m/s]"], rows)
     md += [""]
     for d, lt in late.items():
         md += [f"- {d}: {LATE_S:g} s late from {lt['stop']} (slack left {lt['slack']:.1f} s): "

@@ -6,11 +6,8 @@ planned at its new time (a curve point that runs exactly that long is reused). M
 the remainder of the leg from (s, v) is a leg of its own. Its curve, for the allocation only,
 is made of the tails from s of the leg's planned profiles (time and energy left after s,
 corrected by the kinetic energy between their speed at s and v: an approximation) and the
-exact fastest run from (s, v) on the planning grid. The remainder is then planned from v with
-the exact method; when the planner refuses that start speed, it is planned from a virtual
-run-up instead (rest at s - d, d the distance full traction needs to reach v) and the part
-after s is kept (an approximation: the optimum from rest need not pass s at v; the mismatch is
-reported). The downstream legs are re-allocated with the remainder's planned time fixed.
+exact fastest run from (s, v) on the planning grid. The remainder is then planned from (s, v)
+exactly (the planner accepts any start speed up to the limit at s). The downstream legs are re-allocated with the remainder's planned time fixed.
 When the windows left cannot all be met, the allocation has the least total violation, then
 the least energy (allocation.py); `Replan.misses` lists what is missed and by how much.
 
@@ -28,15 +25,11 @@ from metro_ato.journey.allocation import Allocation, Boundary, WindowMiss, alloc
 from metro_ato.journey.curves import CurvePoint, SectionCurve, plan_point
 from metro_ato.journey.legs import inner_points, leg_problem
 from metro_ato.journey.planner import JourneyPlan, leg_point
-from metro_ato.journey.timetable import section_problem
 from metro_ato.planning import PlanningProblem, PlanResult
 from metro_ato.profile import SpeedProfile
 
 AT_STOP_M = 1.0          # a train standing this close to a stop is at the stop
 STANDING_MPS = 0.05
-RUN_UP_MIN_ACCEL_MPS2 = 0.2   # the run-up searched is at most v^2 / (2 of this)
-RUN_UP_SOLVES = 2             # solves of the run-up problem (the second corrects the time)
-RUN_UP_TIME_TOL_S = 0.5
 
 
 @dataclass(frozen=True)
@@ -67,7 +60,6 @@ class Replan:
     allocation: Allocation
     profile: SpeedProfile        # t_s journey time, s_m along the journey's line
     energy_j: float              # traction energy of `profile`
-    approximation: str = ""      # "" when the remainder was planned from the state exactly
 
     @property
     def misses(self) -> tuple[WindowMiss, ...]:
@@ -158,26 +150,6 @@ def _tail(result: PlanResult, from_m: float):
     return arrays, traction, energy
 
 
-def _run_up(plan: JourneyPlan, state: TrainState) -> tuple[float, float, bool]:
-    """(length, time, cut short) of full traction from rest that reaches the state's speed
-    at its position, on the line before it (cut short where the line begins)."""
-    reach = min(state.position_m, state.speed_mps ** 2 / (2.0 * RUN_UP_MIN_ACCEL_MPS2)
-                + plan.template.step_m)
-    if reach < 1.0:
-        return 0.0, 0.0, True
-    line = plan.journey.line.between(state.position_m - reach, state.position_m)
-    track = section_problem(plan.template, line, 1.0).track
-    e, k, length_m, time_s = 0.5 * state.speed_mps ** 2, track.n_cells, 0.0, 0.0
-    while k > 0 and e > 0.0:   # backwards under full traction: E_{k-1} = E_k - ds a(v_k)
-        v = math.sqrt(2.0 * e)
-        accel = max(float(track.traction_accel(k - 1, np.array([v]))[0]), 1e-3)
-        step = min(track.ds_m, e / accel)   # the last step ends at rest inside the cell
-        e_before = max(e - step * accel, 0.0)
-        time_s += 2.0 * step / (v + math.sqrt(2.0 * e_before))
-        e, k, length_m = e_before, k - 1, length_m + step
-    return length_m, time_s, e > 0.0
-
-
 def _remainder(plan: JourneyPlan, state: TrainState, leg: int):
     """The leg from the state to the end of leg `leg` (its end speed kept)."""
     spec = plan.legs[leg].leg
@@ -186,39 +158,13 @@ def _remainder(plan: JourneyPlan, state: TrainState, leg: int):
 
 
 def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: float):
-    """(profile arrays, traction, energy, approximation) from the state to the leg's end."""
+    """(profile arrays, traction, energy) from the state exactly to the leg's end."""
     settings = plan.settings
-    rest = _remainder(plan, state, leg)
-    try:
-        problem = leg_problem(plan.template, plan.journey, rest, time_s)
-    except ParameterError as exc:
-        if exc.field != "start_speed_mps":
-            raise
-    else:
-        trip = max(time_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
-        result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
-                            **settings.options()).plan
-        return _tail(result, 0.0) + ("",)
-    run_up, head_s, short = _run_up(plan, state)
-    problem = leg_problem(plan.template, plan.journey,
-                          replace(rest, start_m=state.position_m - run_up, from_name="run-up",
-                                  start_speed_mps=0.0))
-    trip = time_s + head_s
-    for _ in range(RUN_UP_SOLVES):   # the optimum from rest need not reach s in head_s
-        trip = max(trip, problem.track.minimum_running_time_s * (1.0 + 1e-6))
-        result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
-                            **settings.options()).plan
-        arrays, traction, energy = _tail(result, run_up)
-        error = time_s - float(arrays["t_s"][-1])
-        if abs(error) <= RUN_UP_TIME_TOL_S:
-            break
-        trip += error
-    note = (f"the planner refuses start speed {state.speed_mps:.2f} m/s: planned from rest "
-            f"{run_up:.0f} m before the state (virtual run-up) and cut there; the plan passes "
-            f"the state at {float(arrays['v_mps'][0]):.2f} m/s")
-    if short:
-        note += " (the line before the state is shorter than the run-up)"
-    return arrays, traction, energy, note
+    problem = leg_problem(plan.template, plan.journey, _remainder(plan, state, leg), time_s)
+    trip = max(time_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
+    result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
+                        **settings.options()).plan
+    return _tail(result, 0.0)
 
 
 def _boundaries(plan: JourneyPlan, leg: int, at_stop: bool, state: TrainState):
@@ -260,10 +206,9 @@ def replan(plan: JourneyPlan, state: TrainState) -> Replan:
         problem = leg_problem(plan.template, plan.journey, plan.legs[leg].leg)
         point = leg_point(problem, plan.curves[leg], first_time, plan.settings, leg, 7)
         arrays, traction, energy = _tail(point.plan, 0.0)
-        note = ""
         start_m = plan.legs[leg].start_m
     else:
-        arrays, traction, energy, note = _plan_remainder(plan, state, leg, first_time)
+        arrays, traction, energy = _plan_remainder(plan, state, leg, first_time)
         start_m = state.position_m
     running = float(arrays["t_s"][-1])
     if abs(running - first_time) > 1e-6:   # the legs after get what the first one leaves
@@ -275,4 +220,4 @@ def replan(plan: JourneyPlan, state: TrainState) -> Replan:
     profile = SpeedProfile.from_arrays(
         {**arrays, "t_s": arrays["t_s"] + departure, "s_m": arrays["s_m"] + start_m},
         method=plan.settings.method, leg=leg)
-    return Replan(state, leg, at_stop, alloc, profile, energy, note)
+    return Replan(state, leg, at_stop, alloc, profile, energy)

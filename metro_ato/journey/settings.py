@@ -13,14 +13,10 @@ MIN_SUPPLEMENT = 0.02     # the supplement the samples are spread over is at lea
 REPLAN_TOL_S = 0.05       # a leg is re-planned when its allocated time moves more than this
 ADAPTIVE_MIN_SPAN_S = 4.0  # hull segments shorter than this get no adaptive sample
 PASSING_SOLVES = 3         # plans of a leg that runs short into a passing point
-# Options of the exact method. A curve sample only needs some point of the curve, so its
-# multiplier search stops within CURVE_TIME_TOL_S of the time asked for; a leg planned at an
-# allocated time that is no curve point is searched to the planner's default tolerance. The
-# E grid stays at its first 400 levels (BENCHMARKS.md, line section, has what refining
-# changes); certification is separate, at the allocated time (`certify`).
-CURVE_TIME_TOL_S = 1.0
-PLAN_OPTIONS = {"certify": False, "max_levels": 400}
-CURVE_OPTIONS = {**PLAN_OPTIONS, "time_tol_s": CURVE_TIME_TOL_S}
+# Options of the exact method: the planner's defaults, certification separate, at the
+# allocated time (`certify`).
+PLAN_OPTIONS = {"certify": False}
+CURVE_OPTIONS = dict(PLAN_OPTIONS)
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,6 @@ import pytest
 
 from metro_ato.errors import ParameterError
 from metro_ato.journey.replan import TrainState, reallocate, replan
-from metro_ato.planning import PlanningProblem
 
 
 def end_time(plan):
@@ -25,7 +24,6 @@ def test_a_late_departure_is_caught_up_at_an_energy_cost(small_plan):
     assert late.time_s <= r.profile.t_s[0] <= late.time_s + 2.0
     assert r.profile.t_s[-1] <= planned.arrival_s + 1e-6
     assert r.energy_j > planned.energy_j
-    assert r.approximation == ""
 
 
 def test_a_delay_beyond_the_slack_is_the_least_lateness(small_plan):
@@ -54,21 +52,12 @@ def test_mid_section_replan_reaches_the_next_stop_and_keeps_the_timetable(small_
     assert r.profile.s_m[-1] == pytest.approx(next_stop)
     assert r.profile.v_mps[-1] == 0.0 and r.profile.t_s[0] == pytest.approx(state.time_s)
     assert r.allocation.arrival_s[-1] == pytest.approx(end_time(small_plan), abs=1e-4)
-    if r.approximation:   # the planner refuses the start speed: virtual run-up
-        assert "refuses start speed" in r.approximation
-        assert abs(r.profile.v_mps[0] - state.speed_mps) <= 1.5
-    else:
-        assert r.profile.v_mps[0] == pytest.approx(state.speed_mps)
+    assert r.profile.v_mps[0] == pytest.approx(state.speed_mps)
 
 
-def test_mid_section_replan_starts_at_the_state_speed_exactly(small_plan, template):
-    try:
-        PlanningProblem(template.vehicle, template.line, 100.0, start_speed_mps=10.0)
-    except ParameterError:
-        pytest.skip("needs the planner to accept start speeds above 2 m/s")
+def test_mid_section_replan_starts_at_the_state_speed_exactly(small_plan):
     state = mid_state(small_plan, dv=-2.0)
     r = replan(small_plan, state)
-    assert r.approximation == ""
     assert r.profile.v_mps[0] == pytest.approx(state.speed_mps)
     assert r.profile.s_m[0] == pytest.approx(state.position_m)
 

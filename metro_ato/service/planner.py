@@ -1,0 +1,138 @@
+"""The service's plans: each journey planned once, its sections, re-plans from a train state.
+
+`ServicePlanner` holds the plan of each direction (`journey.planner.plan_journey`) and the
+schedule, and answers, per leg of the service, the section to run: the profile in the leg's
+own time (t = 0 at its departure, positions along the direction's line), the planned
+departure in service time and the planned energy. A re-plan (`replan_at`) calls
+`journey.replan.replan` on the journey's original plan from a train state, in journey time:
+at a stop (a late or early departure) or mid-section (off its plan); the legs after get their
+new allocated times, planned on the journey's curves (a curve point that runs that long is
+reused). Each re-plan raises the revision. Pure core: no clocks but the CPU-time figure.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from metro_ato.journey.legs import leg_problem
+from metro_ato.journey.planner import leg_point
+from metro_ato.journey.replan import TrainState, replan
+from metro_ato.journey.result import JourneyPlan
+from metro_ato.profile import SpeedProfile
+from metro_ato.service.schedule import ServiceSchedule
+
+REPLAN_SALT = 40
+
+
+@dataclass(frozen=True, eq=False)
+class Section:
+    """What leg `leg` of the service runs: `profile` in the leg's time (t = 0 at its
+    departure), planned to depart at `departure_s` (service time), `energy_j` planned,
+    from plan revision `revision`."""
+
+    leg: int
+    revision: int
+    departure_s: float
+    profile: SpeedProfile
+    energy_j: float
+
+    @property
+    def running_time_s(self) -> float:
+        return float(self.profile.t_s[-1])
+
+
+@dataclass(frozen=True)
+class ReplanRecord:
+    """A re-plan: why, from which state (service time), what it changed, its CPU time."""
+
+    revision: int
+    leg: int
+    reason: str
+    time_s: float
+    position_m: float
+    speed_mps: float
+    at_stop: bool
+    cpu_s: float
+    terminus_arrival_s: float      # the journey's end, as re-planned (service time)
+    missed_s: float                # total window violation left
+
+
+def _local(profile: SpeedProfile, t0_s: float, s0_m: float) -> SpeedProfile:
+    """`profile` with t shifted by -t0 and s by +s0."""
+    return SpeedProfile.from_arrays({"t_s": profile.t_s - t0_s, "s_m": profile.s_m + s0_m,
+                                     "v_mps": profile.v_mps, "a_mps2": profile.a_mps2,
+                                     "mode": profile.mode}, source="service")
+
+
+class ServicePlanner:
+    """The sections of a service and its re-plans; see the module docstring."""
+
+    def __init__(self, plans: dict[str, JourneyPlan], schedule: ServiceSchedule) -> None:
+        self.plans = plans
+        self.schedule = schedule
+        self.revision = 0
+        self.replans: list[ReplanRecord] = []
+        self._sections: dict[int, Section] = {}
+        for leg in schedule.legs:
+            lp = plans[leg.direction].legs[leg.leg]
+            self._sections[leg.index] = Section(
+                leg.index, 0, leg.departure_s, _local(lp.profile, float(lp.profile.t_s[0]),
+                                                      lp.start_m), lp.energy_j)
+
+    def section(self, leg: int) -> Section:
+        """The section leg `leg` runs as planned now."""
+        return self._sections[leg]
+
+    def timetable_section(self, leg: int) -> Section:
+        """The section as first planned (revision 0)."""
+        sl = self.schedule.legs[leg]
+        lp = self.plans[sl.direction].legs[sl.leg]
+        return Section(leg, 0, sl.departure_s, _local(lp.profile, float(lp.profile.t_s[0]),
+                                                      lp.start_m), lp.energy_j)
+
+    def replan_at(self, leg: int, reason: str, time_s: float, position_m: float,
+                  speed_mps: float, departed_s: float | None = None) -> list[Section]:
+        """Re-plan the journey of service leg `leg` from the train at (time_s [service],
+        position_m, speed_mps); the new sections of that leg and the legs after it in its
+        journey. `departed_s`: the service time the leg left its stop (mid-section: its
+        profile's time is counted from there), None at a stop (it departs at `time_s`)."""
+        start = time.process_time()
+        sl = self.schedule.legs[leg]
+        plan = self.plans[sl.direction]
+        offset = self.schedule.journey_offsets_s[sl.journey]
+        r = replan(plan, TrainState(time_s - offset, position_m, speed_mps))
+        first = sl.index - sl.leg + r.leg     # the service leg the re-plan starts on
+        self.revision += 1
+        out = []
+        t0 = float(r.profile.t_s[0]) if departed_s is None else departed_s - offset
+        out.append(Section(first, self.revision, t0 + offset,
+                           _local(r.profile, t0, 0.0), r.energy_j))
+        for k in range(1, len(r.allocation.running_time_s)):
+            i = r.leg + k
+            lp = plan.legs[i]
+            time_k = float(r.allocation.running_time_s[k])
+            if abs(time_k - lp.allocated_time_s) <= 1e-6:
+                point = lp.point
+            else:
+                problem = leg_problem(plan.template, plan.journey, lp.leg)
+                point = leg_point(problem, plan.curves[i], time_k, plan.settings, i,
+                                  REPLAN_SALT + self.revision)
+            profile = point.plan.profile
+            out.append(Section(first + k, self.revision,
+                               float(r.allocation.departure_s[k]) + offset,
+                               _local(profile, float(profile.t_s[0]), lp.start_m),
+                               point.energy_j))
+        for section in out:
+            self._sections[section.leg] = section
+        self.replans.append(ReplanRecord(
+            self.revision, first, reason, time_s, position_m, speed_mps, r.at_stop,
+            time.process_time() - start, float(r.allocation.arrival_s[-1]) + offset,
+            float(sum(m.by_s for m in r.misses))))
+        return out
+
+    def planned_energy_j(self) -> float:
+        """Planned traction energy of the whole service (revision 0)."""
+        return float(np.sum([self.timetable_section(leg.index).energy_j
+                             for leg in self.schedule.legs]))

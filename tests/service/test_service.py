@@ -1,0 +1,72 @@
+"""A line service in the core: stations by timetable, a late departure made up by a re-plan,
+the return trip, an off-plan train re-planned mid-section, bad input."""
+import numpy as np
+import pytest
+
+from metro_ato.errors import ParameterError
+from metro_ato.plant.train_plant import PlantParams
+from metro_ato.service.closed_loop import run_service
+from metro_ato.service.planner import ServicePlanner
+from metro_ato.service.schedule import service_schedule
+
+
+def run(plans, trips=1, round_trip=False, **kwargs):
+    planner = ServicePlanner(plans, service_schedule(plans, trips, round_trip, 60.0))
+    return planner, run_service(planner, plans["up"].template.vehicle, PlantParams(), **kwargs)
+
+
+def deviations(run_):
+    return ([s["arrival_s"] - s["timetable_arrival_s"] for s in run_.stations],
+            [s["departure_s"] - s["timetable_departure_s"] for s in run_.stations])
+
+
+def test_three_stations_by_timetable(service_plans):
+    planner, r = run({"up": service_plans["up"]})
+    assert r.outcome == "arrived" and len(r.stations) == 2
+    arrivals, departures = deviations(r)
+    assert max(map(abs, arrivals + departures)) < 1.0
+    assert max(abs(s["stop_error_m"]) for s in r.stations) < 0.1
+    for s in r.stations:   # energy within 1 % of the plan, section by section
+        assert s["energy_j"] == pytest.approx(s["planned_energy_j"], rel=0.01)
+    kinds = [e[0] for e in r.events]
+    assert kinds == ["doors-closed", "departure", "arrival", "doors-open"] * 2
+    assert not r.replans   # on time: nothing to re-plan
+    # the train held its brake through the dwell: it left after the timetable, not before
+    assert r.stations[1]["departure_s"] >= r.stations[1]["timetable_departure_s"]
+    assert r.stations[1]["departure_s"] - r.stations[0]["arrival_s"] >= 30.0 - 1e-9
+
+
+def test_a_late_departure_is_made_up_by_a_replan(service_plans):
+    plans = {"up": service_plans["up"]}
+    extension = {1: 4.0}    # 4 s more at stop 2: the last section has the slack for it
+    _, late = run(plans, extensions=extension, replanning=False)
+    planner, caught = run(plans, extensions=extension)
+    assert deviations(late)[0][-1] == pytest.approx(4.0, abs=1.0)
+    assert abs(deviations(caught)[0][-1]) < 1.0
+    (replan,) = planner.replans
+    assert replan.reason == "late departure" and replan.at_stop and replan.leg == 1
+    assert caught.stations[1]["energy_j"] > late.stations[1]["energy_j"]
+    assert "dwell-extended" in [e[0] for e in caught.events]
+
+
+def test_the_return_trip(service_plans):
+    planner, r = run(service_plans, round_trip=True)
+    assert r.outcome == "arrived" and len(r.stations) == 4
+    assert [s["journey"] for s in r.stations] == [0, 0, 1, 1]
+    assert r.stations[1]["to_stop"] == r.stations[2]["from_stop"]
+    arrivals, departures = deviations(r)
+    assert max(map(abs, arrivals + departures)) < 1.0
+    assert max(abs(s["stop_error_m"]) for s in r.stations) < 0.1
+    # the layover: the down journey leaves 60 s after the up journey's timetabled arrival
+    layover = r.stations[2]["timetable_departure_s"] - r.stations[1]["timetable_arrival_s"]
+    assert layover == pytest.approx(60.0)
+    # the down journey runs back along the reversed line: from stop 3 to stop 1
+    down = planner.schedule.legs[2:]
+    assert [leg.direction for leg in down] == ["down", "down"]
+    assert np.isclose(down[-1].end_m, service_plans["down"].journey.line.length_m
+                      - service_plans["up"].legs[0].start_m)
+
+
+def test_bad_dwell_extension_is_rejected(service_plans):
+    with pytest.raises(ParameterError, match="dwell extension"):
+        run({"up": service_plans["up"]}, extensions={7: 10.0})

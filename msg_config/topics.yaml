@@ -59,13 +59,27 @@ topics:
     qos: status
     publisher: profile_planner
     subscribers: [launcher, recorder]
-    payload: 'JSON {"state": waiting|planning|ready|failed, "message", "method", "trip_time_s", ...}'
+    payload: 'JSON {"state": waiting|planning|ready|failed|replanning|replanned|replan-failed, "message", "method", "trip_time_s", ...; a re-plan adds "revision", "leg", "reason", "latency_s", "cpu_s", "terminus_arrival_s"}'
   plan/profile:
     type: std_msgs/msg/Float64MultiArray
     qos: latched
     publisher: profile_planner
     subscribers: [tracking_controller, train_plant, recorder]
     fields: [t_s, s_m, v_mps, a_mps2, mode]
+  plan/journey:
+    type: std_msgs/msg/Float64MultiArray
+    qos: latched
+    publisher: profile_planner
+    subscribers: [train_plant, recorder]
+    fields: [leg, journey, direction, start_m, end_m, departure_s, arrival_s, min_dwell_s]
+    payload: "a line service's timetable, one row per leg over the whole service (service time from the first departure; direction 0 up, 1 down the track; positions along that direction's line)"
+  plan/sections:
+    type: std_msgs/msg/Float64MultiArray
+    qos: status
+    publisher: profile_planner
+    subscribers: [tracking_controller, train_plant, recorder]
+    fields: [revision, leg, direction, departure_s, energy_j, t_s, s_m, v_mps, a_mps2, mode]
+    payload: "a line service's section profiles, the rows of one or more legs of one plan revision (0: the timetable; each re-plan raises it): t_s from the leg's departure, departure_s its planned departure (service time), energy_j its planned traction energy; the highest revision of a leg wins"
   train/depart:
     type: std_msgs/msg/String
     qos: latched
@@ -103,14 +117,14 @@ topics:
     type: std_msgs/msg/String
     qos: stream
     publisher: train_plant
-    subscribers: [launcher, recorder]
-    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake|readers-missing|foreign-messages, "message", "step", "t_s", "s_m", "v_mps"}'
+    subscribers: [launcher, profile_planner, recorder]
+    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake|readers-missing|foreign-messages|doors-closed|departure|arrival|doors-open|dwell-extended|waiting-for-section, "message", "step", "t_s", "s_m", "v_mps"; a line service adds "leg", "stop", "deviation_s", "timetable_s", "time_s" (service time), "departure_s", "stop_error_m", "extension_s" as the event has them}'
   control/events:
     type: std_msgs/msg/String
     qos: stream
     publisher: tracking_controller
-    subscribers: [launcher, recorder]
-    payload: 'JSON {"event": stale-state|state-fresh|reference-recovered|recovery-refused|profile-rejected|foreign-messages, "message", "step", "t_s"}'
+    subscribers: [launcher, profile_planner, recorder]
+    payload: 'JSON {"event": stale-state|state-fresh|reference-recovered|recovery-refused|profile-rejected|foreign-messages|section-switched, "message", "step", "t_s"; a line service adds "leg", "s_m", "v_mps"}'
   /clock:
     type: rosgraph_msgs/msg/Clock
     qos: clock

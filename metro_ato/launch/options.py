@@ -107,6 +107,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--to-stop", type=non_negative_int, default=None, metavar="J")
     p.add_argument("--no-regen", action="store_true", help="TTOBench trains: no regen brake")
     add_table_options(p)
+    add_service_options(p)
     p.add_argument("--headroom", type=headroom, default=tuple(
         field_parameter(n).default for n in ("traction_share", "braking_share",
                                              "speed_margin_mps")),
@@ -126,6 +127,82 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true")
     add_foxglove_options(p)
     return p
+
+
+SERVICE_OPTIONS = ("dwell", "supplement", "journey", "round_trip", "trips", "layover",
+                   "dwell_extension", "random_dwell_extensions", "no_replan",
+                   "replan_threshold")
+
+
+def share_and_max(text: str) -> tuple[float, float]:
+    """SHARE:MAX_S of the random dwell extensions."""
+    share, _, top = text.partition(":")
+    try:
+        values = (float(share), float(top))
+    except ValueError:
+        values = (-1.0, -1.0)
+    if not (0.0 < values[0] <= 1.0 and 0.0 < values[1] <= 600.0):
+        raise argparse.ArgumentTypeError(f"{text!r} is not allowed: expected SHARE:MAX_S with "
+                                         "a share in (0, 1] and seconds in (0, 600], e.g. "
+                                         "0.1:30")
+    return values
+
+
+def add_service_options(p: argparse.ArgumentParser) -> None:
+    """A line service: one train serving every station from --from-stop to --to-stop."""
+    g = p.add_argument_group("line service", "any of these runs a line service over stops "
+                             "--from-stop..--to-stop (default: the whole line) instead of one "
+                             "interval")
+    g.add_argument("--dwell", type=float_in(0.0, 600.0), default=None, metavar="S",
+                   help="least dwell at every intermediate stop [s] (default 30)")
+    g.add_argument("--supplement", type=float_in(0.0, 200.0), default=None, metavar="PCT",
+                   help="running-time supplement over the fastest run [%%] (default 8)")
+    g.add_argument("--journey", default=None, metavar="ID|FILE",
+                   help="a TTOBench journey (bundled id or file): its stops and windows")
+    g.add_argument("--return", dest="round_trip", action="store_true",
+                   help="turn round at the terminus and run back down the line")
+    g.add_argument("--trips", type=int_in(1, 50), default=None, metavar="N",
+                   help="journeys, or round trips with --return (default 1)")
+    g.add_argument("--layover", type=float_in(0.0, 3600.0), default=None, metavar="S",
+                   help="layover at a terminus [s] (default 120)")
+    g.add_argument("--dwell-extension", action="append", default=None, metavar="STOP:SECONDS",
+                   help="lengthen the dwell before departure STOP (0 = the first stop, over "
+                   "the whole service) by SECONDS; repeatable")
+    g.add_argument("--random-dwell-extensions", type=share_and_max, default=None,
+                   metavar="SHARE:MAX_S", help="extend the dwell of a SHARE of the departures "
+                   "by up to MAX_S, seeded by --seed (e.g. 0.1:30)")
+    g.add_argument("--no-replan", action="store_true", help="never re-plan (the baseline)")
+    g.add_argument("--replan-threshold", type=float_in(0.0, 600.0), default=None, metavar="S",
+                   help="re-plan a departure this far off the plan [s] (default 1)")
+
+
+def service_fields(args: argparse.Namespace) -> dict:
+    """The Scenario fields of the line service options (service False when none is given)."""
+    given = [o for o in SERVICE_OPTIONS if getattr(args, o, None) not in (None, False)]
+    if not given:
+        return {}
+    from metro_ato.service.extensions import parse_extensions
+    extensions = ",".join(args.dwell_extension or [])
+    try:
+        parse_extensions(extensions, "--dwell-extension")
+    except MetroAtoError as exc:
+        raise _bad_input(str(exc)) from None
+    share, top = args.random_dwell_extensions or (0.0, 30.0)
+    fields = {"service": True, "dwell_extensions": extensions,
+              "random_extension_share": share, "random_extension_max_s": top,
+              "round_trip": bool(args.round_trip), "replanning": not args.no_replan,
+              "journey_file": _data_file(_resolve_journey, args.journey or "")}
+    for option, field in (("dwell", "station_dwell_s"), ("supplement", "supplement_pct"),
+                          ("trips", "trips"), ("layover", "layover_s"),
+                          ("replan_threshold", "replan_threshold_s")):
+        if getattr(args, option) is not None:
+            fields[field] = getattr(args, option)
+    return fields
+
+
+def _resolve_journey(spec: str) -> str:
+    from metro_ato.io.journey import resolve_journey
+    return resolve_journey(spec)
 
 
 def _bad_input(message: str) -> SystemExit:
@@ -157,4 +234,4 @@ def scenario_from(args: argparse.Namespace, run_id: str = "") -> Scenario:
         regenerative_braking=not args.no_regen, traction_share=args.headroom[0],
         braking_share=args.headroom[1], speed_margin_mps=args.headroom[2],
         namespace=("/" + args.namespace.strip("/")) if args.namespace else "", run_id=run_id,
-        **table)
+        **table, **service_fields(args))

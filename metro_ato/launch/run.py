@@ -50,8 +50,18 @@ def versions() -> dict[str, str]:
 
 def precheck(scenario) -> float:
     """Load the data and check the trip time before any node starts: a clear error now."""
-    from metro_ato.io import load_interval, load_train
+    from metro_ato.io import load_interval, load_line, load_train
     from metro_ato.planning.problem import PlanningProblem
+    if scenario.service:   # the stops of a line service; the planner checks the timetable
+        line = load_line(scenario.line_file or None)
+        load_train(scenario.train_file or None)
+        n = len(line.stations)
+        last = n - 1 if scenario.to_stop < 0 else scenario.to_stop
+        if not 0 <= scenario.from_stop < last < n:
+            raise MetroAtoError(f"--from-stop {scenario.from_stop} --to-stop {last} is not "
+                                f"allowed on {line.name}: expected stops 0 <= from < to <= "
+                                f"{n - 1}")
+        return line.length_m
     line = load_interval(scenario.line_file or None, scenario.from_stop,
                          None if scenario.to_stop < 0 else scenario.to_stop)
     vehicle = load_train(scenario.train_file or None,
@@ -85,7 +95,7 @@ def _progress_printer(graph):
     def show(plan: dict, train: dict) -> None:
         plant = graph.nodes.get("train_plant")
         if train.get("state") == "running" and plant is not None and plant.trip is not None:
-            st = plant.plant.state
+            st = plant.trip.plant.state
             print(f"  running  t = {plant.trip.k * plant.params.dt_s:7.1f} s  s = "
                   f"{st.s_m:7.1f} m  v = {st.v_mps * 3.6:5.1f} km/h", flush=True)
         elif plan:
@@ -122,8 +132,10 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str,
         if plant.wall_finished_s and plant.trip is not None:
             trip_wall = plant.wall_finished_s - plant.wall_departed_s
             info["trip_wall_s"] = trip_wall
-            info["real_time_factor"] = plant.trip.k * plant.params.dt_s / trip_wall
-            info["published"] = {"train/state": plant.trip.k + plant.trip.lead_steps + 1}
+            steps = (plant.trip.steps if scenario.service else
+                     plant.trip.k + plant.trip.lead_steps)
+            info["real_time_factor"] = steps * plant.params.dt_s / trip_wall
+            info["published"] = {"train/state": steps + 1}
         recorder = graph.nodes["recorder"]
         info["recorded"] = dict(recorder.received)
         info["foreign_not_recorded"] = {k: v for k, v in recorder.foreign.items() if v}
@@ -250,7 +262,10 @@ def main(argv: list[str] | None = None) -> int:
             view.close()
         return EXIT_FAILED
     previous = signal.signal(signal.SIGTERM, _raise_interrupted)
-    print(f"metro_ato {__version__}: {scenario.method} plan for {scenario.trip_time_s:g} s, "
+    what = (f"line service over stops {scenario.from_stop}..{scenario.to_stop}"
+            + (" and back" if scenario.round_trip else "") + f" ({scenario.trips} trip(s))"
+            if scenario.service else f"{scenario.method} plan for {scenario.trip_time_s:g} s")
+    print(f"metro_ato {__version__}: {what}, "
           f"{scenario.controller} with T_d {scenario.delay_s:g} s, tau {scenario.lag_s:g} s, "
           f"domain {domain}{' (reserved)' if shared is None else ''}, namespace "
           f"{scenario.namespace or '/'}, run {scenario.run_id}, "

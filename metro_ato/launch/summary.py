@@ -43,6 +43,8 @@ def finish_run(scenario, args, info: dict[str, Any], mcap: Path, out: Path,
                                "plan": info.get("plan", {}), "versions": versions,
                                "recording": str(mcap)}
     result = None
+    if getattr(scenario, "service", False):
+        return _finish_service(scenario, args, info, mcap, out, summary, outcome)
     if mcap.exists():
         try:
             run = load_recorded_run(str(mcap))
@@ -67,6 +69,34 @@ def finish_run(scenario, args, info: dict[str, Any], mcap: Path, out: Path,
         print(f"  trip ran at {rtf:.1f}x real time ({info['trip_wall_s']:.2f} s wall)")
     print(f"outcome: {outcome}; wrote {mcap}, {out / 'summary.json'}"
           + ("" if args.no_plots or result is None else f", {out / 'tracking.png'}"))
+    if outcome == "interrupted":
+        return EXIT_INTERRUPTED
+    return EXIT_OK if outcome == "arrived" else EXIT_FAILED
+
+
+def _finish_service(scenario, args, info, mcap: Path, out: Path, summary: dict[str, Any],
+                    outcome: str) -> int:
+    """summary.json, the station table and OUT/line.png of a line service."""
+    from metro_ato.analysis.service_report import read_service, service_kpis, service_table
+    rec = None
+    if mcap.exists():
+        try:
+            rec = read_service(str(mcap))
+            summary["service"] = service_kpis(rec)
+        except MetroAtoError as exc:
+            summary["report_error"] = str(exc)
+    (out / "summary.json").write_text(json.dumps(summary, indent=1, default=str) + "\n")
+    if "service" in summary and summary["service"]["legs_run"]:
+        print(service_table(summary["service"]))
+        if not args.no_plots:
+            from metro_ato.viz.service_plot import plot_service
+            plot_service(rec, str(out / "line.png"), title=f"{scenario.controller}, "
+                         f"{summary['service']['legs']} legs")
+    rtf = info.get("real_time_factor")
+    if rtf:
+        print(f"  service ran at {rtf:.1f}x real time ({info['trip_wall_s']:.2f} s wall)")
+    print(f"outcome: {outcome}; wrote {mcap}, {out / 'summary.json'}"
+          + ("" if args.no_plots or rec is None else f", {out / 'line.png'}"))
     if outcome == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if outcome == "arrived" else EXIT_FAILED

@@ -7,6 +7,14 @@ watchdog or ATP brake). Each `train/state` is answered on `train/command` with t
 a state lost on the way (injected faults) is answered from the last one that arrived.
 `control/status` reports once the command writer has matched its readers (`command_readers`),
 which the plant's departure waits for.
+
+A line service (`service`): the plant's step counter starts again at every leg's departure
+lead; the controller then takes that leg's section (`plan/sections`, the latest revision) on
+the served line or, down the track, its reversal, and holds the train at the station once the
+section has ended. A re-planned section of the running leg is switched to without a step in
+the command (`service.closed_loop.switch_section`); until it is in, the controller tracks
+what it has (after an override, its recovery reference). Its events then carry the leg and the
+measured state.
 """
 from __future__ import annotations
 
@@ -17,7 +25,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from metro_ato.control.registry import make_controller
-from metro_ato.control.supervision import Supervisor
+from metro_ato.control.supervision import CODE_HOLD, SAFE_COMMAND_MPS2, Supervisor
 from metro_ato.model.tables import TrainTables
 from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.contract import topic
@@ -29,6 +37,8 @@ from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.messages import RowCodec, json_msg
 from metro_ato.nodes.qos import node_names, publisher, subscription, unmatched_readers
 from metro_ato.nodes.runtime import run_node
+from metro_ato.nodes.service_inbox import SectionInbox
+from metro_ato.service.closed_loop import switch_section
 
 NAME = "tracking_controller"
 _S_MEASURED, _V_MEASURED, _EMERGENCY = (topic("train/state").fields.index(f) for f in (
@@ -60,6 +70,11 @@ class TrackingControllerNode(Node):
                                                        "control/status")}
         self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
+        self.service = bool(s["service"])
+        self.leg, self._revision = -1, -1
+        self._lines: dict = {}
+        self._event_extra: dict = {}
+        self.section_inbox = SectionInbox(self, lambda legs: None, self.guard, self.run_id)
         self._inputs = [
                         subscription(self, "train/state", self._on_state, raw=True)]
         self._command_readers = node_names(s["command_readers"])
@@ -79,6 +94,11 @@ class TrackingControllerNode(Node):
 
     def _on_scenario(self, vehicle, line) -> None:
         self._tables, self._vehicle, self._line = TrainTables(vehicle, line), vehicle, line
+        if self.service:
+            down = line.reversed()
+            self._lines = {"up": (line, self._tables),
+                           "down": (down, TrainTables(vehicle, down))}
+            self._publish_status("ready", "a line service: tracking plan/sections leg by leg")
         self._build()
 
     def _on_profile(self, profile) -> None:
@@ -106,17 +126,62 @@ class TrackingControllerNode(Node):
         self._publish_status("ready", f"tracking a {self.supervisor.reference.end_time_s:.1f}"
                              " s profile")
 
+    def _leg_supervisor(self, step: int, t: float, s_m: float, v_mps: float):
+        """The supervisor of the running leg: a new one when the plant starts a leg, switched
+        to a newer section of the leg as it comes (None: the leg has no section yet)."""
+        if step < self._last_step or self.leg < 0:
+            self.leg, self.supervisor, self._revision = self.leg + 1, None, -1
+        self._last_step = step
+        section = self.section_inbox.sections.get(self.leg)
+        if section is None or section.revision == self._revision:
+            return self.supervisor
+        direction = self.section_inbox.directions[self.leg]
+        line, tables = self._lines[direction]
+        if self.supervisor is None:
+            controller = make_controller(self.name_, self.settings["delay_s"],
+                                         self.settings["lag_s"], self.dt_s, envelope=tables)
+            self.supervisor = Supervisor(controller, section.profile, self._vehicle, line,
+                                         self.dt_s, self._stale_steps)
+        else:
+            how = switch_section(self.supervisor, section.profile, t, s_m, v_mps)
+            self._event("section-switched", step, t, f"leg {self.leg}: revision "
+                        f"{section.revision} in ({how})")
+        self._revision = section.revision
+        return self.supervisor
+
     def _on_state(self, data: bytes) -> None:
+        if self.service:
+            if not self._lines:
+                return
+            row = self.guard.decode(self._state_codec.decode_cdr, data)
+            if row is None:
+                return
+            self._event_extra = {"leg": self.leg, "s_m": row[_S_MEASURED],
+                                 "v_mps": row[_V_MEASURED]}
+            supervisor = self._leg_supervisor(int(row[0]), row[1], row[_S_MEASURED],
+                                              row[_V_MEASURED])
+            self._event_extra["leg"] = self.leg
+            if supervisor is None:   # no section for this leg yet: hold the train
+                self._pubs["train/command"].publish(self._command_codec.encode_cdr((
+                    int(row[0]), row[1], SAFE_COMMAND_MPS2, row[_S_MEASURED], 0.0, CODE_HOLD)))
+                self.answered += 1
+                return
+            self._answer(supervisor, row)
+            return
         supervisor = self.supervisor
         if supervisor is None:
             return
         row = self.guard.decode(self._state_codec.decode_cdr, data)
         if row is None:
             return
-        step, t = int(row[0]), row[1]
+        step = int(row[0])
         if step < self._last_step:  # the plant started another trip
             supervisor.new_trip()
         self._last_step = step
+        self._answer(supervisor, row)
+
+    def _answer(self, supervisor: Supervisor, row) -> None:
+        step, t = int(row[0]), row[1]
         delivered = self._state_faults is None or not self._state_faults.lost_now()
         a_cmd = supervisor.command(step, t, row[_S_MEASURED], row[_V_MEASURED], delivered,
                                    row[_EMERGENCY] != 0.0)
@@ -141,7 +206,7 @@ class TrackingControllerNode(Node):
 
     def _event(self, kind: str, step: int, t: float, message: str) -> None:
         event = {"event": kind, "message": message, "step": step,
-                 "t_s": round(t, 6) if math.isfinite(t) else None}
+                 "t_s": round(t, 6) if math.isfinite(t) else None, **self._event_extra}
         self.events.append(event)
         self.get_logger().warning(f"{kind}: {message}")
         self._pubs["control/events"].publish(json_msg(event, self.run_id))

@@ -253,8 +253,18 @@ class GraphRun:
         self.spin_until(lambda: done() or train_state() == "running"
                         and not (planner is not None and planner.busy()), plan_timeout_s)
         # Real-time mode is paced by the plant's own steady timer: under it, EventsExecutor's C++
-        # spin never returned to Python (the slice timer starved), so it spins in Python.
-        self.spin_until(done, trip_timeout_s, fast=self.scenario.rate == 0)
+        # spin never returned to Python (the slice timer starved), so it spins in Python. A
+        # line service's planner re-plans in its thread during the trip: while it works, the
+        # graph spins in Python too (the planner wakes the slice when it gets work).
+        if planner is not None and self.launcher.waker.wake not in planner.on_work:
+            planner.on_work.append(self.launcher.waker.wake)
+        busy = (lambda: False) if planner is None else planner.busy
+        deadline = time.monotonic() + trip_timeout_s
+        while not done() and time.monotonic() < deadline:
+            left = deadline - time.monotonic()
+            self.spin_until(lambda: done() or busy(), left, fast=self.scenario.rate == 0)
+            if busy():
+                self.spin_until(lambda: done() or not busy(), deadline - time.monotonic())
         self.drain()
         if stop:
             return "interrupted"

@@ -1,7 +1,8 @@
 """Line/vehicle data server node: loads a line interval and a train, publishes them latched.
 
 Parameters (msg_config/line_data_server.yaml): line_file, train_file ('' = the Qingdao
-interval and train), from_stop, to_stop (-1 = from_stop + 1), regenerative_braking. A
+interval and train), from_stop, to_stop (-1 = from_stop + 1), regenerative_braking;
+whole_line (a line service): the whole line with all its stations instead of the interval. A
 parameter change reloads the data and publishes it again; a bad file is rejected (the
 parameter change fails with the loader's message) and the last good data keep being served.
 """
@@ -15,7 +16,7 @@ from rclpy.node import Node
 from std_msgs.msg import String
 
 from metro_ato.errors import MetroAtoError, ParameterError
-from metro_ato.io import load_interval, load_train
+from metro_ato.io import load_interval, load_line, load_train
 from metro_ato.io.documents import dump, line_to_document, train_to_document
 from metro_ato.nodes.declare import declare_parameters
 from metro_ato.nodes.identity import check_run_id, with_document_header
@@ -49,6 +50,7 @@ class LineDataServer(Node):
         super().__init__(NAME, **kwargs)
         settings = declare_parameters(self, NAME)
         self.run_id = check_run_id(settings["run_id"])
+        self.whole_line = bool(settings["whole_line"])
         self._line_pub = publisher(self, "line/description")
         self._vehicle_pub = publisher(self, "line/vehicle")
         self._limit_pub = publisher(self, "line/safety_limit")
@@ -61,7 +63,8 @@ class LineDataServer(Node):
 
     def _load(self, values: dict):
         to_stop = values["to_stop"] if values["to_stop"] >= 0 else None
-        line = load_interval(values["line_file"] or None, values["from_stop"], to_stop)
+        line = (load_line(values["line_file"] or None) if self.whole_line else
+                load_interval(values["line_file"] or None, values["from_stop"], to_stop))
         vehicle = load_train(values["train_file"] or None,
                              regenerative_braking=bool(values["regenerative_braking"]))
         limits = compute_safety_limits(vehicle, line)

@@ -86,6 +86,62 @@ def _faults(prefix: str, link: str, scenario: str, seed: int) -> tuple[Parameter
     )
 
 
+def _service_planning() -> tuple[Parameter, ...]:
+    sets = "service.planner.ServicePlanner"
+    return (
+        Parameter("service", False, "a line service: plan the journey over stops "
+                  "from_stop..to_stop (or journey_file), publish plan/journey and "
+                  "plan/sections, re-plan on the train's events", sets=sets,
+                  scenario="service"),
+        Parameter("from_stop", 0, "service: first stop of the journey (track index)", 0,
+                  100_000, sets="journey.timetable.plain_journey(from_stop)",
+                  scenario="from_stop"),
+        Parameter("to_stop", -1, "service: last stop of the journey; -1: the last of the "
+                  "track", -1, 100_000, sets="journey.timetable.plain_journey(to_stop)",
+                  scenario="to_stop"),
+        Parameter("station_dwell_s", 30.0, "service: least dwell at every intermediate stop "
+                  "[s]", 0.0, 600.0, sets="journey.timetable.plain_journey(dwell_s)",
+                  scenario="station_dwell_s"),
+        Parameter("supplement_pct", 8.0, "service: running-time supplement over the fastest "
+                  "run [%]", 0.0, 200.0, sets="journey.timetable.plain_journey(supplement)",
+                  scenario="supplement_pct"),
+        Parameter("journey_file", "", "service: a journey id or file (its timing points; "
+                  "'' = a plain timetable from the stops)", sets="io.journey.load_journey",
+                  scenario="journey_file"),
+        Parameter("round_trip", False, "service: turn round at the terminus and run back",
+                  sets="service.schedule.service_schedule(round_trip)",
+                  scenario="round_trip"),
+        Parameter("trips", 1, "service: journeys (round trips with round_trip)", 1, 50,
+                  sets="service.schedule.service_schedule(trips)", scenario="trips"),
+        Parameter("layover_s", 120.0, "service: layover at a terminus before the next "
+                  "journey [s]", 0.0, 3600.0, sets="service.schedule.service_schedule"
+                  "(layover_s)", scenario="layover_s"),
+        Parameter("replanning", True, "service: re-plan on a late or early departure and on "
+                  "a train off its plan", sets=sets + ".replan_at", scenario="replanning"),
+        Parameter("replan_threshold_s", 1.0, "service: re-plan a departure this far off the "
+                  "plan [s]", 0.0, 600.0, sets=sets + ".replan_at",
+                  scenario="replan_threshold_s"),
+    )
+
+
+def _service_plant() -> tuple[Parameter, ...]:
+    sets = "service.line_trip.LineTrip(extensions)"
+    return (
+        Parameter("service", False, "a line service: run the legs of plan/journey with the "
+                  "sections of plan/sections, dwell at every station", sets="service.line_trip"
+                  ".LineTrip", scenario="service"),
+        Parameter("dwell_extensions", "", "service: injected dwell extensions, "
+                  "'STOP:SECONDS,...' (STOP: the service's departure number, 0 = the first "
+                  "stop)", sets=sets, scenario="dwell_extensions"),
+        Parameter("random_extension_share", 0.0, "service: share of the departures whose "
+                  "dwell is extended at random (seeded by `seed`)", 0.0, 1.0, sets=sets,
+                  scenario="random_extension_share"),
+        Parameter("random_extension_max_s", 30.0, "service: largest random dwell extension "
+                  "[s] (uniform in (0, this])", 0.0, 600.0, sets=sets,
+                  scenario="random_extension_max_s"),
+    )
+
+
 def _delay_lag(whose: str, sets: str) -> tuple[Parameter, ...]:
     return (
         Parameter("dt_s", 0.01, f"{whose} step [s]", 0.001, 1.0, sets=f"{sets}.dt_s",
@@ -125,6 +181,9 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            "regenerative brake", sets="io.load_train(regenerative_braking)",
                            scenario="regenerative_braking", read_only=False,
                            dynamic_typing=True),
+                 Parameter("whole_line", False, "serve the whole line with all its stations "
+                           "(a line service) instead of the interval from_stop..to_stop",
+                           sets="io.load_line", scenario="service"),
                  _run_id())),
     NodeSpec("profile_planner", "metro_ato.nodes.planner_node", "ProfilePlanner",
              "the reference profile, planned in a worker thread", True, (
@@ -152,6 +211,7 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                  Parameter("speed_margin_mps", 0.2, "the plan stays this far under the speed "
                            "limit [m/s]", 0.0, 5.0, sets="PlanningProblem.speed_margin_mps",
                            scenario="speed_margin_mps", read_only=False),
+                 *_service_planning(),
                  _run_id())),
     NodeSpec("tracking_controller", "metro_ato.nodes.controller_node",
              "TrackingControllerNode", "one command per plant step, supervised", True, (
@@ -163,6 +223,9 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            "measurement is older than this [s]", 0.0, 10.0,
                            sets="control.supervision.Supervisor(stale_steps)",
                            scenario="state_timeout_s"),
+                 Parameter("service", False, "a line service: track the sections of "
+                           "plan/sections leg by leg, hold the train at every station",
+                           sets="service.closed_loop.switch_section", scenario="service"),
                  Parameter("command_readers", "", "comma-separated nodes whose readers of "
                            "train/command must be matched before control/status reports "
                            "command_readers_matched (the launcher names the plant and the "
@@ -209,6 +272,7 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            "readers, then goes with a warning [s]", 0.0, 600.0,
                            sets="nodes.plant_node (departure)"),
                  *_faults("fault_command_", "train/command", "command", 8),
+                 *_service_plant(),
                  _run_id())),
 )}
 

@@ -5,6 +5,10 @@ Parameters (msg_config/profile_planner.yaml): method (rr-abc), trip_time_s, seed
 replaces the parameter. Planning runs in a worker thread so the node keeps answering; progress
 goes to `plan/progress`, the result to `plan/profile` (latched) and the outcome to
 `plan/status` (latched JSON).
+
+A line service (`service`): the worker plans the journeys instead, publishes `plan/journey`
+and `plan/sections` and re-plans on the train's and the controller's events
+(`service_planning.py`); the 100 Hz loop never waits for it.
 """
 from __future__ import annotations
 
@@ -21,10 +25,11 @@ from metro_ato.nodes.declare import check_choice, declare_parameters
 from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ScenarioInbox
-from metro_ato.nodes.messages import json_msg, table_msg
+from metro_ato.nodes.messages import json_from_msg, json_msg, table_msg
 from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
+from metro_ato.nodes.service_planning import ServicePlanning
 from metro_ato.planning.api import plan
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS
@@ -43,6 +48,11 @@ class ProfilePlanner(Node):
         self._profile_pub = publisher(self, "plan/profile")
         self._status_pub = publisher(self, "plan/status")
         self._progress_pub = publisher(self, "plan/progress")
+        self.journey_pub = publisher(self, "plan/journey")
+        self.sections_pub = publisher(self, "plan/sections")
+        self.service = ServicePlanning(self, self._publish_status) \
+            if self.settings["service"] else None
+        self.on_work: list = []   # called when the worker gets work (the launcher's waker)
         self._lock = threading.Lock()
         self._worker: threading.Thread | None = None
         self._pending = False
@@ -53,12 +63,26 @@ class ProfilePlanner(Node):
         self._publish_status("waiting", "waiting for the line and train data")
         self._inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self._request_sub = subscription(self, "plan/request", self._on_request)
+        self._event_subs = [subscription(self, "train/events", self._on_train_event),
+                            subscription(self, "control/events", self._on_control_event)]
         self.add_on_set_parameters_callback(self._on_set_parameters)
 
     # -- inputs -------------------------------------------------------------------------------
     def _on_scenario(self, vehicle, line) -> None:
         self._scenario = (vehicle, line)
         self._start()
+
+    def _on_train_event(self, msg) -> None:
+        event = self.guard.decode(json_from_msg, "train/events", msg, self.run_id)
+        if self.service is not None and event is not None and \
+                self.service.on_train_event(event, self.settings):
+            self._start()
+
+    def _on_control_event(self, msg) -> None:
+        event = self.guard.decode(json_from_msg, "control/events", msg, self.run_id)
+        if self.service is not None and event is not None and \
+                self.service.on_control_event(event, self.settings):
+            self._start()
 
     def _on_request(self, msg) -> None:
         value = float(msg.data)
@@ -94,9 +118,12 @@ class ProfilePlanner(Node):
                 self._pending = True
                 return
             self._pending = False
-            self._worker = threading.Thread(target=self._run, daemon=True,
-                                            name="profile-planner")
+            self._worker = threading.Thread(
+                target=self._run if self.service is None else self._run_service, daemon=True,
+                name="profile-planner")
             self._worker.start()
+        for wake in self.on_work:
+            wake()
 
     def busy(self) -> bool:
         return self._worker is not None and self._worker.is_alive()
@@ -141,6 +168,27 @@ class ProfilePlanner(Node):
             running_time_s=result.running_time_s, energy_kJ=result.energy_j / 1e3,
             evaluations=result.nfev, wall_time_s=result.wall_time_s, success=result.success)
         if self._pending:
+            self._start()
+
+    def _run_service(self) -> None:
+        try:
+            if self.service.planner is None:
+                vehicle, line = self._scenario
+                self._publish_status("planning", "the line service's journeys")
+                self.service.plan(vehicle, line, dict(self.settings))
+                self.plans_done += 1
+            self.service.work()
+        except MetroAtoError as exc:
+            self.get_logger().error(f"planning failed: {exc}")
+            self._publish_status("failed", str(exc))
+            return
+        except Exception as exc:  # noqa: BLE001 - a planner bug must not leave the train waiting
+            self.get_logger().error(f"planning failed: internal error: {exc!r}")
+            self._publish_status("failed", f"internal error in the planner: {exc!r}")
+            return
+        with self._lock:
+            again, self._pending = self._pending, False
+        if again:
             self._start()
 
     def _publish_status(self, state: str, message: str, **extra) -> None:

@@ -7,7 +7,13 @@ for step k makes step k + 1 at once; at a rate r > 0 a steady timer steps at r x
 (`pacing.py`). A command lost on the way (injected faults) or never sent leaves the step to the
 trip's command watchdog (`PlantTrip.step_without`).
 
-Repeated trips (a service): a `train/depart` after the end of a trip starts the next one on the
+A line service (`service`): the plant runs the legs of the `plan/journey` timetable with the
+sections of `plan/sections` (`service/line_trip.py`: stations, dwell, timetabled departures,
+the events with their deviations, injected dwell extensions) on the served line and, down the
+track, its reversal; it departs once it has the first leg's section. `step` and `t_s` count
+from each leg's departure; `/clock` runs on through the service.
+
+Repeated trips: a `train/depart` after the end of a trip starts the next one on the
 same interval from its first platform; `/clock` runs on across trips, while `step` and `t_s`
 in `train/state` count from each departure. Messages of another run are ignored (`guard.py`).
 """
@@ -31,8 +37,11 @@ from metro_ato.nodes.messages import RowCodec, clock_cdr, json_from_msg, json_ms
 from metro_ato.nodes.pacing import Pacer, steady_clock
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
+from metro_ato.nodes.service_inbox import SectionInbox, schedule_from_rows
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.plant.trip import PlantTrip
+from metro_ato.service.extensions import parse_extensions, random_extensions
+from metro_ato.service.line_trip import LineTrip
 
 NAME = "train_plant"
 _PLANT_FIELDS = ("dt_s", "delay_s", "lag_s", "mass_error_pct", "resistance_error_pct",
@@ -68,6 +77,13 @@ class TrainPlantNode(Node):
                                    self.settings["match_timeout_s"])
         self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
+        self.service = bool(self.settings["service"])
+        self._extensions = parse_extensions(self.settings["dwell_extensions"])
+        self.schedule = None
+        self._plants: dict[str, TrainPlant] = {}
+        self._ends: dict[tuple[int, int], float] = {}
+        self.section_inbox = SectionInbox(self, self._on_sections, self.guard, self.run_id,
+                                          on_journey=self._on_journey)
         self._inputs = [
                         subscription(self, "train/depart", self._on_depart),
                         subscription(self, "train/command", self._on_command, raw=True),
@@ -103,7 +119,35 @@ class TrainPlantNode(Node):
             return  # the running trip keeps its train
         rng = np.random.default_rng(self.settings["seed"])
         self.plant = TrainPlant(vehicle, line, self.params, rng=rng)
+        if self.service:   # one random stream over both directions
+            self._plants = {"up": self.plant,
+                            "down": TrainPlant(vehicle, line.reversed(), self.params, rng=rng)}
+            if self.section_inbox.journey is not None:
+                self._on_journey(self.section_inbox.journey)
         self._maybe_depart()
+
+    def _on_journey(self, rows) -> None:
+        if not self._plants or (self.trip is not None and not self.trip.finished):
+            return
+        self.schedule = schedule_from_rows(rows, {d: p.line for d, p in self._plants.items()})
+        self._maybe_depart()
+
+    def _on_sections(self, legs: list[int]) -> None:
+        trip = self.trip
+        if isinstance(trip, LineTrip) and not trip.finished and trip.leg in legs:
+            trip.retime(self._section_of(trip.leg)[1])   # a re-plan of the running leg
+        self._maybe_depart()
+
+    def _section_of(self, leg: int):
+        """(planned departure, reference end) of a leg's latest section, or None."""
+        section = self.section_inbox.sections.get(leg)
+        if section is None:
+            return None
+        key = (leg, section.revision)
+        if key not in self._ends:
+            self._ends[key] = ReferenceTable.from_profile(section.profile,
+                                                          self.params.dt_s).end_time_s
+        return section.departure_s, self._ends[key]
 
     def _on_profile(self, profile) -> None:
         if self.trip is None or self.trip.finished:
@@ -140,13 +184,18 @@ class TrainPlantNode(Node):
     def _maybe_depart(self) -> None:
         if not self._depart_requested or (self.trip is not None and not self.trip.finished):
             return
-        if self.plant is None or self.profile is None:
+        if self.service:
+            if self.schedule is None or self._section_of(0) is None:
+                self.get_logger().info("departure requested: waiting for the timetable and "
+                                       "the first section")
+                return
+        elif self.plant is None or self.profile is None:
             # Logged, not published: whether the profile or the departure comes first is a
             # race, and the recording of a lockstep run must not depend on it.
             self.get_logger().info("departure requested: waiting for "
                                    + ("line data" if self.plant is None else "a profile"))
             return
-        mismatch = profile_mismatch(self.profile, self.plant.line)
+        mismatch = None if self.service else profile_mismatch(self.profile, self.plant.line)
         if mismatch is not None:  # no departure on a profile for another interval
             self._publish_status("waiting", f"departure refused: {mismatch}; waiting for a "
                                  "profile of this interval")
@@ -169,10 +218,21 @@ class TrainPlantNode(Node):
             self._clock_base_steps += self.trip.k + self.trip.lead_steps + 1
         self.trips += 1
         self.wall_departed_s = time.perf_counter()
-        self.trip = PlantTrip(self.plant, s["dwell_s"], s["max_overrun_s"],
-                              s["watchdog_hold_s"], s["watchdog_brake_mps2"])
-        end_s = ReferenceTable.from_profile(self.profile, dt).end_time_s
-        self.trip.depart(float(self.profile.s_m[0]), float(self.profile.v_mps[0]), end_s)
+        trip_args = (s["dwell_s"], s["max_overrun_s"], s["watchdog_hold_s"],
+                     s["watchdog_brake_mps2"])
+        if self.service:
+            departures = len(self.schedule.legs)
+            extensions = random_extensions(departures, s["random_extension_share"],
+                                           s["random_extension_max_s"], s["seed"])
+            for leg, seconds in self._extensions.items():
+                extensions[leg] = extensions.get(leg, 0.0) + seconds
+            self.trip = LineTrip(self._plants, self.schedule, self._section_of, extensions,
+                                 *trip_args)
+            self.trip.start()
+        else:
+            self.trip = PlantTrip(self.plant, *trip_args)
+            end_s = ReferenceTable.from_profile(self.profile, dt).end_time_s
+            self.trip.depart(float(self.profile.s_m[0]), float(self.profile.v_mps[0]), end_s)
         self._publish_status("running", "departed", trip=self.trips,
                              **{k: getattr(self.params, k) for k in _PLANT_FIELDS})
         if self._gate.late:
@@ -183,17 +243,18 @@ class TrainPlantNode(Node):
 
     def _after_step(self) -> None:
         trip = self.trip
-        for kind, message in trip.take_events():
-            self._event(kind, message)
+        for event in trip.take_events():
+            self._event(*event)
         if trip.finished:
             self._finish()
         self._publish_step()
 
     def _publish_step(self) -> None:
         trip = self.trip
-        st = self.plant.state
+        st = trip.plant.state
         dt = self.params.dt_s
-        sim_ns = int(round((self._clock_base_steps + trip.k + trip.lead_steps) * dt * 1e9))
+        elapsed = trip.steps if self.service else trip.k + trip.lead_steps
+        sim_ns = int(round((self._clock_base_steps + elapsed) * dt * 1e9))
         # Serialized here (struct) and published raw: building message objects cost more than
         # the plant and the controller together.
         self._pubs["/clock"].publish(clock_cdr(sim_ns))
@@ -204,9 +265,13 @@ class TrainPlantNode(Node):
     def _finish(self) -> None:
         self.wall_finished_s = time.perf_counter()
         self.pacer.stop()
-        trip, st = self.trip, self.plant.state
+        trip = self.trip
+        st = trip.plant.state
         extra = {"t_s": trip.k * self.params.dt_s, "s_m": st.s_m, "trip": self.trips,
                  "events": len(self.events)}
+        if self.service:
+            extra["service_time_s"] = trip.service_time_s
+            extra["legs_run"] = len(trip.stations)
         if self._command_faults is not None:
             extra["command_faults"] = self._command_faults.counts()
         if self.stale_commands:
@@ -217,12 +282,15 @@ class TrainPlantNode(Node):
                    f"no standstill {trip.max_overrun_s:.0f} s after the reference")
         self._publish_status(trip.outcome, message, **extra)
 
-    def _event(self, kind: str, message: str) -> None:
-        trip, state = self.trip, (self.plant.state if self.plant is not None else None)
+    def _event(self, kind: str, message: str, fields: dict | None = None) -> None:
+        trip = self.trip
+        plant = trip.plant if trip is not None and self.service else self.plant
+        state = plant.state if plant is not None else None
         k = trip.k if trip is not None else 0
         event = {"event": kind, "message": message, "step": k,
                  "t_s": round(k * self.params.dt_s, 6),
-                 "s_m": state.s_m if state else None, "v_mps": state.v_mps if state else None}
+                 "s_m": state.s_m if state else None, "v_mps": state.v_mps if state else None,
+                 **(fields or {})}
         self.events.append(event)
         self.get_logger().warning(f"{kind}: {message}")
         self._pubs["train/events"].publish(json_msg(event, self.run_id))

@@ -21,7 +21,7 @@ from __future__ import annotations
 import math
 from typing import Any, Callable
 
-from metro_ato.errors import require
+from metro_ato.service.extensions import check_extensions
 from metro_ato.plant.train_plant import TrainPlant, TrainState
 from metro_ato.plant.trip import ARRIVED, OVERRUN, PlantTrip, departure_lead_s
 from metro_ato.service.schedule import ServiceSchedule
@@ -41,11 +41,7 @@ class LineTrip:
                  watchdog_brake_mps2: float = 1.0) -> None:
         self.plants, self.schedule, self.section_of = plants, schedule, section_of
         self.extensions = dict(extensions or {})
-        for leg, seconds in self.extensions.items():
-            require(0 <= leg < len(schedule.legs) and math.isfinite(seconds)
-                    and 0.0 <= seconds <= 3600.0, "dwell extension", (leg, seconds),
-                    f"a leg in [0, {len(schedule.legs) - 1}] and seconds in [0, 3600]",
-                    "LineTrip")
+        check_extensions(self.extensions, len(schedule.legs))
         self._trip_args = (dwell_s, max_overrun_s, watchdog_hold_s, watchdog_brake_mps2)
         plant = next(iter(plants.values()))
         self.dt_s = plant.params.dt_s

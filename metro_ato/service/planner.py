@@ -16,14 +16,21 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from metro_ato.errors import ParameterError
 from metro_ato.journey.legs import leg_problem
-from metro_ato.journey.planner import leg_point
+from metro_ato.journey.model import Journey
+from metro_ato.journey.planner import leg_point, plan_journey
+from metro_ato.journey.settings import CurveSettings
+from metro_ato.journey.timetable import plain_journey
+from metro_ato.model.line import Line
+from metro_ato.planning import PlanningProblem
 from metro_ato.journey.replan import TrainState, replan
 from metro_ato.journey.result import JourneyPlan
 from metro_ato.profile import SpeedProfile
-from metro_ato.service.schedule import ServiceSchedule
+from metro_ato.service.schedule import ServiceSchedule, service_schedule
 
 REPLAN_SALT = 40
+SERVICE_SETTINGS = CurveSettings(split_passing=False, certify=False)
 
 
 @dataclass(frozen=True, eq=False)
@@ -136,3 +143,30 @@ class ServicePlanner:
         """Planned traction energy of the whole service (revision 0)."""
         return float(np.sum([self.timetable_section(leg.index).energy_j
                              for leg in self.schedule.legs]))
+
+
+def service_journeys(track: Line, template: PlanningProblem, from_stop: int, to_stop: int,
+                     dwell_s: float, supplement: float, round_trip: bool,
+                     journey: Journey | None = None) -> dict[str, Journey]:
+    """{direction: journey}: stops from_stop..to_stop of `track` (to_stop -1: the last) up,
+    and back down with `round_trip`; or the given `journey` (up only)."""
+    if journey is not None:
+        if round_trip:
+            raise ParameterError("round_trip", True, "false with a journey file (its timing "
+                                 "points run one way)")
+        return {journey.direction: journey}
+    last = len(track.stations) - 1 if to_stop < 0 else to_stop
+    out = {"up": plain_journey(track, template, from_stop, last, "up", dwell_s,
+                               supplement=supplement)}
+    if round_trip:
+        out["down"] = plain_journey(track, template, last, from_stop, "down", dwell_s,
+                                    supplement=supplement)
+    return out
+
+
+def plan_service(journeys: dict[str, Journey], template: PlanningProblem, trips: int = 1,
+                 round_trip: bool = False, layover_s: float = 120.0,
+                 settings: CurveSettings = SERVICE_SETTINGS) -> ServicePlanner:
+    """Plan every journey of the service once and lay them out (`service_schedule`)."""
+    plans = {d: plan_journey(j, template, settings=settings) for d, j in journeys.items()}
+    return ServicePlanner(plans, service_schedule(plans, trips, round_trip, layover_s))

@@ -73,7 +73,8 @@ def service_schedule(plans: dict[str, JourneyPlan], trips: int = 1, round_trip: 
             f"a number of trips in [1, {MAX_TRIPS}]", "service_schedule")
     require(math.isfinite(layover_s) and 0.0 <= layover_s <= 3600.0, "layover_s", layover_s,
             "a layover in [0, 3600] s", "service_schedule")
-    directions: Sequence[str] = (["up", "down"] * trips) if round_trip else ["up"] * trips
+    directions: Sequence[str] = (["up", "down"] * trips if round_trip
+                                 else [next(iter(plans))] * trips)
     for d in set(directions):
         require(d in plans, "plans", sorted(plans), f"a plan of the {d} journey",
                 "service_schedule")

@@ -6,6 +6,7 @@ import pytest
 from metro_ato.errors import ParameterError
 from metro_ato.plant.train_plant import PlantParams
 from metro_ato.service.closed_loop import run_service
+from metro_ato.service.extensions import parse_extensions, random_extensions
 from metro_ato.service.planner import ServicePlanner
 from metro_ato.service.schedule import service_schedule
 
@@ -68,5 +69,18 @@ def test_the_return_trip(service_plans):
 
 
 def test_bad_dwell_extension_is_rejected(service_plans):
-    with pytest.raises(ParameterError, match="dwell extension"):
+    with pytest.raises(ParameterError, match=r"7:10.*a departure number in \[0, 1\]"):
         run({"up": service_plans["up"]}, extensions={7: 10.0})
+
+
+@pytest.mark.parametrize("text", ["4", "x:3", "4:-1", "4:nan", "-1:5"])
+def test_bad_extension_text_is_rejected(text):
+    with pytest.raises(ParameterError, match="STOP:SECONDS"):
+        parse_extensions(text)
+
+
+def test_extensions_given_and_random():
+    assert parse_extensions("4:20, 2:5,4:1") == {4: 21.0, 2: 5.0}
+    a = random_extensions(200, 0.1, 30.0, seed=3)
+    assert a == random_extensions(200, 0.1, 30.0, seed=3) and 0 not in a
+    assert 8 <= len(a) <= 35 and all(0.0 < s <= 30.0 for s in a.values())

@@ -146,6 +146,10 @@ class TrackingControllerNode(Node):
             how = switch_section(self.supervisor, section.profile, t, s_m, v_mps)
             self._event("section-switched", step, t, f"leg {self.leg}: revision "
                         f"{section.revision} in ({how})")
+            if how == "recovering":   # the train is off the new section: the planner hears
+                self._event("reference-recovered", step, t, f"train at {s_m:.1f} m, "
+                            f"{v_mps:.2f} m/s: recovery reference onto revision "
+                            f"{section.revision}")
         self._revision = section.revision
         return self.supervisor
 

@@ -170,6 +170,12 @@ class ProfilePlanner(Node):
         if self._pending:
             self._start()
 
+    def destroy_node(self) -> None:
+        """Let a running plan or re-plan finish first: its thread publishes on this node."""
+        if self._worker is not None:
+            self._worker.join(timeout=60.0)
+        super().destroy_node()
+
     def _run_service(self) -> None:
         try:
             if self.service.planner is None:

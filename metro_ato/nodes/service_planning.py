@@ -7,7 +7,8 @@ sections of the first two journeys (revision 0), and the next journey's when a j
 departs. A `doors-closed` event whose departure is more than `replan_threshold_s` off the
 section's planned departure re-plans the journey from the stop at that departure; a
 controller's `reference-recovered` (the train off its plan after a watchdog or ATP brake or a
-stale episode) re-plans from the measured state; each re-plan publishes the new sections of
+stale episode, or a re-planned section that came in when the train had left it behind)
+re-plans from the measured state, MAX_OFF_PLAN_REPLANS times per leg at most; each re-plan publishes the new sections of
 the legs left in the journey (one revision) and its latency on `plan/status`. Requests that
 come while a re-plan runs wait; of those, the newest per kind is kept.
 """
@@ -24,6 +25,8 @@ from metro_ato.nodes.service_inbox import journey_rows, sections_msg
 from metro_ato.planning import PlanningProblem
 from metro_ato.service.planner import ServicePlanner, plan_service, service_journeys
 
+MAX_OFF_PLAN_REPLANS = 3   # per leg: a train that stays off its plan keeps its recovery
+
 
 class ServicePlanning:
     """The service side of the planner node (`node`); see the module docstring."""
@@ -38,6 +41,7 @@ class ServicePlanning:
         self._lock = threading.Lock()
         self.replan_latencies_s: list[float] = []
         self.failed_replans = 0
+        self.off_plan_replans: dict[int, int] = {}
 
     # -- in the worker ----------------------------------------------------------------------
     def plan(self, vehicle, line, settings: dict[str, Any]) -> None:
@@ -155,6 +159,9 @@ class ServicePlanning:
         if not all(isinstance(x, (int, float)) for x in (t, s, v)) or t <= 0.0:
             return False
         departed = self.departed[leg]
+        if self.off_plan_replans.get(leg, 0) >= MAX_OFF_PLAN_REPLANS:
+            return False
+        self.off_plan_replans[leg] = self.off_plan_replans.get(leg, 0) + 1
         return self._queue("replan", {"leg": leg, "reason": "off plan", "time_s": departed + t,
                                       "position_m": float(s), "speed_mps": max(float(v), 0.0),
                                       "departed_s": departed, "wall_s": time.perf_counter()})

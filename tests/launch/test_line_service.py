@@ -1,0 +1,127 @@
+"""A line service through the node graph in one process: three stations by timetable (equal
+to the core loop), a late departure made up by the planner's re-plan, a re-plan that fails,
+the return trip. The journeys are planned once per module (the planner node's
+`plan_service` is served from a cache: planning is tested in tests/journey)."""
+from __future__ import annotations
+
+import pytest
+
+from metro_ato.analysis.service_report import read_service, service_kpis
+from metro_ato.errors import InfeasibleError
+from tests.conftest import release_domain_id, reserve_test_domain
+
+pytestmark = pytest.mark.dds  # every test here starts DDS participants
+
+SERVICE = dict(line_file="ttobench:CN_Songjiazhuang_Yizhuang",
+               train_file="ttobench:CN_Beijing_Subway", service=True, from_stop=1, to_stop=3,
+               layover_s=60.0)
+
+
+@pytest.fixture(scope="module")
+def plan_cache():
+    return {}
+
+
+@pytest.fixture
+def run_service_graph(tmp_path, monkeypatch, plan_cache):
+    import rclpy
+    from rclpy.context import Context
+    from rclpy.signals import SignalHandlerOptions
+
+    import metro_ato.nodes.service_planning as service_planning
+    from metro_ato.launch.scenario import Scenario
+    from metro_ato.nodes.graph import GraphRun
+    from metro_ato.service.planner import ServicePlanner, plan_service
+    from metro_ato.service.schedule import service_schedule
+
+    def cached(journeys, template, trips=1, round_trip=False, layover_s=120.0):
+        key = (tuple(sorted(j.name for j in journeys.values())), trips, round_trip, layover_s)
+        if key not in plan_cache:
+            plan_cache[key] = plan_service(journeys, template, trips, round_trip,
+                                           layover_s).plans
+        plans = plan_cache[key]
+        return ServicePlanner(plans, service_schedule(plans, trips, round_trip, layover_s))
+
+    monkeypatch.setattr(service_planning, "plan_service", cached)
+
+    def run(**fields):
+        domain = reserve_test_domain()
+        context = Context()
+        rclpy.init(context=context, domain_id=domain,
+                   signal_handler_options=SignalHandlerOptions.NO)
+        mcap = tmp_path / f"run{len(list(tmp_path.iterdir()))}.mcap"
+        graph = GraphRun(Scenario(**{**SERVICE, **fields}), context, str(mcap))
+        try:
+            outcome = graph.run_trip(trip_timeout_s=600.0)
+            plant = graph.nodes["train_plant"]
+            planner = graph.nodes["profile_planner"].service.planner
+            published = plant.trip.steps + 1
+        finally:
+            graph.close()
+            rclpy.shutdown(context=context)
+            release_domain_id(domain)
+        rec = read_service(str(mcap))
+        return outcome, service_kpis(rec), planner, published
+
+    return run
+
+
+def arrivals(kpis):
+    return [s["arrival_deviation_s"] for s in kpis["stations"]]
+
+
+def test_three_stations_by_timetable_as_the_core_loop(run_service_graph):
+    from metro_ato.plant.train_plant import PlantParams
+    from metro_ato.service.closed_loop import run_service
+    from metro_ato.service.planner import ServicePlanner
+
+    outcome, kpis, planner, published = run_service_graph()
+    assert outcome == "arrived" and kpis["legs_run"] == 2 and kpis["replans"] == 0
+    assert max(map(abs, arrivals(kpis))) < 1.0 and kpis["punctuality_pct"] == 100.0
+    assert kpis["max_stop_error_m"] < 0.1
+    assert abs(kpis["energy_vs_plan_pct"]) < 1.0
+    assert kpis["states_recorded"] == published   # nothing lost on the way to the MCAP
+    # lockstep is exact: the graph drove what the core loop drives on the same plans
+    core = run_service(ServicePlanner(planner.plans, planner.schedule),
+                       planner.plans["up"].template.vehicle,
+                       PlantParams(delay_s=0.8, lag_s=0.2), controller="atsmc-dob")
+    for graph_station, core_station in zip(kpis["stations"], core.stations):
+        assert graph_station["arrival_deviation_s"] == pytest.approx(
+            core_station["arrival_s"] - core_station["timetable_arrival_s"], abs=1e-9)
+        assert graph_station["stop_error_m"] == pytest.approx(core_station["stop_error_m"],
+                                                              abs=1e-9)
+        assert graph_station["energy_kJ"] == pytest.approx(core_station["energy_j"] / 1e3,
+                                                           rel=1e-9)
+
+
+def test_a_late_departure_is_made_up_by_the_planner(run_service_graph):
+    outcome, kpis, planner, _ = run_service_graph(dwell_extensions="1:4")
+    assert outcome == "arrived"
+    assert kpis["stations"][1]["departure_deviation_s"] > 3.5
+    assert abs(kpis["terminus_deviation_s"]) < 1.5
+    assert kpis["replans"] >= 1 and "late departure" in kpis["replan_reasons"]
+    assert kpis["replan_latency_max_s"] > 0.0
+    assert kpis["max_stop_error_m"] < 0.1
+
+
+def test_a_failed_replan_keeps_the_train_on_its_reference(run_service_graph, monkeypatch):
+    from metro_ato.service.planner import ServicePlanner
+
+    def fail(*_args, **_kwargs):
+        raise InfeasibleError("injected: the re-plan fails")
+
+    monkeypatch.setattr(ServicePlanner, "replan_at", fail)
+    outcome, kpis, _, _ = run_service_graph(dwell_extensions="1:4")
+    assert outcome == "arrived" and kpis["legs_run"] == 2
+    assert kpis["replans"] == 0 and kpis["replans_failed"] >= 1
+    assert kpis["terminus_deviation_s"] == pytest.approx(4.0, abs=1.0)   # not made up
+    assert kpis["max_stop_error_m"] < 0.1
+
+
+def test_the_return_trip(run_service_graph):
+    outcome, kpis, planner, published = run_service_graph(round_trip=True)
+    assert outcome == "arrived" and kpis["legs_run"] == 4
+    assert [s["direction"] for s in kpis["stations"]] == ["up", "up", "down", "down"]
+    assert max(map(abs, arrivals(kpis))) < 1.0
+    assert kpis["max_stop_error_m"] < 0.1
+    assert kpis["states_recorded"] == published

@@ -40,6 +40,7 @@ from metro_ato.nodes.runtime import run_node
 from metro_ato.nodes.service_inbox import SectionInbox, schedule_from_rows
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.plant.trip import PlantTrip
+from metro_ato.service.closed_loop import section_end_s
 from metro_ato.service.extensions import parse_extensions, random_extensions
 from metro_ato.service.line_trip import LineTrip
 
@@ -145,8 +146,7 @@ class TrainPlantNode(Node):
             return None
         key = (leg, section.revision)
         if key not in self._ends:
-            self._ends[key] = ReferenceTable.from_profile(section.profile,
-                                                          self.params.dt_s).end_time_s
+            self._ends[key] = section_end_s(section.profile, self.params.dt_s)
         return section.departure_s, self._ends[key]
 
     def _on_profile(self, profile) -> None:

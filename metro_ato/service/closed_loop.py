@@ -37,16 +37,22 @@ def switch_section(supervisor: Supervisor, profile: SpeedProfile, t_s: float, s_
     'tracking' or 'recovering'."""
     supervisor.profile = profile
     reference = ReferenceTable.from_profile(profile, supervisor.dt_s)
-    s_ref, v_ref, _ = reference.at(t_s)
+    start_s = float(profile.t_s[0])   # a section re-planned mid-leg starts after t = 0
+    s_ref, v_ref, _ = reference.at(t_s - start_s)
     supervisor.reference_ok = True
     if abs(s_ref - s_m) <= RECOVER_MIN_GAP_M and abs(v_ref - v_mps) <= RECOVER_MIN_DV_MPS \
             or t_s <= 0.0:
-        supervisor.reference, supervisor.time_offset_s = reference, 0.0
+        supervisor.reference, supervisor.time_offset_s = reference, start_s
         return "tracking"
     recovery = recovery_profile(profile, supervisor.vehicle, supervisor.line, s_m, v_mps)
     supervisor.reference = ReferenceTable.from_profile(recovery, supervisor.dt_s)
     supervisor.time_offset_s = t_s
     return "recovering"
+
+
+def section_end_s(profile: SpeedProfile, dt_s: float) -> float:
+    """Where a section's reference ends, in its leg's time (as the controller's table)."""
+    return float(profile.t_s[0]) + ReferenceTable.from_profile(profile, dt_s).end_time_s
 
 
 @dataclass
@@ -80,7 +86,7 @@ def run_service(planner: ServicePlanner, vehicle, params: PlantParams, controlle
 
     def section_of(leg: int):
         s = planner.section(leg)
-        return s.departure_s, ReferenceTable.from_profile(s.profile, dt).end_time_s
+        return s.departure_s, section_end_s(s.profile, dt)
 
     trip = LineTrip(plants, planner.schedule, section_of, extensions)
     trip.start()

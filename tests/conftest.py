@@ -86,3 +86,30 @@ def mutate(doc, path, value):
     else:
         node[path[-1]] = value
     return doc
+
+
+# A small line service planned once per session (tests/service, tests/launch): stops 4..6 of
+# the Yizhuang line (two sections, 1020 m and 1511 m) with the Beijing train, 30 s dwell, 8 %
+# supplement, up and down.
+SERVICE_STOPS = (4, 6)
+
+
+@pytest.fixture(scope="session")
+def service_plans():
+    from metro_ato.io import load_line
+    from metro_ato.journey.planner import plan_journey
+    from metro_ato.journey.settings import CurveSettings
+    from metro_ato.journey.timetable import plain_journey
+    from metro_ato.planning import PlanningProblem
+
+    settings = CurveSettings(split_passing=False, certify=False, adaptive_rounds=0,
+                             refine_rounds=0)
+    track = load_line("ttobench:CN_Songjiazhuang_Yizhuang")
+    template = PlanningProblem(load_train("ttobench:CN_Beijing_Subway"), track.interval(0, 1),
+                               1.0, braking_share=0.9, speed_margin_mps=0.2)
+    a, b = SERVICE_STOPS
+    up = plain_journey(track, template, a, b, "up", 30.0, supplement=0.08)
+    down = plain_journey(track, template, b, a, "down", 30.0, supplement=0.08)
+    return {"up": plan_journey(up, template, settings=settings),
+            "down": plan_journey(down, template, settings=settings)}
+

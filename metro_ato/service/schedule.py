@@ -2,7 +2,8 @@
 
 A service is `trips` journeys, or with `round_trip` as many round trips: the up journey,
 a layover of `layover_s` at its terminus, the down journey back (`Line.reversed()`), another
-layover, and so on. Service time runs from the first departure (0). Legs are numbered over
+layover, and so on; a train that arrives late at a terminus turns round in half the layover
+at least (TURNAROUND_SHARE). Service time runs from the first departure (0). Legs are numbered over
 the whole service; leg `i` of journey `j` runs between the journey's stops i and i + 1 in
 positions along that journey's line (the track, or the reversed track down).
 """
@@ -16,6 +17,7 @@ from metro_ato.errors import ParameterError, require
 from metro_ato.journey.result import JourneyPlan
 
 MAX_TRIPS = 50
+TURNAROUND_SHARE = 0.5   # a late train turns round in this share of the layover at least
 
 
 @dataclass(frozen=True)
@@ -89,7 +91,7 @@ def service_schedule(plans: dict[str, JourneyPlan], trips: int = 1, round_trip: 
         offset = start - origin
         offsets.append(offset)
         for i, lp in enumerate(plan.legs):
-            dwell = stops[i].min_dwell_s if i else (layover_s if j else 0.0)
+            dwell = stops[i].min_dwell_s if i else (TURNAROUND_SHARE * layover_s if j else 0.0)
             legs.append(ServiceLeg(len(legs), j, i, direction, lp.from_stop, lp.to_stop,
                                    lp.start_m, lp.leg.end_m, lp.departure_s + offset,
                                    float(plan.allocation.arrival_s[i + 1]) + offset, dwell))

@@ -1,29 +1,24 @@
 """A line service through the node graph in one process: three stations by timetable (equal
 to the core loop), a late departure made up by the planner's re-plan, a re-plan that fails,
-the return trip. The journeys are planned once per module (the planner node's
-`plan_service` is served from a cache: planning is tested in tests/journey)."""
+the return trip. The planner node's `plan_service` is served the session's plans
+(`service_plans`, tests/conftest.py: planning is tested in tests/journey and tests/service)."""
 from __future__ import annotations
 
 import pytest
 
 from metro_ato.analysis.service_report import read_service, service_kpis
 from metro_ato.errors import InfeasibleError
-from tests.conftest import release_domain_id, reserve_test_domain
+from tests.conftest import SERVICE_STOPS, release_domain_id, reserve_test_domain
 
 pytestmark = pytest.mark.dds  # every test here starts DDS participants
 
 SERVICE = dict(line_file="ttobench:CN_Songjiazhuang_Yizhuang",
-               train_file="ttobench:CN_Beijing_Subway", service=True, from_stop=1, to_stop=3,
-               layover_s=60.0)
-
-
-@pytest.fixture(scope="module")
-def plan_cache():
-    return {}
+               train_file="ttobench:CN_Beijing_Subway", service=True,
+               from_stop=SERVICE_STOPS[0], to_stop=SERVICE_STOPS[1], layover_s=20.0)
 
 
 @pytest.fixture
-def run_service_graph(tmp_path, monkeypatch, plan_cache):
+def run_service_graph(tmp_path, monkeypatch, service_plans):
     import rclpy
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
@@ -31,15 +26,12 @@ def run_service_graph(tmp_path, monkeypatch, plan_cache):
     import metro_ato.nodes.service_planning as service_planning
     from metro_ato.launch.scenario import Scenario
     from metro_ato.nodes.graph import GraphRun
-    from metro_ato.service.planner import ServicePlanner, plan_service
+    from metro_ato.service.planner import ServicePlanner
     from metro_ato.service.schedule import service_schedule
 
     def cached(journeys, template, trips=1, round_trip=False, layover_s=120.0):
-        key = (tuple(sorted(j.name for j in journeys.values())), trips, round_trip, layover_s)
-        if key not in plan_cache:
-            plan_cache[key] = plan_service(journeys, template, trips, round_trip,
-                                           layover_s).plans
-        plans = plan_cache[key]
+        plans = {d: service_plans[d] for d in journeys}
+        assert [j.name for j in journeys.values()] == [p.journey.name for p in plans.values()]
         return ServicePlanner(plans, service_schedule(plans, trips, round_trip, layover_s))
 
     monkeypatch.setattr(service_planning, "plan_service", cached)
@@ -70,38 +62,40 @@ def arrivals(kpis):
     return [s["arrival_deviation_s"] for s in kpis["stations"]]
 
 
-def test_three_stations_by_timetable_as_the_core_loop(run_service_graph):
+def test_three_stations_there_and_back_a_late_departure_made_up(run_service_graph):
+    """Up with 4 s more dwell at stop 5 (the planner re-plans, the terminus is on time), back
+    down by timetable; the legs the re-plan does not touch are the core loop's exactly."""
     from metro_ato.plant.train_plant import PlantParams
     from metro_ato.service.closed_loop import run_service
     from metro_ato.service.planner import ServicePlanner
 
-    outcome, kpis, planner, published = run_service_graph()
-    assert outcome == "arrived" and kpis["legs_run"] == 2 and kpis["replans"] == 0
-    assert max(map(abs, arrivals(kpis))) < 1.0 and kpis["punctuality_pct"] == 100.0
+    outcome, kpis, planner, published = run_service_graph(round_trip=True,
+                                                          dwell_extensions="1:4")
+    assert outcome == "arrived" and kpis["legs_run"] == 4
+    stations = kpis["stations"]
+    assert [s["direction"] for s in stations] == ["up", "up", "down", "down"]
+    assert stations[1]["departure_deviation_s"] > 3.5          # the extension
+    assert abs(stations[1]["arrival_deviation_s"]) < 1.5       # made up
+    assert kpis["replans"] >= 1 and "late departure" in kpis["replan_reasons"]
+    assert kpis["replan_latency_max_s"] > 0.0
+    assert max(abs(s["arrival_deviation_s"]) for s in stations[2:]) < 1.0
     assert kpis["max_stop_error_m"] < 0.1
-    assert abs(kpis["energy_vs_plan_pct"]) < 1.0
     assert kpis["states_recorded"] == published   # nothing lost on the way to the MCAP
     # lockstep is exact: the graph drove what the core loop drives on the same plans
     core = run_service(ServicePlanner(planner.plans, planner.schedule),
                        planner.plans["up"].template.vehicle,
-                       PlantParams(delay_s=0.8, lag_s=0.2), controller="atsmc-dob")
-    for graph_station, core_station in zip(kpis["stations"], core.stations):
+                       PlantParams(delay_s=0.8, lag_s=0.2), controller="atsmc-dob",
+                       replanning=False)
+    assert len(core.stations) == 4
+    for leg in (0, 2, 3):
+        graph_station, core_station = stations[leg], core.stations[leg]
         assert graph_station["arrival_deviation_s"] == pytest.approx(
             core_station["arrival_s"] - core_station["timetable_arrival_s"], abs=1e-9)
         assert graph_station["stop_error_m"] == pytest.approx(core_station["stop_error_m"],
                                                               abs=1e-9)
         assert graph_station["energy_kJ"] == pytest.approx(core_station["energy_j"] / 1e3,
                                                            rel=1e-9)
-
-
-def test_a_late_departure_is_made_up_by_the_planner(run_service_graph):
-    outcome, kpis, planner, _ = run_service_graph(dwell_extensions="1:4")
-    assert outcome == "arrived"
-    assert kpis["stations"][1]["departure_deviation_s"] > 3.5
-    assert abs(kpis["terminus_deviation_s"]) < 1.5
-    assert kpis["replans"] >= 1 and "late departure" in kpis["replan_reasons"]
-    assert kpis["replan_latency_max_s"] > 0.0
-    assert kpis["max_stop_error_m"] < 0.1
+        assert abs(graph_station["energy_kJ"] / graph_station["planned_energy_kJ"] - 1) < 0.01
 
 
 def test_a_failed_replan_keeps_the_train_on_its_reference(run_service_graph, monkeypatch):
@@ -116,12 +110,3 @@ def test_a_failed_replan_keeps_the_train_on_its_reference(run_service_graph, mon
     assert kpis["replans"] == 0 and kpis["replans_failed"] >= 1
     assert kpis["terminus_deviation_s"] == pytest.approx(4.0, abs=1.0)   # not made up
     assert kpis["max_stop_error_m"] < 0.1
-
-
-def test_the_return_trip(run_service_graph):
-    outcome, kpis, planner, published = run_service_graph(round_trip=True)
-    assert outcome == "arrived" and kpis["legs_run"] == 4
-    assert [s["direction"] for s in kpis["stations"]] == ["up", "up", "down", "down"]
-    assert max(map(abs, arrivals(kpis))) < 1.0
-    assert kpis["max_stop_error_m"] < 0.1
-    assert kpis["states_recorded"] == published

@@ -59,6 +59,7 @@ def test_the_return_trip(service_plans):
     assert max(map(abs, arrivals + departures)) < 1.0
     assert max(abs(s["stop_error_m"]) for s in r.stations) < 0.1
     # the layover: the down journey leaves 60 s after the up journey's timetabled arrival
+    assert planner.schedule.legs[2].min_dwell_s == pytest.approx(30.0)
     layover = r.stations[2]["timetable_departure_s"] - r.stations[1]["timetable_arrival_s"]
     assert layover == pytest.approx(60.0)
     # the down journey runs back along the reversed line: from stop 3 to stop 1

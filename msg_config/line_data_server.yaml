@@ -7,5 +7,6 @@
     from_stop: 0                         # [0, 100000]: index of the departure stop
     to_stop: -1                          # [-1, 100000]: index of the arrival stop; -1: from_stop + 1
     regenerative_braking: true           # true | false: TTOBench trains: include the regenerative brake
+    whole_line: false                    # true | false: serve the whole line with all its stations (a line service) instead of the interval from_stop..to_stop
     run_id: ""                           # text: this run's id: messages of another run are ignored and reported ('' = accept any, for a node started by hand)
     use_sim_time: true                   # the plant's /clock

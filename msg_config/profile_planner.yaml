@@ -10,5 +10,16 @@
     traction_share: 1.0                  # [0.5, 1]: share of the traction envelope the plan may use (tracking headroom)
     braking_share: 0.9                   # [0.5, 1]: share of the braking envelope the plan may use (tracking headroom)
     speed_margin_mps: 0.2                # [0, 5]: the plan stays this far under the speed limit [m/s]
+    service: false                       # true | false: a line service: plan the journey over stops from_stop..to_stop (or journey_file), publish plan/journey and plan/sections, re-plan on the train's events
+    from_stop: 0                         # [0, 100000]: service: first stop of the journey (track index)
+    to_stop: -1                          # [-1, 100000]: service: last stop of the journey; -1: the last of the track
+    station_dwell_s: 30.0                # [0, 600]: service: least dwell at every intermediate stop [s]
+    supplement_pct: 8.0                  # [0, 200]: service: running-time supplement over the fastest run [%]
+    journey_file: ""                     # text: service: a journey id or file (its timing points; '' = a plain timetable from the stops)
+    round_trip: false                    # true | false: service: turn round at the terminus and run back
+    trips: 1                             # [1, 50]: service: journeys (round trips with round_trip)
+    layover_s: 120.0                     # [0, 3600]: service: layover at a terminus before the next journey [s]
+    replanning: true                     # true | false: service: re-plan on a late or early departure and on a train off its plan
+    replan_threshold_s: 1.0              # [0, 600]: service: re-plan a departure this far off the plan [s]
     run_id: ""                           # text: this run's id: messages of another run are ignored and reported ('' = accept any, for a node started by hand)
     use_sim_time: true                   # the plant's /clock

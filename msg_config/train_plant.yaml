@@ -21,4 +21,8 @@
     fault_command_spike_rate: 0.0        # [0, 0.99]: fault injection: probability per train/command message that a delay spike starts
     fault_command_spike_s: 0.0           # [0, 60]: fault injection: duration of a train/command delay spike [s]
     fault_command_seed: 8                # [0, 2147483647]: fault injection: seed of the train/command faults
+    service: false                       # true | false: a line service: run the legs of plan/journey with the sections of plan/sections, dwell at every station
+    dwell_extensions: ""                 # text: service: injected dwell extensions, 'STOP:SECONDS,...' (STOP: the service's departure number, 0 = the first stop)
+    random_extension_share: 0.0          # [0, 1]: service: share of the departures whose dwell is extended at random (seeded by `seed`)
+    random_extension_max_s: 30.0         # [0, 600]: service: largest random dwell extension [s] (uniform in (0, this])
     run_id: ""                           # text: this run's id: messages of another run are ignored and reported ('' = accept any, for a node started by hand)

@@ -3,6 +3,7 @@
 
     .venv/bin/python scripts/bench_line.py            # both directions, 4/8/15 % (~15 min)
     .venv/bin/python scripts/bench_line.py --quick    # up, 8 % only
+    .venv/bin/python scripts/bench_line.py --graph    # the service through the node graph
 
 On ttobench:CN_Songjiazhuang_Yizhuang (13 sections) with ttobench:CN_Beijing_Subway, 30 s dwell:
 energy of the optimal, proportional and uniform allocations (each leg planned at its
@@ -207,6 +208,10 @@ def density_study(track, template) -> list[str]:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--graph" in argv:   # the line service through the node graph (bench_line_graph.py)
+        from bench_line_graph import main as graph_main
+        return graph_main([a for a in argv if a != "--graph"])
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="up, 8 % only")
     parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))

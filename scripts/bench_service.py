@@ -5,6 +5,8 @@ memory, lose records; and what it costs: MCAP bytes per simulated hour.
 
 Writes its section of BENCHMARKS.md (`<!-- service:begin -->` ... `<!-- service:end -->`).
 Usage: .venv/bin/python scripts/bench_service.py [--hours 1.0] [--domain-id 91]
+       .venv/bin/python scripts/bench_service.py --line [...]   (a line service:
+       scripts/bench_line_service.py, its own section)
 """
 from __future__ import annotations
 
@@ -27,6 +29,10 @@ def rss_kib() -> int:
 
 
 def main() -> int:
+    import sys
+    if "--line" in sys.argv[1:]:   # round trips of a line service (bench_line_service.py)
+        from bench_line_service import main as line_main
+        return line_main([a for a in sys.argv[1:] if a != "--line"])
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--hours", type=float, default=1.0, help="simulated hours (default 1)")
     p.add_argument("--domain-id", type=int, default=91)

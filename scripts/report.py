@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""KPIs and plots of a recorded run from the MCAP file alone.
+"""KPIs and plots of a recorded run from the MCAP file alone (a line service: per station
+and per section, and its time-distance plot).
 
 Usage: report.py RUN.mcap [--json OUT] [--plot OUT.png]
 """
@@ -11,6 +12,43 @@ import warnings
 from metro_ato.errors import MetroAtoError
 
 
+def _is_service(path: str) -> bool:
+    """Whether the recording holds a line service's timetable."""
+    from metro_ato.recording.reader import RecordingReader
+    try:
+        counts = RecordingReader(path).summary().counts
+    except (MetroAtoError, OSError):
+        return False
+    return any(topic.endswith("plan/journey") and n for topic, n in counts.items())
+
+
+def _service_report(args) -> int:
+    """Per station and per section KPIs of a line service (analysis/service_report.py)."""
+    from metro_ato.analysis.service_report import read_service, service_kpis, service_table
+    try:
+        rec = read_service(args.recording)
+    except MetroAtoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    kpis = service_kpis(rec)
+    print(f"{args.recording}: line service, {kpis['legs_run']} of {kpis['legs']} legs run"
+          + ("" if rec.arrived else " (no arrival at the end recorded: partial service)"))
+    print(service_table(kpis))
+    if args.json:
+        from metro_ato.cli.common import prepare_output
+        try:
+            out = prepare_output(args.json)
+        except MetroAtoError as exc:
+            print(f"error: {exc}", file=sys.stderr)
+            return 2
+        with open(out, "w") as f:
+            json.dump(kpis, f, indent=1)
+    if args.plot:
+        from metro_ato.viz.service_plot import plot_service
+        plot_service(rec, args.plot, title=args.recording)
+    return 0
+
+
 def main() -> int:
     p = argparse.ArgumentParser(prog="report.py", description=__doc__.splitlines()[0])
     p.add_argument("recording")
@@ -20,6 +58,8 @@ def main() -> int:
     from metro_ato.analysis.recorded_run import load_recorded_run
     from metro_ato.analysis.report import tracking_result
     from metro_ato.launch.summary import kpi_table
+    if _is_service(args.recording):
+        return _service_report(args)
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")

@@ -182,6 +182,9 @@ def service_fields(args: argparse.Namespace) -> dict:
     if not given:
         return {}
     from metro_ato.service.extensions import parse_extensions
+    if args.journey and args.round_trip:
+        raise _bad_input("--journey with --return is not allowed: a journey file's timing "
+                         "points run one way (use --from-stop/--to-stop for a round trip)")
     extensions = ",".join(args.dwell_extension or [])
     try:
         parse_extensions(extensions, "--dwell-extension")

@@ -61,6 +61,12 @@ def precheck(scenario) -> float:
             raise MetroAtoError(f"--from-stop {scenario.from_stop} --to-stop {last} is not "
                                 f"allowed on {line.name}: expected stops 0 <= from < to <= "
                                 f"{n - 1}")
+        if not scenario.journey_file:
+            from metro_ato.service.extensions import check_extensions, parse_extensions
+            departures = (last - scenario.from_stop) * scenario.trips * (
+                2 if scenario.round_trip else 1)
+            check_extensions(parse_extensions(scenario.dwell_extensions, "--dwell-extension"),
+                             departures)
         return line.length_m
     line = load_interval(scenario.line_file or None, scenario.from_stop,
                          None if scenario.to_stop < 0 else scenario.to_stop)

@@ -209,6 +209,14 @@ RUN_ATO_CASES = [
     ("resistance-error-out-of-range", ["--resistance-error", "500"],
      ["--resistance-error", "[-100, 400]"]),
     ("unknown-executor", ["--executor", "multi"], ["invalid choice: 'multi'"]),
+    ("dwell-extension-not-a-number", ["--dwell-extension", "4:x"],
+     ["--dwell-extension = '4:x' is not allowed", "STOP:SECONDS"]),
+    ("random-extension-share-too-large", ["--random-dwell-extensions", "2:30"],
+     ["'2:30' is not allowed", "a share in (0, 1]"]),
+    ("journey-one-way-only", ["--journey", "CN_Songjiazhuang_Yizhuang_Journey_01", "--return"],
+     ["--journey with --return is not allowed"]),
+    ("unknown-journey", ["--journey", "nope"], ["'nope' is not allowed", "a bundled journey"]),
+    ("dwell-out-of-range", ["--dwell", "-3"], ["--dwell", "[0, 600]"]),
 ]
 
 
@@ -226,6 +234,13 @@ RUN_ATO_PRECHECK_CASES = [
     ("trip-time-below-minimum", ["--trip-time", "100"],
      ["trip time 100 s is below the minimum running time"]),
     ("train-wrong-extension", ["--train", "{txt}"], ["train.txt", "a .yaml/.yml project file"]),
+    ("service-stop-out-of-range", ["--line", "ttobench:CN_Songjiazhuang_Yizhuang",
+                                   "--supplement", "8", "--to-stop", "40"],
+     ["--to-stop 40 is not allowed", "0 <= from < to <= 13"]),
+    ("dwell-extension-past-the-service", ["--line", "ttobench:CN_Songjiazhuang_Yizhuang",
+                                          "--from-stop", "4", "--to-stop", "6",
+                                          "--dwell-extension", "2:5"],
+     ["'2:5' is not allowed", "a departure number in [0, 1]"]),
 ]
 
 

@@ -85,3 +85,30 @@ def test_extensions_given_and_random():
     a = random_extensions(200, 0.1, 30.0, seed=3)
     assert a == random_extensions(200, 0.1, 30.0, seed=3) and 0 not in a
     assert 8 <= len(a) <= 35 and all(0.0 < s <= 30.0 for s in a.values())
+
+
+def test_a_section_is_switched_to_without_a_jump_in_the_reference(service_plans):
+    from metro_ato.control.registry import make_controller
+    from metro_ato.control.supervision import Supervisor
+    from metro_ato.service.closed_loop import switch_section
+
+    planner = ServicePlanner({"up": service_plans["up"]},
+                             service_schedule({"up": service_plans["up"]}))
+    plan = service_plans["up"]
+    section = planner.section(0)
+    line = plan.journey.line
+    supervisor = Supervisor(make_controller("atsmc-dob", 0.8, 0.2, 0.01), section.profile,
+                            plan.template.vehicle, line, 0.01, 30)
+    p = section.profile
+    k = len(p.t_s) // 3
+    t, s, v = float(p.t_s[k]), float(p.s_m[k]), float(p.v_mps[k])
+    # a re-plan from the train's exact state mid-leg: its section starts at t, not at 0
+    mid = planner.replan_at(0, "off plan", t, s, v, departed_s=0.0)[0]
+    assert mid.profile.t_s[0] == pytest.approx(t) and mid.profile.v_mps[0] == pytest.approx(v)
+    assert switch_section(supervisor, mid.profile, t, s, v) == "tracking"
+    s_ref, v_ref = supervisor.reference_at(t)
+    assert s_ref == pytest.approx(s, abs=0.05) and v_ref == pytest.approx(v, abs=0.05)
+    # a train 50 m behind the new section: a recovery reference from where it is
+    assert switch_section(supervisor, mid.profile, t + 5.0, s - 50.0, v) == "recovering"
+    s_ref, v_ref = supervisor.reference_at(t + 5.0)
+    assert s_ref == pytest.approx(s - 50.0, abs=0.05) and v_ref == pytest.approx(v, abs=0.05)

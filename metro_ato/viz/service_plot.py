@@ -25,6 +25,9 @@ def plot_service(rec: ServiceRecording, path: str, title: str = "") -> None:
         leg = int(row[0])
         for t in (row[5], row[6]):
             ax_t.axvspan(t - PUNCTUAL_S, t + PUNCTUAL_S, color="0.85", lw=0)
+        if leg > 0:   # the planned dwell before this leg
+            y = track(leg, np.array([row[3]]))[0]
+            ax_t.plot([journey[leg - 1][6], row[5]], [y, y], color="tab:blue", lw=1)
         plan = rec.planned.get(leg)
         if plan is not None:
             ax_t.plot(row[5] + plan[:, 5], track(leg, plan[:, 6]), color="tab:blue", lw=1,

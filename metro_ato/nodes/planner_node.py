@@ -29,7 +29,6 @@ from metro_ato.nodes.messages import json_from_msg, json_msg, table_msg
 from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
-from metro_ato.nodes.service_planning import ServicePlanning
 from metro_ato.planning.api import plan
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS
@@ -50,8 +49,10 @@ class ProfilePlanner(Node):
         self._progress_pub = publisher(self, "plan/progress")
         self.journey_pub = publisher(self, "plan/journey")
         self.sections_pub = publisher(self, "plan/sections")
-        self.service = ServicePlanning(self, self._publish_status) \
-            if self.settings["service"] else None
+        self.service = None
+        if self.settings["service"]:   # the journey planner's imports only for a service
+            from metro_ato.nodes.service_planning import ServicePlanning
+            self.service = ServicePlanning(self, self._publish_status)
         self.on_work: list = []   # called when the worker gets work (the launcher's waker)
         self._lock = threading.Lock()
         self._worker: threading.Thread | None = None

@@ -1,9 +1,10 @@
 """Each section's energy against running time, and the convex lower hull allocation uses.
 
-A point is one plan of the section at a requested trip time: its running time, traction
-energy and (exact method) certified lower bound, which holds for every profile of the grid
-model that meets the requested time. The fastest run (flat-out under the speed limit) is a
-point at the minimum running time for free. The hull of the points (running time, energy) is
+A point is one plan of the section at a requested trip time: its running time, energy of the
+problem's objective (the traction work, or with the objective "net" the net electrical
+energy) and (exact method) certified lower bound of that objective, which holds for every
+profile of the grid model that meets the requested time. The fastest run (flat-out under the
+speed limit) is a point at the minimum running time for free. The hull of the points (running time, energy) is
 convex and piecewise linear, so allocating time over sections is a linear program; its
 slopes are the marginal energy per second the optimal allocation equalises.
 `section_curve` is the one place curves are computed, so a faster curve method of the
@@ -20,10 +21,12 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError
 from metro_ato.planning import PlanningProblem, PlanResult, plan
+from metro_ato.planning.hull import lower_hull_indices
 
 
 @dataclass(frozen=True, eq=False)
 class CurvePoint:
+    """One point of a section's energy-time curve: the plan at a requested running time."""
     requested_time_s: float
     running_time_s: float
     energy_j: float
@@ -57,7 +60,8 @@ class SectionCurve:
     def _hull(self) -> tuple[np.ndarray, np.ndarray]:
         t = np.array([p.running_time_s for p in self.points])
         e = np.array([p.energy_j for p in self.points])
-        return _lower_hull(t, e)
+        keep = lower_hull_indices(t, e)
+        return t[keep].copy(), e[keep].copy()
 
     @property
     def hull_time_s(self) -> np.ndarray:
@@ -102,30 +106,13 @@ class SectionCurve:
         return min(planned, key=lambda p: abs(p.running_time_s - time_s))
 
 
-def _lower_hull(t: np.ndarray, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Vertices of the lower convex hull of points (t, e), t increasing (monotone chain);
-    of points at one time the lowest is kept."""
-    keep: list[int] = []
-    for i in range(len(t)):
-        if keep and abs(t[i] - t[keep[-1]]) <= 1e-9:
-            if e[i] >= e[keep[-1]]:
-                continue
-            keep.pop()
-        while len(keep) >= 2:
-            a, b = keep[-2], keep[-1]
-            cross = (t[b] - t[a]) * (e[i] - e[a]) - (e[b] - e[a]) * (t[i] - t[a])
-            if cross > 0:
-                break
-            keep.pop()
-        keep.append(i)
-    return t[keep].copy(), e[keep].copy()
-
-
 def fastest_point(problem: PlanningProblem) -> CurvePoint:
     """The flat-out run of the grid model: the least running time and its energy."""
     track = problem.track
-    return CurvePoint(track.minimum_running_time_s, track.minimum_running_time_s,
-                      track.energy_scale_j, math.nan)
+    energy = (track.electrical_energy(track.ceiling_e).net_j if track.net
+              else track.energy_scale_j)
+    return CurvePoint(track.minimum_running_time_s, track.minimum_running_time_s, energy,
+                      math.nan)
 
 
 def plan_point(problem: PlanningProblem, time_s: float, method: str = "optimal",
@@ -133,7 +120,8 @@ def plan_point(problem: PlanningProblem, time_s: float, method: str = "optimal",
     """One plan of the section at `time_s`, as a curve point."""
     result = plan(replace(problem, trip_time_s=time_s), method, rng=rng, **options)
     bound = math.nan if result.lower_bound_j is None else result.lower_bound_j
-    return CurvePoint(time_s, result.running_time_s, result.energy_j, bound, result)
+    energy = result.electrical.net_j if problem.track.net else result.energy_j
+    return CurvePoint(time_s, result.running_time_s, energy, bound, result)
 
 
 def section_curve(problem: PlanningProblem, times_s: Sequence[float], method: str = "optimal",

@@ -55,6 +55,7 @@ class LegPlan:
 
     @property
     def energy_j(self) -> float:
+        """The leg's energy of the planning objective (traction work, or net electrical)."""
         return self.point.energy_j
 
     @property
@@ -64,6 +65,7 @@ class LegPlan:
 
 @dataclass(frozen=True, eq=False)
 class JourneyPlan:
+    """A planned journey: the curves per leg, the allocation and the legs' profiles."""
     journey: Journey
     template: PlanningProblem
     settings: CurveSettings
@@ -101,6 +103,7 @@ class JourneyPlan:
 
 
 def stitch(legs: Sequence[LegPlan]) -> dict[str, np.ndarray]:
+    """The legs' profiles as one journey profile on the journey's clock (dwells included)."""
     parts: dict[str, list[np.ndarray]] = {k: [] for k in ("t_s", "s_m", "v_mps", "a_mps2",
                                                            "mode")}
     for i, leg in enumerate(legs):

@@ -13,10 +13,10 @@ MIN_SUPPLEMENT = 0.02     # the supplement the samples are spread over is at lea
 REPLAN_TOL_S = 0.05       # a leg is re-planned when its allocated time moves more than this
 ADAPTIVE_MIN_SPAN_S = 4.0  # hull segments shorter than this get no adaptive sample
 PASSING_SOLVES = 3         # plans of a leg that runs short into a passing point
-# Options of the exact method: the planner's defaults, certification separate, at the
-# allocated time (`certify`).
-PLAN_OPTIONS = {"certify": False}
-CURVE_OPTIONS = dict(PLAN_OPTIONS)
+# Options of the exact method: its defaults (the polish meets each requested time), without the
+# certified bound, which is computed separately at the allocated times (`certify`).
+PLAN_OPTIONS: dict[str, Any] = {"certify": False}
+CURVE_OPTIONS: dict[str, Any] = dict(PLAN_OPTIONS)
 
 
 @dataclass(frozen=True)

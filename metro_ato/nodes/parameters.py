@@ -181,6 +181,14 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            "regenerative brake", sets="io.load_train(regenerative_braking)",
                            scenario="regenerative_braking", read_only=False,
                            dynamic_typing=True),
+                 Parameter("receptivity", -1.0, "share of the regenerated energy the supply "
+                           "absorbs, in [0, 1]; -1: the train file's",
+                           sets="model.energy.with_supply(receptivity)", scenario="receptivity",
+                           read_only=False, dynamic_typing=True),
+                 Parameter("auxiliary_power_kw", -1.0, "auxiliary power (HVAC, lighting) "
+                           "[kW] >= 0; -1: the train file's",
+                           sets="model.energy.with_supply(auxiliary_power_kw)",
+                           scenario="auxiliary_power_kw", read_only=False, dynamic_typing=True),
                  Parameter("whole_line", False, "serve the whole line with all its stations "
                            "(a line service) instead of the interval from_stop..to_stop",
                            sets="io.load_line", scenario="service"),

@@ -15,13 +15,19 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError, ParameterError
 from metro_ato.metrics import average_jerk_mps3, traction_energy_j
+from metro_ato.model.energy import ElectricalEnergy
 from metro_ato.names import one_of
 from metro_ato.planning.bee_colony import ABC_SETTINGS, RR_ABC_SETTINGS, bee_colony
 from metro_ato.planning.cruise import solve_cruise
 from metro_ato.planning.decoding import decode, profile_arrays
 from metro_ato.planning.fitness import Objective, score
 from metro_ato.planning.ga import GaSettings, genetic_algorithm
-from metro_ato.planning.optimal import GAP_TARGET, TIME_TOLERANCE_S, solve_optimal
+from metro_ato.planning.optimal import (
+    GAP_TARGET,
+    TIME_TOLERANCE_S,
+    certified_gap,
+    solve_optimal,
+)
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
 from metro_ato.profile import SpeedProfile
@@ -33,8 +39,9 @@ ObjectiveFactory = Callable[[PlanningProblem, int], Objective]
 
 @dataclass(frozen=True, eq=False)
 class PlanResult:
+    """A planned speed profile with its energy, running time, fitness (Eq. 18) and certificate."""
     x: np.ndarray | None          # decision vector in the unit cube (None: optimal)
-    fun: float                    # fitness of Eq. 18 [J]
+    fun: float                    # fitness of Eq. 18 [J] (E: the problem's objective)
     success: bool
     message: str
     nit: int
@@ -48,7 +55,8 @@ class PlanResult:
     avg_jerk_mps3: float
     peak_jerk_mps3: float
     wall_time_s: float
-    lower_bound_j: float | None = None
+    lower_bound_j: float | None = None   # of the problem's objective
+    electrical: ElectricalEnergy | None = None   # energy at the current collector
     history: tuple[tuple[int, float], ...] = ()   # (nfev, best fitness [J])
     details: dict[str, Any] = field(default_factory=dict)
 
@@ -65,9 +73,12 @@ def _population(search: Callable, settings_default):
                                  f"{type(settings_default).__name__}: {exc}", "plan") from None
         objective = objective_factory(problem, budget or DEFAULT_BUDGET)
         scale = problem.track.energy_scale_j
-        inner = None if callback is None else (lambda it, nf, best: callback(it, nf, best * scale))
+        offset = problem.track.net_offset_j
+        inner = None if callback is None else (
+            lambda it, nf, best: callback(it, nf, best * scale - offset))
         out = search(objective, rng, settings, inner)
-        history = tuple((nf, best * scale) for nf, best in out.history)
+        offset = problem.track.net_offset_j
+        history = tuple((nf, best * scale - offset) for nf, best in out.history)
         return out.x, out.nit, out.nfev, out.message, history, None, {}
     return run
 
@@ -122,6 +133,7 @@ def _check_heuristic_start(problem: PlanningProblem) -> None:
 
 
 def check_method(method: str) -> None:
+    """Raise ParameterError naming the methods unless `method` is one of them."""
     if method not in METHODS:
         raise ParameterError("method", method, one_of(str(method), METHODS), "plan")
 
@@ -152,7 +164,7 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
     if x is not None:
         batch, modes = decode(problem, x[None, :], modes=True)
         e, a, mode = batch.e[0], batch.a_mps2[0], modes[0]
-        fun = float(score(problem, x[None, :]).fitness_j[0])
+        fun = float(score(problem, x[None, :]).fitness_j[0]) - track.net_offset_j
         peak = float(batch.peak_jerk_mps3[0])
     else:
         e, a, mode = details.pop("e"), details.pop("a"), details.pop("mode")
@@ -164,15 +176,16 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
     traction = np.append(np.maximum(track.m_eff_kg * (a + resist), 0.0), 0.0)
     energy = traction_energy_j(arrays["s_m"], traction)
     running = float(arrays["t_s"][-1])
+    electrical = track.electrical_energy(e)
     if x is None:
-        fun = energy
+        fun = electrical.net_j if track.net else energy
         dt = np.diff(arrays["t_s"])
         width = 0.5 * (dt[:-1] + dt[1:])
         peak = float(np.max(np.abs(np.diff(a)) / width))
     error = problem.trip_time_s - running
     pen = problem.penalties
     if method == "optimal":
-        gap = math.nan if bound is None else energy / bound - 1.0
+        gap = math.nan if bound is None else certified_gap(problem, fun, bound, electrical)
         success = abs(error) <= TIME_TOLERANCE_S and (bound is None or gap <= GAP_TARGET)
     else:
         success = abs(error) <= pen.max_time_error_s and peak <= pen.max_jerk_mps3
@@ -190,4 +203,5 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
                       running_time_s=running, time_error_s=error,
                       avg_jerk_mps3=average_jerk_mps3(arrays["t_s"], arrays["a_mps2"]),
                       peak_jerk_mps3=peak, wall_time_s=wall, lower_bound_j=bound,
-                      history=history, details=details)
+                      history=history, details=details, electrical=electrical)
+

@@ -1,7 +1,7 @@
 """The energy optimum of the grid model for a trip time, with a certified lower bound.
 
-min sum_k F_k ds over the paths of the grid model (`problem.py`) that meet T_D, in three
-stages:
+min sum_k F_k ds over the paths of the grid model (`problem.py`) that meet T_D (with the
+objective "net": the net electrical energy, `Track.cell_cost`), in three stages:
 
 1. global (`dynamic_program.py`): dynamic programming over (s, E = v^2/2) with the time
    priced by a Lagrange multiplier lambda; one pass solves a batch of multipliers spread over
@@ -25,19 +25,22 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from metro_ato.errors import InfeasibleError, ParameterError, require
+from metro_ato.model.energy import ElectricalEnergy
 from metro_ato.planning import dynamic_program as dp
 from metro_ato.planning.bound import lower_bound
+from metro_ato.planning.hull import lower_hull_indices
 from metro_ato.planning.polish import polish
 from metro_ato.planning.problem import PlanningProblem, Track
 from metro_ato.sim.modes import Mode
 
-GAP_TARGET = 0.005        # certified gap (energy - bound) / bound
+GAP_TARGET = 0.005        # certified gap (energy - bound) / bound (`certified_gap`)
 TIME_TOLERANCE_S = 0.05   # |T_R - T_D|
 FIRST_DECADES = (-3.0, 3.0)   # first multiplier batch: E_ref / T_D times 10^these
 
 
 @dataclass(frozen=True)
 class OptimalSolution:
+    """The exact method's profile in v^2/2 per cell, its energy, time and certified bound."""
     e: np.ndarray            # (n+1,) v^2/2 along the profile
     a_mps2: np.ndarray       # (n,)
     mode: np.ndarray         # (n,)
@@ -140,10 +143,20 @@ def _solve_from(problem: PlanningProblem, start: dp.DpPath, target_s: float, lev
                           lower_bound_j=bound, multiplier_j_per_s=start.multiplier_j_per_s,
                           levels=levels, solves=solves, dp_energy_j=start.energy_j,
                           dp_time_s=start.time_s, polish_iterations=its, bound_rounds=rounds)
-    return _with_message(sol, target_s, certify)
+    return _with_message(problem, sol, target_s, certify)
 
 
-def _with_message(sol: OptimalSolution, target_s: float, certified: bool) -> OptimalSolution:
+def certified_gap(problem: PlanningProblem, value_j: float, bound_j: float,
+                  electrical: ElectricalEnergy) -> float:
+    """(value - bound) / bound for the traction work; for the objective "net", whose value
+    may be near zero or negative, (value - bound) / the energy drawn."""
+    if not problem.track.net:
+        return value_j / bound_j - 1.0
+    return (value_j - bound_j) / max(electrical.drawn_j, 1.0)
+
+
+def _with_message(problem: PlanningProblem, sol: OptimalSolution, target_s: float,
+                  certified: bool) -> OptimalSolution:
     parts = [f"DP over {sol.levels} E levels ({sol.solves} multipliers), "
              f"{sol.polish_iterations} polishing LPs"]
     short = target_s - sol.time_s
@@ -152,8 +165,10 @@ def _with_message(sol: OptimalSolution, target_s: float, certified: bool) -> Opt
                      f"{short:+.2f} s (more than {TIME_TOLERANCE_S:g} s): the polish stopped "
                      f"before the time constraint was reached")
     if certified:
-        gap = sol.energy_j / sol.lower_bound_j - 1.0
-        parts.append(f"certified gap {100 * gap:.3f} % to the LP relaxation "
+        gap = certified_gap(problem, sol.energy_j, sol.lower_bound_j,
+                            problem.track.electrical_energy(sol.e))
+        of = " of the energy drawn" if problem.track.net else ""
+        parts.append(f"certified gap {100 * gap:.3f} %{of} to the LP relaxation "
                      f"({sol.bound_rounds} cut rounds)")
         if gap > GAP_TARGET:
             parts.append(f"gap above the {100 * GAP_TARGET:g} % target: the relaxation's "
@@ -187,16 +202,7 @@ class EnergyTimeCurve:
     def lower_hull(self) -> "EnergyTimeCurve":
         """The points on the convex lower hull of (running time, energy)."""
         t, e = self.running_time_s, self.energy_j
-        keep: list[int] = []
-        for i in range(len(t)):
-            while len(keep) >= 2:
-                a, b = keep[-2], keep[-1]
-                cross = (t[b] - t[a]) * (e[i] - e[a]) - (e[b] - e[a]) * (t[i] - t[a])
-                if cross > 0:
-                    break
-                keep.pop()
-            keep.append(i)
-        idx = np.array(keep, dtype=int)
+        idx = lower_hull_indices(t, e)
         return EnergyTimeCurve(t[idx], e[idx], self.lower_bound_j[idx], self.trip_time_s[idx])
 
 

@@ -17,7 +17,7 @@
     supplement_pct: 8.0                  # [0, 200]: service: running-time supplement over the fastest run [%]
     journey_file: ""                     # text: service: a journey id or file (its timing points; '' = a plain timetable from the stops)
     round_trip: false                    # true | false: service: turn round at the terminus and run back
-    trips: 1                             # [1, 50]: service: journeys (round trips with round_trip)
+    trips: 1                             # [1, 50]: service: round trips with round_trip (1 without)
     layover_s: 120.0                     # [0, 3600]: service: layover at a terminus before the next journey [s]
     replanning: true                     # true | false: service: re-plan on a late or early departure and on a train off its plan
     replan_threshold_s: 1.0              # [0, 600]: service: re-plan a departure this far off the plan [s]

@@ -168,7 +168,7 @@ def add_service_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--return", dest="round_trip", action="store_true",
                    help="turn round at the terminus and run back down the line")
     g.add_argument("--trips", type=int_in(1, 50), default=None, metavar="N",
-                   help="journeys, or round trips with --return (default 1)")
+                   help="round trips (implies --return; default 1)")
     g.add_argument("--layover", type=float_in(0.0, 3600.0), default=None, metavar="S",
                    help="layover at a terminus [s] (default 120)")
     g.add_argument("--dwell-extension", action="append", default=None, metavar="STOP:SECONDS",
@@ -199,7 +199,8 @@ def service_fields(args: argparse.Namespace) -> dict:
     share, top = args.random_dwell_extensions or (0.0, 30.0)
     fields = {"service": True, "dwell_extensions": extensions,
               "random_extension_share": share, "random_extension_max_s": top,
-              "round_trip": bool(args.round_trip), "replanning": not args.no_replan,
+              "round_trip": bool(args.round_trip) or bool(args.trips),
+              "replanning": not args.no_replan,
               "journey_file": _data_file(_resolve_journey, args.journey or "")}
     for option, field in (("dwell", "station_dwell_s"), ("supplement", "supplement_pct"),
                           ("trips", "trips"), ("layover", "layover_s"),

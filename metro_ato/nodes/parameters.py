@@ -111,7 +111,7 @@ def _service_planning() -> tuple[Parameter, ...]:
         Parameter("round_trip", False, "service: turn round at the terminus and run back",
                   sets="service.schedule.service_schedule(round_trip)",
                   scenario="round_trip"),
-        Parameter("trips", 1, "service: journeys (round trips with round_trip)", 1, 50,
+        Parameter("trips", 1, "service: round trips with round_trip (1 without)", 1, 50,
                   sets="service.schedule.service_schedule(trips)", scenario="trips"),
         Parameter("layover_s", 120.0, "service: layover at a terminus before the next "
                   "journey [s]", 0.0, 3600.0, sets="service.schedule.service_schedule"

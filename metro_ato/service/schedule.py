@@ -1,6 +1,6 @@
 """The timetable of a service: its journeys end to end, every leg with its stops and times.
 
-A service is `trips` journeys, or with `round_trip` as many round trips: the up journey,
+A service is one journey, or with `round_trip` `trips` round trips: the up journey,
 a layover of `layover_s` at its terminus, the down journey back (`Line.reversed()`), another
 layover, and so on; a train that arrives late at a terminus turns round in half the layover
 at least (TURNAROUND_SHARE). Service time runs from the first departure (0). Legs are numbered over
@@ -75,6 +75,8 @@ def service_schedule(plans: dict[str, JourneyPlan], trips: int = 1, round_trip: 
             f"a number of trips in [1, {MAX_TRIPS}]", "service_schedule")
     require(math.isfinite(layover_s) and 0.0 <= layover_s <= 3600.0, "layover_s", layover_s,
             "a layover in [0, 3600] s", "service_schedule")
+    require(round_trip or trips == 1, "trips", trips, "1 without round_trip (the train ends "
+            "at the terminus: repeated journeys are round trips)", "service_schedule")
     directions: Sequence[str] = (["up", "down"] * trips if round_trip
                                  else [next(iter(plans))] * trips)
     for d in set(directions):

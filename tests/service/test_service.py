@@ -112,3 +112,14 @@ def test_a_section_is_switched_to_without_a_jump_in_the_reference(service_plans)
     assert switch_section(supervisor, mid.profile, t + 5.0, s - 50.0, v) == "recovering"
     s_ref, v_ref = supervisor.reference_at(t + 5.0)
     assert s_ref == pytest.approx(s - 50.0, abs=0.05) and v_ref == pytest.approx(v, abs=0.05)
+
+
+def test_repeated_journeys_are_round_trips(service_plans):
+    with pytest.raises(ParameterError, match="trips = 2 is not allowed"):
+        service_schedule({"up": service_plans["up"]}, 2, False)
+    schedule = service_schedule(service_plans, 2, True, 60.0)
+    assert schedule.directions == ("up", "down", "up", "down") and len(schedule.legs) == 8
+    for a, b in zip(schedule.legs, schedule.legs[1:]):   # each leg starts where the last ended
+        line = service_plans[a.direction].journey.line
+        end = a.end_m if a.direction == b.direction else line.length_m - a.end_m
+        assert b.start_m == pytest.approx(end) and b.departure_s > a.arrival_s

@@ -210,6 +210,18 @@ def service_fields(args: argparse.Namespace) -> dict:
     return fields
 
 
+def _journey_track(spec: str) -> str:
+    """The bundled track a journey file names ('ttobench:<id>')."""
+    from metro_ato.io.catalog import TTOBENCH_PREFIX
+    from metro_ato.io.journey import load_journey
+    from metro_ato.model.line import REVERSED_SUFFIX
+    try:
+        name = load_journey(spec).line.name
+    except MetroAtoError as exc:
+        raise _bad_input(str(exc)) from None
+    return TTOBENCH_PREFIX + name.removesuffix(REVERSED_SUFFIX)
+
+
 def _resolve_journey(spec: str) -> str:
     from metro_ato.io.journey import resolve_journey
     return resolve_journey(spec)
@@ -237,8 +249,11 @@ def scenario_from(args: argparse.Namespace, run_id: str = "") -> Scenario:
         raise _bad_input(f"--to-stop {args.to_stop} is not allowed: expected a stop after "
                          f"--from-stop {args.from_stop}")
     table = {field: getattr(args, field) for field in TABLE_OPTIONS}
+    line = args.line
+    if getattr(args, "journey", None) and not line:   # the track the journey file names
+        line = _journey_track(args.journey)
     return Scenario(
-        line_file=_data_file(resolve_line, args.line),
+        line_file=_data_file(resolve_line, line),
         train_file=_data_file(resolve_train, args.train),
         from_stop=args.from_stop, to_stop=-1 if args.to_stop is None else args.to_stop,
         regenerative_braking=not args.no_regen,

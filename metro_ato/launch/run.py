@@ -268,8 +268,9 @@ def main(argv: list[str] | None = None) -> int:
             view.close()
         return EXIT_FAILED
     previous = signal.signal(signal.SIGTERM, _raise_interrupted)
+    last = "the last" if scenario.to_stop < 0 else scenario.to_stop
     stops = (f"journey {os.path.basename(scenario.journey_file)}" if scenario.journey_file
-             else f"stops {scenario.from_stop}..{'the last' if scenario.to_stop < 0 else scenario.to_stop}")
+             else f"stops {scenario.from_stop}..{last}")
     what = (f"line service over {stops}"
             + (" and back" if scenario.round_trip else "") + f" ({scenario.trips} trip(s))"
             if scenario.service else f"{scenario.method} plan for {scenario.trip_time_s:g} s")

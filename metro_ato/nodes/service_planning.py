@@ -8,9 +8,10 @@ departs. A `doors-closed` event whose departure is more than `replan_threshold_s
 section's planned departure re-plans the journey from the stop at that departure; a
 controller's `reference-recovered` (the train off its plan after a watchdog or ATP brake or a
 stale episode, or a re-planned section that came in when the train had left it behind)
-re-plans from the measured state, MAX_OFF_PLAN_REPLANS times per leg at most; each re-plan publishes the new sections of
-the legs left in the journey (one revision) and its latency on `plan/status`. Requests that
-come while a re-plan runs wait; of those, the newest per kind is kept.
+re-plans from the measured state, MAX_OFF_PLAN_REPLANS times per leg at most; each re-plan
+publishes the new sections of the legs left in the journey (one revision) and its latency on
+`plan/status`. Requests that come while a re-plan runs wait; of those, the newest per kind is
+kept.
 """
 from __future__ import annotations
 

@@ -73,8 +73,8 @@ def make_plants(plans, vehicle, params: PlantParams, rng) -> dict[str, TrainPlan
     return {d: TrainPlant(vehicle, plan.journey.line, params, rng=rng) for d, plan in plans.items()}
 
 
-def run_service(planner: ServicePlanner, vehicle, params: PlantParams, controller: str = "atsmc-dob",
-                rng: np.random.Generator | None = None, extensions: dict[int, float] | None = None,
+def run_service(planner: ServicePlanner, vehicle, params: PlantParams,
+                controller: str = "atsmc-dob", rng: np.random.Generator | None = None, extensions: dict[int, float] | None = None,
                 replanning: bool = True, replan_threshold_s: float = REPLAN_THRESHOLD_S,
                 trace_every: int = 50) -> ServiceRun:
     """Run the whole service of `planner` (see the module docstring)."""

@@ -3,6 +3,7 @@
 
     .venv/bin/python scripts/bench_line.py            # both directions, 4/8/15 % (~15 min)
     .venv/bin/python scripts/bench_line.py --quick    # up, 8 % only
+    .venv/bin/python scripts/bench_line.py --graph    # the service through the node graph
 
 On ttobench:CN_Songjiazhuang_Yizhuang (13 sections) with ttobench:CN_Beijing_Subway, 30 s dwell:
 energy of the optimal, proportional and uniform allocations (each leg planned at its
@@ -108,7 +109,7 @@ def energy_rows(results) -> tuple[list[list[str]], list[str]]:
 
 def replan_study(plan, checks) -> dict:
     """CPU of re-allocations after departure delays and of mid-section re-plans."""
-    realloc, mid, mismatch, missed, approximate = [], [], [], 0, False
+    realloc, mid, mismatch, missed = [], [], [], 0
     for k, leg in enumerate(plan.legs[:-1]):
         for delay in (5.0, 20.0, 60.0):
             state = TrainState(leg.departure_s + delay, leg.start_m, 0.0)
@@ -134,9 +135,8 @@ def replan_study(plan, checks) -> dict:
                 continue
             mid.append(time.process_time() - c0)
             mismatch.append(abs(float(r.profile.v_mps[0]) - state.speed_mps))
-            approximate = bool(r.approximation)
     return {"realloc": np.array(realloc), "mid": np.array(mid), "mismatch": np.array(mismatch),
-            "realloc_missed": missed, "approximate": approximate, "refused": refused}
+            "realloc_missed": missed, "refused": refused}
 
 
 def late_departure(plan) -> dict:
@@ -220,6 +220,10 @@ def density_study(track, template) -> list[str]:
 
 
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if "--graph" in argv:   # the line service through the node graph (bench_line_graph.py)
+        from bench_line_graph import main as graph_main
+        return graph_main([a for a in argv if a != "--graph"])
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="up, 8 % only")
     parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
@@ -264,11 +268,10 @@ def main(argv=None) -> int:
     for d, st in studies.items():
         rows.append([d, f"{np.median(st['realloc']) * 1e3:.1f} / {st['realloc'].max() * 1e3:.1f}",
                      f"{np.median(st['mid']):.2f} / {st['mid'].max():.2f}",
-                     f"{np.median(st['mismatch']):.2f} / {st['mismatch'].max():.2f}",
-                     "virtual run-up" if st["approximate"] else "exact start speed"])
+                     f"{np.median(st['mismatch']):.2f} / {st['mismatch'].max():.2f}"])
     md += table(["dir", "re-allocation CPU median / max [ms] (36 delays)",
                  "mid-section re-plan CPU median / max [s] (26 states, less refused)",
-                 "|v_plan - v| at the state median / max [m/s]", "remainder planned by"], rows)
+                 "|v_plan - v| at the state median / max [m/s]"], rows)
     md += [""] + [f"- {d}: {len(st['refused'])} of the 26 states refused: " + "; ".join(
         st["refused"][:2]) for d, st in studies.items() if st["refused"]]
     md += [""]

@@ -1,0 +1,1 @@
+"""The service plans are a session fixture of tests/conftest.py (`service_plans`)."""

@@ -225,7 +225,7 @@ def main(argv=None) -> int:
         from bench_line_graph import main as graph_main
         return graph_main([a for a in argv if a != "--graph"])
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="up, 8 % only")
+    parser.add_argument("--quick", action="store_true", help="up, 8 %% only")
     parser.add_argument("--out", default=str(ROOT / "BENCHMARKS.md"))
     args = parser.parse_args(argv)
     started = time.perf_counter()

@@ -45,6 +45,7 @@ def section_rows(sections: list[Section], directions: dict[int, str]) -> np.ndar
 
 
 def sections_msg(sections: list[Section], directions: dict[int, str], run_id: str):
+    """The `plan/sections` table of `sections` (revisioned leg profiles) of run `run_id`."""
     return table_msg("plan/sections", section_rows(sections, directions), run_id)
 
 

@@ -15,6 +15,7 @@ kept.
 """
 from __future__ import annotations
 
+import math
 import threading
 import time
 from typing import Any, Callable
@@ -37,6 +38,7 @@ class ServicePlanning:
         self._status = publish_status
         self.planner: ServicePlanner | None = None
         self.departed: dict[int, float] = {}     # leg -> service time of its departure
+        self._replanned_departure: dict[int, float] = {}   # leg -> departure re-planned for
         self.published_journeys: set[int] = set()
         self._requests: list[tuple[str, dict[str, Any]]] = []
         self._lock = threading.Lock()
@@ -134,15 +136,19 @@ class ServicePlanning:
         if kind == "departure":
             self.departed[leg] = float(event.get("time_s", 0.0))
             return False
-        if kind != "doors-closed":
+        if kind not in ("doors-closed", "dwell-extended"):
             return False
         sl = self.planner.schedule.legs[leg]
         queued = False
-        if sl.leg == 0 and sl.journey + 1 < self.planner.schedule.journeys:
+        if (kind == "doors-closed" and sl.leg == 0
+                and sl.journey + 1 < self.planner.schedule.journeys):
             queued = self._queue("publish", {"journey": sl.journey + 1})
         departure = float(event.get("departure_s", 0.0))
         planned = self.planner.section(leg).departure_s
+        if abs(self._replanned_departure.get(leg, math.inf) - departure) <= 1e-6:
+            return queued   # re-planned for this departure at the start of the dwell
         if settings["replanning"] and abs(departure - planned) > settings["replan_threshold_s"]:
+            self._replanned_departure[leg] = departure
             queued |= self._queue("replan", {
                 "leg": leg, "reason": "late departure" if departure > planned
                 else "early departure", "time_s": departure, "position_m": sl.start_m,

@@ -203,12 +203,12 @@ class LineTrip:
         nxt = self.schedule.legs[self.leg + 1]
         departure = max(nxt.departure_s, info[0], self._arrival_s + nxt.min_dwell_s)
         extension = self.extensions.get(nxt.index, 0.0)
-        if extension > 0.0:
-            self._event("dwell-extended", f"dwell at {nxt.from_stop} extended by "
-                        f"{extension:g} s", leg=nxt.index, stop=nxt.from_stop,
-                        extension_s=extension)
         self._next_departure_s = max(departure + extension,
                                      self.service_time_s + self.lead_s + self.dt_s)
+        if extension > 0.0:   # known at the start of the dwell: the planner can re-plan now
+            self._event("dwell-extended", f"dwell at {nxt.from_stop} extended by "
+                        f"{extension:g} s", leg=nxt.index, stop=nxt.from_stop,
+                        extension_s=extension, departure_s=self._next_departure_s)
 
     def _event(self, kind: str, message: str, **fields: Any) -> None:
         self.events.append((kind, message, fields))

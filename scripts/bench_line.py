@@ -124,7 +124,8 @@ def replan_study(plan, checks) -> dict:
         for fraction, dv, dt in ((0.3, -2.0, 3.0), (0.6, 1.0, -2.0)):
             k = int(fraction * (len(p.s_m) - 1))
             position = leg.start_m + float(p.s_m[k])
-            cap = float(limit.at(np.array([position]))[0]) - 0.1   # a train under its limit
+            cap = min(float(limit.at(np.array([position]))[0]) - 0.1,   # under its limit
+                      plan.template.vehicle.max_speed_mps - 0.01)       # and top speed
             state = TrainState(leg.departure_s + p.t_s[k] + dt, position,
                                min(max(float(p.v_mps[k]) + dv, 0.5), cap))
             c0 = time.process_time()

@@ -25,10 +25,23 @@ os.environ.setdefault("RCUTILS_LOGGING_SEVERITY_THRESHOLD", "WARN")
 CORE_ONLY = os.environ.get("METRO_ATO_TEST_CORE") == "1"
 
 
+# Files whose tests measure wall-clock behaviour (signals at a message count, real-time pacing,
+# concurrent runs, live re-planning, clients of the live view): `make test` runs them after
+# the parallel part, alone, so that the other worker's CPU load does not decide them.
+SERIAL_FILES = {
+    "tests/nodes/test_recorder_signals.py", "tests/nodes/test_faults.py",
+    "tests/launch/test_graph_trip.py", "tests/launch/test_isolation.py",
+    "tests/launch/test_line_service.py", "tests/launch/test_foxglove.py",
+    "tests/launch/test_replay_and_processes.py", "tests/view/test_server.py",
+}
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if "ros_context" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.dds)
+        if item.nodeid.split("::")[0] in SERIAL_FILES:
+            item.add_marker(pytest.mark.serial)
 
 
 @pytest.fixture(autouse=True)

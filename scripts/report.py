@@ -34,19 +34,25 @@ def _service_report(args) -> int:
     print(f"{args.recording}: line service, {kpis['legs_run']} of {kpis['legs']} legs run"
           + ("" if rec.arrived else " (no arrival at the end recorded: partial service)"))
     print(service_table(kpis))
-    if args.json:
-        from metro_ato.cli.common import prepare_output
-        try:
-            out = prepare_output(args.json)
-        except MetroAtoError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        with open(out, "w") as f:
-            json.dump(kpis, f, indent=1)
+    if args.json and not _write_json(args.json, kpis):
+        return 2
     if args.plot:
         from metro_ato.viz.service_plot import plot_service
         plot_service(rec, args.plot, title=args.recording)
     return 0
+
+
+def _write_json(path: str, doc: dict) -> bool:
+    """Write `doc` to `path`; False (with one error line) when the path is unusable."""
+    from metro_ato.cli.common import prepare_output
+    try:
+        out = prepare_output(path)
+    except MetroAtoError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return False
+    with open(out, "w") as f:
+        json.dump(doc, f, indent=1)
+    return True
 
 
 def main() -> int:
@@ -76,16 +82,10 @@ def main() -> int:
           + ("arrived" if arrived else "no arrival recorded (partial trip)")
           + (", truncated recording" if run.truncated else ""))
     print(kpi_table(kpis))
-    if args.json:
-        from metro_ato.cli.common import prepare_output
-        try:
-            out = prepare_output(args.json)
-        except MetroAtoError as exc:
-            print(f"error: {exc}", file=sys.stderr)
-            return 2
-        with open(out, "w") as f:
-            json.dump({"truncated": run.truncated, "warnings": run.warnings,
-                       "counts": run.counts, **kpis}, f, indent=1)
+    if args.json and not _write_json(args.json, {"truncated": run.truncated,
+                                                 "warnings": run.warnings,
+                                                 "counts": run.counts, **kpis}):
+        return 2
     if args.plot:
         from metro_ato.viz.track_plot import plot_tracking
         plot_tracking([result], args.plot, title=args.recording, energy=True)

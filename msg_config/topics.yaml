@@ -58,7 +58,7 @@ topics:
     type: std_msgs/msg/String
     qos: status
     publisher: profile_planner
-    subscribers: [launcher, recorder]
+    subscribers: [launcher, train_plant, recorder]
     payload: 'JSON {"state": waiting|planning|ready|failed|replanning|replanned|replan-failed, "message", "method", "trip_time_s", ...; a re-plan adds "revision", "leg", "reason", "latency_s", "cpu_s", "terminus_arrival_s"}'
   plan/profile:
     type: std_msgs/msg/Float64MultiArray
@@ -118,7 +118,7 @@ topics:
     qos: stream
     publisher: train_plant
     subscribers: [launcher, profile_planner, recorder]
-    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake|readers-missing|foreign-messages|doors-closed|departure|arrival|doors-open|dwell-extended|waiting-for-section, "message", "step", "t_s", "s_m", "v_mps"; a line service adds "leg", "stop", "deviation_s", "timetable_s", "time_s" (service time), "departure_s", "stop_error_m", "extension_s" as the event has them}'
+    payload: 'JSON {"event": controller-silent|watchdog-brake|commands-resumed|atp-emergency-brake|readers-missing|foreign-messages|doors-closed|departure|arrival|doors-open|dwell-extended|departure-moved|replan-missed|waiting-for-section, "message", "step", "t_s", "s_m", "v_mps"; a line service adds "leg", "stop", "deviation_s", "timetable_s", "time_s" (service time), "departure_s", "planned_s", "stop_error_m", "extension_s" as the event has them}'
   control/events:
     type: std_msgs/msg/String
     qos: stream

@@ -2,7 +2,10 @@
 
 Lockstep (rate 0): a command for the current step makes the next step at once; a steady timer
 notices a controller silent for `command_timeout_s` of wall time, after which the trip steps at
-real-time pace on its watchdog (`PlantTrip.step_without`) until commands return. At a rate
+real-time pace on its watchdog (`PlantTrip.step_without`) until commands return. A line
+service's departure that awaits its re-plan (`LineTrip.awaiting_replan`) keeps the command and
+the simulated clock until `resume()` finds the re-plan in, or for `replan_wait_s` of wall time
+(then the train departs on the section it has: `LineTrip.give_up_replan`). At a rate
 r > 0 a steady timer steps every dt / r seconds, catching up when a tick is late, each step
 with the newest fresh command (`PlantTrip.offer`) or on the watchdog.
 """
@@ -32,9 +35,13 @@ class Pacer:
     """Steps `trip` on commands and timers; `after_step()` runs after every step."""
 
     def __init__(self, node: Node, trip: PlantTrip, rate: float, command_timeout_s: float,
-                 after_step: Callable[[], None]) -> None:
+                 after_step: Callable[[], None], replan_wait_s: float = 30.0) -> None:
         self.trip, self.rate, self.timeout_s = trip, rate, command_timeout_s
         self._after_step = after_step
+        self.replan_wait_s = replan_wait_s
+        self._held: tuple[float, int, Callable[[], bool]] | None = None   # lockstep
+        self._held_since_s = 0.0
+        self._awaiting = getattr(trip, "awaiting_replan", None)
         self._dt = trip.dt_s
         self._command: tuple[float, int] | None = None   # the newest fresh one (rate > 0)
         self.stale_commands = 0          # rate > 0: commands older than the watchdog hold
@@ -62,16 +69,33 @@ class Pacer:
                 trip.command_arrived(a_cmd_mps2, step)
                 self._command = (a_cmd_mps2, step)
         elif step == trip.k:  # lockstep answers the current step only
-            if lost():
-                trip.step_without()
-            else:
-                trip.step_with(a_cmd_mps2, step)
-            self._stepped()
+            self._held = (a_cmd_mps2, step, lost)
+            self._held_since_s = time.perf_counter()
+            self.resume()
+
+    def resume(self) -> None:
+        """Lockstep: step with the command kept, unless the departure still awaits its
+        re-plan."""
+        if self._held is None or self.trip.finished:
+            return
+        if self._awaiting is not None and self._awaiting():
+            return
+        (a_cmd_mps2, step, lost), self._held = self._held, None
+        if lost():
+            self.trip.step_without()
+        else:
+            self.trip.step_with(a_cmd_mps2, step)
+        self._stepped()
 
     def _on_watchdog_tick(self) -> None:
         """Lockstep: step without the controller once it has been silent too long."""
         trip = self.trip
         if trip.finished:
+            return
+        if self._held is not None:   # the controller answered: the departure awaits a re-plan
+            if time.perf_counter() - self._held_since_s >= self.replan_wait_s:
+                trip.give_up_replan(f"no re-plan in {self.replan_wait_s:g} s of wall time")
+                self.resume()
             return
         if time.perf_counter() - self.step_wall_s >= (self._dt if trip.silent
                                                       else self.timeout_s):

@@ -140,6 +140,16 @@ def _service_plant() -> tuple[Parameter, ...]:
         Parameter("random_extension_max_s", 30.0, "service: largest random dwell extension "
                   "[s] (uniform in (0, this])", 0.0, 600.0, sets=sets,
                   scenario="random_extension_max_s"),
+        Parameter("replanning", True, "service: the planner re-plans a moved departure; in "
+                  "lockstep the departure waits for it", sets="service.line_trip.LineTrip"
+                  "(awaits_replans)", scenario="replanning"),
+        Parameter("replan_threshold_s", 1.0, "service: a departure this far off its section's "
+                  "plan is moved (event departure-moved) [s]", 0.0, 600.0,
+                  sets="service.line_trip.LineTrip(replan_threshold_s)",
+                  scenario="replan_threshold_s"),
+        Parameter("replan_wait_s", 30.0, "service, lockstep: wall time a moved departure waits "
+                  "for its re-plan, then goes on the section it has [s]", 0.0, 3600.0,
+                  sets="nodes.pacing.Pacer(replan_wait_s)"),
     )
 
 

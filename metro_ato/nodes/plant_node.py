@@ -88,7 +88,8 @@ class TrainPlantNode(Node):
         self._inputs = [
                         subscription(self, "train/depart", self._on_depart),
                         subscription(self, "train/command", self._on_command, raw=True),
-                        subscription(self, "control/status", self._on_control_status)]
+                        subscription(self, "control/status", self._on_control_status),
+                        subscription(self, "plan/status", self._on_plan_status)]
         self._publish_status("waiting", "waiting for line data, a profile and departure")
 
     @property
@@ -137,7 +138,17 @@ class TrainPlantNode(Node):
         trip = self.trip
         if isinstance(trip, LineTrip) and not trip.finished and trip.leg in legs:
             trip.retime(self._section_of(trip.leg)[1])   # a re-plan of the running leg
+        if self.pacer is not None:
+            self.pacer.resume()   # a departure that awaited this re-plan
         self._maybe_depart()
+
+    def _on_plan_status(self, msg) -> None:
+        status = self.guard.decode(json_from_msg, "plan/status", msg, self.run_id)
+        trip = self.trip
+        if (status is not None and status.get("state") == "replan-failed"
+                and isinstance(trip, LineTrip) and not trip.finished):
+            trip.give_up_replan(f"the re-plan failed ({status.get('message', '')})")
+            self.pacer.resume()
 
     def _section_of(self, leg: int):
         """(planned departure, reference end) of a leg's latest section, or None."""
@@ -227,7 +238,8 @@ class TrainPlantNode(Node):
             for leg, seconds in self._extensions.items():
                 extensions[leg] = extensions.get(leg, 0.0) + seconds
             self.trip = LineTrip(self._plants, self.schedule, self._section_of, extensions,
-                                 *trip_args)
+                                 *trip_args, replan_threshold_s=s["replan_threshold_s"],
+                                 awaits_replans=s["replanning"] and s["rate"] == 0)
             self.trip.start()
         else:
             self.trip = PlantTrip(self.plant, *trip_args)
@@ -238,7 +250,7 @@ class TrainPlantNode(Node):
         if self._gate.late:
             self._event("readers-missing", self._gate.late)
         self.pacer = Pacer(self, self.trip, s["rate"], s["command_timeout_s"],
-                           self._after_step)
+                           self._after_step, s["replan_wait_s"])
         self._publish_step()
 
     def _after_step(self) -> None:

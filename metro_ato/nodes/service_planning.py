@@ -4,8 +4,9 @@ sections, re-plan on the train's events, all in the node's worker thread.
 At start (line and train in): the journeys (`service.planner.service_journeys`) are planned
 once (`plan_service`); `plan/journey` gets the whole service's timetable, `plan/sections` the
 sections of the first two journeys (revision 0), and the next journey's when a journey
-departs. A `doors-closed` event whose departure is more than `replan_threshold_s` off the
-section's planned departure re-plans the journey from the stop at that departure; a
+departs. A `departure-moved` event (the plant's, at the start of the dwell) or a
+`doors-closed` event whose departure is more than `replan_threshold_s` off the section's
+planned departure re-plans the journey from the stop at that departure (once); a
 controller's `reference-recovered` (the train off its plan after a watchdog or ATP brake or a
 stale episode, or a re-planned section that came in when the train had left it behind)
 re-plans from the measured state, MAX_OFF_PLAN_REPLANS times per leg at most; each re-plan
@@ -136,7 +137,7 @@ class ServicePlanning:
         if kind == "departure":
             self.departed[leg] = float(event.get("time_s", 0.0))
             return False
-        if kind not in ("doors-closed", "dwell-extended"):
+        if kind not in ("doors-closed", "departure-moved"):
             return False
         sl = self.planner.schedule.legs[leg]
         queued = False

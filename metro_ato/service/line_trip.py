@@ -14,7 +14,14 @@ time); `service_time_s` from the service's first departure.
 
 Events (`take_events`: kind, message, fields): `arrival` (deviation from the timetable, stop
 error), `doors-open`, `doors-closed`, `departure` (deviation), `dwell-extended`,
+`departure-moved` (at the start of a dwell whose departure is more than `replan_threshold_s`
+off the section's planned one: the planner re-plans on it), `replan-missed`,
 `waiting-for-section`, and the trip's own (watchdog, ATP, silent controller).
+
+With `awaits_replans`, a moved departure waits for its re-plan: `awaiting_replan()` is True
+from the step before the doors would close until the leg has a section planned for that
+departure or `give_up_replan()`; the plant node's lockstep pacing does not step meanwhile, so
+the re-plan costs no simulated time, as in the core loop (`service.closed_loop`).
 """
 from __future__ import annotations
 
@@ -38,8 +45,10 @@ class LineTrip:
                  section_of: Callable[[int], SectionInfo | None],
                  extensions: dict[int, float] | None = None, dwell_s: float = 2.0,
                  max_overrun_s: float = 60.0, watchdog_hold_s: float = 0.3,
-                 watchdog_brake_mps2: float = 1.0) -> None:
+                 watchdog_brake_mps2: float = 1.0, replan_threshold_s: float = 1.0,
+                 awaits_replans: bool = False) -> None:
         self.plants, self.schedule, self.section_of = plants, schedule, section_of
+        self.replan_threshold_s, self.awaits_replans = replan_threshold_s, awaits_replans
         self.extensions = dict(extensions or {})
         check_extensions(self.extensions, len(schedule.legs))
         self._trip_args = (dwell_s, max_overrun_s, watchdog_hold_s, watchdog_brake_mps2)
@@ -56,6 +65,7 @@ class LineTrip:
         self._next_departure_s: float | None = None
         self._arrival_s = 0.0
         self._waiting = False
+        self._awaited: tuple[int, float] | None = None   # (leg, departure) a re-plan is due for
 
     # -- PlantTrip's interface (plant node, pacing) ---------------------------------------------
     @property
@@ -116,6 +126,28 @@ class LineTrip:
         return events
 
     # -- the service ----------------------------------------------------------------------------
+    def awaiting_replan(self) -> bool:
+        """The next step would close the doors for a moved departure whose re-plan is not in
+        (see the module docstring)."""
+        if self._awaited is None or self._next_departure_s is None:
+            return False
+        leg, departure = self._awaited
+        info = self.section_of(leg)
+        if info is not None and abs(info[0] - departure) <= 1e-3:
+            self._awaited = None   # the re-planned section is in
+            return False
+        return (self.service_time_s + 2 * self.dt_s
+                >= self._next_departure_s - self.lead_s - 1e-9)
+
+    def give_up_replan(self, why: str) -> None:
+        """Depart on the section there is: the awaited re-plan failed or took too long."""
+        if self._awaited is None:
+            return
+        leg = self._awaited[0]
+        self._awaited = None
+        self._event("replan-missed", f"leg {leg}: {why}: departing on the section planned "
+                    "for another departure", leg=leg)
+
     def start(self) -> bool:
         """Start the first leg's lead once it has a section (False: not yet)."""
         info = self.section_of(0)
@@ -139,7 +171,7 @@ class LineTrip:
             self.trip.silent = old.silent
         self.trip.depart(sl.start_m, 0.0, info[1], self.lead_s)
         self.leg, self.departed_s = leg, departure_s
-        self._next_departure_s, self._waiting = None, False
+        self._next_departure_s, self._waiting, self._awaited = None, False, None
         self.outcome = "running"
         self._event("doors-closed", f"doors closed at {sl.from_stop}: departure in "
                     f"{self.lead_s:.2f} s", leg=leg, stop=sl.from_stop,
@@ -205,10 +237,17 @@ class LineTrip:
         extension = self.extensions.get(nxt.index, 0.0)
         self._next_departure_s = max(departure + extension,
                                      self.service_time_s + self.lead_s + self.dt_s)
-        if extension > 0.0:   # known at the start of the dwell: the planner can re-plan now
+        if extension > 0.0:
             self._event("dwell-extended", f"dwell at {nxt.from_stop} extended by "
                         f"{extension:g} s", leg=nxt.index, stop=nxt.from_stop,
                         extension_s=extension, departure_s=self._next_departure_s)
+        moved = self._next_departure_s - info[0]
+        if abs(moved) > self.replan_threshold_s:   # known now: the planner can re-plan
+            self._event("departure-moved", f"departure from {nxt.from_stop} {moved:+.2f} s "
+                        "off the plan", leg=nxt.index, stop=nxt.from_stop,
+                        departure_s=self._next_departure_s, planned_s=info[0])
+            if self.awaits_replans:
+                self._awaited = (nxt.index, self._next_departure_s)
 
     def _event(self, kind: str, message: str, **fields: Any) -> None:
         self.events.append((kind, message, fields))

@@ -1,6 +1,7 @@
 """A line service through the node graph in one process: three stations by timetable (equal
-to the core loop), a late departure made up by the planner's re-plan, a re-plan that fails,
-the return trip. The planner node's `plan_service` is served the session's plans
+to the core loop), a late departure made up by the planner's re-plan (one that takes longer in
+wall time than the lockstep dwell: the departure waits for it), a re-plan that fails, the
+return trip. The planner node's `plan_service` is served the session's plans
 (`service_plans`, tests/conftest.py: planning is tested in tests/journey and tests/service)."""
 from __future__ import annotations
 
@@ -53,7 +54,7 @@ def run_service_graph(tmp_path, monkeypatch, service_plans):
             rclpy.shutdown(context=context)
             release_domain_id(domain)
         rec = read_service(str(mcap))
-        return outcome, service_kpis(rec), planner, published
+        return outcome, service_kpis(rec), planner, published, [e["event"] for e in rec.events]
 
     return run
 
@@ -62,22 +63,35 @@ def arrivals(kpis):
     return [s["arrival_deviation_s"] for s in kpis["stations"]]
 
 
-def test_three_stations_there_and_back_a_late_departure_made_up(run_service_graph):
+def test_three_stations_there_and_back_a_late_departure_made_up(run_service_graph,
+                                                                monkeypatch):
     """Up with 4 s more dwell at stop 5 (the planner re-plans, the terminus is on time), back
-    down by timetable; the legs the re-plan does not touch are the core loop's exactly."""
+    down by timetable; the legs the re-plan does not touch are the core loop's exactly. The
+    re-plan is slowed to 3 s of wall time, more than the whole lockstep dwell takes: the
+    departure waits for it."""
+    import time
+
     from metro_ato.plant.train_plant import PlantParams
     from metro_ato.service.closed_loop import run_service
     from metro_ato.service.planner import ServicePlanner
 
-    outcome, kpis, planner, published = run_service_graph(round_trip=True,
-                                                          dwell_extensions="1:4")
+    replan_at = ServicePlanner.replan_at
+
+    def slow(self, *args, **kwargs):
+        time.sleep(3.0)
+        return replan_at(self, *args, **kwargs)
+
+    monkeypatch.setattr(ServicePlanner, "replan_at", slow)
+    outcome, kpis, planner, published, events = run_service_graph(round_trip=True,
+                                                                  dwell_extensions="1:4")
     assert outcome == "arrived" and kpis["legs_run"] == 4
     stations = kpis["stations"]
     assert [s["direction"] for s in stations] == ["up", "up", "down", "down"]
     assert stations[1]["departure_deviation_s"] > 3.5          # the extension
     assert abs(stations[1]["arrival_deviation_s"]) < 1.5       # made up
     assert kpis["replans"] >= 1 and "late departure" in kpis["replan_reasons"]
-    assert kpis["replan_latency_max_s"] > 0.0
+    assert kpis["replan_latency_max_s"] > 3.0
+    assert "departure-moved" in events and "replan-missed" not in events
     assert max(abs(s["arrival_deviation_s"]) for s in stations[2:]) < 1.0
     assert kpis["max_stop_error_m"] < 0.1
     assert kpis["states_recorded"] == published   # nothing lost on the way to the MCAP
@@ -105,8 +119,9 @@ def test_a_failed_replan_keeps_the_train_on_its_reference(run_service_graph, mon
         raise InfeasibleError("injected: the re-plan fails")
 
     monkeypatch.setattr(ServicePlanner, "replan_at", fail)
-    outcome, kpis, _, _ = run_service_graph(dwell_extensions="1:4")
+    outcome, kpis, _, _, events = run_service_graph(dwell_extensions="1:4")
     assert outcome == "arrived" and kpis["legs_run"] == 2
     assert kpis["replans"] == 0 and kpis["replans_failed"] >= 1
+    assert "replan-missed" in events   # the departure did not wait on: it went as planned
     assert kpis["terminus_deviation_s"] == pytest.approx(4.0, abs=1.0)   # not made up
     assert kpis["max_stop_error_m"] < 0.1

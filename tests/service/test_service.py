@@ -47,7 +47,45 @@ def test_a_late_departure_is_made_up_by_a_replan(service_plans):
     (replan,) = planner.replans
     assert replan.reason == "late departure" and replan.at_stop and replan.leg == 1
     assert caught.stations[1]["energy_j"] > late.stations[1]["energy_j"]
-    assert "dwell-extended" in [e[0] for e in caught.events]
+    kinds = [e[0] for e in caught.events]
+    assert "dwell-extended" in kinds and "departure-moved" in kinds
+
+
+def test_a_moved_departure_awaits_its_replan(service_plans):
+    """`awaits_replans` (the graph's lockstep): from the step before the doors close the trip
+    asks to wait until the leg has a section planned for the moved departure."""
+    from metro_ato.service.closed_loop import section_end_s
+    from metro_ato.service.line_trip import LineTrip
+    from metro_ato.plant.train_plant import TrainPlant
+
+    plans = {"up": service_plans["up"]}
+    planner = ServicePlanner(plans, service_schedule(plans, 1, False, 60.0))
+    params = PlantParams()
+    plant = TrainPlant(plans["up"].template.vehicle, plans["up"].journey.line, params,
+                       rng=np.random.default_rng(1))
+
+    def section_of(leg):
+        s = planner.section(leg)
+        return s.departure_s, section_end_s(s.profile, params.dt_s)
+
+    trip = LineTrip({"up": plant}, planner.schedule, section_of, {1: 4.0},
+                    awaits_replans=True)
+    trip.start()
+    waited = None
+    while trip.leg == 0 or trip.k < 0:
+        if trip.awaiting_replan():
+            waited = trip.service_time_s
+            break
+        a_cmd = -1.0 if trip.trip.outcome == "arrived" else planner.section(0).profile.a_mps2[
+            min(max(trip.k, 0), len(planner.section(0).profile.a_mps2) - 1)]
+        trip.step_with(float(a_cmd), trip.k)
+    assert waited is not None, "the moved departure did not wait"
+    departure = next(f["departure_s"] for k, _, f in trip.take_events()
+                     if k == "departure-moved")
+    assert waited >= departure - trip.lead_s - 2 * trip.dt_s - 1e-9
+    assert trip.leg == 0 and trip.awaiting_replan()    # still: the re-plan is not in
+    planner.replan_at(1, "late departure", departure, planner.schedule.legs[1].start_m, 0.0)
+    assert not trip.awaiting_replan()                  # in: the doors may close
 
 
 def test_the_return_trip(service_plans):

@@ -25,14 +25,17 @@ os.environ.setdefault("RCUTILS_LOGGING_SEVERITY_THRESHOLD", "WARN")
 CORE_ONLY = os.environ.get("METRO_ATO_TEST_CORE") == "1"
 
 
-# Files whose tests measure wall-clock behaviour (signals at a message count, real-time pacing,
-# concurrent runs, live re-planning, clients of the live view): `make test` runs them after
-# the parallel part, alone, so that the other worker's CPU load does not decide them.
+# Tests that measure wall-clock behaviour (signals at a message count, real-time pacing, node
+# processes started and killed, clients of the live view): `make test` runs them after the
+# parallel part, alone, so that the other worker's CPU load does not decide them. Lockstep
+# runs (concurrent ones included) give the same result under any load and run in parallel.
 SERIAL_FILES = {
     "tests/nodes/test_recorder_signals.py", "tests/nodes/test_faults.py",
-    "tests/launch/test_graph_trip.py", "tests/launch/test_isolation.py",
-    "tests/launch/test_line_service.py", "tests/launch/test_foxglove.py",
-    "tests/launch/test_replay_and_processes.py", "tests/view/test_server.py",
+    "tests/launch/test_foxglove.py", "tests/view/test_server.py",
+}
+SERIAL_TESTS = {
+    "tests/launch/test_graph_trip.py::test_real_time_rate_paces_the_plant",
+    "tests/launch/test_replay_and_processes.py::test_one_process_per_node_completes_a_trip",
 }
 
 
@@ -40,7 +43,8 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if "ros_context" in getattr(item, "fixturenames", ()):
             item.add_marker(pytest.mark.dds)
-        if item.nodeid.split("::")[0] in SERIAL_FILES:
+        if (item.nodeid.split("::")[0] in SERIAL_FILES
+                or item.nodeid.split("[")[0] in SERIAL_TESTS):
             item.add_marker(pytest.mark.serial)
 
 

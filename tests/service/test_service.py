@@ -64,20 +64,25 @@ def test_a_moved_departure_awaits_its_replan(service_plans):
     plant = TrainPlant(plans["up"].template.vehicle, plans["up"].journey.line, params,
                        rng=np.random.default_rng(1))
 
+    ends = {}
+
     def section_of(leg):
         s = planner.section(leg)
-        return s.departure_s, section_end_s(s.profile, params.dt_s)
+        if (leg, s.revision) not in ends:
+            ends[leg, s.revision] = section_end_s(s.profile, params.dt_s)
+        return s.departure_s, ends[leg, s.revision]
 
     trip = LineTrip({"up": plant}, planner.schedule, section_of, {1: 4.0},
                     awaits_replans=True)
     trip.start()
+    planned_a = planner.section(0).profile.a_mps2   # driven open loop: the plan's own commands
     waited = None
-    while trip.leg == 0 or trip.k < 0:
+    while trip.leg == 0:
         if trip.awaiting_replan():
             waited = trip.service_time_s
             break
-        a_cmd = -1.0 if trip.trip.outcome == "arrived" else planner.section(0).profile.a_mps2[
-            min(max(trip.k, 0), len(planner.section(0).profile.a_mps2) - 1)]
+        a_cmd = -1.0 if trip.trip.outcome == "arrived" else planned_a[
+            min(max(trip.k, 0), len(planned_a) - 1)]
         trip.step_with(float(a_cmd), trip.k)
     assert waited is not None, "the moved departure did not wait"
     departure = next(f["departure_s"] for k, _, f in trip.take_events()

@@ -173,14 +173,14 @@ def test_lockstep_is_deterministic(default_trip, tmp_path):
 
 
 def test_real_time_rate_paces_the_plant(tmp_path):
-    """--rate 5: the 147 s trip takes about 29 s of wall time. 5x leaves room on a loaded
-    2-core machine (the graph does ~23x in lockstep). The watchdog is not under test here: its
-    hold is 5 s of simulated time (1 s of wall time), since at 5x a 200 ms scheduling stall of
-    a loaded machine (the suite runs two workers) is already 1 s of simulated time."""
+    """--rate 10: the 147 s trip takes about 15 s of wall time (the test runs alone; the graph
+    does several times that in lockstep). The watchdog is not under test here: its hold is
+    10 s of simulated time (1 s of wall time), since at 10x a 100 ms scheduling stall of a
+    loaded machine is already 1 s of simulated time."""
     from metro_ato.launch.scenario import Scenario
 
-    outcome, wall, run = _trip(tmp_path, Scenario(method="cruise", rate=5.0,
-                                                  watchdog_hold_s=5.0))
+    outcome, wall, run = _trip(tmp_path, Scenario(method="cruise", rate=10.0,
+                                                  watchdog_hold_s=10.0))
     assert outcome == "arrived"
     simulated = (run.states[-1, 0] - run.states[0, 0]) * 0.01
-    assert simulated / 5.0 * 0.95 < wall < simulated / 5.0 * 1.25
+    assert simulated / 10.0 * 0.95 < wall < simulated / 10.0 * 1.25

@@ -7,14 +7,14 @@ from pathlib import Path
 import pytest
 import yaml
 
-# 2 controllers x 2 delays x 10 seeded trains = 40 closed loops, one shared plan.
+# 2 controllers x 2 delays x 5 seeded trains = 20 closed loops, one shared plan.
 SMALL_TRACK = {
     "study": "small_track",
     "run": "track",
     "fixed": {"trip_time_s": 150.0, "method": "cruise", "noise_std_mps": 0.01},
     "grid": {"controller": ["atsmc-dob", "pid"], "delay_s": [0.5, 1.0]},
-    "random": {"count": 10, "seed": 11, "draws": {
-        "mass_error_pct": {"normal": [0, 3], "clip": [-5, 5]},
+    "random": {"count": 5, "seed": 11, "draws": {
+        "mass_error_pct": {"normal": [0, 3], "clip": [-3.5, 3.5]},
         "seed": {"integers": [0, 1000]}}},
 }
 

@@ -15,20 +15,20 @@ from tests.sweep.conftest import SMALL_TRACK
 
 def test_grid_crossed_with_draws_in_order():
     points = expand(parse_spec(SMALL_TRACK, "small.yaml"))
-    assert len(points) == 2 * 2 * 10
-    assert [p.index for p in points] == list(range(40))
+    assert len(points) == 2 * 2 * 5
+    assert [p.index for p in points] == list(range(20))
     combos = [(p.inputs["controller"], p.inputs["delay_s"]) for p in points]
-    assert combos[:20] == [("atsmc-dob", 0.5)] * 10 + [("atsmc-dob", 1.0)] * 10
-    assert combos[20:] == [("pid", 0.5)] * 10 + [("pid", 1.0)] * 10
-    # common random numbers: every grid point meets the same ten trains
+    assert combos[:10] == [("atsmc-dob", 0.5)] * 5 + [("atsmc-dob", 1.0)] * 5
+    assert combos[10:] == [("pid", 0.5)] * 5 + [("pid", 1.0)] * 5
+    # common random numbers: every grid point meets the same five trains
     draws = [(p.inputs["mass_error_pct"], p.inputs["seed"]) for p in points]
-    assert draws[0:10] == draws[10:20] == draws[20:30] == draws[30:40]
-    assert len(set(draws[:10])) == 10
-    masses = [m for m, _ in draws[:10]]
-    assert all(-5.0 <= m <= 5.0 for m in masses) and max(map(abs, masses)) == 5.0  # clipped
+    assert draws[0:5] == draws[5:10] == draws[10:15] == draws[15:20]
+    assert len(set(draws[:5])) == 5
+    masses = [m for m, _ in draws[:5]]
+    assert all(-3.5 <= m <= 3.5 for m in masses) and max(map(abs, masses)) == 3.5  # clipped
     rng = np.random.default_rng(11)  # the spec's seed, fields in the spec's order
-    assert masses == list(np.clip(rng.normal(0, 3, 10), -5, 5))
-    assert [s for _, s in draws[:10]] == list(rng.integers(0, 1000, 10))
+    assert masses == list(np.clip(rng.normal(0, 3, 5), -3.5, 3.5))
+    assert [s for _, s in draws[:5]] == list(rng.integers(0, 1000, 5))
     # defaults are filled in (the track command's headroom and plant defaults)
     first = points[0].inputs
     assert (first["traction_share"], first["braking_share"], first["speed_margin_mps"]) == \

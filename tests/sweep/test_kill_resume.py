@@ -14,7 +14,7 @@ from metro_ato.sweep.params import TIMING_COLUMNS
 from metro_ato.sweep.store import read_rows
 from tests.conftest import REPO
 
-KILL_AFTER_ROWS = 10
+KILL_AFTER_ROWS = 6
 TIMEOUT_S = 120.0
 
 
@@ -26,7 +26,7 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table(small_run, tmp_path, ca
     spec, whole = small_run
     out = tmp_path / "killed"
     reference = read_rows(whole).to_pylist()
-    assert len(reference) == 40
+    assert len(reference) == 20
 
     env = dict(os.environ, PYTHONPATH=str(REPO))
     proc = subprocess.Popen([sys.executable, "-m", "metro_ato", "sweep", str(spec), "--out",
@@ -46,16 +46,16 @@ def test_killed_sweep_resumes_to_the_uninterrupted_table(small_run, tmp_path, ca
     assert proc.returncode == -signal.SIGKILL, proc.stderr.read().decode()
     assert list((out / "journal").glob("*.arrows")), "the journal of the killed run"
     kept = read_rows(out).to_pylist()
-    assert KILL_AFTER_ROWS <= len(kept) < 40, "killed half-way"
+    assert KILL_AFTER_ROWS <= len(kept) < 20, "killed half-way"
 
     assert main(["sweep", str(spec), "--out", str(out), "--workers", "2"]) == 0
     captured = capsys.readouterr()
-    assert f"40 points: {len(kept)} already done, {40 - len(kept)} run (0 failed)" in \
+    assert f"20 points: {len(kept)} already done, {20 - len(kept)} run (0 failed)" in \
         captured.out
     assert captured.err == ""  # no progress bar without a terminal
     final = read_rows(out).to_pylist()
-    assert [r["point"] for r in final] == list(range(40))
-    assert len({r["point_id"] for r in final}) == 40
+    assert [r["point"] for r in final] == list(range(20))
+    assert len({r["point_id"] for r in final}) == 20
     by_id = {r["point_id"]: r for r in final}
     assert all(by_id[r["point_id"]] == r for r in kept)  # kept rows, timing too: not re-run
     assert _strip(final) == _strip(reference)

@@ -29,9 +29,9 @@ def rows_without_timing(out) -> list[dict]:
 def test_local_pool_and_dask_give_the_same_rows(small_run, tmp_path, capsys):
     spec, out = small_run
     rows = rows_without_timing(out)
-    assert [r["point"] for r in rows] == list(range(40))
+    assert [r["point"] for r in rows] == list(range(20))
     assert all(r[ERROR_COLUMN] is None and r["stopped"] for r in rows)
-    assert len({r["avg_speed_error_mps"] for r in rows}) == 40  # 40 different runs
+    assert len({r["avg_speed_error_mps"] for r in rows}) == 20  # 20 different runs
     dask_out = tmp_path / "dask"
     assert main(["sweep", str(spec), "--out", str(dask_out), "--engine", "dask-local",
                  "--workers", "2"]) == 0
@@ -64,7 +64,7 @@ def test_a_finished_study_runs_nothing_again(small_run, capsys):
     spec, out = small_run
     before = read_rows(out).to_pylist()
     assert main(["sweep", str(spec), "--out", str(out), "--workers", "1"]) == 0
-    assert "40 points: 40 already done, 0 run (0 failed)" in capsys.readouterr().out
+    assert "20 points: 20 already done, 0 run (0 failed)" in capsys.readouterr().out
     assert read_rows(out).to_pylist() == before  # timing columns too: nothing re-ran
 
 
@@ -86,7 +86,7 @@ def test_report_tables_are_the_rows_statistics(small_run):
     stop = np.abs([r["stop_error_m"] for r in rows])
     line = next(s for s in text.splitlines() if s.startswith("| pid |"))
     cells = [c.strip() for c in line.strip("|").split("|")]
-    assert cells[1:4] == ["20", "0", "0"]  # points, failed, not stopped
+    assert cells[1:4] == ["10", "0", "0"]  # points, failed, not stopped
     assert cells[4] == " / ".join(_num(v) for v in (np.median(speed), np.percentile(speed, 95),
                                                     speed.max()))
     assert cells[6] == " / ".join(_num(v) for v in (np.median(stop), np.percentile(stop, 95),

@@ -36,6 +36,7 @@ from metro_ato.journey.verify import verify_plan
 from metro_ato.errors import InfeasibleError
 from metro_ato.planning import PlanningProblem
 from metro_ato.planning import plan as plan_section
+from metro_ato.planning.problem import section_limits
 from metro_ato.safety import compute_safety_limits
 from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
 
@@ -66,8 +67,11 @@ def certified(plan) -> tuple[object, float]:
 
 
 def plan_config(track, template, direction, supplement, checks):
-    journey = plain_journey(track, template, None, None, direction, 30.0, supplement)
+    """The journey planned under every rule; the curves' CPU counts the timetable and the
+    sections' safety limits from an empty cache (a cold start)."""
+    section_limits.cache_clear()
     c0 = time.process_time()
+    journey = plain_journey(track, template, None, None, direction, 30.0, supplement)
     curves = journey_curves(journey, template, NO_CERTIFY)
     cpu_curves = time.process_time() - c0
     plans, cpu = {}, {}

@@ -7,8 +7,8 @@ profile of the grid model that meets the requested time. The fastest run (flat-o
 speed limit) is a point at the minimum running time for free. The hull of the points (running time, energy) is
 convex and piecewise linear, so allocating time over sections is a linear program; its
 slopes are the marginal energy per second the optimal allocation equalises.
-`section_curve` is the one place curves are computed, so a faster curve method of the
-planner can replace the per-time solves here.
+`section_curve` is the one place curves are computed; with the exact method its samples
+share one DP grid and sweep (`plan_points`).
 """
 from __future__ import annotations
 
@@ -21,6 +21,7 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError
 from metro_ato.planning import PlanningProblem, PlanResult, plan
+from metro_ato.planning.api import plan_curve, plan_times
 from metro_ato.planning.hull import lower_hull_indices
 
 
@@ -115,13 +116,58 @@ def fastest_point(problem: PlanningProblem) -> CurvePoint:
                       math.nan)
 
 
-def plan_point(problem: PlanningProblem, time_s: float, method: str = "optimal",
-               rng: np.random.Generator | None = None, **options: Any) -> CurvePoint:
-    """One plan of the section at `time_s`, as a curve point."""
-    result = plan(replace(problem, trip_time_s=time_s), method, rng=rng, **options)
+def _as_point(problem: PlanningProblem, time_s: float, result: PlanResult) -> CurvePoint:
     bound = math.nan if result.lower_bound_j is None else result.lower_bound_j
     energy = result.electrical.net_j if problem.track.net else result.energy_j
     return CurvePoint(time_s, result.running_time_s, energy, bound, result)
+
+
+def plan_point(problem: PlanningProblem, time_s: float, method: str = "optimal",
+               rng: np.random.Generator | None = None, **options: Any) -> CurvePoint:
+    """One plan of the section at `time_s`, as a curve point."""
+    result = plan(problem.with_trip_time(time_s), method, rng=rng, **options)
+    return _as_point(problem, time_s, result)
+
+
+def _sweeps_only(method: str, options: dict[str, Any]) -> bool:
+    """Whether the samples are the exact method's DP paths themselves (no polish, no bound)."""
+    return (method == "optimal" and options.get("polish_path") is False
+            and options.get("certify") is False)
+
+
+def plan_points(problem: PlanningProblem, times_s: Sequence[float], method: str = "optimal",
+                rng: np.random.Generator | None = None, curve: SectionCurve | None = None,
+                **options: Any) -> list[CurvePoint]:
+    """Plans of the section for `times_s` (above its minimum running time). The exact
+    method's DP paths (options polish_path and certify False) are the paths of one sweep
+    spread over the span of `times_s`, each at its own running time (`planning.plan_curve`;
+    the multipliers of `curve`'s points bracket the sweep where they can); with the polish,
+    one plan per time from one shared sweep (`planning.plan_times`); the other methods plan
+    time by time. A time the planner refuses is left out."""
+    times = [float(t) for t in times_s]
+    if not times:
+        return []
+    if _sweeps_only(method, options):
+        known = [] if curve is None else [
+            (p.plan.details["multiplier_j_per_s"], p.running_time_s) for p in curve.points
+            if p.result is not None and "multiplier_j_per_s" in p.result.details]
+        rest = {k: v for k, v in options.items() if k not in ("polish_path", "certify")}
+        results = plan_curve(problem, times, known, **rest)
+        return [_as_point(problem, r.running_time_s, r) for r in results]
+    if method == "optimal" and len(times) > 1:
+        try:
+            results = plan_times(problem, times, **options)
+        except InfeasibleError:
+            pass
+        else:
+            return [_as_point(problem, t, r) for t, r in zip(times, results)]
+    points = []
+    for time_s in times:
+        try:
+            points.append(plan_point(problem, time_s, method, rng, **options))
+        except InfeasibleError:
+            continue
+    return points
 
 
 def section_curve(problem: PlanningProblem, times_s: Sequence[float], method: str = "optimal",
@@ -129,12 +175,6 @@ def section_curve(problem: PlanningProblem, times_s: Sequence[float], method: st
     """The curve of `problem`'s section from plans at `times_s` (and the fastest run);
     times below the minimum running time are skipped."""
     minimum = problem.track.minimum_running_time_s
-    points = [fastest_point(problem)]
-    for time_s in times_s:
-        if time_s <= minimum:
-            continue
-        try:
-            points.append(plan_point(problem, float(time_s), method, rng, **options))
-        except InfeasibleError:
-            continue
+    times = [float(t) for t in times_s if t > minimum]
+    points = [fastest_point(problem)] + plan_points(problem, times, method, rng, **options)
     return SectionCurve(minimum, tuple(points), method)

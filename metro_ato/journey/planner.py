@@ -23,7 +23,8 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError, ParameterError
 from metro_ato.journey.allocation import Boundary, allocate
-from metro_ato.journey.curves import CurvePoint, SectionCurve, plan_point, section_curve
+from metro_ato.journey.curves import (CurvePoint, SectionCurve, plan_point, plan_points,
+                                     section_curve)
 from metro_ato.journey.legs import Leg, inner_points, journey_legs, leg_problem
 from metro_ato.journey.model import Journey
 from metro_ato.journey.result import JourneyPlan, LegPlan, passing_report, stitch
@@ -116,7 +117,7 @@ def certify(problem: PlanningProblem, point: CurvePoint, time_s: float) -> float
     """Certified lower bound on the energy of every profile that meets `time_s`."""
     trip = max(time_s, point.running_time_s)
     seeds = [0.5 * point.plan.profile.v_mps ** 2]
-    return lower_bound(replace(problem, trip_time_s=trip), seeds=seeds).energy_j
+    return lower_bound(problem.with_trip_time(trip), seeds=seeds).energy_j
 
 
 def _plan_legs(journey, template, rule, settings, legs, boundaries, curves, split, notes,
@@ -140,9 +141,9 @@ def _plan_legs(journey, template, rule, settings, legs, boundaries, curves, spli
         extra = [[] if p in c.points else [p] for c, p in zip(curves, points)]
         if r < settings.adaptive_rounds:
             for i, t in enumerate(alloc.running_time_s):
-                extra[i] += [plan_point(problems[i], mid, settings.method, settings.rng(i, 50 + r),
+                extra[i] += plan_points(problems[i], _around(curves[i], float(t)),
+                                        settings.method, settings.rng(i, 50 + r), curves[i],
                                         **settings.options(curve=True))
-                             for mid in _around(curves[i], float(t))]
         curves = [c.with_points(e) if e else c for c, e in zip(curves, extra)]
         again = allocate(curves, boundaries, rule, start,
                          inner_points(journey, legs, curves, split))

@@ -26,13 +26,16 @@ from metro_ato.planning.optimal import (
     GAP_TARGET,
     TIME_TOLERANCE_S,
     certified_gap,
+    curve_paths,
     solve_optimal,
+    solve_optimal_times,
 )
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
 from metro_ato.profile import SpeedProfile
 
 DEFAULT_BUDGET = 6000
+OPTIMAL_OPTIONS = ("levels", "batch", "certify", "polish_path")
 # objective_factory(problem, budget) -> the Objective a population search calls
 ObjectiveFactory = Callable[[PlanningProblem, int], Objective]
 
@@ -90,17 +93,12 @@ def _cruise(problem, rng, budget, callback, objective_factory, **options):
 
 
 def _optimal(problem, rng, budget, callback, objective_factory, **options):
-    allowed = ("levels", "batch", "certify", "polish_path")
-    unknown = sorted(set(options) - set(allowed))
+    unknown = sorted(set(options) - set(OPTIMAL_OPTIONS))
     if unknown:
-        raise ParameterError("options", unknown, "options of optimal: " + ", ".join(allowed),
-                             "plan")
+        raise ParameterError("options", unknown, "options of optimal: "
+                             + ", ".join(OPTIMAL_OPTIONS), "plan")
     sol = solve_optimal(problem, callback=callback, **options)
-    details = {"multiplier_j_per_s": sol.multiplier_j_per_s, "levels": sol.levels,
-               "dp_energy_j": sol.dp_energy_j, "dp_time_s": sol.dp_time_s,
-               "polish_iterations": sol.polish_iterations, "bound_rounds": sol.bound_rounds,
-               "e": sol.e, "a": sol.a_mps2, "mode": sol.mode}
-    bound = None if math.isnan(sol.lower_bound_j) else sol.lower_bound_j
+    details, bound = _optimal_details(sol)
     return None, sol.solves, sol.solves, sol.message, (), bound, details
 
 
@@ -159,7 +157,61 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
     start = time.perf_counter()
     x, nit, nfev, message, history, bound, details = METHODS[method](
         problem, rng, budget, callback, objective_factory, **options)
-    wall = time.perf_counter() - start
+    return _result(problem, method, x, nit, nfev, message, history, bound, details,
+                   time.perf_counter() - start)
+
+
+def _optimal_details(sol) -> tuple[dict[str, Any], float | None]:
+    details = {"multiplier_j_per_s": sol.multiplier_j_per_s, "levels": sol.levels,
+               "dp_energy_j": sol.dp_energy_j, "dp_time_s": sol.dp_time_s,
+               "polish_iterations": sol.polish_iterations, "bound_rounds": sol.bound_rounds,
+               "e": sol.e, "a": sol.a_mps2, "mode": sol.mode}
+    return details, None if math.isnan(sol.lower_bound_j) else sol.lower_bound_j
+
+
+def plan_times(problem: PlanningProblem, trip_times_s, **options: Any) -> list[PlanResult]:
+    """The exact method's plans of `problem` at each of `trip_times_s` (each above the
+    minimum running time), from one DP grid and sweep shared by all of them
+    (`optimal.solve_optimal_times`; options as for method "optimal")."""
+    unknown = sorted(set(options) - set(OPTIMAL_OPTIONS))
+    if unknown:
+        raise ParameterError("options", unknown, "options of optimal: "
+                             + ", ".join(OPTIMAL_OPTIONS), "plan_times")
+    start = time.perf_counter()
+    solutions = solve_optimal_times(problem, trip_times_s, **options)
+    wall = (time.perf_counter() - start) / max(len(solutions), 1)
+    out = []
+    for t, sol in zip(np.atleast_1d(trip_times_s), solutions):
+        details, bound = _optimal_details(sol)
+        out.append(_result(problem.with_trip_time(float(t)), "optimal", None, sol.solves,
+                           sol.solves, sol.message, (), bound, details, wall))
+    return out
+
+
+def plan_curve(problem: PlanningProblem, trip_times_s, known=(),
+               **options: Any) -> list[PlanResult]:
+    """The exact method's DP paths over the span of `trip_times_s` (`optimal.curve_paths`;
+    options levels and batch), each as the plan at its own running time (neither polished
+    nor certified)."""
+    unknown = sorted(set(options) - {"levels", "batch"})
+    if unknown:
+        raise ParameterError("options", unknown, "options of a curve: levels, batch",
+                             "plan_curve")
+    start = time.perf_counter()
+    solutions = curve_paths(problem, trip_times_s, known=known, **options)
+    wall = (time.perf_counter() - start) / max(len(solutions), 1)
+    out = []
+    for sol in solutions:
+        details, bound = _optimal_details(sol)
+        out.append(_result(problem.with_trip_time(sol.time_s), "optimal", None, sol.solves,
+                           sol.solves, sol.message, (), bound, details, wall))
+    return out
+
+
+def _result(problem, method, x, nit, nfev, message, history, bound, details,
+            wall) -> PlanResult:
+    """The PlanResult of a method's solution (decision vector x, or the exact method's path
+    in `details`)."""
     track = problem.track
     if x is not None:
         batch, modes = decode(problem, x[None, :], modes=True)

@@ -206,22 +206,80 @@ class EnergyTimeCurve:
         return EnergyTimeCurve(t[idx], e[idx], self.lower_bound_j[idx], self.trip_time_s[idx])
 
 
+def solve_optimal_times(problem: PlanningProblem, trip_times_s, levels: int = 60,
+                        batch: int = 16, certify: bool = True,
+                        polish_path: bool = True) -> list[OptimalSolution]:
+    """`solve_optimal` at each of `trip_times_s` (in their order; problem.trip_time_s is
+    ignored): one DP grid and two sweeps shared by all of them, then a polish and a bound per
+    time."""
+    times = [float(t) for t in np.atleast_1d(trip_times_s)]
+    if not times or not all(math.isfinite(t) for t in times):
+        raise ParameterError("trip_times_s", trip_times_s, "one or more finite trip times",
+                             "solve_optimal_times")
+    _check_options(levels, batch)
+    minimum = problem.track.minimum_running_time_s
+    if min(times) < minimum:
+        raise InfeasibleError(f"trip time {min(times):g} s is below the minimum running time "
+                              f"{minimum:.2f} s of this section: choose trip times >= "
+                              f"{minimum:.2f} s")
+    paths, solves = _dp_paths(problem, times, levels, batch)
+    return [_solve_from(problem, _best_start(problem.track, paths, t), t, levels, solves,
+                        certify, polish_path) for t in times]
+
+
+def _span_multipliers(pairs, shortest_s: float, longest_s: float,
+                      count: int) -> np.ndarray | None:
+    """`count` multipliers between the largest of (multiplier, running time) `pairs` that runs
+    longer than `longest_s` and the smallest that runs shorter than `shortest_s`; None when
+    the pairs do not bracket the span."""
+    late = [lam for lam, t in pairs if t > longest_s]
+    fast = [lam for lam, t in pairs if t < shortest_s]
+    if not late or not fast or min(fast) <= max(late):
+        return None
+    return np.geomspace(max(late), min(fast), count + 2)[1:-1]
+
+
+def curve_paths(problem: PlanningProblem, trip_times_s, levels: int = 60, batch: int = 16,
+                known=()) -> list[OptimalSolution]:
+    """DP paths (neither polished nor certified) over the span of running times
+    `trip_times_s` covers, by running time: one sweep of `batch` multipliers between those
+    whose paths bracket the span, taken from `known` (multiplier, running time) pairs when
+    they bracket it, else from a first batch over six decades (its paths that bracket the
+    span are returned too). Each is the grid model's optimum for its own running time up to
+    the DP's resolution: points of the section's energy-time curve from one grid."""
+    times = [float(t) for t in np.atleast_1d(trip_times_s)]
+    if not times or not all(math.isfinite(t) for t in times):
+        raise ParameterError("trip_times_s", trip_times_s, "one or more finite trip times",
+                             "curve_paths")
+    _check_options(levels, batch)
+    track = problem.track
+    shortest, longest = min(times), max(times)
+    grid = dp.LevelGrid(problem, levels)
+    lam = _span_multipliers(known, shortest, longest, batch)
+    paths: list[dp.DpPath] = []
+    solves = 0
+    if lam is None:
+        paths = dp.sweep(grid, _first_batch(track, float(np.median(times)), batch))
+        solves = len(paths)
+        pairs = [(p.multiplier_j_per_s, p.time_s) for p in paths]
+        lam = _span_multipliers(pairs, shortest, longest, batch)
+        late = [p for p in paths if p.time_s > longest and math.isfinite(p.time_s)]
+        fast = [p for p in paths if p.time_s < shortest]
+        paths = ([max(late, key=lambda p: p.multiplier_j_per_s)] if late else []) + (
+            [min(fast, key=lambda p: p.multiplier_j_per_s)] if fast else [])
+    if lam is not None:
+        paths += dp.sweep(grid, lam)
+        solves += len(lam)
+    by_time = {round(p.time_s, 6): p for p in paths if math.isfinite(p.time_s)}
+    return [_solve_from(problem, p, p.time_s, levels, solves, False, False)
+            for _, p in sorted(by_time.items())]
+
+
 def energy_time_curve(problem: PlanningProblem, trip_times_s, levels: int = 60,
                       batch: int = 12, certify: bool = True) -> EnergyTimeCurve:
     """Optimum and certified bound at each trip time (problem.trip_time_s is ignored): one
     DP sweep shared by all of them, then a polish and a bound per point."""
     times = sorted(float(t) for t in np.atleast_1d(trip_times_s))
-    if not times or not all(math.isfinite(t) for t in times):
-        raise ParameterError("trip_times_s", trip_times_s, "one or more finite trip times",
-                             "energy_time_curve")
-    _check_options(levels, batch)
-    minimum = problem.track.minimum_running_time_s
-    if times[0] < minimum:
-        raise InfeasibleError(f"trip time {times[0]:g} s is below the minimum running time "
-                              f"{minimum:.2f} s of this section: choose trip times >= "
-                              f"{minimum:.2f} s")
-    paths, solves = _dp_paths(problem, times, levels, batch)
-    out = [_solve_from(problem, _best_start(problem.track, paths, t), t, levels, solves,
-                       certify, True) for t in times]
+    out = solve_optimal_times(problem, times, levels, batch, certify)
     return EnergyTimeCurve(np.array([s.time_s for s in out]), np.array([s.energy_j for s in out]),
                            np.array([s.lower_bound_j for s in out]), np.array(times))

@@ -20,8 +20,8 @@ and the acceleration tables of the traction, braking and resistance forces.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass, field, replace
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -34,6 +34,7 @@ from metro_ato.safety.limits import SafetyLimits, SpeedCurve, compute_safety_lim
 
 SPEED_LIMIT_KINDS = ("safety", "line")
 TABLE_STEP_MPS = 0.01
+LIMITS_CACHE_SIZE = 64    # sections whose safety limits are kept (`section_limits`)
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,12 @@ class PlanningProblem:
     def track(self) -> "Track":
         return Track(self)
 
+    def with_trip_time(self, trip_time_s: float) -> "PlanningProblem":
+        """This problem for another T_D, sharing its Track (which does not depend on T_D)."""
+        other = replace(self, trip_time_s=trip_time_s)
+        other.__dict__["track"] = self.track   # where cached_property keeps its value
+        return other
+
     def check_trip_time(self) -> None:
         """Raise InfeasibleError when T_D is below the minimum running time on the grid."""
         minimum = self.track.minimum_running_time_s
@@ -122,6 +129,14 @@ class PlanningProblem:
                 f"trip time {self.trip_time_s:g} s is below the minimum running time "
                 f"{minimum:.2f} s of {self.vehicle.name} on {self.line.name} under the "
                 f"{self.speed_limit} speed limit: choose a trip time >= {minimum:.2f} s")
+
+
+@lru_cache(maxsize=LIMITS_CACHE_SIZE)
+def section_limits(vehicle: Vehicle, line: Line) -> SafetyLimits:
+    """`compute_safety_limits` of a train on a line, kept for the LIMITS_CACHE_SIZE lines
+    asked for last (keyed by value: every problem of a section shares them, whatever its trip
+    time or start speed; `section_limits.cache_clear()` empties the cache)."""
+    return compute_safety_limits(vehicle, line)
 
 
 def _fixed_limit_curve(line: Line, step_m: float = 1.0) -> SpeedCurve:
@@ -216,7 +231,7 @@ class Track:
     def limits(self) -> SafetyLimits:
         """The safety limits of Sec. 4.1 (computed when first asked for: planning under the
         line limits does not need them)."""
-        return compute_safety_limits(self.problem.vehicle, self.problem.line)
+        return section_limits(self.problem.vehicle, self.problem.line)
 
     @staticmethod
     def _cap_on_grid_points(curve: SpeedCurve, grid: np.ndarray, ds: float) -> np.ndarray:

@@ -189,18 +189,22 @@ def journeys_study(template, checks) -> list[list[str]]:
 
 
 def density_study(track, template) -> list[str]:
-    """The optimal allocation with the default samples (4 per section and one adaptive round,
-    DP paths) against 8 per section without the adaptive round, 4 without, and the default
-    samples polished to their times; and the DP's default 60 levels against 120."""
+    """The optimal allocation with the default curves (one sweep of 16 multipliers per section
+    and one adaptive round, DP paths) against 8 and 32 multipliers, no adaptive round, and
+    samples polished to their times (one per CURVE_SPREAD time); and the DP's default 60
+    levels against 120."""
     journey = plain_journey(track, template, None, None, "up", 30.0, 0.08)
-    dense = CurveSettings(certify=False, adaptive_rounds=0, fractions=tuple(
-        0.08 * f for f in (0.25, 0.5, 0.75, 1.0, 1.25, 1.5, 2.0, 2.5)))
     runs = {}
-    for name, settings in (("default", NO_CERTIFY), ("4, no adaptive round",
-                                                    replace(NO_CERTIFY, adaptive_rounds=0)),
-                           ("8, no adaptive round", dense),
-                           ("default, samples polished", replace(
+    sweep = NO_CERTIFY.curve_options
+    for name, settings in (("default", NO_CERTIFY),
+                           ("8 multipliers", replace(NO_CERTIFY, curve_options={
+                               **sweep, "batch": 8})),
+                           ("32 multipliers", replace(NO_CERTIFY, curve_options={
+                               **sweep, "batch": 32})),
+                           ("no adaptive round", replace(NO_CERTIFY, adaptive_rounds=0)),
+                           ("samples polished", replace(
                                NO_CERTIFY, curve_options=dict(NO_CERTIFY.plan_options)))):
+        section_limits.cache_clear()
         c0 = time.process_time()
         runs[name] = (plan_journey(journey, template, "optimal", settings).energy_j,
                       time.process_time() - c0)

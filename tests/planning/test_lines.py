@@ -16,6 +16,7 @@ from metro_ato.io import load_interval, load_train
 from metro_ato.model.dynamics import gradient_force_n
 from metro_ato.model.line import Line, PiecewiseConstant, Station
 from metro_ato.planning import PlanningProblem, energy_time_curve, plan
+from metro_ato.planning.api import plan_curve, plan_times
 from metro_ato.planning.optimal import GAP_TARGET, TIME_TOLERANCE_S
 
 YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
@@ -106,6 +107,33 @@ def test_energy_time_curve(beijing):
     assert 2 <= len(hull.energy_j) <= 3 and hull.running_time_s[0] == curve.running_time_s[0]
     with pytest.raises(InfeasibleError, match="below the minimum running time"):
         energy_time_curve(problem, [0.9 * t_min])
+
+
+def test_curve_from_one_sweep(beijing):
+    """plan_curve: the DP paths of one sweep spread over the span asked for, the energy
+    falling with the time; with multipliers that bracket a narrower span it sweeps once
+    (16 multipliers) inside it; plan_times meets each time; every plan shares one Track."""
+    problem = _problem(beijing, 4, 1.1)
+    t_min = problem.track.minimum_running_time_s
+    points = plan_curve(problem, [1.05 * t_min, 1.3 * t_min])
+    t = np.array([r.running_time_s for r in points])
+    e = np.array([r.energy_j for r in points])
+    assert len(points) >= 8 and t[0] < 1.05 * t_min and t[-1] > 1.3 * t_min
+    assert np.all(np.diff(t) > 0) and np.all(np.diff(e) < 0)
+    assert all(abs(r.time_error_s) < 1e-6 and r.lower_bound_j is None for r in points)
+    single = plan(problem.with_trip_time(1.2 * t_min), "optimal", certify=False,
+                  polish_path=False)
+    assert single.energy_j >= np.interp(single.running_time_s, t, e) * (1 - 1e-3)
+    known = [(r.details["multiplier_j_per_s"], r.running_time_s) for r in points]
+    inner = plan_curve(problem, [1.1 * t_min, 1.2 * t_min], known)
+    assert all(r.nit == 16 for r in inner) and points[0].nit == 32
+    assert min(r.running_time_s for r in inner) >= t[t < 1.1 * t_min].max() - 1e-9
+    times = [1.1 * t_min, 1.2 * t_min]
+    for time_s, result in zip(times, plan_times(problem, times, certify=False)):
+        assert abs(result.running_time_s - time_s) <= TIME_TOLERANCE_S and result.success
+    assert problem.with_trip_time(99.0).track is problem.track
+    again = PlanningProblem(beijing, load_interval(YIZHUANG, 4, 5), 99.0)
+    assert again.track.limits is replace(again, start_speed_mps=1.0).track.limits
 
 
 def test_energy_accounting_agrees_with_an_independent_integration(beijing):

@@ -57,9 +57,7 @@ class LevelGrid:
         cells = np.arange(track.n_cells)[:, None]
         v = np.sqrt(2.0 * self.levels[:-1])
         self.v = v
-        self.resist = track.resistance(cells, v)
-        self.a_trac = track.traction_accel(cells, v)
-        self.d_brake = track.braking_decel(cells, v)
+        self.resist, self.a_trac, self.d_brake = track.envelopes(cells, v)
         self._stages: dict[int, "_Stage"] = {}
 
     def stage(self, k: int) -> "_Stage":
@@ -71,7 +69,8 @@ class LevelGrid:
 
 def _candidates(track: Track, k: int, e, v, resist, a_trac, d_brake, top_next, step_next, m):
     """Next-state candidates (..., C) of states e (...): the four extreme actions first,
-    then the reachable levels of point k+1; invalid ones are NaN."""
+    then the reachable levels of point k+1, and which of them are valid (invalid ones hold
+    1.0, a placeholder the callers mask)."""
     ds = track.ds_m
     lo = np.maximum(e - ds * d_brake, 0.0)
     hi = np.minimum(e + ds * a_trac, top_next)
@@ -88,18 +87,19 @@ def _candidates(track: Track, k: int, e, v, resist, a_trac, d_brake, top_next, s
         stride = max(1, math.ceil(width / MAX_WINDOW))
         offs = np.arange(0, width, stride, dtype=float)
         j = j_lo[..., None] + offs
-        lev = np.where(j <= j_hi[..., None], j * step_next, np.nan)
-        cand = np.concatenate([ext, lev], axis=-1)
+        cand = np.concatenate([ext, j * step_next], axis=-1)
+        ok = np.concatenate([ext > ZERO_E, j <= j_hi[..., None]], axis=-1)
     else:
         cand = ext
-    ok = (cand > ZERO_E) & (lo <= hi)[..., None]
-    return np.where(ok, cand, np.nan)
+        ok = ext > ZERO_E
+    ok &= (lo <= hi)[..., None]
+    return np.where(ok, cand, 1.0), ok
 
 
 def _weights(e: np.ndarray, step: float, m: int) -> tuple[np.ndarray, np.ndarray]:
     """Lower level index and weight of the upper one for linear interpolation at e on the
-    uniform levels 0, step, ..., (m-1) step (NaN entries read level 0)."""
-    x = np.clip(np.nan_to_num(e, nan=0.0) / step, 0.0, m - 1.0)
+    uniform levels 0, step, ..., (m-1) step."""
+    x = np.clip(e / step, 0.0, m - 1.0)
     j0 = np.minimum(x.astype(np.int64), m - 2)
     return j0, x - j0
 
@@ -107,15 +107,14 @@ def _weights(e: np.ndarray, step: float, m: int) -> tuple[np.ndarray, np.ndarray
 def _interp_rows(values: np.ndarray, e: np.ndarray, step: float) -> np.ndarray:
     """values (L, M) at states e (L, C) of their own row: (L, C)."""
     j0, w = _weights(e, step, values.shape[1])
-    lower = np.take_along_axis(values, j0, axis=1)
-    upper = np.take_along_axis(values, j0 + 1, axis=1)
-    return lower * (1.0 - w) + upper * w
+    rows = np.arange(len(values))[:, None]
+    return values[rows, j0] * (1.0 - w) + values[rows, j0 + 1] * w
 
 
 def _stage_costs(track: Track, e, v, resist, cand):
     """Traction work per unit mass [J/kg] and time [s] of moving from e to every candidate."""
     ds = track.ds_m
-    v_next = np.sqrt(2.0 * np.nan_to_num(cand, nan=1.0))
+    v_next = np.sqrt(2.0 * cand)
     dt = 2.0 * ds / np.maximum(v[..., None] + v_next, 1e-9)
     if track.net:
         force = (cand - e[..., None]) / ds + resist[..., None]
@@ -142,11 +141,11 @@ class _Stage:
     def __init__(self, grid: LevelGrid, k: int) -> None:
         track = grid.track
         e = grid.levels[k]
-        cand = _candidates(track, k, e, grid.v[k], grid.resist[k], grid.a_trac[k],
-                           grid.d_brake[k], grid.top[k + 1], grid.step[k + 1], grid.m)
+        cand, ok = _candidates(track, k, e, grid.v[k], grid.resist[k], grid.a_trac[k],
+                               grid.d_brake[k], grid.top[k + 1], grid.step[k + 1], grid.m)
         work, self.dt = _stage_costs(track, e, grid.v[k], grid.resist[k], cand)
         self.j0, self.w = _weights(cand, grid.step[k + 1], grid.m)
-        self.cost = np.where(np.isnan(cand), BIG, track.m_eff_kg * work)
+        self.cost = np.where(ok, track.m_eff_kg * work, BIG)
 
 
 def backward(grid: LevelGrid, lam: np.ndarray) -> list[np.ndarray]:
@@ -175,18 +174,16 @@ def forward(grid: LevelGrid, values: list[np.ndarray], lam: np.ndarray) -> np.nd
     path[:, 0] = e
     for k in range(n - 1):
         v = np.sqrt(2.0 * np.maximum(e, 0.0))
-        resist = track.resistance(k, v)
-        a_trac = track.traction_accel(k, v)
-        d_brake = track.braking_decel(k, v)
-        cand = _candidates(track, k, e, v, resist, a_trac, d_brake, grid.top[k + 1],
-                           grid.step[k + 1], grid.m)
+        resist, a_trac, d_brake = track.envelopes(k, v)
+        cand, ok = _candidates(track, k, e, v, resist, a_trac, d_brake, grid.top[k + 1],
+                               grid.step[k + 1], grid.m)
         work, dt = _stage_costs(track, e, v, resist, cand)
         future = _interp_rows(values[k + 1], cand, grid.step[k + 1])
-        q = m_eff * work + lam[:, None] * dt + future
-        q = np.where(np.isnan(cand), np.inf, q)
+        q = np.where(ok, m_eff * work + lam[:, None] * dt + future, np.inf)
         best = np.argmin(q, axis=1)
-        nxt = cand[np.arange(count), best]
-        e = np.where(np.isfinite(nxt), nxt, e)   # a dead end keeps E (reported as infeasible)
+        rows = np.arange(count)
+        # a dead end keeps E (reported as infeasible)
+        e = np.where(ok[rows, best], cand[rows, best], e)
         path[:, k + 1] = e
     path[:, n] = grid.e_end
     return path

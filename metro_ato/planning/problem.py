@@ -290,6 +290,24 @@ class Track:
             regenerated_j=self.regen_credit * float(np.sum(regen)) * ds * m,
             auxiliary_j=self.aux_power_w_per_kg * m * float(np.sum(dt)))
 
+    def envelopes(self, k, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(`resistance`, `traction_accel`, `braking_decel`) in cell k at once, capped, with
+        one table index for the three (the same values as the three calls)."""
+        x = v * (1.0 / TABLE_STEP_MPS)
+        i = np.minimum(x.astype(np.int64), len(self.davis_tab) - 2)
+        f = x - i
+        static, quad_v2 = self.static[k], self.quad[k] * v * v
+        davis, trac, brake = (t[i] + f * (t[i + 1] - t[i])
+                              for t in (self.davis_tab, self.trac_tab, self.brake_tab))
+        resist = davis + static + quad_v2
+        a = trac - static - quad_v2
+        if self.a_max is not None:
+            a = np.minimum(a, self.a_max)
+        d = brake + static + quad_v2
+        if self.d_max is not None:
+            d = np.maximum(np.minimum(d, self.d_max), resist)
+        return resist, a, d
+
     def traction_accel(self, k, v: np.ndarray, capped: bool = True) -> np.ndarray:
         """Net acceleration under full traction in cell k (`capped`: at most the vehicle's
         max acceleration)."""

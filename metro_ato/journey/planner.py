@@ -7,7 +7,8 @@ split at the speed the unsplit plan has at the point (clamped to the point's bou
 planned again with the window as an exact boundary. After the allocation every leg is planned
 at its allocated time (a curve point that runs exactly that long is reused: the optimal
 allocation mostly lands on hull vertices, which are such points). With `adaptive_rounds` each
-leg is then sampled halfway to the hull vertices beside its allocated time and the allocation
+leg's curve is then sampled again between its allocated time and the hull vertices beside it
+(the exact method: one DP sweep between those vertices' multipliers) and the allocation
 recomputed; with `refine_rounds` the legs' new plans join the curves and the allocation is
 recomputed where it moved. Each leg's plan is certified at its allocated time
 (planning.bound). A leg that runs shorter than allocated arrives early and waits at its stop;
@@ -102,7 +103,7 @@ def leg_point(problem: PlanningProblem, curve: SectionCurve, time_s: float,
 
 def _around(curve: SectionCurve, time_s: float) -> list[float]:
     """Times halfway to the hull vertices on either side of `time_s`, where they are more
-    than ADAPTIVE_MIN_SPAN_S away (the adaptive samples of a round)."""
+    than ADAPTIVE_MIN_SPAN_S away (the span of the adaptive samples of a round)."""
     t = curve.hull_time_s
     out = []
     below, above = t[t < time_s - 1e-6], t[t > time_s + 1e-6]

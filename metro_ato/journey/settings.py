@@ -8,15 +8,18 @@ import numpy as np
 
 from metro_ato.errors import ParameterError
 
-CURVE_SPREAD = (0.4, 0.8, 1.25, 2.0)   # curve samples at T_min (1 + spread x supplement)
+# Curve sample times T_min (1 + spread x supplement); the exact method sweeps their span.
+CURVE_SPREAD = (0.4, 0.8, 1.25, 2.0)
 MIN_SUPPLEMENT = 0.02     # the supplement the samples are spread over is at least this
 REPLAN_TOL_S = 0.05       # a leg is re-planned when its allocated time moves more than this
 ADAPTIVE_MIN_SPAN_S = 4.0  # hull segments shorter than this get no adaptive sample
 PASSING_SOLVES = 3         # plans of a leg that runs short into a passing point
 # Options of the exact method, without the certified bound (computed separately at the
-# allocated times, `certify`). A curve sample only needs some point of the curve: it is the DP's
-# path at its own running time, not polished to the time asked for (BENCHMARKS.md, line
-# section, compares the polished samples); a leg is planned and polished at its allocated time.
+# allocated times, `certify`). A curve only needs points of the curve: its samples are the DP
+# paths of one multiplier sweep over the sample times' span, each at its own running time, not
+# polished (curves.plan_points; BENCHMARKS.md, line section, compares polished samples and
+# other batches); a leg is planned and polished at its allocated time unless a curve point
+# runs exactly that long.
 PLAN_OPTIONS: dict[str, Any] = {"certify": False}
 CURVE_OPTIONS: dict[str, Any] = {**PLAN_OPTIONS, "polish_path": False}
 

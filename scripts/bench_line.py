@@ -27,7 +27,7 @@ import numpy as np
 from metro_ato.io import load_line, load_train
 from metro_ato.io.journey import load_journey
 from metro_ato.journey.allocation import RULES
-from metro_ato.journey.legs import leg_problem
+from metro_ato.journey.legs import forget_kept, leg_problem
 from metro_ato.journey.planner import (CurveSettings, certify, journey_curves, leg_point,
                                        passing_report, plan_journey)
 from metro_ato.journey.replan import TrainState, reallocate, replan
@@ -36,7 +36,6 @@ from metro_ato.journey.verify import verify_plan
 from metro_ato.errors import InfeasibleError
 from metro_ato.planning import PlanningProblem
 from metro_ato.planning import plan as plan_section
-from metro_ato.planning.problem import section_limits
 from metro_ato.safety import compute_safety_limits
 from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
 
@@ -68,8 +67,8 @@ def certified(plan) -> tuple[object, float]:
 
 def plan_config(track, template, direction, supplement, checks):
     """The journey planned under every rule; the curves' CPU counts the timetable and the
-    sections' safety limits from an empty cache (a cold start)."""
-    section_limits.cache_clear()
+    sections' safety limits and problems from empty caches (a cold start)."""
+    forget_kept()
     c0 = time.process_time()
     journey = plain_journey(track, template, None, None, direction, 30.0, supplement)
     curves = journey_curves(journey, template, NO_CERTIFY)
@@ -204,7 +203,7 @@ def density_study(track, template) -> list[str]:
                            ("no adaptive round", replace(NO_CERTIFY, adaptive_rounds=0)),
                            ("samples polished", replace(
                                NO_CERTIFY, curve_options=dict(NO_CERTIFY.plan_options)))):
-        section_limits.cache_clear()
+        forget_kept()
         c0 = time.process_time()
         runs[name] = (plan_journey(journey, template, "optimal", settings).energy_j,
                       time.process_time() - c0)

@@ -8,7 +8,9 @@ T (least squares over the curve's plans; an approximation, checked after plannin
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import threading
+from collections import OrderedDict
+from dataclasses import dataclass, replace
 from typing import Mapping, Sequence
 
 import numpy as np
@@ -19,6 +21,7 @@ from metro_ato.journey.curves import CurvePoint, SectionCurve
 from metro_ato.journey.model import Journey
 from metro_ato.journey.timetable import section_problem
 from metro_ato.planning import PlanningProblem
+from metro_ato.planning.problem import section_limits
 
 
 @dataclass(frozen=True)
@@ -71,13 +74,43 @@ def journey_legs(journey: Journey, split_speeds: Mapping[int, float] | None = No
     return tuple(legs), tuple(boundaries)
 
 
+_PROBLEMS: OrderedDict = OrderedDict()   # (template, journey line, leg) -> the leg's problem
+_PROBLEMS_LOCK = threading.Lock()         # re-plans run in worker threads
+PROBLEMS_KEPT = 64
+
+
 def leg_problem(template: PlanningProblem, journey: Journey, leg: Leg,
                 trip_time_s: float = 1.0) -> PlanningProblem:
     """The planning problem of `leg` (raises ParameterError when the planner refuses its
-    start or end speed)."""
+    start or end speed). The problems of the PROBLEMS_KEPT legs asked for last are kept, so
+    that a leg's Track is built once for its curve, its plans and its re-plans (keyed by the
+    template and the journey's line themselves, which the entry holds)."""
+    key = (id(template), id(journey.line), leg)
+    with _PROBLEMS_LOCK:
+        kept = _PROBLEMS.get(key)
+        if kept is not None and kept[0] is template and kept[1] is journey.line:
+            _PROBLEMS.move_to_end(key)
+            problem = kept[2]
+            if problem.trip_time_s == trip_time_s:
+                return problem
+            if "track" in problem.__dict__:   # built (cached_property): share it
+                return problem.with_trip_time(trip_time_s)
+            return replace(problem, trip_time_s=trip_time_s)
     line = journey.line.between(leg.start_m, leg.end_m, leg.from_name, leg.to_name)
-    return section_problem(template, line, trip_time_s, start_speed_mps=leg.start_speed_mps,
-                           end_speed_mps=leg.end_speed_mps)
+    problem = section_problem(template, line, trip_time_s, start_speed_mps=leg.start_speed_mps,
+                              end_speed_mps=leg.end_speed_mps)
+    with _PROBLEMS_LOCK:
+        _PROBLEMS[key] = (template, journey.line, problem)
+        if len(_PROBLEMS) > PROBLEMS_KEPT:
+            _PROBLEMS.popitem(last=False)
+    return problem
+
+
+def forget_kept() -> None:
+    """Forget the kept leg problems and the sections' safety limits (a cold start)."""
+    with _PROBLEMS_LOCK:
+        _PROBLEMS.clear()
+    section_limits.cache_clear()
 
 
 def passing_time_s(point: CurvePoint, position_m: float) -> float:

@@ -179,11 +179,26 @@ def _remainder(plan: JourneyPlan, state: TrainState, leg: int):
                    start_speed_mps=state.speed_mps)
 
 
+def remainder_problem(plan: JourneyPlan, state: TrainState, leg: int,
+                      start_speed_mps: float) -> PlanningProblem:
+    """The problem from the state's position on to the end of leg `leg`, starting at
+    `start_speed_mps`, under the leg's own safety limits from there on (as the leg was
+    planned; `SafetyLimits.part`)."""
+    spec = replace(_remainder(plan, state, leg), start_speed_mps=start_speed_mps)
+    problem = leg_problem(plan.template, plan.journey, spec)
+    if problem.speed_limit != "safety":
+        return problem
+    whole = plan.legs[leg]
+    local = state.position_m - whole.start_m
+    limits = leg_problem(plan.template, plan.journey, whole.leg).track.limits
+    return problem.under_limits(limits.part(local, local + problem.line.length_m))
+
+
 def _plan_remainder(plan: JourneyPlan, state: TrainState, leg: int, time_s: float):
     """(profile arrays, traction, traction energy, energy of the objective) from the state
     exactly to the leg's end."""
     settings = plan.settings
-    problem = leg_problem(plan.template, plan.journey, _remainder(plan, state, leg), time_s)
+    problem = remainder_problem(plan, state, leg, state.speed_mps)
     trip = max(time_s, problem.track.minimum_running_time_s * (1.0 + 1e-6))
     result = plan_point(problem, trip, settings.method, settings.rng(leg, 7),
                         **settings.options()).plan
@@ -211,10 +226,7 @@ def reallocate(plan: JourneyPlan, state: TrainState) -> tuple[Allocation, int, b
     leg, at_stop = locate(plan, state)
     curves = list(plan.curves[leg:])
     if not at_stop:
-        rest = _remainder(plan, state, leg)
-        start_free = replace(rest, start_speed_mps=0.0)
-        fastest = fastest_from(leg_problem(plan.template, plan.journey, start_free),
-                               state.speed_mps)
+        fastest = fastest_from(remainder_problem(plan, state, leg, 0.0), state.speed_mps)
         curves[0] = _remainder_curve(plan, leg, state.position_m - plan.legs[leg].start_m,
                                      state.speed_mps, fastest)
     return allocate(curves, _boundaries(plan, leg, at_stop, state), "optimal", state.time_s,

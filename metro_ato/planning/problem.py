@@ -121,6 +121,14 @@ class PlanningProblem:
         other.__dict__["track"] = self.track   # where cached_property keeps its value
         return other
 
+    def under_limits(self, limits: SafetyLimits) -> "PlanningProblem":
+        """This problem with its Track built under `limits`, the safety limits of its line
+        (for example a longer line's, `SafetyLimits.part`), instead of computing them; a
+        problem `replace`d from it computes its own again."""
+        other = replace(self)
+        other.__dict__["track"] = Track(other, limits)
+        return other
+
     def check_trip_time(self) -> None:
         """Raise InfeasibleError when T_D is below the minimum running time on the grid."""
         minimum = self.track.minimum_running_time_s
@@ -152,9 +160,11 @@ def _fixed_limit_curve(line: Line, step_m: float = 1.0) -> SpeedCurve:
 class Track:
     """Grid, limits and force tables of a problem (accelerations in m/s^2 per unit mass)."""
 
-    def __init__(self, problem: PlanningProblem) -> None:
+    def __init__(self, problem: PlanningProblem, limits: SafetyLimits | None = None) -> None:
         vehicle, line = problem.vehicle, problem.line
         self.problem = problem
+        if limits is not None:
+            self.__dict__["limits"] = limits   # the cached_property `limits`, given
         n = max(4, int(math.ceil(line.length_m / problem.step_m)))
         self.s_m = np.linspace(0.0, line.length_m, n + 1)
         self.ds_m = float(self.s_m[1] - self.s_m[0])

@@ -52,6 +52,14 @@ class SpeedCurve:
         pair_min = np.minimum(self.v_mps[k], self.v_mps[k + 1])
         return np.where(on_grid, self.v_mps[k], pair_min)
 
+    def part(self, start_m: float, end_m: float) -> "SpeedCurve":
+        """The curve on [start_m, end_m] re-based to start_m = 0: the samples that bracket
+        it, so `at` reads there what it reads on this curve."""
+        lo = max(int(np.searchsorted(self.s_m, start_m, side="right")) - 1, 0)
+        hi = min(int(np.searchsorted(self.s_m, end_m, side="left")), len(self.s_m) - 1)
+        hi = max(hi, lo + 1)
+        return SpeedCurve(self.s_m[lo:hi + 1] - start_m, self.v_mps[lo:hi + 1])
+
 
 @dataclass(frozen=True)
 class SafetyLimits:
@@ -67,6 +75,14 @@ class SafetyLimits:
     def safety(self) -> SpeedCurve:
         """The limit every profile must stay under (= the warning limit)."""
         return self.warning
+
+    def part(self, start_m: float, end_m: float) -> "SafetyLimits":
+        """Every curve on [start_m, end_m], re-based to 0 (`SpeedCurve.part`): the limits of
+        part of the line as the whole line's limits read them (the train-length buffers
+        still see the line behind start_m)."""
+        return SafetyLimits(*(getattr(self, name).part(start_m, end_m) for name in
+                              ("fixed", "emergency_braking", "ebi", "permitted", "warning")),
+                            train_length_m=self.train_length_m)
 
 
 def _fixed_limit_on_grid(line: Line, grid: np.ndarray) -> np.ndarray:

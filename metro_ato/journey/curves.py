@@ -13,7 +13,7 @@ share one DP grid and sweep (`plan_points`).
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from functools import cached_property
 from typing import Any, Sequence
 

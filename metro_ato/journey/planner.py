@@ -7,7 +7,8 @@ split at the speed the unsplit plan has at the point (clamped to the point's bou
 planned again with the window as an exact boundary. After the allocation every leg is planned
 at its allocated time (a curve point that runs exactly that long is reused: the optimal
 allocation mostly lands on hull vertices, which are such points). With `adaptive_rounds` each
-leg is then sampled halfway to the hull vertices beside its allocated time and the allocation
+leg's curve is then sampled again between its allocated time and the hull vertices beside it
+(the exact method: one DP sweep between those vertices' multipliers) and the allocation
 recomputed; with `refine_rounds` the legs' new plans join the curves and the allocation is
 recomputed where it moved. Each leg's plan is certified at its allocated time
 (planning.bound). A leg that runs shorter than allocated arrives early and waits at its stop;
@@ -23,7 +24,8 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError, ParameterError
 from metro_ato.journey.allocation import Boundary, allocate
-from metro_ato.journey.curves import CurvePoint, SectionCurve, plan_point, section_curve
+from metro_ato.journey.curves import (CurvePoint, SectionCurve, plan_point, plan_points,
+                                     section_curve)
 from metro_ato.journey.legs import Leg, inner_points, journey_legs, leg_problem
 from metro_ato.journey.model import Journey
 from metro_ato.journey.result import JourneyPlan, LegPlan, passing_report, stitch
@@ -101,7 +103,7 @@ def leg_point(problem: PlanningProblem, curve: SectionCurve, time_s: float,
 
 def _around(curve: SectionCurve, time_s: float) -> list[float]:
     """Times halfway to the hull vertices on either side of `time_s`, where they are more
-    than ADAPTIVE_MIN_SPAN_S away (the adaptive samples of a round)."""
+    than ADAPTIVE_MIN_SPAN_S away (the span of the adaptive samples of a round)."""
     t = curve.hull_time_s
     out = []
     below, above = t[t < time_s - 1e-6], t[t > time_s + 1e-6]
@@ -116,7 +118,7 @@ def certify(problem: PlanningProblem, point: CurvePoint, time_s: float) -> float
     """Certified lower bound on the energy of every profile that meets `time_s`."""
     trip = max(time_s, point.running_time_s)
     seeds = [0.5 * point.plan.profile.v_mps ** 2]
-    return lower_bound(replace(problem, trip_time_s=trip), seeds=seeds).energy_j
+    return lower_bound(problem.with_trip_time(trip), seeds=seeds).energy_j
 
 
 def _plan_legs(journey, template, rule, settings, legs, boundaries, curves, split, notes,
@@ -140,9 +142,9 @@ def _plan_legs(journey, template, rule, settings, legs, boundaries, curves, spli
         extra = [[] if p in c.points else [p] for c, p in zip(curves, points)]
         if r < settings.adaptive_rounds:
             for i, t in enumerate(alloc.running_time_s):
-                extra[i] += [plan_point(problems[i], mid, settings.method, settings.rng(i, 50 + r),
+                extra[i] += plan_points(problems[i], _around(curves[i], float(t)),
+                                        settings.method, settings.rng(i, 50 + r), curves[i],
                                         **settings.options(curve=True))
-                             for mid in _around(curves[i], float(t))]
         curves = [c.with_points(e) if e else c for c, e in zip(curves, extra)]
         again = allocate(curves, boundaries, rule, start,
                          inner_points(journey, legs, curves, split))

@@ -20,8 +20,8 @@ and the acceleration tables of the traction, braking and resistance forces.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
-from functools import cached_property
+from dataclasses import dataclass, field, replace
+from functools import cached_property, lru_cache
 
 import numpy as np
 
@@ -34,6 +34,7 @@ from metro_ato.safety.limits import SafetyLimits, SpeedCurve, compute_safety_lim
 
 SPEED_LIMIT_KINDS = ("safety", "line")
 TABLE_STEP_MPS = 0.01
+LIMITS_CACHE_SIZE = 64    # sections whose safety limits are kept (`section_limits`)
 
 
 @dataclass(frozen=True)
@@ -114,6 +115,20 @@ class PlanningProblem:
     def track(self) -> "Track":
         return Track(self)
 
+    def with_trip_time(self, trip_time_s: float) -> "PlanningProblem":
+        """This problem for another T_D, sharing its Track (which does not depend on T_D)."""
+        other = replace(self, trip_time_s=trip_time_s)
+        other.__dict__["track"] = self.track   # where cached_property keeps its value
+        return other
+
+    def under_limits(self, limits: SafetyLimits) -> "PlanningProblem":
+        """This problem with its Track built under `limits`, the safety limits of its line
+        (for example a longer line's, `SafetyLimits.part`), instead of computing them; a
+        problem `replace`d from it computes its own again."""
+        other = replace(self)
+        other.__dict__["track"] = Track(other, limits)
+        return other
+
     def check_trip_time(self) -> None:
         """Raise InfeasibleError when T_D is below the minimum running time on the grid."""
         minimum = self.track.minimum_running_time_s
@@ -122,6 +137,14 @@ class PlanningProblem:
                 f"trip time {self.trip_time_s:g} s is below the minimum running time "
                 f"{minimum:.2f} s of {self.vehicle.name} on {self.line.name} under the "
                 f"{self.speed_limit} speed limit: choose a trip time >= {minimum:.2f} s")
+
+
+@lru_cache(maxsize=LIMITS_CACHE_SIZE)
+def section_limits(vehicle: Vehicle, line: Line) -> SafetyLimits:
+    """`compute_safety_limits` of a train on a line, kept for the LIMITS_CACHE_SIZE lines
+    asked for last (keyed by value: every problem of a section shares them, whatever its trip
+    time or start speed; `section_limits.cache_clear()` empties the cache)."""
+    return compute_safety_limits(vehicle, line)
 
 
 def _fixed_limit_curve(line: Line, step_m: float = 1.0) -> SpeedCurve:
@@ -137,9 +160,11 @@ def _fixed_limit_curve(line: Line, step_m: float = 1.0) -> SpeedCurve:
 class Track:
     """Grid, limits and force tables of a problem (accelerations in m/s^2 per unit mass)."""
 
-    def __init__(self, problem: PlanningProblem) -> None:
+    def __init__(self, problem: PlanningProblem, limits: SafetyLimits | None = None) -> None:
         vehicle, line = problem.vehicle, problem.line
         self.problem = problem
+        if limits is not None:
+            self.__dict__["limits"] = limits   # the cached_property `limits`, given
         n = max(4, int(math.ceil(line.length_m / problem.step_m)))
         self.s_m = np.linspace(0.0, line.length_m, n + 1)
         self.ds_m = float(self.s_m[1] - self.s_m[0])
@@ -216,7 +241,7 @@ class Track:
     def limits(self) -> SafetyLimits:
         """The safety limits of Sec. 4.1 (computed when first asked for: planning under the
         line limits does not need them)."""
-        return compute_safety_limits(self.problem.vehicle, self.problem.line)
+        return section_limits(self.problem.vehicle, self.problem.line)
 
     @staticmethod
     def _cap_on_grid_points(curve: SpeedCurve, grid: np.ndarray, ds: float) -> np.ndarray:
@@ -274,6 +299,24 @@ class Track:
             drawn_j=float(np.sum(np.maximum(force, 0.0))) * ds * m / self.traction_efficiency,
             regenerated_j=self.regen_credit * float(np.sum(regen)) * ds * m,
             auxiliary_j=self.aux_power_w_per_kg * m * float(np.sum(dt)))
+
+    def envelopes(self, k, v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(`resistance`, `traction_accel`, `braking_decel`) in cell k at once, capped, with
+        one table index for the three (the same values as the three calls)."""
+        x = v * (1.0 / TABLE_STEP_MPS)
+        i = np.minimum(x.astype(np.int64), len(self.davis_tab) - 2)
+        f = x - i
+        static, quad_v2 = self.static[k], self.quad[k] * v * v
+        davis, trac, brake = (t[i] + f * (t[i + 1] - t[i])
+                              for t in (self.davis_tab, self.trac_tab, self.brake_tab))
+        resist = davis + static + quad_v2
+        a = trac - static - quad_v2
+        if self.a_max is not None:
+            a = np.minimum(a, self.a_max)
+        d = brake + static + quad_v2
+        if self.d_max is not None:
+            d = np.maximum(np.minimum(d, self.d_max), resist)
+        return resist, a, d
 
     def traction_accel(self, k, v: np.ndarray, capped: bool = True) -> np.ndarray:
         """Net acceleration under full traction in cell k (`capped`: at most the vehicle's

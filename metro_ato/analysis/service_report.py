@@ -19,6 +19,7 @@ from metro_ato.analysis.recorded_run import STATE_FIELDS
 from metro_ato.errors import MetroAtoError
 from metro_ato.io.documents import line_from_text
 from metro_ato.recording.reader import RecordingReader
+from metro_ato.view.cdr import TableReader, read_string, read_table
 
 PUNCTUAL_S = 5.0
 JOURNEY_FIELDS = ("leg", "journey", "direction", "start_m", "end_m", "departure_s",
@@ -42,41 +43,35 @@ class ServiceRecording:
     arrived: bool = False
 
 
-def _table(msg, fields, topic: str) -> np.ndarray:
-    dims = msg.layout.dim
-    if len(dims) != 2 or dims[1].label != ",".join(fields):
-        raise MetroAtoError(f"{topic}: recorded layout {[d.label for d in dims]} does not match "
-                            f"the contract ({','.join(fields)})")
-    return np.asarray(msg.data, dtype=float).reshape(int(dims[0].size), int(dims[1].size))
+def _fields_match(fields: tuple[str, ...], expected: tuple[str, ...], topic: str) -> None:
+    if fields != expected:
+        raise MetroAtoError(f"{topic}: recorded layout {list(fields)} does not match the "
+                            f"contract ({','.join(expected)})")
+
+
+def _table(data: bytes, fields: tuple[str, ...], topic: str) -> np.ndarray:
+    table = read_table(data, topic)
+    _fields_match(table.fields, fields, topic)
+    return np.asarray(table.rows, dtype=float).reshape(len(table.rows), len(fields))
 
 
 def read_service(path: str, trace_every: int = 50) -> ServiceRecording:
-    """Read a line service back from its MCAP file."""
+    """Read a line service back from its MCAP file (the raw CDR read by `view.cdr`; /clock
+    and `train/command` are skipped undecoded)."""
     rec = ServiceRecording()
     leg, last_step, prev = -1, None, None
-    for m in RecordingReader(path).messages():
+    states: dict[str, TableReader] = {}
+    for m in RecordingReader(path).messages(decode=False):
         key = "/".join(m.topic.strip("/").split("/")[-2:])
-        msg = m.msg
-        if key == "line/description":
-            rec.line_length_m = line_from_text(msg.data, f"{path}:{m.topic}").length_m
-        elif key == "plan/journey":
-            rec.journey = _table(msg, JOURNEY_FIELDS, m.topic)
-        elif key == "plan/sections":
-            rows = _table(msg, SECTION_FIELDS, m.topic)
-            for i in np.unique(rows[:, 1]).astype(int):
-                part = rows[rows[:, 1] == i]
-                if part[0, 0] == 0 and i not in rec.planned:
-                    rec.planned[int(i)] = part
-        elif key in ("train/events", "control/events", "plan/status", "train/status"):
-            value = json.loads(msg.data)
-            if key == "plan/status":
-                rec.statuses.append(value)
-            elif key == "train/status":
-                rec.arrived |= value.get("state") == "arrived"
-            else:
-                rec.events.append({"topic": key, **value})
-        elif key == "train/state":
-            row = _table(msg, STATE_FIELDS, m.topic)[0]
+        data = m.data
+        if key == "train/state":
+            reader = states.get(m.topic)
+            if reader is None:
+                reader = states[m.topic] = TableReader(m.topic)
+            known = reader.fields
+            row = reader.row(data)
+            if reader.fields is not known:   # a new layout was read: check its fields
+                _fields_match(reader.fields, STATE_FIELDS, m.topic)
             step = int(row[0])
             if last_step is None or step < last_step:
                 leg, prev = leg + 1, None
@@ -88,6 +83,25 @@ def read_service(path: str, trace_every: int = 50) -> ServiceRecording:
             if rec.states % trace_every == 0:
                 rec.trace.append((leg, row[_T], row[_S], row[_V]))
             rec.states += 1
+        elif key == "line/description":
+            rec.line_length_m = line_from_text(read_string(data, m.topic),
+                                               f"{path}:{m.topic}").length_m
+        elif key == "plan/journey":
+            rec.journey = _table(data, JOURNEY_FIELDS, m.topic)
+        elif key == "plan/sections":
+            rows = _table(data, SECTION_FIELDS, m.topic)
+            for i in np.unique(rows[:, 1]).astype(int):
+                part = rows[rows[:, 1] == i]
+                if part[0, 0] == 0 and i not in rec.planned:
+                    rec.planned[int(i)] = part
+        elif key in ("train/events", "control/events", "plan/status", "train/status"):
+            value = json.loads(read_string(data, m.topic))
+            if key == "plan/status":
+                rec.statuses.append(value)
+            elif key == "train/status":
+                rec.arrived |= value.get("state") == "arrived"
+            else:
+                rec.events.append({"topic": key, **value})
     if rec.journey is None:
         raise MetroAtoError(f"{path}: no plan/journey recorded: not a line service")
     return rec

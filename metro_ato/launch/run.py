@@ -125,8 +125,9 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str,
     graph = None
     info: dict[str, Any] = {"mode": "one process", "executor": executor}
     try:
+        # One /clock reader: the recorder's subscription drives the nodes' sim clocks.
         graph = GraphRun(scenario, context, str(mcap), executor_kind=executor,
-                         on_collision=warn_collision)
+                         clock_from_recorder=True, on_collision=warn_collision)
         if view is not None:
             from metro_ato.nodes.foxglove_bridge import tap_recorder
             tap_recorder(graph.nodes["recorder"], view)

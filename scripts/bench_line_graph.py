@@ -48,7 +48,9 @@ def describe(summary: dict) -> list[str]:
     dev = [abs(x["arrival_deviation_s"]) for x in s["stations"] if "arrival_deviation_s" in x]
     dep = [abs(x["departure_deviation_s"]) for x in s["stations"]
            if "departure_deviation_s" in x]
-    return [f"{run_info.get('real_time_factor', float('nan')):.1f}x",
+    return [f"{run_info.get('real_time_factor', float('nan')):.1f}x / "
+            f"{run_info.get('real_time_per_cpu_s', float('nan')):.1f}x",
+            f"{run_info.get('before_departure_wall_s', float('nan')):.0f}",
             f"{s['legs_run']} / {s['legs']}", f"{max(dev):.2f} / {max(dep):.2f}",
             f"{s['terminus_deviation_s']:+.2f}", f"{s['energy_kJ']:.0f} / "
             f"{s['planned_energy_kJ']:.0f} ({s['energy_vs_plan_pct']:+.2f} %)",
@@ -75,7 +77,8 @@ def main(argv=None) -> int:
               run(work / "late_baseline", *stops, "--dwell-extension",
                   f"{args.extension_stop}:20", "--no-replan"))]
     load_after = os.getloadavg()
-    header = ["case", "real time", "legs run", "max arrival / departure deviation [s]",
+    header = ["case", "real time: wall / per CPU second", "before the departure [s wall]",
+              "legs run", "max arrival / departure deviation [s]",
               "terminus [s]", "energy driven / planned [kJ]", "max stop error [mm]",
               "re-plans", "re-plan latency median / max [s wall]"]
     rows = [[name, *describe(summary)] for name, summary in cases]
@@ -85,7 +88,10 @@ def main(argv=None) -> int:
           "ttobench:CN_Songjiazhuang_Yizhuang with ttobench:CN_Beijing_Subway, 30 s dwell, 8 % "
           "supplement, ATSMC+DOB, T_d 0.8 s, tau 0.2 s, one process, lockstep, recording. "
           f"Load average {load[0]:.1f} before, {load_after[0]:.1f} after (2 cores shared: "
-          "the real-time factor is the wall-clock figure of a loaded machine).", "",
+          "the real-time factor is the wall-clock figure of a loaded machine; per CPU second: "
+          "the simulated time over the process's CPU time, every thread). The real-time factor "
+          "counts the service from the departure on; the whole service is planned before it "
+          "(the time before the departure: graph start, matching, planning).", "",
           "| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     md += ["| " + " | ".join(r) + " |" for r in rows]
     write_section("line-graph", "\n".join(md), Path(args.out))

@@ -71,7 +71,7 @@ def main(argv=None) -> int:
     samples: list[tuple[float, float]] = []   # (service time [s], RSS [MB])
     stop = threading.Event()
     load = os.getloadavg()
-    graph = GraphRun(scenario, context, str(mcap))
+    graph = GraphRun(scenario, context, str(mcap), clock_from_recorder=True)  # as run_ato.py
     plant = graph.nodes["train_plant"]
 
     def sample() -> None:
@@ -86,6 +86,9 @@ def main(argv=None) -> int:
     try:
         outcome = graph.run_trip(trip_timeout_s=36000.0)
         wall = time.perf_counter() - start
+        planning_wall = plant.wall_departed_s - start       # the whole service is planned first
+        trip_wall = plant.wall_finished_s - plant.wall_departed_s
+        trip_cpu = plant.cpu_finished_s - plant.cpu_departed_s
         published = plant.trip.steps + 1
         service_s = plant.trip.service_time_s
         recorder = graph.nodes["recorder"]
@@ -122,7 +125,10 @@ def main(argv=None) -> int:
           f"| outcome | {outcome} |",
           f"| service time | {service_s / 3600:.2f} h ({len(stations)} of {k['legs']} legs, "
           f"{extended} dwell extensions) |",
-          f"| wall time, real-time factor | {wall:.0f} s, {service_s / wall:.1f}x |",
+          f"| wall time: planning before the departure, the service | {planning_wall:.0f} s, "
+          f"{trip_wall:.0f} s (of {wall:.0f} s) |",
+          f"| real-time factor of the service: wall, per process CPU second | "
+          f"{service_s / trip_wall:.1f}x, {service_s / trip_cpu:.1f}x |",
           f"| train/state published / recorded (lost) | {published} / {k['states_recorded']} "
           f"({lost_states}) |",
           f"| messages the recorder received / in the MCAP | {sum(received.values())} / "

@@ -124,6 +124,7 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str,
     rclpy.init(context=context, domain_id=domain, signal_handler_options=SignalHandlerOptions.NO)
     graph = None
     info: dict[str, Any] = {"mode": "one process", "executor": executor}
+    started_wall_s = time.perf_counter()
     try:
         # One /clock reader: the recorder's subscription drives the nodes' sim clocks.
         graph = GraphRun(scenario, context, str(mcap), executor_kind=executor,
@@ -142,6 +143,11 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str,
             steps = (plant.trip.steps if scenario.service else
                      plant.trip.k + plant.trip.lead_steps)
             info["real_time_factor"] = steps * plant.params.dt_s / trip_wall
+            # the process's CPU time over the trip: what the run costs on a loaded machine
+            info["trip_cpu_s"] = plant.cpu_finished_s - plant.cpu_departed_s
+            info["real_time_per_cpu_s"] = steps * plant.params.dt_s / max(info["trip_cpu_s"],
+                                                                          1e-9)
+            info["before_departure_wall_s"] = plant.wall_departed_s - started_wall_s
             info["published"] = {"train/state": steps + 1}
         recorder = graph.nodes["recorder"]
         info["recorded"] = dict(recorder.received)

@@ -98,7 +98,9 @@ def _finish_service(scenario, args, info, mcap: Path, out: Path, summary: dict[s
                          f"{summary['service']['legs']} legs")
     rtf = info.get("real_time_factor")
     if rtf:
-        print(f"  service ran at {rtf:.1f}x real time ({info['trip_wall_s']:.2f} s wall)")
+        print(f"  service ran at {rtf:.1f}x real time ({info['trip_wall_s']:.2f} s wall, "
+              f"{info['real_time_per_cpu_s']:.1f}x per CPU second; planned in the "
+              f"{info['before_departure_wall_s']:.1f} s before the departure)")
     print(f"outcome: {outcome}; wrote {mcap}, {out / 'summary.json'}"
           + ("" if args.no_plots or rec is None else f", {out / 'line.png'}"))
     if outcome == "interrupted":

@@ -67,6 +67,7 @@ class TrainPlantNode(Node):
         self._clock_base_steps = 0    # /clock steps of the trips before this one
         self._depart_requested = False
         self.wall_departed_s = self.wall_finished_s = 0.0
+        self.cpu_departed_s = self.cpu_finished_s = 0.0   # process CPU time (every thread)
         self._gate_timer = None
         self._command_faults = make_injector(self, "fault_command_", self.params.dt_s)
         self._codecs = {t: RowCodec(t, run_id=self.run_id)
@@ -228,7 +229,7 @@ class TrainPlantNode(Node):
         if self.trip is not None:  # the next trip of a service: /clock runs on
             self._clock_base_steps += self.trip.k + self.trip.lead_steps + 1
         self.trips += 1
-        self.wall_departed_s = time.perf_counter()
+        self.wall_departed_s, self.cpu_departed_s = time.perf_counter(), time.process_time()
         trip_args = (s["dwell_s"], s["max_overrun_s"], s["watchdog_hold_s"],
                      s["watchdog_brake_mps2"])
         if self.service:
@@ -275,7 +276,7 @@ class TrainPlantNode(Node):
             st.actuator_mps2, st.s_measured_m, st.v_measured_mps, float(trip.emergency))))
 
     def _finish(self) -> None:
-        self.wall_finished_s = time.perf_counter()
+        self.wall_finished_s, self.cpu_finished_s = time.perf_counter(), time.process_time()
         self.pacer.stop()
         trip = self.trip
         st = trip.plant.state

@@ -20,7 +20,6 @@ from typing import Any, Callable, Iterable, Iterator
 from mcap.exceptions import EndOfFile, McapError
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Header, Message, Schema
-from mcap.stream_reader import StreamReader
 from mcap_ros2.decoder import DecoderFactory
 
 try:
@@ -31,6 +30,7 @@ except ImportError:   # pragma: no cover - mcap then cannot read zstd chunks at 
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.recording.qos import QosSpec, parse_offered_qos
+from metro_ato.recording.records import iter_records
 
 MAGIC = b"\x89MCAP0\r\n"
 _OPCODE_HEADER, _OPCODE_FOOTER = 0x01, 0x02
@@ -199,12 +199,11 @@ class RecordingReader:
 
     # -- records ------------------------------------------------------------------------------
     def records(self) -> Iterator[Any]:
-        """Every record in file order (chunks opened), stopping cleanly at a truncated end."""
+        """Every record in file order (chunks opened, message indexes skipped: `records.py`),
+        stopping cleanly at a truncated end."""
         with _open(self.path) as stream:
             source = _BoundedReader(stream, self.readable_bytes)
-            reader = StreamReader(source, skip_magic=False, validate_crcs=True,
-                                  record_size_limit=None)
-            iterator = reader.records
+            iterator = iter_records(source)
             while True:
                 try:
                     record = next(iterator)

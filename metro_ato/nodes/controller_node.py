@@ -35,7 +35,13 @@ from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.messages import RowCodec, json_msg
-from metro_ato.nodes.qos import node_names, publisher, subscription, unmatched_readers
+from metro_ato.nodes.qos import (
+    node_names,
+    publisher,
+    raw_publish,
+    subscription,
+    unmatched_readers,
+)
 from metro_ato.nodes.runtime import run_node
 from metro_ato.nodes.service_inbox import SectionInbox
 from metro_ato.service.closed_loop import switch_section
@@ -68,6 +74,7 @@ class TrackingControllerNode(Node):
         self._command_codec = RowCodec("train/command", run_id=self.run_id)
         self._pubs = {t: publisher(self, t) for t in ("train/command", "control/events",
                                                        "control/status")}
+        self._publish_command = raw_publish(self._pubs["train/command"])
         self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
         self.service = bool(s["service"])
@@ -166,7 +173,7 @@ class TrackingControllerNode(Node):
                                               row[_V_MEASURED])
             self._event_extra["leg"] = self.leg
             if supervisor is None:   # no section for this leg yet: hold the train
-                self._pubs["train/command"].publish(self._command_codec.encode_cdr((
+                self._publish_command(self._command_codec.encode_cdr((
                     int(row[0]), row[1], SAFE_COMMAND_MPS2, row[_S_MEASURED], 0.0, CODE_HOLD)))
                 self.answered += 1
                 return
@@ -192,7 +199,7 @@ class TrackingControllerNode(Node):
         if supervisor.events:
             self._publish_events()
         s_ref, v_ref = supervisor.reference_at(t)
-        self._pubs["train/command"].publish(self._command_codec.encode_cdr((
+        self._publish_command(self._command_codec.encode_cdr((
             step, t, a_cmd, s_ref, v_ref, supervisor.code)))
         self.answered += 1
 

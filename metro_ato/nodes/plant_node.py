@@ -35,7 +35,7 @@ from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.messages import RowCodec, clock_cdr, json_from_msg, json_msg
 from metro_ato.nodes.pacing import Pacer, steady_clock
-from metro_ato.nodes.qos import publisher, subscription
+from metro_ato.nodes.qos import publisher, raw_publish, subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.nodes.service_inbox import SectionInbox, schedule_from_rows
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
@@ -74,6 +74,8 @@ class TrainPlantNode(Node):
                         for t in ("train/state", "train/command")}
         self._pubs = {t: publisher(self, t) for t in ("train/state", "/clock", "train/status",
                                                        "train/events")}
+        self._publish_clock = raw_publish(self._pubs["/clock"])
+        self._publish_state = raw_publish(self._pubs["train/state"])
         self._gate = DepartureGate(self, {t: self._pubs[t] for t in ("train/state", "/clock")},
                                    self.settings["departure_readers"],
                                    self.settings["match_timeout_s"])
@@ -270,8 +272,8 @@ class TrainPlantNode(Node):
         sim_ns = int(round((self._clock_base_steps + elapsed) * dt * 1e9))
         # Serialized here (struct) and published raw: building message objects cost more than
         # the plant and the controller together.
-        self._pubs["/clock"].publish(clock_cdr(sim_ns))
-        self._pubs["train/state"].publish(self._codecs["train/state"].encode_cdr((
+        self._publish_clock(clock_cdr(sim_ns))
+        self._publish_state(self._codecs["train/state"].encode_cdr((
             trip.k, trip.k * dt, st.s_m, st.v_mps, st.a_mps2, st.traction_n, st.braking_n,
             st.actuator_mps2, st.s_measured_m, st.v_measured_mps, float(trip.emergency))))
 

@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 from importlib import import_module
+from typing import Callable
 
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -31,6 +32,16 @@ def publisher(node: Node, name: str):
     """A publisher of contract topic `name` with its type and QoS."""
     spec: TopicSpec = topic(name)
     return node.create_publisher(message_class(spec.type_name), spec.name, qos_profile(spec.qos))
+
+
+def raw_publish(pub) -> Callable[[bytes], None]:
+    """`pub.publish` for serialized bytes without rclpy's Python wrapper (a lock on the handle
+    and two type checks per call, as dear as the publish itself): the bound `publish_raw` of
+    the publisher's C++ handle. For the 100 Hz topics, published from the executor's thread
+    while the node lives. rclpy has no public handle on it (pinned rclpy; tests/nodes cover
+    it); without one, `pub.publish`."""
+    impl = getattr(pub, "_Publisher__publisher", None)
+    return pub.publish if impl is None else impl.publish_raw
 
 
 # A reader of a latched topic keeps more than the writer's one sample: with two writers on a

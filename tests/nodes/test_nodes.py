@@ -86,3 +86,31 @@ def test_a_node_started_with_bad_parameters_exits_2_with_the_reason(module, args
         release_domain_id(domain)
     assert out.returncode == 2, out.stdout + out.stderr
     assert fragment in out.stderr and "Traceback" not in out.stderr
+
+
+def test_raw_publish_is_the_handles_publish_and_delivers(ros_context):
+    from rclpy.node import Node
+
+    from metro_ato.nodes.messages import RowCodec
+    from metro_ato.nodes.qos import publisher, raw_publish, subscription
+    from metro_ato.nodes.runtime import make_executor, spin_until
+
+    context, _ = ros_context
+    node = Node("raw_publish_test", context=context)
+    executor = make_executor("events", context)
+    try:
+        pub = publisher(node, "train/command")
+        send = raw_publish(pub)
+        assert send != pub.publish   # rclpy's private handle is still there (pinned rclpy)
+        codec = RowCodec("train/command")
+        got = []
+        subscription(node, "train/command", got.append, raw=True)
+        executor.add_node(node)
+        row = (7, 0.07, -0.5, 1.0, 2.0, 0.0)
+        assert spin_until(executor, lambda: pub.get_subscription_count() == 1, 10.0, context)
+        send(codec.encode_cdr(row))
+        assert spin_until(executor, lambda: bool(got), 10.0, context)
+        assert tuple(codec.decode_cdr(got[0])) == row
+    finally:
+        executor.shutdown()
+        node.destroy_node()

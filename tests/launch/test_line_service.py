@@ -43,7 +43,8 @@ def run_service_graph(tmp_path, monkeypatch, service_plans):
         rclpy.init(context=context, domain_id=domain,
                    signal_handler_options=SignalHandlerOptions.NO)
         mcap = tmp_path / f"run{len(list(tmp_path.iterdir()))}.mcap"
-        graph = GraphRun(Scenario(**{**SERVICE, **fields}), context, str(mcap))
+        graph = GraphRun(Scenario(**{**SERVICE, **fields}), context, str(mcap),
+                         clock_from_recorder=True)   # as run_ato.py builds it
         try:
             outcome = graph.run_trip(trip_timeout_s=600.0)
             plant = graph.nodes["train_plant"]

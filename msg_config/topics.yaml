@@ -9,7 +9,8 @@
 # (status, events, departure: key "run_id"). The run id (16 hex digits, one per run) keeps a
 # node from acting on another run's messages (metro_ato/nodes/identity.py). `subscribers` are the
 # nodes that subscribe in the default graph. /clock drives every node but the plant (which
-# publishes it); in one process the nodes share the launcher's /clock subscription.
+# publishes it); in one process the nodes share one /clock subscription: the launcher's, or
+# the recorder's (run_ato.py: then the launcher reads no /clock).
 version: 1
 qos:
   latched: {reliability: reliable, durability: transient_local, history: keep_last, depth: 1}

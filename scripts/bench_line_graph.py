@@ -6,7 +6,8 @@
 
 On ttobench:CN_Songjiazhuang_Yizhuang with ttobench:CN_Beijing_Subway, 30 s dwell, 8 %
 supplement, through `scripts/run_ato.py` (one process, lockstep, recording): (1) up and back
-without injected faults: real-time factor, every station's deviation from the timetable, the
+without injected faults: real-time factor (wall clock and per process CPU second, from the
+departure on; the planning before it apart), every station's deviation from the timetable, the
 energy against the plan, the stop errors; (2) up with a 20 s dwell extension at stop 4, with
 and without re-planning: the terminus deviation and the energy of each. The figures come from
 each run's summary.json (KPIs from the MCAP alone).

@@ -71,11 +71,8 @@ def finish_run(scenario, args, info: dict[str, Any], mcap: Path, out: Path,
     rtf = info.get("real_time_factor")
     if rtf:
         print(f"  trip ran at {rtf:.1f}x real time ({info['trip_wall_s']:.2f} s wall)")
-    print(f"outcome: {outcome}; wrote {mcap}, {out / 'summary.json'}"
-          + ("" if args.no_plots or result is None else f", {out / 'tracking.png'}"))
-    if outcome == "interrupted":
-        return EXIT_INTERRUPTED
-    return EXIT_OK if outcome == "arrived" else EXIT_FAILED
+    return _close(outcome, mcap, out,
+                  None if args.no_plots or result is None else out / "tracking.png")
 
 
 def _finish_service(scenario, args, info, mcap: Path, out: Path, summary: dict[str, Any],
@@ -101,8 +98,13 @@ def _finish_service(scenario, args, info, mcap: Path, out: Path, summary: dict[s
         print(f"  service ran at {rtf:.1f}x real time ({info['trip_wall_s']:.2f} s wall, "
               f"{info['real_time_per_cpu_s']:.1f}x per CPU second; planned in the "
               f"{info['before_departure_wall_s']:.1f} s before the departure)")
+    return _close(outcome, mcap, out, None if args.no_plots or rec is None else out / "line.png")
+
+
+def _close(outcome: str, mcap: Path, out: Path, plotted: Path | None) -> int:
+    """The closing line (the files written) and the exit code."""
     print(f"outcome: {outcome}; wrote {mcap}, {out / 'summary.json'}"
-          + ("" if args.no_plots or rec is None else f", {out / 'line.png'}"))
+          + ("" if plotted is None else f", {plotted}"))
     if outcome == "interrupted":
         return EXIT_INTERRUPTED
     return EXIT_OK if outcome == "arrived" else EXIT_FAILED

@@ -7,10 +7,10 @@ for step k makes step k + 1 at once; at a rate r > 0 a steady timer steps at r x
 (`pacing.py`). A command lost on the way (injected faults) or never sent leaves the step to the
 trip's command watchdog (`PlantTrip.step_without`).
 
-A line service (`service`): the plant runs the legs of the `plan/journey` timetable with the
-sections of `plan/sections` (`service/line_trip.py`: stations, dwell, timetabled departures,
-the events with their deviations, injected dwell extensions) on the served line and, down the
-track, its reversal; it departs once it has the first leg's section. `step` and `t_s` count
+A line service (`service`, `service_plant.py`): the plant runs the legs of the `plan/journey`
+timetable with the sections of `plan/sections` (`service/line_trip.py`: stations, dwell,
+timetabled departures, the events with their deviations, injected dwell extensions) on the
+served line and, down the track, its reversal; it departs once it has the first leg's section. `step` and `t_s` count
 from each leg's departure; `/clock` runs on through the service.
 
 Repeated trips: a `train/depart` after the end of a trip starts the next one on the
@@ -37,12 +37,9 @@ from metro_ato.nodes.messages import RowCodec, clock_cdr, json_from_msg, json_ms
 from metro_ato.nodes.pacing import Pacer, steady_clock
 from metro_ato.nodes.qos import publisher, raw_publish, subscription
 from metro_ato.nodes.runtime import run_node
-from metro_ato.nodes.service_inbox import SectionInbox, schedule_from_rows
+from metro_ato.nodes.service_plant import ServicePlant
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.plant.trip import PlantTrip
-from metro_ato.service.closed_loop import section_end_s
-from metro_ato.service.extensions import parse_extensions, random_extensions
-from metro_ato.service.line_trip import LineTrip
 
 NAME = "train_plant"
 _PLANT_FIELDS = ("dt_s", "delay_s", "lag_s", "mass_error_pct", "resistance_error_pct",
@@ -81,18 +78,12 @@ class TrainPlantNode(Node):
                                    self.settings["match_timeout_s"])
         self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
-        self.service = bool(self.settings["service"])
-        self._extensions = parse_extensions(self.settings["dwell_extensions"])
-        self.schedule = None
-        self._plants: dict[str, TrainPlant] = {}
-        self._ends: dict[tuple[int, int], float] = {}
-        self.section_inbox = SectionInbox(self, self._on_sections, self.guard, self.run_id,
-                                          on_journey=self._on_journey)
-        self._inputs = [
-                        subscription(self, "train/depart", self._on_depart),
+        # its inputs are subscribed in every graph (the contract's), used in a line service
+        self.service = ServicePlant(self, self.settings, self.params, self._maybe_depart)
+        self.serves_line = bool(self.settings["service"])
+        self._inputs = [subscription(self, "train/depart", self._on_depart),
                         subscription(self, "train/command", self._on_command, raw=True),
-                        subscription(self, "control/status", self._on_control_status),
-                        subscription(self, "plan/status", self._on_plan_status)]
+                        subscription(self, "control/status", self._on_control_status)]
         self._publish_status("waiting", "waiting for line data, a profile and departure")
 
     @property
@@ -124,44 +115,9 @@ class TrainPlantNode(Node):
             return  # the running trip keeps its train
         rng = np.random.default_rng(self.settings["seed"])
         self.plant = TrainPlant(vehicle, line, self.params, rng=rng)
-        if self.service:   # one random stream over both directions
-            self._plants = {"up": self.plant,
-                            "down": TrainPlant(vehicle, line.reversed(), self.params, rng=rng)}
-            if self.section_inbox.journey is not None:
-                self._on_journey(self.section_inbox.journey)
+        if self.serves_line:
+            self.service.set_train(self.plant, rng)
         self._maybe_depart()
-
-    def _on_journey(self, rows) -> None:
-        if not self._plants or (self.trip is not None and not self.trip.finished):
-            return
-        self.schedule = schedule_from_rows(rows, {d: p.line for d, p in self._plants.items()})
-        self._maybe_depart()
-
-    def _on_sections(self, legs: list[int]) -> None:
-        trip = self.trip
-        if isinstance(trip, LineTrip) and not trip.finished and trip.leg in legs:
-            trip.retime(self._section_of(trip.leg)[1])   # a re-plan of the running leg
-        if self.pacer is not None:
-            self.pacer.resume()   # a departure that awaited this re-plan
-        self._maybe_depart()
-
-    def _on_plan_status(self, msg) -> None:
-        status = self.guard.decode(json_from_msg, "plan/status", msg, self.run_id)
-        trip = self.trip
-        if (status is not None and status.get("state") == "replan-failed"
-                and isinstance(trip, LineTrip) and not trip.finished):
-            trip.give_up_replan(f"the re-plan failed ({status.get('message', '')})")
-            self.pacer.resume()
-
-    def _section_of(self, leg: int):
-        """(planned departure, reference end) of a leg's latest section, or None."""
-        section = self.section_inbox.sections.get(leg)
-        if section is None:
-            return None
-        key = (leg, section.revision)
-        if key not in self._ends:
-            self._ends[key] = section_end_s(section.profile, self.params.dt_s)
-        return section.departure_s, self._ends[key]
 
     def _on_profile(self, profile) -> None:
         if self.trip is None or self.trip.finished:
@@ -198,8 +154,8 @@ class TrainPlantNode(Node):
     def _maybe_depart(self) -> None:
         if not self._depart_requested or (self.trip is not None and not self.trip.finished):
             return
-        if self.service:
-            if self.schedule is None or self._section_of(0) is None:
+        if self.serves_line:
+            if not self.service.ready():
                 self.get_logger().info("departure requested: waiting for the timetable and "
                                        "the first section")
                 return
@@ -209,7 +165,8 @@ class TrainPlantNode(Node):
             self.get_logger().info("departure requested: waiting for "
                                    + ("line data" if self.plant is None else "a profile"))
             return
-        mismatch = None if self.service else profile_mismatch(self.profile, self.plant.line)
+        mismatch = (None if self.serves_line
+                    else profile_mismatch(self.profile, self.plant.line))
         if mismatch is not None:  # no departure on a profile for another interval
             self._publish_status("waiting", f"departure refused: {mismatch}; waiting for a "
                                  "profile of this interval")
@@ -234,16 +191,8 @@ class TrainPlantNode(Node):
         self.wall_departed_s, self.cpu_departed_s = time.perf_counter(), time.process_time()
         trip_args = (s["dwell_s"], s["max_overrun_s"], s["watchdog_hold_s"],
                      s["watchdog_brake_mps2"])
-        if self.service:
-            departures = len(self.schedule.legs)
-            extensions = random_extensions(departures, s["random_extension_share"],
-                                           s["random_extension_max_s"], s["seed"])
-            for leg, seconds in self._extensions.items():
-                extensions[leg] = extensions.get(leg, 0.0) + seconds
-            self.trip = LineTrip(self._plants, self.schedule, self._section_of, extensions,
-                                 *trip_args, replan_threshold_s=s["replan_threshold_s"],
-                                 awaits_replans=s["replanning"] and s["rate"] == 0)
-            self.trip.start()
+        if self.serves_line:
+            self.trip = self.service.start_trip(trip_args)
         else:
             self.trip = PlantTrip(self.plant, *trip_args)
             end_s = ReferenceTable.from_profile(self.profile, dt).end_time_s
@@ -268,7 +217,7 @@ class TrainPlantNode(Node):
         trip = self.trip
         st = trip.plant.state
         dt = self.params.dt_s
-        elapsed = trip.steps if self.service else trip.k + trip.lead_steps
+        elapsed = trip.steps if self.serves_line else trip.k + trip.lead_steps
         sim_ns = int(round((self._clock_base_steps + elapsed) * dt * 1e9))
         # Serialized here (struct) and published raw: building message objects cost more than
         # the plant and the controller together.
@@ -284,7 +233,7 @@ class TrainPlantNode(Node):
         st = trip.plant.state
         extra = {"t_s": trip.k * self.params.dt_s, "s_m": st.s_m, "trip": self.trips,
                  "events": len(self.events)}
-        if self.service:
+        if self.serves_line:
             extra["service_time_s"] = trip.service_time_s
             extra["legs_run"] = len(trip.stations)
         if self._command_faults is not None:
@@ -299,7 +248,7 @@ class TrainPlantNode(Node):
 
     def _event(self, kind: str, message: str, fields: dict | None = None) -> None:
         trip = self.trip
-        plant = trip.plant if trip is not None and self.service else self.plant
+        plant = trip.plant if trip is not None and self.serves_line else self.plant
         state = plant.state if plant is not None else None
         k = trip.k if trip is not None else 0
         event = {"event": kind, "message": message, "step": k,

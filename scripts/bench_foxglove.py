@@ -114,7 +114,7 @@ def trip(config: str, scenario, domain: int) -> dict:
         row = {"config": config, "outcome": outcome,
                "speed": plant.trip.k * plant.params.dt_s /
                (plant.wall_finished_s - plant.wall_departed_s),
-               "cpu_us": (plant.cpu_finished_s - plant.cpu_departed_s) / steps * 1e6,
+               "cpu_us": (plant.thread_finished_s - plant.thread_departed_s) / steps * 1e6,
                "process_us": (plant.process_finished_s - plant.process_departed_s) / steps * 1e6,
                "load": os.getloadavg()[0]}
     finally:

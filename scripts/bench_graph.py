@@ -42,10 +42,10 @@ def _stamp_cpu_time():
         was_departed = self.departed
         depart(self)
         if self.departed and not was_departed:
-            self.cpu_departed_s = time.thread_time()
+            self.thread_departed_s = time.thread_time()
 
     def stamped_finish(self, *args, **kwargs):
-        self.cpu_finished_s = time.thread_time()
+        self.thread_finished_s = time.thread_time()
         finish(self, *args, **kwargs)
 
     TrainPlantNode._maybe_depart, TrainPlantNode._finish = stamped_depart, stamped_finish
@@ -68,7 +68,7 @@ def graph_trip(scenario, executor: str, domain: int, clock_from_recorder: bool):
         outcome = graph.run_trip()
         plant = graph.nodes["train_plant"]
         wall = plant.wall_finished_s - plant.wall_departed_s
-        cpu = plant.cpu_finished_s - plant.cpu_departed_s
+        cpu = plant.thread_finished_s - plant.thread_departed_s
         steps = plant.trip.k + plant.trip.lead_steps
         messages = sum(graph.nodes["recorder"].received.values())
     finally:

@@ -20,7 +20,6 @@
     round_trip: false                    # true | false: service: turn round at the terminus and run back
     trips: 1                             # [1, 50]: service: round trips with round_trip (1 without)
     layover_s: 120.0                     # [0, 3600]: service: layover at a terminus before the next journey [s]
-    replanning: true                     # true | false: service: re-plan on a late or early departure and on a train off its plan
-    replan_threshold_s: 1.0              # [0, 600]: service: re-plan a departure this far off the plan [s]
+    replanning: true                     # true | false: service: re-plan a moved departure (event departure-moved) and a train off its plan; in lockstep the departure waits for its re-plan
     run_id: ""                           # text: this run's id: messages of another run are ignored and reported ('' = accept any, for a node started by hand)
     use_sim_time: true                   # the plant's /clock

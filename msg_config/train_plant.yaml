@@ -25,7 +25,7 @@
     dwell_extensions: ""                 # text: service: injected dwell extensions, 'STOP:SECONDS,...' (STOP: the service's departure number, 0 = the first stop)
     random_extension_share: 0.0          # [0, 1]: service: share of the departures whose dwell is extended at random (seeded by `seed`)
     random_extension_max_s: 30.0         # [0, 600]: service: largest random dwell extension [s] (uniform in (0, this])
-    replanning: true                     # true | false: service: the planner re-plans a moved departure; in lockstep the departure waits for it
+    replanning: true                     # true | false: service: re-plan a moved departure (event departure-moved) and a train off its plan; in lockstep the departure waits for its re-plan
     replan_threshold_s: 1.0              # [0, 600]: service: a departure this far off its section's plan is moved (event departure-moved) [s]
     replan_wait_s: 30.0                  # [0, 3600]: service, lockstep: wall time a moved departure waits for its re-plan, then goes on the section it has [s]
     run_id: ""                           # text: this run's id: messages of another run are ignored and reported ('' = accept any, for a node started by hand)

@@ -117,12 +117,16 @@ def _service_planning() -> tuple[Parameter, ...]:
         Parameter("layover_s", 120.0, "service: layover at a terminus before the next "
                   "journey [s]", 0.0, 3600.0, sets="service.schedule.service_schedule"
                   "(layover_s)", scenario="layover_s"),
-        Parameter("replanning", True, "service: re-plan on a late or early departure and on "
-                  "a train off its plan", sets=sets + ".replan_at", scenario="replanning"),
-        Parameter("replan_threshold_s", 1.0, "service: re-plan a departure this far off the "
-                  "plan [s]", 0.0, 600.0, sets=sets + ".replan_at",
-                  scenario="replan_threshold_s"),
+        _replanning(),
     )
+
+
+def _replanning() -> Parameter:
+    """One switch for both sides: the planner re-plans, the plant's lockstep waits for it."""
+    return Parameter("replanning", True, "service: re-plan a moved departure (event "
+                     "departure-moved) and a train off its plan; in lockstep the departure "
+                     "waits for its re-plan", sets="service.planner.ServicePlanner.replan_at, "
+                     "service.line_trip.LineTrip(awaits_replans)", scenario="replanning")
 
 
 def _service_plant() -> tuple[Parameter, ...]:
@@ -140,9 +144,7 @@ def _service_plant() -> tuple[Parameter, ...]:
         Parameter("random_extension_max_s", 30.0, "service: largest random dwell extension "
                   "[s] (uniform in (0, this])", 0.0, 600.0, sets=sets,
                   scenario="random_extension_max_s"),
-        Parameter("replanning", True, "service: the planner re-plans a moved departure; in "
-                  "lockstep the departure waits for it", sets="service.line_trip.LineTrip"
-                  "(awaits_replans)", scenario="replanning"),
+        _replanning(),
         Parameter("replan_threshold_s", 1.0, "service: a departure this far off its section's "
                   "plan is moved (event departure-moved) [s]", 0.0, 600.0,
                   sets="service.line_trip.LineTrip(replan_threshold_s)",

@@ -4,9 +4,9 @@ sections, re-plan on the train's events, all in the node's worker thread.
 At start (line and train in): the journeys (`service.planner.service_journeys`) are planned
 once (`plan_service`); `plan/journey` gets the whole service's timetable, `plan/sections` the
 sections of the first two journeys (revision 0), and the next journey's when a journey
-departs. A `departure-moved` event (the plant's, at the start of the dwell) or a
-`doors-closed` event whose departure is more than `replan_threshold_s` off the section's
-planned departure re-plans the journey from the stop at that departure (once); a
+departs. A `departure-moved` event (the plant's, at the start of a dwell whose departure is
+more than `replan_threshold_s` off its section's plan) re-plans the journey from the stop at
+that departure; a
 controller's `reference-recovered` (the train off its plan after a watchdog or ATP brake or a
 stale episode, or a re-planned section that came in when the train had left it behind)
 re-plans from the measured state, MAX_OFF_PLAN_REPLANS times per leg at most; each re-plan
@@ -16,7 +16,6 @@ kept.
 """
 from __future__ import annotations
 
-import math
 import threading
 import time
 from typing import Any, Callable
@@ -39,7 +38,6 @@ class ServicePlanning:
         self._status = publish_status
         self.planner: ServicePlanner | None = None
         self.departed: dict[int, float] = {}     # leg -> service time of its departure
-        self._replanned_departure: dict[int, float] = {}   # leg -> departure re-planned for
         self.published_journeys: set[int] = set()
         self._requests: list[tuple[str, dict[str, Any]]] = []
         self._lock = threading.Lock()
@@ -137,24 +135,18 @@ class ServicePlanning:
         if kind == "departure":
             self.departed[leg] = float(event.get("time_s", 0.0))
             return False
-        if kind not in ("doors-closed", "departure-moved"):
-            return False
         sl = self.planner.schedule.legs[leg]
-        queued = False
         if (kind == "doors-closed" and sl.leg == 0
                 and sl.journey + 1 < self.planner.schedule.journeys):
-            queued = self._queue("publish", {"journey": sl.journey + 1})
+            return self._queue("publish", {"journey": sl.journey + 1})
+        if kind != "departure-moved" or not settings["replanning"]:
+            return False
         departure = float(event.get("departure_s", 0.0))
-        planned = self.planner.section(leg).departure_s
-        if abs(self._replanned_departure.get(leg, math.inf) - departure) <= 1e-6:
-            return queued   # re-planned for this departure at the start of the dwell
-        if settings["replanning"] and abs(departure - planned) > settings["replan_threshold_s"]:
-            self._replanned_departure[leg] = departure
-            queued |= self._queue("replan", {
-                "leg": leg, "reason": "late departure" if departure > planned
-                else "early departure", "time_s": departure, "position_m": sl.start_m,
-                "speed_mps": 0.0, "wall_s": time.perf_counter()})
-        return queued
+        late = departure > float(event.get("planned_s", departure))
+        return self._queue("replan", {
+            "leg": leg, "reason": "late departure" if late else "early departure",
+            "time_s": departure, "position_m": sl.start_m, "speed_mps": 0.0,
+            "wall_s": time.perf_counter()})
 
     def on_control_event(self, event: dict[str, Any], settings: dict[str, Any]) -> bool:
         """A train the controller found off its plan: re-plan from its state."""

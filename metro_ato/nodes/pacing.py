@@ -35,13 +35,15 @@ class Pacer:
     """Steps `trip` on commands and timers; `after_step()` runs after every step."""
 
     def __init__(self, node: Node, trip: PlantTrip, rate: float, command_timeout_s: float,
-                 after_step: Callable[[], None], replan_wait_s: float = 30.0) -> None:
+                 after_step: Callable[[], None], replan_wait_s: float = 30.0,
+                 awaiting_replan: Callable[[], bool] | None = None) -> None:
+        """`awaiting_replan`: a line service's `LineTrip.awaiting_replan` (None: a trip)."""
         self.trip, self.rate, self.timeout_s = trip, rate, command_timeout_s
         self._after_step = after_step
         self.replan_wait_s = replan_wait_s
         self._held: tuple[float, int, Callable[[], bool]] | None = None   # lockstep
         self._held_since_s = 0.0
-        self._awaiting = getattr(trip, "awaiting_replan", None)
+        self._awaiting = awaiting_replan
         self._dt = trip.dt_s
         self._command: tuple[float, int] | None = None   # the newest fresh one (rate > 0)
         self.stale_commands = 0          # rate > 0: commands older than the watchdog hold

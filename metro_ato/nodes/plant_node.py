@@ -202,7 +202,8 @@ class TrainPlantNode(Node):
         if self._gate.late:
             self._event("readers-missing", self._gate.late)
         self.pacer = Pacer(self, self.trip, s["rate"], s["command_timeout_s"],
-                           self._after_step, s["replan_wait_s"])
+                           self._after_step, s["replan_wait_s"],
+                           self.trip.awaiting_replan if self.serves_line else None)
         self._publish_step()
 
     def _after_step(self) -> None:

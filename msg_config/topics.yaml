@@ -114,6 +114,12 @@ topics:
     publisher: train_plant
     subscribers: [launcher, recorder]
     payload: 'JSON {"state": waiting|running|arrived|stopped, "t_s", "s_m", "message"}'
+  recorder/status:
+    type: std_msgs/msg/String
+    qos: status
+    publisher: recorder
+    subscribers: [train_plant]
+    payload: 'JSON {"state": "recording", "writers_matched": the volatile topics whose writers (the graph nodes publishing them) the recorder''s readers have matched, sorted}; not itself recorded'
   train/events:
     type: std_msgs/msg/String
     qos: stream

@@ -15,7 +15,7 @@
     command_timeout_s: 1.0               # [0.001, 600]: lockstep: wall time the plant waits for a command before stepping without it [s]
     watchdog_hold_s: 0.3                 # [0, 10]: the last command is held this long without a fresh one, then the safe brake [s]
     watchdog_brake_mps2: 1.0             # [0.1, 2]: deceleration the watchdog commands [m/s^2]
-    departure_readers: ""                # text: comma-separated nodes whose readers of the plant's streams (train/state, /clock) must be matched before the departure (the launcher names the controller and the recorder)
+    departure_readers: ""                # text: comma-separated nodes whose readers of the plant's streams (train/state, /clock) must be matched, on both sides, before the departure (the launcher names the controller and the recorder)
     match_timeout_s: 10.0                # [0, 600]: how long the departure waits for those readers, then goes with a warning [s]
     fault_command_drop_rate: 0.0         # [0, 0.99]: fault injection: probability that a train/command message is lost
     fault_command_spike_rate: 0.0        # [0, 0.99]: fault injection: probability per train/command message that a delay spike starts

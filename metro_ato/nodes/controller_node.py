@@ -5,8 +5,9 @@ profile of this run have arrived, and rebuilt when a new profile arrives; it run
 core's supervision (`control/supervision.py`: stale input, the safe command, recovery after a
 watchdog or ATP brake). Each `train/state` is answered on `train/command` with the same step;
 a state lost on the way (injected faults) is answered from the last one that arrived.
-`control/status` reports once the command writer has matched its readers (`command_readers`),
-which the plant's departure waits for.
+`control/status` reports once the command writer has matched its readers (`command_readers`)
+and, with the plant among them, the `train/state` reader the plant's writer: the plant's
+departure waits for it.
 
 A line service (`service`): the plant's step counter starts again at every leg's departure
 lead; the controller then takes that leg's section (`plan/sections`, the latest revision) on
@@ -41,6 +42,7 @@ from metro_ato.nodes.qos import (
     raw_publish,
     subscription,
     unmatched_readers,
+    unmatched_writers,
 )
 from metro_ato.nodes.runtime import run_node
 from metro_ato.nodes.service_inbox import SectionInbox
@@ -92,7 +94,9 @@ class TrackingControllerNode(Node):
         self._publish_status(*self._status)
 
     def _check_readers(self) -> None:
-        if unmatched_readers(self, self._pubs["train/command"], self._command_readers):
+        plant = [n for n in self._command_readers if n == "train_plant"]
+        if (unmatched_readers(self, self._pubs["train/command"], self._command_readers)
+                or unmatched_writers(self, self._inputs[-1], plant)):
             return
         self._readers_matched = True
         self.destroy_timer(self._readers_timer)

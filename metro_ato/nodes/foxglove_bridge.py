@@ -5,7 +5,7 @@ already filtered to the run's own (`recorder.own_message`) and stamped with its 
 time), goes on to the view in the same callback, and no reader is added to the graph (a reader
 more costs each 100 Hz publish a delivery; docs/NODES.md "Live view" has the figures). With
 `--processes` the nodes run elsewhere and `FoxgloveBridge`, a node in the launcher's process,
-reads every contract topic itself with the contract's QoS, as the recorder does (latched
+reads every recorded contract topic itself with the contract's QoS, as the recorder does (latched
 topics transient local, so it gets them when it joins late; streams reliable: the energy sums
 every state, and a best-effort reader lost thousands of a trip's states to another process;
 the writers keep the last samples, so a slow bridge never holds them up), each message of
@@ -40,6 +40,8 @@ class FoxgloveBridge(Node):
         self._clock_ns = [0]
         self._subs = []
         for spec in load_contract().values():
+            if "recorder" not in spec.subscribers:   # the topics a recording has
+                continue
             name = self.resolve_topic_name(spec.name)
             if spec.qos.durability == "transient_local":
                 qos = qos_profile(spec.qos, max(spec.qos.depth, LATCHED_READER_DEPTH))

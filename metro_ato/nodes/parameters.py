@@ -252,7 +252,8 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            "plan/sections leg by leg, hold the train at every station",
                            sets="service.closed_loop.switch_section", scenario="service"),
                  Parameter("command_readers", "", "comma-separated nodes whose readers of "
-                           "train/command must be matched before control/status reports "
+                           "train/command must be matched (and, for the plant, its writer of "
+                           "train/state) before control/status reports "
                            "command_readers_matched (the launcher names the plant and the "
                            "recorder)", sets="nodes.qos.unmatched_readers"),
                  *_faults("fault_state_", "train/state", "state", 7),
@@ -290,9 +291,9 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                  Parameter("watchdog_brake_mps2", 1.0, "deceleration the watchdog commands "
                            "[m/s^2]", 0.1, 2.0, sets="plant.trip.PlantTrip.watchdog_brake_mps2"),
                  Parameter("departure_readers", "", "comma-separated nodes whose readers of "
-                           "the plant's streams (train/state, /clock) must be matched before "
-                           "the departure (the launcher names the controller and the "
-                           "recorder)", sets="nodes.qos.unmatched_readers"),
+                           "the plant's streams (train/state, /clock) must be matched, on both "
+                           "sides, before the departure (the launcher names the controller "
+                           "and the recorder)", sets="nodes.departure.DepartureGate"),
                  Parameter("match_timeout_s", 10.0, "how long the departure waits for those "
                            "readers, then goes with a warning [s]", 0.0, 600.0,
                            sets="nodes.plant_node (departure)"),

@@ -73,17 +73,17 @@ class TrainPlantNode(Node):
                                                        "train/events")}
         self._publish_clock = raw_publish(self._pubs["/clock"])
         self._publish_state = raw_publish(self._pubs["train/state"])
-        self._gate = DepartureGate(self, {t: self._pubs[t] for t in ("train/state", "/clock")},
-                                   self.settings["departure_readers"],
-                                   self.settings["match_timeout_s"])
         self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
         # its inputs are subscribed in every graph (the contract's), used in a line service
         self.service = ServicePlant(self, self.settings, self.params, self._maybe_depart)
         self.serves_line = bool(self.settings["service"])
         self._inputs = [subscription(self, "train/depart", self._on_depart),
-                        subscription(self, "train/command", self._on_command, raw=True),
-                        subscription(self, "control/status", self._on_control_status)]
+                        subscription(self, "train/command", self._on_command, raw=True)]
+        self._gate = DepartureGate(self, {t: self._pubs[t] for t in ("train/state", "/clock")},
+                                   self._inputs[1], self.settings["departure_readers"],
+                                   self.settings["match_timeout_s"], self.guard, self.run_id,
+                                   self._maybe_depart)
         self._publish_status("waiting", "waiting for line data, a profile and departure")
 
     @property
@@ -129,12 +129,6 @@ class TrainPlantNode(Node):
             return
         if self.trip is None or self.trip.finished:  # a trip that runs keeps running
             self._depart_requested = True
-            self._maybe_depart()
-
-    def _on_control_status(self, msg) -> None:
-        status = self.guard.decode(json_from_msg, "control/status", msg, self.run_id)
-        if status is not None:
-            self._gate.controller_matched = bool(status.get("command_readers_matched", False))
             self._maybe_depart()
 
     def _on_command(self, data: bytes) -> None:

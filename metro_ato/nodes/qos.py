@@ -76,3 +76,18 @@ def unmatched_readers(node, pub, names) -> list[str]:
     if pub.get_subscription_count() < len(infos):
         missing.append(f"{pub.topic_name}: a discovered reader is not matched yet")
     return missing
+
+
+def unmatched_writers(node, sub, names) -> list[str]:
+    """'topic: node' for each of `names` whose writer of `sub`'s topic in this node's namespace
+    the participant has not discovered, plus one entry while a discovered writer is not yet
+    matched by the reader. A writer that matched the reader may still send before the reader
+    matched it: a volatile reader drops those samples, so a start waits for both sides."""
+    if not names:
+        return []
+    infos = node.get_publishers_info_by_topic(sub.topic_name)
+    found = {info.node_name for info in infos if info.node_namespace == node.get_namespace()}
+    missing = [f"{sub.topic_name}: {n}" for n in names if n not in found]
+    if sub.get_publisher_count() < len(infos):
+        missing.append(f"{sub.topic_name}: a discovered writer is not matched yet")
+    return missing

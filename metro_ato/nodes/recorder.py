@@ -1,4 +1,5 @@
-"""Recorder node: every contract topic as raw CDR into a rosbag2-compatible MCAP file.
+"""Recorder node: every contract topic it subscribes to (all but its own status) as raw CDR
+into a rosbag2-compatible MCAP file.
 
 Subscribes first (raw, with the contract's QoS, deep queues so nothing is dropped), then the
 launcher waits until every publisher is matched before the train departs. Log time is the
@@ -10,6 +11,10 @@ drives its nodes' clocks from here instead of a second /clock reader). `taps` ar
 every message recorded, as (topic, raw CDR, log time) (the live Foxglove view takes the run's
 messages from here instead of readers of its own). `close()` finishes the file; it runs on
 shutdown, Ctrl-C and SIGTERM.
+
+It reports on `recorder/status` which of the graph's streams its readers have matched
+(`WriterWatch`): the plant departs only once they have, since a volatile reader drops what a
+writer sent before the reader matched it.
 
 With a `run_id`, only the run's own messages are recorded (`own_message`): another run's, or a
 stray publisher's, are counted in `foreign` and left out, so a recording never mixes runs.
@@ -31,6 +36,7 @@ from metro_ato.nodes.declare import declare_parameters
 from metro_ato.nodes.identity import check_run_id, rows_label, with_document_header
 from metro_ato.nodes.qos import LATCHED_READER_DEPTH, message_class, qos_profile
 from metro_ato.nodes.runtime import run_node
+from metro_ato.nodes.writer_watch import WriterWatch
 from metro_ato.recording import Rosbag2McapWriter
 
 NAME = "recorder"
@@ -75,7 +81,11 @@ class Recorder(Node):
         self.taps: list[Callable[[str, bytes, int], None]] = []
         self._raw_subs = []
         with_info = not self.get_parameter("use_sim_time").value
-        for spec in load_contract().values():
+        contract = load_contract()
+        streams = {}
+        for spec in contract.values():
+            if NAME not in spec.subscribers:
+                continue
             name = self.resolve_topic_name(spec.name)
             self.writer.add_topic(name, spec.type_name, spec.qos)
             self.received[name] = self.foreign[name] = 0
@@ -93,6 +103,13 @@ class Recorder(Node):
                 # two-argument calls crash here (ROS2_NOTES.md). The callback takes both forms.
                 sub._callback_type = Subscription.CallbackType.WithMessageInfo
             self._raw_subs.append(sub)
+            streams[spec.name] = sub
+        self._writers = WriterWatch(self, contract, streams, self.run_id)
+
+    @property
+    def writers_matched(self) -> set[str]:
+        """The watched streams whose writers this recorder's readers have matched."""
+        return self._writers.matched
 
     @property
     def topics(self) -> list[str]:

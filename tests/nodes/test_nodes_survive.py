@@ -283,15 +283,20 @@ def _gated_plant(graph, readers: str, timeout_s: float):
 
 
 def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(graph):
-    """No recorder in the graph: the plant waits match_timeout_s for it, then departs and says
-    on train/events which readers miss the start."""
+    """No recorder and no controller in the graph: the plant waits match_timeout_s for them,
+    then departs and says on train/events which readers miss the start."""
     plant = _gated_plant(graph, "tracking_controller,recorder", 1.5)
     graph.publish("train/depart", json_msg({"trip": 1}))
     graph.spin_for(0.5)
     assert not plant.departed
-    assert sorted(plant.missing_readers()) == [
-        "/clock: recorder", "/train/command: the controller has not reported its readers "
-        "matched (control/status)", "/train/state: recorder", "/train/state: tracking_controller"]
+    unreported = "the recorder has not reported the writer matched (recorder/status)"
+    assert sorted(plant.missing_readers()) == sorted([
+        "/clock: recorder", f"/clock: {unreported}", f"/control/events: {unreported}",
+        "/train/command: the controller has not reported its writer and reader matched "
+        "(control/status)", "/train/command: tracking_controller",
+        f"/train/command: {unreported}", f"/train/events: {unreported}",
+        "/train/state: recorder", f"/train/state: {unreported}",
+        "/train/state: tracking_controller"])
     assert graph.spin_until(lambda: plant.departed, 10.0)
     kinds = [e["event"] for e in plant.events]
     assert kinds == ["readers-missing"]
@@ -299,17 +304,47 @@ def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(grap
     assert plant.events[0]["step"] == plant.trip.k == -plant.trip.lead_steps
 
 
-def test_the_departure_goes_once_the_named_readers_are_matched(graph):
+def test_the_departure_waits_for_the_recorder_to_hear_the_writers(graph):
+    """A reader matched on the writer's side is not enough: the plant goes only once the
+    recorder reports on recorder/status that its readers matched the plant's writers."""
     from rclpy.node import Node
 
-    from metro_ato.nodes.qos import subscription
+    from metro_ato.nodes.qos import publisher, subscription
     plant = _gated_plant(graph, "recorder", 60.0)
     graph.publish("train/depart", json_msg({"trip": 1}))
     graph.spin_for(0.3)
-    assert not plant.departed and plant.missing_readers() == ["/train/state: recorder",
-                                                               "/clock: recorder"]
+    assert not plant.departed and plant.missing_readers()[:2] == ["/train/state: recorder",
+                                                                   "/clock: recorder"]
     reader = graph.add(Node("recorder", context=graph.context))
     reader.subs = [subscription(reader, name, lambda m: None, raw=True)
                    for name in ("train/state", "/clock")]
+    status = publisher(reader, "recorder/status")
+    assert graph.spin_until(lambda: len(plant.missing_readers()) == 3)
+    graph.spin_for(0.3)
+    assert not plant.departed
+    status.publish(json_msg({"state": "recording", "writers_matched": ["/clock", "train/state"]}))
+    assert graph.spin_until(lambda: len(plant.missing_readers()) == 1)
+    assert not plant.departed and plant.missing_readers() == [
+        "/train/events: the recorder has not reported the writer matched (recorder/status)"]
+    status.publish(json_msg({"state": "recording",
+                             "writers_matched": ["/clock", "train/events", "train/state"]}))
     assert graph.spin_until(lambda: plant.departed, 10.0)
     assert plant.events == [] and plant.missing_readers() == []
+
+
+def test_the_recorder_reports_the_writers_it_has_matched(graph, tmp_path):
+    """The real recorder's status lists a stream once its reader matched the writer: the plant
+    departs on it without a warning."""
+    from rclpy.parameter import Parameter
+
+    from metro_ato.nodes.recorder import Recorder
+    plant = _gated_plant(graph, "recorder", 60.0)
+    recorder = graph.add(Recorder(context=graph.context, parameter_overrides=[
+        Parameter("output", value=str(tmp_path / "run.mcap"))]))
+    try:
+        graph.publish("train/depart", json_msg({"trip": 1}))
+        assert graph.spin_until(lambda: plant.departed, 10.0)
+        assert plant.events == []
+        assert {"/clock", "train/events", "train/state"} <= recorder.writers_matched
+    finally:
+        recorder.close()

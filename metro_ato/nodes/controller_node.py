@@ -9,12 +9,10 @@ a state lost on the way (injected faults) is answered from the last one that arr
 and, with the plant among them, the `train/state` reader the plant's writer: the plant's
 departure waits for it.
 
-A line service (`service`): the plant's step counter starts again at every leg's departure
-lead; the controller then takes that leg's section (`plan/sections`, the latest revision) on
-the served line or, down the track, its reversal, and holds the train at the station once the
-section has ended. A re-planned section of the running leg is switched to without a step in
-the command (`service.closed_loop.switch_section`); until it is in, the controller tracks
-what it has (after an override, its recovery reference). Its events then carry the leg and the
+A line service (`service`, `service_controller.py`): each leg is tracked on its section of
+`plan/sections` (the latest revision), the train held at the station until the leg's section
+is in and once it has ended; until a re-planned section of the running leg is in, the
+controller tracks what it has (after an override, its recovery reference). Its events then carry the leg and the
 measured state.
 """
 from __future__ import annotations
@@ -22,7 +20,6 @@ from __future__ import annotations
 import math
 import sys
 
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from metro_ato.control.registry import make_controller
@@ -36,6 +33,7 @@ from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.messages import RowCodec, json_msg
+from metro_ato.nodes.pacing import steady_clock
 from metro_ato.nodes.qos import (
     node_names,
     publisher,
@@ -45,8 +43,7 @@ from metro_ato.nodes.qos import (
     unmatched_writers,
 )
 from metro_ato.nodes.runtime import run_node
-from metro_ato.nodes.service_inbox import SectionInbox
-from metro_ato.service.closed_loop import switch_section
+from metro_ato.nodes.service_controller import ServiceTracking
 
 NAME = "tracking_controller"
 _S_MEASURED, _V_MEASURED, _EMERGENCY = (topic("train/state").fields.index(f) for f in (
@@ -80,23 +77,21 @@ class TrackingControllerNode(Node):
         self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
         self.service = bool(s["service"])
-        self.leg, self._revision = -1, -1
-        self._lines: dict = {}
         self._event_extra: dict = {}
-        self.section_inbox = SectionInbox(self, lambda legs: None, self.guard, self.run_id)
-        self._inputs = [
-                        subscription(self, "train/state", self._on_state, raw=True)]
+        # its input is subscribed in every graph (the contract's), used in a line service
+        self.legs = ServiceTracking(self, s, self._stale_steps, self._event)
+        self._state_input = subscription(self, "train/state", self._on_state, raw=True)
         self._command_readers = node_names(s["command_readers"])
         self._readers_matched = not self._command_readers
         self._status = ("waiting", "waiting for line data and a profile")
         self._readers_timer = None if self._readers_matched else self.create_timer(
-            0.02, self._check_readers, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            0.02, self._check_readers, clock=steady_clock())
         self._publish_status(*self._status)
 
     def _check_readers(self) -> None:
         plant = [n for n in self._command_readers if n == "train_plant"]
         if (unmatched_readers(self, self._pubs["train/command"], self._command_readers)
-                or unmatched_writers(self, self._inputs[-1], plant)):
+                or unmatched_writers(self, self._state_input, plant)):
             return
         self._readers_matched = True
         self.destroy_timer(self._readers_timer)
@@ -106,9 +101,7 @@ class TrackingControllerNode(Node):
     def _on_scenario(self, vehicle, line) -> None:
         self._tables, self._vehicle, self._line = TrainTables(vehicle, line), vehicle, line
         if self.service:
-            down = line.reversed()
-            self._lines = {"up": (line, self._tables),
-                           "down": (down, TrainTables(vehicle, down))}
+            self.legs.set_line(vehicle, line, self._tables)
             self._publish_status("ready", "a line service: tracking plan/sections leg by leg")
         self._build()
 
@@ -126,7 +119,7 @@ class TrackingControllerNode(Node):
                 self._event("profile-rejected", 0, 0.0, mismatch)
             else:
                 self.supervisor.hold_reference(mismatch)
-                self._publish_events()
+                self._publish_events(self.supervisor)
             self._publish_status("waiting" if self.supervisor is None else "holding",
                                  f"profile rejected: {mismatch}")
             return
@@ -137,45 +130,18 @@ class TrackingControllerNode(Node):
         self._publish_status("ready", f"tracking a {self.supervisor.reference.end_time_s:.1f}"
                              " s profile")
 
-    def _leg_supervisor(self, step: int, t: float, s_m: float, v_mps: float):
-        """The supervisor of the running leg: a new one when the plant starts a leg, switched
-        to a newer section of the leg as it comes (None: the leg has no section yet)."""
-        if step < self._last_step or self.leg < 0:
-            self.leg, self.supervisor, self._revision = self.leg + 1, None, -1
-        self._last_step = step
-        section = self.section_inbox.sections.get(self.leg)
-        if section is None or section.revision == self._revision:
-            return self.supervisor
-        direction = self.section_inbox.directions[self.leg]
-        line, tables = self._lines[direction]
-        if self.supervisor is None:
-            controller = make_controller(self.name_, self.settings["delay_s"],
-                                         self.settings["lag_s"], self.dt_s, envelope=tables)
-            self.supervisor = Supervisor(controller, section.profile, self._vehicle, line,
-                                         self.dt_s, self._stale_steps)
-        else:
-            how = switch_section(self.supervisor, section.profile, t, s_m, v_mps)
-            self._event("section-switched", step, t, f"leg {self.leg}: revision "
-                        f"{section.revision} in ({how})")
-            if how == "recovering":   # the train is off the new section: the planner hears
-                self._event("reference-recovered", step, t, f"train at {s_m:.1f} m, "
-                            f"{v_mps:.2f} m/s: recovery reference onto revision "
-                            f"{section.revision}")
-        self._revision = section.revision
-        return self.supervisor
-
     def _on_state(self, data: bytes) -> None:
         if self.service:
-            if not self._lines:
+            if not self.legs.lines:
                 return
             row = self.guard.decode(self._state_codec.decode_cdr, data)
             if row is None:
                 return
-            self._event_extra = {"leg": self.leg, "s_m": row[_S_MEASURED],
+            self._event_extra = {"leg": self.legs.leg, "s_m": row[_S_MEASURED],
                                  "v_mps": row[_V_MEASURED]}
-            supervisor = self._leg_supervisor(int(row[0]), row[1], row[_S_MEASURED],
-                                              row[_V_MEASURED])
-            self._event_extra["leg"] = self.leg
+            supervisor = self.legs.supervisor_at(int(row[0]), row[1], row[_S_MEASURED],
+                                                 row[_V_MEASURED])
+            self._event_extra["leg"] = self.legs.leg
             if supervisor is None:   # no section for this leg yet: hold the train
                 self._publish_command(self._command_codec.encode_cdr((
                     int(row[0]), row[1], SAFE_COMMAND_MPS2, row[_S_MEASURED], 0.0, CODE_HOLD)))
@@ -201,14 +167,14 @@ class TrackingControllerNode(Node):
         a_cmd = supervisor.command(step, t, row[_S_MEASURED], row[_V_MEASURED], delivered,
                                    row[_EMERGENCY] != 0.0)
         if supervisor.events:
-            self._publish_events()
+            self._publish_events(supervisor)
         s_ref, v_ref = supervisor.reference_at(t)
         self._publish_command(self._command_codec.encode_cdr((
             step, t, a_cmd, s_ref, v_ref, supervisor.code)))
         self.answered += 1
 
-    def _publish_events(self) -> None:
-        for kind, step, t, message in self.supervisor.take_events():
+    def _publish_events(self, supervisor: Supervisor) -> None:
+        for kind, step, t, message in supervisor.take_events():
             self._event(kind, step, t, message)
 
     def _publish_status(self, state: str, message: str) -> None:

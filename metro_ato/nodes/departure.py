@@ -21,8 +21,9 @@ from rclpy.node import Node
 
 from metro_ato.nodes.contract import load_contract
 from metro_ato.nodes.messages import json_from_msg
+from metro_ato.nodes.pacing import steady_clock
 from metro_ato.nodes.qos import node_names, subscription, unmatched_readers, unmatched_writers
-from metro_ato.nodes.writer_watch import watched_streams
+from metro_ato.nodes.writer_watch import LOOK_EVERY_S, watched_streams
 
 CONTROLLER, RECORDER = "tracking_controller", "recorder"
 
@@ -49,6 +50,7 @@ class DepartureGate:
         self.recorder_matched: set[str] = set()
         self._timeout_s = match_timeout_s
         self._since: float | None = None
+        self._timer = None   # while waiting: looks again every LOOK_EVERY_S
         self.late: str | None = None   # who missed the start, once the gate opened without them
         self.inputs = [subscription(node, "control/status", self._on_control_status),
                        subscription(node, "recorder/status", self._on_recorder_status)]
@@ -83,14 +85,21 @@ class DepartureGate:
 
     def ready(self) -> bool:
         """True when the train may depart: everyone is matched, or the wait is over (then
-        `late` names who misses the start)."""
+        `late` names who misses the start). While False, `on_change` is called every
+        `LOOK_EVERY_S` to ask again."""
         missing = self.missing()
         now = time.perf_counter()
         if self._since is None:
             self._since = now
         waited = now - self._since
         if missing and waited < self._timeout_s:
+            if self._timer is None:
+                self._timer = self._node.create_timer(LOOK_EVERY_S, self._on_change,
+                                                      clock=steady_clock())
             return False
+        if self._timer is not None:
+            self._node.destroy_timer(self._timer)
+            self._timer = None
         self._since = None
         self.late = (f"departed after {waited:.1f} s without " + "; ".join(missing)
                      + ": they miss the start of the trip") if missing else None

@@ -33,9 +33,10 @@ from metro_ato.nodes.faults import make_injector
 from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
-from metro_ato.nodes.messages import RowCodec, clock_cdr, json_from_msg, json_msg
-from metro_ato.nodes.pacing import Pacer, steady_clock
-from metro_ato.nodes.qos import publisher, raw_publish, subscription
+from metro_ato.nodes.messages import RowCodec, json_from_msg
+from metro_ato.nodes.pacing import Pacer
+from metro_ato.nodes.plant_outputs import PlantOutputs
+from metro_ato.nodes.qos import subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.nodes.service_plant import ServicePlant
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
@@ -59,20 +60,14 @@ class TrainPlantNode(Node):
         self.trip: PlantTrip | None = None
         self.profile = None
         self.trips = 0                # trips started
-        self.events: list[dict] = []
         self.pacer: Pacer | None = None
         self._clock_base_steps = 0    # /clock steps of the trips before this one
         self._depart_requested = False
         self.wall_departed_s = self.wall_finished_s = 0.0
         self.cpu_departed_s = self.cpu_finished_s = 0.0   # process CPU time (every thread)
-        self._gate_timer = None
         self._command_faults = make_injector(self, "fault_command_", self.params.dt_s)
-        self._codecs = {t: RowCodec(t, run_id=self.run_id)
-                        for t in ("train/state", "train/command")}
-        self._pubs = {t: publisher(self, t) for t in ("train/state", "/clock", "train/status",
-                                                       "train/events")}
-        self._publish_clock = raw_publish(self._pubs["/clock"])
-        self._publish_state = raw_publish(self._pubs["train/state"])
+        self._command_codec = RowCodec("train/command", run_id=self.run_id)
+        self.outputs = PlantOutputs(self, self.run_id, self.params.dt_s)
         self.scenario_inbox = ScenarioInbox(self, self._on_scenario, self.guard, self.run_id)
         self.profile_inbox = ProfileInbox(self, self._on_profile, self.guard, self.run_id)
         # its inputs are subscribed in every graph (the contract's), used in a line service
@@ -80,11 +75,16 @@ class TrainPlantNode(Node):
         self.serves_line = bool(self.settings["service"])
         self._inputs = [subscription(self, "train/depart", self._on_depart),
                         subscription(self, "train/command", self._on_command, raw=True)]
-        self._gate = DepartureGate(self, {t: self._pubs[t] for t in ("train/state", "/clock")},
+        self._gate = DepartureGate(self, self.outputs.stream_writers,
                                    self._inputs[1], self.settings["departure_readers"],
                                    self.settings["match_timeout_s"], self.guard, self.run_id,
                                    self._maybe_depart)
-        self._publish_status("waiting", "waiting for line data, a profile and departure")
+        self.outputs.status("waiting", "waiting for line data, a profile and departure")
+
+    @property
+    def events(self) -> list[dict]:
+        """Every event published on train/events."""
+        return self.outputs.events
 
     @property
     def outcome(self) -> str:
@@ -135,7 +135,7 @@ class TrainPlantNode(Node):
         trip = self.trip
         if trip is None or trip.outcome != "running":
             return
-        row = self.guard.decode(self._codecs["train/command"].decode_cdr, data)
+        row = self.guard.decode(self._command_codec.decode_cdr, data)
         if row is None:
             return
         self.pacer.command(int(row[0]), float(row[2]), self._lost)
@@ -162,18 +162,11 @@ class TrainPlantNode(Node):
         mismatch = (None if self.serves_line
                     else profile_mismatch(self.profile, self.plant.line))
         if mismatch is not None:  # no departure on a profile for another interval
-            self._publish_status("waiting", f"departure refused: {mismatch}; waiting for a "
+            self.outputs.status("waiting", f"departure refused: {mismatch}; waiting for a "
                                  "profile of this interval")
             return
-        if not self._gate.ready():
-            if self._gate_timer is None:  # look again every 20 ms
-                self._gate_timer = self.create_timer(0.02, self._maybe_depart,
-                                                     clock=steady_clock())
-            return
-        if self._gate_timer is not None:
-            self.destroy_timer(self._gate_timer)
-            self._gate_timer = None
-        self._depart()
+        if self._gate.ready():   # else the gate calls again when it has looked again
+            self._depart()
 
     def _depart(self) -> None:
         s = self.settings
@@ -191,7 +184,7 @@ class TrainPlantNode(Node):
             self.trip = PlantTrip(self.plant, *trip_args)
             end_s = ReferenceTable.from_profile(self.profile, dt).end_time_s
             self.trip.depart(float(self.profile.s_m[0]), float(self.profile.v_mps[0]), end_s)
-        self._publish_status("running", "departed", trip=self.trips,
+        self.outputs.status("running", "departed", trip=self.trips,
                              **{k: getattr(self.params, k) for k in _PLANT_FIELDS})
         if self._gate.late:
             self._event("readers-missing", self._gate.late)
@@ -210,53 +203,29 @@ class TrainPlantNode(Node):
 
     def _publish_step(self) -> None:
         trip = self.trip
-        st = trip.plant.state
-        dt = self.params.dt_s
         elapsed = trip.steps if self.serves_line else trip.k + trip.lead_steps
-        sim_ns = int(round((self._clock_base_steps + elapsed) * dt * 1e9))
-        # Serialized here (struct) and published raw: building message objects cost more than
-        # the plant and the controller together.
-        self._publish_clock(clock_cdr(sim_ns))
-        self._publish_state(self._codecs["train/state"].encode_cdr((
-            trip.k, trip.k * dt, st.s_m, st.v_mps, st.a_mps2, st.traction_n, st.braking_n,
-            st.actuator_mps2, st.s_measured_m, st.v_measured_mps, float(trip.emergency))))
+        self.outputs.step(trip, self._clock_base_steps + elapsed)
 
     def _finish(self) -> None:
         self.wall_finished_s, self.cpu_finished_s = time.perf_counter(), time.process_time()
         self.pacer.stop()
         trip = self.trip
-        st = trip.plant.state
-        extra = {"t_s": trip.k * self.params.dt_s, "s_m": st.s_m, "trip": self.trips,
-                 "events": len(self.events)}
+        extra: dict = {}
         if self.serves_line:
-            extra["service_time_s"] = trip.service_time_s
-            extra["legs_run"] = len(trip.stations)
+            extra.update(service_time_s=trip.service_time_s, legs_run=len(trip.stations))
         if self._command_faults is not None:
             extra["command_faults"] = self._command_faults.counts()
         if self.stale_commands:
             extra["stale_commands"] = self.stale_commands
         if self.guard.foreign:
             extra["foreign_messages"] = self.guard.foreign_counts()
-        message = (f"stopped at {st.s_m:.3f} m" if trip.outcome == "arrived" else
-                   f"no standstill {trip.max_overrun_s:.0f} s after the reference")
-        self._publish_status(trip.outcome, message, **extra)
+        self.outputs.finished(trip, self.trips, **extra)
 
     def _event(self, kind: str, message: str, fields: dict | None = None) -> None:
         trip = self.trip
         plant = trip.plant if trip is not None and self.serves_line else self.plant
-        state = plant.state if plant is not None else None
-        k = trip.k if trip is not None else 0
-        event = {"event": kind, "message": message, "step": k,
-                 "t_s": round(k * self.params.dt_s, 6),
-                 "s_m": state.s_m if state else None, "v_mps": state.v_mps if state else None,
-                 **(fields or {})}
-        self.events.append(event)
-        self.get_logger().warning(f"{kind}: {message}")
-        self._pubs["train/events"].publish(json_msg(event, self.run_id))
-
-    def _publish_status(self, state: str, message: str, **extra) -> None:
-        self._pubs["train/status"].publish(json_msg({"state": state, "message": message,
-                                                     **extra}, self.run_id))
+        self.outputs.event(kind, message, trip.k if trip is not None else 0,
+                           plant.state if plant is not None else None, fields)
 
     def missing_readers(self) -> list[str]:
         """The readers the departure still waits for (`DepartureGate.missing`)."""

@@ -8,10 +8,10 @@ in the recorder's namespace is discovered and every discovered writer of it is m
 """
 from __future__ import annotations
 
-from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from metro_ato.nodes.messages import json_msg
+from metro_ato.nodes.pacing import steady_clock
 from metro_ato.nodes.qos import publisher, unmatched_writers
 
 GRAPH_NODES = ("profile_planner", "tracking_controller", "train_plant")
@@ -38,7 +38,7 @@ class WriterWatch:
         self._pub = publisher(node, "recorder/status")
         self._publish()
         self._timer = node.create_timer(LOOK_EVERY_S, self._look,
-                                        clock=Clock(clock_type=ClockType.STEADY_TIME))
+                                        clock=steady_clock())
 
     def _look(self) -> None:
         matched = {topic for topic, (sub, writer) in self._watched.items()

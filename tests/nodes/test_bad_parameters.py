@@ -190,7 +190,7 @@ def test_an_unparsable_params_file_or_rule_exits_2(args, files):
 
 def test_planner_rejects_an_unknown_speed_limit_at_start_up():
     try:
-        out = _process("profile_planner", ["-p", "speed_limit:=ebi"], timeout=8)
+        out = _process("profile_planner", ["-p", "speed_limit:=ebi"])
     except subprocess.TimeoutExpired:
         pytest.fail("the planner started with speed_limit 'ebi'")
     assert_one_line_error(out.returncode, out.stderr, ["speed_limit", "'ebi'"])

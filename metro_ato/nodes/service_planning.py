@@ -25,7 +25,8 @@ from metro_ato.io.journey import load_journey
 from metro_ato.nodes.messages import table_msg
 from metro_ato.nodes.service_inbox import journey_rows, sections_msg
 from metro_ato.planning import PlanningProblem
-from metro_ato.service.planner import ServicePlanner, plan_service, service_journeys
+from metro_ato.service.planner import (ServicePlanner, moved_departure_replan, plan_service,
+                                      service_journeys)
 
 MAX_OFF_PLAN_REPLANS = 3   # per leg: a train that stays off its plan keeps its recovery
 
@@ -141,12 +142,8 @@ class ServicePlanning:
             return self._queue("publish", {"journey": sl.journey + 1})
         if kind != "departure-moved" or not settings["replanning"]:
             return False
-        departure = float(event.get("departure_s", 0.0))
-        late = departure > float(event.get("planned_s", departure))
-        return self._queue("replan", {
-            "leg": leg, "reason": "late departure" if late else "early departure",
-            "time_s": departure, "position_m": sl.start_m, "speed_mps": 0.0,
-            "wall_s": time.perf_counter()})
+        return self._queue("replan", {**moved_departure_replan(self.planner.schedule, event),
+                                      "wall_s": time.perf_counter()})
 
     def on_control_event(self, event: dict[str, Any], settings: dict[str, Any]) -> bool:
         """A train the controller found off its plan: re-plan from its state."""

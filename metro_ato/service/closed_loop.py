@@ -3,8 +3,9 @@
 The loop the node graph runs, in one thread: step k, the leg's `Supervisor` answers the
 measured state with a command, the `LineTrip` applies it. At every station the controller
 holds the train (its reference has ended); when the doors close it takes the next leg's
-section. With `replanning`, a departure more than `replan_threshold_s` off the plan re-plans
-the journey from the stop at the departure time, and a controller that had to recover the
+section. With `replanning`, a departure more than `replan_threshold_s` off the plan
+(`departure-moved`, at the start of the dwell) re-plans the journey from the stop at the
+departure time, as the graph's planner does (`moved_departure_replan`), and a controller that had to recover the
 train mid-section (a watchdog or ATP brake, a stale episode) re-plans from the train's state;
 here the re-plan is in at once (the graph's planner works in a thread meanwhile, and the
 controller tracks its recovery reference until the new section is in: `switch_section`).
@@ -24,7 +25,7 @@ from metro_ato.model.tables import TrainTables
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.profile import SpeedProfile
 from metro_ato.service.line_trip import LineTrip
-from metro_ato.service.planner import ServicePlanner
+from metro_ato.service.planner import ServicePlanner, moved_departure_replan
 
 REPLAN_THRESHOLD_S = 1.0
 
@@ -88,7 +89,8 @@ def run_service(planner: ServicePlanner, vehicle, params: PlantParams,
         s = planner.section(leg)
         return s.departure_s, section_end_s(s.profile, dt)
 
-    trip = LineTrip(plants, planner.schedule, section_of, extensions)
+    trip = LineTrip(plants, planner.schedule, section_of, extensions,
+                    replan_threshold_s=replan_threshold_s)
     trip.start()
     supervisors: dict[int, Supervisor] = {}
     energy = [0.0] * len(planner.schedule.legs)
@@ -126,15 +128,10 @@ def run_service(planner: ServicePlanner, vehicle, params: PlantParams,
             trace["journey"].append(sl.journey)
         for kind, message, fields in trip.take_events():
             events.append((kind, message, fields))
-            if kind == "doors-closed" and replanning:
-                new = trip.leg
-                planned = planner.section(new).departure_s
-                if abs(fields["departure_s"] - planned) > replan_threshold_s:
-                    nsl = planner.schedule.legs[new]
-                    planner.replan_at(new, "late departure" if fields["departure_s"] > planned
-                                      else "early departure", fields["departure_s"],
-                                      nsl.start_m, 0.0)
-                    trip.retime(section_of(new)[1])
+            if kind == "departure-moved" and replanning:   # the doors close on it
+                r = moved_departure_replan(planner.schedule, fields)
+                planner.replan_at(r["leg"], r["reason"], r["time_s"], r["position_m"],
+                                  r["speed_mps"])
     for record in trip.stations:
         record["energy_j"] = energy[record["leg"]]
         record["planned_energy_j"] = planner.timetable_section(record["leg"]).energy_j

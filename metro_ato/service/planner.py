@@ -73,6 +73,17 @@ def _local(profile: SpeedProfile, t0_s: float, s0_m: float) -> SpeedProfile:
                                      "mode": profile.mode}, source="service")
 
 
+def moved_departure_replan(schedule: ServiceSchedule, event: dict) -> dict:
+    """The re-plan a `departure-moved` event asks for: its leg's journey from the stop, at
+    standstill, at the moved departure (service time); keys leg, reason, time_s, position_m,
+    speed_mps (the arguments of `ServicePlanner.replan_at`)."""
+    leg = int(event["leg"])
+    departure = float(event.get("departure_s", 0.0))
+    late = departure > float(event.get("planned_s", departure))
+    return {"leg": leg, "reason": "late departure" if late else "early departure",
+            "time_s": departure, "position_m": schedule.legs[leg].start_m, "speed_mps": 0.0}
+
+
 class ServicePlanner:
     """The sections of a service and its re-plans; see the module docstring."""
 

@@ -67,7 +67,7 @@ def arrivals(kpis):
 def test_three_stations_there_and_back_a_late_departure_made_up(run_service_graph,
                                                                 monkeypatch):
     """Up with 4 s more dwell at stop 5 (the planner re-plans, the terminus is on time), back
-    down by timetable; the legs the re-plan does not touch are the core loop's exactly. The
+    down by timetable; every leg is the core loop's exactly. The
     re-plan is slowed to 3 s of wall time, more than the whole lockstep dwell takes: the
     departure waits for it."""
     import time
@@ -96,13 +96,14 @@ def test_three_stations_there_and_back_a_late_departure_made_up(run_service_grap
     assert max(abs(s["arrival_deviation_s"]) for s in stations[2:]) < 1.0
     assert kpis["max_stop_error_m"] < 0.1
     assert kpis["states_recorded"] == published   # nothing lost on the way to the MCAP
-    # lockstep is exact: the graph drove what the core loop drives on the same plans
+    # lockstep is exact: the graph drove what the core loop drives on the same plans, the
+    # re-planned leg included (the same policy: a re-plan at departure-moved)
     core = run_service(ServicePlanner(planner.plans, planner.schedule),
                        planner.plans["up"].template.vehicle,
                        PlantParams(delay_s=0.8, lag_s=0.2), controller="atsmc-dob",
-                       replanning=False)
-    assert len(core.stations) == 4
-    for leg in (0, 2, 3):
+                       extensions={1: 4.0})
+    assert len(core.stations) == 4 and [r.reason for r in core.replans] == ["late departure"]
+    for leg in range(4):
         graph_station, core_station = stations[leg], core.stations[leg]
         assert graph_station["arrival_deviation_s"] == pytest.approx(
             core_station["arrival_s"] - core_station["timetable_arrival_s"], abs=1e-9)
@@ -110,7 +111,9 @@ def test_three_stations_there_and_back_a_late_departure_made_up(run_service_grap
                                                               abs=1e-9)
         assert graph_station["energy_kJ"] == pytest.approx(core_station["energy_j"] / 1e3,
                                                            rel=1e-9)
-        assert abs(graph_station["energy_kJ"] / graph_station["planned_energy_kJ"] - 1) < 0.01
+        planned_kJ = (planner.section(leg).energy_j / 1e3 if leg == 1   # the re-planned leg
+                      else graph_station["planned_energy_kJ"])
+        assert abs(graph_station["energy_kJ"] / planned_kJ - 1) < 0.01
 
 
 def test_a_failed_replan_keeps_the_train_on_its_reference(run_service_graph, monkeypatch):

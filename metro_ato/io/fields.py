@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Iterable
+from typing import Any, Callable, Iterable
 
 from metro_ato.errors import DataFileError
 
@@ -130,3 +130,27 @@ def _show(value: Any) -> Any:
         return f"<a string of {len(value)} characters: {value[:40]!r}...>"
     size = f" of {len(value)} items" if hasattr(value, "__len__") else ""
     return f"<{type(value).__name__}{size}>"
+
+
+def unit_table(doc: Fields, key: str, columns: dict[str, dict[str, float]],
+               cell: Callable[[str, Any, float, str], Any], entries: str = "numbers",
+               note: str = "") -> list[list[Any]]:
+    """The rows of a TTOBench {"units": {column: unit}, "values": [[...], ...]} table under
+    `key`: each column's unit one of `columns[column]` {unit: factor to SI}, each value
+    through `cell(field name, value, factor, column)`; `entries` and `note` say in an error
+    what a row lists."""
+    q = doc.sub(key)
+    q.only(("units", "values"))
+    unit_doc = q.sub("units")
+    unit_doc.only(columns)
+    factors = [columns[c][unit_doc.choice(c, columns[c])] for c in columns]
+    rows = []
+    for i, raw in enumerate(q.items("values")):
+        name = q.name(f"values[{i}]")
+        if not isinstance(raw, list) or len(raw) != len(columns):
+            raise DataFileError(doc.path, name, raw, f"a list of {len(columns)} {entries} "
+                                f"({', '.join(columns)}){note}")
+        rows.append([cell(f"{name}[{j}]", value, factor, column)
+                     for j, (value, factor, column) in enumerate(zip(raw, factors, columns))])
+    return rows
+

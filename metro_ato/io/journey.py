@@ -13,7 +13,7 @@ from typing import Any
 
 from metro_ato.errors import DataFileError, ParameterError
 from metro_ato.io.catalog import DATA_DIR, TTOBENCH_PREFIX
-from metro_ato.io.fields import Fields, check_number
+from metro_ato.io.fields import Fields, check_number, unit_table
 from metro_ato.io.loading import _read, load_line
 from metro_ato.journey.model import DIRECTIONS, Journey, TimingPoint, journey_from_points
 from metro_ato.model.line import Line
@@ -48,25 +48,13 @@ def resolve_journey(spec: str) -> str:
 
 
 def _rows(doc: Fields) -> list[TimingPoint]:
-    table = doc.sub("timing points")
-    table.only(("units", "values"))
-    units = table.sub("units")
-    units.only(COLUMNS)
-    factors = [_UNITS[c][units.choice(c, _UNITS[c])] for c in COLUMNS]
-    points = []
-    for i, raw in enumerate(table.items("values")):
-        name = table.name(f"values[{i}]")
-        if not isinstance(raw, list) or len(raw) != len(COLUMNS):
-            raise DataFileError(doc.path, name, raw, f"a list of {len(COLUMNS)} entries "
-                                f"({', '.join(COLUMNS)}), null for an unset bound")
-        if raw[0] is None:
-            raise DataFileError(doc.path, f"{name}[0]", None, "a position (it cannot be null)")
-        values = [None if v is None else check_number(doc.path, f"{name}[{j}]", v) * f
-                  for j, (v, f) in enumerate(zip(raw, factors))]
-        position = values[0]
-        assert position is not None
-        points.append(TimingPoint(position, values[1], values[2], values[3], values[4]))
-    return points
+    def cell(name: str, value: Any, factor: float, column: str) -> float | None:
+        if value is None and column == COLUMNS[0]:
+            raise DataFileError(doc.path, name, None, "a position (it cannot be null)")
+        return None if value is None else check_number(doc.path, name, value) * factor
+    rows = unit_table(doc, "timing points", _UNITS, cell, entries="entries",
+                      note=", null for an unset bound")
+    return [TimingPoint(*row) for row in rows]
 
 
 def journey_from_document(path: str, data: Any, track: Line | None = None,

@@ -9,7 +9,8 @@ from __future__ import annotations
 from typing import Any
 
 from metro_ato.errors import DataFileError
-from metro_ato.io.fields import MAX_LINE_LENGTH_M, Fields, check_number, check_train_size
+from metro_ato.io.fields import (MAX_LINE_LENGTH_M, Fields, check_number, check_train_size,
+                                 unit_table)
 from metro_ato.model.energy import TractionChain
 from metro_ato.model.envelope import PowerLimitedEnvelope
 from metro_ato.model.line import CurveSection, Line, PiecewiseConstant, Station, Tunnel
@@ -37,26 +38,12 @@ def _table(doc: Fields, key: str, columns: dict[str, dict[str, float]],
            infinite: tuple[str, ...] = ()) -> list[list[float]]:
     """A {"units": {col: unit}, "values": [[...], ...]} table converted to SI by column.
     Only the columns in `infinite` (curve radii) may say "infinity"."""
-    q = doc.sub(key)
-    q.only(("units", "values"))
-    unit_doc = q.sub("units")
-    unit_doc.only(columns)
-    factors = [columns[c][unit_doc.choice(c, columns[c])] for c in columns]
-    rows = []
-    for i, raw in enumerate(q.items("values")):
-        name = q.name(f"values[{i}]")
-        if not isinstance(raw, list) or len(raw) != len(columns):
-            raise DataFileError(doc.path, name, raw, f"a list of {len(columns)} numbers "
-                                f"({', '.join(columns)})")
-        row = []
-        for j, (value, factor, column) in enumerate(zip(raw, factors, columns)):
-            if column in infinite and isinstance(value, str) and value.strip().lower() in (
-                    "infinity", "inf", "-inf", "-infinity"):
-                row.append(float("-inf") if value.strip().startswith("-") else float("inf"))
-                continue
-            row.append(check_number(doc.path, f"{name}[{j}]", value) * factor)
-        rows.append(row)
-    return rows
+    def cell(name: str, value: Any, factor: float, column: str) -> float:
+        if column in infinite and isinstance(value, str) and value.strip().lower() in (
+                "infinity", "inf", "-inf", "-infinity"):
+            return float("-inf") if value.strip().startswith("-") else float("inf")
+        return check_number(doc.path, name, value) * factor
+    return unit_table(doc, key, columns, cell)
 
 
 def _starts(doc: Fields, key: str, rows: list[list[float]], length_m: float) -> None:

@@ -16,21 +16,27 @@ from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 
 
-def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
-    """--line/--train/--from-stop/--to-stop, used by every command that needs an interval."""
+def add_line_train_arguments(parser: argparse.ArgumentParser,
+                             line_default: str = "qingdao") -> None:
+    """--line/--train/--no-regen: bundled data by name, or a file."""
     parser.add_argument("--line", metavar="NAME|FILE",
                         help="a bundled line (qingdao, ttobench:<id>; `python -m metro_ato data` "
                         "lists them) or a project YAML / TTOBench track JSON file "
-                        "(default: qingdao)")
+                        f"(default: {line_default})")
     parser.add_argument("--train", metavar="NAME|FILE",
                         help="a bundled train (qingdao, ttobench:<id>) or a project YAML / "
                         "TTOBench train JSON file (default: qingdao)")
+    parser.add_argument("--no-regen", action="store_true",
+                        help="TTOBench trains: dissipative (pneumatic) braking only")
+
+
+def add_scenario_arguments(parser: argparse.ArgumentParser) -> None:
+    """--line/--train/--from-stop/--to-stop, used by every command that needs an interval."""
+    add_line_train_arguments(parser)
     parser.add_argument("--from-stop", type=non_negative_int, metavar="I",
                         help="index of the departure stop (default 0)")
     parser.add_argument("--to-stop", type=non_negative_int, metavar="J",
                         help="index of the arrival stop (default I + 1)")
-    parser.add_argument("--no-regen", action="store_true",
-                        help="TTOBench trains: dissipative (pneumatic) braking only")
 
 
 def add_energy_arguments(parser: argparse.ArgumentParser, objective: bool = True) -> None:

@@ -10,6 +10,7 @@ import numpy as np
 
 from metro_ato.cli.common import (
     add_energy_arguments,
+    add_line_train_arguments,
     apply_energy_arguments,
     non_negative_int,
     plot_file,
@@ -76,13 +77,7 @@ def _method(text: str) -> str:
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     """The options of `python -m metro_ato journey`."""
-    parser.add_argument("--line", metavar="NAME|FILE",
-                        help="a bundled line (qingdao, ttobench:<id>) or a track file "
-                        "(default: the journey's track, else qingdao)")
-    parser.add_argument("--train", metavar="NAME|FILE",
-                        help="a bundled train or a train file (default: qingdao)")
-    parser.add_argument("--no-regen", action="store_true",
-                        help="TTOBench trains: dissipative (pneumatic) braking only")
+    add_line_train_arguments(parser, line_default="the journey's track, else qingdao")
     add_energy_arguments(parser)   # --objective: of the curves and the allocation
     parser.add_argument("--journey", metavar="ID|FILE",
                         help="a TTOBench journey file (or the id of a bundled one): its timing "

@@ -19,11 +19,11 @@ def cruise_vector(problem: PlanningProblem, cruise_mps: np.ndarray,
     """Decision vectors (one per cruise speed) of the cruising mode: no coast anywhere."""
     track = problem.track
     enc = Encoding.for_track(track)
-    tops = np.array([top for _, _, top in track.sections])
+    tops = np.array([top for _, _, top in enc.pieces])
     vc = np.atleast_1d(np.asarray(cruise_mps, dtype=float))[:, None]
     frac = np.minimum(vc / tops[None, :], 1.0)
     u = np.zeros((vc.shape[0], enc.dim))
-    s = enc.n_sections
+    s = enc.n_pieces
     u[:, :s] = np.clip((frac - CRUISE_LOW_FRACTION) / (1.0 - CRUISE_LOW_FRACTION), 0.0, 1.0)
     u[:, s:2 * s] = 1.0
     lo, hi = JERK_RANGE_MPS3

@@ -1,8 +1,11 @@
 """Coast-mode profile model: decision vector -> driving modes -> profile (paper Sec. 4.2).
 
-Decision vector u in [0, 1]^D (every method searches the unit cube):
-  * u[0:S]      cruise speed of each speed-limit section i: v_i = (0.3 + 0.7 u) top_i
-  * u[S:2S]     coast start in section i at fraction u of the section (u >= 0.999: no coast)
+Decision vector u in [0, 1]^D (every method searches the unit cube). Its sections are the
+speed-limit sections of the line, each split where the gradient changes by at least
+`GRADE_SPLIT_MPS2` (as an acceleration, m/s^2) into pieces of at least `MIN_PIECE_M`
+(`Encoding.for_track`): S pieces, each with its own cruise speed and coast point.
+  * u[0:S]      cruise speed of each piece i: v_i = (0.3 + 0.7 u) top_i (top of its section)
+  * u[S:2S]     coast start in piece i at fraction u of the piece (u >= 0.999: no coast)
   * u[2S:2S+H]  coast strategy at each of the H high-to-low limit changes (Fig. 10):
                 u < 0.5 -> x1: the coast ends at the lower-limit section and the train then
                 drives to that section's cruise speed (braking if still faster);
@@ -15,7 +18,11 @@ Driving law per grid cell, for every candidate at once (numpy over the populatio
   never above a_curve + sqrt(2 j (v_curve - v)) so the train meets the service braking curve
   (`braking_margin` of F_b,max, down to every limit drop and the stop) with jerk j; then the
   jerk limit |a_k - a_{k-1}| <= j dt and the envelopes; finally E_{k+1} is clamped under the
-  service curve, so the profile never crosses the cap and stops at the end. In drive mode the
+  service curve, so the profile never crosses the cap and stops at the end. Where the curve
+ahead ends on a lower limit (a plateau, not the stop) and the constant deceleration that meets
+it there is within one cell's jerk step (j dt), that deceleration is allowed as well: a train
+slightly above a small limit drop brakes gently onto it instead of following the curve's
+slope down and driving back up. In drive mode the
   cruise speed is also capped by the curve a braking-onset time (d / j) ahead, so a train
   riding a limit starts braking before the curve bends down instead of at the bend.
 The jerk limit is part of the decoding: instant mode switches would give unbounded jerk. The
@@ -35,24 +42,52 @@ NO_COAST = 0.999
 JERK_RANGE_MPS3 = (0.3, 1.5)
 MIN_TIME_ACCEL = 0.05        # [m/s^2] floor of the cell-time estimate's acceleration
 MIN_E = 0.5 * 0.05 ** 2      # below 5 cm/s inside the interval the candidate has stalled
+GRADE_SPLIT_MPS2 = 0.05      # a gradient change of at least this (about 5 per mille) splits
+MIN_PIECE_M = 200.0          # ... where both pieces are at least this long
 
 
 @dataclass(frozen=True)
 class Encoding:
-    """Layout of the decision vector for one track."""
+    """Layout of the decision vector for one track: its pieces (speed-limit sections split at
+    large gradient changes) and the pieces followed by a lower limit."""
 
-    n_sections: int
-    drops: tuple[int, ...]   # sections followed by a lower limit (the H strategy genes)
+    pieces: tuple[tuple[int, int, float], ...]   # (first cell, end cell, top cap [m/s])
+    drops: tuple[int, ...]   # pieces followed by a lower limit (the H strategy genes)
 
     @classmethod
-    def for_track(cls, track: Track) -> "Encoding":
-        tops = [top for _, _, top in track.sections]
-        drops = tuple(i for i in range(len(tops) - 1) if tops[i + 1] < tops[i] - 1e-6)
-        return cls(len(tops), drops)
+    def for_track(cls, track: Track, grade_split_mps2: float = GRADE_SPLIT_MPS2,
+                  min_piece_m: float = MIN_PIECE_M) -> "Encoding":
+        pieces = []
+        for a, b, top in track.sections:
+            pieces += [(c, d, top) for c, d in _split_at_grades(
+                track.static, a, b, grade_split_mps2, max(1, round(min_piece_m / track.ds_m)))]
+        drops = tuple(i for i in range(len(pieces) - 1)
+                      if pieces[i + 1][2] < pieces[i][2] - 1e-6)
+        return cls(tuple(pieces), drops)
+
+    @property
+    def n_pieces(self) -> int:
+        return len(self.pieces)
 
     @property
     def dim(self) -> int:
-        return 2 * self.n_sections + len(self.drops) + 1
+        return 2 * self.n_pieces + len(self.drops) + 1
+
+
+def _split_at_grades(static: np.ndarray, a: int, b: int, step_mps2: float,
+                     min_cells: int) -> list[tuple[int, int]]:
+    """Cells [a, b) cut where the line resistance per mass changes by >= step_mps2 between
+    neighbouring cells, largest changes first, keeping every piece >= min_cells long."""
+    jumps = np.abs(np.diff(static[a:b]))
+    cuts = [a, b]
+    for j in np.argsort(-jumps, kind="stable"):
+        if jumps[j] < step_mps2:
+            break
+        c = a + int(j) + 1
+        at = int(np.searchsorted(cuts, c))
+        if c - cuts[at - 1] >= min_cells and cuts[at] - c >= min_cells:
+            cuts.insert(at, c)
+    return list(zip(cuts[:-1], cuts[1:]))
 
 
 @dataclass(frozen=True)
@@ -73,12 +108,12 @@ class Batch:
         return np.sqrt(2.0 * np.maximum(self.e, 0.0))
 
 
-def _parameters(track: Track, enc: Encoding, u: np.ndarray):
+def _parameters(enc: Encoding, u: np.ndarray):
     p = u.shape[0]
-    s_count = enc.n_sections
-    tops = np.array([top for _, _, top in track.sections])
-    starts = np.array([a for a, _, _ in track.sections], dtype=float)
-    ends = np.array([b for _, b, _ in track.sections], dtype=float)
+    s_count = enc.n_pieces
+    tops = np.array([top for _, _, top in enc.pieces])
+    starts = np.array([a for a, _, _ in enc.pieces], dtype=float)
+    ends = np.array([b for _, b, _ in enc.pieces], dtype=float)
     target = (CRUISE_LOW_FRACTION + (1.0 - CRUISE_LOW_FRACTION) * u[:, :s_count]) * tops
     frac = u[:, s_count:2 * s_count]
     coast_cell = np.where(frac >= NO_COAST, np.inf, starts + frac * (ends - starts))
@@ -96,7 +131,7 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     track = problem.track
     enc = Encoding.for_track(track)
     u = np.atleast_2d(np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
-    target, coast_cell, x2, jerk = _parameters(track, enc, u)
+    target, coast_cell, x2, jerk = _parameters(enc, u)
     p, n, ds = u.shape[0], track.n_cells, track.ds_m
     share = problem.braking_margin
     curve = track.service_curve_e
@@ -111,9 +146,10 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     e_rows[0] = e
     sec_of = np.empty(n, dtype=np.int64)
     last_of = np.zeros(n, dtype=bool)
-    for i, (a, b, _) in enumerate(track.sections):
+    for i, (a, b, _) in enumerate(enc.pieces):
         sec_of[a:b] = i
         last_of[b - 1] = True
+    plateau_e, plateau_inv_m = _plateaus(curve, ds)
     target_rows = np.ascontiguousarray(target.T)
     coast_rows = np.ascontiguousarray(coast_cell.T)
     x2_rows = np.ascontiguousarray(x2.T)
@@ -159,7 +195,11 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         want = np.where(own | persist, -resist, drive)
         slope = (curve_l[k + 1] - curve_l[k]) / ds
         gap = np.maximum(curve_vl[k] - v, 0.0)
-        want = np.minimum(want, np.sqrt(jdt2 + two_j * gap) + (slope - jdt))
+        follow = np.sqrt(jdt2 + two_j * gap) + (slope - jdt)
+        if plateau_inv_m[k] > 0.0:
+            onto = (plateau_e[k] - e) * plateau_inv_m[k]
+            follow = np.maximum(follow, np.where(onto >= -jdt, onto, -np.inf))
+        want = np.minimum(want, follow)
         acc = np.minimum(np.maximum(want, a_prev - jdt), a_prev + jdt)
         acc = np.minimum(np.maximum(acc, -d_br), a_tr)
         e_next = np.minimum(e + ds * acc, curve_l[k + 1])
@@ -182,6 +222,22 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     mode_all = mode_rows.T if modes else None
     batch = _summarise(track, e_all, a_all)
     return (batch, mode_all) if modes else batch
+
+
+def _plateaus(curve: np.ndarray, ds: float) -> tuple[list[float], list[float]]:
+    """For each cell k, the level E of the plateau the braking curve descends to from point k
+    and 1 / (its distance from k) [1/m]; 0 where the curve does not descend over the cell or
+    descends to the stop."""
+    n = len(curve) - 1
+    end = np.arange(n + 1)
+    for j in range(n - 1, -1, -1):
+        if curve[j + 1] < curve[j] - 1e-9:
+            end[j] = end[j + 1]
+    cells = np.arange(n)
+    reach = end[:-1]
+    descends = (reach > cells) & (reach < n)
+    inv = np.where(descends, 1.0 / (np.maximum(reach - cells, 1) * ds), 0.0)
+    return curve[reach].tolist(), inv.tolist()
 
 
 def _summarise(track: Track, e_all: np.ndarray, a_all: np.ndarray) -> Batch:

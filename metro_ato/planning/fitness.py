@@ -73,7 +73,7 @@ class Objective:
         """Indices of the genes a structural move sets to 1 (cruise speed at the section's top,
         no coast) and of the coast-strategy genes it flips (decoding.py)."""
         enc = Encoding.for_track(self.problem.track)
-        s = enc.n_sections
+        s = enc.n_pieces
         return np.arange(0, 2 * s), np.arange(2 * s, 2 * s + len(enc.drops))
 
     @property

@@ -22,6 +22,7 @@ import json
 import os
 import sys
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -31,7 +32,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 from metro_ato.io import load_interval, load_line, load_train  # noqa: E402
 from metro_ato.model.dynamics import gradient_force_n  # noqa: E402
-from metro_ato.planning import PlanningProblem, plan  # noqa: E402
+from metro_ato.planning import PlanningProblem, decoding, plan  # noqa: E402
 from metro_ato.planning.batch import plan_many  # noqa: E402
 from metro_ato.planning.optimal import GAP_TARGET, TIME_TOLERANCE_S, solve_optimal  # noqa: E402
 from metro_ato.planning.polish import polish  # noqa: E402
@@ -269,32 +270,41 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
 
 # --------------------------------------------------------------------------- tuning
 # The settings compared on the tuning set, as changes from the defaults (the defaults are the
-# winners: lowest median gap, medians within 0.05 % decided by the mean gap). "budget" is the
-# evaluation budget (default 6000); the second entry is the setting tuned on Qingdao alone at 2000.
+# winners: lowest median gap among the settings whose worst CPU is within the 2 s target,
+# medians within 0.05 % decided by the worst gap). "budget" is the evaluation budget (default
+# 6000); "grade_split_mps2" and "min_piece_m" set the decoder's piece split (decoding.py,
+# shared by the three methods; inf: no split, one piece per speed-limit section).
+ENCODING_KEYS = ("grade_split_mps2", "min_piece_m")
 TUNE_GRID = {
-    "rr-abc": [{}, {"budget": 2000, "n_sources": 40, "dims_per_move": 4, "refine_share": 0.3},
-               {"budget": 4000, "n_sources": 40, "dims_per_move": 4, "refine_share": 0.3},
-               {"n_sources": 40, "dims_per_move": 4, "refine_share": 0.3},
-               {"dims_per_move": 4}, {"dims_per_move": 4, "refine_share": 0.3},
-               {"n_sources": 160, "dims_per_move": 4}, {"n_sources": 120, "dims_per_move": 4},
-               {"n_sources": 60, "dims_per_move": 4}, {"dims_per_move": 2},
-               {"dims_per_move": 4, "elite_size": 8}, {"dims_per_move": 4, "limit": 120},
-               {"dims_per_move": 4, "limit": 30}, {"dims_per_move": 4, "refine_share": 0.0},
-               {"dims_per_move": 4, "refine_step": 0.05}, {"dims_per_move": 4, "max_scouts": 3},
-               {"dims_per_move": 4, "elite_pull": 1.0}, {"dims_per_move": 4, "elite_pull": 2.0},
-               {"dims_per_move": 4, "radius_offset": 0.3},
-               {"dims_per_move": 4, "onlooker_radius": False}],
-    "ga": [{}, {"budget": 2000, "population": 20, "mutation_rate": 5.0},
-           {"population": 20, "mutation_rate": 5.0}, {"mutation_rate": 5.0},
-           {"population": 80, "mutation_rate": 5.0}, {"population": 80}],
-    "abc": [{}, {"budget": 2000, "n_sources": 5}, {"n_sources": 5}, {"n_sources": 10},
-            {"n_sources": 40}, {"limit": 120}, {"n_sources": 40, "limit": 120}],
+    "rr-abc": [{}, {"grade_split_mps2": float("inf")}, {"grade_split_mps2": 0.03},
+               {"grade_split_mps2": 0.08}, {"min_piece_m": 100.0}, {"min_piece_m": 400.0},
+               {"n_sources": 120}, {"n_sources": 160}, {"n_sources": 160, "limit": 90},
+               {"budget": 4000}, {"dims_per_move": 4}, {"refine_share": 0.25}],
+    "ga": [{}, {"grade_split_mps2": float("inf")}, {"population": 80},
+           {"population": 20, "mutation_rate": 5.0}, {"mutation_rate": 5.0}],
+    "abc": [{}, {"grade_split_mps2": float("inf")}, {"n_sources": 40},
+            {"n_sources": 40, "limit": 120}],
 }
+
+
+@contextmanager
+def encoding(change: dict):
+    """The decoder's piece split set to the change's encoding keys for the block."""
+    saved = {k: getattr(decoding, k.upper()) for k in ENCODING_KEYS}
+    try:
+        for k in ENCODING_KEYS:
+            if k in change:
+                setattr(decoding, k.upper(), float(change[k]))
+        yield
+    finally:
+        for k, v in saved.items():
+            setattr(decoding, k.upper(), v)
 
 
 def tune(methods: list[str]) -> None:
     """Median / worst / mean gap over the tuning set for each setting (changes from the
-    current defaults), printed as markdown."""
+    current defaults) and the worst CPU of one solve alone (seed TUNING_SEEDS[0]), printed
+    as markdown."""
     optima = Optima()
     problems = []
     for line_name, i in TUNING_SET:
@@ -306,16 +316,23 @@ def tune(methods: list[str]) -> None:
             f"{len(TUNING_SEEDS)} seeds)")
         rows = []
         for change in TUNE_GRID[method]:
-            gaps = []
-            for p in problems:
-                for r in plan_many(p, method, list(TUNING_SEEDS), **change):
-                    gaps.append(r.energy_j / optima.energy_j(p, r.running_time_s) - 1.0)
+            options = {k: v for k, v in change.items() if k not in ENCODING_KEYS}
+            gaps, cpus = [], []
+            with encoding(change):
+                for p in problems:
+                    start = time.process_time()
+                    plan(p, method, rng=np.random.default_rng(TUNING_SEEDS[0]), **options)
+                    cpus.append(time.process_time() - start)
+                    for r in plan_many(p, method, list(TUNING_SEEDS), **options):
+                        gaps.append(r.energy_j / optima.energy_j(p, r.running_time_s) - 1.0)
             g = 100 * np.array(gaps)
             rows.append([json.dumps(change) if change else "defaults", f"{np.median(g):.2f} %",
                          f"{np.max(g):.2f} %", f"{np.percentile(g, 90):.2f} %",
-                         f"{np.mean(g):.2f} %"])
+                         f"{np.mean(g):.2f} %", f"{max(cpus):.2f} / {np.median(cpus):.2f}"])
             say(" | ".join(rows[-1]))
-        say("\n".join(table(["setting", "median gap", "worst", "90th pct", "mean"], rows)))
+        say("\n".join(table(["setting", "median gap", "worst", "90th pct", "mean",
+                              "CPU worst / median [s]"], rows)))
+        say(f"(load average {os.getloadavg()[0]:.1f})")
 
 
 def main() -> int:

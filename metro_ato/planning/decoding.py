@@ -55,12 +55,13 @@ class Encoding:
     drops: tuple[int, ...]   # pieces followed by a lower limit (the H strategy genes)
 
     @classmethod
-    def for_track(cls, track: Track, grade_split_mps2: float = GRADE_SPLIT_MPS2,
-                  min_piece_m: float = MIN_PIECE_M) -> "Encoding":
+    def for_track(cls, track: Track) -> "Encoding":
+        """The pieces of `track` with the module's GRADE_SPLIT_MPS2 and MIN_PIECE_M."""
+        min_cells = max(1, round(MIN_PIECE_M / track.ds_m))
         pieces = []
         for a, b, top in track.sections:
             pieces += [(c, d, top) for c, d in _split_at_grades(
-                track.static, a, b, grade_split_mps2, max(1, round(min_piece_m / track.ds_m)))]
+                track.static, a, b, GRADE_SPLIT_MPS2, min_cells)]
         drops = tuple(i for i in range(len(pieces) - 1)
                       if pieces[i + 1][2] < pieces[i][2] - 1e-6)
         return cls(tuple(pieces), drops)
@@ -165,8 +166,7 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     curve_l = curve.tolist()
     curve_vl = curve_v.tolist()
     inv_step = 1.0 / TABLE_STEP_MPS
-    a_max = np.inf if track.a_max is None else track.a_max
-    d_max = np.inf if track.d_max is None else track.d_max
+    a_max, d_max = track.a_max, track.d_max
     for k in range(n):
         sec = sec_of[k]
         v = np.sqrt(2.0 * e)
@@ -175,8 +175,13 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         row = tables.take((v * inv_step + 0.5).astype(np.int64), axis=1)
         line_r = static[k] + quad[k] * v * v if has_quad else static[k]
         resist = row[2] + line_r
-        a_tr = np.minimum(row[0] - line_r, a_max)
-        d_br = np.maximum(np.minimum(row[1] + line_r, d_max), resist)
+        a_tr = row[0] - line_r
+        if a_max is not None:
+            a_tr = np.minimum(a_tr, a_max)
+        d_br = row[1] + line_r
+        if d_max is not None:
+            d_br = np.minimum(d_br, d_max)
+        d_br = np.maximum(d_br, resist)
         d_srv = resist + share * (d_br - resist)
         # The cell's time at full traction: a lower estimate of its time, so the jerk limit
         # |a_k - a_{k-1}| <= j dt is kept, and at low speed the estimate stays finite (from

@@ -271,19 +271,16 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
 # --------------------------------------------------------------------------- tuning
 # The settings compared on the tuning set, as changes from the defaults (the defaults are the
 # winners: lowest median gap among the settings whose worst CPU is within the 2 s target,
-# medians within 0.05 % decided by the worst gap). "budget" is the evaluation budget (default
+# medians within 0.05 % decided by the mean gap). "budget" is the evaluation budget (default
 # 6000); "grade_split_mps2" and "min_piece_m" set the decoder's piece split (decoding.py,
 # shared by the three methods; inf: no split, one piece per speed-limit section).
 ENCODING_KEYS = ("grade_split_mps2", "min_piece_m")
 TUNE_GRID = {
-    "rr-abc": [{}, {"grade_split_mps2": float("inf")}, {"grade_split_mps2": 0.03},
-               {"grade_split_mps2": 0.08}, {"min_piece_m": 100.0}, {"min_piece_m": 400.0},
-               {"n_sources": 120}, {"n_sources": 160}, {"n_sources": 160, "limit": 90},
-               {"budget": 4000}, {"dims_per_move": 4}, {"refine_share": 0.25}],
-    "ga": [{}, {"grade_split_mps2": float("inf")}, {"population": 80},
-           {"population": 20, "mutation_rate": 5.0}, {"mutation_rate": 5.0}],
-    "abc": [{}, {"grade_split_mps2": float("inf")}, {"n_sources": 40},
-            {"n_sources": 40, "limit": 120}],
+    "rr-abc": [{}, {"grade_split_mps2": float("inf")}, {"n_sources": 160}, {"budget": 4000},
+               {"grade_split_mps2": 0.03}, {"grade_split_mps2": 0.08}, {"min_piece_m": 100.0},
+               {"min_piece_m": 400.0}],
+    "ga": [{}, {"grade_split_mps2": float("inf")}, {"population": 80}],
+    "abc": [{}, {"grade_split_mps2": float("inf")}, {"n_sources": 40}],
 }
 
 

@@ -1,0 +1,72 @@
+"""The coast-mode encoding's pieces and the decoder's gentle braking onto a lower limit."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from metro_ato.io import load_interval, load_train
+from metro_ato.planning import PlanningProblem
+from metro_ato.planning.decoding import (GRADE_SPLIT_MPS2, MIN_PIECE_M, NO_COAST, Encoding,
+                                         decode)
+
+YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
+BEIJING = "ttobench:CN_Beijing_Subway"
+
+
+@pytest.fixture(scope="module")
+def beijing():
+    return load_train(BEIJING)
+
+
+def _problem(train, section: int, trip_time_s: float) -> PlanningProblem:
+    return PlanningProblem(train, load_interval(YIZHUANG, section, section + 1), trip_time_s,
+                           speed_limit="line")
+
+
+def test_pieces_tile_the_sections_and_cut_at_large_gradient_changes(beijing):
+    track = _problem(beijing, 2, 136.0).track
+    enc = Encoding.for_track(track)
+    # 2 -> 3: the 22.2 m/s section holds a long descent and the flat after it (cell 90).
+    assert (1, 90, track.sections[1][2]) in enc.pieces
+    assert (90, 191, track.sections[1][2]) in enc.pieces
+    assert enc.dim == 2 * enc.n_pieces + len(enc.drops) + 1
+    min_cells = round(MIN_PIECE_M / track.ds_m)
+    for a, b, top in track.sections:
+        inside = [p for p in enc.pieces if a <= p[0] < b]
+        assert inside[0][0] == a and inside[-1][1] == b
+        assert all(p[2] == top for p in inside)
+        assert all(q[0] == p[1] for p, q in zip(inside[:-1], inside[1:]))
+        if len(inside) > 1:
+            assert all(p[1] - p[0] >= min_cells for p in inside)
+            for p in inside[1:]:   # every cut is at a gradient change of at least the step
+                assert abs(track.static[p[0]] - track.static[p[0] - 1]) >= GRADE_SPLIT_MPS2
+    tops = [p[2] for p in enc.pieces]
+    assert enc.drops == tuple(i for i in range(len(tops) - 1) if tops[i + 1] < tops[i] - 1e-6)
+
+
+def test_coasting_onto_a_small_limit_drop_brakes_gently_and_holds_the_limit(beijing):
+    """8 -> 9: coasting at 19.2 m/s into the drop to 19.17 m/s (x1), the train meets the new
+    limit without falling below it and driving back up."""
+    problem = _problem(beijing, 8, 141.3)
+    track = problem.track
+    enc = Encoding.for_track(track)
+    drop = next(i for i in enc.drops if enc.pieces[i][2] > enc.pieces[i + 1][2] + 2.0)
+    start, end, _ = enc.pieces[drop]
+    low = enc.pieces[drop + 1][2]
+    s = enc.n_pieces
+    u = np.ones(enc.dim)
+    u[s:2 * s] = 0.0                  # coast from the start of every piece ...
+    u[s] = NO_COAST                   # ... but the first: drive off
+    u[s + drop] = (34.5 - start) / (end - start)   # coast after about 345 m
+    u[s + drop + 1] = 12.5 / (enc.pieces[drop + 1][1] - enc.pieces[drop + 1][0])
+    u[2 * s:2 * s + len(enc.drops)] = 0.0          # x1 at every drop
+    u[-1] = 0.5
+    batch = decode(problem, u[None])
+    v, a = batch.v_mps[0], batch.a_mps2[0]
+    assert v[end - 3] > low + 0.02                  # it arrives above the lower limit
+    # It does not fall below the new limit and drive back up (following the braking curve's
+    # slope it fell to 19.01 m/s and then drove at 0.24 m/s^2); the piece boundary is one cell
+    # after the limit's grid point, so the coast goes on over that cell (2 cm/s).
+    assert np.all(v[end:end + 5] >= low - 0.03)
+    assert np.all(a[end:end + 5] <= 0.05)
+    assert np.all(v[end - 3:end + 1] <= track.cap_mps[end - 3:end + 1] + 1e-9)

@@ -303,28 +303,32 @@ def tune(methods: list[str]) -> None:
     current defaults) and the worst CPU of one solve alone (seed TUNING_SEEDS[0]), printed
     as markdown."""
     optima = Optima()
-    problems = []
+    problems, labels = [], []
     for line_name, i in TUNING_SET:
         train_name, limit = next((t, lim) for ln, t, lim in LINES if ln == line_name)
         problems += [section_problem(line_name, train_name, limit, i, f)
                      for f in TUNING_FACTORS]
+        labels += [f"{short(line_name)} {i}->{i + 1} x{f:.2f}" for f in TUNING_FACTORS]
     for method in methods:
         say(f"#### {method} (changes from the defaults; {len(problems)} problems x "
             f"{len(TUNING_SEEDS)} seeds)")
         rows = []
         for change in TUNE_GRID[method]:
             options = {k: v for k, v in change.items() if k not in ENCODING_KEYS}
-            gaps, cpus = [], []
+            gaps, cpus, where = [], [], []
             with encoding(change):
-                for p in problems:
+                for p, label in zip(problems, labels):
                     start = time.process_time()
                     plan(p, method, rng=np.random.default_rng(TUNING_SEEDS[0]), **options)
                     cpus.append(time.process_time() - start)
-                    for r in plan_many(p, method, list(TUNING_SEEDS), **options):
+                    for seed, r in zip(TUNING_SEEDS,
+                                       plan_many(p, method, list(TUNING_SEEDS), **options)):
                         gaps.append(r.energy_j / optima.energy_j(p, r.running_time_s) - 1.0)
+                        where.append(f"{label} seed {seed}")
             g = 100 * np.array(gaps)
             rows.append([json.dumps(change) if change else "defaults", f"{np.median(g):.2f} %",
-                         f"{np.max(g):.2f} %", f"{np.percentile(g, 90):.2f} %",
+                         f"{np.max(g):.2f} % ({where[int(np.argmax(g))]})",
+                         f"{np.percentile(g, 90):.2f} %",
                          f"{np.mean(g):.2f} %", f"{max(cpus):.2f} / {np.median(cpus):.2f}"])
             say(" | ".join(rows[-1]))
         say("\n".join(table(["setting", "median gap", "worst", "90th pct", "mean",

@@ -42,7 +42,7 @@ NO_COAST = 0.999
 JERK_RANGE_MPS3 = (0.3, 1.5)
 MIN_TIME_ACCEL = 0.05        # [m/s^2] floor of the cell-time estimate's acceleration
 MIN_E = 0.5 * 0.05 ** 2      # below 5 cm/s inside the interval the candidate has stalled
-GRADE_SPLIT_MPS2 = 0.05      # a gradient change of at least this (about 5 per mille) splits
+GRADE_SPLIT_MPS2 = 0.08      # a gradient change of at least this (about 8 per mille) splits
 MIN_PIECE_M = 200.0          # ... where both pieces are at least this long
 
 

@@ -270,8 +270,8 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
 
 # --------------------------------------------------------------------------- tuning
 # The settings compared on the tuning set, as changes from the defaults (the defaults are the
-# winners: lowest median gap among the settings whose worst CPU is within the 2 s target,
-# medians within 0.05 % decided by the mean gap). "budget" is the evaluation budget (default
+# winners: lowest median gap, medians within 0.05 % decided by the mean gap; docs/PLANNING.md
+# says where a tie was decided otherwise). "budget" is the evaluation budget (default
 # 6000); "grade_split_mps2" and "min_piece_m" set the decoder's piece split (decoding.py,
 # shared by the three methods; inf: no split, one piece per speed-limit section).
 ENCODING_KEYS = ("grade_split_mps2", "min_piece_m")

@@ -276,9 +276,10 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
 # shared by the three methods; inf: no split, one piece per speed-limit section).
 ENCODING_KEYS = ("grade_split_mps2", "min_piece_m")
 TUNE_GRID = {
-    "rr-abc": [{}, {"grade_split_mps2": float("inf")}, {"grade_split_mps2": 0.08},
-               {"grade_split_mps2": 0.12}, {"grade_split_mps2": 0.08, "n_sources": 160}],
-    "ga": [{}, {"grade_split_mps2": float("inf")}, {"population": 80}],
+    "rr-abc": [{}, {"grade_split_mps2": float("inf")}, {"grade_split_mps2": 0.05},
+               {"grade_split_mps2": 0.12}, {"n_sources": 160}, {"budget": 4000}],
+    "ga": [{}, {"grade_split_mps2": float("inf")}, {"grade_split_mps2": 0.05},
+           {"population": 80}],
     "abc": [{}, {"grade_split_mps2": float("inf")}, {"n_sources": 40}],
 }
 

@@ -100,7 +100,7 @@ def cell_objective_j(track: Track, v_mps: np.ndarray) -> np.ndarray:
     at the grid points (`Track.cell_cost`: the traction work, or the net electrical energy)."""
     v = np.asarray(v_mps, dtype=float)
     e = 0.5 * v * v
-    force = np.diff(e) / track.ds_m + track.resistance(np.arange(len(v) - 1), v[:-1])
+    force = track.cell_force(e)
     dt = 2.0 * track.ds_m / np.maximum(v[:-1] + v[1:], 1e-9)
     return track.cell_cost(v[:-1], force, dt) * track.m_eff_kg
 

@@ -1,11 +1,15 @@
 """Drive planned profiles through the project's simulator and check them (metro_ato.sim).
 
-Each cell of a plan has a constant acceleration; the force it needs (the simulator's
-resistance averaged over the cell, as the planner books it) becomes a control factor mu of the
-envelope at the cell's start (Eq. 3, 5, as the planner reads it) and the cells are driven with
-`simulate_phases`, which refuses mu > 1. The simulated running time and traction energy
-(Eq. 11-13) are compared with what the plan states, and the simulated speed with the safety
-limit of the whole journey line (Sec. 4.1).
+A plan states its speed at every grid point and, in each cell, one constant control: a
+traction or braking factor mu of the envelope (Eq. 3, 5). The re-simulation drives each cell
+from the simulated state at its start with the one factor that carries the train to the
+plan's speed at the cell's end (the cell's mean force need, the simulator's resistance
+averaged along the cell, over the envelope averaged along it), with `simulate_phases` at a
+time step of RESIM_STEP_S (forces from the simulated state at every step, the line's
+gradients where the train is). The simulated running time and traction energy
+(Eq. 11-13) are compared with what the plan states, the factor with 1 (`simulate_phases`
+refuses mu > 1: a cell that needs more is driven at 1 and reported), and the simulated speed
+with the safety limit of the whole journey line (Sec. 4.1).
 """
 from __future__ import annotations
 
@@ -25,7 +29,8 @@ from metro_ato.safety.limits import SpeedCurve
 from metro_ato.sim import Mode, Phase, simulate_phases
 
 
-CELL_SAMPLES = 16   # sub-cells of the resistance mean of each planned cell
+CELL_SAMPLES = 16     # sub-cells of the means along a planned cell
+RESIM_STEP_S = 0.05   # time step of the re-simulation
 
 
 @dataclass(frozen=True)
@@ -48,46 +53,69 @@ class Resimulation:
 
 
 def resimulate(vehicle: Vehicle, line: Line, profile: SpeedProfile, planned_energy_j: float,
-               limit: SpeedCurve, offset_m: float = 0.0) -> Resimulation:
+               limit: SpeedCurve, offset_m: float = 0.0,
+               dt_s: float = RESIM_STEP_S) -> Resimulation:
     """Drive `profile` (positions 0.. on `line`) cell by cell; `limit` is read at
     `offset_m` + position."""
-    s, v, a = profile.s_m - profile.s_m[0], profile.v_mps, profile.a_mps2
-    need = (vehicle.effective_mass_kg * a[:-1]
-            + cell_mean_resistance_n(vehicle, line, s, v))
-    f_trac = max_traction_force_n(vehicle, line, s[:-1], v[:-1])
-    f_brake = max_braking_force_n(vehicle, line, s[:-1], v[:-1])
-    mu_t = np.where(need > 0, need / np.maximum(f_trac, 1e-9), 0.0)
-    mu_b = np.where(need < 0, -need / np.maximum(f_brake, 1e-9), 0.0)
-    phases = []
+    s, v = profile.s_m - profile.s_m[0], profile.v_mps
     moving_end = v[-1] > 1e-6     # a leg that ends at a passing point: stop at its end
+    parts, worst, v_now = [], 0.0, float(v[0])
     for k in range(len(s) - 1):
-        end = float(s[k + 1]) if k < len(s) - 2 or moving_end else float("inf")
-        if need[k] > 1e-6:
-            phases.append(Phase(Mode.TRACTION, min(mu_t[k], 1.0), until_s_m=end))
-        elif need[k] < -1e-6:   # the last braking cell of a moving end ends at its speed
-            speed = float(v[-1]) if moving_end and k == len(s) - 2 else None
-            phases.append(Phase(Mode.BRAKE, min(mu_b[k], 1.0), until_s_m=end,
-                                until_v_mps=speed))
-        else:
-            phases.append(Phase(Mode.COAST, 0.0, until_s_m=end))
-    run = simulate_phases(vehicle, line, phases, dt_s=10.0, v0_mps=float(v[0]))
-    margin = float(np.min(limit.at(run.s_m + offset_m) - run.v_mps))
-    return Resimulation(profile.running_time_s, planned_energy_j, run.running_time_s,
-                        traction_energy_j(run.s_m, run.traction_n),
-                        float(max(mu_t.max(), mu_b.max())), margin)
+        worst = max(worst, cell_control(vehicle, line, s[k:k + 2], v[k:k + 2])[0])
+        mu, mode = cell_control(vehicle, line, s[k:k + 2], np.array([v_now, v[k + 1]]))
+        last = k == len(s) - 2
+        end = float(s[k + 1]) if not last or moving_end else float("inf")
+        phase = Phase(mode, min(mu, 1.0), until_s_m=end)
+        run = simulate_phases(vehicle, line, [phase], dt_s=dt_s, v0_mps=v_now,
+                              s0_m=float(s[k]))
+        parts.append(run)
+        v_now = float(run.v_mps[-1])
+        if run.stopped and not last:
+            break   # stopped short of the plan's next point: the time and margin say so
+    t = np.concatenate([[0.0]] + [np.diff(r.t_s) for r in parts]).cumsum()
+    s_run = np.concatenate([parts[0].s_m[:1]] + [r.s_m[1:] for r in parts])
+    v_run = np.concatenate([parts[0].v_mps[:1]] + [r.v_mps[1:] for r in parts])
+    traction = np.concatenate([r.traction_n[:-1] for r in parts] + [parts[-1].traction_n[-1:]])
+    margin = float(np.min(limit.at(s_run + offset_m) - v_run))
+    return Resimulation(profile.running_time_s, planned_energy_j, float(t[-1]),
+                        traction_energy_j(s_run, traction), worst, margin)
 
 
-def cell_mean_resistance_n(vehicle: Vehicle, line: Line, s_m: np.ndarray, v_mps: np.ndarray,
-                           samples: int = CELL_SAMPLES) -> np.ndarray:
-    """Mean of the resistance (Eq. 4-7) over each cell [s_k, s_k+1] of a profile, by the
-    midpoint rule on `samples` sub-cells, v^2 linear in s inside a cell (constant
+def cell_control(vehicle: Vehicle, line: Line, s_m: np.ndarray,
+                 v_mps: np.ndarray) -> tuple[float, Mode]:
+    """(mu, mode) of the constant control that carries the train over the cell s_m (two
+    points) from v_mps[0] to v_mps[1]: the mean force need m(1+gamma) a + R over the cell
+    (Eq. 1), over the mean envelope along it (Eq. 2-5)."""
+    ds = float(s_m[1] - s_m[0])
+    accel = (v_mps[1] ** 2 - v_mps[0] ** 2) / (2.0 * ds)
+    need = float(vehicle.effective_mass_kg * accel
+                 + cell_mean_resistance_n(vehicle, line, s_m, v_mps)[0])
+    if need > 1e-6:
+        envelope = cell_mean_force_n(max_traction_force_n, vehicle, line, s_m, v_mps)[0]
+        return need / max(float(envelope), 1e-9), Mode.TRACTION
+    if need < -1e-6:
+        envelope = cell_mean_force_n(max_braking_force_n, vehicle, line, s_m, v_mps)[0]
+        return -need / max(float(envelope), 1e-9), Mode.BRAKE
+    return 0.0, Mode.COAST
+
+
+def cell_mean_force_n(force_n, vehicle: Vehicle, line: Line, s_m: np.ndarray,
+                      v_mps: np.ndarray, samples: int = CELL_SAMPLES) -> np.ndarray:
+    """Mean of `force_n(vehicle, line, s, v)` over each cell [s_k, s_k+1] of a profile, by
+    the midpoint rule on `samples` sub-cells, v^2 linear in s inside a cell (constant
     acceleration), gradient changes inside a cell included."""
     frac = (np.arange(samples) + 0.5) / samples
     s0, s1 = s_m[:-1, None], s_m[1:, None]
     e0, e1 = v_mps[:-1, None] ** 2, v_mps[1:, None] ** 2
     s = s0 + frac * (s1 - s0)
     v = np.sqrt(np.maximum(e0 + frac * (e1 - e0), 0.0))
-    return total_resistance_n(vehicle, line, s.ravel(), v.ravel()).reshape(s.shape).mean(axis=1)
+    return force_n(vehicle, line, s.ravel(), v.ravel()).reshape(s.shape).mean(axis=1)
+
+
+def cell_mean_resistance_n(vehicle: Vehicle, line: Line, s_m: np.ndarray, v_mps: np.ndarray,
+                           samples: int = CELL_SAMPLES) -> np.ndarray:
+    """Mean of the resistance (Eq. 4-7) over each cell of a profile (`cell_mean_force_n`)."""
+    return cell_mean_force_n(total_resistance_n, vehicle, line, s_m, v_mps, samples)
 
 
 def verify_plan(plan: JourneyPlan, vehicle: Vehicle | None = None) -> list[Resimulation]:

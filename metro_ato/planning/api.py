@@ -224,8 +224,7 @@ def _result(problem, method, x, nit, nfev, message, history, bound, details,
         peak = float("nan")
     arrays = profile_arrays(track, e, a, mode)
     v = arrays["v_mps"]
-    resist = track.resistance(np.arange(track.n_cells), v[:-1])
-    traction = np.append(np.maximum(track.m_eff_kg * (a + resist), 0.0), 0.0)
+    traction = np.append(np.maximum(track.m_eff_kg * track.cell_force(e), 0.0), 0.0)
     energy = traction_energy_j(arrays["s_m"], traction)
     running = float(arrays["t_s"][-1])
     electrical = track.electrical_energy(e)

@@ -187,12 +187,11 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
 def _summarise(track: Track, e_all: np.ndarray, a_all: np.ndarray) -> Batch:
     ds = track.ds_m
     v = np.sqrt(2.0 * np.maximum(e_all, 0.0))
-    cells = np.arange(track.n_cells)
-    resist = track.resistance(cells[None, :], v[:, :-1])
-    traction = np.maximum(track.m_eff_kg * (a_all + resist), 0.0)
+    force = track.cell_force(e_all)
+    traction = np.maximum(track.m_eff_kg * force, 0.0)
     energy = traction.sum(axis=1) * ds
     dt = 2.0 * ds / np.maximum(v[:, :-1] + v[:, 1:], 1e-9)
-    objective = (track.cell_cost(v[:, :-1], a_all + resist, dt).sum(axis=1) * track.m_eff_kg
+    objective = (track.cell_cost(v[:, :-1], force, dt).sum(axis=1) * track.m_eff_kg
                  if track.net else energy)
     width = 0.5 * (dt[:, :-1] + dt[:, 1:])
     jerk = np.abs(np.diff(a_all, axis=1)) / width

@@ -194,13 +194,12 @@ def path_totals(track: Track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     "net"; running time [s]) of E paths (..., n+1) on the grid."""
     ds = track.ds_m
     v = np.sqrt(2.0 * np.maximum(e, 0.0))
-    a = np.diff(e, axis=-1) / ds
-    resist = track.resistance(np.arange(track.n_cells), v[..., :-1])
+    force = track.cell_force(e)
     dt = 2.0 * ds / np.maximum(v[..., :-1] + v[..., 1:], 1e-9)
     if track.net:
-        work = np.sum(track.cell_cost(v[..., :-1], a + resist, dt), axis=-1) * track.m_eff_kg
+        work = np.sum(track.cell_cost(v[..., :-1], force, dt), axis=-1) * track.m_eff_kg
     else:
-        work = np.sum(np.maximum(a + resist, 0.0), axis=-1) * ds * track.m_eff_kg
+        work = np.sum(np.maximum(force, 0.0), axis=-1) * ds * track.m_eff_kg
     time = np.sum(dt, axis=-1)
     return work, time
 

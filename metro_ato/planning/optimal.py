@@ -58,10 +58,8 @@ class OptimalSolution:
 
 
 def _modes(track: Track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    ds = track.ds_m
-    acc = np.diff(e) / ds
-    v = np.sqrt(2.0 * np.maximum(e[:-1], 0.0))
-    force = acc + track.resistance(np.arange(track.n_cells), v)
+    acc = np.diff(e) / track.ds_m
+    force = track.cell_force(e)
     mode = np.where(force < -1e-6, Mode.BRAKE,
                     np.where(force <= 1e-6, Mode.COAST,
                              np.where(acc > 1e-4, Mode.TRACTION, Mode.CRUISE))).astype(np.int8)

@@ -35,6 +35,8 @@ from metro_ato.safety.limits import SafetyLimits, SpeedCurve, compute_safety_lim
 SPEED_LIMIT_KINDS = ("safety", "line")
 TABLE_STEP_MPS = 0.01
 LIMITS_CACHE_SIZE = 64    # sections whose safety limits are kept (`section_limits`)
+OVER_CELL_SAMPLES = 6     # midpoints of a cell's mean of the envelope (`_over_cell`)
+OVER_CELL_ITERATIONS = 3  # fixed-point steps to a cell's end speed (`_over_cell`)
 
 
 @dataclass(frozen=True)
@@ -139,6 +141,24 @@ class PlanningProblem:
                 f"{self.speed_limit} speed limit: choose a trip time >= {minimum:.2f} s")
 
 
+def _over_cell(speeds: np.ndarray, accel: np.ndarray, ds_m: float, pull: float,
+               braking: bool = False) -> np.ndarray:
+    """The envelope table `accel` (net acceleration, or deceleration with `braking`, on level
+    track, N/kg, over `speeds`) read over a cell: its mean along E = v^2/2 linear from a cell
+    start at each table speed to the cell end that full traction (plus the steepest descent's
+    `pull`, which only raises the end speed) or full braking reaches, so a cell planned at
+    the envelope is one a constant control factor drives (Eq. 2-5 held over the cell)."""
+    frac = (np.arange(OVER_CELL_SAMPLES) + 0.5) / OVER_CELL_SAMPLES
+    e0 = 0.5 * speeds ** 2
+    mean = accel.copy()
+    for _ in range(OVER_CELL_ITERATIONS):
+        step = -ds_m * mean if braking else ds_m * (mean + pull)
+        e1 = np.maximum(e0 + step, 0.0)
+        v = np.sqrt(2.0 * (e0[:, None] + frac[None, :] * (e1 - e0)[:, None]))
+        mean = np.interp(v, speeds, accel).mean(axis=1)
+    return mean
+
+
 @lru_cache(maxsize=LIMITS_CACHE_SIZE)
 def section_limits(vehicle: Vehicle, line: Line) -> SafetyLimits:
     """`compute_safety_limits` of a train on a line, kept for the LIMITS_CACHE_SIZE lines
@@ -182,18 +202,23 @@ class Track:
         davis = vehicle.davis.force_n(speeds)
         m = self.m_eff_kg
         top = np.minimum(speeds, vehicle.max_speed_mps)
-        self.trac_tab = (problem.traction_share * vehicle.traction.force_n(top) - davis) / m
-        self.brake_tab = (problem.braking_share * vehicle.braking.force_n(top) + davis) / m
         self.davis_tab = davis / m
+        static, quad = self._cell_mean_line_resistance()
+        self.static = static / m   # per cell (the last entry repeats the last cell)
+        self.quad = quad / m
+        pull = max(0.0, -float(np.min(self.static)))   # the steepest descent's pull [N/kg]
+        self.trac_tab = _over_cell(
+            speeds, (problem.traction_share * vehicle.traction.force_n(top) - davis) / m,
+            self.ds_m, pull)
+        self.brake_tab = _over_cell(
+            speeds, (problem.braking_share * vehicle.braking.force_n(top) + davis) / m,
+            self.ds_m, 0.0, braking=True)
         chain = vehicle.electrical
         self.net = problem.objective == "net"
         self.traction_efficiency = chain.traction_efficiency
         self.regen_credit = chain.regeneration_credit
         self.aux_power_w_per_kg = chain.auxiliary_power_w / m
         self.regen_tab = vehicle.electric_brake_force_n(top) / m   # F_e(v) / m_eff
-        static, quad = self._cell_mean_line_resistance()
-        self.static = static / m   # per cell (the last entry repeats the last cell)
-        self.quad = quad / m
         self.a_max = vehicle.max_acceleration_mps2
         self.d_max = vehicle.max_deceleration_mps2
         self.brake_curve_e = self._braking_curve(1.0)
@@ -269,6 +294,21 @@ class Track:
         """R(s_k, v) / m_eff."""
         return self._lookup(self.davis_tab, v) + self.static[k] + self.quad[k] * v * v
 
+    def resistance_over(self, k, v0: np.ndarray, v1: np.ndarray) -> np.ndarray:
+        """R / m_eff averaged over cell k run from v0 to v1 at constant acceleration: the
+        trapezoid of `resistance` at both ends (exact for the v^2 terms, E being linear in s).
+        What a plan states its traction with (`cell_force`)."""
+        return 0.5 * (self.resistance(k, v0) + self.resistance(k, v1))
+
+    def cell_force(self, e: np.ndarray) -> np.ndarray:
+        """Net force per unit mass [N/kg] of every cell of paths E (..., n+1):
+        (E_k+1 - E_k) / ds + `resistance_over` the cell; its positive part times ds is the
+        cell's traction work (Eq. 11-13), the mean force a constant control factor applies."""
+        v = np.sqrt(2.0 * np.maximum(e, 0.0))
+        cells = np.arange(np.shape(e)[-1] - 1)
+        return np.diff(e, axis=-1) / self.ds_m + self.resistance_over(cells, v[..., :-1],
+                                                                       v[..., 1:])
+
     def regen_force(self, v: np.ndarray) -> np.ndarray:
         """F_e(v) / m_eff: the electric brake's envelope (zero below its fade-out speed)."""
         return self._lookup(self.regen_tab, v)
@@ -291,7 +331,7 @@ class Track:
         `cell_cost` sums to drawn - regenerated + auxiliary)."""
         ds = self.ds_m
         v = np.sqrt(2.0 * np.maximum(e, 0.0))
-        force = np.diff(e) / ds + self.resistance(np.arange(self.n_cells), v[:-1])
+        force = self.cell_force(e)
         dt = 2.0 * ds / np.maximum(v[:-1] + v[1:], 1e-9)
         regen = np.minimum(np.maximum(-force, 0.0), self.regen_force(v[:-1]))
         m = self.m_eff_kg

@@ -343,8 +343,13 @@ class _Relaxation:
     def _per_cell(self, name: str) -> tuple[np.ndarray, np.ndarray]:
         """(n, L) intercepts and slopes: the lines of cell k hold on [floor_k, ceil_k], where
         every member's E_k lies (cells with fewer lines repeat their last one)."""
-        c_all = np.empty((self.n, MAX_LINES))
-        s_all = np.empty((self.n, MAX_LINES))
+        c_all, s_all = self._per_point(name)
+        return c_all[:-1], s_all[:-1]
+
+    def _per_point(self, name: str) -> tuple[np.ndarray, np.ndarray]:
+        """(n+1, L) intercepts and slopes: the lines of point k hold on [floor_k, ceil_k]."""
+        c_all = np.empty((self.n + 1, MAX_LINES))
+        s_all = np.empty((self.n + 1, MAX_LINES))
         # Spans end at the next of SPAN_LEVELS speeds above ceil_k and start at the one below
         # floor_k, so cells share hulls (a wider span is still valid).
         grid = np.linspace(0.0, float(np.sqrt(2.0 * np.max(self.ceil_e))) + 1e-9, SPAN_LEVELS)
@@ -352,7 +357,7 @@ class _Relaxation:
                                      SPAN_LEVELS - 1)] ** 2
         floor = 0.5 * grid[np.maximum(np.searchsorted(grid, np.sqrt(2.0 * self.floor_e),
                                                       side="right") - 1, 0)] ** 2
-        for k in range(self.n):
+        for k in range(self.n + 1):
             c, s = self.env.lines(name, float(floor[k]), float(ceil[k]))
             pad = MAX_LINES - len(c)
             c_all[k] = np.concatenate([c, np.full(pad, c[-1])])
@@ -379,11 +384,10 @@ class _Relaxation:
         if self.d_max is not None:
             rows.add([(k, 1.0), (k + 1, -1.0)],
                      ds * np.maximum(self.d_max, self.env.davis_max + self.stat_hi))
-        # Work: w_k >= E_{k+1} - E_k + ds (R_lo(E_k) + static_k) (and w_k >= 0: bounds).
-        cs, ss = self._per_cell("res")
-        for j, m in _distinct(ss):
-            rows.add([(k[m] + 1, 1.0), (k[m], -1.0 + ds * ss[m, j]), (self.iw + k[m], -1.0)],
-                     -ds * (cs[m, j] + self.stat_lo[m]))
+        # Work: w_k >= E_{k+1} - E_k + ds ((R_lo(E_k) + R_lo(E_{k+1})) / 2 + static_k) (and
+        # w_k >= 0: bounds), R_lo the j-th line of each end's hull (a subset of the pairs).
+        for coefs, rhs in self._work_planes():
+            rows.add(coefs + [(self.iw + coefs[1][0], -1.0)], rhs)
         if self.net:
             self._regen_rows(rows)
         # Power: w_k <= rho_k P_k tau_k (see _power_rows).
@@ -391,6 +395,25 @@ class _Relaxation:
         # Time: sum_k tau_k <= T_D.
         rows.add([(self.it + k, 1.0)], np.array([self.trip_time_s]), one_row=True)
         return rows
+
+    def _work_planes(self):
+        """([(E_{k+1} columns, coefficients), (E_k columns, coefficients)], rhs) of the planes
+        f_k ds >= ..., f_k ds = E_{k+1} - E_k + ds ((R_k(E_k) + R_k(E_{k+1})) / 2), with the
+        j-th line of the lower resistance hull at both ends (`Track.resistance_over`)."""
+        n, ds = self.n, self.ds
+        k = np.arange(n)
+        cp, sp = self._per_point("res")
+        cs, ss, cn, sn = cp[:-1], sp[:-1], cp[1:], sp[1:]
+        out = []
+        for j in range(MAX_LINES):
+            m = np.ones(n, dtype=bool) if j == 0 else ((ss[:, j] != ss[:, j - 1])
+                                                        | (sn[:, j] != sn[:, j - 1]))
+            if not m.any():
+                continue
+            out.append(([(k[m] + 1, 1.0 + 0.5 * ds * sn[m, j]),
+                         (k[m], -1.0 + 0.5 * ds * ss[m, j])],
+                        -ds * (0.5 * (cs[m, j] + cn[m, j]) + self.stat_lo[m])))
+        return out
 
     def _regen_rows(self, rows: "Rows") -> None:
         """Objective "net": z_k, the cell's net electrical energy per unit mass, is at least
@@ -400,11 +423,11 @@ class _Relaxation:
         [floor_k, ceil_k]. `_cut_rows` adds the r1 v_k form of the first two."""
         n, ds, track = self.n, self.ds, self.track
         k = np.arange(n)
-        cs, ss = self._per_cell("res")
         for factor in self._factors:
-            for j, m in _distinct(ss):
-                rows.add([(k[m] + 1, factor), (k[m], factor * (-1.0 + ds * ss[m, j])),
-                          (self.ig + k[m], -1.0)], -factor * ds * (cs[m, j] + self.stat_lo[m]))
+            for coefs, rhs in self._work_planes():
+                cells = coefs[1][0]
+                rows.add([(col, factor * val) for col, val in coefs]
+                         + [(self.ig + cells, -1.0)], factor * rhs)
         c = track.regen_credit
         cs, ss = self._per_cell("regen")
         for j, m in _distinct(ss):
@@ -428,11 +451,13 @@ class _Relaxation:
         return cost
 
     def _power_rows(self, rows: "Rows") -> None:
-        """w_k <= rho_k P_k tau_k. A member's traction force F_k (held at v_k) is at most the
-        envelope, so F_k v_k <= P_k, the largest F_max(v) v over the cell's speed span; its
-        work F_k ds = F_k v_k ds / v_k <= P_k tau_k (v_k + v_{k+1}) / (2 v_k), and the speed
-        ratio is at most rho_k = (1 + sqrt(1 + 2 ds A_hi / v_lo^2)) / 2 with v_lo the cell's
-        floor speed and A_hi the largest acceleration over its span."""
+        """w_k <= rho_k P_k tau_k. A member's traction force F_k is at most the envelope at v_k
+        plus half the resistance's rise over the cell (it is booked with the resistance
+        averaged over the cell), at most delta_k = ds A_hi (max dR/dE) / 2; so
+        F_k v_k <= P_k, the largest F_max(v) v over the cell's speed span plus delta_k times its
+        top speed; its work F_k ds = F_k v_k ds / v_k <= P_k tau_k (v_k + v_{k+1}) / (2 v_k),
+        and the speed ratio is at most rho_k = (1 + sqrt(1 + 2 ds A_hi / v_lo^2)) / 2 with v_lo
+        the cell's floor speed and A_hi the largest acceleration over its span."""
         n, ds, track = self.n, self.ds, self.track
         speeds = np.arange(len(track.trac_tab)) * TABLE_STEP_MPS
         force = track.trac_tab + track.davis_tab            # share F_max(v) / m
@@ -442,6 +467,10 @@ class _Relaxation:
         i_hi = np.minimum(np.ceil(v_hi / TABLE_STEP_MPS).astype(int) + 1, len(speeds) - 1)
         power = force * speeds
         accel = track.trac_tab
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rise = np.diff(track.davis_tab) / np.diff(0.5 * speeds ** 2)   # dR_b/dE
+        rise = np.append(np.maximum(rise, 0.0), 0.0)
+        quad_up = 2.0 * np.maximum(track.quad[:-1], 0.0)                   # d(q v^2)/dE
         k_ok, p_k, rho_k = [], [], []
         for k in range(n):
             if v_lo[k] <= 0.5:
@@ -451,8 +480,13 @@ class _Relaxation:
             if self.a_max is not None:
                 a_hi = min(a_hi, self.a_max)
             a_hi = max(a_hi, 0.0)
+            # speeds up to the next point's top: v_{k+1} lies there
+            i_next = min(int(np.ceil(v_hi[min(k + 1, n - 1)] / TABLE_STEP_MPS)) + 1,
+                         len(speeds) - 1)
+            slope = float(np.max(rise[i_lo[k]:max(i_hi[k], i_next) + 1])) + quad_up[k]
+            delta = 0.5 * ds * a_hi * slope
             k_ok.append(k)
-            p_k.append(p_max)
+            p_k.append(p_max + delta * float(v_hi[k]))
             rho_k.append(0.5 * (1.0 + math.sqrt(1.0 + 2.0 * ds * a_hi / v_lo[k] ** 2)))
         if k_ok:
             kk = np.array(k_ok)
@@ -475,20 +509,21 @@ class _Relaxation:
         # t0 + ga (E_k - a) + gb (E_{k+1} - b) <= tau_k
         rows.add([(k, ga), (k + 1, gb), (self.it + k, -1.0)], ga * a + gb * b - t0)
         if self.r1 > 0.0:
-            # v_k = 2 ds / t_k - v_{k+1} >= 2 ds / tau_k - v_{k+1}
-            #     >= q0 + q1 (tau_k - t0) - (vb + (E_{k+1} - b) / vb)
-            # (tangent of the convex 2 ds / tau below it, of the concave sqrt(2 E) above it);
-            # then w_k >= E_{k+1} - E_k + ds (rest(E_k) + static_k + r1 v_k), with one line
-            # of the convex rest = R - r1 v (the one at a; any line is below rest).
+            # (v_k + v_{k+1}) / 2 = ds / t_k >= (q0 + q1 (tau_k - t0)) / 2 (tangent of the
+            # convex 2 ds / tau below it); then w_k >= E_{k+1} - E_k + ds (static_k
+            # + (rest(E_k) + rest(E_{k+1})) / 2 + r1 (v_k + v_{k+1}) / 2), with one line of the
+            # convex rest = R - r1 v at each end (the one at a, at b; any line is below rest).
             q0, q1 = 2.0 * ds / t0, -2.0 * ds / t0 ** 2
-            cs, ss = self._rest
-            j = np.argmax(cs + ss * a[:, None], axis=1)
-            ci, si = cs[k, j], ss[k, j]
+            cp, sp = self._rest
+            j = np.argmax(cp[:-1] + sp[:-1] * a[:, None], axis=1)
+            jn = np.argmax(cp[1:] + sp[1:] * b[:, None], axis=1)
+            ci, si = cp[k, j], sp[k, j]
+            cn, sn = cp[k + 1, jn], sp[k + 1, jn]
             r1 = self.r1
-            vb_safe = np.maximum(vb, 1e-12)
-            coefs = [(k + 1, 1.0 - ds * r1 / vb_safe), (k, -1.0 + ds * si),
-                     (self.it + k, ds * r1 * q1)]
-            rhs = -ds * (ci + self.stat_lo) - ds * r1 * (q0 - q1 * t0 - vb + b / vb_safe)
+            coefs = [(k + 1, 1.0 + 0.5 * ds * sn), (k, -1.0 + 0.5 * ds * si),
+                     (self.it + k, 0.5 * ds * r1 * q1)]
+            rhs = (-ds * (0.5 * (ci + cn) + self.stat_lo)
+                   - 0.5 * ds * r1 * (q0 - q1 * t0))
             rows.add(coefs + [(self.iw + k, -1.0)], rhs)
             if self.net:   # the same lower bound of f_k ds in both pieces of z_k
                 for factor in self._factors:
@@ -499,7 +534,7 @@ class _Relaxation:
     def solve(self, seeds: list[np.ndarray], time_tol_s: float, max_rounds: int) -> LowerBound:
         n, p = self.n, self.problem
         self.floor_e, self.ceil_e = self.speed_bounds()
-        self._rest = self._per_cell("rest") if self.r1 > 0.0 else None
+        self._rest = self._per_point("rest") if self.r1 > 0.0 else None
         static = self._static_rows()
         time_row = static.count - 1      # sum tau <= T_D is the last static row
         rows = Rows.join([static] + [self._cut_rows(e[:-1], e[1:]) for e in seeds])
@@ -542,13 +577,12 @@ class _Relaxation:
         rounding) for every member, which is what makes the LP optimum a bound."""
         if not hasattr(self, "_rows_built"):
             self.floor_e, self.ceil_e = self.speed_bounds()
-            self._rest = self._per_cell("rest") if self.r1 > 0.0 else None
+            self._rest = self._per_point("rest") if self.r1 > 0.0 else None
             self._rows_built = True
         n, ds, track = self.n, self.ds, self.track
         e = np.asarray(e, dtype=float)
         v = np.sqrt(2.0 * np.maximum(e, 0.0))
-        a = np.diff(e) / ds
-        force = a + track.resistance(np.arange(n), v[:-1])
+        force = track.cell_force(e)
         w = np.maximum(force, 0.0) * ds
         t = self._time(e[:-1], e[1:])
         x = np.concatenate([e, w, t])

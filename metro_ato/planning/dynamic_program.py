@@ -3,7 +3,8 @@
 V_k(E) = min over E' of [ W(E, E') + lambda dt(E, E') + V_{k+1}(E') ] on the grid model of
 `problem.py`: in cell k the train goes from E = v^2/2 to any E' its envelopes allow,
 E - ds D_k(E) <= E' <= E + ds A_k(E), under the full-braking curve (`Track.brake_curve_e`),
-W = m ds max(0, (E' - E)/ds + R_k(E)) is the traction work and dt = 2 ds / (v + v') the
+W = m ds max(0, (E' - E)/ds + (R_k(E) + R_k(E')) / 2) is the traction work (the resistance
+averaged over the cell, `Track.resistance_over`) and dt = 2 ds / (v + v') the
 cell's time. Each grid point has M levels of E, uniform from 0 to the braking curve. The
 candidates E' of a level are every level of the next point inside its reachable interval
 (partial traction and partial braking at the level spacing) and, off the levels with V
@@ -111,16 +112,17 @@ def _interp_rows(values: np.ndarray, e: np.ndarray, step: float) -> np.ndarray:
     return values[rows, j0] * (1.0 - w) + values[rows, j0 + 1] * w
 
 
-def _stage_costs(track: Track, e, v, resist, cand):
-    """Traction work per unit mass [J/kg] and time [s] of moving from e to every candidate."""
+def _stage_costs(track: Track, k: int, e, v, resist, cand):
+    """Traction work per unit mass [J/kg] and time [s] of moving from e to every candidate
+    in cell k, the resistance averaged over the cell (`Track.resistance_over`)."""
     ds = track.ds_m
     v_next = np.sqrt(2.0 * cand)
     dt = 2.0 * ds / np.maximum(v[..., None] + v_next, 1e-9)
+    force = (cand - e[..., None]) / ds + 0.5 * (resist[..., None]
+                                                + track.resistance(k, v_next))
     if track.net:
-        force = (cand - e[..., None]) / ds + resist[..., None]
         return track.cell_cost(v[..., None], force, dt), dt
-    work = np.maximum((cand - e[..., None]) / ds + resist[..., None], 0.0) * ds
-    return work, dt
+    return np.maximum(force, 0.0) * ds, dt
 
 
 def _last_cell(track: Track, grid: LevelGrid, lam: np.ndarray) -> np.ndarray:
@@ -129,8 +131,10 @@ def _last_cell(track: Track, grid: LevelGrid, lam: np.ndarray) -> np.ndarray:
     e, v = grid.levels[k], grid.v[k]
     acc = (grid.e_end - e) / ds
     ok = (acc <= grid.a_trac[k] + 1e-12) & (acc >= -grid.d_brake[k] - 1e-12)
-    dt = 2.0 * ds / np.maximum(v + math.sqrt(2.0 * grid.e_end), 1e-9)
-    work = track.cell_cost(v, acc + grid.resist[k], dt) * track.m_eff_kg
+    v_end = math.sqrt(2.0 * grid.e_end)
+    dt = 2.0 * ds / np.maximum(v + v_end, 1e-9)
+    force = acc + track.resistance_over(k, v, np.full_like(v, v_end))
+    work = track.cell_cost(v, force, dt) * track.m_eff_kg
     return np.where(ok[None, :], work[None, :] + lam[:, None] * dt[None, :], BIG)
 
 
@@ -143,7 +147,7 @@ class _Stage:
         e = grid.levels[k]
         cand, ok = _candidates(track, k, e, grid.v[k], grid.resist[k], grid.a_trac[k],
                                grid.d_brake[k], grid.top[k + 1], grid.step[k + 1], grid.m)
-        work, self.dt = _stage_costs(track, e, grid.v[k], grid.resist[k], cand)
+        work, self.dt = _stage_costs(track, k, e, grid.v[k], grid.resist[k], cand)
         self.j0, self.w = _weights(cand, grid.step[k + 1], grid.m)
         self.cost = np.where(ok, track.m_eff_kg * work, BIG)
 
@@ -177,7 +181,7 @@ def forward(grid: LevelGrid, values: list[np.ndarray], lam: np.ndarray) -> np.nd
         resist, a_trac, d_brake = track.envelopes(k, v)
         cand, ok = _candidates(track, k, e, v, resist, a_trac, d_brake, grid.top[k + 1],
                                grid.step[k + 1], grid.m)
-        work, dt = _stage_costs(track, e, v, resist, cand)
+        work, dt = _stage_costs(track, k, e, v, resist, cand)
         future = _interp_rows(values[k + 1], cand, grid.step[k + 1])
         q = np.where(ok, m_eff * work + lam[:, None] * dt + future, np.inf)
         best = np.argmin(q, axis=1)

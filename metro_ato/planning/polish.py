@@ -9,8 +9,9 @@ in the region by a piecewise-linear function through its value at E^c on the saf
   (E^c, f(E^c)) with the smallest secant slope to its right and the largest to its left; each
   lies below f on its side, so their minimum lies below f in the whole region. The vehicle's
   acceleration and deceleration limits are rows of their own.
-* resistance in the work, w_k >= E_{k+1} - E_k + ds R_k(E_k), w_k >= 0: the lines with the
-  largest secant slope to the right and the smallest to the left; their maximum lies above R.
+* resistance in the work, w_k >= E_{k+1} - E_k + ds (R_k(E_k) + R_k(E_{k+1})) / 2, w_k >= 0:
+  for each end the lines with the largest secant slope to the right and the smallest to the
+  left; their maximum lies above R (four planes, the combinations of the two ends).
 * time, t_k = h(v_k + v_{k+1}) with h(u) = 2 ds / u: h is convex and decreasing, so its secants
   from u^c to the ends of u's range lie above it on their sides; v = sqrt(2E) is concave, so
   its secants to the region's ends lie below it. The eight planes (two secants of h times two
@@ -164,13 +165,13 @@ class _Restriction:
         if track.d_max is not None:
             rows.add([(k, 1.0), (k + 1, -1.0)],
                      np.where(coast, np.inf, np.maximum(ds * track.d_max, -step)))
-        # Work: w_k >= E_{k+1} - E_k + ds (R_c + s (E_k - E^c_k)), both upper lines.
-        r_c, u_l, u_r = _secant_slopes(self.fns.resistance, k, cell_e, samples, below=False)
-        for s in (u_l, u_r):
-            rows.add([(k + 1, 1.0), (k, -1.0 + ds * s), (lay.iw + k, -1.0)],
-                     -ds * (r_c - s * cell_e))
+        # Work: w_k >= E_{k+1} - E_k + ds (R_k(E_k) + R_k(E_{k+1})) / 2 with each R above
+        # both of its upper lines (the four combinations).
+        work = self._work_pieces(k, e_c, v_lo, v_hi, radius, samples)
+        for c_k, c_k1, const in work:
+            rows.add([(k + 1, c_k1), (k, c_k), (lay.iw + k, -1.0)], -const)
         if track.net:
-            self._regen_rows(rows, k, cell_e, samples, (r_c, u_l, u_r))
+            self._regen_rows(rows, k, cell_e, samples, work)
         self._time_rows(rows, e_c, v_lo, v_hi)
         bounds = [(0.5 * lo * lo, 0.5 * hi * hi) for lo, hi in zip(v_lo, v_hi)]
         bounds[0] = (float(e_c[0]),) * 2
@@ -178,24 +179,36 @@ class _Restriction:
         bounds += [(0.0, None)] * (2 * n) + [(None, None)] * (self.size - 3 * n - 1)
         return rows, bounds
 
+    def _work_pieces(self, k, e_c, v_lo, v_hi, radius, samples) -> list:
+        """(coefficient of E_k, of E_{k+1}, constant) of the four planes above
+        f_k ds = E_{k+1} - E_k + ds (R_k(E_k) + R_k(E_{k+1})) / 2 in the region: each R by
+        the upper lines through its value at E^c (`Track.resistance_over`)."""
+        half = 0.5 * self.ds
+        cell_e, next_e = e_c[:-1], e_c[1:]
+        r_c, u_l, u_r = _secant_slopes(self.fns.resistance, k, cell_e, samples, below=False)
+        ahead = _samples(next_e, v_lo[1:], v_hi[1:], radius)
+        r_n, n_l, n_r = _secant_slopes(self.fns.resistance, k, next_e, ahead, below=False)
+        return [(-1.0 + half * s, 1.0 + half * t,
+                 half * (r_c - s * cell_e) + half * (r_n - t * next_e))
+                for s in (u_l, u_r) for t in (n_l, n_r)]
+
     @property
     def size(self) -> int:
         """Columns: the layout's, then (objective "net") the cell costs z_k."""
         return self.layout.size + (self.n if self.track.net else 0)
 
     def _regen_rows(self, rows: Rows, k: np.ndarray, cell_e: np.ndarray, samples: np.ndarray,
-                    upper_resistance) -> None:
+                    work) -> None:
         """Objective "net": z_k, the cell's net electrical energy per unit mass, is at least
         each piece of max(f / eta_t, r eta_b f, -r eta_b F_e(E_k)) ds (model/energy.py, with
-        f ds = E_{k+1} - E_k + ds R_k(E_k) taken at both upper lines of R and F_e at both lower
-        lines of it), which is >= the path's own cost: every LP solution costs at most z."""
+        f ds taken at the planes `work` of `_work_pieces` and F_e at both lower lines of
+        it), which is >= the path's own cost: every LP solution costs at most z."""
         ds, iz = self.ds, self.layout.size
         track = self.track
-        r_c, u_l, u_r = upper_resistance
         for factor in (1.0 / track.traction_efficiency, track.regen_credit):
-            for s in (u_l, u_r):
-                rows.add([(k + 1, factor), (k, factor * (-1.0 + ds * s)), (iz + k, -1.0)],
-                         -factor * ds * (r_c - s * cell_e))
+            for c_k, c_k1, const in work:
+                rows.add([(k + 1, factor * c_k1), (k, factor * c_k), (iz + k, -1.0)],
+                         -factor * const)
         f_c, s_l, s_r = _secant_slopes(self.fns.regen, k, cell_e, samples, below=True)
         c = track.regen_credit
         for s in (s_l, s_r):

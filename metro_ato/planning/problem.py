@@ -2,15 +2,20 @@
 
 The train model is discretised over distance on a uniform grid s_0 = 0 < ... < s_n = L. In
 cell k the acceleration a_k is constant, so E = v^2 / 2 changes linearly,
-E_{k+1} = E_k + a_k ds, and the cell takes 2 ds / (v_k + v_{k+1}) (exact for constant a). The
-traction or braking force and the train's own resistance R_b(v) are held at their value at the
-start of the cell (as `metro_ato.sim` holds them over a time step); the line's resistance
+E_{k+1} = E_k + a_k ds, and the cell takes 2 ds / (v_k + v_{k+1}) (exact for constant a). In
+each cell one constant control factor of the traction or braking envelope applies (Eq. 3, 5),
+so the envelopes are read over the cell: the tables give, at the cell-start speed, the mean
+of the envelope (net of the train's resistance R_b(v)) from that speed to the speed full
+traction or full braking reaches at the cell's end (`_over_cell`). The line's resistance
 R_c(s) (gradient, curves, tunnels; Eq. 7-8) is its mean over the cell, so a cell's energy
 balance is exact for the gradient wherever a gradient changes inside the cell (the work of
-the gradient force over a cell is m g times the height gained). Traction
-F_k = m(1+gamma) a_k + R_b(v_k) + mean R_c when positive, braking otherwise, and the traction
-work is E = sum F_k ds (Eq. 11-13). Every planner (heuristic and exact) plans on this same
-grid, with the same envelopes and the same speed limit.
+the gradient force over a cell is m g times the height gained). The envelope constraints
+read the resistance at the cell start; the traction a plan states is the force that carries
+the train over the cell, F_k = m(1+gamma) a_k + the resistance averaged over the cell (the
+trapezoid of its two ends, exact for the v^2 terms: `Track.resistance_over`) when positive,
+braking otherwise, and the traction work is E = sum F_k ds (Eq. 11-13). Every planner
+(heuristic and exact) plans on this same grid, with the same envelopes and the same speed
+limit.
 
 `Track` holds what every evaluation needs, tabulated once: the speed cap at each grid point
 (the smaller limit of the two adjacent cells, so a cell whose speed is monotone between its
@@ -456,8 +461,5 @@ class Track:
     @cached_property
     def energy_scale_j(self) -> float:
         """E_ref of the penalties: the traction work of the fastest profile."""
-        e = self.ceiling_e
-        v = np.sqrt(2.0 * np.maximum(e, 0.0))
-        a = np.diff(e) / self.ds_m
-        force = self.m_eff_kg * (a + self.resistance(np.arange(self.n_cells), v[:-1]))
+        force = self.m_eff_kg * self.cell_force(self.ceiling_e)
         return float(np.sum(np.maximum(force, 0.0)) * self.ds_m)

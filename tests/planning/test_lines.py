@@ -139,9 +139,10 @@ def test_curve_from_one_sweep(beijing):
 def test_energy_accounting_agrees_with_an_independent_integration(beijing):
     """Yizhuang 2 -> 3: the gradient changes from +2 to -20.4 per mille 34 m after the start,
     inside a cell crossed at full traction. The planner books each cell's gradient force as its
-    mean over the cell (m g times the height gained); integrated here from the line's own
-    gradient function, cell by cell, the energy agrees. Sampling the gradient at the cell start
-    instead books that cell 600 kJ too high."""
+    mean over the cell (m g times the height gained) and the Davis resistance as its mean
+    along the cell; integrated here from the line's own gradient function and the Davis
+    resistance at the speeds along each cell (v^2 linear in s), the energy agrees. Sampling the
+    gradient at the cell start instead books that cell 600 kJ too high."""
     problem = _problem(beijing, 2, 1.15)
     r = plan(problem, "optimal", certify=False)
     vehicle, line, p = problem.vehicle, problem.line, r.profile
@@ -151,7 +152,8 @@ def test_energy_accounting_agrees_with_an_independent_integration(beijing):
     fine = (np.arange(400) + 0.5) / 400
     points = s[:-1, None] + fine[None, :] * ds[:, None]
     grade_mean = gradient_force_n(vehicle, line, points.ravel()).reshape(points.shape).mean(1)
-    davis = vehicle.davis.force_n(v[:-1])
+    speeds = np.sqrt(v[:-1, None] ** 2 + fine[None, :] * np.diff(v ** 2)[:, None])
+    davis = vehicle.davis.force_n(speeds.ravel()).reshape(speeds.shape).mean(1)
     m_eff = vehicle.effective_mass_kg
     energy = float(np.sum(np.maximum(m_eff * a + davis + grade_mean, 0.0) * ds))
     assert energy == pytest.approx(r.energy_j, rel=1e-4)

@@ -203,8 +203,9 @@ def table(header: list[str], rows: list[list[str]]) -> list[str]:
 
 def accounting_rows() -> list[list[str]]:
     """The planner's energy against independent integrations of its own profile (Yizhuang,
-    T = 1.15 x T_min): gradient force at the cell start, at the cell
-    midpoint, and its mean over the cell (the planner's model)."""
+    T = 1.15 x T_min): the Davis resistance at the speeds along each cell (v^2 linear in s),
+    the gradient force at the cell start, at the cell midpoint, and its mean over the cell (the
+    planner's model)."""
     rows = []
     line_name, train_name = LINES[0][:2]
     for i in range(len(load_line(line_name).stations) - 1):
@@ -214,8 +215,10 @@ def accounting_rows() -> list[list[str]]:
         s, v = p.s_m, p.v_mps
         ds = np.diff(s)
         a = np.diff(v ** 2) / (2 * ds)
-        base = vehicle.effective_mass_kg * a + vehicle.davis.force_n(v[:-1])
         frac = (np.arange(400) + 0.5) / 400
+        speeds = np.sqrt(v[:-1, None] ** 2 + frac[None, :] * np.diff(v ** 2)[:, None])
+        davis = vehicle.davis.force_n(speeds.ravel()).reshape(speeds.shape).mean(axis=1)
+        base = vehicle.effective_mass_kg * a + davis
         pts = s[:-1, None] + frac[None, :] * ds[:, None]
         mean = gradient_force_n(vehicle, line, pts.ravel()).reshape(pts.shape).mean(axis=1)
         out = []
@@ -255,8 +258,8 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
                 for r, m in misses]
     out += ["", "### Energy accounting (Yizhuang, T = 1.15 x T_min, the exact profile)", "",
             "The planner's energy against independent integrations of its own profile (its "
-            "(s, v) samples, the file's gradients, Davis resistance, traction = max(0, m(1+rho)a "
-            "+ R + G) per cell), with the gradient force G at the cell start, at the cell "
+            "(s, v) samples, the file's gradients, Davis resistance R at the speeds along each cell, "
+            "v^2 linear in s, traction = max(0, m(1+rho)a + mean R + G) per cell), with the gradient force G at the cell start, at the cell "
             "midpoint, and as its mean over the cell (the planner's model, docs/PLANNING.md).",
             ""]
     out += table(["section", "planner [kJ]", "G at cell start", "G at cell midpoint",

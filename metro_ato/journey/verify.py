@@ -29,8 +29,8 @@ from metro_ato.safety.limits import SpeedCurve
 from metro_ato.sim import Mode, Phase, simulate_phases
 
 
-CELL_SAMPLES = 16     # sub-cells of the means along a planned cell
-RESIM_STEP_S = 0.05   # time step of the re-simulation
+CELL_SAMPLES = 256    # sub-cells of the means along a planned cell
+RESIM_STEP_S = 0.01   # time step of the re-simulation
 
 
 @dataclass(frozen=True)

@@ -5,7 +5,8 @@ The grid model (`problem.py`): states E_k = v_k^2 / 2 at the grid points, E_0 an
 (start and end speed), in each cell a_k = (E_{k+1} - E_k) / ds with
 -D_k(E_k) <= a_k <= A_k(E_k) (braking and traction envelopes), E_k <= cap_k, running time
 sum_k t_k(E_k, E_{k+1}) <= T_D with t_k = 2 ds / (v_k + v_{k+1}), and the traction work
-W = m ds sum_k max(a_k + R_k(E_k), 0) (Eq. 11-13). The exact method (`optimal.py`) minimises W
+W = m ds sum_k max(a_k + (R_k(E_k) + R_k(E_{k+1})) / 2, 0) (Eq. 11-13, the resistance averaged
+over the cell). The exact method (`optimal.py`) minimises W
 over it; every heuristic's profile is a member of it too (its decoder clamps the same envelopes
 and caps).
 
@@ -22,10 +23,10 @@ This module relaxes the model into a linear program whose optimum is <= W of eve
 3. Power: w_k <= rho_k P_k tau_k, the traction work of a cell bounded by its time
    (`_Relaxation._power_rows`); above the corner speed the traction envelope is convex in E and
    its hull alone would allow much faster acceleration.
-4. The resistance R_k is replaced by a smaller convex function (lower-hull lines of the
-   neighbour minima). A Davis term r1 v is concave in E, so its hull is a chord; every cell also
-   gets v_k >= 2 ds / tau_k - v_{k+1}, with 2 ds / tau bounded from below by tangents of the
-   convex 1 / tau and v_{k+1} from above by tangents of the concave sqrt(2 E).
+4. The resistance R_k at both ends of a cell is replaced by a smaller convex function
+   (lower-hull lines of the neighbour minima over each end's span). A Davis term r1 v is
+   concave in E, so its hull is a chord; every cell also gets
+   r1 (v_k + v_{k+1}) / 2 = r1 ds / t_k >= r1 times a tangent of the convex ds / tau.
 5. t_k is convex in (E_k, E_{k+1}) (1 / (a concave positive function)), so t_k >= each of its
    tangent planes; the LP carries tau_k >= a set of tangent planes and sum tau_k <= T_D. The
    planes are placed at the seeds and added at the LP solution (Kelley's cutting planes) until
@@ -418,9 +419,10 @@ class _Relaxation:
     def _regen_rows(self, rows: "Rows") -> None:
         """Objective "net": z_k, the cell's net electrical energy per unit mass, is at least
         each piece of a member's max(f_k / eta_t, r eta_b f_k, -r eta_b F_e(v_k)) ds
-        (model/energy.py): f_k ds = E_{k+1} - E_k + ds R_k(E_k) >= the same with every line
-        of the lower resistance hull, and F_e <= every line of its upper concave hull over
-        [floor_k, ceil_k]. `_cut_rows` adds the r1 v_k form of the first two."""
+        (model/energy.py): f_k ds = E_{k+1} - E_k + ds (R_k(E_k) + R_k(E_{k+1})) / 2 >= the same
+        with the j-th line of the lower resistance hull at both ends (`_work_planes`), and
+        F_e <= every line of its upper concave hull over [floor_k, ceil_k]. `_cut_rows` adds
+        the r1 (v_k + v_{k+1}) / 2 form of the first two."""
         n, ds, track = self.n, self.ds, self.track
         k = np.arange(n)
         for factor in self._factors:

@@ -9,10 +9,11 @@ from metro_ato.planning import PlanningProblem
 
 YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
 # The re-simulation (metro_ato.journey.verify) drives each planned cell with one control
-# factor, the planner's path is exact only at cell ends: they agree to 0.13 % in time and
-# 0.45 % in energy on these legs (BENCHMARKS.md, line section, reports every leg).
-RESIM_TIME_TOLERANCE = 2e-3
-RESIM_ENERGY_TOLERANCE = 5e-3
+# factor: issue 13's target is agreement within 0.1 % in time and energy (BENCHMARKS.md, line
+# section, reports every leg of the whole line).
+RESIM_TIME_TOLERANCE = 1e-3
+RESIM_ENERGY_TOLERANCE = 1e-3
+ENVELOPE_TOLERANCE = 2e-3   # the planner reads the envelopes from 0.01 m/s tables
 
 
 @pytest.fixture(scope="session")

@@ -12,9 +12,8 @@ from metro_ato.journey.model import TimingPoint
 from metro_ato.journey.planner import plan_journey
 from metro_ato.journey.verify import verify_plan
 from metro_ato.sim.modes import Mode
-from tests.journey.conftest import RESIM_ENERGY_TOLERANCE, RESIM_TIME_TOLERANCE
-
-ENVELOPE_TOLERANCE = 2e-3   # the planner reads the envelopes from 0.01 m/s tables
+from tests.journey.conftest import (ENVELOPE_TOLERANCE, RESIM_ENERGY_TOLERANCE,
+                                    RESIM_TIME_TOLERANCE)
 
 
 def test_optimal_plan_meets_the_timetable_near_its_bound(small_plan, small_journey):

@@ -42,6 +42,7 @@ class Resimulation:
     simulated_energy_j: float
     worst_control_factor: float   # largest mu the plan needs (> 1: beyond the envelope)
     min_safety_margin_mps: float  # least safety limit - simulated speed
+    end_error_m: float = 0.0      # where the simulated run ends - the plan's end (< 0: short)
 
     @property
     def time_error(self) -> float:
@@ -78,7 +79,8 @@ def resimulate(vehicle: Vehicle, line: Line, profile: SpeedProfile, planned_ener
     traction = np.concatenate([r.traction_n[:-1] for r in parts] + [parts[-1].traction_n[-1:]])
     margin = float(np.min(limit.at(s_run + offset_m) - v_run))
     return Resimulation(profile.running_time_s, planned_energy_j, float(t[-1]),
-                        traction_energy_j(s_run, traction), worst, margin)
+                        traction_energy_j(s_run, traction), worst, margin,
+                        float(s_run[-1] - s[-1]))
 
 
 def cell_control(vehicle: Vehicle, line: Line, s_m: np.ndarray,

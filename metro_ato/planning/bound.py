@@ -51,6 +51,7 @@ from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linprog
+from scipy.spatial import ConvexHull, QhullError
 
 from metro_ato.errors import InfeasibleError
 from metro_ato.planning.lp_rows import Rows
@@ -64,6 +65,7 @@ FLOOR_BISECTIONS = 10  # halvings of the speed range of each per-point floor
 SPAN_LEVELS = 128  # speeds at which hull spans may end
 THIN_TOL = 1e-4    # [m/s^2] a hull edge is dropped when its neighbours stay this close
 GAIN_TOL = 1e-4    # cut rounds stop when the next could gain less than this share
+QHULL_AFTER_ROUNDS = 8   # `_hull` rounds before the candidates are thinned by Qhull
 LP_METHOD = "highs-ipm"   # (with crossover) about twice as fast as simplex on these LPs
 
 
@@ -79,14 +81,19 @@ class LowerBound:
 def _hull(x: np.ndarray, y: np.ndarray, upper: bool) -> np.ndarray:
     """Indices (x increasing) of the upper concave or lower convex hull of the points, x
     strictly increasing. A point on or below (above) the segment of its two neighbours is not
-    a vertex, so all such points are dropped at once, until none is left."""
+    a vertex, so all such points are dropped at once, until none is left (after
+    QHULL_AFTER_ROUNDS rounds from the candidates of `_hull_candidates`)."""
     # Scale both axes to [0, 1]: the hull is invariant, the tolerance is not.
     xs = (x - x[0]) / max(float(x[-1] - x[0]), 1e-300)
     ys = (y - y.min()) / max(float(np.ptp(y)), 1e-300)
     if not upper:
         ys = -ys
     idx = np.arange(len(x))
+    rounds = 0
     while len(idx) >= 3:
+        rounds += 1
+        if rounds == QHULL_AFTER_ROUNDS:
+            idx = idx[_hull_candidates(xs[idx], ys[idx])]
         a, b, c = idx[:-2], idx[1:-1], idx[2:]
         cross = (xs[b] - xs[a]) * (ys[c] - ys[a]) - (ys[b] - ys[a]) * (xs[c] - xs[a])
         drop = cross >= -1e-15
@@ -96,6 +103,21 @@ def _hull(x: np.ndarray, y: np.ndarray, upper: bool) -> np.ndarray:
         keep[1:-1] = ~drop
         idx = idx[keep]
     return idx
+
+
+def _hull_candidates(xs: np.ndarray, ys: np.ndarray) -> np.ndarray:
+    """Indices that include every vertex of the upper hull: the ends and the vertices of the
+    points' convex hull (Qhull), so the dropping rounds of `_hull` go on from few points where
+    a table has a convex stretch (which they would otherwise eat one point per round); every
+    index where Qhull cannot tell (collinear or too few points)."""
+    every = np.arange(len(xs))
+    if len(xs) < 4:
+        return every
+    try:
+        hull = ConvexHull(np.column_stack([xs, ys]))
+    except QhullError:
+        return every
+    return np.unique(np.concatenate([[0, len(xs) - 1], hull.vertices]))
 
 
 def _hull_check(x: np.ndarray, y: np.ndarray, idx: np.ndarray, upper: bool) -> bool:

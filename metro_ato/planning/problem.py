@@ -146,21 +146,22 @@ class PlanningProblem:
                 f"{self.speed_limit} speed limit: choose a trip time >= {minimum:.2f} s")
 
 
-def _over_cell(speeds: np.ndarray, accel: np.ndarray, ds_m: float, pull: float,
+def _over_cell(speeds: np.ndarray, accel, ds_m: float, pull: float,
                braking: bool = False) -> np.ndarray:
-    """The envelope table `accel` (net acceleration, or deceleration with `braking`, on level
-    track, N/kg, over `speeds`) read over a cell: its mean along E = v^2/2 linear from a cell
-    start at each table speed to the cell end that full traction (plus the steepest descent's
-    `pull`, which only raises the end speed) or full braking reaches, so a cell planned at
-    the envelope is one a constant control factor drives (Eq. 2-5 held over the cell)."""
+    """The envelope `accel(v)` (net acceleration, or deceleration with `braking`, on level
+    track, N/kg) tabulated over `speeds` and read over a cell: its mean along E = v^2/2 linear
+    from a cell start at each table speed to the cell end that full traction (plus the
+    steepest descent's `pull`, which only raises the end speed) or full braking reaches, so a
+    cell planned at the envelope is one a constant control factor drives (Eq. 2-5 held over
+    the cell)."""
     frac = (np.arange(OVER_CELL_SAMPLES) + 0.5) / OVER_CELL_SAMPLES
     e0 = 0.5 * speeds ** 2
-    mean = accel.copy()
+    mean = accel(speeds)
     for _ in range(OVER_CELL_ITERATIONS):
         step = -ds_m * mean if braking else ds_m * (mean + pull)
         e1 = np.maximum(e0 + step, 0.0)
         v = np.sqrt(2.0 * (e0[:, None] + frac[None, :] * (e1 - e0)[:, None]))
-        mean = np.interp(v, speeds, accel).mean(axis=1)
+        mean = accel(v.ravel()).reshape(v.shape).mean(axis=1)
     return mean
 
 
@@ -212,12 +213,17 @@ class Track:
         self.static = static / m   # per cell (the last entry repeats the last cell)
         self.quad = quad / m
         pull = max(0.0, -float(np.min(self.static)))   # the steepest descent's pull [N/kg]
-        self.trac_tab = _over_cell(
-            speeds, (problem.traction_share * vehicle.traction.force_n(top) - davis) / m,
-            self.ds_m, pull)
-        self.brake_tab = _over_cell(
-            speeds, (problem.braking_share * vehicle.braking.force_n(top) + davis) / m,
-            self.ds_m, 0.0, braking=True)
+        top_v = vehicle.max_speed_mps
+
+        def trac(v):
+            return (problem.traction_share * vehicle.traction.force_n(np.minimum(v, top_v))
+                    - vehicle.davis.force_n(v)) / m
+
+        def brake(v):
+            return (problem.braking_share * vehicle.braking.force_n(np.minimum(v, top_v))
+                    + vehicle.davis.force_n(v)) / m
+        self.trac_tab = _over_cell(speeds, trac, self.ds_m, pull)
+        self.brake_tab = _over_cell(speeds, brake, self.ds_m, 0.0, braking=True)
         chain = vehicle.electrical
         self.net = problem.objective == "net"
         self.traction_efficiency = chain.traction_efficiency

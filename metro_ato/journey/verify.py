@@ -4,7 +4,9 @@ A plan states its speed at every grid point and, in each cell, one constant cont
 traction or braking factor mu of the envelope (Eq. 3, 5). The re-simulation drives each cell
 from the simulated state at its start with the one factor that carries the train to the
 plan's speed at the cell's end (the cell's mean force need, the simulator's resistance
-averaged along the cell, over the envelope averaged along it), with `simulate_phases` at a
+averaged along the cell, over the envelope averaged along it; the last cell into a stop in
+STOP_PIECES pieces of its own constant deceleration, where the running time is most sensitive
+to the stopping point), with `simulate_phases` at a
 time step of RESIM_STEP_S (forces from the simulated state at every step, the line's
 gradients where the train is). The simulated running time and traction energy
 (Eq. 11-13) are compared with what the plan states, the factor with 1 (`simulate_phases`
@@ -31,6 +33,7 @@ from metro_ato.sim import Mode, Phase, simulate_phases
 
 CELL_SAMPLES = 256    # sub-cells of the means along a planned cell
 RESIM_STEP_S = 0.01   # time step of the re-simulation
+STOP_PIECES = 8       # the last cell into a stop is driven in this many pieces
 
 
 @dataclass(frozen=True)
@@ -60,9 +63,14 @@ def resimulate(vehicle: Vehicle, line: Line, profile: SpeedProfile, planned_ener
     `offset_m` + position."""
     s, v = profile.s_m - profile.s_m[0], profile.v_mps
     moving_end = v[-1] > 1e-6     # a leg that ends at a passing point: stop at its end
-    parts, worst, v_now = [], 0.0, float(v[0])
+    worst = max(cell_control(vehicle, line, s[k:k + 2], v[k:k + 2])[0]
+                for k in range(len(s) - 1))
+    if not moving_end:   # the stop: the last cell's own constant deceleration, in pieces
+        frac = np.linspace(0.0, 1.0, STOP_PIECES + 1)[1:-1]
+        s = np.concatenate([s[:-1], s[-2] + frac * (s[-1] - s[-2]), s[-1:]])
+        v = np.concatenate([v[:-1], np.sqrt(v[-2] ** 2 * (1.0 - frac)), v[-1:]])
+    parts, v_now = [], float(v[0])
     for k in range(len(s) - 1):
-        worst = max(worst, cell_control(vehicle, line, s[k:k + 2], v[k:k + 2])[0])
         mu, mode = cell_control(vehicle, line, s[k:k + 2], np.array([v_now, v[k + 1]]))
         last = k == len(s) - 2
         end = float(s[k + 1]) if not last or moving_end else float("inf")
@@ -78,9 +86,15 @@ def resimulate(vehicle: Vehicle, line: Line, profile: SpeedProfile, planned_ener
     v_run = np.concatenate([parts[0].v_mps[:1]] + [r.v_mps[1:] for r in parts])
     traction = np.concatenate([r.traction_n[:-1] for r in parts] + [parts[-1].traction_n[-1:]])
     margin = float(np.min(limit.at(s_run + offset_m) - v_run))
-    return Resimulation(profile.running_time_s, planned_energy_j, float(t[-1]),
-                        traction_energy_j(s_run, traction), worst, margin,
-                        float(s_run[-1] - s[-1]))
+    time_s, end_m = float(t[-1]), float(s_run[-1] - s[-1])
+    last = parts[-1]
+    if not moving_end and last.message == "line end reached" and last.a_mps2[-1] < 0.0:
+        # still moving at the stop: the brake stops it beyond, in this time and distance
+        v_end, decel = float(last.v_mps[-1]), -float(last.a_mps2[-1])
+        time_s += v_end / decel
+        end_m += v_end ** 2 / (2.0 * decel)
+    return Resimulation(profile.running_time_s, planned_energy_j, time_s,
+                        traction_energy_j(s_run, traction), worst, margin, end_m)
 
 
 def cell_control(vehicle: Vehicle, line: Line, s_m: np.ndarray,

@@ -150,15 +150,15 @@ def _over_cell(speeds: np.ndarray, accel, ds_m: float, pull: float,
                braking: bool = False) -> np.ndarray:
     """The envelope `accel(v)` (net acceleration, or deceleration with `braking`, on level
     track, N/kg) tabulated over `speeds` and read over a cell: its mean along E = v^2/2 linear
-    from a cell start at each table speed to the cell end that full traction (plus the
-    steepest descent's `pull`, which only raises the end speed) or full braking reaches, so a
-    cell planned at the envelope is one a constant control factor drives (Eq. 2-5 held over
-    the cell)."""
+    from a cell start at each table speed to the cell end that full traction or full braking
+    reaches, with the steepest descent's `pull` (which raises the end speed, where the
+    envelopes are lower), so a cell planned at the envelope is one a constant control factor
+    drives (Eq. 2-5 held over the cell)."""
     frac = (np.arange(OVER_CELL_SAMPLES) + 0.5) / OVER_CELL_SAMPLES
     e0 = 0.5 * speeds ** 2
     mean = accel(speeds)
     for _ in range(OVER_CELL_ITERATIONS):
-        step = -ds_m * mean if braking else ds_m * (mean + pull)
+        step = -ds_m * (mean - pull) if braking else ds_m * (mean + pull)
         e1 = np.maximum(e0 + step, 0.0)
         v = np.sqrt(2.0 * (e0[:, None] + frac[None, :] * (e1 - e0)[:, None]))
         mean = accel(v.ravel()).reshape(v.shape).mean(axis=1)
@@ -223,7 +223,10 @@ class Track:
             return (problem.braking_share * vehicle.braking.force_n(np.minimum(v, top_v))
                     + vehicle.davis.force_n(v)) / m
         self.trac_tab = _over_cell(speeds, trac, self.ds_m, pull)
-        self.brake_tab = _over_cell(speeds, brake, self.ds_m, 0.0, braking=True)
+        # braking: the lower of the means on level track and on the steepest descent (the
+        # envelope falls with the speed where it is power-limited, the resistance rises)
+        self.brake_tab = np.minimum(_over_cell(speeds, brake, self.ds_m, 0.0, braking=True),
+                                    _over_cell(speeds, brake, self.ds_m, pull, braking=True))
         chain = vehicle.electrical
         self.net = problem.objective == "net"
         self.traction_efficiency = chain.traction_efficiency

@@ -25,4 +25,4 @@ def test_an_exact_plan_resimulates_to_its_time_and_energy(template, section, fac
     assert abs(check.energy_error) <= RESIM_ENERGY_TOLERANCE
     assert check.worst_control_factor <= 1.0 + ENVELOPE_TOLERANCE
     assert check.min_safety_margin_mps >= 0.0
-    assert abs(check.end_error_m) <= 0.05
+    assert abs(check.end_error_m) <= 0.05   # where it stops against the plan's stop

@@ -28,16 +28,17 @@ $(BUILT): $(STAMP) setup.py setup.cfg $(CORE_SOURCES)
 run: setup
 	$(PY) scripts/run_ato.py --out out/run --overwrite
 
-# Two workers (pytest-xdist; one per core here), each test file on one worker; then the tests
-# that measure wall-clock behaviour alone (the `serial` marker, tests/conftest.py).
+# Two workers (pytest-xdist; one per core here), each test file on one worker (with the files
+# it shares a costly session fixture with), the longest first (tests/conftest.py); then the
+# tests that measure wall-clock behaviour alone (the `serial` marker, tests/conftest.py).
 TEST_WORKERS ?= 2
 test: setup
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not serial" tests
+	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder -m "not serial" tests
 	$(PY) -m pytest -q -m serial tests
 
 # Everything that starts no DDS participant: the quick loop while working on the core.
 test-core: setup
-	METRO_ATO_TEST_CORE=1 $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile -m "not dds and not serial" tests
+	METRO_ATO_TEST_CORE=1 $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder -m "not dds and not serial" tests
 	METRO_ATO_TEST_CORE=1 $(PY) -m pytest -q -m "not dds and serial" tests
 
 clean:

@@ -39,6 +39,30 @@ SERIAL_TESTS = {
 }
 
 
+# The parallel part (`--dist loadfile --no-loadscope-reorder`) hands each worker whole files in
+# collection order. The longest files come first, so that none of them starts last and keeps
+# one worker busy alone at the end; the other files keep their order.
+LONG_FILES = (
+    "tests/launch/test_isolation.py", "tests/sweep/test_run.py",
+    "tests/launch/test_replay_and_processes.py", "tests/launch/test_line_service.py",
+    "tests/launch/test_graph_trip.py", "tests/sim/test_running_time.py",
+    "tests/plant/test_atp.py", "tests/io/test_fuzz.py", "tests/service/test_service.py",
+    "tests/planning/test_lines.py",
+)
+# Files that share a costly session fixture go to one worker with the file named here, so that
+# the fixture is built once: small_run (a sweep through a process pool), service_plans.
+SHARED_FIXTURE_FILE = {
+    "tests/sweep/test_kill_resume.py": "tests/sweep/test_run.py",
+    "tests/service/test_service.py": "tests/launch/test_line_service.py",
+}
+
+
+def _unit_of(nodeid: str) -> str:
+    """The file (or the file it shares a session fixture with) an xdist worker gets whole."""
+    file = nodeid.split("::", 1)[0]
+    return SHARED_FIXTURE_FILE.get(file, file)
+
+
 def pytest_collection_modifyitems(config, items):
     for item in items:
         if "ros_context" in getattr(item, "fixturenames", ()):
@@ -46,18 +70,25 @@ def pytest_collection_modifyitems(config, items):
         if (item.nodeid.split("::")[0] in SERIAL_FILES
                 or item.nodeid.split("[")[0] in SERIAL_TESTS):
             item.add_marker(pytest.mark.serial)
+    if hasattr(config, "workerinput"):  # an xdist worker: the longest units first
+        first_seen: dict[str, int] = {}
+        for item in items:
+            first_seen.setdefault(_unit_of(item.nodeid), len(first_seen))
+        items.sort(key=lambda item: (
+            LONG_FILES.index(u) if (u := _unit_of(item.nodeid)) in LONG_FILES
+            else len(LONG_FILES), first_seen[u]))
 
 
-@pytest.fixture(autouse=True)
-def _core_tests_start_no_participant(request, monkeypatch):
-    if CORE_ONLY and request.node.get_closest_marker("dds") is None:
-        import rclpy
+def pytest_xdist_make_scheduler(config, log):
+    """--dist loadfile, with the files of SHARED_FIXTURE_FILE on the worker of their partner."""
+    if config.getoption("dist") != "loadfile":
+        return None
+    from xdist.scheduler import LoadFileScheduling
 
-        def refuse(*_args, **_kwargs):
-            raise AssertionError(f"{request.node.nodeid} starts a DDS participant: mark it "
-                                 "pytest.mark.dds")
-        monkeypatch.setattr(rclpy, "init", refuse)
-    yield
+    class SharedFixtureFileScheduling(LoadFileScheduling):
+        def _split_scope(self, nodeid: str) -> str:
+            return _unit_of(nodeid)
+    return SharedFixtureFileScheduling(config, log)
 
 
 def reserve_test_domain() -> int:

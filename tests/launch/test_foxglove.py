@@ -77,6 +77,13 @@ def served_run(tmp_path_factory):
     return tmp, client
 
 
+@pytest.fixture(scope="module")
+def served_recording(served_run):
+    """The served run's recording, read once for the tests that only read it."""
+    tmp, _ = served_run
+    return load_recorded_run(str(tmp / "run.mcap"))
+
+
 def records(client, topic="/view/train"):
     return [(t, orjson.loads(p)) for t, p in client.received.messages.get(topic, [])]
 
@@ -111,9 +118,9 @@ def test_the_server_advertises_the_contract_as_ros2_messages_and_the_view(served
     assert layout_topics <= set(client.channels)
 
 
-def test_the_decoded_view_is_the_recording_in_simulated_time(served_run):
+def test_the_decoded_view_is_the_recording_in_simulated_time(served_run, served_recording):
     tmp, client = served_run
-    run = load_recorded_run(str(tmp / "run.mcap"))
+    run = served_recording
     state_time = {}
     recorded_state = {}
     for m in RecordingReader(tmp / "run.mcap").messages(["/train/state"], decode=False):
@@ -153,10 +160,10 @@ def test_the_decoded_view_is_the_recording_in_simulated_time(served_run):
     assert summary["run"]["foxglove"]["failure"] is None
 
 
-def test_latched_line_and_events_reach_the_client(served_run):
-    tmp, client = served_run
+def test_latched_line_and_events_reach_the_client(served_run, served_recording):
+    _, client = served_run
     (_, line), *_ = records(client, "/view/line")
-    run = load_recorded_run(str(tmp / "run.mcap"))
+    run = served_recording
     assert line["s_m"][0] == 0.0 and line["s_m"][-1] == run.safety_limit[-1, 0]
     assert None not in records(client, "/view/line")[-1][1]["plan_v_mps"]
     messages = [e["message"] for _, e in records(client, "/view/events")]
@@ -209,14 +216,14 @@ def test_a_port_in_use_is_bad_input_and_starts_nothing(tmp_path):
     assert not (tmp_path / "run.mcap").exists()
 
 
-def test_replay_serves_the_recording_with_the_same_view(served_run):
+def test_replay_serves_the_recording_with_the_same_view(served_run, served_recording):
     tmp, live = served_run
     out, (client,) = serve("scripts/replay.py", [str(tmp / "run.mcap"), "--rate", "20",
                                                  "--foxglove-max-hz", "0"], [watcher])
     assert out.returncode == 0, out.stdout + out.stderr
     live_by_step = {rec["step"]: (t, rec) for t, rec in records(live)}
     replayed = records(client)   # every step (a Python client on a loaded machine may lose some)
-    assert len(replayed) > 0.5 * len(load_recorded_run(str(tmp / "run.mcap")).states)
+    assert len(replayed) > 0.5 * len(served_recording.states)
     common = [(t, rec) for t, rec in replayed if rec["step"] in live_by_step]
     assert len(common) > 0.5 * len(live_by_step)
     assert all(live_by_step[rec["step"]] == (t, rec) for t, rec in common)

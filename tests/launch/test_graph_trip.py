@@ -51,6 +51,13 @@ def default_trip(tmp_path_factory):
     return mcap, info
 
 
+@pytest.fixture(scope="module")
+def default_recording(default_trip):
+    """The default trip's recording, read once for the tests that only read it."""
+    mcap, _ = default_trip
+    return load_recorded_run(str(mcap))
+
+
 def test_trip_arrives(default_trip):
     _, info = default_trip
     assert info["outcome"] == "arrived"
@@ -58,7 +65,7 @@ def test_trip_arrives(default_trip):
     assert info["plan_status"]["method"] == "rr-abc"
 
 
-def test_graph_kpis_equal_the_core_closed_loop(default_trip):
+def test_graph_kpis_equal_the_core_closed_loop(default_recording):
     """Lockstep is exact: the recorded trip's KPIs are the core closed loop's, digit for digit."""
     from metro_ato.control.closed_loop import run_closed_loop
     from metro_ato.control.registry import make_controller
@@ -66,8 +73,7 @@ def test_graph_kpis_equal_the_core_closed_loop(default_trip):
     from metro_ato.plant.train_plant import PlantParams, TrainPlant
     from metro_ato.safety import compute_safety_limits
 
-    mcap, _ = default_trip
-    run = load_recorded_run(str(mcap))
+    run = default_recording
     graph = tracking_result(run).summary()
     v, line, profile = run.vehicle, run.line, run.profile
     plant = TrainPlant(v, line, PlantParams(delay_s=0.8, lag_s=0.2, dt_s=0.01))
@@ -83,9 +89,9 @@ def test_graph_kpis_equal_the_core_closed_loop(default_trip):
     assert v.electrical == load_train().electrical and graph["auxiliary_kJ"] > 0.0
 
 
-def test_recording_holds_every_message(default_trip):
-    mcap, info = default_trip
-    run = load_recorded_run(str(mcap))
+def test_recording_holds_every_message(default_trip, default_recording):
+    _, info = default_trip
+    run = default_recording
     received = info["received"]
     assert run.counts == {t: n for t, n in received.items() if n}  # file == what arrived
     assert received["/train/state"] == info["states_published"]
@@ -158,12 +164,11 @@ def _trip(tmp, scenario, domain_offset=0):
     return outcome, wall, load_recorded_run(str(tmp / "run.mcap"))
 
 
-def test_lockstep_is_deterministic(default_trip, tmp_path):
+def test_lockstep_is_deterministic(default_recording, tmp_path):
     """The same inputs give the same recording: every state and command, bit for bit."""
     from metro_ato.launch.scenario import Scenario
 
-    mcap, _ = default_trip
-    first = load_recorded_run(str(mcap))
+    first = default_recording
     outcome, _, second = _trip(tmp_path, Scenario())
     assert outcome == "arrived"
     assert second.counts == first.counts

@@ -1,4 +1,4 @@
-"""Replay, rerun and one process per node."""
+"""Replay, rerun, a killed recording read with a warning, and one process per node."""
 from __future__ import annotations
 
 import json
@@ -35,6 +35,12 @@ def cruise_run(tmp_path_factory):
     return tmp
 
 
+@pytest.fixture(scope="module")
+def cruise_recording(cruise_run):
+    """The cruise run's recording, read once for the tests that only read it."""
+    return load_recorded_run(str(cruise_run / "run.mcap"))
+
+
 def test_launcher_writes_summary_and_recording(cruise_run):
     summary = json.loads((cruise_run / "summary.json").read_text())
     assert summary["outcome"] == "arrived"
@@ -46,7 +52,7 @@ def test_launcher_writes_summary_and_recording(cruise_run):
     assert summary["recording_counts"]["/train/state"] == summary["run"]["recorded"]["/train/state"]
 
 
-def test_replay_reproduces_the_kpis(cruise_run, ros_context):
+def test_replay_reproduces_the_kpis(cruise_run, cruise_recording, ros_context):
     """Replay every recorded message into a fresh recorder; the copy gives the same KPIs."""
     from rclpy.parameter import Parameter
 
@@ -82,8 +88,7 @@ def test_replay_reproduces_the_kpis(cruise_run, ros_context):
         executor.shutdown()
         recorder.destroy_node()
         replayer.destroy_node()
-    original, replayed = load_recorded_run(str(cruise_run / "run.mcap")), load_recorded_run(
-        str(copy))
+    original, replayed = cruise_recording, load_recorded_run(str(copy))
     assert replayed.counts == original.counts
     a, b = tracking_result(original).summary(), tracking_result(replayed).summary()
     for key in KPIS:
@@ -102,18 +107,42 @@ def test_replay_cli_rejects_unknown_topics_and_bad_files(cruise_run, tmp_path):
     assert out.returncode == 2 and "not an MCAP file" in out.stderr
 
 
-def test_rerun_tracks_the_recorded_plan_with_another_controller(cruise_run, tmp_path):
+def test_rerun_tracks_the_recorded_plan_with_another_controller(cruise_run, cruise_recording,
+                                                                tmp_path):
     out = subprocess.run([sys.executable, "scripts/replay.py", str(cruise_run / "run.mcap"),
                           "--rerun", "--controller", "pid", "--out", str(tmp_path)], cwd=REPO,
                          capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stdout + out.stderr
     assert "warning" not in out.stderr, out.stderr
     rerun = load_recorded_run(str(tmp_path / "run.mcap"))
-    original = load_recorded_run(str(cruise_run / "run.mcap"))
+    original = cruise_recording
     assert rerun.control_status["controller"] == "pid"
     assert rerun.profile.as_dict() == original.profile.as_dict()  # the same recorded plan
     assert tracking_result(rerun).summary()["energy_kJ"] != pytest.approx(
         tracking_result(original).summary()["energy_kJ"], rel=1e-6)
+
+
+def test_replay_and_report_read_a_killed_recording_with_a_warning(cruise_run, tmp_path):
+    """A real trip's recording cut where a SIGKILL leaves it (mid-chunk, no footer)."""
+    from tests.conftest import release_domain_id, reserve_test_domain
+
+    data = (cruise_run / "run.mcap").read_bytes()
+    cut = tmp_path / "killed.mcap"
+    cut.write_bytes(data[: int(len(data) * 0.6)])
+    report = subprocess.run([sys.executable, "scripts/report.py", str(cut)], cwd=REPO,
+                            capture_output=True, text=True, timeout=120)
+    assert report.returncode == 0, report.stderr
+    assert "warning:" in report.stderr and "truncated" in report.stderr
+    assert "no arrival recorded (partial trip)" in report.stdout
+    domain = reserve_test_domain()
+    try:
+        replay = subprocess.run([sys.executable, "scripts/replay.py", str(cut), "--max",
+                                 "--domain-id", str(domain)], cwd=REPO, capture_output=True,
+                                text=True, timeout=120)
+    finally:
+        release_domain_id(domain)
+    assert replay.returncode == 0, replay.stderr
+    assert "warning:" in replay.stdout + replay.stderr
 
 
 def test_one_process_per_node_completes_a_trip(tmp_path):

@@ -240,12 +240,15 @@ def test_slow_planner_train_waits_then_runs(ros_context, tmp_path, monkeypatch):
     try:
         assert not graph.wait_until_matched()
         graph.launcher.depart()
-        t0 = time.monotonic()
-        graph.spin_until(lambda: time.monotonic() - t0 > 1.5, 5)
+        launcher = graph.launcher
+        # until both statuses have come (an event, not a fixed wait: a loaded machine may take
+        # longer than any fixed one), well inside the 3 s of planning
+        assert graph.spin_until(lambda: launcher.plan_status.get("state") == "planning"
+                                and "state" in launcher.train_status, 10)
         plant = graph.nodes["train_plant"]
         assert not plant.departed
-        assert graph.launcher.plan_status["state"] == "planning"
-        assert graph.launcher.train_status["state"] == "waiting"
+        assert launcher.plan_status["state"] == "planning"
+        assert launcher.train_status["state"] == "waiting"
         assert graph.spin_until(lambda: plant.finished, 120)
         assert plant.outcome == "arrived"
     finally:
@@ -276,6 +279,10 @@ def test_no_departure_on_a_profile_of_another_interval(ros_context, tmp_path):
         plant, controller = graph.nodes["train_plant"], graph.nodes["tracking_controller"]
         profile_pub.publish(table_msg("plan/profile", short))
         graph.launcher.depart()
+        # the refusal is an event (a loaded machine may be slower than any fixed wait); then
+        # the train must still stand a second later
+        assert graph.spin_until(
+            lambda: "departure refused" in graph.launcher.train_status.get("message", ""), 20)
         t0 = time.monotonic()
         graph.spin_until(lambda: time.monotonic() - t0 > 1.0, 5)
         assert not plant.departed

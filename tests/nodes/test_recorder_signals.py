@@ -1,8 +1,8 @@
 """The recorder node as its own process, stopped by SIGINT, SIGTERM or SIGKILL.
 
 SIGINT and SIGTERM: the MCAP is complete (summary, footer) and holds every message published
-before the signal. SIGKILL: everything up to the last flushed chunk reads back in order, and
-replay.py and report.py read the truncated file with a warning instead of failing.
+before the signal. SIGKILL: everything up to the last flushed chunk reads back in order (that
+replay.py and report.py read such a file: tests/launch/test_replay_and_processes.py).
 """
 from __future__ import annotations
 
@@ -19,7 +19,6 @@ from metro_ato.recording.reader import RecordingReader
 
 pytestmark = pytest.mark.dds  # every test here starts DDS participants
 
-REPO = Path(__file__).resolve().parents[2]
 CHUNK_BYTES = 4096  # small chunks: a SIGKILL loses at most one of them
 
 
@@ -110,31 +109,3 @@ def test_sigkill_keeps_everything_up_to_the_last_flushed_chunk(ros_context, tmp_
     per_chunk = CHUNK_BYTES // 100  # a state message takes ~130 bytes of chunk records
     assert sent - per_chunk * 2 <= len(steps) < sent
 
-
-def test_replay_and_report_read_a_killed_recording_with_a_warning(tmp_path):
-    """A real trip's recording cut where a SIGKILL leaves it (mid-chunk, no footer)."""
-    from tests.conftest import release_domain_id, reserve_test_domain
-
-    domain = reserve_test_domain()
-    env = dict(os.environ, ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
-    try:
-        run = subprocess.run([sys.executable, str(REPO / "scripts" / "run_ato.py"), "--method",
-                              "cruise", "--out", str(tmp_path / "run"),
-                              "--domain-id", str(domain)],
-                             capture_output=True, text=True, timeout=300, env=env)
-        assert run.returncode == 0, run.stderr
-        data = (tmp_path / "run" / "run.mcap").read_bytes()
-        cut = tmp_path / "killed.mcap"
-        cut.write_bytes(data[: int(len(data) * 0.6)])
-        report = subprocess.run([sys.executable, str(REPO / "scripts" / "report.py"), str(cut)],
-                                capture_output=True, text=True, timeout=120)
-        assert report.returncode == 0, report.stderr
-        assert "warning:" in report.stderr and "truncated" in report.stderr
-        assert "no arrival recorded (partial trip)" in report.stdout
-        replay = subprocess.run([sys.executable, str(REPO / "scripts" / "replay.py"), str(cut),
-                                 "--max", "--domain-id", str(domain)],
-                                capture_output=True, text=True, timeout=120, env=env)
-        assert replay.returncode == 0, replay.stderr
-        assert "warning:" in replay.stdout + replay.stderr
-    finally:
-        release_domain_id(domain)

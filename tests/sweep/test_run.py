@@ -121,7 +121,8 @@ def test_a_plan_point_is_the_plan_command(tmp_path, capsys):
                                  "grid": {"method": ["cruise", "ga"]},
                                  "cases": [{"plan_seed": 3, "budget": 300}]})
     out = tmp_path / "out"
-    assert main(["sweep", str(spec), "--out", str(out), "--workers", "2", "--quiet"]) == 0
+    # one worker: a pool of two adds a process start-up, and small_run covers two workers
+    assert main(["sweep", str(spec), "--out", str(out), "--workers", "1", "--quiet"]) == 0
     rows = read_rows(out).to_pylist()
     for row in rows:
         plan_json = tmp_path / f"{row['method']}.json"

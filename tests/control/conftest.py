@@ -1,24 +1,33 @@
 """Fixtures of the tracking tests: the Qingdao scenario and its 153 s coast reference,
-built once per session (the reference takes ~2 s)."""
+built once per session (the reference takes ~2 s). tests/plant uses them too: the values are
+cached here, so that a worker running both folders builds them once."""
 from __future__ import annotations
 
 import pytest
 
 from metro_ato.control.reference import coast_reference
-from metro_ato.io import load_interval, load_train
-from metro_ato.safety import compute_safety_limits
 
 
 @pytest.fixture(scope="session")
-def scenario():
-    vehicle, line = load_train(), load_interval()
-    return vehicle, line, compute_safety_limits(vehicle, line)
+def scenario(qingdao):
+    """(vehicle, line, limits) of the default Qingdao interval (the session's `qingdao`)."""
+    return qingdao
+
+
+_BUILT: dict = {}  # name -> value (tests/plant defines the same fixtures again)
+
+
+def _once(name: str, build):
+    if name not in _BUILT:
+        _BUILT[name] = build()
+    return _BUILT[name]
 
 
 @pytest.fixture(scope="session")
 def reference_153(scenario):
     vehicle, line, limits = scenario
-    return coast_reference(vehicle, line, 153.0, limit=limits.safety)
+    return _once("reference_153",
+                 lambda: coast_reference(vehicle, line, 153.0, limit=limits.safety))
 
 
 @pytest.fixture(scope="session")

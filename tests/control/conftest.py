@@ -1,6 +1,6 @@
-"""Fixtures of the tracking tests: the Qingdao scenario and its 153 s coast reference,
-built once per session (the reference takes ~2 s). tests/plant uses them too: the values are
-cached here, so that a worker running both folders builds them once."""
+"""Fixtures of the tracking tests: the Qingdao scenario and its 153 s coast reference, built
+once per session. tests/plant defines the same fixtures again (tests/plant/conftest.py): the
+reference is kept here, so that a worker running both folders builds it once."""
 from __future__ import annotations
 
 import pytest

@@ -31,6 +31,7 @@ run: setup
 # Two workers (pytest-xdist; one per core here), each test file on one worker (with the files
 # it shares a costly session fixture with), the longest first (tests/conftest.py); then the
 # tests that measure wall-clock behaviour alone (the `serial` marker, tests/conftest.py).
+# Where the time goes (CPU per test): tests/timing.py.
 TEST_WORKERS ?= 2
 test: setup
 	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder -m "not serial" tests

@@ -45,7 +45,7 @@ def test_pieces_tile_the_sections_and_cut_at_large_gradient_changes(beijing):
 
 
 def test_coasting_onto_a_small_limit_drop_brakes_gently_and_holds_the_limit(beijing):
-    """8 -> 9: coasting at 19.2 m/s into the drop to 19.17 m/s (x1), the train meets the new
+    """8 -> 9: coasting at 19.4 m/s into the drop to 19.17 m/s (x1), the train meets the new
     limit without falling below it and driving back up."""
     problem = _problem(beijing, 8, 141.3)
     track = problem.track
@@ -57,7 +57,7 @@ def test_coasting_onto_a_small_limit_drop_brakes_gently_and_holds_the_limit(beij
     u = np.ones(enc.dim)
     u[s:2 * s] = 0.0                  # coast from the start of every piece ...
     u[s] = NO_COAST                   # ... but the first: drive off
-    u[s + drop] = (34.5 - start) / (end - start)   # coast after about 345 m
+    u[s + drop] = (36.0 - start) / (end - start)   # coast after about 360 m
     u[s + drop + 1] = 12.5 / (enc.pieces[drop + 1][1] - enc.pieces[drop + 1][0])
     u[2 * s:2 * s + len(enc.drops)] = 0.0          # x1 at every drop
     u[-1] = 0.5

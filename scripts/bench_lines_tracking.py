@@ -5,7 +5,8 @@
 Every stop-to-stop section of every bundled line with its natural train, planned as the node
 graph plans it (RR-ABC, seed 1, the graph's tracking headroom 1, 0.9, 0.2 m/s) for 1.05, 1.15
 and 1.30 times the minimum running time of that planning problem (the fastest plan under the
-safety limit with the headroom), tracked by each controller for (T_d, tau) = (0.5, 0.1) and
+safety limit with the headroom), with the traction share the trip time leaves for tracking
+(metro_ato.planning.headroom.tracking_problem: the train's cell-consistent share), tracked by each controller for (T_d, tau) = (0.5, 0.1) and
 (1.2, 0.4) s with the ATP on. One row per line and controller: how many runs meet every
 target, and the median and worst run of each index (with its section, factor and pair).
 Whether a section served to tune the controllers (metro_ato.control.tuning.TRAINING_SECTIONS)
@@ -37,6 +38,7 @@ from metro_ato.metrics import average_jerk_mps3
 from metro_ato.model.tables import TrainTables
 from metro_ato.plant import PlantParams, TrainPlant
 from metro_ato.planning.api import plan
+from metro_ato.planning.headroom import tracking_problem
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.safety import compute_safety_limits
 
@@ -86,6 +88,14 @@ def plan_check(profile, vehicle, line, dt_s: float = 0.02) -> tuple[float, float
     return beyond, work / 1e3
 
 
+def shares(rows: list[dict]) -> list[tuple[str, str]]:
+    """(train, the traction shares its plans used) for the section's text."""
+    out: dict[str, set[float]] = {}
+    for r in rows:
+        out.setdefault(r["train"], set()).add(r["traction_share"])
+    return [(n, "/".join(f"{x:g}" for x in sorted(v))) for n, v in out.items()]
+
+
 def meets(row: dict) -> bool:
     return (row["atp_interventions"] == 0 and row["stopped"]
             and all(abs(row[k]) <= v for k, v in TARGETS.items() if k != "atp_interventions"))
@@ -108,8 +118,9 @@ def run_section(job: tuple) -> list[dict]:
     for factor in factors:
         trip = round(factor * t_min, 2)
         cpu = time.process_time()
-        problem = PlanningProblem(vehicle, line, trip, traction_share=HEADROOM[0],
-                                  braking_share=HEADROOM[1], speed_margin_mps=HEADROOM[2])
+        problem = tracking_problem(PlanningProblem(
+            vehicle, line, trip, traction_share=HEADROOM[0], braking_share=HEADROOM[1],
+            speed_margin_mps=HEADROOM[2]))
         profile = plan(problem, method="rr-abc", rng=np.random.default_rng(PLAN_SEED)).profile
         plan_cpu = time.process_time() - cpu
         ref_jerk = average_jerk_mps3(profile.t_s, profile.a_mps2)
@@ -130,6 +141,7 @@ def run_section(job: tuple) -> list[dict]:
                 row.update(line=line_name, train=train_name, section=section, factor=factor,
                            trip_time_s=trip, min_time_s=t_min, delay_s=delay, lag_s=lag,
                            length_m=line.length_m, reference_jerk_mps3=ref_jerk,
+                           traction_share=problem.traction_share,
                            plan_beyond_envelope_mps=beyond,
                            plan_exact_energy_pct=100.0 * (work_kJ / planned_kJ - 1.0),
                            plan_cpu_s=plan_cpu, run_cpu_s=time.process_time() - cpu,
@@ -255,7 +267,10 @@ def main() -> int:
             f"load average {os.getloadavg()[0]:.1f} at the end.", "",
             "Every stop-to-stop section of the bundled lines with their natural trains; the "
             "graph's plan (RR-ABC seed 1, headroom 1/0.9/0.2 m/s) for 1.05/1.15/1.30 x the "
-            "minimum running time of that problem; (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s; "
+            "minimum running time of that problem, planned with the traction share the trip "
+            "time leaves for tracking (planning.headroom.tracking_problem: "
+            + ", ".join(f"{n.replace('ttobench:', '')} {s}" for n, s in shares(rows))
+            + "); (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s; "
             "ATP on. Targets: no ATP intervention, average speed error <= 0.05 m/s, |stop "
             "error| <= 0.1 m, |arrival error| <= 0.5 s, energy <= +1 % over the reference, "
             "average jerk <= 0.04 m/s^3. The worst run of each index is named by (section, "

@@ -148,7 +148,8 @@ class PIDController:
                 or reference.stop_m - s_pred <= stop.params.engage_distance_m):
             s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
                                          self._predictor.actuator_ahead_mps2 + d_hat)
-            u = stop.command(reference.stop_m, s_p, v_p, d_hat, a_ff < 0.0, ended, u_min)
+            braking = a_ff < 0.0 and not reference.coasting(t_s + p.feedforward_preview_s)
+            u = stop.command(reference.stop_m, s_p, v_p, d_hat, braking, ended, u_min)
             if u is not None:
                 return self._command(u, s_p, v_p, u_max, u_min)
         es = sr - s_m

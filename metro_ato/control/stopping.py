@@ -4,8 +4,11 @@ paper; Sec. 6.5 only reports the stop error).
 Tracking the reference in time leaves the stop to chance: a train a little behind or ahead at
 the start of the final brake is braked towards where the *reference* is, and a small time
 offset becomes a stop error (or a stop short of the platform and a creep). In the last
-`engage_distance_m` (or wherever the train is when the reference has ended: a late train) the
-ATO therefore stops tracking time and brakes to the stopping point:
+`engage_distance_m` while the reference brakes (its acceleration is negative outside its
+coasting mode: a reference that coasts slowly into the last metres engages where its final
+brake begins, so the stop keeps the reference's braking rate and timing), or wherever the
+train is when the reference has ended (a late train), the ATO therefore stops tracking time
+and brakes to the stopping point:
 
     at engagement:  b = v_p^2 / (2 d_p),  d_p = stop - s_p        (the curve through the train)
     v*(s) = sqrt(2 b (stop - s))                                  (braking curve to the stop)

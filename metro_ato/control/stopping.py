@@ -6,9 +6,12 @@ the start of the final brake is braked towards where the *reference* is, and a s
 offset becomes a stop error (or a stop short of the platform and a creep). In the last
 `engage_distance_m` while the reference brakes (its acceleration is negative outside its
 coasting mode: a reference that coasts slowly into the last metres engages where its final
-brake begins, so the stop keeps the reference's braking rate and timing), or wherever the
-train is when the reference has ended (a late train), the ATO therefore stops tracking time
-and brakes to the stopping point:
+brake begins), or wherever the train is when the reference has ended (a late train), the
+ATO therefore stops tracking time and brakes to the stopping point. A constant-deceleration
+curve through the train takes 2 d_p / v_p to the stop; where the reference's own brake is
+harder at its end (the braking envelope rising at low speed) that is longer than the
+reference has left, and the stop would arrive late: the ATO then keeps tracking time and
+engages where the curve's time no longer exceeds the reference's remaining time:
 
     at engagement:  b = v_p^2 / (2 d_p),  d_p = stop - s_p        (the curve through the train)
     v*(s) = sqrt(2 b (stop - s))                                  (braking curve to the stop)
@@ -90,16 +93,22 @@ class PrecisionStop:
 
     def command(self, stop_m: float, s_p: float, v_p: float, d_hat: float,
                 braking_reference: bool, reference_ended: bool,
-                u_min: float) -> float | None:
+                u_min: float, remaining_s: float = math.inf) -> float | None:
         """The stopping command, or None while the train is not yet in the final approach
-        (within `engage_distance_m` while the reference brakes, or anywhere once the
-        reference has ended: a late train is driven to the stop, not left short of it)."""
+        (within `engage_distance_m` while the reference brakes and the curve through the
+        train, 2 d_p / v_p, would not arrive after the reference's remaining `remaining_s`;
+        or anywhere once the reference has ended: a late train is driven to the stop, not
+        left short of it)."""
         p = self.params
         d = stop_m - s_p
         if not self.engaged:
-            if not (p.enabled and (reference_ended or (braking_reference
-                                                       and d <= p.engage_distance_m))):
+            if not p.enabled:
                 return None
+            if not reference_ended:
+                if not (braking_reference and d <= p.engage_distance_m):
+                    return None
+                if v_p > 0.0 and d > 0.0 and 2.0 * d > v_p * remaining_s:
+                    return None  # the reference brakes harder later: keep to its timing
             self.engaged = True
             b = v_p * v_p / (2.0 * d) if d > 0.0 else p.max_deceleration_mps2
             self.deceleration_mps2 = min(max(b, p.min_deceleration_mps2),

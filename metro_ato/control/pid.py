@@ -150,7 +150,8 @@ class PIDController:
                                          self._predictor.actuator_ahead_mps2 + d_hat)
             braking = a_ff < 0.0 and not reference.coasting(t_s + p.feedforward_preview_s)
             u = stop.command(reference.stop_m, s_p, v_p, d_hat, braking, ended, u_min,
-                             reference.end_time_s - t_s - p.delay_s)
+                             braking and not stop.engaged and stop.brakes_harder_later(
+                                 reference.stop_m, sr, vr, reference.end_time_s - t_s))
             if u is not None:
                 return self._command(u, s_p, v_p, u_max, u_min)
         es = sr - s_m

@@ -264,7 +264,8 @@ class TerminalSlidingModeController:
                                          predictor.actuator_ahead_mps2 + d_move)
             braking = a_ff < 0.0 and not reference.coasting(t_pred + lag)
             u = stop.command(stop_m, s_p, v_p, d_hat, braking, ended, u_min,
-                             reference.end_time_s - t_pred)
+                             braking and not stop.engaged and stop.brakes_harder_later(
+                                 stop_m, sr, vr, reference.end_time_s - t_pred))
             if u is not None:
                 return self._clipped(u, s_p, v_p, u_max, u_min)
         if v_pred < 0.0:

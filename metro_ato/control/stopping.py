@@ -11,7 +11,9 @@ ATO therefore stops tracking time and brakes to the stopping point. A constant-d
 curve through the train takes 2 d_p / v_p to the stop; where the reference's own brake is
 harder at its end (the braking envelope rising at low speed) that is longer than the
 reference has left, and the stop would arrive late: the ATO then keeps tracking time and
-engages where the curve's time no longer exceeds the reference's remaining time:
+engages where, on the reference itself, the curve's time no longer exceeds the remaining
+time (`brakes_harder_later`: a property of the reference, so a late train is not kept from
+its stop):
 
     at engagement:  b = v_p^2 / (2 d_p),  d_p = stop - s_p        (the curve through the train)
     v*(s) = sqrt(2 b (stop - s))                                  (braking curve to the stop)
@@ -45,6 +47,7 @@ class PrecisionStopParams:
     min_deceleration_mps2: float = 0.15
     max_deceleration_mps2: float = 1.0
     stop_tolerance_m: float = 0.03      # a standing train this close before the stop is held
+    timing_tolerance: float = 0.02      # brakes_harder_later: share of the remaining time
     enabled: bool = True
 
     def __post_init__(self) -> None:
@@ -57,6 +60,7 @@ class PrecisionStopParams:
                 "max_deceleration_mps2", self.max_deceleration_mps2,
                 "a deceleration >= min_deceleration_mps2", owner)
         check_gain(owner, "stop_tolerance_m", self.stop_tolerance_m)
+        check_gain(owner, "timing_tolerance", self.timing_tolerance)
         require(isinstance(self.enabled, bool), "enabled", self.enabled, "True or False", owner)
 
 
@@ -93,12 +97,11 @@ class PrecisionStop:
 
     def command(self, stop_m: float, s_p: float, v_p: float, d_hat: float,
                 braking_reference: bool, reference_ended: bool,
-                u_min: float, remaining_s: float = math.inf) -> float | None:
+                u_min: float, keep_timing: bool = False) -> float | None:
         """The stopping command, or None while the train is not yet in the final approach
-        (within `engage_distance_m` while the reference brakes and the curve through the
-        train, 2 d_p / v_p, would not arrive after the reference's remaining `remaining_s`;
-        or anywhere once the reference has ended: a late train is driven to the stop, not
-        left short of it)."""
+        (within `engage_distance_m` while the reference brakes, unless `keep_timing`
+        (`brakes_harder_later`); or anywhere once the reference has ended: a late train is
+        driven to the stop, not left short of it)."""
         p = self.params
         d = stop_m - s_p
         if not self.engaged:
@@ -107,8 +110,8 @@ class PrecisionStop:
             if not reference_ended:
                 if not (braking_reference and d <= p.engage_distance_m):
                     return None
-                if v_p > 0.0 and d > 0.0 and 2.0 * d > v_p * remaining_s:
-                    return None  # the reference brakes harder later: keep to its timing
+                if keep_timing:
+                    return None
             self.engaged = True
             b = v_p * v_p / (2.0 * d) if d > 0.0 else p.max_deceleration_mps2
             self.deceleration_mps2 = min(max(b, p.min_deceleration_mps2),
@@ -120,6 +123,15 @@ class PrecisionStop:
         feed = -b * v_p / v_star
         u = feed + p.speed_gain_per_s * (v_star - v_p) - d_hat
         return u if u > u_min else u_min
+
+    def brakes_harder_later(self, stop_m: float, s_ref_m: float, v_ref_mps: float,
+                            remaining_s: float) -> bool:
+        """True while the reference itself (at s_ref_m, v_ref_mps, `remaining_s` before its
+        end) takes less time to its stop than a constant deceleration would, 2 d / v: its
+        brake is harder at the end, and a stop on the constant curve would arrive late."""
+        d = stop_m - s_ref_m
+        return (v_ref_mps > 0.0 and d > 0.0 and remaining_s > 0.0
+                and 2.0 * d > v_ref_mps * remaining_s * (1.0 + self.params.timing_tolerance))
 
     def holds(self, stop_m: float, s_m: float, v_mps: float, standstill_mps: float) -> bool:
         """A standing train at the stop (within the tolerance before it, or past it)."""

@@ -80,3 +80,16 @@ def test_default_scenario_meets_the_targets_on_the_planner_profile(scenario, pla
     assert s["energy_excess_pct"] <= 1.0
     assert s["avg_jerk_mps3"] <= 0.04
     assert s["min_safety_margin_mps"] > 0.0
+
+
+def test_the_precision_stop_keeps_to_a_reference_that_brakes_harder_at_its_end():
+    stop = PrecisionStop(PrecisionStopParams(), delay_s=0.8, lag_s=0.2)
+    # 20 m to go at 4 m/s: a constant deceleration takes 2 d / v = 10 s.
+    assert not stop.brakes_harder_later(2045.0, 2025.0, 4.0, 10.0)   # the reference is one
+    assert stop.brakes_harder_later(2045.0, 2025.0, 4.0, 9.0)        # it arrives sooner
+    assert not stop.brakes_harder_later(2045.0, 2025.0, 4.0, 11.0)   # it arrives later
+    assert stop.command(2045.0, 2025.0, 4.0, 0.0, True, False, -1.2, True) is None
+    assert not stop.engaged                                          # still tracking time
+    late = PrecisionStop(PrecisionStopParams(), 0.8, 0.2)
+    assert late.command(2045.0, 2025.0, 4.0, 0.0, True, True, -1.2, True) is not None
+    assert late.engaged                                              # ended: always stops

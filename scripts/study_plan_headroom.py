@@ -11,12 +11,14 @@ from __future__ import annotations
 import json
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from datetime import date
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bench_lines_tracking import TARGETS, meets, plan_check  # noqa: E402
+from benchmarks_md import write_section  # noqa: E402
 from metro_ato.control import make_controller, run_closed_loop
 from metro_ato.control.tuning import (TRAINING_FACTORS, TRAINING_SECTIONS, TRAINING_TRAINS,
                                       TUNING_PAIRS)
@@ -62,6 +64,30 @@ def score(r: dict) -> float:
             + 10 * r["atp_interventions"])
 
 
+def render(rows: list[dict], command: str) -> str:
+    """The BENCHMARKS.md section: one line per (traction, braking) share pair."""
+    out = [f"## Plan headroom on the training sections ({date.today().isoformat()})", "",
+           f"`{command}`; ATSMC+DOB on RR-ABC (seed 1) plans of the training sections "
+           "(metro_ato.control.tuning.TRAINING_SECTIONS) at TRAINING_FACTORS x their minimum "
+           "running time with these shares, tracked at TUNING_PAIRS; no held-out section. "
+           "Score: the tuning procedure's (mean over runs). Beyond: the plans' integrated "
+           "excess over the envelopes (bench_lines_tracking.plan_check).", "",
+           "| traction | braking | runs meeting every target | speed error [m/s] median / "
+           "worst | jerk [m/s^3] median / worst | arrival error [s] worst | plan beyond the "
+           "envelopes, worst [m/s] | score | min. running time, mean [s] |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    for tr, br in sorted({(r["tr"], r["br"]) for r in rows}, reverse=True):
+        g = [r for r in rows if r["tr"] == tr and r["br"] == br]
+        ev = [r["avg_speed_error_mps"] for r in g]
+        jk = [r["avg_jerk_mps3"] for r in g]
+        out.append(f"| {tr:g} | {br:g} | {sum(r['meets'] for r in g)}/{len(g)} | "
+                   f"{np.median(ev):.4f} / {max(ev):.4f} | {np.median(jk):.4f} / {max(jk):.4f}"
+                   f" | {max(abs(r['arrival_time_error_s']) for r in g):.2f} | "
+                   f"{max(r['beyond'] for r in g):.3f} | {np.mean([score(r) for r in g]):.3f}"
+                   f" | {np.mean([r['tmin'] for r in g]):.2f} |")
+    return "\n".join(out + [""])
+
+
 def main() -> int:
     if len(sys.argv) != 5:
         print("usage: study_plan_headroom.py TRACTION,... BRAKING,... MARGIN_MPS OUT.json",
@@ -77,6 +103,9 @@ def main() -> int:
         for r in pool.map(job, jobs):
             rows += r
     Path(out).write_text(json.dumps(rows, indent=1))
+    text = render(rows, "python scripts/study_plan_headroom.py " + " ".join(sys.argv[1:]))
+    print(text)
+    write_section("plan-headroom", text)
     for tr in trs:
         for br in brs:
             g = [r for r in rows if r["tr"] == tr and r["br"] == br]

@@ -6,8 +6,8 @@ Every stop-to-stop section of every bundled line with its natural train, planned
 graph plans it (RR-ABC, seed 1, the graph's tracking headroom 1, 0.9, 0.2 m/s) for 1.05, 1.15
 and 1.30 times the minimum running time of that planning problem (the fastest plan under the
 safety limit with the headroom), with the traction share the trip time leaves for tracking
-(metro_ato.planning.headroom.tracking_problem: the train's cell-consistent share), tracked by each controller for (T_d, tau) = (0.5, 0.1) and
-(1.2, 0.4) s with the ATP on. One row per line and controller: how many runs meet every
+(metro_ato.planning.headroom.tracking_problem: the train's cell-consistent share), tracked
+by each controller for (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s with the ATP on. One row per line and controller: how many runs meet every
 target, and the median and worst run of each index (with its section, factor and pair).
 Whether a section served to tune the controllers (metro_ato.control.tuning.TRAINING_SECTIONS)
 is reported apart: "held-out" rows are sections no tuning ever saw.

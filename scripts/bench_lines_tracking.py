@@ -6,8 +6,8 @@ Every stop-to-stop section of every bundled line with its natural train, planned
 seed 1, the graph's tracking headroom (1, 0.9, 0.2 m/s) for 1.05, 1.15 and 1.30 times the
 minimum running time of that planning problem (the fastest plan under the safety limit with
 the headroom), but with the traction share the trip time leaves for tracking
-(metro_ato.planning.headroom.tracking_problem: the train's cell-consistent share; the node
-graph does not plan with it yet), tracked
+(metro_ato.planning.headroom.tracking_problem: the train's cell-consistent share, as the
+node graph's planner plans a single trip), tracked
 by each controller for (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s with the ATP on. One row per line and controller: how many runs meet every
 target, and the median and worst run of each index (with its section, factor and pair).
 Whether a section served to tune the controllers (metro_ato.control.tuning.TRAINING_SECTIONS)
@@ -269,8 +269,8 @@ def main() -> int:
             "Every stop-to-stop section of the bundled lines with their natural trains; "
             "RR-ABC seed 1 plans with the graph's headroom (braking 0.9, 0.2 m/s) for "
             "1.05/1.15/1.30 x the minimum running time of that problem, but with the traction "
-            "share the trip time leaves for tracking instead of the graph's 1 (the node graph, "
-            "`track` and the sweeps do not plan with it yet; planning.headroom.tracking_problem: "
+            "share the trip time leaves for tracking, as the node graph's planner and `track` "
+            "plan a single trip (planning.headroom.tracking_problem: "
             + ", ".join(f"{n.replace('ttobench:', '')} {s}" for n, s in shares(rows))
             + "); (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s; "
             "ATP on. Targets: no ATP intervention, average speed error <= 0.05 m/s, |stop "

@@ -30,6 +30,7 @@ from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.planning.api import plan
+from metro_ato.planning.headroom import tracking_problem
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS
 
@@ -147,6 +148,8 @@ class ProfilePlanner(Node):
                 vehicle, line, trip, speed_limit=s["speed_limit"],
                 traction_share=s["traction_share"], braking_share=s["braking_share"],
                 speed_margin_mps=s["speed_margin_mps"], objective=objective)
+            if s["cell_traction_share"]:
+                problem = tracking_problem(problem)
             rng = np.random.default_rng(s["seed"])
             result = plan(problem, method=method, rng=rng, budget=s["budget"] or None,
                           callback=progress)

@@ -24,6 +24,7 @@ from metro_ato.control.reference import coast_reference
 from metro_ato.control.registry import make_controller
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.planning.api import PlanResult, plan
+from metro_ato.planning.headroom import tracking_problem
 from metro_ato.planning.optimal import certified_gap
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS, SpeedProfile
@@ -51,8 +52,13 @@ def error_text(exc: BaseException) -> str:
     return text if len(text) <= MAX_ERROR_CHARS else text[:MAX_ERROR_CHARS - 3] + "..."
 
 
-def _plan(inputs: Mapping[str, Any]) -> tuple[PlanResult, PlanningProblem]:
+def _plan(inputs: Mapping[str, Any], tracked: bool = False
+          ) -> tuple[PlanResult, PlanningProblem]:
+    """The point's plan; a plan to be `tracked` uses at most the train's cell-consistent
+    traction share, as `track --trip-time` plans (planning.headroom.tracking_problem)."""
     problem = scenario.planning_problem(inputs, inputs["trip_time_s"])
+    if tracked:
+        problem = tracking_problem(problem)
     result = plan(problem, inputs["method"], rng=np.random.default_rng(inputs["plan_seed"]),
                   budget=inputs["budget"])
     return result, problem
@@ -95,7 +101,7 @@ def compute_reference(inputs: dict[str, Any], reference_id: str) -> dict[str, An
     start = time.thread_time()
     try:
         if inputs["reference"] == "plan":
-            result, problem = _plan(inputs)
+            result, problem = _plan(inputs, tracked=True)
             profile, kpis = result.profile, plan_kpis(result, problem)
         else:
             vehicle, line = scenario.scenario(inputs)

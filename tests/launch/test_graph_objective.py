@@ -23,13 +23,14 @@ def _core_plan(objective: str):
     from metro_ato.io import load_interval, load_train
     from metro_ato.launch.scenario import Scenario
     from metro_ato.planning.api import plan
+    from metro_ato.planning.headroom import tracking_problem
     from metro_ato.planning.problem import PlanningProblem
 
     s = Scenario()
-    problem = PlanningProblem(load_train(), load_interval(), s.trip_time_s,
-                              speed_limit=s.speed_limit, traction_share=s.traction_share,
-                              braking_share=s.braking_share,
-                              speed_margin_mps=s.speed_margin_mps, objective=objective)
+    problem = tracking_problem(PlanningProblem(
+        load_train(), load_interval(), s.trip_time_s, speed_limit=s.speed_limit,
+        traction_share=s.traction_share, braking_share=s.braking_share,
+        speed_margin_mps=s.speed_margin_mps, objective=objective))
     return plan(problem, method="rr-abc", rng=np.random.default_rng(s.seed), budget=BUDGET)
 
 

@@ -19,9 +19,13 @@ from metro_ato.control.dob import DisturbanceObserver, DisturbanceObserverParams
 from metro_ato.control.pid import PIDController, PIDParams
 from metro_ato.control.smc import TerminalSlidingModeController, TerminalSlidingModeParams
 from metro_ato.control.stopping import PrecisionStopParams
+from metro_ato.control.supervision import Supervisor
 from metro_ato.errors import ParameterError
+from metro_ato.model.line import Line
 from metro_ato.model.tables import TrainTables
+from metro_ato.model.vehicle import Vehicle
 from metro_ato.names import one_of
+from metro_ato.profile import SpeedProfile
 
 TUNED_SMC = TerminalSlidingModeParams()
 TUNED_PID = PIDParams()
@@ -147,3 +151,12 @@ def make_controller(name: str, delay_s: float, lag_s: float, dt_s: float = 0.01,
     merged.update(to_overrides(name, TUNED[name], delay_s, lag_s))
     merged.update(overrides)
     return CONTROLLERS[name](delay_s, lag_s, dt_s, envelope, **merged)
+
+
+def make_supervised(name: str, delay_s: float, lag_s: float, dt_s: float, tables: TrainTables,
+                    profile: SpeedProfile, vehicle: Vehicle, line: Line,
+                    stale_steps: int) -> Supervisor:
+    """`make_controller` on the train's tables under the core's supervision of `profile`
+    (stale input after `stale_steps` steps, the safe command, recovery)."""
+    controller = make_controller(name, delay_s, lag_s, dt_s, envelope=tables)
+    return Supervisor(controller, profile, vehicle, line, dt_s, stale_steps)

@@ -22,7 +22,7 @@ import sys
 
 from rclpy.node import Node
 
-from metro_ato.control.registry import make_controller
+from metro_ato.control.registry import make_controller, make_supervised
 from metro_ato.control.supervision import CODE_HOLD, SAFE_COMMAND_MPS2, Supervisor
 from metro_ato.model.tables import TrainTables
 from metro_ato.nodes.consistency import profile_mismatch
@@ -89,7 +89,7 @@ class TrackingControllerNode(Node):
         self._publish_status(*self._status)
 
     def _check_readers(self) -> None:
-        plant = [n for n in self._command_readers if n == "train_plant"]
+        plant = ["train_plant"] if "train_plant" in self._command_readers else []
         if (unmatched_readers(self, self._pubs["train/command"], self._command_readers)
                 or unmatched_writers(self, self._state_input, plant)):
             return
@@ -123,10 +123,9 @@ class TrackingControllerNode(Node):
             self._publish_status("waiting" if self.supervisor is None else "holding",
                                  f"profile rejected: {mismatch}")
             return
-        controller = make_controller(self.name_, s["delay_s"], s["lag_s"], self.dt_s,
-                                     envelope=self._tables)
-        self.supervisor = Supervisor(controller, self._profile, self._vehicle, self._line,
-                                     self.dt_s, self._stale_steps)
+        self.supervisor = make_supervised(self.name_, s["delay_s"], s["lag_s"], self.dt_s,
+                                          self._tables, self._profile, self._vehicle,
+                                          self._line, self._stale_steps)
         self._publish_status("ready", f"tracking a {self.supervisor.reference.end_time_s:.1f}"
                              " s profile")
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from metro_ato.control.registry import make_controller
+from metro_ato.control.registry import make_supervised
 from metro_ato.control.supervision import Supervisor
 from metro_ato.model.tables import TrainTables
 from metro_ato.nodes.service_inbox import SectionInbox
@@ -47,10 +47,9 @@ class ServiceTracking:
         line, tables = self.lines[self.inbox.directions[self.leg]]
         s = self._settings
         if self.supervisor is None:
-            controller = make_controller(s["controller"], s["delay_s"], s["lag_s"], s["dt_s"],
-                                         envelope=tables)
-            self.supervisor = Supervisor(controller, section.profile, self._vehicle, line,
-                                         s["dt_s"], self._stale_steps)
+            self.supervisor = make_supervised(s["controller"], s["delay_s"], s["lag_s"],
+                                              s["dt_s"], tables, section.profile,
+                                              self._vehicle, line, self._stale_steps)
         else:
             how = switch_section(self.supervisor, section.profile, t, s_m, v_mps)
             self._event("section-switched", step, t, f"leg {self.leg}: revision "

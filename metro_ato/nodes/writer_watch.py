@@ -12,16 +12,18 @@ from rclpy.node import Node
 
 from metro_ato.nodes.messages import json_msg
 from metro_ato.nodes.pacing import steady_clock
+from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, unmatched_writers
 
-GRAPH_NODES = ("profile_planner", "tracking_controller", "train_plant")
 LOOK_EVERY_S = 0.02
 
 
 def watched_streams(contract: dict) -> dict[str, str]:
-    """{topic: publishing node} of the volatile topics a graph node publishes."""
+    """{topic: publishing node} of the volatile topics a graph node (of `NODES`, the
+    recorder aside) publishes."""
     return {name: spec.publisher for name, spec in contract.items()
-            if spec.qos.durability == "volatile" and spec.publisher in GRAPH_NODES}
+            if spec.qos.durability == "volatile" and spec.publisher in NODES
+            and spec.publisher != "recorder"}
 
 
 class WriterWatch:

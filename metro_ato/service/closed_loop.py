@@ -19,7 +19,7 @@ import numpy as np
 
 from metro_ato.control.base import ReferenceTable
 from metro_ato.control.recovery import recovery_profile
-from metro_ato.control.registry import make_controller
+from metro_ato.control.registry import make_supervised
 from metro_ato.control.supervision import RECOVER_MIN_DV_MPS, RECOVER_MIN_GAP_M, Supervisor
 from metro_ato.model.tables import TrainTables
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
@@ -102,11 +102,9 @@ def run_service(planner: ServicePlanner, vehicle, params: PlantParams,
         supervisor = supervisors.get(leg)
         if supervisor is None:
             supervisors.pop(leg - 1, None)
-            controller_ = make_controller(controller, params.delay_s, params.lag_s, dt,
-                                          envelope=tables[sl.direction])
-            supervisor = supervisors[leg] = Supervisor(
-                controller_, planner.section(leg).profile, vehicle, plants[sl.direction].line,
-                dt, 1 << 30)
+            supervisor = supervisors[leg] = make_supervised(
+                controller, params.delay_s, params.lag_s, dt, tables[sl.direction],
+                planner.section(leg).profile, vehicle, plants[sl.direction].line, 1 << 30)
         k = trip.k
         a_cmd = supervisor.command(k, k * dt, state[7], state[8], True,
                                    trip.plant.emergency_braking)

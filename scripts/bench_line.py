@@ -297,13 +297,14 @@ def main(argv=None) -> int:
     e_err = max(abs(c.energy_error) for c in checks)
     mu = max(c.worst_control_factor for c in checks)
     margin = min(c.min_safety_margin_mps for c in checks)
-    above = sum(c.min_safety_margin_mps < 0.0 for c in checks)
+    above = sum(c.above_limit for c in checks)
     md += ["", f"Re-simulation (journey.verify: each cell driven from the simulated state with "
-           f"the one control factor that reaches the plan's next speed, 0.01 s steps, the "
-           f"line's own gradients) of all {len(checks)} planned legs: largest |time error| "
+           f"the one control factor that reaches the plan's next speed, holding the speed "
+           f"where the plan is at the safety limit, 0.01 s steps, the line's own gradients) of all {len(checks)} planned legs: largest |time error| "
            f"{100 * t_err:.4f} %, largest |energy error| {100 * e_err:.4f} %, largest control "
            f"factor {mu:.5f}, least safety-limit margin {margin:+.2e} m/s ({above} legs "
-           "above the limit anywhere).", ""]
+           "above the limit anywhere by more than the 1e-9 m/s rounding of a planned speed "
+           "at the limit).", ""]
     load = os.getloadavg()[0]
     md += [f"Benchmark run time: {time.perf_counter() - started:.0f} s wall, "
            f"{time.process_time():.0f} s CPU (load average {load:.1f} at the end, "

@@ -145,7 +145,7 @@ def simulate_phases(vehicle: Vehicle, line: Line, phases: Sequence[Phase], dt_s:
     require(len(phases) > 0, "phases", phases, "at least one phase", "simulate_phases")
     t, s, v = 0.0, float(s0_m), float(v0_mps)
     rows: list[tuple[float, ...]] = []
-    index, cruise_v = 0, v
+    index, cruise_v = 0, v if phases[0].cruise_v_mps is None else phases[0].cruise_v_mps
     stopped, message = False, "phases exhausted"
     while True:
         phase = phases[index]
@@ -172,6 +172,8 @@ def simulate_phases(vehicle: Vehicle, line: Line, phases: Sequence[Phase], dt_s:
             break
         if why in ("position", "speed"):
             index += 1
+            while index < len(phases) and phases[index].until_s_m <= s:
+                index += 1   # a phase that ends where it starts, or before, is passed by
             if index == len(phases):
                 rows.append((t, s, v, a, ft, fb, int(phase.mode)))
                 break

@@ -45,4 +45,4 @@ def test_a_point_passed_slowly_splits_the_section_and_its_window_is_exact(track,
     for check in verify_plan(plan):
         assert abs(check.time_error) <= RESIM_TIME_TOLERANCE
         assert abs(check.energy_error) <= RESIM_ENERGY_TOLERANCE
-        assert check.min_safety_margin_mps >= -1e-6
+        assert not check.above_limit, check

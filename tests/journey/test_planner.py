@@ -33,7 +33,7 @@ def test_every_plan_resimulates_to_its_time_and_energy_under_the_safety_limit(sm
         assert abs(check.time_error) <= RESIM_TIME_TOLERANCE
         assert abs(check.energy_error) <= RESIM_ENERGY_TOLERANCE
         assert check.worst_control_factor <= 1.0 + ENVELOPE_TOLERANCE
-        assert check.min_safety_margin_mps >= -1e-6
+        assert not check.above_limit, check
 
 
 def test_the_journey_profile_is_one_run_with_dwells(small_plan):

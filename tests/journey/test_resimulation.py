@@ -1,7 +1,9 @@
 """A planned profile re-simulated by metro_ato.sim (metro_ato.journey.verify) runs in its stated
 time with its stated traction energy, within 0.1 %, with the control factors it states and
-never above the safety limit: two short Yizhuang sections, one with a gradient change inside a
-cell crossed at full traction (2 -> 3) and one that climbs to the line limit (4 -> 5)."""
+never above the safety limit: short Yizhuang sections, one with a gradient change inside a
+cell crossed at full traction (2 -> 3), one that climbs to the line limit (4 -> 5) and one that
+cruises at the limit through cells whose gradient changes inside them (0 -> 1), where a
+constant control over the cell would bulge above the limit."""
 import pytest
 
 from metro_ato.io import load_interval
@@ -12,7 +14,7 @@ from tests.journey.conftest import (ENVELOPE_TOLERANCE, RESIM_ENERGY_TOLERANCE,
                                     RESIM_TIME_TOLERANCE, YIZHUANG)
 
 
-@pytest.mark.parametrize("section, factor", [(2, 1.15), (4, 1.05)])
+@pytest.mark.parametrize("section, factor", [(2, 1.15), (4, 1.05), (0, 1.05)])
 def test_an_exact_plan_resimulates_to_its_time_and_energy(template, section, factor):
     line = load_interval(YIZHUANG, section, section + 1)
     fastest = PlanningProblem(template.vehicle, line, 1e4)
@@ -24,5 +26,5 @@ def test_an_exact_plan_resimulates_to_its_time_and_energy(template, section, fac
     assert abs(check.time_error) <= RESIM_TIME_TOLERANCE
     assert abs(check.energy_error) <= RESIM_ENERGY_TOLERANCE
     assert check.worst_control_factor <= 1.0 + ENVELOPE_TOLERANCE
-    assert check.min_safety_margin_mps >= 0.0
+    assert not check.above_limit, check
     assert abs(check.end_error_m) <= 0.05   # where it stops against the plan's stop

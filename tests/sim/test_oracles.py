@@ -111,3 +111,20 @@ def test_cruise_holds_speed_on_a_climb(qingdao):
     run = simulate_phases(vehicle, line, [Phase(Mode.CRUISE, until_s_m=1900.0)], dt_s=0.1,
                           v0_mps=18.0, s0_m=1100.0)
     assert np.max(np.abs(run.v_mps - 18.0)) < 1e-6
+
+
+def test_a_first_cruise_phase_holds_its_own_speed(qingdao):
+    vehicle, line, _ = qingdao
+    run = simulate_phases(vehicle, line, [Phase(Mode.CRUISE, until_s_m=1500.0,
+                                                cruise_v_mps=17.0)], dt_s=0.1,
+                          v0_mps=18.0, s0_m=1100.0)
+    assert abs(run.v_mps[-1] - 17.0) < 1e-3   # not the 18 m/s it started at
+
+
+def test_a_phase_that_ends_where_it_starts_is_passed_by(qingdao):
+    vehicle, line, _ = qingdao
+    phases = [Phase(Mode.TRACTION, until_s_m=300.0, until_v_mps=30.0),
+              Phase(Mode.CRUISE, until_s_m=300.0), Phase(Mode.COAST, until_s_m=400.0)]
+    run = simulate_phases(vehicle, line, phases, dt_s=0.1)
+    assert run.message == "phases exhausted" and run.s_m[-1] == pytest.approx(400.0)
+    assert int(Mode.CRUISE) not in set(run.mode.tolist())

@@ -228,8 +228,8 @@ def rerun(args: argparse.Namespace, context, domain: int) -> int:
         with StopRequest() as stop:
             info["outcome"] = graph.run_trip(stop=stop)
         plant = graph.nodes["train_plant"]
-        if plant.wall_finished_s and plant.trip is not None:
-            info["trip_wall_s"] = plant.wall_finished_s - plant.wall_departed_s
+        if plant.times.trip_wall_s and plant.trip is not None:
+            info["trip_wall_s"] = plant.times.trip_wall_s
             info["real_time_factor"] = plant.trip.k * plant.params.dt_s / info["trip_wall_s"]
         info["isolation"] = {"domain_id": domain, "namespace": namespace or "/",
                              "run_id": scenario.run_id,

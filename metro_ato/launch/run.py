@@ -137,17 +137,17 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str,
             if stop:
                 info["message"] = f"stopped by {stop.signal_name}"
         plant = graph.nodes["train_plant"]
-        if plant.wall_finished_s and plant.trip is not None:
-            trip_wall = plant.wall_finished_s - plant.wall_departed_s
+        trip_wall = plant.times.trip_wall_s
+        if trip_wall and plant.trip is not None:
             info["trip_wall_s"] = trip_wall
             steps = (plant.trip.steps if scenario.service else
                      plant.trip.k + plant.trip.lead_steps)
             info["real_time_factor"] = steps * plant.params.dt_s / trip_wall
             # the process's CPU time over the trip: what the run costs on a loaded machine
-            info["trip_cpu_s"] = plant.cpu_finished_s - plant.cpu_departed_s
+            info["trip_cpu_s"] = plant.times.cpu_finished_s - plant.times.cpu_departed_s
             info["real_time_per_cpu_s"] = steps * plant.params.dt_s / max(info["trip_cpu_s"],
                                                                           1e-9)
-            info["before_departure_wall_s"] = plant.wall_departed_s - started_wall_s
+            info["before_departure_wall_s"] = plant.times.wall_departed_s - started_wall_s
             info["published"] = {"train/state": steps + 1}
         recorder = graph.nodes["recorder"]
         info["recorded"] = dict(recorder.received)

@@ -21,3 +21,12 @@ def profile_mismatch(profile: SpeedProfile, line: Line) -> str | None:
     if float(profile.v_mps[-1]) > 0.2:
         return f"the profile ends at {float(profile.v_mps[-1]):.2f} m/s, not at rest"
     return None
+
+
+def departure_blocker(line: Line | None,
+                      profile: SpeedProfile | None) -> tuple[str | None, str | None]:
+    """(what the departure of a single trip still waits for, why it refuses the profile at
+    hand): both None when the train may leave."""
+    if line is None or profile is None:
+        return ("line data" if line is None else "a profile"), None
+    return None, profile_mismatch(profile, line)

@@ -33,14 +33,13 @@ from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.messages import RowCodec, json_msg
-from metro_ato.nodes.pacing import steady_clock
+from metro_ato.nodes.pacing import Poller
 from metro_ato.nodes.qos import (
     node_names,
     publisher,
     raw_publish,
     subscription,
-    unmatched_readers,
-    unmatched_writers,
+    unmatched_peers,
 )
 from metro_ato.nodes.runtime import run_node
 from metro_ato.nodes.service_controller import ServiceTracking
@@ -84,19 +83,18 @@ class TrackingControllerNode(Node):
         self._command_readers = node_names(s["command_readers"])
         self._readers_matched = not self._command_readers
         self._status = ("waiting", "waiting for line data and a profile")
-        self._readers_timer = None if self._readers_matched else self.create_timer(
-            0.02, self._check_readers, clock=steady_clock())
+        self._readers_poller = None if self._readers_matched else Poller(self,
+                                                                          self._check_readers)
         self._publish_status(*self._status)
 
-    def _check_readers(self) -> None:
+    def _check_readers(self) -> bool:
         plant = ["train_plant"] if "train_plant" in self._command_readers else []
-        if (unmatched_readers(self, self._pubs["train/command"], self._command_readers)
-                or unmatched_writers(self, self._state_input, plant)):
-            return
+        if (unmatched_peers(self, self._pubs["train/command"], self._command_readers)
+                or unmatched_peers(self, self._state_input, plant)):
+            return False
         self._readers_matched = True
-        self.destroy_timer(self._readers_timer)
-        self._readers_timer = None
         self._publish_status(*self._status)
+        return True
 
     def _on_scenario(self, vehicle, line) -> None:
         self._tables, self._vehicle, self._line = TrainTables(vehicle, line), vehicle, line

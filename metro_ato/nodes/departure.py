@@ -21,9 +21,9 @@ from rclpy.node import Node
 
 from metro_ato.nodes.contract import load_contract
 from metro_ato.nodes.messages import json_from_msg
-from metro_ato.nodes.pacing import steady_clock
-from metro_ato.nodes.qos import node_names, subscription, unmatched_readers, unmatched_writers
-from metro_ato.nodes.writer_watch import LOOK_EVERY_S, watched_streams
+from metro_ato.nodes.pacing import LOOK_EVERY_S, Poller
+from metro_ato.nodes.qos import node_names, subscription, unmatched_peers
+from metro_ato.nodes.writer_watch import watched_streams
 
 CONTROLLER, RECORDER = "tracking_controller", "recorder"
 
@@ -50,7 +50,7 @@ class DepartureGate:
         self.recorder_matched: set[str] = set()
         self._timeout_s = match_timeout_s
         self._since: float | None = None
-        self._timer = None   # while waiting: looks again every LOOK_EVERY_S
+        self._poller: Poller | None = None   # while waiting: looks again
         self.late: str | None = None   # who missed the start, once the gate opened without them
         self.inputs = [subscription(node, "control/status", self._on_control_status),
                        subscription(node, "recorder/status", self._on_recorder_status)]
@@ -72,9 +72,9 @@ class DepartureGate:
         and the recorder report theirs."""
         missing = []
         for pub, nodes in self._readers:
-            missing += unmatched_readers(self._node, pub, nodes)
+            missing += unmatched_peers(self._node, pub, nodes)
         if self.wait_for_controller:
-            missing += unmatched_writers(self._node, self._command_reader, [CONTROLLER])
+            missing += unmatched_peers(self._node, self._command_reader, [CONTROLLER])
             if not self.controller_matched:
                 missing.append("/train/command: the controller has not reported its writer "
                                "and reader matched (control/status)")
@@ -93,13 +93,12 @@ class DepartureGate:
             self._since = now
         waited = now - self._since
         if missing and waited < self._timeout_s:
-            if self._timer is None:
-                self._timer = self._node.create_timer(LOOK_EVERY_S, self._on_change,
-                                                      clock=steady_clock())
+            if self._poller is None:
+                self._poller = Poller(self._node, self._on_change)
             return False
-        if self._timer is not None:
-            self._node.destroy_timer(self._timer)
-            self._timer = None
+        if self._poller is not None:
+            self._poller.stop()
+            self._poller = None
         self._since = None
         self.late = (f"departed after {waited:.1f} s without " + "; ".join(missing)
                      + ": they miss the start of the trip") if missing else None

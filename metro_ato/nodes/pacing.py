@@ -25,6 +25,27 @@ def steady_clock() -> Clock:
     return Clock(clock_type=ClockType.STEADY_TIME)
 
 
+LOOK_EVERY_S = 0.02   # how often a node looks again at the matches it waits for
+
+
+class Poller:
+    """Calls `look()` every `every_s` of steady time until it returns True or `stop()`."""
+
+    def __init__(self, node, look: Callable[[], bool | None],
+                 every_s: float = LOOK_EVERY_S) -> None:
+        self._node, self._look = node, look
+        self._timer = node.create_timer(every_s, self._tick, clock=steady_clock())
+
+    def _tick(self) -> None:
+        if self._look():
+            self.stop()
+
+    def stop(self) -> None:
+        if self._timer is not None:
+            self._node.destroy_timer(self._timer)
+            self._timer = None
+
+
 def _elapsed_steps(trip) -> int:
     """Steps since the trip's first (a line service's LineTrip counts them over its legs)."""
     steps = getattr(trip, "steps", None)

@@ -259,7 +259,7 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            "train/command must be matched (and, for the plant, its writer of "
                            "train/state) before control/status reports "
                            "command_readers_matched (the launcher names the plant and the "
-                           "recorder)", sets="nodes.qos.unmatched_readers"),
+                           "recorder)", sets="nodes.qos.unmatched_peers"),
                  *_faults("fault_state_", "train/state", "state", 7),
                  _run_id())),
     NodeSpec("train_plant", "metro_ato.nodes.plant_node", "TrainPlantNode",

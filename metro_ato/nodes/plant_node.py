@@ -1,32 +1,24 @@
 """Delayed train plant node: the simulated train (`plant/trip.py`) and the source of `/clock`.
 
-After `train/depart`, once it has the line, the train and a profile of this interval and
-every named reader is matched (`departure.py`), the plant publishes the state of step k with
-`/clock` and steps on the controller's commands: in lockstep (rate 0, the default) each command
-for step k makes step k + 1 at once; at a rate r > 0 a steady timer steps at r x real time
-(`pacing.py`). A command lost on the way (injected faults) or never sent leaves the step to the
-trip's command watchdog (`PlantTrip.step_without`).
-
-A line service (`service`, `service_plant.py`): the plant runs the legs of the `plan/journey`
-timetable with the sections of `plan/sections` (`service/line_trip.py`: stations, dwell,
-timetabled departures, the events with their deviations, injected dwell extensions) on the
-served line and, down the track, its reversal; it departs once it has the first leg's section. `step` and `t_s` count
-from each leg's departure; `/clock` runs on through the service.
-
-Repeated trips: a `train/depart` after the end of a trip starts the next one on the
-same interval from its first platform; `/clock` runs on across trips, while `step` and `t_s`
-in `train/state` count from each departure. Messages of another run are ignored (`guard.py`).
+After `train/depart`, once it has the line, the train, a profile of this interval and every
+named reader matched (`departure.py`), the plant publishes step k's state with `/clock` and
+steps on the controller's commands: in lockstep (rate 0) each command for step k makes step
+k + 1 at once; at a rate r > 0 a timer steps at r x real time (`pacing.py`). A command lost
+(injected faults) or never sent leaves the step to the trip's command watchdog. A line service
+(`service_plant.py`, `service/line_trip.py`) runs the legs of the `plan/journey` timetable
+with the sections of `plan/sections`. A `train/depart` after the end of a trip starts the
+next; `/clock` runs on across trips and legs, `step` and `t_s` count from each departure.
+Messages of another run are ignored (`guard.py`).
 """
 from __future__ import annotations
 
 import sys
-import time
 
 import numpy as np
 from rclpy.node import Node
 
 from metro_ato.control.base import ReferenceTable
-from metro_ato.nodes.consistency import profile_mismatch
+from metro_ato.nodes.consistency import departure_blocker
 from metro_ato.nodes.declare import declare_parameters
 from metro_ato.nodes.departure import DepartureGate
 from metro_ato.nodes.faults import make_injector
@@ -35,7 +27,7 @@ from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ProfileInbox, ScenarioInbox
 from metro_ato.nodes.messages import RowCodec, json_from_msg
 from metro_ato.nodes.pacing import Pacer
-from metro_ato.nodes.plant_outputs import PlantOutputs
+from metro_ato.nodes.plant_outputs import PlantOutputs, TripTimes
 from metro_ato.nodes.qos import subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.nodes.service_plant import ServicePlant
@@ -63,8 +55,7 @@ class TrainPlantNode(Node):
         self.pacer: Pacer | None = None
         self._clock_base_steps = 0    # /clock steps of the trips before this one
         self._depart_requested = False
-        self.wall_departed_s = self.wall_finished_s = 0.0
-        self.cpu_departed_s = self.cpu_finished_s = 0.0   # process CPU time (every thread)
+        self.times = TripTimes()
         self._command_faults = make_injector(self, "fault_command_", self.params.dt_s)
         self._command_codec = RowCodec("train/command", run_id=self.run_id)
         self.outputs = PlantOutputs(self, self.run_id, self.params.dt_s)
@@ -149,23 +140,18 @@ class TrainPlantNode(Node):
         if not self._depart_requested or (self.trip is not None and not self.trip.finished):
             return
         if self.serves_line:
-            if not self.service.ready():
-                self.get_logger().info("departure requested: waiting for the timetable and "
-                                       "the first section")
-                return
-        elif self.plant is None or self.profile is None:
+            waiting = None if self.service.ready() else "the timetable and the first section"
+            refused = None
+        else:
+            waiting, refused = departure_blocker(self.plant and self.plant.line, self.profile)
+        if waiting:
             # Logged, not published: whether the profile or the departure comes first is a
             # race, and the recording of a lockstep run must not depend on it.
-            self.get_logger().info("departure requested: waiting for "
-                                   + ("line data" if self.plant is None else "a profile"))
-            return
-        mismatch = (None if self.serves_line
-                    else profile_mismatch(self.profile, self.plant.line))
-        if mismatch is not None:  # no departure on a profile for another interval
-            self.outputs.status("waiting", f"departure refused: {mismatch}; waiting for a "
+            self.get_logger().info(f"departure requested: waiting for {waiting}")
+        elif refused:  # no departure on a profile for another interval
+            self.outputs.status("waiting", f"departure refused: {refused}; waiting for a "
                                  "profile of this interval")
-            return
-        if self._gate.ready():   # else the gate calls again when it has looked again
+        elif self._gate.ready():   # else the gate calls again when it has looked again
             self._depart()
 
     def _depart(self) -> None:
@@ -175,7 +161,7 @@ class TrainPlantNode(Node):
         if self.trip is not None:  # the next trip of a service: /clock runs on
             self._clock_base_steps += self.trip.k + self.trip.lead_steps + 1
         self.trips += 1
-        self.wall_departed_s, self.cpu_departed_s = time.perf_counter(), time.process_time()
+        self.times.depart()
         trip_args = (s["dwell_s"], s["max_overrun_s"], s["watchdog_hold_s"],
                      s["watchdog_brake_mps2"])
         if self.serves_line:
@@ -207,19 +193,13 @@ class TrainPlantNode(Node):
         self.outputs.step(trip, self._clock_base_steps + elapsed)
 
     def _finish(self) -> None:
-        self.wall_finished_s, self.cpu_finished_s = time.perf_counter(), time.process_time()
+        self.times.finish()
         self.pacer.stop()
         trip = self.trip
-        extra: dict = {}
-        if self.serves_line:
-            extra.update(service_time_s=trip.service_time_s, legs_run=len(trip.stations))
-        if self._command_faults is not None:
-            extra["command_faults"] = self._command_faults.counts()
-        if self.stale_commands:
-            extra["stale_commands"] = self.stale_commands
-        if self.guard.foreign:
-            extra["foreign_messages"] = self.guard.foreign_counts()
-        self.outputs.finished(trip, self.trips, **extra)
+        extra = (dict(service_time_s=trip.service_time_s, legs_run=len(trip.stations))
+                 if self.serves_line else {})
+        self.outputs.finished(trip, self.trips, self._command_faults, self.stale_commands,
+                              self.guard, **extra)
 
     def _event(self, kind: str, message: str, fields: dict | None = None) -> None:
         trip = self.trip

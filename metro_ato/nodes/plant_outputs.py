@@ -7,11 +7,34 @@ trips of a service; `step` and `t_s` in `train/state` count from each departure.
 """
 from __future__ import annotations
 
+import time
+from dataclasses import dataclass
+
 from rclpy.node import Node
 
 from metro_ato.nodes.messages import RowCodec, clock_cdr, json_msg
 from metro_ato.nodes.qos import publisher, raw_publish
 from metro_ato.plant.trip import PlantTrip
+
+
+@dataclass
+class TripTimes:
+    """Wall and process CPU time (every thread) at the current trip's departure and end."""
+    wall_departed_s: float = 0.0
+    wall_finished_s: float = 0.0
+    cpu_departed_s: float = 0.0
+    cpu_finished_s: float = 0.0
+
+    def depart(self) -> None:
+        self.wall_departed_s, self.cpu_departed_s = time.perf_counter(), time.process_time()
+
+    def finish(self) -> None:
+        self.wall_finished_s, self.cpu_finished_s = time.perf_counter(), time.process_time()
+
+    @property
+    def trip_wall_s(self) -> float | None:
+        """The trip's wall time, None before it has finished."""
+        return self.wall_finished_s - self.wall_departed_s if self.wall_finished_s else None
 
 
 class PlantOutputs:
@@ -56,9 +79,17 @@ class PlantOutputs:
         self._node.get_logger().warning(f"{kind}: {message}")
         self._pubs["train/events"].publish(json_msg(event, self._run_id))
 
-    def finished(self, trip: PlantTrip, trip_number: int, **extra) -> None:
-        """The end-of-trip status: the outcome, where the train stopped, the counts in
+    def finished(self, trip: PlantTrip, trip_number: int, command_faults, stale_commands: int,
+                 guard, **extra) -> None:
+        """The end-of-trip status: the outcome, where the train stopped, the counts of
+        injected command faults, stale commands and foreign messages where there are any, and
         `extra`."""
+        if command_faults is not None:
+            extra["command_faults"] = command_faults.counts()
+        if stale_commands:
+            extra["stale_commands"] = stale_commands
+        if guard.foreign:
+            extra["foreign_messages"] = guard.foreign_counts()
         st = trip.plant.state
         message = (f"stopped at {st.s_m:.3f} m" if trip.outcome == "arrived" else
                    f"no standstill {trip.max_overrun_s:.0f} s after the reference")

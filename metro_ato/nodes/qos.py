@@ -64,30 +64,26 @@ def node_names(value: str) -> list[str]:
     return sorted({name.strip() for name in value.split(",") if name.strip()})
 
 
-def unmatched_readers(node, pub, names) -> list[str]:
-    """'topic: node' for each of `names` whose reader of `pub` the node's participant has not
-    discovered, plus one entry while a discovered reader is not yet matched by the writer.
-    (The launcher seeing a reader in the graph does not mean this writer sends to it.)"""
+def unmatched_peers(node, endpoint, names) -> list[str]:
+    """'topic: node' for each of `names` whose peer of `endpoint` (the readers of a writer,
+    the writers of a reader) in this node's namespace the participant has not discovered,
+    plus one entry while a discovered peer is not yet matched by `endpoint`. A node of the
+    same name in another namespace (another run on the machine) is not the peer. The two sides
+    match apart: a writer that matched a reader may send before the reader matched it, and a
+    volatile reader drops those samples, so a start waits for both sides."""
     if not names:
         return []
-    infos = node.get_subscriptions_info_by_topic(pub.topic_name)
-    found = {info.node_name for info in infos}
-    missing = [f"{pub.topic_name}: {n}" for n in names if n not in found]
-    if pub.get_subscription_count() < len(infos):
-        missing.append(f"{pub.topic_name}: a discovered reader is not matched yet")
-    return missing
-
-
-def unmatched_writers(node, sub, names) -> list[str]:
-    """'topic: node' for each of `names` whose writer of `sub`'s topic in this node's namespace
-    the participant has not discovered, plus one entry while a discovered writer is not yet
-    matched by the reader. A writer that matched the reader may still send before the reader
-    matched it: a volatile reader drops those samples, so a start waits for both sides."""
-    if not names:
-        return []
-    infos = node.get_publishers_info_by_topic(sub.topic_name)
-    found = {info.node_name for info in infos if info.node_namespace == node.get_namespace()}
-    missing = [f"{sub.topic_name}: {n}" for n in names if n not in found]
-    if sub.get_publisher_count() < len(infos):
-        missing.append(f"{sub.topic_name}: a discovered writer is not matched yet")
+    writes = hasattr(endpoint, "get_subscription_count")
+    if writes:
+        infos, matched = (node.get_subscriptions_info_by_topic(endpoint.topic_name),
+                          endpoint.get_subscription_count())
+    else:
+        infos, matched = (node.get_publishers_info_by_topic(endpoint.topic_name),
+                          endpoint.get_publisher_count())
+    here = node.get_namespace()
+    found = {info.node_name for info in infos if info.node_namespace == here}
+    missing = [f"{endpoint.topic_name}: {n}" for n in names if n not in found]
+    if matched < len(infos):
+        missing.append(f"{endpoint.topic_name}: a discovered {'reader' if writes else 'writer'}"
+                       " is not matched yet")
     return missing

@@ -11,11 +11,9 @@ from __future__ import annotations
 from rclpy.node import Node
 
 from metro_ato.nodes.messages import json_msg
-from metro_ato.nodes.pacing import steady_clock
+from metro_ato.nodes.pacing import Poller
 from metro_ato.nodes.parameters import NODES
-from metro_ato.nodes.qos import publisher, unmatched_writers
-
-LOOK_EVERY_S = 0.02
+from metro_ato.nodes.qos import publisher, unmatched_peers
 
 
 def watched_streams(contract: dict) -> dict[str, str]:
@@ -39,17 +37,15 @@ class WriterWatch:
         self.matched: set[str] = set()
         self._pub = publisher(node, "recorder/status")
         self._publish()
-        self._timer = node.create_timer(LOOK_EVERY_S, self._look,
-                                        clock=steady_clock())
+        self._poller = Poller(node, self._look)
 
-    def _look(self) -> None:
+    def _look(self) -> bool:
         matched = {topic for topic, (sub, writer) in self._watched.items()
-                   if topic in self.matched or not unmatched_writers(self._node, sub, [writer])}
+                   if topic in self.matched or not unmatched_peers(self._node, sub, [writer])}
         if matched != self.matched:
             self.matched = matched
             self._publish()
-        if len(matched) == len(self._watched):
-            self._node.destroy_timer(self._timer)
+        return len(matched) == len(self._watched)
 
     def _publish(self) -> None:
         self._pub.publish(json_msg({"state": "recording",

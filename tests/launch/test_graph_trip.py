@@ -156,7 +156,7 @@ def _trip(tmp, scenario, domain_offset=0):
     try:
         outcome = graph.run_trip()
         plant = graph.nodes["train_plant"]
-        wall = plant.wall_finished_s - plant.wall_departed_s
+        wall = plant.times.trip_wall_s
     finally:
         graph.close()
         rclpy.shutdown(context=context)

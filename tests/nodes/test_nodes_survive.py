@@ -348,3 +348,21 @@ def test_the_recorder_reports_the_writers_it_has_matched(graph, tmp_path):
         assert {"/clock", "train/events", "train/state"} <= recorder.writers_matched
     finally:
         recorder.close()
+
+
+def test_a_reader_of_the_same_name_in_another_namespace_is_not_the_peer(graph):
+    """Another run's recorder (namespace /other) reading the absolute /clock does not stand
+    for this run's recorder; once this namespace has one and it matched, nothing is missing."""
+    from rclpy.node import Node
+
+    from metro_ato.nodes.qos import publisher, subscription, unmatched_peers
+    writer = graph.add(Node("train_plant", context=graph.context))
+    pub = publisher(writer, "/clock")
+    foreign = graph.add(Node("recorder", namespace="/other", context=graph.context))
+    foreign.sub = subscription(foreign, "/clock", lambda m: None)
+    assert graph.spin_until(lambda: pub.get_subscription_count() >= 1)
+    assert unmatched_peers(writer, pub, ["recorder"]) == ["/clock: recorder"]
+    local = graph.add(Node("recorder", context=graph.context))
+    local.sub = subscription(local, "/clock", lambda m: None)
+    assert graph.spin_until(lambda: not unmatched_peers(writer, pub, ["recorder"]))
+    assert unmatched_peers(local, local.sub, ["train_plant"]) == []

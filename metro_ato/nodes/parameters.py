@@ -125,7 +125,7 @@ def _replanning() -> Parameter:
     """One switch for both sides: the planner re-plans, the plant's lockstep waits for it."""
     return Parameter("replanning", True, "service: re-plan a moved departure (event "
                      "departure-moved) and a train off its plan; in lockstep the departure "
-                     "waits for its re-plan", sets="service.planner.ServicePlanner.replan_at, "
+                     "waits for its re-plan", sets="service.planner.ServicePlanner.replan, "
                      "service.line_trip.LineTrip(awaits_replans)", scenario="replanning")
 
 

@@ -9,7 +9,7 @@ more than `replan_threshold_s` off its section's plan) re-plans the journey from
 that departure; a
 controller's `reference-recovered` (the train off its plan after a watchdog or ATP brake or a
 stale episode, or a re-planned section that came in when the train had left it behind)
-re-plans from the measured state, MAX_OFF_PLAN_REPLANS times per leg at most; each re-plan
+re-plans from the measured state (`ServicePlanner.off_plan_replan`); each re-plan
 publishes the new sections of the legs left in the journey (one revision) and its latency on
 `plan/status`. Requests that come while a re-plan runs wait; of those, the newest per kind is
 kept.
@@ -25,10 +25,8 @@ from metro_ato.io.journey import load_journey
 from metro_ato.nodes.messages import table_msg
 from metro_ato.nodes.service_inbox import journey_rows, sections_msg
 from metro_ato.planning import PlanningProblem
-from metro_ato.service.planner import (ServicePlanner, moved_departure_replan, plan_service,
-                                      service_journeys)
-
-MAX_OFF_PLAN_REPLANS = 3   # per leg: a train that stays off its plan keeps its recovery
+from metro_ato.service.planner import (ReplanRequest, ServicePlanner, moved_departure_replan,
+                                      plan_service, service_journeys)
 
 
 class ServicePlanning:
@@ -40,11 +38,11 @@ class ServicePlanning:
         self.planner: ServicePlanner | None = None
         self.departed: dict[int, float] = {}     # leg -> service time of its departure
         self.published_journeys: set[int] = set()
-        self._requests: list[tuple[str, dict[str, Any]]] = []
+        self._requests: list[tuple[int | ReplanRequest, float]] = []   # (journey to publish
+        #                                       or re-plan, wall time it was asked)
         self._lock = threading.Lock()
         self.replan_latencies_s: list[float] = []
         self.failed_replans = 0
-        self.off_plan_replans: dict[int, int] = {}
 
     # -- in the worker ----------------------------------------------------------------------
     def plan(self, vehicle, line, settings: dict[str, Any]) -> None:
@@ -92,31 +90,27 @@ class ServicePlanning:
             with self._lock:
                 if not self._requests:
                     return
-                kind, request = self._requests.pop(0)
-            if kind == "publish":
-                self._publish_journey(request["journey"])
+                request, asked_s = self._requests.pop(0)
+            if isinstance(request, ReplanRequest):
+                self._replan(request, asked_s)
             else:
-                self._replan(request)
+                self._publish_journey(request)
 
-    def _replan(self, r: dict[str, Any]) -> None:
-        self._status("replanning", f"leg {r['leg']}: {r['reason']}", leg=r["leg"],
-                     reason=r["reason"])
+    def _replan(self, r: ReplanRequest, asked_s: float) -> None:
+        self._status("replanning", f"leg {r.leg}: {r.reason}", leg=r.leg, reason=r.reason)
         try:
-            sections = self.planner.replan_at(r["leg"], r["reason"], r["time_s"],
-                                              r["position_m"], r["speed_mps"],
-                                              departed_s=r.get("departed_s"))
+            sections = self.planner.replan(r)
         except MetroAtoError as exc:
             self.failed_replans += 1
-            self._status("replan-failed", f"leg {r['leg']}: {exc}", leg=r["leg"],
-                         reason=r["reason"])
+            self._status("replan-failed", f"leg {r.leg}: {exc}", leg=r.leg, reason=r.reason)
             return
         except Exception as exc:  # noqa: BLE001 - the train keeps its recovery reference
             self.failed_replans += 1
-            self._status("replan-failed", f"leg {r['leg']}: internal error {exc!r}",
-                         leg=r["leg"], reason=r["reason"])
+            self._status("replan-failed", f"leg {r.leg}: internal error {exc!r}", leg=r.leg,
+                         reason=r.reason)
             return
         self._publish(sections)
-        latency = time.perf_counter() - r["wall_s"]
+        latency = time.perf_counter() - asked_s
         self.replan_latencies_s.append(latency)
         rec = self.planner.replans[-1]
         self._status("replanned", f"leg {rec.leg}: {rec.reason}, revision {rec.revision}, "
@@ -139,11 +133,10 @@ class ServicePlanning:
         sl = self.planner.schedule.legs[leg]
         if (kind == "doors-closed" and sl.leg == 0
                 and sl.journey + 1 < self.planner.schedule.journeys):
-            return self._queue("publish", {"journey": sl.journey + 1})
+            return self._queue(sl.journey + 1)
         if kind != "departure-moved" or not settings["replanning"]:
             return False
-        return self._queue("replan", {**moved_departure_replan(self.planner.schedule, event),
-                                      "wall_s": time.perf_counter()})
+        return self._queue(moved_departure_replan(self.planner.schedule, event))
 
     def on_control_event(self, event: dict[str, Any], settings: dict[str, Any]) -> bool:
         """A train the controller found off its plan: re-plan from its state."""
@@ -153,20 +146,18 @@ class ServicePlanning:
         if event.get("event") != "reference-recovered" or leg not in self.departed:
             return False
         t, s, v = event.get("t_s"), event.get("s_m"), event.get("v_mps")
-        if not all(isinstance(x, (int, float)) for x in (t, s, v)) or t <= 0.0:
+        if not all(isinstance(x, (int, float)) for x in (t, s, v)):
             return False
-        departed = self.departed[leg]
-        if self.off_plan_replans.get(leg, 0) >= MAX_OFF_PLAN_REPLANS:
-            return False
-        self.off_plan_replans[leg] = self.off_plan_replans.get(leg, 0) + 1
-        return self._queue("replan", {"leg": leg, "reason": "off plan", "time_s": departed + t,
-                                      "position_m": float(s), "speed_mps": max(float(v), 0.0),
-                                      "departed_s": departed, "wall_s": time.perf_counter()})
+        request = self.planner.off_plan_replan(leg, self.departed[leg], float(t), float(s),
+                                               float(v))
+        return request is not None and self._queue(request)
 
-    def _queue(self, kind: str, request: dict[str, Any]) -> bool:
+    def _queue(self, request: int | ReplanRequest) -> bool:
+        """Queue a journey to publish or a re-plan; a newer re-plan of the same leg replaces a
+        waiting one."""
         with self._lock:
-            if kind == "replan":   # a newer re-plan of the same leg replaces a waiting one
-                self._requests = [(k, r) for k, r in self._requests
-                                  if not (k == "replan" and r["leg"] == request["leg"])]
-            self._requests.append((kind, request))
+            if isinstance(request, ReplanRequest):
+                self._requests = [(r, t) for r, t in self._requests
+                                  if not (isinstance(r, ReplanRequest) and r.leg == request.leg)]
+            self._requests.append((request, time.perf_counter()))
         return True

@@ -110,9 +110,10 @@ def run_service(planner: ServicePlanner, vehicle, params: PlantParams,
                                    trip.plant.emergency_braking)
         for kind, _step, t_s, message in supervisor.take_events():
             events.append((kind, message, {"leg": leg, "t_s": t_s}))
-            if kind == "reference-recovered" and replanning and t_s > 0.0:
-                sections = planner.replan_at(leg, "off-plan", trip.departed_s + t_s, state[1],
-                                             max(state[2], 0.0), departed_s=trip.departed_s)
+            request = (planner.off_plan_replan(leg, trip.departed_s, t_s, state[1], state[2])
+                       if kind == "reference-recovered" and replanning else None)
+            if request is not None:
+                sections = planner.replan(request)
                 switch_section(supervisor, sections[0].profile, t_s, state[7], state[8])
                 trip.retime(section_of(leg)[1])
         before = state
@@ -127,9 +128,7 @@ def run_service(planner: ServicePlanner, vehicle, params: PlantParams,
         for kind, message, fields in trip.take_events():
             events.append((kind, message, fields))
             if kind == "departure-moved" and replanning:   # the doors close on it
-                r = moved_departure_replan(planner.schedule, fields)
-                planner.replan_at(r["leg"], r["reason"], r["time_s"], r["position_m"],
-                                  r["speed_mps"])
+                planner.replan(moved_departure_replan(planner.schedule, fields))
     for record in trip.stations:
         record["energy_j"] = energy[record["leg"]]
         record["planned_energy_j"] = planner.timetable_section(record["leg"]).energy_j

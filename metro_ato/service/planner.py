@@ -3,7 +3,7 @@
 `ServicePlanner` holds the plan of each direction (`journey.planner.plan_journey`) and the
 schedule, and answers, per leg of the service, the section to run: the profile in the leg's
 own time (t = 0 at its departure, positions along the direction's line), the planned
-departure in service time and the planned energy. A re-plan (`replan_at`) calls
+departure in service time and the planned energy. A re-plan (`replan`, of a `ReplanRequest`) calls
 `journey.replan.replan` on the journey's original plan from a train state, in journey time:
 at a stop (a late or early departure) or mid-section (off its plan); the legs after get their
 new allocated times, planned on the journey's curves (a curve point that runs that long is
@@ -73,15 +73,31 @@ def _local(profile: SpeedProfile, t0_s: float, s0_m: float) -> SpeedProfile:
                                      "mode": profile.mode}, source="service")
 
 
-def moved_departure_replan(schedule: ServiceSchedule, event: dict) -> dict:
+MAX_OFF_PLAN_REPLANS = 3   # per leg: a train that stays off its plan keeps its recovery
+
+
+@dataclass(frozen=True)
+class ReplanRequest:
+    """A re-plan of service leg `leg` from the train at (time_s [service], position_m,
+    speed_mps), and why; `departed_s`: the service time the leg left its stop (mid-section: its
+    profile's time counts from there), None at a stop (it departs at `time_s`)."""
+
+    leg: int
+    reason: str
+    time_s: float
+    position_m: float
+    speed_mps: float
+    departed_s: float | None = None
+
+
+def moved_departure_replan(schedule: ServiceSchedule, event: dict) -> ReplanRequest:
     """The re-plan a `departure-moved` event asks for: its leg's journey from the stop, at
-    standstill, at the moved departure (service time); keys leg, reason, time_s, position_m,
-    speed_mps (the arguments of `ServicePlanner.replan_at`)."""
+    standstill, at the moved departure (service time)."""
     leg = int(event["leg"])
     departure = float(event.get("departure_s", 0.0))
     late = departure > float(event.get("planned_s", departure))
-    return {"leg": leg, "reason": "late departure" if late else "early departure",
-            "time_s": departure, "position_m": schedule.legs[leg].start_m, "speed_mps": 0.0}
+    return ReplanRequest(leg, "late departure" if late else "early departure", departure,
+                         schedule.legs[leg].start_m, 0.0)
 
 
 class ServicePlanner:
@@ -92,6 +108,7 @@ class ServicePlanner:
         self.schedule = schedule
         self.revision = 0
         self.replans: list[ReplanRecord] = []
+        self.off_plan_replans: dict[int, int] = {}   # per leg
         self._sections: dict[int, Section] = {}
         for leg in schedule.legs:
             lp = plans[leg.direction].legs[leg.leg]
@@ -110,12 +127,23 @@ class ServicePlanner:
         return Section(leg, 0, sl.departure_s, _local(lp.profile, float(lp.profile.t_s[0]),
                                                       lp.start_m), lp.energy_j)
 
-    def replan_at(self, leg: int, reason: str, time_s: float, position_m: float,
-                  speed_mps: float, departed_s: float | None = None) -> list[Section]:
-        """Re-plan the journey of service leg `leg` from the train at (time_s [service],
-        position_m, speed_mps); the new sections of that leg and the legs after it in its
-        journey. `departed_s`: the service time the leg left its stop (mid-section: its
-        profile's time is counted from there), None at a stop (it departs at `time_s`)."""
+    def off_plan_replan(self, leg: int, departed_s: float, t_s: float, position_m: float,
+                        speed_mps: float) -> ReplanRequest | None:
+        """The re-plan of leg `leg` (departed at service time `departed_s`) for a train found
+        off its plan `t_s` after that departure at (position_m, speed_mps); None at or before
+        the departure and after MAX_OFF_PLAN_REPLANS of that leg (it keeps its recovery)."""
+        if t_s <= 0.0 or self.off_plan_replans.get(leg, 0) >= MAX_OFF_PLAN_REPLANS:
+            return None
+        self.off_plan_replans[leg] = self.off_plan_replans.get(leg, 0) + 1
+        return ReplanRequest(leg, "off plan", departed_s + t_s, position_m,
+                             max(speed_mps, 0.0), departed_s)
+
+    def replan(self, request: ReplanRequest) -> list[Section]:
+        """Re-plan the journey of the request's leg from its train state; the new sections of
+        that leg and the legs after it in its journey."""
+        leg, reason, time_s = request.leg, request.reason, request.time_s
+        position_m, speed_mps, departed_s = (request.position_m, request.speed_mps,
+                                             request.departed_s)
         start = time.process_time()
         sl = self.schedule.legs[leg]
         plan = self.plans[sl.direction]

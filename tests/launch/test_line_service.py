@@ -76,13 +76,13 @@ def test_three_stations_there_and_back_a_late_departure_made_up(run_service_grap
     from metro_ato.service.closed_loop import run_service
     from metro_ato.service.planner import ServicePlanner
 
-    replan_at = ServicePlanner.replan_at
+    replan = ServicePlanner.replan
 
-    def slow(self, *args, **kwargs):
+    def slow(self, request):
         time.sleep(3.0)
-        return replan_at(self, *args, **kwargs)
+        return replan(self, request)
 
-    monkeypatch.setattr(ServicePlanner, "replan_at", slow)
+    monkeypatch.setattr(ServicePlanner, "replan", slow)
     outcome, kpis, planner, published, events = run_service_graph(round_trip=True,
                                                                   dwell_extensions="1:4")
     assert outcome == "arrived" and kpis["legs_run"] == 4
@@ -122,7 +122,7 @@ def test_a_failed_replan_keeps_the_train_on_its_reference(run_service_graph, mon
     def fail(*_args, **_kwargs):
         raise InfeasibleError("injected: the re-plan fails")
 
-    monkeypatch.setattr(ServicePlanner, "replan_at", fail)
+    monkeypatch.setattr(ServicePlanner, "replan", fail)
     outcome, kpis, _, _, events = run_service_graph(dwell_extensions="1:4")
     assert outcome == "arrived" and kpis["legs_run"] == 2
     assert kpis["replans"] == 0 and kpis["replans_failed"] >= 1

@@ -7,7 +7,7 @@ from metro_ato.errors import ParameterError
 from metro_ato.plant.train_plant import PlantParams
 from metro_ato.service.closed_loop import run_service
 from metro_ato.service.extensions import parse_extensions, random_extensions
-from metro_ato.service.planner import ServicePlanner
+from metro_ato.service.planner import MAX_OFF_PLAN_REPLANS, ReplanRequest, ServicePlanner
 from metro_ato.service.schedule import service_schedule
 
 
@@ -89,7 +89,8 @@ def test_a_moved_departure_awaits_its_replan(service_plans):
                      if k == "departure-moved")
     assert waited >= departure - trip.lead_s - 2 * trip.dt_s - 1e-9
     assert trip.leg == 0 and trip.awaiting_replan()    # still: the re-plan is not in
-    planner.replan_at(1, "late departure", departure, planner.schedule.legs[1].start_m, 0.0)
+    planner.replan(ReplanRequest(1, "late departure", departure,
+                                 planner.schedule.legs[1].start_m, 0.0))
     assert not trip.awaiting_replan()                  # in: the doors may close
 
 
@@ -146,7 +147,7 @@ def test_a_section_is_switched_to_without_a_jump_in_the_reference(service_plans)
     k = len(p.t_s) // 3
     t, s, v = float(p.t_s[k]), float(p.s_m[k]), float(p.v_mps[k])
     # a re-plan from the train's exact state mid-leg: its section starts at t, not at 0
-    mid = planner.replan_at(0, "off plan", t, s, v, departed_s=0.0)[0]
+    mid = planner.replan(planner.off_plan_replan(0, 0.0, t, s, v))[0]
     assert mid.profile.t_s[0] == pytest.approx(t) and mid.profile.v_mps[0] == pytest.approx(v)
     assert switch_section(supervisor, mid.profile, t, s, v) == "tracking"
     s_ref, v_ref = supervisor.reference_at(t)
@@ -166,3 +167,16 @@ def test_repeated_journeys_are_round_trips(service_plans):
         line = service_plans[a.direction].journey.line
         end = a.end_m if a.direction == b.direction else line.length_m - a.end_m
         assert b.start_m == pytest.approx(end) and b.departure_s > a.arrival_s
+
+
+def test_off_plan_replans_are_limited_per_leg(service_plans):
+    """The core loop and the graph's planner ask for an off-plan re-plan the same way: none
+    at or before the departure, MAX_OFF_PLAN_REPLANS per leg at most, the speed floored at 0."""
+    plans = {"up": service_plans["up"]}
+    planner = ServicePlanner(plans, service_schedule(plans, 1, False, 60.0))
+    assert planner.off_plan_replan(0, 10.0, 0.0, 5.0, 1.0) is None
+    asked = [planner.off_plan_replan(0, 10.0, 20.0, 300.0, -0.1)
+             for _ in range(MAX_OFF_PLAN_REPLANS + 1)]
+    assert asked[-1] is None and all(r is not None for r in asked[:-1])
+    assert asked[0] == ReplanRequest(0, "off plan", 30.0, 300.0, 0.0, 10.0)
+    assert planner.off_plan_replan(1, 10.0, 20.0, 300.0, 1.0) is not None   # another leg

@@ -141,7 +141,7 @@ def cell_phases(vehicle: Vehicle, line: Line, s_m: np.ndarray, v_mps: np.ndarray
     if at_limit and abs(v_mps[1] - v_mps[0]) <= CRUISE_TOL_MPS:
         return [hold]
     mu, mode = cell_control(vehicle, line, s_m, v_mps)
-    if at_limit and mode == Mode.TRACTION and v_mps[0] < v_mps[1]:
+    if at_limit and v_mps[0] < v_mps[1]:
         return [Phase(mode, min(mu, 1.0), until_s_m=end_m, until_v_mps=float(v_mps[1])), hold]
     return [Phase(mode, min(mu, 1.0), until_s_m=end_m)]
 

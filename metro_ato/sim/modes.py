@@ -37,7 +37,7 @@ class Phase:
 
     `mu` is the control factor mu_t or mu_b in [0, 1] (Eq. 3, 5). CRUISE holds `cruise_v_mps`
     (default: the speed on entry) with whatever traction or braking that takes, within the
-    envelopes. A speed target is crossed upwards in TRACTION and downwards otherwise.
+    envelopes. A speed target ends the phase when the speed reaches it, from either side.
     """
 
     mode: Mode
@@ -126,8 +126,7 @@ def _first_crossing(s: float, v: float, a: float, dt: float, phase: Phase,
     v_end = v + a * dt
     if phase.until_v_mps is not None:
         goal = phase.until_v_mps
-        rising = phase.mode == Mode.TRACTION
-        if (rising and v < goal <= v_end) or (not rising and v > goal >= v_end):
+        if (v < goal <= v_end) or (v > goal >= v_end):
             consider((goal - v) / a, "speed")
     if v > 0.0 and v_end <= 0.0 and a < 0.0:
         consider(-v / a, "standstill")

@@ -72,20 +72,8 @@ def test_the_plant_alone_never_crosses_the_ebi_curve(scenario, s0, v0_share, del
     """Random piecewise-constant commands, mostly far above the traction envelope, from
     where the train can overspeed (the 17.7 per mille climb caps it under the EBI curve)."""
     vehicle, line, limits = scenario
-    plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag,
-                                                  mass_error_pct=mass), limits=limits)
-    v0 = v0_share * float(limits.ebi.at(s0)) * 0.95
-    plant.reset(s0_m=s0, v0_mps=v0)
-    s, v = [s0], [v0]
-    for level in levels:
-        for _ in range(hold_steps):
-            state = plant.step(level)
-            s.append(state.s_m)
-            v.append(state.v_mps)
-            if state.s_m >= line.length_m:
-                break
-    event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
-    assert ebi_excess(limits, s, v) <= 0.0, plant.atp_events
+    _never_above_the_ebi(vehicle, line, limits, s0, v0_share, PlantParams(
+        delay_s=delay, lag_s=lag, mass_error_pct=mass), levels, hold_steps)
 
 
 def test_an_overspeed_is_braked_to_standstill_and_recorded(scenario):
@@ -181,20 +169,8 @@ def test_no_run_of_a_train_without_friction_brake_crosses_the_ebi_curve(
 def test_a_train_without_friction_brake_alone_never_crosses_the_ebi_curve(
         beijing, s0, v0_share, delay, lag, mass, levels, hold_steps):
     vehicle, line, limits, _ = beijing
-    plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag,
-                                                  mass_error_pct=mass), limits=limits)
-    v0 = v0_share * float(limits.ebi.at(s0)) * 0.95
-    plant.reset(s0_m=s0, v0_mps=v0)
-    s, v = [s0], [v0]
-    for level in levels:
-        for _ in range(hold_steps):
-            state = plant.step(level)
-            s.append(state.s_m)
-            v.append(state.v_mps)
-            if state.s_m >= line.length_m:
-                break
-    event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
-    assert ebi_excess(limits, s, v) <= 0.0, plant.atp_events
+    _never_above_the_ebi(vehicle, line, limits, s0, v0_share, PlantParams(
+        delay_s=delay, lag_s=lag, mass_error_pct=mass), levels, hold_steps)
 
 
 def test_the_graphs_plan_on_a_ttobench_section_has_no_intervention(beijing):
@@ -209,3 +185,21 @@ def test_the_graphs_plan_on_a_ttobench_section_has_no_intervention(beijing):
         summary = result.summary()
         assert summary["atp_interventions"] == 0, plant.atp_events
         assert abs(summary["arrival_time_error_s"]) < 0.5 and result.stopped
+
+
+def _never_above_the_ebi(vehicle, line, limits, s0, v0_share, params, levels, hold_steps):
+    """Drive the plant alone from s0 at v0_share x 0.95 x the EBI speed there with each of
+    `levels` held for `hold_steps` steps; it never crosses the EBI curve."""
+    plant = TrainPlant(vehicle, line, params, limits=limits)
+    v0 = v0_share * float(limits.ebi.at(s0)) * 0.95
+    plant.reset(s0_m=s0, v0_mps=v0)
+    s, v = [s0], [v0]
+    for level in levels:
+        for _ in range(hold_steps):
+            state = plant.step(level)
+            s.append(state.s_m)
+            v.append(state.v_mps)
+            if state.s_m >= line.length_m:
+                break
+    event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
+    assert ebi_excess(limits, s, v) <= 0.0, plant.atp_events

@@ -6,6 +6,7 @@ and prints it. Usage: .venv/bin/python scripts/bench_core.py
 """
 from __future__ import annotations
 
+import os
 import platform
 import time
 from pathlib import Path
@@ -54,7 +55,9 @@ def main() -> None:
         "## Core (model, safety limits, simulation)",
         "",
         f"Measured {time.strftime('%Y-%m-%d')} on {platform.machine()}, Python "
-        f"{platform.python_version()}, best of 3, with `.venv/bin/python scripts/bench_core.py`.",
+        f"{platform.python_version()}, best of 3 (wall clock; load average "
+        f"{os.getloadavg()[0]:.1f} at the end on {os.cpu_count()} shared cores), with "
+        "`.venv/bin/python scripts/bench_core.py`.",
         "",
         "| interval | length [m] | min time, line limits [s] | min time, safety limit [s] | "
         "safety limits [ms] | fastest run [ms] |",

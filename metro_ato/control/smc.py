@@ -32,10 +32,12 @@ Departures from the paper (its derivation is garbled, docs/MODEL.md):
 - With the nominal envelope given, the command is clipped to what the drive can deliver at
   the predicted state; otherwise the observer would read the saturation as a disturbance and
   wind up (a DOB needs the true input).
-- Behind the reference (e1 < 0), the speed reference is never below the reference's speed
-  where the train will be (`ReferenceTable.speed_at_position`): a late train does not brake
-  for the final stop (or a lower limit) before it reaches the reference's braking curve, and
-  on that curve it follows it in position (no catch-up while braking).
+- Behind the reference (e1 < 0) where it brakes, the speed reference is never below the
+  reference's speed where the train will be (`ReferenceTable.speed_at_position`): a late
+  train does not brake for the final stop (or a lower limit) before it reaches the
+  reference's braking curve, and on that curve it follows it in position (no catch-up while
+  braking). Where the reference coasts its speed falls with position too, but there the train
+  keeps tracking time: following the coast in position would carry a deficit to the stop.
 - A position deficit beyond `catch_up_limit_m`, or beyond what makes the surface ask for more
   than `catch_up_speed_mps` above the reference, is clipped in s_m: after a long saturation
   (a reference at the envelope) the train catches up at a bounded speed excess instead of
@@ -277,10 +279,11 @@ class TerminalSlidingModeController:
             d_hat += known.at(s_pred + v_pred * lag, v_pred) - d_known
         e1 = s_pred - sr
         dz = coast_dz
+        ref_coasts = reference.coasting(t_pred + lag)
         if e1 < 0.0:  # behind: never slower than the reference where the train will be
             v_here = reference.speed_at_position(s_pred)
-            if v_here > vr:  # (braking ahead of the train): follow the reference's curve
-                vr, e1 = v_here, 0.0
+            if v_here > vr and not ref_coasts:  # (braking ahead of the train): follow the
+                vr, e1 = v_here, 0.0            # reference's curve
             elif e1 < -e1_max:  # far behind (after a saturation): catch up, bounded
                 e1 = -e1_max
                 dz = 0.0  # ... even where the reference coasts
@@ -296,7 +299,7 @@ class TerminalSlidingModeController:
         sat = surface * inv_phi
         sat = 1.0 if sat > 1.0 else -1.0 if sat < -1.0 else sat
         u = -c_eq * pow_eq - k_sw * sat  # the feedback
-        coasting = coast_dz >= 0.0 and reference.coasting(t_pred + lag)
+        coasting = coast_dz >= 0.0 and ref_coasts
         if coasting:  # zero force, what the model misses, feedback beyond the dead zone
             u = (u - dz if u > dz else u + dz if u < -dz else 0.0) - d_obs
         else:

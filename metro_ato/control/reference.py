@@ -20,7 +20,7 @@ import numpy as np
 
 from metro_ato.errors import InfeasibleError, require
 from metro_ato.metrics import traction_energy_j
-from metro_ato.model.dynamics import total_resistance_n
+from metro_ato.model.dynamics import cell_mean_line_resistance_n
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.model.tables import TrainTables
@@ -291,12 +291,24 @@ def coast_reference(vehicle: Vehicle, line: Line, trip_time_s: float,
 
 
 def profile_traction_n(profile: SpeedProfile, vehicle: Vehicle, line: Line) -> np.ndarray:
-    """The traction force [N] the nominal train needs to follow `profile` (0 when braking)."""
-    force = (vehicle.effective_mass_kg * profile.a_mps2
-             + total_resistance_n(vehicle, line, profile.s_m, profile.v_mps))
-    return np.maximum(force, 0.0)
+    """The traction force [N] the nominal train needs over each sample interval to follow
+    `profile` (0 when braking), booked as the planners book a cell (planning/problem.py):
+    m(1+gamma) a_j plus the resistance over [s_j, s_j+1], its speed terms as the trapezoid
+    of the interval's two ends and the line's (gradient, curves, tunnels) as its mean over the
+    interval (`cell_mean_line_resistance_n`); the last sample repeats the last interval."""
+    s, v = profile.s_m, profile.v_mps
+    if len(s) < 2:
+        return np.zeros(len(s))
+    static, quad = cell_mean_line_resistance_n(vehicle, line, np.maximum.accumulate(s))
+    v2 = v * v
+    davis = vehicle.davis.force_n(v)
+    resistance = (0.5 * (davis[:-1] + davis[1:]) + static
+                  + quad * 0.5 * (v2[:-1] + v2[1:]))
+    force = vehicle.effective_mass_kg * profile.a_mps2[:-1] + resistance
+    return np.maximum(np.append(force, force[-1]), 0.0)
 
 
 def profile_energy_j(profile: SpeedProfile, vehicle: Vehicle, line: Line) -> float:
-    """Traction energy of the reference itself (Eq. 11-13), the benchmark of Table 9."""
+    """Traction energy of the reference itself (Eq. 11-13), the benchmark of Table 9, with
+    the planners' accounting of a cell (`profile_traction_n`)."""
     return traction_energy_j(profile.s_m, profile_traction_n(profile, vehicle, line))

@@ -86,3 +86,34 @@ def acceleration_mps2(vehicle: Vehicle, line: Line, position_m: ArrayLike, speed
     net = (np.asarray(traction_n, dtype=float) - np.asarray(braking_n, dtype=float)
            - total_resistance_n(vehicle, line, position_m, speed_mps))
     return net / vehicle.effective_mass_kg
+
+
+def cell_mean_line_resistance_n(vehicle: Vehicle, line: Line,
+                                edges_m: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """(static, quad) per cell [edges_k, edges_k+1] of sorted positions: the mean over the
+    cell of R_c(s, v) = static(s) + quad(s) v^2 (Eq. 7-8) [N and N s^2/m^2], exact for the
+    piecewise-constant gradients and tunnels (the gradient force does work m g x the height
+    gained over a cell, whatever the speed inside it), midpoint rule between curve
+    breakpoints. A cell of zero length gets the value at its position. The energy the
+    planners book (planning/problem.py) and the energy of a reference (control/reference.py)
+    both read the line this way."""
+    s = np.asarray(edges_m, dtype=float)
+    cuts = list(line.gradients_permille.starts_m)
+    cuts += [c.start_m for c in line.curves] + [c.end_m for c in line.curves]
+    cuts += [t.start_m for t in line.tunnels] + [t.start_m + t.length_m for t in line.tunnels]
+    inner = [c for c in cuts if s[0] < c < s[-1]]
+    edges = np.unique(np.concatenate([s, np.asarray(inner, dtype=float)]))
+    mid = 0.5 * (edges[:-1] + edges[1:])
+    width = np.diff(edges)
+    n_cells = len(s) - 1
+    cell = np.clip(np.searchsorted(s, mid, side="right") - 1, 0, n_cells - 1)
+    zero = line_resistance_n(vehicle, line, mid, np.zeros_like(mid))
+    quad = line_resistance_n(vehicle, line, mid, np.ones_like(mid)) - zero
+    length = np.diff(s)
+    point_zero = line_resistance_n(vehicle, line, s[:-1], np.zeros(n_cells))
+    point_quad = line_resistance_n(vehicle, line, s[:-1], np.ones(n_cells)) - point_zero
+    out = []
+    for values, point in ((zero, point_zero), (quad, point_quad)):
+        total = np.bincount(cell, weights=values * width, minlength=n_cells)
+        out.append(np.where(length > 0.0, total / np.where(length > 0.0, length, 1.0), point))
+    return out[0], out[1]

@@ -31,7 +31,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from metro_ato.errors import InfeasibleError, require
-from metro_ato.model.dynamics import line_resistance_n
+from metro_ato.model.dynamics import cell_mean_line_resistance_n
 from metro_ato.model.energy import OBJECTIVES, ElectricalEnergy
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
@@ -256,25 +256,11 @@ class Track:
                 f"choose a start speed <= {at_start:.2f} m/s")
 
     def _cell_mean_line_resistance(self) -> tuple[np.ndarray, np.ndarray]:
-        """Mean over each cell of R_c(s, v) = static(s) + quad(s) v^2 [N]: exact for the
-        piecewise-constant gradients and tunnels, midpoint rule between curve breakpoints."""
-        vehicle, line = self.problem.vehicle, self.problem.line
-        cuts = list(line.gradients_permille.starts_m)
-        cuts += [c.start_m for c in line.curves] + [c.end_m for c in line.curves]
-        cuts += [t.start_m for t in line.tunnels] + [t.start_m + t.length_m for t in line.tunnels]
-        inner = [c for c in cuts if 0.0 < c < line.length_m]
-        edges = np.unique(np.concatenate([self.s_m, np.asarray(inner, dtype=float)]))
-        mid = 0.5 * (edges[:-1] + edges[1:])
-        width = np.diff(edges)
-        cell = np.clip(np.searchsorted(self.s_m, mid, side="right") - 1, 0, self.n_cells - 1)
-        zero = line_resistance_n(vehicle, line, mid, np.zeros_like(mid))
-        quad = line_resistance_n(vehicle, line, mid, np.ones_like(mid)) - zero
-        out = []
-        for values in (zero, quad):
-            total = np.bincount(cell, weights=values * width, minlength=self.n_cells)
-            mean = total / self.ds_m
-            out.append(np.append(mean, mean[-1]))
-        return out[0], out[1]
+        """Mean over each cell of R_c(s, v) = static(s) + quad(s) v^2 [N]
+        (`cell_mean_line_resistance_n`), the last entry repeating the last cell."""
+        static, quad = cell_mean_line_resistance_n(self.problem.vehicle, self.problem.line,
+                                                   self.s_m)
+        return np.append(static, static[-1]), np.append(quad, quad[-1])
 
     @cached_property
     def limits(self) -> SafetyLimits:

@@ -43,6 +43,24 @@ def comfort_penalty_j(peak_jerk_mps3: np.ndarray, penalties: Penalties,
     return energy_scale_j * _gaussian_penalty(x * x, penalties.comfort_rho)
 
 
+def average_jerk_mps3(a_mps2: np.ndarray, trip_time_s: float) -> np.ndarray:
+    """J_avg of decoded profiles (P, n cells): the total variation of the cells'
+    accelerations, as metrics.average_jerk_mps3 reads the profile (Eq. 16), over the trip
+    time T_D (over its own running time a late profile would look smoother)."""
+    return np.sum(np.abs(np.diff(np.asarray(a_mps2, dtype=float), axis=1)), axis=1) / trip_time_s
+
+
+def average_jerk_penalty_j(average_jerk: np.ndarray, penalties: Penalties,
+                           energy_scale_j: float) -> np.ndarray:
+    """R_com's shape (Eq. 17) on J_avg against `max_average_jerk_mps3` (0 when infinite)."""
+    bound = penalties.max_average_jerk_mps3
+    if not np.isfinite(bound):
+        return np.zeros(np.shape(average_jerk))
+    free = penalties.comfort_free_fraction * bound
+    x = np.maximum(np.asarray(average_jerk, dtype=float) - free, 0.0) / (bound - free)
+    return energy_scale_j * _gaussian_penalty(x * x, penalties.comfort_rho)
+
+
 @dataclass(frozen=True)
 class Scored:
     """Fitness (Eq. 18) of a batch of decision vectors with their decoded profiles."""
@@ -56,6 +74,9 @@ def score(problem: PlanningProblem, u: np.ndarray) -> Scored:
     scale = problem.track.energy_scale_j
     r_t = punctuality_penalty_j(problem.trip_time_s - batch.time_s, problem.penalties, scale)
     r_c = comfort_penalty_j(batch.peak_jerk_mps3, problem.penalties, scale)
+    if np.isfinite(problem.penalties.max_average_jerk_mps3):
+        r_c = r_c + average_jerk_penalty_j(average_jerk_mps3(batch.a_mps2, problem.trip_time_s),
+                                           problem.penalties, scale)
     return Scored(batch.objective_j + problem.track.net_offset_j + r_t + r_c, batch)
 
 

@@ -39,7 +39,7 @@ from metro_ato.metrics import average_jerk_mps3
 from metro_ato.model.tables import TrainTables
 from metro_ato.plant import PlantParams, TrainPlant
 from metro_ato.planning.api import plan
-from metro_ato.planning.headroom import tracking_problem
+from metro_ato.planning.headroom import plan_for_tracking, tracking_problem
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.safety import compute_safety_limits
 
@@ -119,11 +119,16 @@ def run_section(job: tuple) -> list[dict]:
     for factor in factors:
         trip = round(factor * t_min, 2)
         cpu = time.process_time()
-        problem = tracking_problem(PlanningProblem(
-            vehicle, line, trip, traction_share=HEADROOM[0], braking_share=HEADROOM[1],
-            speed_margin_mps=HEADROOM[2]))
-        profile = plan(problem, method="rr-abc", rng=np.random.default_rng(PLAN_SEED)).profile
+        raw = PlanningProblem(vehicle, line, trip, traction_share=HEADROOM[0],
+                              braking_share=HEADROOM[1], speed_margin_mps=HEADROOM[2])
+        tracked = plan_for_tracking(raw, "rr-abc", PLAN_SEED)
+        problem, profile = tracked.problem, tracked.result.profile
         plan_cpu = time.process_time() - cpu
+        # what the comfort headroom costs: the plan without it (planning.headroom)
+        plain = (tracked.result if not tracked.comfortable else
+                 plan(tracking_problem(raw, None), "rr-abc",
+                      rng=np.random.default_rng(PLAN_SEED)))
+        caps = tracked.caps
         ref_jerk = average_jerk_mps3(profile.t_s, profile.a_mps2)
         beyond, work_kJ = plan_check(profile, vehicle, line)
         planned_kJ = profile_energy_j(profile, vehicle, line) / 1e3
@@ -143,6 +148,14 @@ def run_section(job: tuple) -> list[dict]:
                            trip_time_s=trip, min_time_s=t_min, delay_s=delay, lag_s=lag,
                            length_m=line.length_m, reference_jerk_mps3=ref_jerk,
                            traction_share=problem.traction_share,
+                           comfort_factor=caps.factor, comfort_reachable=caps.reachable,
+                           comfort_least_jerk_mps3=caps.least_average_jerk_mps3,
+                           comfortable=tracked.comfortable,
+                           comfort_energy_pct=100.0 * (tracked.result.energy_j
+                                                       / plain.energy_j - 1.0),
+                           plain_plan_jerk_mps3=average_jerk_mps3(plain.profile.t_s,
+                                                                  plain.profile.a_mps2),
+                           plan_time_error_s=tracked.result.time_error_s,
                            plan_beyond_envelope_mps=beyond,
                            plan_exact_energy_pct=100.0 * (work_kJ / planned_kJ - 1.0),
                            plan_cpu_s=plan_cpu, run_cpu_s=time.process_time() - cpu,
@@ -180,6 +193,33 @@ def table(rows: list[dict], title: str) -> list[str]:
     return out + [""]
 
 
+def comfort_table(rows: list[dict]) -> list[str]:
+    """One row per line and set: what the comfort headroom (planning.headroom) did to the
+    plans: caps applied, target out of reach, plans that fell back, the plans' own average
+    jerk with and without it, and its energy cost."""
+    plans = [r for r in rows if r["controller"] == rows[0]["controller"]
+             and r["delay_s"] == PAIRS[0][0]]
+    out = ["**The plans' comfort headroom (planning.headroom.plan_for_tracking)**", "",
+           "| line | set | plans | capped | out of reach | fell back | plan jerk without / "
+           "with [m/s^3] worst | energy cost [%] median / worst (section, factor) |",
+           "|---|---|---|---|---|---|---|---|"]
+    keys = sorted({(r["line"], r["training"]) for r in plans},
+                  key=lambda k: ([x for x, _ in LINES].index(k[0]), k[1]))
+    for line_name, training in keys:
+        group = [r for r in plans if r["line"] == line_name and r["training"] == training]
+        worst = max(group, key=lambda r: r["comfort_energy_pct"])
+        cost = np.median([r["comfort_energy_pct"] for r in group])
+        out.append(
+            f"| {line_name.replace('ttobench:', '')} | {'training' if training else 'held out'}"
+            f" | {len(group)} | {sum(r['comfort_factor'] < 1.0 for r in group)} | "
+            f"{sum(not r['comfort_reachable'] for r in group)} | "
+            f"{sum(not r['comfortable'] for r in group)} | "
+            f"{max(r['plain_plan_jerk_mps3'] for r in group):.4f} / "
+            f"{max(r['reference_jerk_mps3'] for r in group):.4f} | {cost:+.2f} / "
+            f"{worst['comfort_energy_pct']:+.2f} ({worst['section']}, x{worst['factor']:g}) |")
+    return out + [""]
+
+
 def causes(rows: list[dict]) -> list[str]:
     """Each missed ATSMC+DOB target next to what the plan itself asks (a plan whose own
     jerk is over the target, a plan beyond the train's envelopes, a plan whose exact
@@ -192,7 +232,13 @@ def causes(rows: list[dict]) -> list[str]:
             value = r[k] if k == "atp_interventions" else abs(r[k])
             if value <= v:
                 continue
-            if k == "avg_jerk_mps3" and r["reference_jerk_mps3"] > 0.95 * v:
+            if k == "avg_jerk_mps3" and not r["comfort_reachable"]:
+                why = ("jerk: no plan at this trip time meets it (2 a + b over T_D above the "
+                       "target at the smallest caps the trip time allows)")
+            elif k == "avg_jerk_mps3" and not r["comfortable"]:
+                why = ("jerk: the planner found no plan on time with the comfort headroom "
+                       "(the plan is the one without)")
+            elif k == "avg_jerk_mps3" and r["reference_jerk_mps3"] > 0.95 * v:
                 why = "jerk: the plan's own average jerk is >= 0.038 m/s^3"
             elif k == "avg_speed_error_mps" and r["plan_beyond_envelope_mps"] >= 0.1:
                 why = "speed error: the plan asks >= 0.1 m/s beyond the train's envelopes"
@@ -228,6 +274,8 @@ def main() -> int:
                     choices=[x for x, _ in LINES])
     ap.add_argument("--controllers", nargs="+", default=list(NAMES), choices=NAMES)
     ap.add_argument("--sections", type=int, nargs="+", help="only these section indices")
+    ap.add_argument("--factors", type=float, nargs="+", default=list(FACTORS),
+                    help="trip-time factors (default: %(default)s)")
     ap.add_argument("--skip-long", action="store_true",
                     help="leave out the long TTOBench reference tracks (00_*)")
     ap.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
@@ -241,7 +289,7 @@ def main() -> int:
             continue
         for i in range(n_sections(line_name)):
             if args.sections is None or i in args.sections:
-                jobs.append((line_name, trains[line_name], i, FACTORS, PAIRS,
+                jobs.append((line_name, trains[line_name], i, tuple(args.factors), PAIRS,
                              tuple(args.controllers)))
     wall, cpu = time.time(), time.process_time()
     rows: list[dict] = []
@@ -281,6 +329,7 @@ def main() -> int:
     if trained:
         text += table(trained, "Training sections (metro_ato.control.tuning."
                                "TRAINING_SECTIONS)")
+    text += comfort_table(rows)
     missed = failures(rows)
     text += ["ATSMC+DOB runs missing a target: " + (str(len(missed)) if missed else "none")]
     if missed:

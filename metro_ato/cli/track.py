@@ -24,8 +24,7 @@ from metro_ato.control.reference import coast_reference
 from metro_ato.control.registry import CONTROLLERS, make_controller
 from metro_ato.errors import MetroAtoError
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
-from metro_ato.planning.api import plan
-from metro_ato.planning.headroom import tracking_problem
+from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import SpeedProfile
 from metro_ato.safety.limits import compute_safety_limits
@@ -44,7 +43,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     ref.add_argument("--trip-time", type=positive_float, metavar="T",
                      help="plan the reference for trip time T s as the node graph does "
                           "(RR-ABC, seed 1, headroom 1, 0.9, 0.2 m/s, the traction share "
-                          "at most the train's cell-consistent one)")
+                          "at most the train's cell-consistent one) with the comfort "
+                          "headroom for an average jerk of 0.04 m/s^3 where the planner "
+                          "finds a plan on time with it (planning.headroom)")
     parser.add_argument("--coast-reference", action="store_true",
                         help="with --trip-time: the smoothed coast-mode reference instead")
     parser.add_argument("--controller", required=True, choices=list(CONTROLLERS))
@@ -105,11 +106,10 @@ def run(args: argparse.Namespace) -> int:
     elif args.coast_reference:
         profile = coast_reference(vehicle, line, args.trip_time, limit=limits.safety)
     else:
-        problem = tracking_problem(PlanningProblem(
+        profile = plan_for_tracking(PlanningProblem(
             vehicle, line, args.trip_time, traction_share=PLAN_HEADROOM[0],
             braking_share=PLAN_HEADROOM[1], speed_margin_mps=PLAN_HEADROOM[2],
-            objective=args.objective))
-        profile = plan(problem, method="rr-abc", rng=np.random.default_rng(1)).profile
+            objective=args.objective), "rr-abc", seed=1).result.profile
     params = PlantParams(delay_s=args.delay, lag_s=args.lag, dt_s=args.dt,
                          mass_error_pct=args.mass_error,
                          resistance_error_pct=args.resistance_error,

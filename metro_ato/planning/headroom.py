@@ -1,4 +1,5 @@
-"""The traction share a tracking plan may use, from the train's envelope and the planning grid.
+"""The headroom of a plan to be tracked: the traction share its cells may use (from the train's
+envelope and the planning grid) and its comfort caps (from the target on the average jerk).
 
 Every planner holds a cell's traction force at its value at the start of the cell
 (`metro_ato.planning.problem`): a plan at share `s` of the envelope asks s F_t,max(v_k) all
@@ -15,20 +16,41 @@ where v_end(v) is the speed a full-traction cell of `step_m` reaches from v on l
 the trip time allows, and otherwise with the smallest share the trip time still allows (a trip
 timetabled at the full-envelope minimum keeps the full envelope): the timetable comes first,
 the headroom takes what is left (docs/CONTROL.md, "Plan headroom").
+
+A tracked plan must also meet the comfort target on the average jerk J_avg (total variation
+of the acceleration over the running time, Eq. 16; `COMFORT_JERK_MPS3`) itself, or no
+controller can. A run from rest to rest rises to its peak acceleration a, falls back to zero
+as the speed grows, and rises to its peak deceleration b: 2 a + b of variation at least (the
+release at the stop is outside the measure), whatever the trip time. `comfort_caps` bounds a
+and b (both scaled by one factor of the train's own peaks, so the plan keeps the shape of its
+envelopes) so that this least variation is f J T_D (f the fitness's comfort-free fraction,
+the rest left for what the plan and the controller add), and raises the factor, on
+SHARE_RESOLUTION steps, until the minimum running time fits the trip time (the timetable
+first again). Where even the smallest factor that fits leaves 2 a + b > J T_D, no plan of
+these envelopes meets the target at that trip time, and `ComfortCaps.reachable` says so.
+`tracking_problem(problem, J)` plans with the caps and with the average-jerk term of the
+fitness (`Penalties.max_average_jerk_mps3`, whose free fraction leaves (1 - f) J to the
+controller), so that the search also avoids variation the caps do not bound (a brake for a
+lower limit, then a coast, then the brake to the stop). The search may find no plan on time
+under that term (RR-ABC's decoder brakes onto a lower limit just before the stop, eases off
+and brakes again): `plan_for_tracking` then keeps the plan without it.
 """
 from __future__ import annotations
 
 import math
 
-from dataclasses import replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from metro_ato.errors import InfeasibleError, require
 from metro_ato.model.vehicle import Vehicle
+from metro_ato.planning.api import PlanResult, plan
 from metro_ato.planning.problem import PlanningProblem
+from metro_ato.planning.search import Callback
 
 SHARE_RESOLUTION = 0.01    # the derived share is floored to this; the bisection stops at it
+COMFORT_JERK_MPS3 = 0.04   # the tracking target on the average jerk (docs/CONTROL.md)
 
 
 def cell_traction_share(vehicle: Vehicle, step_m: float = 10.0,
@@ -59,11 +81,88 @@ def cell_traction_share(vehicle: Vehicle, step_m: float = 10.0,
     return float(min(1.0, np.min(force_end / force)))
 
 
-def tracking_problem(problem: PlanningProblem) -> PlanningProblem:
+def tracking_problem(problem: PlanningProblem,
+                     jerk_mps3: float | None = None) -> PlanningProblem:
     """`problem` with the derived traction share (module docstring): cell_traction_share
     floored to SHARE_RESOLUTION when its minimum running time fits the trip time, else the
     smallest share (on that resolution, at most `problem.traction_share`) whose minimum does;
-    `problem` itself when not even its own share fits (its check_trip_time then says why)."""
+    `problem` itself when not even its own share fits (its check_trip_time then says why).
+    With `jerk_mps3` (None: no comfort headroom), then the comfort caps and the fitness's
+    average-jerk bound for that target (`comfort_caps`; `plan_for_tracking` plans with them
+    and keeps the timetable first)."""
+    shared = _with_share(problem)
+    if jerk_mps3 is None:
+        return shared
+    caps = comfort_caps(shared, jerk_mps3)
+    penalties = replace(shared.penalties, max_average_jerk_mps3=jerk_mps3)
+    out = replace(shared, penalties=penalties, max_acceleration_mps2=caps.acceleration_mps2,
+                  max_deceleration_mps2=caps.deceleration_mps2)
+    return out.under_limits(shared.track.limits) if shared.speed_limit == "safety" else out
+
+
+@dataclass(frozen=True)
+class ComfortCaps:
+    """The comfort caps of a tracking plan (module docstring): the net acceleration and
+    deceleration to plan at most (None: no cap needed), the factor on the train's peaks, the
+    least variation 2 a + b over T_D they leave [m/s^3], and whether that meets the target."""
+    acceleration_mps2: float | None
+    deceleration_mps2: float | None
+    factor: float
+    least_average_jerk_mps3: float
+    reachable: bool
+
+
+def peak_accelerations(problem: PlanningProblem) -> tuple[float, float]:
+    """(a, b): the largest net acceleration and deceleration [m/s^2] of the problem's fastest
+    profile (full traction at its share, braking on its braking curve)."""
+    track = problem.track
+    step = np.diff(track.ceiling_e) / track.ds_m
+    return float(max(np.max(step), 0.0)), float(max(-np.min(step), 0.0))
+
+
+def comfort_caps(problem: PlanningProblem,
+                 jerk_mps3: float = COMFORT_JERK_MPS3) -> ComfortCaps:
+    """The caps for an average jerk of at most `jerk_mps3` at `problem`'s trip time (module
+    docstring); `problem` is planned as it is (its traction share already chosen)."""
+    require(math.isfinite(jerk_mps3) and jerk_mps3 > 0.0, "jerk_mps3", jerk_mps3,
+            "an average jerk > 0 m/s^3", "comfort_caps")
+    a0, b0 = peak_accelerations(problem)
+    trip = problem.trip_time_s
+    least = 2.0 * a0 + b0
+    budget = problem.penalties.comfort_free_fraction * jerk_mps3 * trip
+    if least <= budget or least <= 0.0:
+        return ComfortCaps(None, None, 1.0, least / trip, True)
+    limits = problem.track.limits if problem.speed_limit == "safety" else None
+
+    def capped(factor: float) -> PlanningProblem:
+        other = replace(problem, max_acceleration_mps2=factor * a0,
+                        max_deceleration_mps2=factor * b0)
+        return other.under_limits(limits) if limits is not None else other
+
+    def fits(factor: float) -> bool:
+        try:
+            return capped(factor).track.minimum_running_time_s <= trip
+        except InfeasibleError:
+            return False
+
+    lo = _on_resolution(budget / least)
+    factor = lo if lo > 0.0 and fits(lo) else None
+    if factor is None:
+        hi = 1.0   # the train's own peaks: the problem as given fits (or nothing does)
+        while hi - lo > SHARE_RESOLUTION * (1.0 + 1e-9):
+            mid = _on_resolution(0.5 * (lo + hi))
+            if mid <= lo + 1e-12:
+                break
+            lo, hi = (lo, mid) if fits(mid) else (mid, hi)
+        factor = hi
+    if factor >= 1.0:
+        return ComfortCaps(None, None, 1.0, least / trip, least <= jerk_mps3 * trip)
+    return ComfortCaps(factor * a0, factor * b0, factor, factor * least / trip,
+                       factor * least <= jerk_mps3 * trip)
+
+
+def _with_share(problem: PlanningProblem) -> PlanningProblem:
+    """`problem` with the derived traction share (`tracking_problem` without comfort)."""
     ceiling = problem.traction_share
     derived = _on_resolution(cell_traction_share(problem.vehicle, problem.step_m))
     if derived >= ceiling:
@@ -93,3 +192,40 @@ def tracking_problem(problem: PlanningProblem) -> PlanningProblem:
 def _on_resolution(share: float) -> float:
     """`share` floored to SHARE_RESOLUTION (a round number, as a parameter would be given)."""
     return round(math.floor(share / SHARE_RESOLUTION + 1e-9) * SHARE_RESOLUTION, 6)
+
+
+PLAN_TIME_TOLERANCE_S = 0.25   # half the tracking target on the arrival (docs/CONTROL.md)
+
+
+@dataclass(frozen=True)
+class TrackingPlan:
+    """A plan for tracking (`plan_for_tracking`): the result, the problem it solved, its
+    comfort caps, and whether it was planned with the comfort headroom (False: the planner
+    found no plan within PLAN_TIME_TOLERANCE_S of the trip time with it, and the plan is the
+    one without)."""
+    result: PlanResult
+    problem: PlanningProblem
+    caps: ComfortCaps | None
+    comfortable: bool
+
+
+def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: int = 1,
+                      budget: int | None = None, callback: Callback = None,
+                      jerk_mps3: float | None = COMFORT_JERK_MPS3) -> TrackingPlan:
+    """Plan `tracking_problem(problem, jerk_mps3)`; the timetable comes first: when that plan
+    misses the trip time by more than PLAN_TIME_TOLERANCE_S and by more than the plan
+    without the comfort headroom does, that plan is the result (`comfortable` False)."""
+    comfort = tracking_problem(problem, jerk_mps3)
+    result = plan(comfort, method, rng=np.random.default_rng(seed), budget=budget,
+                  callback=callback)
+    if jerk_mps3 is None:
+        return TrackingPlan(result, comfort, None, False)
+    caps = comfort_caps(_with_share(problem), jerk_mps3)
+    if abs(result.time_error_s) <= PLAN_TIME_TOLERANCE_S:
+        return TrackingPlan(result, comfort, caps, True)
+    plain = tracking_problem(problem, None)
+    other = plan(plain, method, rng=np.random.default_rng(seed), budget=budget,
+                 callback=callback)
+    if abs(other.time_error_s) < abs(result.time_error_s) - 0.05:
+        return TrackingPlan(other, plain, caps, False)
+    return TrackingPlan(result, comfort, caps, True)

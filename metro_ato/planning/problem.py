@@ -52,6 +52,10 @@ class Penalties:
     10 E_ref at T_E = 6 s, so no energy saving (at most E_ref) can pay for an error of T_E.
     R_com = E_ref (exp(rho_c x^2) - 1) with x = max(0, J_peak - f J_d) / ((1 - f) J_d): zero
     below f J_d and 10 E_ref at J_d, so the peak jerk J_peak stays below J_d.
+    The same shape bounds the average jerk J_avg by `max_average_jerk_mps3` (infinite: no
+    such term, the paper's fitness): J_avg is the total variation of the cells' accelerations
+    over the trip time (metrics.average_jerk_mps3 of the profile, with T_D for T_R), and the
+    free fraction f of the bound is the margin left for the controller tracking the plan.
     """
 
     max_time_error_s: float = 6.0          # T_E
@@ -59,12 +63,16 @@ class Penalties:
     punctuality_rho: float = math.log(11.0)
     comfort_rho: float = math.log(11.0)
     comfort_free_fraction: float = 0.9     # f: no comfort penalty below f J_d
+    max_average_jerk_mps3: float = math.inf   # bound on J_avg (Eq. 16); inf: none
 
     def __post_init__(self) -> None:
         owner = "Penalties"
         for name in ("max_time_error_s", "max_jerk_mps3", "punctuality_rho", "comfort_rho"):
             value = getattr(self, name)
             require(math.isfinite(value) and value > 0, name, value, "a number > 0", owner)
+        require(not math.isnan(self.max_average_jerk_mps3) and self.max_average_jerk_mps3 > 0,
+                "max_average_jerk_mps3", self.max_average_jerk_mps3,
+                "a bound > 0 m/s^3 (inf: none)", owner)
         require(0.0 <= self.comfort_free_fraction < 1.0, "comfort_free_fraction",
                 self.comfort_free_fraction, "a fraction in [0, 1)", owner)
 
@@ -88,6 +96,11 @@ class PlanningProblem:
     traction_share: float = 1.0
     braking_share: float = 1.0
     speed_margin_mps: float = 0.0
+    # Comfort headroom (all methods): plan at most this net acceleration and deceleration
+    # [m/s^2] (None: the train's own limits, if it has any); planning.headroom derives them
+    # from the tracking target on the average jerk (Eq. 16-17).
+    max_acceleration_mps2: float | None = None
+    max_deceleration_mps2: float | None = None
     # What the planners minimise: "traction", the traction work at the wheel (Eq. 11-13), or
     # "net", the net electrical energy at the current collector (model/energy.py).
     objective: str = "traction"
@@ -117,6 +130,10 @@ class PlanningProblem:
                 "speed_margin_mps", self.speed_margin_mps, "a margin in [0, 5] m/s", owner)
         require(0.5 <= self.braking_margin <= 1.0, "braking_margin", self.braking_margin,
                 "a share in [0.5, 1]", owner)
+        for name in ("max_acceleration_mps2", "max_deceleration_mps2"):
+            value = getattr(self, name)
+            require(value is None or (math.isfinite(value) and value > 0.0), name, value,
+                    "None or a limit > 0 m/s^2", owner)
 
     @cached_property
     def track(self) -> "Track":
@@ -144,6 +161,13 @@ class PlanningProblem:
                 f"trip time {self.trip_time_s:g} s is below the minimum running time "
                 f"{minimum:.2f} s of {self.vehicle.name} on {self.line.name} under the "
                 f"{self.speed_limit} speed limit: choose a trip time >= {minimum:.2f} s")
+
+
+def _tighter(train_limit: float | None, plan_limit: float | None) -> float | None:
+    """The smaller of two optional limits (None: no limit)."""
+    if train_limit is None:
+        return plan_limit
+    return train_limit if plan_limit is None else min(train_limit, plan_limit)
 
 
 def _over_cell(speeds: np.ndarray, accel, ds_m: float, pull: float,
@@ -233,8 +257,8 @@ class Track:
         self.regen_credit = chain.regeneration_credit
         self.aux_power_w_per_kg = chain.auxiliary_power_w / m
         self.regen_tab = vehicle.electric_brake_force_n(top) / m   # F_e(v) / m_eff
-        self.a_max = vehicle.max_acceleration_mps2
-        self.d_max = vehicle.max_deceleration_mps2
+        self.a_max = _tighter(vehicle.max_acceleration_mps2, problem.max_acceleration_mps2)
+        self.d_max = _tighter(vehicle.max_deceleration_mps2, problem.max_deceleration_mps2)
         self.brake_curve_e = self._braking_curve(1.0)
         self.service_curve_e = self._braking_curve(problem.braking_margin)
         e0 = 0.5 * problem.start_speed_mps ** 2

@@ -168,3 +168,19 @@ def test_a_late_train_follows_the_braking_curve_in_position(reference_153, name)
     late = make_controller(name, 0.8, 0.2).step(135.0, s_late, v_there, ref).a_cmd_mps2
     on_time = make_controller(name, 0.8, 0.2).step(135.0, s_ref, v_ref, ref).a_cmd_mps2
     assert late >= on_time - 0.05
+
+
+def test_a_train_behind_a_coasting_reference_closes_the_gap(scenario, reference_153):
+    """A 5 % lighter train comes out of the traction phase behind the reference; where the
+    reference coasts (96-121 s) its speed also falls with position, but the train tracks
+    time there: the deficit shrinks over the coast instead of growing to the stop (following
+    the coast in position made ATSMC+DOB up to 1 s late after a long coast)."""
+    vehicle, line, limits = scenario
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=1.2, lag_s=0.4, mass_error_pct=-5.0),
+                       limits=limits)
+    ctrl = make_controller("atsmc-dob", 1.2, 0.4, envelope=plant.nominal_tables)
+    run = run_closed_loop(reference_153, ctrl, plant, limit=limits.safety)
+    ref = ReferenceTable.from_profile(reference_153, 0.01)
+    assert ref.coasting(105.0) and ref.coasting(120.0)
+    deficit = [run.s_ref_m[k] - run.s_m[k] for k in np.searchsorted(run.t_s, [105.0, 120.0])]
+    assert deficit[0] > 0.3 and deficit[1] < deficit[0]

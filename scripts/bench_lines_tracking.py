@@ -7,7 +7,9 @@ seed 1, the graph's tracking headroom (1, 0.9, 0.2 m/s) for 1.05, 1.15 and 1.30 
 minimum running time of that planning problem (the fastest plan under the safety limit with
 the headroom), but with the traction share the trip time leaves for tracking
 (metro_ato.planning.headroom.tracking_problem: the train's cell-consistent share, as the
-node graph's planner plans a single trip), tracked
+node graph's planner plans a single trip) and the comfort headroom where the planner stays on
+time with it (planning.headroom.plan_for_tracking, as `track --trip-time` plans; the plan
+without it is planned too, for its energy cost), tracked
 by each controller for (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s with the ATP on. One row per line and controller: how many runs meet every
 target, and the median and worst run of each index (with its section, factor and pair).
 Whether a section served to tune the controllers (metro_ato.control.tuning.TRAINING_SECTIONS)
@@ -320,7 +322,11 @@ def main() -> int:
             "share the trip time leaves for tracking, as the node graph's planner and `track` "
             "plan a single trip (planning.headroom.tracking_problem: "
             + ", ".join(f"{n.replace('ttobench:', '')} {s}" for n, s in shares(rows))
-            + "); (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s; "
+            + "), and with the comfort headroom for an average jerk of 0.04 m/s^3 where the "
+            "planner stays on time with it, as `track --trip-time` plans "
+            "(planning.headroom.plan_for_tracking; docs/CONTROL.md, \"Comfort headroom\"); "
+            "the reference energy is the plan's as the planner books it; "
+            "(T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s; "
             "ATP on. Targets: no ATP intervention, average speed error <= 0.05 m/s, |stop "
             "error| <= 0.1 m, |arrival error| <= 0.5 s, energy <= +1 % over the reference, "
             "average jerk <= 0.04 m/s^3. The worst run of each index is named by (section, "

@@ -88,15 +88,14 @@ def acceleration_mps2(vehicle: Vehicle, line: Line, position_m: ArrayLike, speed
     return net / vehicle.effective_mass_kg
 
 
-def cell_mean_line_resistance_n(vehicle: Vehicle, line: Line,
-                                edges_m: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
-    """(static, quad) per cell [edges_k, edges_k+1] of sorted positions: the mean over the
-    cell of R_c(s, v) = static(s) + quad(s) v^2 (Eq. 7-8) [N and N s^2/m^2], exact for the
-    piecewise-constant gradients and tunnels (the gradient force does work m g x the height
-    gained over a cell, whatever the speed inside it), midpoint rule between curve
-    breakpoints. A cell of zero length gets the value at its position. The energy the
-    planners book (planning/problem.py) and the energy of a reference (control/reference.py)
-    both read the line this way."""
+def cell_line_resistance_work(vehicle: Vehicle, line: Line,
+                              edges_m: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """(static, quad) integrated over each cell [edges_k, edges_k+1] of sorted positions:
+    the integral of R_c(s, v) = static(s) + quad(s) v^2 (Eq. 7-8) over the cell [N m and
+    N s^2/m], exact for the piecewise-constant gradients and tunnels (the gradient force does
+    work m g x the height gained over a cell, whatever the speed inside it), midpoint rule
+    between curve breakpoints. The energy the planners book (planning/problem.py) and the
+    energy of a reference (control/reference.py) both read the line this way."""
     s = np.asarray(edges_m, dtype=float)
     cuts = list(line.gradients_permille.starts_m)
     cuts += [c.start_m for c in line.curves] + [c.end_m for c in line.curves]
@@ -109,11 +108,22 @@ def cell_mean_line_resistance_n(vehicle: Vehicle, line: Line,
     cell = np.clip(np.searchsorted(s, mid, side="right") - 1, 0, n_cells - 1)
     zero = line_resistance_n(vehicle, line, mid, np.zeros_like(mid))
     quad = line_resistance_n(vehicle, line, mid, np.ones_like(mid)) - zero
+    return (np.bincount(cell, weights=zero * width, minlength=n_cells),
+            np.bincount(cell, weights=quad * width, minlength=n_cells))
+
+
+def cell_mean_line_resistance_n(vehicle: Vehicle, line: Line,
+                                edges_m: ArrayLike) -> tuple[np.ndarray, np.ndarray]:
+    """(static, quad) per cell [edges_k, edges_k+1]: `cell_line_resistance_work` over the
+    cell's length, the mean of R_c(s, v) = static + quad v^2 over the cell [N, N s^2/m^2];
+    a cell of zero length gets the value at its position."""
+    s = np.asarray(edges_m, dtype=float)
     length = np.diff(s)
-    point_zero = line_resistance_n(vehicle, line, s[:-1], np.zeros(n_cells))
-    point_quad = line_resistance_n(vehicle, line, s[:-1], np.ones(n_cells)) - point_zero
+    some = length > 0.0
     out = []
-    for values, point in ((zero, point_zero), (quad, point_quad)):
-        total = np.bincount(cell, weights=values * width, minlength=n_cells)
-        out.append(np.where(length > 0.0, total / np.where(length > 0.0, length, 1.0), point))
+    point_zero = line_resistance_n(vehicle, line, s[:-1], np.zeros(len(length)))
+    point_quad = line_resistance_n(vehicle, line, s[:-1], np.ones(len(length))) - point_zero
+    for total, point in zip(cell_line_resistance_work(vehicle, line, s),
+                            (point_zero, point_quad)):
+        out.append(np.where(some, total / np.where(some, length, 1.0), point))
     return out[0], out[1]

@@ -31,7 +31,7 @@ from functools import cached_property, lru_cache
 import numpy as np
 
 from metro_ato.errors import InfeasibleError, require
-from metro_ato.model.dynamics import cell_mean_line_resistance_n
+from metro_ato.model.dynamics import cell_line_resistance_work
 from metro_ato.model.energy import OBJECTIVES, ElectricalEnergy
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
@@ -281,9 +281,9 @@ class Track:
 
     def _cell_mean_line_resistance(self) -> tuple[np.ndarray, np.ndarray]:
         """Mean over each cell of R_c(s, v) = static(s) + quad(s) v^2 [N]
-        (`cell_mean_line_resistance_n`), the last entry repeating the last cell."""
-        static, quad = cell_mean_line_resistance_n(self.problem.vehicle, self.problem.line,
-                                                   self.s_m)
+        (`cell_line_resistance_work` over ds), the last entry repeating the last cell."""
+        work = cell_line_resistance_work(self.problem.vehicle, self.problem.line, self.s_m)
+        static, quad = (w / self.ds_m for w in work)
         return np.append(static, static[-1]), np.append(quad, quad[-1])
 
     @cached_property

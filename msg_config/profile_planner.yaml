@@ -9,7 +9,7 @@
     objective: traction                  # traction | net: what the plan minimises: the traction work at the wheel (the paper's) or the net electrical energy
     speed_limit: safety                  # safety | line: limit to plan under
     traction_share: 1.0                  # [0.5, 1]: share of the traction envelope the plan may use (tracking headroom)
-    cell_traction_share: true            # true | false: single trips: plan with at most the train's cell-consistent traction share (every planning cell inside the envelope), as far as the trip time allows
+    cell_traction_share: true            # true | false: single trips: plan for tracking, as track --trip-time does: at most the train's cell-consistent traction share (every planning cell inside the envelope) and the comfort headroom (average jerk), as far as the trip time allows
     braking_share: 0.9                   # [0.5, 1]: share of the braking envelope the plan may use (tracking headroom)
     speed_margin_mps: 0.2                # [0, 5]: the plan stays this far under the speed limit [m/s]
     service: false                       # true | false: a line service: plan the journey over stops from_stop..to_stop (or journey_file), publish plan/journey and plan/sections, re-plan on the train's events

@@ -229,10 +229,11 @@ NODES: dict[str, NodeSpec] = {spec.name: spec for spec in (
                            "use (tracking headroom)", 0.5, 1.0,
                            sets="PlanningProblem.traction_share", scenario="traction_share",
                            read_only=False),
-                 Parameter("cell_traction_share", True, "single trips: plan with at most the "
-                           "train's cell-consistent traction share (every planning cell inside "
-                           "the envelope), as far as the trip time allows",
-                           sets="planning.headroom.tracking_problem", read_only=False),
+                 Parameter("cell_traction_share", True, "single trips: plan for tracking, as "
+                           "track --trip-time does: at most the train's cell-consistent traction "
+                           "share (every planning cell inside the envelope) and the comfort "
+                           "headroom (average jerk), as far as the trip time allows",
+                           sets="planning.headroom.plan_for_tracking", read_only=False),
                  Parameter("braking_share", 0.9, "share of the braking envelope the plan may "
                            "use (tracking headroom)", 0.5, 1.0,
                            sets="PlanningProblem.braking_share", scenario="braking_share",

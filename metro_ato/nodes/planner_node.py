@@ -30,7 +30,7 @@ from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
 from metro_ato.planning.api import plan
-from metro_ato.planning.headroom import tracking_problem
+from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS
 
@@ -149,10 +149,11 @@ class ProfilePlanner(Node):
                 traction_share=s["traction_share"], braking_share=s["braking_share"],
                 speed_margin_mps=s["speed_margin_mps"], objective=objective)
             if s["cell_traction_share"]:
-                problem = tracking_problem(problem)
-            rng = np.random.default_rng(s["seed"])
-            result = plan(problem, method=method, rng=rng, budget=s["budget"] or None,
-                          callback=progress)
+                result = plan_for_tracking(problem, method, s["seed"], s["budget"] or None,
+                                           progress).result
+            else:
+                result = plan(problem, method=method, rng=np.random.default_rng(s["seed"]),
+                              budget=s["budget"] or None, callback=progress)
         except MetroAtoError as exc:
             self.get_logger().error(f"planning failed: {exc}")
             self._publish_status("failed", str(exc), method=method, objective=objective,

@@ -24,7 +24,7 @@ from metro_ato.control.reference import coast_reference
 from metro_ato.control.registry import make_controller
 from metro_ato.plant.train_plant import PlantParams, TrainPlant
 from metro_ato.planning.api import PlanResult, plan
-from metro_ato.planning.headroom import tracking_problem
+from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.planning.optimal import certified_gap
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS, SpeedProfile
@@ -54,11 +54,14 @@ def error_text(exc: BaseException) -> str:
 
 def _plan(inputs: Mapping[str, Any], tracked: bool = False
           ) -> tuple[PlanResult, PlanningProblem]:
-    """The point's plan; a plan to be `tracked` uses at most the train's cell-consistent
-    traction share, as `track --trip-time` plans (planning.headroom.tracking_problem)."""
+    """The point's plan and the problem it solved; a plan to be `tracked` is planned as
+    `track --trip-time` plans (planning.headroom.plan_for_tracking: the train's
+    cell-consistent traction share and the comfort headroom)."""
     problem = scenario.planning_problem(inputs, inputs["trip_time_s"])
     if tracked:
-        problem = tracking_problem(problem)
+        tracking = plan_for_tracking(problem, inputs["method"], inputs["plan_seed"],
+                                     inputs["budget"])
+        return tracking.result, tracking.problem
     result = plan(problem, inputs["method"], rng=np.random.default_rng(inputs["plan_seed"]),
                   budget=inputs["budget"])
     return result, problem

@@ -22,16 +22,15 @@ def _core_plan(objective: str):
     """The planner node's problem (default scenario) planned by the core with `objective`."""
     from metro_ato.io import load_interval, load_train
     from metro_ato.launch.scenario import Scenario
-    from metro_ato.planning.api import plan
-    from metro_ato.planning.headroom import tracking_problem
+    from metro_ato.planning.headroom import plan_for_tracking
     from metro_ato.planning.problem import PlanningProblem
 
     s = Scenario()
-    problem = tracking_problem(PlanningProblem(
+    problem = PlanningProblem(
         load_train(), load_interval(), s.trip_time_s, speed_limit=s.speed_limit,
         traction_share=s.traction_share, braking_share=s.braking_share,
-        speed_margin_mps=s.speed_margin_mps, objective=objective))
-    return plan(problem, method="rr-abc", rng=np.random.default_rng(s.seed), budget=BUDGET)
+        speed_margin_mps=s.speed_margin_mps, objective=objective)
+    return plan_for_tracking(problem, "rr-abc", s.seed, BUDGET).result
 
 
 def test_run_ato_plans_with_the_net_objective(tmp_path):

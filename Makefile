@@ -32,17 +32,23 @@ run: setup
 # it shares a costly session fixture with), the longest first (tests/conftest.py); then the
 # tests that measure wall-clock behaviour alone (the `serial` marker, tests/conftest.py).
 # Where the time goes (CPU per test): tests/timing.py.
+# The serial part collects only the files that hold serial tests (tests/conftest.py).
+# Byte code is cached (__pycache__, git-ignored) even where PYTHONDONTWRITEBYTECODE is set:
+# otherwise every test process, and every process a test starts, compiles the tests (pytest's
+# rewritten asserts) and the package from source again.
 TEST_WORKERS ?= 2
+PYTEST := PYTHONDONTWRITEBYTECODE= $(PY) -m pytest -q
 test: setup
-	$(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder -m "not serial" tests
-	$(PY) -m pytest -q -m serial tests
+	$(PYTEST) -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder -m "not serial" tests
+	$(PYTEST) -m serial tests
 
 # Everything that starts no DDS participant: the quick loop while working on the core.
 test-core: setup
-	METRO_ATO_TEST_CORE=1 $(PY) -m pytest -q -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder -m "not dds and not serial" tests
-	METRO_ATO_TEST_CORE=1 $(PY) -m pytest -q -m "not dds and serial" tests
+	METRO_ATO_TEST_CORE=1 $(PYTEST) -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder -m "not dds and not serial" tests
+	METRO_ATO_TEST_CORE=1 $(PYTEST) -m "not dds and serial" tests
 
 clean:
 	rm -rf $(VENV) out .pytest_cache build metro_ato_core__mypyc.*.so
 	find metro_ato -name '*.so' -delete
+	find metro_ato tests scripts -name __pycache__ -type d -prune -exec rm -rf {} +
 	rm -f metro_ato/_compiled_manifest.json

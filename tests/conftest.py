@@ -37,6 +37,7 @@ SERIAL_TESTS = {
     "tests/launch/test_graph_trip.py::test_real_time_rate_paces_the_plant",
     "tests/launch/test_replay_and_processes.py::test_one_process_per_node_completes_a_trip",
 }
+SERIAL_UNITS = SERIAL_FILES | {test.split("::")[0] for test in SERIAL_TESTS}
 
 
 # The parallel part (`--dist loadfile --no-loadscope-reorder`) hands each worker whole files in
@@ -61,6 +62,27 @@ def _unit_of(nodeid: str) -> str:
     """The file (or the file it shares a session fixture with) an xdist worker gets whole."""
     file = nodeid.split("::", 1)[0]
     return SHARED_FIXTURE_FILE.get(file, file)
+
+
+def _selects_only_serial(config) -> bool:
+    """Whether -m selects no test without the `serial` marker (with `dds` or without)."""
+    from _pytest.mark.expression import Expression
+
+    markexpr = config.getoption("markexpr")
+    if not markexpr:
+        return False
+    expression = Expression.compile(markexpr)
+    return not any(expression.evaluate(lambda name, marks=marks, **_: name in marks)
+                   for marks in ((), ("dds",)))
+
+
+def pytest_ignore_collect(collection_path, config):
+    """The serial part (-m serial) does not import the files that hold no serial test."""
+    if (collection_path.suffix == ".py" and collection_path.name.startswith("test_")
+            and _selects_only_serial(config)):
+        relative = collection_path.resolve().relative_to(REPO).as_posix()
+        return relative not in SERIAL_UNITS or None
+    return None
 
 
 def pytest_collection_modifyitems(config, items):

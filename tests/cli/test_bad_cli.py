@@ -4,11 +4,13 @@ one line `error: ...` naming the argument or file, the value and what is allowed
 traceback. Everything fails before any long computation, so the commands run in-process."""
 from __future__ import annotations
 
+import importlib.util
 import json
 import math
 import os
 import subprocess
 import sys
+from unittest import mock
 
 import numpy as np
 import pytest
@@ -344,11 +346,22 @@ def test_rerun_negative_delay(small_recording, domain, capfd, tmp_path):
     assert_one_line_error(code, err, ["--delay"])
 
 
-# -- scripts/report.py (a script: run as a process) -------------------------------------------
-def report(*argv):
-    return subprocess.run([sys.executable, str(REPO / "scripts" / "report.py"), *argv],
-                          capture_output=True, text=True, timeout=60, cwd=REPO,
-                          env={**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+# -- scripts/report.py (its main() in-process; one case runs the script as a process) ---------
+def report(capsys, *argv):
+    """(exit code, stderr) of `scripts/report.py ARGV`, its main() run in this process."""
+    spec = importlib.util.spec_from_file_location("report_script",
+                                                  REPO / "scripts" / "report.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    with mock.patch.object(sys, "argv", ["report.py", *argv]):
+        return run(lambda _argv: script.main(), None, capsys)
+
+
+def test_the_report_script_exits_2_as_a_process():
+    out = subprocess.run([sys.executable, str(REPO / "scripts" / "report.py"),
+                          "/nonexistent/run.mcap"], capture_output=True, text=True, timeout=60,
+                         cwd=REPO, env={**os.environ, "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"})
+    assert_one_line_error(out.returncode, out.stderr, ["no such recording"])
 
 
 REPORT_CASES = [
@@ -360,9 +373,10 @@ REPORT_CASES = [
 
 
 @pytest.mark.parametrize("name, argv, fragments", REPORT_CASES, ids=[c[0] for c in REPORT_CASES])
-def test_report_exits_2_with_one_clear_line(name, argv, fragments, files, small_recording):
-    out = report(*_argv(argv, dict(files, recording=small_recording)))
-    assert_one_line_error(out.returncode, out.stderr, fragments)
+def test_report_exits_2_with_one_clear_line(name, argv, fragments, files, small_recording,
+                                           capsys):
+    code, err = report(capsys, *_argv(argv, dict(files, recording=small_recording)))
+    assert_one_line_error(code, err, fragments)
 
 
 def _recording_with(path, name, text):
@@ -380,21 +394,21 @@ def _recording_with(path, name, text):
     return str(path)
 
 
-def test_report_of_a_recording_with_a_garbled_line_document(tmp_path):
+def test_report_of_a_recording_with_a_garbled_line_document(tmp_path, capsys):
     path = _recording_with(tmp_path / "garbled_line.mcap", "line/description", "length: [oops")
-    out = report(path)
-    assert_one_line_error(out.returncode, out.stderr, ["garbled_line.mcap:/line/description",
+    code, err = report(capsys, path)
+    assert_one_line_error(code, err, ["garbled_line.mcap:/line/description",
                                                        "valid YAML"])
 
 
-def test_report_of_a_recording_with_a_garbled_status(tmp_path):
+def test_report_of_a_recording_with_a_garbled_status(tmp_path, capsys):
     path = _recording_with(tmp_path / "garbled_status.mcap", "plan/status", "{not json")
-    out = report(path)
-    assert_one_line_error(out.returncode, out.stderr, ["plan/status"])
+    code, err = report(capsys, path)
+    assert_one_line_error(code, err, ["plan/status"])
 
 
-def test_report_of_an_empty_file(tmp_path):
+def test_report_of_an_empty_file(tmp_path, capsys):
     empty = tmp_path / "empty.mcap"
     empty.write_bytes(b"")
-    out = report(str(empty))
-    assert_one_line_error(out.returncode, out.stderr, ["empty file, not an MCAP recording"])
+    code, err = report(capsys, str(empty))
+    assert_one_line_error(code, err, ["empty file, not an MCAP recording"])

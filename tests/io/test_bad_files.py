@@ -1,15 +1,15 @@
 """Malformed line and train files: each is rejected with one message naming the file, the
-field, the bad value and what is allowed; the CLI exits 2 with it, never a traceback."""
+field, the bad value and what is allowed; the CLI exits 2 with it, never a traceback (the CLI
+runs in-process: tests/io/test_catalog.py runs the entry point as a process)."""
 import json
-import subprocess
-import sys
 
 import pytest
 import yaml
 
+from metro_ato.cli.main import main
 from metro_ato.errors import DataFileError
 from metro_ato.io import DEFAULT_LINE, DEFAULT_TRAIN, load_interval, load_line, load_train
-from tests.conftest import DELETE, REPO, TTOBENCH, mutate
+from tests.conftest import DELETE, TTOBENCH, mutate
 
 LINE = yaml.safe_load(open(DEFAULT_LINE))
 TRAIN = yaml.safe_load(open(DEFAULT_TRAIN))
@@ -158,13 +158,12 @@ def test_stops_out_of_range():
 
 @pytest.mark.parametrize("case", [LINE_CASES[1], TRAIN_CASES[0], JSON_CASES[0]],
                          ids=lambda c: c[0])
-def test_cli_exits_2_with_the_message_and_no_traceback(tmp_path, case):
+def test_cli_exits_2_with_the_message_and_no_traceback(tmp_path, case, capsys):
     name, base, path, value, field, allowed = case
     suffix = ".json" if base in (TRACK_JSON, TRAIN_JSON) else ".yaml"
     file = write(tmp_path, name, mutate(base, path, value), suffix)
     flag = "--line" if base in (LINE, TRACK_JSON) else "--train"
-    out = subprocess.run([sys.executable, "-m", "metro_ato", "line", flag, file], cwd=REPO,
-                         capture_output=True, text=True, timeout=120)
-    assert out.returncode == 2
-    assert "Traceback" not in out.stderr
-    assert file in out.stderr and field in out.stderr and allowed in out.stderr
+    assert main(["line", flag, file]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    assert file in err and field in err and allowed in err

@@ -8,6 +8,7 @@ import sys
 
 import pytest
 
+from metro_ato.cli.main import main
 from metro_ato.errors import DataFileError
 from metro_ato.io import load_interval, load_line, load_train
 from metro_ato.io.catalog import TTOBENCH_DIR, bundled_lines, bundled_trains
@@ -59,21 +60,22 @@ def test_a_missing_path_is_a_missing_file_not_a_name():
         load_line("some/dir/line.yaml")
 
 
-def test_the_data_command_lists_every_bundled_name(tmp_path):
+def test_the_data_command_lists_every_bundled_name(tmp_path, capsys):
     out = tmp_path / "data.json"
-    proc = subprocess.run([sys.executable, "-m", "metro_ato", "data", "--json", str(out)],
-                          capture_output=True, text=True, cwd=REPO, timeout=120)
-    assert proc.returncode == 0, proc.stderr
+    code = main(["data", "--json", str(out)])
+    stdout = capsys.readouterr().out
+    assert code == 0
     listed = json.loads(out.read_text())
     assert [r["name"] for r in listed["lines"]] == list(bundled_lines())
     assert [r["name"] for r in listed["trains"]] == list(bundled_trains())
     yizhuang = next(r for r in listed["lines"] if r["name"].endswith("Yizhuang"))
     assert yizhuang["stops"] == 14
     for name in [*bundled_lines(), *bundled_trains()]:
-        assert name in proc.stdout
+        assert name in stdout
 
 
 def test_the_cli_exits_2_with_the_suggestion():
+    """The entry point as a process: exit status 2 and one line on stderr."""
     proc = subprocess.run([sys.executable, "-m", "metro_ato", "line", "--line", "ttobench:CH"],
                           capture_output=True, text=True, cwd=REPO, timeout=120)
     assert proc.returncode == 2

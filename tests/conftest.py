@@ -46,15 +46,26 @@ SERIAL_UNITS = SERIAL_FILES | {test.split("::")[0] for test in SERIAL_TESTS}
 LONG_FILES = (
     "tests/launch/test_isolation.py", "tests/sweep/test_run.py",
     "tests/launch/test_replay_and_processes.py", "tests/launch/test_line_service.py",
-    "tests/launch/test_graph_trip.py", "tests/sim/test_running_time.py",
-    "tests/plant/test_atp.py", "tests/io/test_fuzz.py", "tests/service/test_service.py",
+    "tests/launch/test_graph_trip.py", "tests/plant/test_atp.py",
+    "tests/planning/test_bound.py", "tests/journey/test_net_curves.py",
+    "tests/sim/test_running_time.py", "tests/io/test_fuzz.py", "tests/service/test_service.py",
     "tests/planning/test_lines.py",
 )
 # Files that share a costly session fixture go to one worker with the file named here, so that
-# the fixture is built once: small_run (a sweep through a process pool), service_plans.
+# the fixture is built once: small_run (a sweep through a process pool), service_plans, the
+# tracking references reference_153 and planned_147 (tests/control/conftest.py), the plans of
+# every method plans_150 (tests/planning/conftest.py), the journey plan small_plan
+# (tests/journey/conftest.py).
 SHARED_FIXTURE_FILE = {
     "tests/sweep/test_kill_resume.py": "tests/sweep/test_run.py",
     "tests/service/test_service.py": "tests/launch/test_line_service.py",
+    **{f"tests/control/{name}.py": "tests/plant/test_atp.py" for name in (
+        "test_closed_loop", "test_compiled", "test_controllers", "test_reference",
+        "test_supervision", "test_recovery", "test_stop_and_departure")},
+    **{f"tests/planning/{name}.py": "tests/planning/test_bound.py" for name in (
+        "test_contracts", "test_fitness", "test_optimal")},
+    **{f"tests/journey/{name}.py": "tests/journey/test_net_curves.py" for name in (
+        "test_planner", "test_replan")},
 }
 
 

@@ -59,7 +59,10 @@ def test_every_contract_topic_is_a_cdr_channel_with_the_recorders_schema(view):
 
 
 def test_a_late_client_gets_the_latched_data_then_the_stream_in_sim_time(view):
-    view.forward("/line/safety_limit", m.table("line/safety_limit", LIMITS), 1_000)
+    # one serialization, compared as it was sent: rclpy leaves CDR's alignment padding
+    # uninitialised, so two serializations of one message may differ in those bytes
+    limits = m.table("line/safety_limit", LIMITS)
+    view.forward("/line/safety_limit", limits, 1_000)
     view.forward("/plan/status", m.status({"state": "planning", "message": "a"}), 2_000)
     view.forward("/plan/status", m.status({"state": "ready", "message": "b"}), 3_000)
     client = FoxgloveTestClient(view.url)
@@ -75,7 +78,7 @@ def test_a_late_client_gets_the_latched_data_then_the_stream_in_sim_time(view):
         got = client.collect(stop_after=2, timeout_s=10).messages
     finally:
         client.close()
-    assert got["/line/safety_limit"] == [(1_000, m.table("line/safety_limit", LIMITS))]
+    assert got["/line/safety_limit"] == [(1_000, limits)]
     assert [t for t, _ in got["/plan/status"]] == [2_000, 3_000]   # the status history
     assert [orjson.loads(p)["message"] for _, p in got["/view/events"]] == [
         "planning: a", "ready: b"]

@@ -81,14 +81,16 @@ def test_start_speed_is_checked_against_the_limit_and_the_brakes(beijing):
                 PiecewiseConstant((0.0,), (16.67,)), (Station("a", 0.0), Station("b", 20.0)))
     with pytest.raises(InfeasibleError, match="cannot brake in time"):
         PlanningProblem(beijing, stub, 30.0, speed_limit="line", start_speed_mps=16.0).track
-    # 120 m before the stop: between the service braking curve the heuristics brake along and
-    # the full-braking curve, the exact method plans and the heuristics refuse with the limit.
+    # 120 m before the stop: between a service braking curve below full braking (a
+    # braking_margin < 1, which the heuristics brake along) and the full-braking curve, the
+    # exact method plans and the heuristics refuse with the limit.
     near = Line("near", 120.0, PiecewiseConstant((0.0,), (0.0,)),
                 PiecewiseConstant((0.0,), (16.67,)), (Station("a", 0.0), Station("b", 120.0)))
-    track = PlanningProblem(beijing, near, 30.0, speed_limit="line").track
+    track = PlanningProblem(beijing, near, 30.0, speed_limit="line", braking_margin=0.97).track
     v0 = float(np.sqrt(track.service_curve_e[0] + track.brake_curve_e[0]))
     assert np.sqrt(2 * track.service_curve_e[0]) < v0 < np.sqrt(2 * track.brake_curve_e[0])
-    problem = PlanningProblem(beijing, near, 20.0, speed_limit="line", start_speed_mps=v0)
+    problem = PlanningProblem(beijing, near, 20.0, speed_limit="line", start_speed_mps=v0,
+                              braking_margin=0.97)
     assert plan(problem, "optimal", certify=False).profile.v_mps[0] == pytest.approx(v0)
     with pytest.raises(InfeasibleError, match="service braking curve"):
         plan(problem, "rr-abc", rng=np.random.default_rng(1))

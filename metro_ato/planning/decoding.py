@@ -196,8 +196,11 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
         reach = np.sqrt(jdt2 + two_j * np.abs(err)) - jdt
         drive = np.minimum(np.maximum(np.copysign(reach, err), -d_srv), a_tr)
-        own = coast_rows[sec] <= k
-        want = np.where(own | persist, -resist, drive)
+        # Share of the cell coasted: 1 from the coast point on, the part after it in the
+        # cell that holds it, so the profile moves continuously with the coast gene.
+        coasted = np.where(persist, 1.0, np.clip(k + 1.0 - coast_rows[sec], 0.0, 1.0))
+        own = coasted > 0.0
+        want = drive + coasted * (-resist - drive)
         slope = (curve_l[k + 1] - curve_l[k]) / ds
         gap = np.maximum(curve_vl[k] - v, 0.0)
         follow = np.sqrt(jdt2 + two_j * gap) + (slope - jdt)

@@ -43,6 +43,7 @@ JERK_RANGE_MPS3 = (0.3, 1.5)
 MIN_TIME_ACCEL = 0.05        # [m/s^2] floor of the cell-time estimate's acceleration
 MIN_E = 0.5 * 0.05 ** 2      # below 5 cm/s inside the interval the candidate has stalled
 GRADE_SPLIT_MPS2 = 0.08      # a gradient change of at least this (about 8 per mille) splits
+NO_CRUISE_BRAKING = True
 MIN_PIECE_M = 200.0          # ... where both pieces are at least this long
 
 
@@ -192,10 +193,13 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         # Look ahead along the curve by the time a jerk-limited brake onset takes, so a train
         # riding a limit starts braking before the curve bends down, not at the bend.
         ahead = curve_v_ahead[k + (v * look_cells).astype(np.int64)]
-        err = np.minimum(target_rows[sec], ahead) - v
+        target_v = target_rows[sec]
+        err = np.minimum(target_v, ahead) - v
         # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
         reach = np.sqrt(jdt2 + two_j * np.abs(err)) - jdt
         drive = np.minimum(np.maximum(np.copysign(reach, err), -d_srv), a_tr)
+        if NO_CRUISE_BRAKING:
+            drive = np.where(target_v < ahead, np.maximum(drive, -resist), drive)
         # Share of the cell coasted: 1 from the coast point on, the part after it in the
         # cell that holds it, so the profile moves continuously with the coast gene.
         coasted = np.where(persist, 1.0, np.clip(k + 1.0 - coast_rows[sec], 0.0, 1.0))

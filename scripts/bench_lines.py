@@ -277,13 +277,11 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
 # says where a tie was decided otherwise). "budget" is the evaluation budget (default
 # 6000); "grade_split_mps2" and "min_piece_m" set the decoder's piece split (decoding.py,
 # shared by the three methods; inf: no split, one piece per speed-limit section).
-ENCODING_KEYS = ("grade_split_mps2", "min_piece_m")
+ENCODING_KEYS = ("grade_split_mps2", "min_piece_m", "no_cruise_braking")
 TUNE_GRID = {
-    "rr-abc": [{}, {"grade_split_mps2": float("inf")}, {"grade_split_mps2": 0.05},
-               {"grade_split_mps2": 0.12}, {"n_sources": 160}, {"budget": 4000}],
-    "ga": [{}, {"grade_split_mps2": float("inf")}, {"grade_split_mps2": 0.05},
-           {"population": 80}],
-    "abc": [{}, {"grade_split_mps2": float("inf")}, {"n_sources": 40}],
+    "rr-abc": [{}, {"no_cruise_braking": 0}, {"n_sources": 40}, {"dims_per_move": 4}],
+    "ga": [{}, {"population": 80}, {"population": 20}],
+    "abc": [{}, {"n_sources": 40}, {"n_sources": 80}],
 }
 
 
@@ -294,7 +292,7 @@ def encoding(change: dict):
     try:
         for k in ENCODING_KEYS:
             if k in change:
-                setattr(decoding, k.upper(), float(change[k]))
+                setattr(decoding, k.upper(), type(saved[k])(change[k]))
         yield
     finally:
         for k, v in saved.items():

@@ -5,18 +5,23 @@ speed-limit sections of the line, each split where the gradient changes by at le
 `GRADE_SPLIT_MPS2` (as an acceleration, m/s^2) into pieces of at least `MIN_PIECE_M`
 (`Encoding.for_track`): S pieces, each with its own cruise speed and coast point.
   * u[0:S]      cruise speed of each piece i: v_i = (0.3 + 0.7 u) top_i (top of its section)
-  * u[S:2S]     coast start in piece i at fraction u of the piece (u >= 0.999: no coast)
+  * u[S:2S]     coast start in piece i at fraction u of the piece (u >= 0.999: no coast); the
+                cell holding the coast point is driven up to it and coasted after it (its
+                acceleration the blend of the two), so the profile moves continuously with u
   * u[2S:2S+H]  coast strategy at each of the H high-to-low limit changes (Fig. 10):
                 u < 0.5 -> x1: the coast ends at the lower-limit section and the train then
-                drives to that section's cruise speed (braking if still faster);
+                drives to that section's cruise speed (coasting down to it if faster);
                 u >= 0.5 -> x2: the coast goes on across the change until the braking curve.
   * u[-1]       the jerk limit of the mode transitions, j = 0.3 + 1.2 u m/s^3.
 
 Driving law per grid cell, for every candidate at once (numpy over the population):
-  drive towards v_i: a = min(a_trac, sqrt(2 j (v_i - v))) when slower, -min(d_s, sqrt(2 j
-  (v - v_i))) when faster (the jerk-limited approach of a speed); coast: a = -R / m_eff;
+  drive towards v_i: a = min(a_trac, sqrt(2 j (v_i - v))) when slower; when faster the train
+  coasts (a = -R / m_eff; with NO_CRUISE_BRAKING, else it brakes with -min(d_s, sqrt(2 j
+  (v - v_i)))): braking below the limit only wastes energy, braking is left to the braking
+  curve and its look-ahead, which do brake jerk-limited; coast: a = -R / m_eff;
   never above a_curve + sqrt(2 j (v_curve - v)) so the train meets the service braking curve
-  (`braking_margin` of F_b,max, down to every limit drop and the stop) with jerk j; then the
+  (`braking_margin` of F_b,max, by default full braking, down to every limit drop and the
+  stop) with jerk j; then the
   jerk limit |a_k - a_{k-1}| <= j dt and the envelopes; finally E_{k+1} is clamped under the
   service curve, so the profile never crosses the cap and stops at the end. Where the curve
 ahead ends on a lower limit (a plateau, not the stop) and the constant deceleration that meets
@@ -43,7 +48,7 @@ JERK_RANGE_MPS3 = (0.3, 1.5)
 MIN_TIME_ACCEL = 0.05        # [m/s^2] floor of the cell-time estimate's acceleration
 MIN_E = 0.5 * 0.05 ** 2      # below 5 cm/s inside the interval the candidate has stalled
 GRADE_SPLIT_MPS2 = 0.08      # a gradient change of at least this (about 8 per mille) splits
-NO_CRUISE_BRAKING = True
+NO_CRUISE_BRAKING = True     # faster than the cruise speed: coast (False: brake to it)
 MIN_PIECE_M = 200.0          # ... where both pieces are at least this long
 
 

@@ -1,4 +1,5 @@
-"""The coast-mode encoding's pieces and the decoder's gentle braking onto a lower limit."""
+"""The coast-mode encoding's pieces, the continuous coast point and the decoder's braking
+(onto a lower limit, only for the braking curve)."""
 from __future__ import annotations
 
 import numpy as np
@@ -8,6 +9,7 @@ from metro_ato.io import load_interval, load_train
 from metro_ato.planning import PlanningProblem
 from metro_ato.planning.decoding import (GRADE_SPLIT_MPS2, MIN_PIECE_M, NO_COAST, Encoding,
                                          decode)
+from metro_ato.sim.modes import Mode
 
 YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
 BEIJING = "ttobench:CN_Beijing_Subway"
@@ -70,3 +72,46 @@ def test_coasting_onto_a_small_limit_drop_brakes_gently_and_holds_the_limit(beij
     assert np.all(v[end:end + 5] >= low - 0.03)
     assert np.all(a[end:end + 5] <= 0.05)
     assert np.all(v[end - 3:end + 1] <= track.cap_mps[end - 3:end + 1] + 1e-9)
+
+
+def test_a_coast_point_moves_the_profile_continuously(beijing):
+    """Inside one cell the coast point blends the cell between drive and coast: the energy
+    moves in small steps with the coast gene, not in steps of a whole cell."""
+    problem = _problem(beijing, 8, 141.3)
+    enc = Encoding.for_track(problem.track)
+    s = enc.n_pieces
+    start, end, _ = enc.pieces[1]
+    u = np.ones((11, enc.dim))
+    u[:, s:2 * s] = NO_COAST
+    cell = start + 60                  # the coast point sweeps across this cell (cruising)
+    u[:, s + 1] = (cell + np.linspace(0.0, 1.0, 11) - start) / (end - start)
+    u[:, -1] = 0.5
+    energy = decode(problem, u).energy_j
+    steps = np.diff(energy)
+    assert energy[-1] - energy[0] > 1e5   # the cell's traction: 0.2 MJ
+    # a later coast point drives longer, by the same energy per tenth of the cell
+    assert np.all(steps > 0.0)
+    assert np.max(steps) < 0.15 * (energy[-1] - energy[0])
+
+
+def test_the_decoder_brakes_only_for_the_braking_curve(beijing):
+    """A cruise speed below the speed a descent gives is approached by coasting (braking to it
+    only dissipates energy): every braking cell is within 1 m/s of the braking curve (limits,
+    the stop), and braking keeps to the full-braking envelope."""
+    problem = _problem(beijing, 2, 168.5)   # a 20-24 per mille descent after the start
+    track = problem.track
+    enc = Encoding.for_track(track)
+    s = enc.n_pieces
+    u = np.zeros(enc.dim)
+    u[0] = 1.0
+    u[s:2 * s] = NO_COAST              # drive everywhere, cruise speeds 0.3 x the top speed
+    u[-1] = 0.5
+    batch, modes = decode(problem, u[None], modes=True)
+    v, a = batch.v_mps[0], batch.a_mps2[0]
+    braking = np.flatnonzero(modes[0] == Mode.BRAKE)
+    assert braking.size                 # the stop
+    curve_v = np.sqrt(2.0 * track.service_curve_e)
+    assert np.all(curve_v[braking] - v[braking] <= 1.0)
+    assert np.max(v[1:90]) > 15.0       # the descent speeds the train up past 6.7 m/s
+    share = -a[braking] / track.braking_decel(braking, v[braking])
+    assert np.max(share) <= 1.0 + 1e-3

@@ -280,8 +280,8 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> s
 ENCODING_KEYS = ("grade_split_mps2", "min_piece_m", "no_cruise_braking")
 TUNE_GRID = {
     "rr-abc": [{}, {"no_cruise_braking": 0}, {"n_sources": 40}, {"dims_per_move": 4}],
-    "ga": [{}, {"population": 80}, {"population": 20}],
-    "abc": [{}, {"n_sources": 40}, {"n_sources": 80}],
+    "ga": [{}, {"population": 80}],
+    "abc": [{}, {"n_sources": 80}],
 }
 
 

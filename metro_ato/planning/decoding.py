@@ -20,8 +20,7 @@ Driving law per grid cell, for every candidate at once (numpy over the populatio
   (v - v_i)))): braking below the limit only wastes energy, braking is left to the braking
   curve and its look-ahead, which do brake jerk-limited; coast: a = -R / m_eff;
   never above a_curve + sqrt(2 j (v_curve - v)) so the train meets the service braking curve
-  (`braking_margin` of F_b,max, by default full braking, down to every limit drop and the
-  stop) with jerk j; then the
+  (`braking_margin` of F_b,max, down to every limit drop and the stop) with jerk j; then the
   jerk limit |a_k - a_{k-1}| <= j dt and the envelopes; finally E_{k+1} is clamped under the
   service curve, so the profile never crosses the cap and stops at the end. Where the curve
 ahead ends on a lower limit (a plateau, not the stop) and the constant deceleration that meets

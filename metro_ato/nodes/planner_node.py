@@ -29,12 +29,22 @@ from metro_ato.nodes.messages import json_from_msg, json_msg, table_msg
 from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
-from metro_ato.planning.api import plan
+from metro_ato.planning.api import PlanResult, plan
 from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.profile import PROFILE_FIELDS
 
 NAME = "profile_planner"
+
+
+def plan_trip(problem: PlanningProblem, settings: dict, progress) -> PlanResult:
+    """A single trip's plan: planned for tracking (`plan_for_tracking`) unless the
+    `cell_traction_share` parameter is off."""
+    method, seed, budget = settings["method"], settings["seed"], settings["budget"] or None
+    if settings["cell_traction_share"]:
+        return plan_for_tracking(problem, method, seed, budget, progress).result
+    return plan(problem, method=method, rng=np.random.default_rng(seed), budget=budget,
+                callback=progress)
 
 
 class ProfilePlanner(Node):
@@ -148,12 +158,7 @@ class ProfilePlanner(Node):
                 vehicle, line, trip, speed_limit=s["speed_limit"],
                 traction_share=s["traction_share"], braking_share=s["braking_share"],
                 speed_margin_mps=s["speed_margin_mps"], objective=objective)
-            if s["cell_traction_share"]:
-                result = plan_for_tracking(problem, method, s["seed"], s["budget"] or None,
-                                           progress).result
-            else:
-                result = plan(problem, method=method, rng=np.random.default_rng(s["seed"]),
-                              budget=s["budget"] or None, callback=progress)
+            result = plan_trip(problem, s, progress)
         except MetroAtoError as exc:
             self.get_logger().error(f"planning failed: {exc}")
             self._publish_status("failed", str(exc), method=method, objective=objective,

@@ -210,7 +210,7 @@ def test_planner_crash_is_reported_not_hung(ros_context, tmp_path, monkeypatch):
 
     def broken(*args, **kwargs):
         raise ZeroDivisionError("injected planner bug")
-    monkeypatch.setattr(planner_node, "plan", broken)
+    monkeypatch.setattr(planner_node, "plan_trip", broken)
     graph = _graph(ros_context, tmp_path, Scenario(method="cruise"))
     started = time.monotonic()
     try:
@@ -230,12 +230,12 @@ def test_slow_planner_train_waits_then_runs(ros_context, tmp_path, monkeypatch):
     import metro_ato.nodes.planner_node as planner_node
     from metro_ato.launch.scenario import Scenario
 
-    real_plan = planner_node.plan
+    real_plan = planner_node.plan_trip
 
     def slow(*args, **kwargs):
         time.sleep(3.0)
         return real_plan(*args, **kwargs)
-    monkeypatch.setattr(planner_node, "plan", slow)
+    monkeypatch.setattr(planner_node, "plan_trip", slow)
     graph = _graph(ros_context, tmp_path, Scenario(method="cruise"))
     try:
         assert not graph.wait_until_matched()

@@ -14,6 +14,7 @@ from __future__ import annotations
 import os
 import socket
 import tempfile
+import time
 from pathlib import Path
 
 PORT_BASE = 47100
@@ -64,14 +65,18 @@ def _marker(domain: int) -> Path:
 def _last_used_s(domain: int) -> float:
     """When `domain` was last reserved or released on this machine (0: never)."""
     try:
-        return _marker(domain).stat().st_mtime
+        return _marker(domain).stat().st_mtime_ns / 1e9
     except OSError:
         return 0.0
 
 
 def _mark_used(domain: int) -> None:
+    """Stamp the domain's marker with the time now, to the nanosecond (the file system's own
+    clock for a touch advances only every few milliseconds: two uses within one tick would
+    tie)."""
+    now_ns = time.time_ns()
     try:
         _marker(domain).touch()
-        os.utime(_marker(domain))
+        os.utime(_marker(domain), ns=(now_ns, now_ns))
     except OSError:
         pass            # an unwritable temporary directory only loses the ordering

@@ -147,14 +147,8 @@ def comfort_caps(problem: PlanningProblem,
 
     lo = _on_resolution(budget / least)
     factor = lo if lo > 0.0 and fits(lo) else None
-    if factor is None:
-        hi = 1.0   # the train's own peaks: the problem as given fits (or nothing does)
-        while hi - lo > SHARE_RESOLUTION * (1.0 + 1e-9):
-            mid = _on_resolution(0.5 * (lo + hi))
-            if mid <= lo + 1e-12:
-                break
-            lo, hi = (lo, mid) if fits(mid) else (mid, hi)
-        factor = hi
+    if factor is None:   # up to the train's own peaks: the problem as given fits (or none)
+        factor = _least_fitting(lo, 1.0, fits)
     if factor >= 1.0:
         return ComfortCaps(None, None, 1.0, least / trip, least <= jerk_mps3 * trip)
     return ComfortCaps(factor * a0, factor * b0, factor, factor * least / trip,
@@ -180,13 +174,19 @@ def _with_share(problem: PlanningProblem) -> PlanningProblem:
         return replace(problem, traction_share=derived).under_limits(limits)
     if not fits(ceiling):
         return problem
-    lo, hi = derived, ceiling   # lo does not fit, hi does
+    return replace(problem, traction_share=_least_fitting(derived, ceiling, fits)
+                   ).under_limits(limits)
+
+
+def _least_fitting(lo: float, hi: float, fits) -> float:
+    """The least value on SHARE_RESOLUTION in (lo, hi] that `fits`, by bisection; `lo` does
+    not fit, `hi` is taken to."""
     while hi - lo > SHARE_RESOLUTION * (1.0 + 1e-9):
         mid = _on_resolution(0.5 * (lo + hi))
         if mid <= lo + 1e-12:
             break
         lo, hi = (lo, mid) if fits(mid) else (mid, hi)
-    return replace(problem, traction_share=hi).under_limits(limits)
+    return hi
 
 
 def _on_resolution(share: float) -> float:

@@ -38,8 +38,8 @@ class ServicePlanning:
         self.planner: ServicePlanner | None = None
         self.departed: dict[int, float] = {}     # leg -> service time of its departure
         self.published_journeys: set[int] = set()
-        self._requests: list[tuple[int | ReplanRequest, float]] = []   # (journey to publish
-        #                                       or re-plan, wall time it was asked)
+        # (a journey to publish or a re-plan, the wall time it was asked), oldest first
+        self._requests: list[tuple[int | ReplanRequest, float]] = []
         self._lock = threading.Lock()
         self.replan_latencies_s: list[float] = []
         self.failed_replans = 0

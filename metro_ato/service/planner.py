@@ -141,18 +141,16 @@ class ServicePlanner:
     def replan(self, request: ReplanRequest) -> list[Section]:
         """Re-plan the journey of the request's leg from its train state; the new sections of
         that leg and the legs after it in its journey."""
-        leg, reason, time_s = request.leg, request.reason, request.time_s
-        position_m, speed_mps, departed_s = (request.position_m, request.speed_mps,
-                                             request.departed_s)
+        q = request
         start = time.process_time()
-        sl = self.schedule.legs[leg]
+        sl = self.schedule.legs[q.leg]
         plan = self.plans[sl.direction]
         offset = self.schedule.journey_offsets_s[sl.journey]
-        r = replan(plan, TrainState(time_s - offset, position_m, speed_mps))
+        r = replan(plan, TrainState(q.time_s - offset, q.position_m, q.speed_mps))
         first = sl.index - sl.leg + r.leg     # the service leg the re-plan starts on
         self.revision += 1
         out = []
-        t0 = float(r.profile.t_s[0]) if departed_s is None else departed_s - offset
+        t0 = float(r.profile.t_s[0]) if q.departed_s is None else q.departed_s - offset
         out.append(Section(first, self.revision, t0 + offset,
                            _local(r.profile, t0, 0.0), r.energy_j))
         for k in range(1, len(r.allocation.running_time_s)):
@@ -173,7 +171,7 @@ class ServicePlanner:
         for section in out:
             self._sections[section.leg] = section
         self.replans.append(ReplanRecord(
-            self.revision, first, reason, time_s, position_m, speed_mps, r.at_stop,
+            self.revision, first, q.reason, q.time_s, q.position_m, q.speed_mps, r.at_stop,
             time.process_time() - start, float(r.allocation.arrival_s[-1]) + offset,
             float(sum(m.by_s for m in r.misses))))
         return out

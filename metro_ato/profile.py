@@ -5,6 +5,7 @@ a_mps2[j] and mode[j] hold on [t_j, t_{j+1}). Look-ups interpolate linearly.
 """
 from __future__ import annotations
 
+import hashlib
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
@@ -67,6 +68,13 @@ class SpeedProfile:
                 raise ParameterError(k, f"shape {arrays[k].shape}", "a flat list", "SpeedProfile")
         arrays["mode"] = arrays["mode"].astype(np.int8)
         return cls(**arrays, meta=dict(meta))
+
+    def digest(self) -> str:
+        """A short hash of the samples: two nodes that decoded one profile agree on it."""
+        h = hashlib.blake2b(digest_size=8)
+        for name in PROFILE_FIELDS:
+            h.update(np.ascontiguousarray(getattr(self, name), dtype=float).tobytes())
+        return h.hexdigest()
 
     def as_dict(self) -> dict[str, list[float]]:
         return {k: getattr(self, k).tolist() for k in PROFILE_FIELDS}

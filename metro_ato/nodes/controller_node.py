@@ -64,6 +64,7 @@ class TrackingControllerNode(Node):
         self.supervisor: Supervisor | None = None
         self._tables = self._profile = self._vehicle = self._line = None
         self._last_step = -(2**62)
+        self._tracked_digest: str | None = None   # SpeedProfile.digest of the tracked profile
         self.events: list[dict] = []
         self.answered = 0
         # Measurements may be NaN (a failed sensor): the supervised controller brakes.
@@ -121,6 +122,7 @@ class TrackingControllerNode(Node):
             self._publish_status("waiting" if self.supervisor is None else "holding",
                                  f"profile rejected: {mismatch}")
             return
+        self._tracked_digest = self._profile.digest()
         self.supervisor = make_supervised(self.name_, s["delay_s"], s["lag_s"], self.dt_s,
                                           self._tables, self._profile, self._vehicle,
                                           self._line, self._stale_steps)
@@ -180,7 +182,8 @@ class TrackingControllerNode(Node):
         self._pubs["control/status"].publish(json_msg({
             "state": state, "message": message, "controller": self.name_, "dt_s": self.dt_s,
             "delay_s": s["delay_s"], "lag_s": s["lag_s"],
-            "command_readers_matched": self._readers_matched}, self.run_id))
+            "command_readers_matched": self._readers_matched,
+            "profile_digest": self._tracked_digest}, self.run_id))
 
     def _event(self, kind: str, step: int, t: float, message: str) -> None:
         event = {"event": kind, "message": message, "step": step,

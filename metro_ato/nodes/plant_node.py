@@ -151,7 +151,7 @@ class TrainPlantNode(Node):
         elif refused:  # no departure on a profile for another interval
             self.outputs.status("waiting", f"departure refused: {refused}; waiting for a "
                                  "profile of this interval")
-        elif self._gate.ready():   # else the gate calls again when it has looked again
+        elif self._gate.ready(self._profile_digest()):   # else it calls again when it looked
             self._depart()
 
     def _depart(self) -> None:
@@ -207,9 +207,13 @@ class TrainPlantNode(Node):
         self.outputs.event(kind, message, trip.k if trip is not None else 0,
                            plant.state if plant is not None else None, fields)
 
+    def _profile_digest(self) -> str | None:
+        """The digest of the profile the controller must track before a trip departs."""
+        return None if self.serves_line or self.profile is None else self.profile.digest()
+
     def missing_readers(self) -> list[str]:
         """The readers the departure still waits for (`DepartureGate.missing`)."""
-        return self._gate.missing()
+        return self._gate.missing(self._profile_digest())
 
 
 def main(args: list[str] | None = None) -> int:

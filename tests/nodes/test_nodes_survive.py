@@ -294,6 +294,8 @@ def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(grap
         "/clock: recorder", f"/clock: {unreported}", f"/control/events: {unreported}",
         "/train/command: the controller has not reported its writer and reader matched "
         "(control/status)", "/train/command: tracking_controller",
+        "/plan/profile: the controller has not reported tracking the plant's profile "
+        "(control/status)",
         f"/train/command: {unreported}", f"/train/events: {unreported}",
         "/train/state: recorder", f"/train/state: {unreported}",
         "/train/state: tracking_controller"])
@@ -328,6 +330,34 @@ def test_the_departure_waits_for_the_recorder_to_hear_the_writers(graph):
         "/train/events: the recorder has not reported the writer matched (recorder/status)"]
     status.publish(json_msg({"state": "recording",
                              "writers_matched": ["/clock", "train/events", "train/state"]}))
+    assert graph.spin_until(lambda: plant.departed, 10.0)
+    assert plant.events == [] and plant.missing_readers() == []
+
+
+def test_the_departure_waits_for_the_controller_to_track_the_plants_profile(graph):
+    """A controller matched on both sides but tracking another profile (or none yet) would not
+    answer the first states: the plant goes once control/status names the plant's profile."""
+    from rclpy.node import Node
+
+    from metro_ato.nodes.qos import publisher, subscription
+    plant = _gated_plant(graph, "tracking_controller", 60.0)
+    controller = graph.add(Node("tracking_controller", context=graph.context))
+    controller.endpoints = [publisher(controller, "train/command"),
+                            subscription(controller, "train/state", lambda m: None, raw=True)]
+    status = publisher(controller, "control/status")
+    graph.publish("train/depart", json_msg({"trip": 1}))
+    unreported = ("/train/command: the controller has not reported its writer and reader "
+                  "matched (control/status)")
+    assert graph.spin_until(lambda: plant.missing_readers() == [unreported, (
+        "/plan/profile: the controller has not reported tracking the plant's profile "
+        "(control/status)")])
+    status.publish(json_msg({"state": "waiting", "command_readers_matched": True,
+                             "profile_digest": None}))
+    assert graph.spin_until(lambda: unreported not in plant.missing_readers())
+    graph.spin_for(0.3)
+    assert not plant.departed
+    status.publish(json_msg({"state": "ready", "command_readers_matched": True,
+                             "profile_digest": plant.profile.digest()}))
     assert graph.spin_until(lambda: plant.departed, 10.0)
     assert plant.events == [] and plant.missing_readers() == []
 

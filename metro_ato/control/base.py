@@ -142,6 +142,16 @@ class ReferenceTable:
         v0 = self._v_pos[i]
         return v0 + (x - i) * (self._v_pos[i + 1] - v0)
 
+    def speed_behind(self, s_m: float, v_ref_mps: float, coasting: bool) -> float | None:
+        """For a train behind the reference, at s_m, where the reference's speed is
+        v_ref_mps: the reference's speed at s_m when it is higher and the reference does not
+        coast (it brakes ahead of the train, which then follows that curve in position), else
+        None (where it coasts, the train keeps tracking time)."""
+        if coasting:
+            return None
+        v_here = self.speed_at_position(s_m)
+        return v_here if v_here > v_ref_mps else None
+
     def at(self, t_s: float) -> tuple[float, float, float]:
         x = t_s * self._inv
         if x <= 0.0:

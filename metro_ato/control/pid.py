@@ -8,7 +8,7 @@ A position deficit beyond `catch_up_limit_m`, or beyond k_p/k_x `catch_up_speed_
 deficit whose position term holds the train that much above the reference speed), is
 clipped (a bounded catch-up after a saturation, as in the SMCs); behind the reference where
 it brakes, the speed reference is never below the reference's speed at the train's position
-(as in the SMCs; where it coasts the train keeps tracking time). The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
+(`ReferenceTable.speed_behind`, as in the SMCs). The feed-forward reads the reference `feedforward_preview_s` ahead (a PID in an ATO with a
 known actuator delay is given that much); the position term stops the train at the platform.
 Anti-windup by conditional integration: the integral stops while the output saturates in the
 direction of the error (against the nominal envelope when given), and its contribution is clamped to `integral_limit_mps2`. The
@@ -157,9 +157,9 @@ class PIDController:
         es = sr - s_m
         ref_coasts = reference.coasting(t_s + p.feedforward_preview_s)
         if es > 0.0:  # behind: never slower than the reference where the train is
-            v_here = reference.speed_at_position(s_m)
-            if v_here > vr and not ref_coasts:  # (braking ahead of the train): follow its
-                vr, es = v_here, 0.0            # curve in position; a coast keeps its time
+            v_here = reference.speed_behind(s_m, vr, ref_coasts)
+            if v_here is not None:
+                vr, es = v_here, 0.0
         ev = vr - v_mps
         if self._ev_prev is not None:
             self._dev += self._alpha_d * ((ev - self._ev_prev) / p.dt_s - self._dev)

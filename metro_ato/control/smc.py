@@ -33,7 +33,7 @@ Departures from the paper (its derivation is garbled, docs/MODEL.md):
   the predicted state; otherwise the observer would read the saturation as a disturbance and
   wind up (a DOB needs the true input).
 - Behind the reference (e1 < 0) where it brakes, the speed reference is never below the
-  reference's speed where the train will be (`ReferenceTable.speed_at_position`): a late
+  reference's speed where the train will be (`ReferenceTable.speed_behind`): a late
   train does not brake for the final stop (or a lower limit) before it reaches the
   reference's braking curve, and on that curve it follows it in position (no catch-up while
   braking). Where the reference coasts its speed falls with position too, but there the train
@@ -281,9 +281,9 @@ class TerminalSlidingModeController:
         dz = coast_dz
         ref_coasts = reference.coasting(t_pred + lag)
         if e1 < 0.0:  # behind: never slower than the reference where the train will be
-            v_here = reference.speed_at_position(s_pred)
-            if v_here > vr and not ref_coasts:  # (braking ahead of the train): follow the
-                vr, e1 = v_here, 0.0            # reference's curve
+            v_here = reference.speed_behind(s_pred, vr, ref_coasts)
+            if v_here is not None:
+                vr, e1 = v_here, 0.0
             elif e1 < -e1_max:  # far behind (after a saturation): catch up, bounded
                 e1 = -e1_max
                 dz = 0.0  # ... even where the reference coasts

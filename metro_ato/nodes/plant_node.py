@@ -198,8 +198,15 @@ class TrainPlantNode(Node):
         trip = self.trip
         extra = (dict(service_time_s=trip.service_time_s, legs_run=len(trip.stations))
                  if self.serves_line else {})
-        self.outputs.finished(trip, self.trips, self._command_faults, self.stale_commands,
-                              self.guard, **extra)
+        self.outputs.finished(trip, self.trips, **extra, **self._fault_counts())
+
+    def _fault_counts(self) -> dict:
+        """The trip's injected command faults, stale commands and foreign messages, where
+        there are any."""
+        counts = {"command_faults": self._command_faults and self._command_faults.counts(),
+                  "stale_commands": self.stale_commands,
+                  "foreign_messages": self.guard.foreign_counts()}
+        return {name: count for name, count in counts.items() if count}
 
     def _event(self, kind: str, message: str, fields: dict | None = None) -> None:
         trip = self.trip

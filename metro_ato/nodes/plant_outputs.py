@@ -79,17 +79,9 @@ class PlantOutputs:
         self._node.get_logger().warning(f"{kind}: {message}")
         self._pubs["train/events"].publish(json_msg(event, self._run_id))
 
-    def finished(self, trip: PlantTrip, trip_number: int, command_faults, stale_commands: int,
-                 guard, **extra) -> None:
-        """The end-of-trip status: the outcome, where the train stopped, the counts of
-        injected command faults, stale commands and foreign messages where there are any, and
-        `extra`."""
-        if command_faults is not None:
-            extra["command_faults"] = command_faults.counts()
-        if stale_commands:
-            extra["stale_commands"] = stale_commands
-        if guard.foreign:
-            extra["foreign_messages"] = guard.foreign_counts()
+    def finished(self, trip: PlantTrip, trip_number: int, **extra) -> None:
+        """The end-of-trip status: the outcome, where the train stopped, and `extra` (the
+        plant node's counts of faults and foreign messages)."""
         st = trip.plant.state
         message = (f"stopped at {st.s_m:.3f} m" if trip.outcome == "arrived" else
                    f"no standstill {trip.max_overrun_s:.0f} s after the reference")

@@ -126,88 +126,84 @@ class ProfilePlanner(Node):
         if self._scenario is None:
             return
         with self._lock:
-            if self._worker is not None and self._worker.is_alive():
+            if self._worker is not None:  # it plans again when done (`_work`)
                 self._pending = True
                 return
-            self._pending = False
-            self._worker = threading.Thread(
-                target=self._run if self.service is None else self._run_service, daemon=True,
-                name="profile-planner")
+            self._worker = threading.Thread(target=self._work, daemon=True,
+                                            name="profile-planner")
             self._worker.start()
         for wake in self.on_work:
             wake()
 
     def busy(self) -> bool:
-        return self._worker is not None and self._worker.is_alive()
+        return self._worker is not None
 
-    def _run(self) -> None:
+    def _work(self) -> None:
+        """The worker thread: plans (or does the service's work) until nothing is pending. A
+        failure is published on `plan/status` and the next request still planned."""
+        while True:
+            fields: dict = {}   # the status fields of the plan being made
+            try:
+                if self.service is None:
+                    self._plan_trip(fields)
+                else:
+                    self._serve_line()
+            except MetroAtoError as exc:
+                self.get_logger().error(f"planning failed: {exc}")
+                self._publish_status("failed", str(exc), **fields)
+            except Exception as exc:  # noqa: BLE001 - a planner bug must not leave the train waiting
+                self.get_logger().error(f"planning failed: internal error: {exc!r}")
+                self._publish_status("failed", f"internal error in the planner: {exc!r}",
+                                     **fields)
+            with self._lock:
+                if not self._pending:
+                    self._worker = None
+                    return
+                self._pending = False
+
+    def _plan_trip(self, fields: dict) -> None:
         vehicle, line = self._scenario
         s = dict(self.settings)
         method, objective = s["method"], s["objective"]
         trip = self._trip_time_s
+        fields.update(method=method, objective=objective, trip_time_s=trip)
         self._publish_status("planning", f"{method} for {trip:g} s, objective {objective}",
-                             method=method, objective=objective, trip_time_s=trip)
+                             **fields)
         start = time.perf_counter()
 
         def progress(iteration: int, evaluations: int, best: float) -> None:
             self._progress_pub.publish(table_msg("plan/progress", [
                 iteration, evaluations, best, time.perf_counter() - start], self.run_id))
 
-        try:
-            problem = PlanningProblem(
-                vehicle, line, trip, speed_limit=s["speed_limit"],
-                traction_share=s["traction_share"], braking_share=s["braking_share"],
-                speed_margin_mps=s["speed_margin_mps"], objective=objective)
-            result = plan_trip(problem, s, progress)
-        except MetroAtoError as exc:
-            self.get_logger().error(f"planning failed: {exc}")
-            self._publish_status("failed", str(exc), method=method, objective=objective,
-                                 trip_time_s=trip)
-            return
-        except Exception as exc:  # noqa: BLE001 - a planner bug must not leave the train waiting
-            self.get_logger().error(f"planning failed: internal error: {exc!r}")
-            self._publish_status("failed", f"internal error in the planner: {exc!r}",
-                                 method=method, objective=objective, trip_time_s=trip)
-            return
+        problem = PlanningProblem(
+            vehicle, line, trip, speed_limit=s["speed_limit"],
+            traction_share=s["traction_share"], braking_share=s["braking_share"],
+            speed_margin_mps=s["speed_margin_mps"], objective=objective)
+        result = plan_trip(problem, s, progress)
         profile = result.profile
         rows = np.column_stack([getattr(profile, f) for f in PROFILE_FIELDS])
         self._profile_pub.publish(table_msg("plan/profile", rows, self.run_id))
         self.result = result
         self.plans_done += 1
         self._publish_status(
-            "ready", result.message, method=method, objective=objective, trip_time_s=trip,
-            running_time_s=result.running_time_s, energy_kJ=result.energy_j / 1e3,
-            **result.electrical.kpis(), evaluations=result.nfev, wall_time_s=result.wall_time_s,
-            success=result.success)
-        if self._pending:
-            self._start()
+            "ready", result.message, **fields, running_time_s=result.running_time_s,
+            energy_kJ=result.energy_j / 1e3, **result.electrical.kpis(),
+            evaluations=result.nfev, wall_time_s=result.wall_time_s, success=result.success)
+
+    def _serve_line(self) -> None:
+        if self.service.planner is None:
+            vehicle, line = self._scenario
+            self._publish_status("planning", "the line service's journeys")
+            self.service.plan(vehicle, line, dict(self.settings))
+            self.plans_done += 1
+        self.service.work()
 
     def destroy_node(self) -> None:
         """Let a running plan or re-plan finish first: its thread publishes on this node."""
-        if self._worker is not None:
-            self._worker.join(timeout=60.0)
+        worker = self._worker
+        if worker is not None:
+            worker.join(timeout=60.0)
         super().destroy_node()
-
-    def _run_service(self) -> None:
-        try:
-            if self.service.planner is None:
-                vehicle, line = self._scenario
-                self._publish_status("planning", "the line service's journeys")
-                self.service.plan(vehicle, line, dict(self.settings))
-                self.plans_done += 1
-            self.service.work()
-        except MetroAtoError as exc:
-            self.get_logger().error(f"planning failed: {exc}")
-            self._publish_status("failed", str(exc))
-            return
-        except Exception as exc:  # noqa: BLE001 - a planner bug must not leave the train waiting
-            self.get_logger().error(f"planning failed: internal error: {exc!r}")
-            self._publish_status("failed", f"internal error in the planner: {exc!r}")
-            return
-        with self._lock:
-            again, self._pending = self._pending, False
-        if again:
-            self._start()
 
     def _publish_status(self, state: str, message: str, **extra) -> None:
         self._status_pub.publish(json_msg({"state": state, "message": message, **extra},

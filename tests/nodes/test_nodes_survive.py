@@ -213,6 +213,34 @@ def test_the_planner_ignores_a_bad_trip_time_request(ros_context, value):
         planner.destroy_node()
 
 
+def test_a_trip_time_requested_while_planning_is_planned_next(graph, monkeypatch):
+    """plan/request during a plan: the worker plans the new trip time once it is done (the
+    request is not lost because a worker was busy)."""
+    import threading
+
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64
+
+    import metro_ato.nodes.planner_node as planner_node
+    release, planned = threading.Event(), []
+    real_plan = planner_node.plan_trip
+
+    def held(problem, settings, progress):
+        planned.append(problem.trip_time_s)
+        if len(planned) == 1:
+            release.wait(30.0)
+        return real_plan(problem, settings, progress)
+    monkeypatch.setattr(planner_node, "plan_trip", held)
+    planner = graph.add(planner_node.ProfilePlanner(context=graph.context, parameter_overrides=[
+        Parameter("method", value="cruise")]))
+    assert graph.spin_until(lambda: planned == [147.0])
+    planner._on_request(Float64(data=150.0))  # the subscription's callback, while busy
+    release.set()
+    assert graph.spin_until(lambda: planner.plans_done == 2 and not planner.busy(), 60.0)
+    assert planned == [147.0, 150.0]
+    assert planner.result.running_time_s == pytest.approx(150.0, abs=0.5)
+
+
 def test_the_controller_survives_a_huge_measured_speed(graph):
     """A finite but absurd measurement (v = 1e300 m/s) gets a finite command, and the next
     state is answered too (an OverflowError in the SMC arithmetic once ended the node)."""

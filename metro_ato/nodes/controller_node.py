@@ -28,6 +28,7 @@ from metro_ato.model.tables import TrainTables
 from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.contract import topic
 from metro_ato.nodes.declare import declare_parameters
+from metro_ato.nodes.departure import SERVICE_TRACKING
 from metro_ato.nodes.faults import make_injector
 from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
@@ -64,7 +65,7 @@ class TrackingControllerNode(Node):
         self.supervisor: Supervisor | None = None
         self._tables = self._profile = self._vehicle = self._line = None
         self._last_step = -(2**62)
-        self._tracked_digest: str | None = None   # SpeedProfile.digest of the tracked profile
+        self._tracking: str | None = None   # what it answers train/state with (control/status)
         self.events: list[dict] = []
         self.answered = 0
         # Measurements may be NaN (a failed sensor): the supervised controller brakes.
@@ -101,6 +102,7 @@ class TrackingControllerNode(Node):
         self._tables, self._vehicle, self._line = TrainTables(vehicle, line), vehicle, line
         if self.service:
             self.legs.set_line(vehicle, line, self._tables)
+            self._tracking = SERVICE_TRACKING
             self._publish_status("ready", "a line service: tracking plan/sections leg by leg")
         self._build()
 
@@ -122,7 +124,7 @@ class TrackingControllerNode(Node):
             self._publish_status("waiting" if self.supervisor is None else "holding",
                                  f"profile rejected: {mismatch}")
             return
-        self._tracked_digest = self._profile.digest()
+        self._tracking = self._profile.digest()
         self.supervisor = make_supervised(self.name_, s["delay_s"], s["lag_s"], self.dt_s,
                                           self._tables, self._profile, self._vehicle,
                                           self._line, self._stale_steps)
@@ -183,7 +185,7 @@ class TrackingControllerNode(Node):
             "state": state, "message": message, "controller": self.name_, "dt_s": self.dt_s,
             "delay_s": s["delay_s"], "lag_s": s["lag_s"],
             "command_readers_matched": self._readers_matched,
-            "profile_digest": self._tracked_digest}, self.run_id))
+            "tracking": self._tracking}, self.run_id))
 
     def _event(self, kind: str, step: int, t: float, message: str) -> None:
         event = {"event": kind, "message": message, "step": step,

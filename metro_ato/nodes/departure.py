@@ -7,8 +7,9 @@ plant waits until
   `departure_readers` (the controller, the recorder), and its reader of `train/command` has
   matched the controller's writer;
 - the controller reports on `control/status` that its `train/command` writer and its
-  `train/state` reader are matched with the plant (and the recorder), and that it tracks the
-  plant's profile (`SpeedProfile.digest`): else it would not answer the first states;
+  `train/state` reader are matched with the plant (and the recorder), and that it answers
+  train/state (`tracking`: the plant's profile, `SpeedProfile.digest`; in a line service
+  `SERVICE_TRACKING`, once it has the line): else the first states would go unanswered;
 - the recorder reports on `recorder/status` that its readers have matched the writers of the
   plant's and the controller's streams (`writer_watch`);
 after `match_timeout_s` the train goes anyway and `late` says who will miss the start.
@@ -27,6 +28,7 @@ from metro_ato.nodes.qos import node_names, subscription, unmatched_peers
 from metro_ato.nodes.writer_watch import watched_streams
 
 CONTROLLER, RECORDER = "tracking_controller", "recorder"
+SERVICE_TRACKING = "line service"   # control/status `tracking` of a service's controller
 
 
 class DepartureGate:
@@ -45,7 +47,7 @@ class DepartureGate:
         self.wait_for_controller = CONTROLLER in wanted
         self._command_reader = command_reader
         self.controller_matched = False
-        self.controller_profile: str | None = None   # the digest the controller reports
+        self.controller_tracking: str | None = None   # what the controller reports it tracks
         publishers = {node.get_name()} | ({CONTROLLER} if self.wait_for_controller else set())
         self._recorded = (sorted(t for t, writer in watched_streams(contract).items()
                                  if writer in publishers) if RECORDER in wanted else [])
@@ -61,7 +63,7 @@ class DepartureGate:
         status = self._guard.decode(json_from_msg, "control/status", msg, self._run_id)
         if status is not None:
             self.controller_matched = bool(status.get("command_readers_matched", False))
-            self.controller_profile = status.get("profile_digest")
+            self.controller_tracking = status.get("tracking")
             self._on_change()
 
     def _on_recorder_status(self, msg) -> None:
@@ -70,10 +72,10 @@ class DepartureGate:
             self.recorder_matched = set(status.get("writers_matched", ()))
             self._on_change()
 
-    def missing(self, profile_digest: str | None = None) -> list[str]:
+    def missing(self, tracking: str | None = None) -> list[str]:
         """'topic: node' of each match not made yet, on the plant's side and as the controller
-        and the recorder report theirs; given the `profile_digest` of the plant's profile,
-        also while the controller does not report tracking that profile."""
+        and the recorder report theirs; given `tracking` (the plant's profile digest, or
+        SERVICE_TRACKING), also while the controller does not report tracking that."""
         missing = []
         for pub, nodes in self._readers:
             missing += unmatched_peers(self._node, pub, nodes)
@@ -82,19 +84,20 @@ class DepartureGate:
             if not self.controller_matched:
                 missing.append("/train/command: the controller has not reported its writer "
                                "and reader matched (control/status)")
-            if profile_digest is not None and self.controller_profile != profile_digest:
-                missing.append("/plan/profile: the controller has not reported tracking the "
-                               "plant's profile (control/status)")
+            if tracking is not None and self.controller_tracking != tracking:
+                plan = "/plan/sections" if tracking == SERVICE_TRACKING else "/plan/profile"
+                missing.append(f"{plan}: the controller has not reported tracking the plant's "
+                               "plan (control/status)")
         missing += [f"{self._node.resolve_topic_name(topic)}: the recorder has not reported "
                     "the writer matched (recorder/status)" for topic in self._recorded
                     if topic not in self.recorder_matched]
         return missing
 
-    def ready(self, profile_digest: str | None = None) -> bool:
+    def ready(self, tracking: str | None = None) -> bool:
         """True when the train may depart: everyone is matched (`missing`), or the wait is
         over (then `late` names who misses the start). While False, `on_change` is called
         every `LOOK_EVERY_S` to ask again."""
-        missing = self.missing(profile_digest)
+        missing = self.missing(tracking)
         now = time.perf_counter()
         if self._since is None:
             self._since = now

@@ -20,7 +20,7 @@ from rclpy.node import Node
 from metro_ato.control.base import ReferenceTable
 from metro_ato.nodes.consistency import departure_blocker
 from metro_ato.nodes.declare import declare_parameters
-from metro_ato.nodes.departure import DepartureGate
+from metro_ato.nodes.departure import SERVICE_TRACKING, DepartureGate
 from metro_ato.nodes.faults import make_injector
 from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
@@ -151,7 +151,7 @@ class TrainPlantNode(Node):
         elif refused:  # no departure on a profile for another interval
             self.outputs.status("waiting", f"departure refused: {refused}; waiting for a "
                                  "profile of this interval")
-        elif self._gate.ready(self._profile_digest()):   # else it calls again when it looked
+        elif self._gate.ready(self._tracking()):   # else it calls again when it has looked
             self._depart()
 
     def _depart(self) -> None:
@@ -214,13 +214,15 @@ class TrainPlantNode(Node):
         self.outputs.event(kind, message, trip.k if trip is not None else 0,
                            plant.state if plant is not None else None, fields)
 
-    def _profile_digest(self) -> str | None:
-        """The digest of the profile the controller must track before a trip departs."""
-        return None if self.serves_line or self.profile is None else self.profile.digest()
+    def _tracking(self) -> str | None:
+        """What the controller must report it tracks before a trip departs."""
+        if self.serves_line:
+            return SERVICE_TRACKING
+        return None if self.profile is None else self.profile.digest()
 
     def missing_readers(self) -> list[str]:
         """The readers the departure still waits for (`DepartureGate.missing`)."""
-        return self._gate.missing(self._profile_digest())
+        return self._gate.missing(self._tracking())
 
 
 def main(args: list[str] | None = None) -> int:

@@ -93,6 +93,7 @@ def test_three_stations_there_and_back_a_late_departure_made_up(run_service_grap
     assert kpis["replans"] >= 1 and "late departure" in kpis["replan_reasons"]
     assert kpis["replan_latency_max_s"] > 3.0
     assert "departure-moved" in events and "replan-missed" not in events
+    assert "readers-missing" not in events  # the controller reported its line: no timeout
     assert max(abs(s["arrival_deviation_s"]) for s in stations[2:]) < 1.0
     assert kpis["max_stop_error_m"] < 0.1
     assert kpis["states_recorded"] == published   # nothing lost on the way to the MCAP

@@ -156,6 +156,7 @@ def test_one_process_per_node_completes_a_trip(tmp_path):
     steps = run.states[:, 0]
     assert len(steps) == steps[-1] - steps[0] + 1  # every state recorded, none twice
     assert steps[0] == -FIRST_LEAD_STEPS  # ... from the first (the plant waits for the recorder)
-    assert run.commands[0, 0] == -FIRST_LEAD_STEPS
+    assert run.commands[0, 0] == -FIRST_LEAD_STEPS  # the controller tracked the plan by then
+    assert "readers-missing" not in [e["event"] for e in run.events]
     assert summary["kpis"]["stop_error_m"] == pytest.approx(
         tracking_result(run).summary()["stop_error_m"])

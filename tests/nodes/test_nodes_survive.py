@@ -322,8 +322,8 @@ def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(grap
         "/clock: recorder", f"/clock: {unreported}", f"/control/events: {unreported}",
         "/train/command: the controller has not reported its writer and reader matched "
         "(control/status)", "/train/command: tracking_controller",
-        "/plan/profile: the controller has not reported tracking the plant's profile "
-        "(control/status)",
+        "/plan/profile: the controller has not reported tracking the plant's "
+        "plan (control/status)",
         f"/train/command: {unreported}", f"/train/events: {unreported}",
         "/train/state: recorder", f"/train/state: {unreported}",
         "/train/state: tracking_controller"])
@@ -377,15 +377,15 @@ def test_the_departure_waits_for_the_controller_to_track_the_plants_profile(grap
     unreported = ("/train/command: the controller has not reported its writer and reader "
                   "matched (control/status)")
     assert graph.spin_until(lambda: plant.missing_readers() == [unreported, (
-        "/plan/profile: the controller has not reported tracking the plant's profile "
-        "(control/status)")])
+        "/plan/profile: the controller has not reported tracking the plant's "
+        "plan (control/status)")])
     status.publish(json_msg({"state": "waiting", "command_readers_matched": True,
-                             "profile_digest": None}))
+                             "tracking": None}))
     assert graph.spin_until(lambda: unreported not in plant.missing_readers())
     graph.spin_for(0.3)
     assert not plant.departed
     status.publish(json_msg({"state": "ready", "command_readers_matched": True,
-                             "profile_digest": plant.profile.digest()}))
+                             "tracking": plant.profile.digest()}))
     assert graph.spin_until(lambda: plant.departed, 10.0)
     assert plant.events == [] and plant.missing_readers() == []
 

@@ -27,21 +27,32 @@ def test_the_installed_core_is_compiled():
     assert Path(smc.__file__).suffix == ".so", smc.__file__
 
 
-def _digest(profile_path: Path, pure: bool) -> dict:
+def _start_digest(profile_path: Path, pure: bool) -> subprocess.Popen:
     env = {k: v for k, v in os.environ.items() if k != _compiled.PURE_ENV}
     if pure:
         env[_compiled.PURE_ENV] = "1"
-    out = subprocess.run([sys.executable, str(DIGEST_SCRIPT), str(profile_path)], env=env,
-                         capture_output=True, text=True, timeout=300, check=True)
-    return json.loads(out.stdout)
+    return subprocess.Popen([sys.executable, str(DIGEST_SCRIPT), str(profile_path)], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def _digest(run: subprocess.Popen) -> dict:
+    out, err = run.communicate(timeout=300)
+    assert run.returncode == 0, err
+    return json.loads(out)
 
 
 def test_compiled_and_pure_python_runs_are_bit_identical(planned_147, tmp_path):
     path = tmp_path / "profile.pkl"
     path.write_bytes(pickle.dumps(planned_147))
-    pure = _digest(path, pure=True)
+    runs = [_start_digest(path, pure=True), _start_digest(path, pure=False)]  # side by side
+    try:
+        pure, other = (_digest(run) for run in runs)
+    finally:
+        for run in runs:
+            if run.poll() is None:
+                run.kill()
+                run.wait()
     assert pure["build"].startswith("pure Python"), pure["build"]
-    other = _digest(path, pure=False)
     assert other["build"] == _compiled.build_status(environ={})[1]
     assert other["digest"] == pure["digest"], (other["build"], pure["build"])
 

@@ -34,6 +34,7 @@ jerk of the result is measured afterwards and penalised (Eq. 17) where it exceed
 """
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 
 import numpy as np
@@ -131,109 +132,172 @@ def _parameters(enc: Encoding, u: np.ndarray):
     return target, coast_cell, x2, jerk
 
 
+@dataclass(frozen=True, eq=False)
+class CellTables:
+    """What the decoder reads per grid cell of one track, built once per track
+    (`cell_tables`). The force tables are stacked for one look-up per cell, braking and
+    resistance negated (the decoder bounds accelerations from below by -d and -R); the
+    per-cell scalars are 0-d arrays, which numpy combines with the population's arrays
+    faster than Python floats."""
+
+    enc: Encoding
+    piece_of: list[int]          # cell -> its piece
+    drop_end: list[bool]         # the last cell of a piece followed by a lower limit
+    tables: np.ndarray           # (3, speeds): traction, -braking, -Davis [m/s^2]
+    static: list[np.ndarray]     # line resistance per unit mass in each cell
+    quad: list[np.ndarray] | None   # its v^2 coefficient per cell (None: zero everywhere)
+    curve_v: np.ndarray          # speed on the service braking curve at the grid points
+    curve_v_at: list[np.ndarray]    # the same at each cell's start
+    curve_next: list[np.ndarray]    # the curve's E at each cell's end
+    curve_next_below: list[np.ndarray]   # that E - 1e-9: below it a coast goes on
+    slope: list[np.ndarray]      # dE/ds of the curve over each cell
+    plateau_e: list[np.ndarray]  # `_plateaus`
+    plateau_inv_m: list[float]
+    cell_end: list[np.ndarray]   # k + 1 (the coast point is in cell units)
+    brake_decel_mps2: float      # median full-braking deceleration under the cap
+
+    @classmethod
+    def for_track(cls, track: Track) -> "CellTables":
+        """The tables of `track`."""
+        n, ds = track.n_cells, track.ds_m
+        enc = Encoding.for_track(track)
+        piece_of = [0] * n
+        drop_end = [False] * n
+        for i, (a, b, _) in enumerate(enc.pieces):
+            piece_of[a:b] = [i] * (b - a)
+            drop_end[b - 1] = i in enc.drops
+        curve = track.service_curve_e
+        curve_l = curve.tolist()
+        curve_v = np.sqrt(2.0 * curve)
+        plateau_e, plateau_inv_m = _plateaus(curve, ds)
+        has_quad = bool(np.any(track.quad != 0.0))
+
+        def scalars(values) -> list[np.ndarray]:
+            return [np.array(x) for x in values]
+        return cls(
+            enc=enc, piece_of=piece_of, drop_end=drop_end,
+            tables=np.stack([track.trac_tab, -track.brake_tab, -track.davis_tab]),
+            static=scalars(track.static.tolist()),
+            quad=scalars(track.quad.tolist()) if has_quad else None,
+            curve_v=curve_v, curve_v_at=scalars(curve_v.tolist()),
+            curve_next=scalars(curve_l[1:]),
+            curve_next_below=scalars(c - 1e-9 for c in curve_l[1:]),
+            slope=scalars((curve_l[k + 1] - curve_l[k]) / ds for k in range(n)),
+            plateau_e=scalars(plateau_e), plateau_inv_m=plateau_inv_m,
+            cell_end=scalars(k + 1.0 for k in range(n)),
+            brake_decel_mps2=float(np.median(track.braking_decel(np.arange(n),
+                                                                 track.cap_mps[:-1]))))
+
+
+_CELL_TABLES: "weakref.WeakKeyDictionary[Track, CellTables]" = weakref.WeakKeyDictionary()
+
+
+def cell_tables(track: Track) -> CellTables:
+    """The decoder's `CellTables` of `track`, built on first use and kept with the track."""
+    tables = _CELL_TABLES.get(track)
+    if tables is None:
+        tables = _CELL_TABLES[track] = CellTables.for_track(track)
+    return tables
+
+
 def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     """Decode a population u (P, D) into profiles; with `modes`, also the driving mode of
     every cell (P, n) as `metro_ato.sim.Mode` values."""
     track = problem.track
-    enc = Encoding.for_track(track)
+    cells = cell_tables(track)
     u = np.atleast_2d(np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
-    target, coast_cell, x2, jerk = _parameters(enc, u)
+    target, coast_cell, x2, jerk = _parameters(cells.enc, u)
     p, n, ds = u.shape[0], track.n_cells, track.ds_m
-    share = problem.braking_margin
-    curve = track.service_curve_e
-    curve_v = np.sqrt(2.0 * curve)
-    e = np.full(p, 0.5 * problem.start_speed_mps ** 2)
-    a_prev = np.zeros(p)
+    # The loop's operands: numpy calls on arrays of P candidates, once per cell, so their
+    # count sets the cost; scalars as 0-d arrays (CellTables).
+    share = np.array(problem.braking_margin)
+    zero, one, half = np.array(0.0), np.array(1.0), np.array(0.5)
+    ds_0, inv_ds, two_ds = np.array(ds), np.array(1.0 / ds), np.array(2.0 * ds)
+    inv_step = np.array(1.0 / TABLE_STEP_MPS)
+    min_accel, min_e = np.array(MIN_TIME_ACCEL), np.array(MIN_E)
+    a_max = None if track.a_max is None else np.array(track.a_max)
+    neg_d_max = None if track.d_max is None else np.array(-track.d_max)
     persist = np.zeros(p, dtype=bool)
+    any_persist = False
     # Rows per cell (contiguous writes); transposed at the end.
     e_rows = np.empty((n + 1, p))
     a_rows = np.empty((n, p))
     mode_rows = np.empty((n, p), dtype=np.int8) if modes else None
-    e_rows[0] = e
-    sec_of = np.empty(n, dtype=np.int64)
-    last_of = np.zeros(n, dtype=bool)
-    for i, (a, b, _) in enumerate(enc.pieces):
-        sec_of[a:b] = i
-        last_of[b - 1] = True
-    plateau_e, plateau_inv_m = _plateaus(curve, ds)
+    e_rows[0] = 0.5 * problem.start_speed_mps ** 2
+    e = e_rows[0]
+    a_prev = np.zeros(p)
     target_rows = np.ascontiguousarray(target.T)
     coast_rows = np.ascontiguousarray(coast_cell.T)
     x2_rows = np.ascontiguousarray(x2.T)
     two_j = 2.0 * jerk
-    look_s = float(np.median(track.braking_decel(np.arange(n), track.cap_mps[:-1]))) / jerk
-    look_cells = look_s / ds
-    pad = int(np.ceil(float(np.max(look_cells)) * float(np.max(curve_v)))) + 2
-    curve_v_ahead = np.concatenate([curve_v, np.full(pad, curve_v[-1])])
-    tables = np.stack([track.trac_tab, track.brake_tab, track.davis_tab])
-    static = track.static.tolist()
-    quad = track.quad.tolist()
-    has_quad = bool(np.any(track.quad != 0.0))
-    curve_l = curve.tolist()
-    curve_vl = curve_v.tolist()
-    inv_step = 1.0 / TABLE_STEP_MPS
-    a_max, d_max = track.a_max, track.d_max
+    look_cells = cells.brake_decel_mps2 / jerk / ds
+    pad = int(np.ceil(float(np.max(look_cells)) * float(np.max(cells.curve_v)))) + 2
+    curve_v_ahead = np.concatenate([cells.curve_v, np.full(pad, cells.curve_v[-1])])
     for k in range(n):
-        sec = sec_of[k]
-        v = np.sqrt(2.0 * e)
+        sec = cells.piece_of[k]
+        v = np.sqrt(e + e)
         # Nearest table entry (0.01 m/s apart): interpolating would double the cost.
         # (v <= the cap <= the top speed, inside the table by construction.)
-        row = tables.take((v * inv_step + 0.5).astype(np.int64), axis=1)
-        line_r = static[k] + quad[k] * v * v if has_quad else static[k]
-        resist = row[2] + line_r
-        a_tr = row[0] - line_r
+        trac, neg_brake, neg_davis = cells.tables.take((v * inv_step + half).astype(np.int64),
+                                                       axis=1)
+        line_r = (cells.static[k] if cells.quad is None
+                  else cells.static[k] + cells.quad[k] * v * v)
+        neg_resist = neg_davis - line_r                  # -R
+        a_tr = trac - line_r
         if a_max is not None:
             a_tr = np.minimum(a_tr, a_max)
-        d_br = row[1] + line_r
-        if d_max is not None:
-            d_br = np.minimum(d_br, d_max)
-        d_br = np.maximum(d_br, resist)
-        d_srv = resist + share * (d_br - resist)
+        neg_d_br = neg_brake - line_r                    # -d (full braking)
+        if neg_d_max is not None:
+            neg_d_br = np.maximum(neg_d_br, neg_d_max)
+        neg_d_br = np.minimum(neg_d_br, neg_resist)
+        neg_d_srv = neg_resist - share * (neg_resist - neg_d_br)   # -d_s (service share)
         # The cell's time at full traction: a lower estimate of its time, so the jerk limit
         # |a_k - a_{k-1}| <= j dt is kept, and at low speed the estimate stays finite (from
         # standstill the first cell takes sqrt(2 ds / a), not ds / v).
-        dt = 2.0 * ds / (v + np.sqrt(v * v + 2.0 * ds * np.maximum(a_tr, MIN_TIME_ACCEL)))
+        dt = two_ds / (v + np.sqrt(v * v + two_ds * np.maximum(a_tr, min_accel)))
         jdt = jerk * dt
         jdt2 = jdt * jdt
         # Look ahead along the curve by the time a jerk-limited brake onset takes, so a train
         # riding a limit starts braking before the curve bends down, not at the bend.
-        ahead = curve_v_ahead[k + (v * look_cells).astype(np.int64)]
+        ahead = curve_v_ahead[k:].take((v * look_cells).astype(np.int64))
         target_v = target_rows[sec]
         err = np.minimum(target_v, ahead) - v
         # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
         reach = np.sqrt(jdt2 + two_j * np.abs(err)) - jdt
-        drive = np.minimum(np.maximum(np.copysign(reach, err), -d_srv), a_tr)
-        if NO_CRUISE_BRAKING:
-            drive = np.where(target_v < ahead, np.maximum(drive, -resist), drive)
+        drive = np.minimum(np.maximum(np.copysign(reach, err), neg_d_srv), a_tr)
+        if NO_CRUISE_BRAKING:   # faster than the cruise speed (not the curve): coast
+            np.maximum(drive, neg_resist, out=drive, where=target_v < ahead)
         # Share of the cell coasted: 1 from the coast point on, the part after it in the
         # cell that holds it, so the profile moves continuously with the coast gene.
-        coasted = np.where(persist, 1.0, np.clip(k + 1.0 - coast_rows[sec], 0.0, 1.0))
-        own = coasted > 0.0
-        want = drive + coasted * (-resist - drive)
-        slope = (curve_l[k + 1] - curve_l[k]) / ds
-        gap = np.maximum(curve_vl[k] - v, 0.0)
-        follow = np.sqrt(jdt2 + two_j * gap) + (slope - jdt)
-        if plateau_inv_m[k] > 0.0:
-            onto = (plateau_e[k] - e) * plateau_inv_m[k]
-            follow = np.maximum(follow, np.where(onto >= -jdt, onto, -np.inf))
+        coasted = np.minimum(np.maximum(cells.cell_end[k] - coast_rows[sec], zero), one)
+        if any_persist:
+            np.copyto(coasted, one, where=persist)
+        want = drive + coasted * (neg_resist - drive)
+        gap = np.maximum(cells.curve_v_at[k] - v, zero)
+        follow = np.sqrt(jdt2 + two_j * gap) + (cells.slope[k] - jdt)
+        if cells.plateau_inv_m[k] > 0.0:
+            onto = (cells.plateau_e[k] - e) * cells.plateau_inv_m[k]
+            np.maximum(follow, onto, out=follow, where=onto >= -jdt)
         want = np.minimum(want, follow)
         acc = np.minimum(np.maximum(want, a_prev - jdt), a_prev + jdt)
-        acc = np.minimum(np.maximum(acc, -d_br), a_tr)
-        e_next = np.minimum(e + ds * acc, curve_l[k + 1])
+        acc = np.minimum(np.maximum(acc, neg_d_br), a_tr)
+        e_next = e_rows[k + 1]
+        np.minimum(e + ds_0 * acc, cells.curve_next[k], out=e_next)
         if k < n - 1:
-            e_next = np.maximum(e_next, MIN_E)
-        acc = (e_next - e) * (1.0 / ds)
+            np.maximum(e_next, min_e, out=e_next)
+        acc = np.multiply(e_next - e, inv_ds, out=a_rows[k])
         if modes:
-            force = acc + resist
+            force = acc - neg_resist
             mode_rows[k] = np.where(
                 force > 1e-6, np.where(acc > 1e-4, Mode.TRACTION, Mode.CRUISE),
                 np.where(force < -1e-6, Mode.BRAKE, Mode.COAST))
-        if last_of[k]:
-            persist = persist | (own & x2_rows[sec])
-        persist = persist & (e_next < curve_l[k + 1] - 1e-9)  # the curve ends a coast
-        a_rows[k] = acc
+        if cells.drop_end[k]:
+            persist = persist | ((coasted > zero) & x2_rows[sec])
+            any_persist = bool(persist.any())
+        if any_persist:
+            persist = persist & (e_next < cells.curve_next_below[k])  # the curve ends a coast
         a_prev = acc
         e = e_next
-        e_rows[k + 1] = e
     e_all, a_all = e_rows.T, a_rows.T
     mode_all = mode_rows.T if modes else None
     batch = _summarise(track, e_all, a_all)

@@ -233,65 +233,68 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     look_cells = cells.brake_decel_mps2 / jerk / ds
     pad = int(np.ceil(float(np.max(look_cells)) * float(np.max(cells.curve_v)))) + 2
     curve_v_ahead = np.concatenate([cells.curve_v, np.full(pad, cells.curve_v[-1])])
+    sqrt, minimum, maximum = np.sqrt, np.minimum, np.maximum   # local names: a call per cell
+    piece_of, tables, static, quad = cells.piece_of, cells.tables, cells.static, cells.quad
+    curve_v_at, curve_next, slope, cell_end = (cells.curve_v_at, cells.curve_next, cells.slope,
+                                               cells.cell_end)
+    plateau_e, plateau_inv_m, drop_end = cells.plateau_e, cells.plateau_inv_m, cells.drop_end
     for k in range(n):
-        sec = cells.piece_of[k]
-        v = np.sqrt(e + e)
+        sec = piece_of[k]
+        v = sqrt(e + e)
         # Nearest table entry (0.01 m/s apart): interpolating would double the cost.
         # (v <= the cap <= the top speed, inside the table by construction.)
-        trac, neg_brake, neg_davis = cells.tables.take((v * inv_step + half).astype(np.int64),
-                                                       axis=1)
-        line_r = (cells.static[k] if cells.quad is None
-                  else cells.static[k] + cells.quad[k] * v * v)
+        trac, neg_brake, neg_davis = tables.take((v * inv_step + half).astype(np.int64), axis=1)
+        line_r = static[k] if quad is None else static[k] + quad[k] * v * v
         neg_resist = neg_davis - line_r                  # -R
         a_tr = trac - line_r
         if a_max is not None:
-            a_tr = np.minimum(a_tr, a_max)
+            a_tr = minimum(a_tr, a_max)
         neg_d_br = neg_brake - line_r                    # -d (full braking)
         if neg_d_max is not None:
-            neg_d_br = np.maximum(neg_d_br, neg_d_max)
-        neg_d_br = np.minimum(neg_d_br, neg_resist)
+            neg_d_br = maximum(neg_d_br, neg_d_max)
+        neg_d_br = minimum(neg_d_br, neg_resist)
         neg_d_srv = neg_resist - share * (neg_resist - neg_d_br)   # -d_s (service share)
         # The cell's time at full traction: a lower estimate of its time, so the jerk limit
         # |a_k - a_{k-1}| <= j dt is kept, and at low speed the estimate stays finite (from
         # standstill the first cell takes sqrt(2 ds / a), not ds / v).
-        dt = two_ds / (v + np.sqrt(v * v + two_ds * np.maximum(a_tr, min_accel)))
+        dt = two_ds / (v + sqrt(v * v + two_ds * maximum(a_tr, min_accel)))
         jdt = jerk * dt
         jdt2 = jdt * jdt
         # Look ahead along the curve by the time a jerk-limited brake onset takes, so a train
         # riding a limit starts braking before the curve bends down, not at the bend.
         ahead = curve_v_ahead[k:].take((v * look_cells).astype(np.int64))
         target_v = target_rows[sec]
-        err = np.minimum(target_v, ahead) - v
+        err = minimum(target_v, ahead) - v
         # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
-        reach = np.sqrt(jdt2 + two_j * np.abs(err)) - jdt
-        drive = np.minimum(np.maximum(np.copysign(reach, err), neg_d_srv), a_tr)
+        reach = sqrt(jdt2 + two_j * np.abs(err)) - jdt
+        drive = minimum(maximum(np.copysign(reach, err), neg_d_srv), a_tr)
         if NO_CRUISE_BRAKING:   # faster than the cruise speed (not the curve): coast
-            np.maximum(drive, neg_resist, out=drive, where=target_v < ahead)
+            maximum(drive, neg_resist, out=drive, where=target_v < ahead)
         # Share of the cell coasted: 1 from the coast point on, the part after it in the
         # cell that holds it, so the profile moves continuously with the coast gene.
-        coasted = np.minimum(np.maximum(cells.cell_end[k] - coast_rows[sec], zero), one)
+        coasted = minimum(maximum(cell_end[k] - coast_rows[sec], zero), one)
         if any_persist:
             np.copyto(coasted, one, where=persist)
         want = drive + coasted * (neg_resist - drive)
-        gap = np.maximum(cells.curve_v_at[k] - v, zero)
-        follow = np.sqrt(jdt2 + two_j * gap) + (cells.slope[k] - jdt)
-        if cells.plateau_inv_m[k] > 0.0:
-            onto = (cells.plateau_e[k] - e) * cells.plateau_inv_m[k]
-            np.maximum(follow, onto, out=follow, where=onto >= -jdt)
-        want = np.minimum(want, follow)
-        acc = np.minimum(np.maximum(want, a_prev - jdt), a_prev + jdt)
-        acc = np.minimum(np.maximum(acc, neg_d_br), a_tr)
+        gap = maximum(curve_v_at[k] - v, zero)
+        follow = sqrt(jdt2 + two_j * gap) + (slope[k] - jdt)
+        if plateau_inv_m[k] > 0.0:
+            onto = (plateau_e[k] - e) * plateau_inv_m[k]
+            maximum(follow, onto, out=follow, where=onto >= -jdt)
+        want = minimum(want, follow)
+        acc = minimum(maximum(want, a_prev - jdt), a_prev + jdt)
+        acc = minimum(maximum(acc, neg_d_br), a_tr)
         e_next = e_rows[k + 1]
-        np.minimum(e + ds_0 * acc, cells.curve_next[k], out=e_next)
+        minimum(e + ds_0 * acc, curve_next[k], out=e_next)
         if k < n - 1:
-            np.maximum(e_next, min_e, out=e_next)
+            maximum(e_next, min_e, out=e_next)
         acc = np.multiply(e_next - e, inv_ds, out=a_rows[k])
         if modes:
             force = acc - neg_resist
             mode_rows[k] = np.where(
                 force > 1e-6, np.where(acc > 1e-4, Mode.TRACTION, Mode.CRUISE),
                 np.where(force < -1e-6, Mode.BRAKE, Mode.COAST))
-        if cells.drop_end[k]:
+        if drop_end[k]:
             persist = persist | ((coasted > zero) & x2_rows[sec])
             any_persist = bool(persist.any())
         if any_persist:

@@ -311,12 +311,23 @@ class Track:
     def _lookup(self, table: np.ndarray, v: np.ndarray) -> np.ndarray:
         x = v * (1.0 / TABLE_STEP_MPS)
         i = np.minimum(x.astype(np.int64), len(table) - 2)
-        f = x - i
-        return table[i] + f * (table[i + 1] - table[i])
+        # table[i] + (x - i) (table[i + 1] - table[i]), with in-place steps: on a population's
+        # paths each temporary is large and costs its allocation
+        x -= i
+        step = table[i + 1]
+        at = table[i]
+        step -= at
+        step *= x
+        at += step
+        return at
 
     def resistance(self, k, v: np.ndarray) -> np.ndarray:
         """R(s_k, v) / m_eff."""
-        return self._lookup(self.davis_tab, v) + self.static[k] + self.quad[k] * v * v
+        r = self._lookup(self.davis_tab, v) + self.static[k]
+        quad_v2 = self.quad[k] * v
+        quad_v2 *= v   # in place, as in `_lookup`
+        r += quad_v2
+        return r
 
     def resistance_over(self, k, v0: np.ndarray, v1: np.ndarray) -> np.ndarray:
         """R / m_eff averaged over cell k run from v0 to v1 at constant acceleration: the
@@ -328,10 +339,14 @@ class Track:
         """Net force per unit mass [N/kg] of every cell of paths E (..., n+1):
         (E_k+1 - E_k) / ds + `resistance_over` the cell; its positive part times ds is the
         cell's traction work (Eq. 11-13), the mean force a constant control factor applies."""
-        v = np.sqrt(2.0 * np.maximum(e, 0.0))
+        v = np.maximum(e, 0.0)   # sqrt(2 max(E, 0)), in place as in `_lookup`
+        v *= 2.0
+        np.sqrt(v, out=v)
         cells = np.arange(np.shape(e)[-1] - 1)
-        return np.diff(e, axis=-1) / self.ds_m + self.resistance_over(cells, v[..., :-1],
-                                                                       v[..., 1:])
+        force = np.diff(e, axis=-1)
+        force /= self.ds_m
+        force += self.resistance_over(cells, v[..., :-1], v[..., 1:])
+        return force
 
     def regen_force(self, v: np.ndarray) -> np.ndarray:
         """F_e(v) / m_eff: the electric brake's envelope (zero below its fade-out speed)."""

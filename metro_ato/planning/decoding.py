@@ -153,7 +153,6 @@ class CellTables:
     slope: list[np.ndarray]      # dE/ds of the curve over each cell
     plateau_e: list[np.ndarray]  # `_plateaus`
     plateau_inv_m: list[float]
-    cell_end: list[np.ndarray]   # k + 1 (the coast point is in cell units)
     brake_decel_mps2: float      # median full-braking deceleration under the cap
 
     @classmethod
@@ -184,7 +183,6 @@ class CellTables:
             curve_next_below=scalars(c - 1e-9 for c in curve_l[1:]),
             slope=scalars((curve_l[k + 1] - curve_l[k]) / ds for k in range(n)),
             plateau_e=scalars(plateau_e), plateau_inv_m=plateau_inv_m,
-            cell_end=scalars(k + 1.0 for k in range(n)),
             brake_decel_mps2=float(np.median(track.braking_decel(np.arange(n),
                                                                  track.cap_mps[:-1]))))
 
@@ -227,16 +225,19 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     e = e_rows[0]
     a_prev = np.zeros(p)
     target_rows = np.ascontiguousarray(target.T)
-    coast_rows = np.ascontiguousarray(coast_cell.T)
     x2_rows = np.ascontiguousarray(x2.T)
+    # Share of each cell coasted: 1 from the coast point on, the part after it in the cell
+    # that holds it, so the profile moves continuously with the coast gene (a coast carried
+    # on across a limit drop, `persist`, is added in the loop).
+    coasted_rows = np.minimum(np.maximum(
+        (np.arange(n) + 1.0)[:, None] - coast_cell.T[cells.piece_of], 0.0), 1.0)
     two_j = 2.0 * jerk
     look_cells = cells.brake_decel_mps2 / jerk / ds
     pad = int(np.ceil(float(np.max(look_cells)) * float(np.max(cells.curve_v)))) + 2
     curve_v_ahead = np.concatenate([cells.curve_v, np.full(pad, cells.curve_v[-1])])
     sqrt, minimum, maximum = np.sqrt, np.minimum, np.maximum   # local names: a call per cell
     piece_of, tables, static, quad = cells.piece_of, cells.tables, cells.static, cells.quad
-    curve_v_at, curve_next, slope, cell_end = (cells.curve_v_at, cells.curve_next, cells.slope,
-                                               cells.cell_end)
+    curve_v_at, curve_next, slope = cells.curve_v_at, cells.curve_next, cells.slope
     plateau_e, plateau_inv_m, drop_end = cells.plateau_e, cells.plateau_inv_m, cells.drop_end
     for k in range(n):
         sec = piece_of[k]
@@ -270,9 +271,7 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         drive = minimum(maximum(np.copysign(reach, err), neg_d_srv), a_tr)
         if NO_CRUISE_BRAKING:   # faster than the cruise speed (not the curve): coast
             maximum(drive, neg_resist, out=drive, where=target_v < ahead)
-        # Share of the cell coasted: 1 from the coast point on, the part after it in the
-        # cell that holds it, so the profile moves continuously with the coast gene.
-        coasted = minimum(maximum(cell_end[k] - coast_rows[sec], zero), one)
+        coasted = coasted_rows[k]
         if any_persist:
             np.copyto(coasted, one, where=persist)
         want = drive + coasted * (neg_resist - drive)

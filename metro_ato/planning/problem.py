@@ -343,8 +343,7 @@ class Track:
         v *= 2.0
         np.sqrt(v, out=v)
         cells = np.arange(np.shape(e)[-1] - 1)
-        force = np.diff(e, axis=-1)
-        force /= self.ds_m
+        force = np.diff(e, axis=-1) / self.ds_m
         force += self.resistance_over(cells, v[..., :-1], v[..., 1:])
         return force
 

@@ -3,15 +3,19 @@
 
     .venv/bin/python scripts/bench_lines.py            # every section of every line (long)
     .venv/bin/python scripts/bench_lines.py --quick    # sections up to 300 cells, one seed
+    .venv/bin/python scripts/bench_lines.py --quick --directions down   # one direction only
     .venv/bin/python scripts/bench_lines.py --tune     # the tuning set: settings of RR-ABC,
                                                        # ABC and GA (docs/PLANNING.md)
 
-Every stop-to-stop section of every bundled line with its natural train, at trip times of
-1.05, 1.15 and 1.30 x the section's minimum running time: the exact method (running time,
+Every stop-to-stop section of every bundled line with its natural train, in both directions
+("up" as the file stores the line, "down" the other way: `Line.reversed`, as the sweeps and
+`journey --direction down` run it), at trip times of 1.05, 1.15 and 1.30 x the section's
+minimum running time: the exact method (running time,
 certified gap, CPU), RR-ABC, ABC and GA at the default budget (gap above the exact optimum at
 max(T_D, T_R), so a late profile is compared with the optimum for the time it took). The
-heuristics' settings were tuned on TUNING_SET only (other trip times, other seeds); the table
-reports the tuning sections and the held-out sections in separate rows. CPU is process time of
+heuristics' settings were tuned on TUNING_SET only (up direction, other trip times, other
+seeds); the table reports the tuning sections and the held-out sections (every other
+section, and every section run down) in separate rows, per direction and over both. CPU is process time of
 one solve alone (time.process_time), on a machine shared with other jobs.
 """
 from __future__ import annotations
@@ -30,12 +34,13 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 
-from metro_ato.io import load_interval, load_line, load_train  # noqa: E402
+from metro_ato.io import load_line, load_train  # noqa: E402
 from metro_ato.model.dynamics import gradient_force_n  # noqa: E402
 from metro_ato.planning import PlanningProblem, decoding, plan  # noqa: E402
 from metro_ato.planning.batch import plan_many  # noqa: E402
 from metro_ato.planning.optimal import GAP_TARGET, TIME_TOLERANCE_S, solve_optimal  # noqa: E402
 from metro_ato.planning.polish import polish  # noqa: E402
+from metro_ato.sweep.scenario import interval, stop_count  # noqa: E402
 from benchmarks_md import write_section  # noqa: E402
 
 # (line, train, speed limit): each bundled line with its natural train.
@@ -56,6 +61,7 @@ TUNING_FACTORS = (1.10, 1.20)
 TUNING_SEEDS = (100, 101, 102, 103, 104)
 SEEDS = (1, 2, 3)        # RR-ABC; the baselines run seed 1 (ABC's batches of 20 are slow)
 HEURISTICS = ("rr-abc", "abc", "ga")
+DIRECTIONS = ("up", "down")  # up: the line as its file stores it; down: Line.reversed
 LONG_CELLS = 300        # above this, one seed per heuristic (and --quick skips the section)
 
 
@@ -67,10 +73,19 @@ def short(name: str) -> str:
     return name.split(":")[-1]
 
 
+def section_label(direction: str, i: int, stops: int) -> str:
+    """Section `i` (counted along the direction of travel) by the file's stop indices."""
+    if direction == "up":
+        return f"{i}->{i + 1}"
+    return f"down {stops - 1 - i}->{stops - 2 - i}"
+
+
 def section_problem(line_name: str, train_name: str, limit: str, i: int,
-                    factor: float) -> PlanningProblem:
+                    factor: float, direction: str = "up") -> PlanningProblem:
+    """Section `i` of the line run in `direction` (stops counted along the direction of
+    travel) at `factor` x its minimum running time."""
     train = load_train(train_name)
-    line = load_interval(line_name, i, i + 1)
+    line = interval(line_name, i, i + 1, direction)
     fastest = PlanningProblem(train, line, 1e5, speed_limit=limit)
     t = round(factor * fastest.track.minimum_running_time_s, 1)
     return PlanningProblem(train, line, t, speed_limit=limit)
@@ -83,10 +98,12 @@ class Optima:
     def __init__(self) -> None:
         self.cache: dict[tuple[int, float], float] = {}
         self.paths: dict[int, np.ndarray] = {}
+        self.problems: dict[int, PlanningProblem] = {}  # kept alive: their ids stay unique
 
     def remember(self, problem: PlanningProblem, energy_j: float, e: np.ndarray) -> None:
         self.cache[(id(problem), problem.trip_time_s)] = energy_j
         self.paths[id(problem)] = e
+        self.problems[id(problem)] = problem
 
     def energy_j(self, problem: PlanningProblem, time_s: float) -> float:
         t = max(problem.trip_time_s, round(time_s, 2))
@@ -104,10 +121,12 @@ class Optima:
 class Record:
     line: str
     method: str
-    section: int
+    section: int              # along the direction of travel
     factor: float
     cells: int
     tuning: bool
+    direction: str = "up"
+    label: str = ""           # the section by the file's stop indices (section_label)
     time_error_s: list[float] = field(default_factory=list)   # T_D - T_R
     gap: list[float] = field(default_factory=list)            # exact: certified gap
     cpu_s: list[float] = field(default_factory=list)
@@ -138,27 +157,30 @@ def run_heuristic(problem: PlanningProblem, method: str, seeds: tuple[int, ...],
             rec.messages.append(r.message)
 
 
-def benchmark(quick: bool) -> list[Record]:
+def benchmark(quick: bool, directions: tuple[str, ...] = DIRECTIONS) -> list[Record]:
     records: list[Record] = []
     optima = Optima()
-    for line_name, train_name, limit in LINES:
-        stops = len(load_line(line_name).stations)
+    runs = [(line, direction) for line in LINES for direction in directions]
+    for (line_name, train_name, limit), direction in runs:
+        stops = stop_count(line_name, direction)
         for i in range(stops - 1):
-            tuning = (line_name, i) in TUNING_SET
+            # tuned on the up direction only: every section run down is held out
+            tuning = direction == "up" and (line_name, i) in TUNING_SET
+            label = section_label(direction, i, stops)
             for factor in FACTORS:
-                problem = section_problem(line_name, train_name, limit, i, factor)
+                problem = section_problem(line_name, train_name, limit, i, factor, direction)
                 cells = problem.track.n_cells
                 if quick and cells > LONG_CELLS:
                     continue
                 seeds = SEEDS[:1] if (quick or cells > LONG_CELLS) else SEEDS
-                rec = Record(line_name, "optimal", i, factor, cells, tuning)
+                rec = Record(line_name, "optimal", i, factor, cells, tuning, direction, label)
                 run_exact(problem, rec, optima)
                 records.append(rec)
-                say(f"{short(line_name)} {i}->{i + 1} x{factor:.2f} ({cells} cells) optimal: "
+                say(f"{short(line_name)} {label} x{factor:.2f} ({cells} cells) optimal: "
                     f"T_err {rec.time_error_s[0]:+.3f} s, gap {100 * rec.gap[0]:.3f} %, "
                     f"{rec.cpu_s[0]:.2f} s CPU")
                 for method in HEURISTICS:
-                    rec = Record(line_name, method, i, factor, cells, tuning)
+                    rec = Record(line_name, method, i, factor, cells, tuning, direction, label)
                     run_heuristic(problem, method, seeds if method == "rr-abc" else seeds[:1],
                                   rec, optima)
                     records.append(rec)
@@ -170,30 +192,56 @@ def benchmark(quick: bool) -> list[Record]:
 
 def _worst(records: list[Record], values) -> tuple[float, str]:
     """The largest of values(record) over the records, and where it occurred."""
-    found = [(v, f"{r.section}->{r.section + 1} x{r.factor:.2f}") for r in records
-             for v in values(r)]
+    found = [(v, f"{r.label} x{r.factor:.2f}") for r in records for v in values(r)]
     return max(found, key=lambda item: item[0])
 
 
+def _summary(line: str, method: str, direction: str, recs: list[Record]) -> list[str]:
+    gaps = [g for r in recs for g in r.gap]
+    errs = [abs(t) for r in recs for t in r.time_error_s]
+    cpus = [c for r in recs for c in r.cpu_s]
+    worst_gap, where_gap = _worst(recs, lambda r: r.gap)
+    worst_err, where_err = _worst(recs, lambda r: [abs(t) for t in r.time_error_s])
+    worst_cpu, where_cpu = _worst(recs, lambda r: r.cpu_s)
+    fails = str(sum(1 for r in recs if r.messages)) if recs[0].method == "optimal" else "-"
+    return [short(line), method, direction, str(len({(r.direction, r.section) for r in recs})),
+            str(len(gaps)), f"{worst_err:.3f} ({where_err}) / {np.median(errs):.3f}",
+            f"{100 * worst_gap:+.2f} % ({where_gap}) / {100 * np.median(gaps):+.2f} %",
+            f"{worst_cpu:.2f} ({where_cpu}) / {np.median(cpus):.2f}", fails]
+
+
 def summary_rows(records: list[Record]) -> list[list[str]]:
-    """One row per line and method (heuristics: tuning and held-out sections apart)."""
+    """One row per line, method and direction, and one over both directions (heuristics:
+    tuning and held-out sections apart; the down direction is held out throughout)."""
     groups: dict[tuple[str, str, bool], list[Record]] = {}
     for r in records:
         groups.setdefault((r.line, r.method, r.tuning and r.method != "optimal"), []).append(r)
+    order = [name for name, _, _ in LINES]
+    methods = ("optimal",) + HEURISTICS
     rows = []
-    for (line, method, tuning), recs in groups.items():
-        gaps = [g for r in recs for g in r.gap]
-        errs = [abs(t) for r in recs for t in r.time_error_s]
-        cpus = [c for r in recs for c in r.cpu_s]
-        worst_gap, where_gap = _worst(recs, lambda r: r.gap)
-        worst_err, where_err = _worst(recs, lambda r: [abs(t) for t in r.time_error_s])
-        worst_cpu, where_cpu = _worst(recs, lambda r: r.cpu_s)
+    for (line, method, tuning), recs in sorted(
+            groups.items(), key=lambda g: (order.index(g[0][0]), methods.index(g[0][1]),
+                                           not g[0][2])):
         kind = "" if method == "optimal" else (" (tuning set)" if tuning else " (held out)")
-        fails = str(sum(1 for r in recs if r.messages)) if method == "optimal" else "-"
-        rows.append([short(line), method + kind, str(len({r.section for r in recs})),
-                     str(len(gaps)), f"{worst_err:.3f} ({where_err}) / {np.median(errs):.3f}",
-                     f"{100 * worst_gap:+.2f} % ({where_gap}) / {100 * np.median(gaps):+.2f} %",
-                     f"{worst_cpu:.2f} ({where_cpu}) / {np.median(cpus):.2f}", fails])
+        present = [d for d in DIRECTIONS if any(r.direction == d for r in recs)]
+        for direction in present:
+            rows.append(_summary(line, method + kind, direction,
+                                 [r for r in recs if r.direction == direction]))
+        if len(present) > 1:
+            rows.append(_summary(line, method + kind, "both", recs))
+    for method in methods:
+        for tuning in (True, False):
+            recs = [r for r in records if r.method == method
+                    and (r.tuning and method != "optimal") == tuning]
+            if not recs or (tuning and method == "optimal"):
+                continue
+            kind = "" if method == "optimal" else (" (tuning set)" if tuning else " (held out)")
+            present = [d for d in DIRECTIONS if any(r.direction == d for r in recs)]
+            for direction in present + (["both"] if len(present) > 1 else []):
+                group = [r for r in recs if direction in ("both", r.direction)]
+                row = _summary("all lines", method + kind, direction, group)
+                row[0] = "**all lines**"
+                rows.append(row)
     return rows
 
 
@@ -231,31 +279,40 @@ def accounting_rows() -> list[list[str]]:
     return rows
 
 
-def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float) -> str:
+def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float,
+           directions: tuple[str, ...] = DIRECTIONS) -> str:
     date = datetime.date.today().isoformat()
     cmd = "scripts/bench_lines.py" + (" --quick" if quick else "")
+    if tuple(directions) != DIRECTIONS:
+        cmd += " --directions " + " ".join(directions)
     lines_txt = ", ".join(f"{short(a)} with {short(b)} ({c} limits)" for a, b, c in LINES)
     out = ["## Planning on every line", "",
            f"Generated by `.venv/bin/python {cmd}` on {date}. Every stop-to-stop section of "
-           f"{lines_txt}; trip times {', '.join(f'{f:.2f}' for f in FACTORS)} x the section's "
+           f"{lines_txt}, run {' and '.join(directions)} (up: the line as its file stores "
+           f"it; down: the other way, `Line.reversed` as the sweeps and `journey --direction "
+           f"down` run it, sections named by the file's stop indices); trip times "
+           f"{', '.join(f'{f:.2f}' for f in FACTORS)} x the section's "
            f"minimum running time on the planning grid. Exact method: `plan(problem, "
            f"'optimal')` (DP, polish, certified bound). Heuristics at the default budget "
            f"(6000 evaluations), RR-ABC seeds {', '.join(map(str, SEEDS))}, ABC and GA seed 1 "
            f"(RR-ABC one seed on sections above {LONG_CELLS} cells); their gap is the energy above the exact optimum at max(T_D, "
            f"T_R). Their settings were tuned on the tuning set only (Qingdao and Yizhuang "
            f"0->1, 2->3, 5->6, 9->10 at 1.10 and 1.20 x T_min, seeds 100-104; "
-           f"docs/PLANNING.md); the held-out rows are the other sections. CPU: process time "
+           f"docs/PLANNING.md), all run up; the held-out rows are the other sections and every "
+           f"section run down (nothing was tuned on the down direction). Rows per direction "
+           f"and over both (\"both\"); \"all lines\" rows pool every line. CPU: process time "
            f"of one solve alone (seed 1 for the heuristics).", "",
            f"Targets on every section: exact |T_R - T_D| <= {TIME_TOLERANCE_S:g} s, certified "
            f"gap <= {100 * GAP_TARGET:g} %, <= 3 s CPU (goal 1 s); RR-ABC median <= 1 % and "
            f"worst <= 2 % above the optimum, <= 2 s CPU.", ""]
-    out += table(["line", "method", "sections", "runs", "abs(T_D - T_R) worst / median [s]",
+    out += table(["line", "method", "direction", "sections", "runs",
+                  "abs(T_D - T_R) worst / median [s]",
                   "gap worst (where) / median", "CPU worst (where) / median [s]",
                   "exact: runs missing a target"], summary_rows(records))
     misses = [(r, m) for r in records if r.method == "optimal" for m in r.messages]
     if misses:
         out += ["", "Exact solves that missed a target (their own message):", ""]
-        out += [f"- {short(r.line)} {r.section}->{r.section + 1} x{r.factor:.2f}: {m}"
+        out += [f"- {short(r.line)} {r.label} x{r.factor:.2f}: {m}"
                 for r, m in misses]
     out += ["", "### Energy accounting (Yizhuang, T = 1.15 x T_min, the exact profile)", "",
             "The planner's energy against independent integrations of its own profile (its "
@@ -341,13 +398,17 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--quick", action="store_true", help="short sections, one seed")
     ap.add_argument("--tune", nargs="*", metavar="METHOD", help="tuning grids (default: all)")
+    ap.add_argument("--directions", nargs="+", choices=DIRECTIONS, default=list(DIRECTIONS),
+                    help="up: the line as stored, down: the other way (default: both)")
     args = ap.parse_args()
+    directions = tuple(d for d in DIRECTIONS if d in args.directions)
     if args.tune is not None:
         tune(args.tune or list(HEURISTICS))
         return 0
     wall, cpu = time.time(), time.process_time()
-    records = benchmark(args.quick)
-    text = report(records, args.quick, time.time() - wall, time.process_time() - cpu)
+    records = benchmark(args.quick, directions)
+    text = report(records, args.quick, time.time() - wall, time.process_time() - cpu,
+                  directions)
     say(text)
     write_section("lines", text)
     return 0

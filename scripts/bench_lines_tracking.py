@@ -2,7 +2,9 @@
 """Tracking on every section of every bundled line: BENCHMARKS.md section
 "Tracking on every line".
 
-Every stop-to-stop section of every bundled line with its natural train, planned with RR-ABC,
+Every stop-to-stop section of every bundled line with its natural train, in both directions
+(up: the line as its file stores it; down: the other way, `Line.reversed`, as the sweeps and
+`journey --direction down` run it; sections named by the file's stop indices), planned with RR-ABC,
 seed 1, the graph's tracking headroom (1, 0.9, 0.2 m/s) for 1.05, 1.15 and 1.30 times the
 minimum running time of that planning problem (the fastest plan under the safety limit with
 the headroom), but with the traction share the trip time leaves for tracking
@@ -12,11 +14,13 @@ time with it (planning.headroom.plan_for_tracking, as `track --trip-time` plans;
 without it is planned too, for its energy cost), tracked
 by each controller for (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s with the ATP on. One row per line and controller: how many runs meet every
 target, and the median and worst run of each index (with its section, factor and pair).
-Whether a section served to tune the controllers (metro_ato.control.tuning.TRAINING_SECTIONS)
-is reported apart: "held-out" rows are sections no tuning ever saw.
+Whether a section served to tune the controllers (metro_ato.control.tuning.TRAINING_SECTIONS,
+all run up) is reported apart: "held-out" rows are sections no tuning ever saw (every other
+section, and every section run down), per direction and over both.
 
     python scripts/bench_lines_tracking.py                 # everything (see BENCHMARKS.md)
     python scripts/bench_lines_tracking.py --skip-long     # without the 00_* reference tracks
+    python scripts/bench_lines_tracking.py --directions down --controllers pid
     python scripts/bench_lines_tracking.py --lines ttobench:CN_Songjiazhuang_Yizhuang \\
         --controllers atsmc-dob --json out/lines.json --no-write
 """
@@ -36,7 +40,7 @@ import numpy as np
 from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
 from metro_ato.control.reference import profile_energy_j
 from metro_ato.control.tuning import TRAINING_SECTIONS
-from metro_ato.io import load_interval, load_line, load_train
+from metro_ato.io import load_train
 from metro_ato.metrics import average_jerk_mps3
 from metro_ato.model.tables import TrainTables
 from metro_ato.plant import PlantParams, TrainPlant
@@ -44,6 +48,7 @@ from metro_ato.planning.api import plan
 from metro_ato.planning.headroom import plan_for_tracking, tracking_problem
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.safety import compute_safety_limits
+from metro_ato.sweep.scenario import interval, stop_count
 
 from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
 
@@ -60,6 +65,7 @@ LONG = {"ttobench:00_reference", "ttobench:00_var_gradient_plus_10",
 FACTORS = (1.05, 1.15, 1.30)
 PAIRS = ((0.5, 0.1), (1.2, 0.4))
 NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
+DIRECTIONS = ("up", "down")  # up: the line as its file stores it; down: Line.reversed
 HEADROOM = (1.0, 0.9, 0.2)  # the graph's default (metro_ato/launch/options.py --headroom)
 PLAN_SEED = 1
 # index -> (target, how the run's value is compared): the tracking targets (docs/CONTROL.md).
@@ -104,15 +110,24 @@ def meets(row: dict) -> bool:
             and all(abs(row[k]) <= v for k, v in TARGETS.items() if k != "atp_interventions"))
 
 
-def n_sections(line_name: str) -> int:
-    return len(load_line(line_name).stations) - 1
+def n_sections(line_name: str, direction: str = "up") -> int:
+    return stop_count(line_name, direction) - 1
+
+
+def section_label(direction: str, section: int, sections: int) -> str:
+    """Section `section` (counted along the direction of travel) by the file's stop indices."""
+    if direction == "up":
+        return str(section)
+    return f"down {sections - section}->{sections - section - 1}"
 
 
 def run_section(job: tuple) -> list[dict]:
-    """All factors, pairs and controllers on one section (one worker process)."""
-    line_name, train_name, section, factors, pairs, names = job
+    """All factors, pairs and controllers on one section (one worker process); `section`
+    counts along the direction of travel."""
+    line_name, train_name, direction, section, factors, pairs, names = job
     vehicle = load_train(train_name)
-    line = load_interval(line_name, section, section + 1)
+    line = interval(line_name, section, section + 1, direction)
+    label = section_label(direction, section, n_sections(line_name, direction))
     limits = compute_safety_limits(vehicle, line)
     base = PlanningProblem(vehicle, line, 1e6, traction_share=HEADROOM[0],
                            braking_share=HEADROOM[1], speed_margin_mps=HEADROOM[2])
@@ -146,7 +161,8 @@ def run_section(job: tuple) -> list[dict]:
                     "controller", "atp_interventions", "avg_speed_error_mps",
                     "max_speed_error_mps", "stop_error_m", "arrival_time_error_s",
                     "energy_excess_pct", "avg_jerk_mps3", "min_safety_margin_mps", "stopped")}
-                row.update(line=line_name, train=train_name, section=section, factor=factor,
+                row.update(line=line_name, train=train_name, direction=direction,
+                           section=section, label=label, factor=factor,
                            trip_time_s=trip, min_time_s=t_min, delay_s=delay, lag_s=lag,
                            length_m=line.length_m, reference_jerk_mps3=ref_jerk,
                            traction_share=problem.traction_share,
@@ -161,37 +177,52 @@ def run_section(job: tuple) -> list[dict]:
                            plan_beyond_envelope_mps=beyond,
                            plan_exact_energy_pct=100.0 * (work_kJ / planned_kJ - 1.0),
                            plan_cpu_s=plan_cpu, run_cpu_s=time.process_time() - cpu,
-                           training=section in TRAINING_SECTIONS.get(line_name, ()))
+                           training=(direction == "up" and section
+                                     in TRAINING_SECTIONS.get(line_name, ())))
                 row["meets"] = meets(row)
                 rows.append(row)
     return rows
 
 
 def _where(row: dict) -> str:
-    return f"{row['section']}, x{row['factor']:g}, {row['delay_s']:g}/{row['lag_s']:g}"
+    return f"{row['label']}, x{row['factor']:g}, {row['delay_s']:g}/{row['lag_s']:g}"
+
+
+def _table_row(line_label: str, name: str, direction: str, group: list[dict]) -> str:
+    cells = []
+    for key, _, fmt, mag in SHOWN:
+        values = np.array([r[key] for r in group])
+        worst = max(group, key=lambda r: mag(r[key]))
+        cells.append(f"{fmt.format(float(np.median(values)))} / "
+                     f"{fmt.format(worst[key])} ({_where(worst)})")
+    atp = sum(r["atp_interventions"] for r in group)
+    met = sum(r["meets"] for r in group)
+    return (f"| {line_label} | {name} | {direction} | {len(group)} | {met}/{len(group)} | "
+            f"{atp} | " + " | ".join(cells) + " |")
 
 
 def table(rows: list[dict], title: str) -> list[str]:
-    """One row per (line, controller): runs meeting every target, median and worst."""
+    """Per (line, controller): one row per direction and one over both directions (runs
+    meeting every target, median and worst); then the same over every line."""
     out = [f"**{title}**", "",
-           "| line | controller | runs | all targets | ATP | "
+           "| line | controller | direction | runs | all targets | ATP | "
            + " | ".join(f"{label} median / worst (section, factor, pair)"
                         for _, label, _, _ in SHOWN) + " |",
-           "|---|---|---|---|---|" + "---|" * len(SHOWN)]
+           "|---|---|---|---|---|---|" + "---|" * len(SHOWN)]
+    order = [x for x, _ in LINES]
     keys = sorted({(r["line"], r["controller"]) for r in rows},
-                  key=lambda k: ([x for x, _ in LINES].index(k[0]), NAMES.index(k[1])))
-    for line_name, name in keys:
-        group = [r for r in rows if r["line"] == line_name and r["controller"] == name]
-        cells = []
-        for key, _, fmt, mag in SHOWN:
-            values = np.array([r[key] for r in group])
-            worst = max(group, key=lambda r: mag(r[key]))
-            cells.append(f"{fmt.format(float(np.median(values)))} / "
-                         f"{fmt.format(worst[key])} ({_where(worst)})")
-        atp = sum(r["atp_interventions"] for r in group)
-        met = sum(r["meets"] for r in group)
-        out.append(f"| {line_name.replace('ttobench:', '')} | {name} | {len(group)} | "
-                   f"{met}/{len(group)} | {atp} | " + " | ".join(cells) + " |")
+                  key=lambda k: (order.index(k[0]), NAMES.index(k[1])))
+    lines_seen = len({r["line"] for r in rows})
+    pooled = [(None, name) for name in NAMES if any(r["controller"] == name for r in rows)]
+    for line_name, name in keys + (pooled if lines_seen > 1 else []):
+        group = [r for r in rows if line_name in (None, r["line"]) and r["controller"] == name]
+        label = "**all lines**" if line_name is None else line_name.replace("ttobench:", "")
+        present = [d for d in DIRECTIONS if any(r["direction"] == d for r in group)]
+        for direction in present:
+            out.append(_table_row(label, name, direction,
+                                  [r for r in group if r["direction"] == direction]))
+        if len(present) > 1:
+            out.append(_table_row(label, name, "both", group))
     return out + [""]
 
 
@@ -202,33 +233,35 @@ def comfort_table(rows: list[dict]) -> list[str]:
     plans = [r for r in rows if r["controller"] == rows[0]["controller"]
              and r["delay_s"] == PAIRS[0][0]]
     out = ["**The plans' comfort headroom (planning.headroom.plan_for_tracking)**", "",
-           "| line | set | plans | capped | out of reach | fell back | plan jerk without / "
-           "with [m/s^3] worst | energy cost [%] median / worst (section, factor) |",
-           "|---|---|---|---|---|---|---|---|"]
-    keys = sorted({(r["line"], r["training"]) for r in plans},
-                  key=lambda k: ([x for x, _ in LINES].index(k[0]), k[1]))
-    for line_name, training in keys:
-        group = [r for r in plans if r["line"] == line_name and r["training"] == training]
+           "| line | set | direction | plans | capped | out of reach | fell back | plan jerk "
+           "without / with [m/s^3] worst | energy cost [%] median / worst (section, factor) |",
+           "|---|---|---|---|---|---|---|---|---|"]
+    keys = sorted({(r["line"], r["training"], r["direction"]) for r in plans},
+                  key=lambda k: ([x for x, _ in LINES].index(k[0]), k[1],
+                                 DIRECTIONS.index(k[2])))
+    for line_name, training, direction in keys:
+        group = [r for r in plans if r["line"] == line_name and r["training"] == training
+                 and r["direction"] == direction]
         worst = max(group, key=lambda r: r["comfort_energy_pct"])
         cost = np.median([r["comfort_energy_pct"] for r in group])
         out.append(
             f"| {line_name.replace('ttobench:', '')} | {'training' if training else 'held out'}"
-            f" | {len(group)} | {sum(r['comfort_factor'] < 1.0 for r in group)} | "
+            f" | {direction} | {len(group)} | {sum(r['comfort_factor'] < 1.0 for r in group)} | "
             f"{sum(not r['comfort_reachable'] for r in group)} | "
             f"{sum(not r['comfortable'] for r in group)} | "
             f"{max(r['plain_plan_jerk_mps3'] for r in group):.4f} / "
             f"{max(r['reference_jerk_mps3'] for r in group):.4f} | {cost:+.2f} / "
-            f"{worst['comfort_energy_pct']:+.2f} ({worst['section']}, x{worst['factor']:g}) |")
+            f"{worst['comfort_energy_pct']:+.2f} ({worst['label']}, x{worst['factor']:g}) |")
     return out + [""]
 
 
-def causes(rows: list[dict]) -> list[str]:
-    """Each missed ATSMC+DOB target next to what the plan itself asks (a plan whose own
+def causes(rows: list[dict], name: str = "atsmc-dob") -> list[str]:
+    """Each missed target of controller `name` next to what the plan itself asks (a plan whose own
     jerk is over the target, a plan beyond the train's envelopes, a plan whose exact
     tracking costs more energy than the target allows), counted."""
     counts: dict[str, int] = {}
     for r in rows:
-        if r["controller"] != "atsmc-dob" or r["meets"]:
+        if r["controller"] != name or r["meets"]:
             continue
         for k, v in TARGETS.items():
             value = r[k] if k == "atp_interventions" else abs(r[k])
@@ -252,11 +285,11 @@ def causes(rows: list[dict]) -> list[str]:
     return [f"- {n} x {why}" for why, n in sorted(counts.items(), key=lambda x: -x[1])]
 
 
-def failures(rows: list[dict]) -> list[str]:
-    """The ATSMC+DOB runs that miss a target, with the indices they miss."""
+def failures(rows: list[dict], name: str = "atsmc-dob") -> list[str]:
+    """The runs of controller `name` that miss a target, with the indices they miss."""
     out = []
     for r in rows:
-        if r["controller"] != "atsmc-dob" or r["meets"]:
+        if r["controller"] != name or r["meets"]:
             continue
         missed = [k for k, v in TARGETS.items()
                   if (r[k] > v if k == "atp_interventions" else abs(r[k]) > v)]
@@ -275,7 +308,10 @@ def main() -> int:
     ap.add_argument("--lines", nargs="+", default=[x for x, _ in LINES],
                     choices=[x for x, _ in LINES])
     ap.add_argument("--controllers", nargs="+", default=list(NAMES), choices=NAMES)
-    ap.add_argument("--sections", type=int, nargs="+", help="only these section indices")
+    ap.add_argument("--sections", type=int, nargs="+",
+                    help="only these section indices (along the direction of travel)")
+    ap.add_argument("--directions", nargs="+", choices=DIRECTIONS, default=list(DIRECTIONS),
+                    help="up: the line as stored, down: the other way (default: both)")
     ap.add_argument("--factors", type=float, nargs="+", default=list(FACTORS),
                     help="trip-time factors (default: %(default)s)")
     ap.add_argument("--skip-long", action="store_true",
@@ -286,22 +322,25 @@ def main() -> int:
     args = ap.parse_args()
     trains = dict(LINES)
     jobs = []
+    directions = [d for d in DIRECTIONS if d in args.directions]
     for line_name in args.lines:
         if args.skip_long and line_name in LONG:
             continue
-        for i in range(n_sections(line_name)):
-            if args.sections is None or i in args.sections:
-                jobs.append((line_name, trains[line_name], i, tuple(args.factors), PAIRS,
-                             tuple(args.controllers)))
+        for direction in directions:
+            for i in range(n_sections(line_name, direction)):
+                if args.sections is None or i in args.sections:
+                    jobs.append((line_name, trains[line_name], direction, i,
+                                 tuple(args.factors), PAIRS, tuple(args.controllers)))
     wall, cpu = time.time(), time.process_time()
     rows: list[dict] = []
     with ProcessPoolExecutor(max_workers=max(1, args.jobs)) as pool:
         for result in pool.map(run_section, jobs):
             rows.extend(result)
             r = result[0]
-            ok = sum(x["meets"] for x in result if x["controller"] == "atsmc-dob")
-            n = sum(x["controller"] == "atsmc-dob" for x in result)
-            print(f"{r['line']} section {r['section']} ({r['length_m']:.0f} m): ATSMC+DOB "
+            first = result[0]["controller"]
+            ok = sum(x["meets"] for x in result if x["controller"] == first)
+            n = sum(x["controller"] == first for x in result)
+            print(f"{r['line']} section {r['label']} ({r['length_m']:.0f} m): {first} "
                   f"meets every target in {ok}/{n} runs", flush=True)
     wall = time.time() - wall
     worker_cpu = sum(r["plan_cpu_s"] for r in rows if r["controller"] == rows[0]["controller"]
@@ -312,11 +351,17 @@ def main() -> int:
     held = [r for r in rows if not r["training"]]
     trained = [r for r in rows if r["training"]]
     command = "python scripts/bench_lines_tracking.py " + " ".join(sys.argv[1:])
-    text = [f"## Tracking on every line ({date.today().isoformat()})", "",
+    every = set(args.controllers) == set(NAMES)
+    title = "Tracking on every line" + ("" if every else " (" + ", ".join(args.controllers) + ")")
+    text = [f"## {title} ({date.today().isoformat()})", "",
             f"`{command.strip()}`; {len(rows)} closed-loop runs, {wall:.0f} s wall, "
             f"{worker_cpu:.0f} s CPU in the workers (planning and closed loops), "
             f"load average {os.getloadavg()[0]:.1f} at the end.", "",
-            "Every stop-to-stop section of the bundled lines with their natural trains; "
+            "Every stop-to-stop section of the bundled lines with their natural trains, run "
+            + " and ".join(directions) + " (up: the line as its file stores it; down: the "
+            "other way, `Line.reversed`, as the sweeps and `journey --direction down` run it; "
+            "a section is named by the file's stop indices, \"down 5->4\" for the section "
+            "4->5 run the other way); "
             "RR-ABC seed 1 plans with the graph's headroom (braking 0.9, 0.2 m/s) for "
             "1.05/1.15/1.30 x the minimum running time of that problem, but with the traction "
             "share the trip time leaves for tracking, as the node graph's planner and `track` "
@@ -331,19 +376,22 @@ def main() -> int:
             "error| <= 0.1 m, |arrival error| <= 0.5 s, energy <= +1 % over the reference, "
             "average jerk <= 0.04 m/s^3. The worst run of each index is named by (section, "
             "trip-time factor, T_d/tau).", ""]
-    text += table(held, "Held-out sections (never seen by the tuning procedure)")
+    text += table(held, "Held-out sections (never seen by the tuning procedure, which ran "
+                        "the training sections up only: every section run down is held out)")
     if trained:
         text += table(trained, "Training sections (metro_ato.control.tuning."
                                "TRAINING_SECTIONS)")
     text += comfort_table(rows)
-    missed = failures(rows)
-    text += ["ATSMC+DOB runs missing a target: " + (str(len(missed)) if missed else "none")]
+    focus = "atsmc-dob" if "atsmc-dob" in args.controllers else args.controllers[0]
+    missed = failures(rows, focus)
+    text += [f"{focus} runs missing a target: " + (str(len(missed)) if missed else "none")]
     if missed:
         text += ["", "Missed targets, by what the plan asks (a run can miss several):", ""]
-        text += causes(rows) + ["", "The runs:", ""] + missed
+        text += causes(rows, focus) + ["", "The runs:", ""] + missed
     print("\n".join(text))
-    if not args.no_write:
-        write_section("lines-tracking", "\n".join(text))
+    if not args.no_write:  # a subset of the controllers has a section of its own
+        write_section("lines-tracking" + ("" if every else "-" + "-".join(args.controllers)),
+                      "\n".join(text))
     return 0
 
 

@@ -2,9 +2,11 @@
 """Run the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md) for the controllers
 and print the gains for metro_ato/control/registry.py TUNED.
 
-The training scenarios: every section of `TRAINING_SECTIONS` with its natural train, planned
-as the node graph plans them (RR-ABC seed 1, headroom 1, 0.9, 0.2 m/s) for each of
-`TRAINING_FACTORS` times the minimum running time of that problem. Same seed and budget for
+The training scenarios: every section of `TRAINING_SECTIONS` (run up) with its natural train,
+planned as the node graph plans a tracked trip and as scripts/bench_lines_tracking.py plans its
+evaluation sections (RR-ABC seed 1, headroom 1, 0.9, 0.2 m/s, then
+planning.headroom.plan_for_tracking: the traction share the trip time leaves and the comfort
+headroom) for each of `TRAINING_FACTORS` times the minimum running time of that problem. Same seed and budget for
 every controller; the current defaults are the first candidate.
 
     python scripts/tune_controllers.py                       # all four, ~1 h on 2 cores
@@ -31,7 +33,7 @@ from metro_ato.control.tuning import (
     tune,
 )
 from metro_ato.io import load_interval, load_train
-from metro_ato.planning.api import plan
+from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.planning.problem import PlanningProblem
 
 NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
@@ -54,7 +56,7 @@ def training_scenarios() -> list[TuningScenario]:
                                           traction_share=HEADROOM[0],
                                           braking_share=HEADROOM[1],
                                           speed_margin_mps=HEADROOM[2])
-                profile = plan(problem, method="rr-abc", rng=np.random.default_rng(1)).profile
+                profile = plan_for_tracking(problem, "rr-abc", 1).result.profile
                 out.append(scenario(vehicle, line, profile, f"{line_name} {i} x{factor:g}"))
     return out
 

@@ -6,10 +6,10 @@ The training scenarios: every section of `TRAINING_SECTIONS` (run up) with its n
 planned as the node graph plans a tracked trip and as scripts/bench_lines_tracking.py plans its
 evaluation sections (RR-ABC seed 1, headroom 1, 0.9, 0.2 m/s, then
 planning.headroom.plan_for_tracking: the traction share the trip time leaves and the comfort
-headroom) for each of `TRAINING_FACTORS` times the minimum running time of that problem. Same seed and budget for
-every controller; the current defaults are the first candidate.
+headroom) for each of `TRAINING_FACTORS` times the minimum running time of that problem.
+Same seed and budget for every controller; the current defaults are the first candidate.
 
-    python scripts/tune_controllers.py                       # all four, ~1 h on 2 cores
+    python scripts/tune_controllers.py                       # all four, 160 + 80 candidates
     python scripts/tune_controllers.py --controllers pid --budget 40 --refine 20 --jobs 1
 """
 from __future__ import annotations
@@ -82,8 +82,8 @@ def run(job: tuple) -> tuple[str, dict, float, float, float]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controllers", nargs="+", default=list(NAMES), choices=NAMES)
-    ap.add_argument("--budget", type=int, default=80, help="random candidates")
-    ap.add_argument("--refine", type=int, default=40, help="local search steps")
+    ap.add_argument("--budget", type=int, default=160, help="random candidates")
+    ap.add_argument("--refine", type=int, default=80, help="local search steps")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     args = ap.parse_args()
     jobs = [(name, args.budget, args.refine) for name in args.controllers]

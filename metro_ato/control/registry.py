@@ -32,10 +32,11 @@ TUNED_PID = PIDParams()
 TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
 # regenerate with `python scripts/tune_controllers.py`). "preview_factor" scales the PID's
-# feed-forward preview with T_d + tau.
-TUNED: dict[str, dict[str, Any]] = {  # training scores 4.485, 6.333, 4.418, 1.629
-    "pid": {"kp_per_s": 0.572, "ki_per_s2": 0.0049, "kd": 0.2231, "kx_per_s2": 0.1349,
-            "preview_factor": 1.0443, "coast_dead_zone_mps2": 0.026},
+# feed-forward preview with T_d + tau. The PID's gains were tuned on the training plans of
+# planning.headroom.plan_for_tracking, the SMCs' on plans without the comfort headroom.
+TUNED: dict[str, dict[str, Any]] = {
+    "pid": {"kp_per_s": 0.6631, "ki_per_s2": 0.0057, "kd": 0.228, "kx_per_s2": 0.136,
+            "preview_factor": 1.0051, "coast_dead_zone_mps2": 0.0274},
     "stsmc": {"beta_per_s": 0.1152, "switching_gain_mps2": 0.3059, "boundary_layer": 0.0819,
               "pq": (5, 3), "power_band_mps": 0.1045, "coast_dead_zone_mps2": 0.03},
     "atsmc": {"beta_per_s": 0.4386, "switching_gain_mps2": 0.1358, "boundary_layer": 0.076,

@@ -204,7 +204,7 @@ def _summary(line: str, method: str, direction: str, recs: list[Record]) -> list
     worst_err, where_err = _worst(recs, lambda r: [abs(t) for t in r.time_error_s])
     worst_cpu, where_cpu = _worst(recs, lambda r: r.cpu_s)
     fails = str(sum(1 for r in recs if r.messages)) if recs[0].method == "optimal" else "-"
-    return [short(line), method, direction, str(len({(r.direction, r.section) for r in recs})),
+    return [short(line), method, direction, str(len({(r.line, r.direction, r.section) for r in recs})),
             str(len(gaps)), f"{worst_err:.3f} ({where_err}) / {np.median(errs):.3f}",
             f"{100 * worst_gap:+.2f} % ({where_gap}) / {100 * np.median(gaps):+.2f} %",
             f"{worst_cpu:.2f} ({where_cpu}) / {np.median(cpus):.2f}", fails]

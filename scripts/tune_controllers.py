@@ -2,12 +2,14 @@
 """Run the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md) for the controllers
 and print the gains for metro_ato/control/registry.py TUNED.
 
-The training scenarios: every section of `TRAINING_SECTIONS` with its natural train, planned
-as the node graph plans them (RR-ABC seed 1, headroom 1, 0.9, 0.2 m/s) for each of
-`TRAINING_FACTORS` times the minimum running time of that problem. Same seed and budget for
-every controller; the current defaults are the first candidate.
+The training scenarios: every section of `TRAINING_SECTIONS` (run up) with its natural train,
+planned as the node graph plans a tracked trip and as scripts/bench_lines_tracking.py plans its
+evaluation sections (RR-ABC seed 1, headroom 1, 0.9, 0.2 m/s, then
+planning.headroom.plan_for_tracking: the traction share the trip time leaves and the comfort
+headroom) for each of `TRAINING_FACTORS` times the minimum running time of that problem.
+Same seed and budget for every controller; the current defaults are the first candidate.
 
-    python scripts/tune_controllers.py                       # all four, ~1 h on 2 cores
+    python scripts/tune_controllers.py                       # all four, 160 + 80 candidates
     python scripts/tune_controllers.py --controllers pid --budget 40 --refine 20 --jobs 1
 """
 from __future__ import annotations
@@ -31,7 +33,7 @@ from metro_ato.control.tuning import (
     tune,
 )
 from metro_ato.io import load_interval, load_train
-from metro_ato.planning.api import plan
+from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.planning.problem import PlanningProblem
 
 NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
@@ -54,7 +56,7 @@ def training_scenarios() -> list[TuningScenario]:
                                           traction_share=HEADROOM[0],
                                           braking_share=HEADROOM[1],
                                           speed_margin_mps=HEADROOM[2])
-                profile = plan(problem, method="rr-abc", rng=np.random.default_rng(1)).profile
+                profile = plan_for_tracking(problem, "rr-abc", 1).result.profile
                 out.append(scenario(vehicle, line, profile, f"{line_name} {i} x{factor:g}"))
     return out
 
@@ -80,8 +82,8 @@ def run(job: tuple) -> tuple[str, dict, float, float, float]:
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--controllers", nargs="+", default=list(NAMES), choices=NAMES)
-    ap.add_argument("--budget", type=int, default=80, help="random candidates")
-    ap.add_argument("--refine", type=int, default=40, help="local search steps")
+    ap.add_argument("--budget", type=int, default=160, help="random candidates")
+    ap.add_argument("--refine", type=int, default=80, help="local search steps")
     ap.add_argument("--jobs", type=int, default=2, help="worker processes")
     args = ap.parse_args()
     jobs = [(name, args.budget, args.refine) for name in args.controllers]

@@ -35,6 +35,7 @@ from metro_ato.model.dynamics import cell_line_resistance_work
 from metro_ato.model.energy import OBJECTIVES, ElectricalEnergy
 from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
+from metro_ato.planning.bridging import bridge_plateaus
 from metro_ato.safety.limits import SafetyLimits, SpeedCurve, compute_safety_limits
 
 SPEED_LIMIT_KINDS = ("safety", "line")
@@ -101,6 +102,11 @@ class PlanningProblem:
     # from the tracking target on the average jerk (Eq. 16-17).
     max_acceleration_mps2: float | None = None
     max_deceleration_mps2: float | None = None
+    # Comfort braking (the heuristics' decoder): bridge the service curve's short plateaus
+    # with one constant deceleration where it is at least this share of the descent's before
+    # them (planning.bridging; None: the curve as it is); planning.headroom sets it for plans
+    # with a comfort target.
+    bridge_ratio: float | None = None
     # What the planners minimise: "traction", the traction work at the wheel (Eq. 11-13), or
     # "net", the net electrical energy at the current collector (model/energy.py).
     objective: str = "traction"
@@ -130,6 +136,9 @@ class PlanningProblem:
                 "speed_margin_mps", self.speed_margin_mps, "a margin in [0, 5] m/s", owner)
         require(0.5 <= self.braking_margin <= 1.0, "braking_margin", self.braking_margin,
                 "a share in [0.5, 1]", owner)
+        require(self.bridge_ratio is None or (math.isfinite(self.bridge_ratio)
+                                              and 0.0 < self.bridge_ratio <= 1.0),
+                "bridge_ratio", self.bridge_ratio, "None or a share in (0, 1]", owner)
         for name in ("max_acceleration_mps2", "max_deceleration_mps2"):
             value = getattr(self, name)
             require(value is None or (math.isfinite(value) and value > 0.0), name, value,
@@ -261,6 +270,10 @@ class Track:
         self.d_max = _tighter(vehicle.max_deceleration_mps2, problem.max_deceleration_mps2)
         self.brake_curve_e = self._braking_curve(1.0)
         self.service_curve_e = self._braking_curve(problem.braking_margin)
+        if problem.bridge_ratio is not None:
+            bridged = bridge_plateaus(self.service_curve_e, self.ds_m, problem.bridge_ratio)
+            if bridged[0] >= 0.5 * problem.start_speed_mps ** 2:   # (else a start on a bridge)
+                self.service_curve_e = bridged
         e0 = 0.5 * problem.start_speed_mps ** 2
         if e0 > self.brake_curve_e[0] * (1.0 + 1e-9) + 1e-9:
             v_max = math.sqrt(2.0 * self.brake_curve_e[0])

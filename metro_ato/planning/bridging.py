@@ -57,7 +57,9 @@ def bridge_plateaus(curve_e: np.ndarray, ds_m: float, ratio: float) -> np.ndarra
         steepest = float(np.max(out[p - 1:end] - out[p:end + 1])) / ds_m
         if d_bridge >= ratio * steepest:
             line = out[p] - d_bridge * (np.arange(end + 1) - p) * ds_m
+            touch = out[end]                 # the tangent point (rounding kept off it)
             out[:end + 1] = np.minimum(out[:end + 1], line)
+            out[end] = touch
             falls = descents()
         k = p - 1
     return out

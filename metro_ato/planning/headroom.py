@@ -32,8 +32,13 @@ these envelopes meets the target at that trip time, and `ComfortCaps.reachable` 
 fitness (`Penalties.max_average_jerk_mps3`, whose free fraction leaves (1 - f) J to the
 controller), so that the search also avoids variation the caps do not bound (a brake for a
 lower limit, then a coast, then the brake to the stop). The search may find no plan on time
-under that term (RR-ABC's decoder brakes onto a lower limit just before the stop, eases off
-and brakes again): `plan_for_tracking` then keeps the plan without it.
+under that term: the heuristics' decoder follows the service braking curve, which brakes onto
+a lower limit shortly before the stop, runs level and brakes again, and those two changes of
+the acceleration are most of a short section's budget. `plan_for_tracking` therefore also
+plans the same problem with those short plateaus bridged by one constant deceleration
+(`PlanningProblem.bridge_ratio`, planning.bridging: some running time for much less
+variation), keeps the on-time comfort plan of least energy, and keeps the plan without the
+comfort headroom only when no comfort plan is on time.
 """
 from __future__ import annotations
 
@@ -195,6 +200,9 @@ def _on_resolution(share: float) -> float:
 
 
 PLAN_TIME_TOLERANCE_S = 0.25   # half the tracking target on the arrival (docs/CONTROL.md)
+# The bridge ratio of the second comfort plan (planning.bridging; chosen on the planners'
+# tuning set, docs/PLANNING.md "Comfort braking").
+BRIDGE_RATIO = 0.6
 
 
 @dataclass(frozen=True)
@@ -212,20 +220,42 @@ class TrackingPlan:
 def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: int = 1,
                       budget: int | None = None, callback: Callback = None,
                       jerk_mps3: float | None = COMFORT_JERK_MPS3) -> TrackingPlan:
-    """Plan `tracking_problem(problem, jerk_mps3)`; the timetable comes first: when that plan
-    misses the trip time by more than PLAN_TIME_TOLERANCE_S and by more than the plan
-    without the comfort headroom does, that plan is the result (`comfortable` False)."""
+    """Plan `tracking_problem(problem, jerk_mps3)`, and the same problem with its short
+    braking plateaus bridged (`bridged_problem`) where that changes its braking curve; of
+    the plans within PLAN_TIME_TOLERANCE_S of the trip time, the one of least energy is the
+    result. The timetable comes first: when neither is on time and the plan without the
+    comfort headroom misses the trip time by less than the first comfort plan does, that plan
+    is the result (`comfortable` False)."""
     comfort = tracking_problem(problem, jerk_mps3)
     result = plan(comfort, method, rng=np.random.default_rng(seed), budget=budget,
                   callback=callback)
     if jerk_mps3 is None:
         return TrackingPlan(result, comfort, None, False)
     caps = comfort_caps(_with_share(problem), jerk_mps3)
-    if abs(result.time_error_s) <= PLAN_TIME_TOLERANCE_S:
-        return TrackingPlan(result, comfort, caps, True)
+    candidates = [(result, comfort)]
+    bridged = bridged_problem(comfort)
+    if bridged is not None:
+        other = plan(bridged, method, rng=np.random.default_rng(seed), budget=budget,
+                     callback=callback)
+        candidates.append((other, bridged))
+    on_time = [c for c in candidates if abs(c[0].time_error_s) <= PLAN_TIME_TOLERANCE_S]
+    if on_time:
+        best, solved = min(on_time, key=lambda c: c[0].energy_j)
+        return TrackingPlan(best, solved, caps, True)
     plain = tracking_problem(problem, None)
     other = plan(plain, method, rng=np.random.default_rng(seed), budget=budget,
                  callback=callback)
     if abs(other.time_error_s) < abs(result.time_error_s) - 0.05:
         return TrackingPlan(other, plain, caps, False)
     return TrackingPlan(result, comfort, caps, True)
+
+
+def bridged_problem(problem: PlanningProblem) -> PlanningProblem | None:
+    """`problem` with BRIDGE_RATIO (`PlanningProblem.bridge_ratio`, planning.bridging), None
+    where that bridges no plateau of its service curve."""
+    bridged = replace(problem, bridge_ratio=BRIDGE_RATIO)
+    if problem.speed_limit == "safety":
+        bridged = bridged.under_limits(problem.track.limits)
+    if np.array_equal(bridged.track.service_curve_e, problem.track.service_curve_e):
+        return None
+    return bridged

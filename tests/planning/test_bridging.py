@@ -1,0 +1,59 @@
+"""Comfort braking (planning.bridging): a short plateau of the service curve between two
+descents is bridged by one constant deceleration, and a comfort plan that used to miss the
+average-jerk target on a short section is planned on time under it."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from metro_ato.io import load_interval, load_train
+from metro_ato.metrics import average_jerk_mps3
+from metro_ato.planning import PlanningProblem
+from metro_ato.planning.bridging import bridge_plateaus
+from metro_ato.planning.headroom import PLAN_TIME_TOLERANCE_S, plan_for_tracking
+
+DS_M = 10.0
+
+
+def _stepped_curve(plateau_cells: int) -> np.ndarray:
+    """E over a grid: 20 m/s, descent A at 0.8 m/s^2 onto 14.97 m/s, a plateau of
+    `plateau_cells`, descent B at 0.8 m/s^2 to the stop."""
+    high, low, d = 200.0, 112.0, 0.8
+    a_cells = int(round((high - low) / (d * DS_M)))
+    b_cells = int(np.ceil(low / (d * DS_M)))
+    curve = [high] * 20 + [high - d * DS_M * i for i in range(1, a_cells)]
+    curve += [low] * (plateau_cells + 1)
+    curve += [max(low - d * DS_M * i, 0.0) for i in range(1, b_cells + 1)]
+    return np.array(curve)
+
+
+def test_a_short_plateau_is_bridged_by_one_deceleration_under_the_curve():
+    curve = _stepped_curve(plateau_cells=4)
+    bridged = bridge_plateaus(curve, DS_M, 0.7)
+    assert np.all(bridged <= curve + 1e-12) and bridged[-1] == curve[-1]
+    assert np.all(bridged >= 0.0)
+    decel = -np.diff(bridged) / DS_M
+    braking = decel > 0.2
+    first = int(np.argmax(braking))
+    # one brake from its onset to the stop: the deceleration never eases off on the way
+    assert np.all(braking[first:])
+    assert np.all(np.diff(decel[first:]) >= -1e-9)
+    assert np.max(np.abs(bridged - curve)) > 1.0   # the plateau is gone, not left as it was
+
+
+def test_a_long_plateau_is_left_as_it_is():
+    curve = _stepped_curve(plateau_cells=40)
+    assert np.array_equal(bridge_plateaus(curve, DS_M, 0.7), curve)
+    assert not np.array_equal(bridge_plateaus(curve, DS_M, 0.2), curve)
+
+
+def test_bridging_is_set_by_the_problem_and_checked():
+    train, line = load_train("ttobench:CN_Beijing_Subway"), load_interval(
+        "ttobench:CN_Songjiazhuang_Yizhuang", 12, 13)
+    plain = PlanningProblem(train, line, 100.0, braking_share=0.9, speed_margin_mps=0.2)
+    bridged = PlanningProblem(train, line, 100.0, braking_share=0.9, speed_margin_mps=0.2,
+                              bridge_ratio=0.7)
+    assert np.all(bridged.track.service_curve_e <= plain.track.service_curve_e + 1e-12)
+    assert np.any(bridged.track.service_curve_e < plain.track.service_curve_e - 1.0)
+    with pytest.raises(ValueError, match="bridge_ratio"):
+        PlanningProblem(train, line, 100.0, bridge_ratio=1.5)

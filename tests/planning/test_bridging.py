@@ -57,3 +57,32 @@ def test_bridging_is_set_by_the_problem_and_checked():
     assert np.any(bridged.track.service_curve_e < plain.track.service_curve_e - 1.0)
     with pytest.raises(ValueError, match="bridge_ratio"):
         PlanningProblem(train, line, 100.0, bridge_ratio=1.5)
+
+
+def test_a_short_section_that_missed_the_jerk_target_meets_it_on_time():
+    """Yizhuang 12 -> 13 at 1.15 x T_min (a held-out evaluation case of
+    scripts/bench_lines_tracking.py): the unbridged comfort plan is late (it brakes onto the
+    15.8 m/s limit 130 m before the stop, eases off and brakes again), so the plan used to be
+    the one without the comfort headroom, and ATSMC+DOB's run had an average jerk of about
+    0.046 m/s^3. The bridged comfort plan is on time and the run meets the 0.04 target."""
+    from metro_ato.control import make_controller, run_closed_loop
+    from metro_ato.plant import PlantParams, TrainPlant
+    from metro_ato.safety import compute_safety_limits
+
+    train = load_train("ttobench:CN_Beijing_Subway")
+    line = load_interval("ttobench:CN_Songjiazhuang_Yizhuang", 12, 13)
+    headroom = dict(braking_share=0.9, speed_margin_mps=0.2)
+    t_min = PlanningProblem(train, line, 1e6, **headroom).track.minimum_running_time_s
+    tracked = plan_for_tracking(PlanningProblem(train, line, round(1.15 * t_min, 2),
+                                                **headroom), "rr-abc", 1)
+    profile = tracked.result.profile
+    assert tracked.comfortable and tracked.problem.bridge_ratio is not None
+    assert abs(tracked.result.time_error_s) <= PLAN_TIME_TOLERANCE_S
+    assert average_jerk_mps3(profile.t_s, profile.a_mps2) <= 0.9 * 0.04
+    limits = compute_safety_limits(train, line)
+    plant = TrainPlant(train, line, PlantParams(delay_s=0.5, lag_s=0.1), limits=limits)
+    ctrl = make_controller("atsmc-dob", 0.5, 0.1, envelope=plant.nominal_tables)
+    summary = run_closed_loop(profile, ctrl, plant, limit=limits.safety).summary()
+    assert summary["stopped"] and summary["atp_interventions"] == 0
+    assert summary["avg_jerk_mps3"] <= 0.04
+    assert abs(summary["arrival_time_error_s"]) <= 0.5 and abs(summary["stop_error_m"]) <= 0.1

@@ -203,6 +203,7 @@ PLAN_TIME_TOLERANCE_S = 0.25   # half the tracking target on the arrival (docs/C
 # The bridge ratio of the second comfort plan (planning.bridging; chosen on the planners'
 # tuning set, docs/PLANNING.md "Comfort braking").
 BRIDGE_RATIO = 0.6
+COMFORT_BOUND_SHARE = 0.95   # a plan this close to the comfort term's free zone was shaped by it
 
 
 @dataclass(frozen=True)
@@ -220,8 +221,9 @@ class TrackingPlan:
 def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: int = 1,
                       budget: int | None = None, callback: Callback = None,
                       jerk_mps3: float | None = COMFORT_JERK_MPS3) -> TrackingPlan:
-    """Plan `tracking_problem(problem, jerk_mps3)`, and the same problem with its short
-    braking plateaus bridged (`bridged_problem`) where that changes its braking curve; of
+    """Plan `tracking_problem(problem, jerk_mps3)`, and, where the comfort term may have
+    shaped that plan (`_comfort_bound`), the same problem with its short braking plateaus
+    bridged (`bridged_problem`) where that changes its braking curve; of
     the plans within PLAN_TIME_TOLERANCE_S of the trip time, the one of least energy is the
     result. The timetable comes first: when neither is on time and the plan without the
     comfort headroom misses the trip time by less than the first comfort plan does, that plan
@@ -233,7 +235,7 @@ def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: in
         return TrackingPlan(result, comfort, None, False)
     caps = comfort_caps(_with_share(problem), jerk_mps3)
     candidates = [(result, comfort)]
-    bridged = bridged_problem(comfort)
+    bridged = (bridged_problem(comfort) if _comfort_bound(result, comfort) else None)
     if bridged is not None:
         other = plan(bridged, method, rng=np.random.default_rng(seed), budget=budget,
                      callback=callback)
@@ -248,6 +250,19 @@ def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: in
     if abs(other.time_error_s) < abs(result.time_error_s) - 0.05:
         return TrackingPlan(other, plain, caps, False)
     return TrackingPlan(result, comfort, caps, True)
+
+
+def _comfort_bound(result: PlanResult, problem: PlanningProblem) -> bool:
+    """Whether the comfort term may have shaped `result`: it misses the trip time by more
+    than PLAN_TIME_TOLERANCE_S, or its average jerk over T_D (as the fitness reads it) is
+    within COMFORT_BOUND_SHARE of the edge of the term's free zone or above it. Below, the
+    search ran as without the term, and bridging (for less variation) has nothing to give."""
+    if abs(result.time_error_s) > PLAN_TIME_TOLERANCE_S:
+        return True
+    a = result.profile.a_mps2
+    average = float(np.sum(np.abs(np.diff(a[:-1])))) / problem.trip_time_s
+    pen = problem.penalties
+    return average >= COMFORT_BOUND_SHARE * pen.comfort_free_fraction * pen.max_average_jerk_mps3
 
 
 def bridged_problem(problem: PlanningProblem) -> PlanningProblem | None:

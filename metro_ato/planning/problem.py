@@ -103,9 +103,9 @@ class PlanningProblem:
     max_acceleration_mps2: float | None = None
     max_deceleration_mps2: float | None = None
     # Comfort braking (the heuristics' decoder): bridge the service curve's short plateaus
-    # with one constant deceleration where it is at least this share of the descent's before
-    # them (planning.bridging; None: the curve as it is); planning.headroom sets it for plans
-    # with a comfort target.
+    # with one constant deceleration where it is at least this share of the steepest one it
+    # replaces (planning.bridging; None: the curve as it is); planning.headroom.
+    # plan_for_tracking plans comfort plans with it too.
     bridge_ratio: float | None = None
     # What the planners minimise: "traction", the traction work at the wheel (Eq. 11-13), or
     # "net", the net electrical energy at the current collector (model/energy.py).
@@ -272,7 +272,8 @@ class Track:
         self.service_curve_e = self._braking_curve(problem.braking_margin)
         if problem.bridge_ratio is not None:
             bridged = bridge_plateaus(self.service_curve_e, self.ds_m, problem.bridge_ratio)
-            if bridged[0] >= 0.5 * problem.start_speed_mps ** 2:   # (else a start on a bridge)
+            # a train starting above the bridge keeps the curve as it is
+            if bridged[0] >= 0.5 * problem.start_speed_mps ** 2:
                 self.service_curve_e = bridged
         e0 = 0.5 * problem.start_speed_mps ** 2
         if e0 > self.brake_curve_e[0] * (1.0 + 1e-9) + 1e-9:

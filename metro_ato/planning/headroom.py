@@ -51,6 +51,7 @@ import numpy as np
 from metro_ato.errors import InfeasibleError, require
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.planning.api import PlanResult, plan
+from metro_ato.planning.fitness import average_jerk_mps3
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
 
@@ -259,8 +260,8 @@ def _comfort_bound(result: PlanResult, problem: PlanningProblem) -> bool:
     search ran as without the term, and bridging (for less variation) has nothing to give."""
     if abs(result.time_error_s) > PLAN_TIME_TOLERANCE_S:
         return True
-    a = result.profile.a_mps2
-    average = float(np.sum(np.abs(np.diff(a[:-1])))) / problem.trip_time_s
+    cells_a = result.profile.a_mps2[np.newaxis, :-1]   # the last sample holds after the stop
+    average = float(average_jerk_mps3(cells_a, problem.trip_time_s)[0])
     pen = problem.penalties
     return average >= COMFORT_BOUND_SHARE * pen.comfort_free_fraction * pen.max_average_jerk_mps3
 

@@ -40,7 +40,8 @@ from metro_ato.planning import PlanningProblem, decoding, plan  # noqa: E402
 from metro_ato.planning.batch import plan_many  # noqa: E402
 from metro_ato.planning.optimal import GAP_TARGET, TIME_TOLERANCE_S, solve_optimal  # noqa: E402
 from metro_ato.planning.polish import polish  # noqa: E402
-from metro_ato.sweep.scenario import interval, stop_count  # noqa: E402
+from metro_ato.model.line import DIRECTIONS  # noqa: E402
+from metro_ato.sweep.scenario import interval, section_label, stop_count  # noqa: E402
 from benchmarks_md import write_section  # noqa: E402
 
 # (line, train, speed limit): each bundled line with its natural train.
@@ -61,7 +62,6 @@ TUNING_FACTORS = (1.10, 1.20)
 TUNING_SEEDS = (100, 101, 102, 103, 104)
 SEEDS = (1, 2, 3)        # RR-ABC; the baselines run seed 1 (ABC's batches of 20 are slow)
 HEURISTICS = ("rr-abc", "abc", "ga")
-DIRECTIONS = ("up", "down")  # up: the line as its file stores it; down: Line.reversed
 LONG_CELLS = 300        # above this, one seed per heuristic (and --quick skips the section)
 
 
@@ -71,13 +71,6 @@ def say(text: str = "") -> None:
 
 def short(name: str) -> str:
     return name.split(":")[-1]
-
-
-def section_label(direction: str, i: int, stops: int) -> str:
-    """Section `i` (counted along the direction of travel) by the file's stop indices."""
-    if direction == "up":
-        return f"{i}->{i + 1}"
-    return f"down {stops - 1 - i}->{stops - 2 - i}"
 
 
 def section_problem(line_name: str, train_name: str, limit: str, i: int,

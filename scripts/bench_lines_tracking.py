@@ -42,13 +42,14 @@ from metro_ato.control.reference import profile_energy_j
 from metro_ato.control.tuning import TRAINING_SECTIONS
 from metro_ato.io import load_train
 from metro_ato.metrics import average_jerk_mps3
+from metro_ato.model.line import DIRECTIONS
 from metro_ato.model.tables import TrainTables
 from metro_ato.plant import PlantParams, TrainPlant
 from metro_ato.planning.api import plan
 from metro_ato.planning.headroom import plan_for_tracking, tracking_problem
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.safety import compute_safety_limits
-from metro_ato.sweep.scenario import interval, stop_count
+from metro_ato.sweep.scenario import interval, section_label, stop_count
 
 from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
 
@@ -65,7 +66,6 @@ LONG = {"ttobench:00_reference", "ttobench:00_var_gradient_plus_10",
 FACTORS = (1.05, 1.15, 1.30)
 PAIRS = ((0.5, 0.1), (1.2, 0.4))
 NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
-DIRECTIONS = ("up", "down")  # up: the line as its file stores it; down: Line.reversed
 HEADROOM = (1.0, 0.9, 0.2)  # the graph's default (metro_ato/launch/options.py --headroom)
 PLAN_SEED = 1
 # index -> (target, how the run's value is compared): the tracking targets (docs/CONTROL.md).
@@ -114,20 +114,13 @@ def n_sections(line_name: str, direction: str = "up") -> int:
     return stop_count(line_name, direction) - 1
 
 
-def section_label(direction: str, section: int, sections: int) -> str:
-    """Section `section` (counted along the direction of travel) by the file's stop indices."""
-    if direction == "up":
-        return str(section)
-    return f"down {sections - section}->{sections - section - 1}"
-
-
 def run_section(job: tuple) -> list[dict]:
     """All factors, pairs and controllers on one section (one worker process); `section`
     counts along the direction of travel."""
     line_name, train_name, direction, section, factors, pairs, names = job
     vehicle = load_train(train_name)
     line = interval(line_name, section, section + 1, direction)
-    label = section_label(direction, section, n_sections(line_name, direction))
+    label = section_label(direction, section, stop_count(line_name, direction))
     limits = compute_safety_limits(vehicle, line)
     base = PlanningProblem(vehicle, line, 1e6, traction_share=HEADROOM[0],
                            braking_share=HEADROOM[1], speed_margin_mps=HEADROOM[2])

@@ -16,9 +16,8 @@ from functools import cached_property
 from typing import Sequence
 
 from metro_ato.errors import ParameterError, require
-from metro_ato.model.line import Line
+from metro_ato.model.line import DIRECTIONS, Line
 
-DIRECTIONS = ("up", "down")
 SAME_POSITION_M = 1e-6     # two timing points this close are at one position
 STATION_MATCH_M = 0.5      # a stop this close to a track station takes its name
 

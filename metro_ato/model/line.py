@@ -224,6 +224,8 @@ class Line:
 
 
 REVERSED_SUFFIX = " (reversed)"
+# up: the line as its file stores it; down: the other way (`Line.reversed`)
+DIRECTIONS = ("up", "down")
 
 
 def _radius_at(curve: CurveSection, position_m: float) -> float:

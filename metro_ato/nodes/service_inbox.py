@@ -13,7 +13,7 @@ import numpy as np
 from rclpy.node import Node
 
 from metro_ato.errors import MessageError, MetroAtoError
-from metro_ato.model.line import Line
+from metro_ato.model.line import DIRECTIONS, Line
 from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import ForeignMessage
 from metro_ato.nodes.messages import table_from_msg, table_msg
@@ -22,7 +22,6 @@ from metro_ato.profile import PROFILE_FIELDS, SpeedProfile
 from metro_ato.service.planner import Section
 from metro_ato.service.schedule import ServiceLeg, ServiceSchedule
 
-DIRECTIONS = ("up", "down")
 
 
 def journey_rows(schedule: ServiceSchedule) -> np.ndarray:

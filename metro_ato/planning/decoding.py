@@ -264,17 +264,20 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         # Look ahead along the curve by the time a jerk-limited brake onset takes, so a train
         # riding a limit starts braking before the curve bends down, not at the bend.
         ahead = curve_v_ahead[k:].take((v * look_cells).astype(np.int64))
-        target_v = target_rows[sec]
-        err = minimum(target_v, ahead) - v
         # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
-        reach = sqrt(jdt2 + two_j * np.abs(err)) - jdt
-        drive = minimum(maximum(np.copysign(reach, err), neg_d_srv), a_tr)
+        err = target_rows[sec] - v
+        drive = maximum(np.copysign(sqrt(jdt2 + two_j * np.abs(err)) - jdt, err), neg_d_srv)
         if NO_CRUISE_BRAKING:   # faster than the cruise speed (not the curve): coast
-            maximum(drive, neg_resist, out=drive, where=target_v < ahead)
+            drive = maximum(drive, neg_resist)
+        drive = minimum(drive, a_tr)
+        err = ahead - v
+        onset = maximum(np.copysign(sqrt(jdt2 + two_j * np.abs(err)) - jdt, err), neg_d_srv)
         coasted = coasted_rows[k]
         if any_persist:
             np.copyto(coasted, one, where=persist)
-        want = drive + coasted * (neg_resist - drive)
+        # Driven or coasted, never faster than the look-ahead allows: a coast that a descent
+        # carries up to a limit starts braking before the curve bends down as well.
+        want = minimum(drive + coasted * (neg_resist - drive), onset)
         gap = maximum(curve_v_at[k] - v, zero)
         follow = sqrt(jdt2 + two_j * gap) + (slope[k] - jdt)
         if plateau_inv_m[k] > 0.0:

@@ -24,6 +24,14 @@ def oriented(line: Line, direction: str) -> Line:
     raise ParameterError("direction", direction, "'up' or 'down'")
 
 
+def section_label(direction: str, section: int, stops: int) -> str:
+    """Section `section` (counted along the direction of travel) of a line of `stops` stops,
+    named by the line file's stop indices: "4->5" up, "down 5->4" for 4->5 run the other way."""
+    if direction == "up":
+        return f"{section}->{section + 1}"
+    return f"down {stops - 1 - section}->{stops - 2 - section}"
+
+
 @lru_cache(maxsize=32)
 def train(spec: str, regenerative_braking: bool, receptivity: float | None = None,
           auxiliary_power_kw: float | None = None) -> Vehicle:

@@ -30,6 +30,7 @@ from typing import Any
 from metro_ato.control.registry import CONTROLLERS
 from metro_ato.errors import MetroAtoError
 from metro_ato.model.energy import OBJECTIVES
+from metro_ato.model.line import DIRECTIONS
 from metro_ato.io.parsing import parse_yaml
 from metro_ato.names import did_you_mean, one_of
 from metro_ato.planning.api import METHODS
@@ -41,7 +42,6 @@ RANDOM_FIELDS = ("count", "seed", "draws")
 DISTRIBUTIONS = ("uniform", "normal", "integers", "choice")
 SECTION = "section"           # spec field: [from_stop, to_stop] or "all"
 ALL_SECTIONS = "all"
-DIRECTIONS = ("up", "down")
 REFERENCES = ("plan", "coast")
 CHOICES: dict[str, tuple[str, ...]] = {
     "direction": DIRECTIONS, "speed_limit": tuple(SPEED_LIMIT_KINDS),

@@ -1,6 +1,6 @@
 """Comfort braking (planning.bridging): a short plateau of the service curve between two
-descents is bridged by one constant deceleration, and a comfort plan that used to miss the
-average-jerk target on a short section is planned on time under it."""
+descents is bridged by one constant deceleration, and a section whose comfort plan runs late
+is planned on time, and comfortably, under it."""
 from __future__ import annotations
 
 import numpy as np
@@ -59,21 +59,19 @@ def test_bridging_is_set_by_the_problem_and_checked():
         PlanningProblem(train, line, 100.0, bridge_ratio=1.5)
 
 
-def test_a_short_section_that_missed_the_jerk_target_meets_it_on_time():
-    """Yizhuang 12 -> 13 at 1.15 x T_min (a held-out evaluation case of
-    scripts/bench_lines_tracking.py): the unbridged comfort plan is late (it brakes onto the
-    15.8 m/s limit 130 m before the stop, eases off and brakes again), so the plan used to be
-    the one without the comfort headroom, and ATSMC+DOB's run had an average jerk of about
-    0.046 m/s^3. The bridged comfort plan is on time and the run meets the 0.04 target."""
+def test_a_section_whose_comfort_plan_is_late_is_planned_on_time_bridged():
+    """Yizhuang 0 -> 1 at 1.05 x T_min (a held-out evaluation case of
+    scripts/bench_lines_tracking.py): the unbridged comfort plan runs late; the bridged one is
+    on time, and ATSMC+DOB's run on it meets the 0.04 m/s^3 jerk target."""
     from metro_ato.control import make_controller, run_closed_loop
     from metro_ato.plant import PlantParams, TrainPlant
     from metro_ato.safety import compute_safety_limits
 
     train = load_train("ttobench:CN_Beijing_Subway")
-    line = load_interval("ttobench:CN_Songjiazhuang_Yizhuang", 12, 13)
+    line = load_interval("ttobench:CN_Songjiazhuang_Yizhuang", 0, 1)
     headroom = dict(braking_share=0.9, speed_margin_mps=0.2)
     t_min = PlanningProblem(train, line, 1e6, **headroom).track.minimum_running_time_s
-    tracked = plan_for_tracking(PlanningProblem(train, line, round(1.15 * t_min, 2),
+    tracked = plan_for_tracking(PlanningProblem(train, line, round(1.05 * t_min, 2),
                                                 **headroom), "rr-abc", 1)
     profile = tracked.result.profile
     assert tracked.comfortable and tracked.problem.bridge_ratio is not None

@@ -26,9 +26,10 @@ Driving law per grid cell, for every candidate at once (numpy over the populatio
 ahead ends on a lower limit (a plateau, not the stop) and the constant deceleration that meets
 it there is within one cell's jerk step (j dt), that deceleration is allowed as well: a train
 slightly above a small limit drop brakes gently onto it instead of following the curve's
-slope down and driving back up. In drive mode the
-  cruise speed is also capped by the curve a braking-onset time (d / j) ahead, so a train
-  riding a limit starts braking before the curve bends down instead of at the bend.
+slope down and driving back up. Driven or coasted,
+  the acceleration is also capped by the approach (with jerk j) to the curve's speed a
+  braking-onset time (d / j) ahead, so a train riding a limit, or carried up to it by a
+  descent, starts braking before the curve bends down instead of at the bend.
 The jerk limit is part of the decoding: instant mode switches would give unbounded jerk. The
 jerk of the result is measured afterwards and penalised (Eq. 17) where it exceeds the limit.
 """

@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import hashlib
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -15,7 +15,11 @@ from numpy.typing import ArrayLike
 from metro_ato.errors import ParameterError
 from metro_ato.sim.modes import Run
 
+if TYPE_CHECKING:
+    from metro_ato.model.line import Line
+
 PROFILE_FIELDS = ("t_s", "s_m", "v_mps", "a_mps2", "mode")
+POSITION_TOLERANCE_M = 0.5   # how far a profile's ends may lie from its interval's stations
 
 
 @dataclass(frozen=True, eq=False)
@@ -101,3 +105,19 @@ class SpeedProfile:
         """v(s) by interpolation over position (for position-based tracking)."""
         s_unique, idx = np.unique(self.s_m, return_index=True)
         return np.interp(np.asarray(s_m, dtype=float), s_unique, self.v_mps[idx])
+
+
+def profile_mismatch(profile: SpeedProfile, line: Line) -> str | None:
+    """None when `profile` belongs to the line data at hand: it runs from the line's first to
+    its last station and ends at rest; else what is wrong, for a log line or a status message.
+    Checked before a departure and before a controller tracks it: a profile planned for
+    another interval (stale after the line data changed, or simply wrong) drives no train."""
+    start_m, stop_m = line.stations[0].position_m, line.stations[-1].position_m
+    s0, s1 = float(profile.s_m[0]), float(profile.s_m[-1])
+    if abs(s0 - start_m) > POSITION_TOLERANCE_M or abs(s1 - stop_m) > POSITION_TOLERANCE_M:
+        return (f"the profile runs from {s0:.1f} m to {s1:.1f} m, the line's interval from "
+                f"{start_m:.1f} m to {stop_m:.1f} m (allowed: within "
+                f"{POSITION_TOLERANCE_M:g} m)")
+    if float(profile.v_mps[-1]) > 0.2:
+        return f"the profile ends at {float(profile.v_mps[-1]):.2f} m/s, not at rest"
+    return None

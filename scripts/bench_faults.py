@@ -42,13 +42,13 @@ def _kill_controller_mid_trip(graph, params_file: Path, domain: int, at_step: in
                      and launcher.count_subscribers("/train/state") == 2, 30)
     graph.wait_until_matched()
     launcher.depart()
-    graph.spin_until(lambda: plant.trip is not None and plant.trip.k >= at_step, 300)
+    graph.spin_until(lambda: plant.trips.trip is not None and plant.trips.trip.k >= at_step, 300)
     first.send_signal(signal.SIGKILL)
     first.wait()
     second = start_node("tracking_controller", params_file, domain,
                         log_dir / "controller2.log")
     try:
-        graph.spin_until(lambda: plant.finished, 600)
+        graph.spin_until(lambda: plant.trips.finished, 600)
         graph.drain()
     finally:
         second.send_signal(signal.SIGINT)
@@ -78,10 +78,10 @@ def run_case(name: str, scenario, domain: int) -> dict:
             _kill_controller_mid_trip(graph, write_params_file(scenario, None,
                                                                folder / "params.yaml"),
                                       domain, at_step=4000, log_dir=folder)
-            outcome = plant.outcome
+            outcome = plant.trips.outcome
         else:
             outcome = graph.run_trip()
-        published = plant.states_published
+        published = plant.trips.states_published
         injected = {"commands": plant._command_faults, "states":
                     getattr(graph.nodes.get("tracking_controller"), "_state_faults", None)}
         injected = {k: (f.counts()["lost"], f.counts()["spikes"]) if f is not None else (0, 0)

@@ -63,9 +63,9 @@ def _stamp_process_time():
     depart, finish = TrainPlantNode._maybe_depart, TrainPlantNode._finish
 
     def stamped_depart(self):
-        was_departed = self.departed
+        was_departed = self.trips.departed
         depart(self)
-        if self.departed and not was_departed:
+        if self.trips.departed and not was_departed:
             self.process_departed_s = time.process_time()
 
     def stamped_finish(self, *args, **kwargs):
@@ -110,10 +110,10 @@ def trip(config: str, scenario, domain: int) -> dict:
             tap_recorder(graph.nodes["recorder"], view)
         outcome = graph.run_trip()
         plant = graph.nodes["train_plant"]
-        steps = plant.trip.k + plant.trip.lead_steps
+        steps = plant.trips.trip.k + plant.trips.trip.lead_steps
         row = {"config": config, "outcome": outcome,
-               "speed": plant.trip.k * plant.params.dt_s /
-               (plant.wall_finished_s - plant.wall_departed_s),
+               "speed": plant.trips.trip.k * plant.params.dt_s /
+               (plant.times.wall_finished_s - plant.times.wall_departed_s),
                "cpu_us": (plant.thread_finished_s - plant.thread_departed_s) / steps * 1e6,
                "process_us": (plant.process_finished_s - plant.process_departed_s) / steps * 1e6,
                "load": os.getloadavg()[0]}

@@ -39,9 +39,9 @@ def _stamp_cpu_time():
     depart, finish = TrainPlantNode._maybe_depart, TrainPlantNode._finish
 
     def stamped_depart(self):
-        was_departed = self.departed
+        was_departed = self.trips.departed
         depart(self)
-        if self.departed and not was_departed:
+        if self.trips.departed and not was_departed:
             self.thread_departed_s = time.thread_time()
 
     def stamped_finish(self, *args, **kwargs):
@@ -67,14 +67,14 @@ def graph_trip(scenario, executor: str, domain: int, clock_from_recorder: bool):
     try:
         outcome = graph.run_trip()
         plant = graph.nodes["train_plant"]
-        wall = plant.wall_finished_s - plant.wall_departed_s
+        wall = plant.times.wall_finished_s - plant.times.wall_departed_s
         cpu = plant.thread_finished_s - plant.thread_departed_s
-        steps = plant.trip.k + plant.trip.lead_steps
+        steps = plant.trips.trip.k + plant.trips.trip.lead_steps
         messages = sum(graph.nodes["recorder"].received.values())
     finally:
         graph.close()
         rclpy.shutdown(context=context)
-    return {"outcome": outcome, "sim": plant.trip.k * plant.params.dt_s, "wall": wall, "cpu": cpu,
+    return {"outcome": outcome, "sim": plant.trips.trip.k * plant.params.dt_s, "wall": wall, "cpu": cpu,
             "steps": steps, "messages": messages, "run": load_recorded_run(str(mcap))}
 
 

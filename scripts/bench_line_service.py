@@ -76,7 +76,7 @@ def main(argv=None) -> int:
 
     def sample() -> None:
         while not stop.wait(5.0):
-            trip = plant.trip
+            trip = plant.trips.trip
             if trip is not None and hasattr(trip, "service_time_s"):
                 samples.append((trip.service_time_s, rss_mb()))
 
@@ -86,11 +86,11 @@ def main(argv=None) -> int:
     try:
         outcome = graph.run_trip(trip_timeout_s=36000.0)
         wall = time.perf_counter() - start
-        planning_wall = plant.wall_departed_s - start       # the whole service is planned first
-        trip_wall = plant.wall_finished_s - plant.wall_departed_s
-        trip_cpu = plant.cpu_finished_s - plant.cpu_departed_s
-        published = plant.trip.steps + 1
-        service_s = plant.trip.service_time_s
+        planning_wall = plant.times.wall_departed_s - start       # the whole service is planned first
+        trip_wall = plant.times.wall_finished_s - plant.times.wall_departed_s
+        trip_cpu = plant.times.cpu_finished_s - plant.times.cpu_departed_s
+        published = plant.trips.trip.steps + 1
+        service_s = plant.trips.trip.service_time_s
         recorder = graph.nodes["recorder"]
         received = dict(recorder.received)
     finally:

@@ -58,13 +58,13 @@ def main() -> int:
         plant, controller = graph.nodes["train_plant"], graph.nodes["tracking_controller"]
         while sim_s < args.hours * 3600.0:
             outcome = graph.run_trip()
-            steps = plant.states_published
+            steps = plant.trips.states_published
             sim_s += steps * plant.params.dt_s
             for topic in ("/train/state", "/clock"):
                 published[topic] = published.get(topic, 0) + steps
-            final = plant.trip.states[-1]
-            rows.append((plant.trip, outcome, sim_s, rss_kib(), final[1]))
-            print(f"trip {plant.trip:3d} {outcome}: sim {sim_s:7.0f} s, "
+            final = plant.trips.trip.states[-1]
+            rows.append((plant.trips.count, outcome, sim_s, rss_kib(), final[1]))
+            print(f"trip {plant.trips.count:3d} {outcome}: sim {sim_s:7.0f} s, "
                   f"RSS {rss_kib() / 1024:6.1f} MiB, stop at {final[1]:.3f} m")
         published["/train/command"] = controller.answered
         received = dict(graph.nodes["recorder"].received)

@@ -228,9 +228,9 @@ def rerun(args: argparse.Namespace, context, domain: int) -> int:
         with StopRequest() as stop:
             info["outcome"] = graph.run_trip(stop=stop)
         plant = graph.nodes["train_plant"]
-        if plant.times.trip_wall_s and plant.trip is not None:
+        if plant.times.trip_wall_s and plant.trips.trip is not None:
             info["trip_wall_s"] = plant.times.trip_wall_s
-            info["real_time_factor"] = plant.trip.k * plant.params.dt_s / info["trip_wall_s"]
+            info["real_time_factor"] = plant.trips.trip.k * plant.params.dt_s / info["trip_wall_s"]
         info["isolation"] = {"domain_id": domain, "namespace": namespace or "/",
                              "run_id": scenario.run_id,
                              "collisions": list(graph.launcher.collisions)}

@@ -100,9 +100,10 @@ def choose_domain(requested: int | None) -> tuple[int, str | None]:
 def _progress_printer(graph):
     def show(plan: dict, train: dict) -> None:
         plant = graph.nodes.get("train_plant")
-        if train.get("state") == "running" and plant is not None and plant.trip is not None:
-            st = plant.trip.plant.state
-            print(f"  running  t = {plant.trip.k * plant.params.dt_s:7.1f} s  s = "
+        trip = None if plant is None else plant.trips.trip
+        if train.get("state") == "running" and trip is not None:
+            st = trip.plant.state
+            print(f"  running  t = {trip.k * plant.params.dt_s:7.1f} s  s = "
                   f"{st.s_m:7.1f} m  v = {st.v_mps * 3.6:5.1f} km/h", flush=True)
         elif plan:
             print(f"  planner  {plan.get('state')}: {plan.get('message', '')}", flush=True)
@@ -138,10 +139,9 @@ def run_in_process(scenario, mcap: Path, domain: int, executor: str,
                 info["message"] = f"stopped by {stop.signal_name}"
         plant = graph.nodes["train_plant"]
         trip_wall = plant.times.trip_wall_s
-        if trip_wall and plant.trip is not None:
+        if trip_wall and plant.trips.trip is not None:
             info["trip_wall_s"] = trip_wall
-            steps = (plant.trip.steps if scenario.service else
-                     plant.trip.k + plant.trip.lead_steps)
+            steps = plant.trips.trip.steps
             info["real_time_factor"] = steps * plant.params.dt_s / trip_wall
             # the process's CPU time over the trip: what the run costs on a loaded machine
             info["trip_cpu_s"] = plant.times.cpu_finished_s - plant.times.cpu_departed_s
@@ -179,7 +179,7 @@ def run_processes(scenario, mcap: Path, domain: int, out: Path, view=None) -> di
         stop_nodes,
         write_params_file,
     )
-    from metro_ato.nodes.graph import Launcher
+    from metro_ato.nodes.launcher import Launcher
     from metro_ato.nodes.runtime import StopRequest, make_executor, spin_until
 
     params = write_params_file(scenario, str(mcap), out / "params.yaml")

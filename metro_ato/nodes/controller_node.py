@@ -1,10 +1,11 @@
 """Tracking controller node: one command per plant step, from the train state and the profile.
 
 The controller (atsmc-dob | atsmc | stsmc | pid) is built when the line, the train and a
-profile of this run have arrived, and rebuilt when a new profile arrives; it runs under the
-core's supervision (`control/supervision.py`: stale input, the safe command, recovery after a
-watchdog or ATP brake). Each `train/state` is answered on `train/command` with the same step;
-a state lost on the way (injected faults) is answered from the last one that arrived.
+profile of this run have arrived, and rebuilt when a new profile arrives
+(`control/trip_tracking.py`); it runs under the core's supervision (`control/supervision.py`:
+stale input, the safe command, recovery after a watchdog or ATP brake). Each `train/state` is
+answered on `train/command` with the same step; a state lost on the way (injected faults) is
+answered from the last one that arrived.
 `control/status` reports once the command writer has matched its readers (`command_readers`)
 and, with the plant among them, the `train/state` reader the plant's writer: the plant's
 departure waits for it.
@@ -12,8 +13,8 @@ departure waits for it.
 A line service (`service`, `service_controller.py`): each leg is tracked on its section of
 `plan/sections` (the latest revision), the train held at the station until the leg's section
 is in and once it has ended; until a re-planned section of the running leg is in, the
-controller tracks what it has (after an override, its recovery reference). Its events then carry the leg and the
-measured state.
+controller tracks what it has (after an override, its recovery reference). Its events then
+carry the leg and the measured state.
 """
 from __future__ import annotations
 
@@ -22,10 +23,10 @@ import sys
 
 from rclpy.node import Node
 
-from metro_ato.control.registry import make_controller, make_supervised
+from metro_ato.control.registry import make_controller
 from metro_ato.control.supervision import CODE_HOLD, SAFE_COMMAND_MPS2, Supervisor
+from metro_ato.control.trip_tracking import TripTracking
 from metro_ato.model.tables import TrainTables
-from metro_ato.nodes.consistency import profile_mismatch
 from metro_ato.nodes.contract import topic
 from metro_ato.nodes.declare import declare_parameters
 from metro_ato.nodes.departure import SERVICE_TRACKING
@@ -62,9 +63,8 @@ class TrackingControllerNode(Node):
         self._stale_steps = int(round(s["state_timeout_s"] / self.dt_s))
         self._state_faults = make_injector(self, "fault_state_", self.dt_s)
         self.guard = InputGuard(self, lambda kind, message: self._event(kind, 0, 0.0, message))
-        self.supervisor: Supervisor | None = None
-        self._tables = self._profile = self._vehicle = self._line = None
-        self._last_step = -(2**62)
+        self.trip_tracking = TripTracking(self.name_, s["delay_s"], s["lag_s"], self.dt_s,
+                                          self._stale_steps)
         self._tracking: str | None = None   # what it answers train/state with (control/status)
         self.events: list[dict] = []
         self.answered = 0
@@ -99,67 +99,45 @@ class TrackingControllerNode(Node):
         return True
 
     def _on_scenario(self, vehicle, line) -> None:
-        self._tables, self._vehicle, self._line = TrainTables(vehicle, line), vehicle, line
+        tables = TrainTables(vehicle, line)
+        self.trip_tracking.set_line(vehicle, line, tables)
         if self.service:
-            self.legs.set_line(vehicle, line, self._tables)
+            self.legs.set_line(vehicle, line, tables)
             self._tracking = SERVICE_TRACKING
             self._publish_status("ready", "a line service: tracking plan/sections leg by leg")
         self._build()
 
     def _on_profile(self, profile) -> None:
-        self._profile = profile
+        self.trip_tracking.profile = profile
         self._build()
 
     def _build(self) -> None:
-        if self._tables is None or self._profile is None:
+        status = self.trip_tracking.build()
+        if status is None:
             return
-        s = self.settings
-        mismatch = profile_mismatch(self._profile, self._line)
-        if mismatch is not None:  # a stale or foreign reference: nothing is tracked on it
-            if self.supervisor is None:
-                self._event("profile-rejected", 0, 0.0, mismatch)
-            else:
-                self.supervisor.hold_reference(mismatch)
-                self._publish_events(self.supervisor)
-            self._publish_status("waiting" if self.supervisor is None else "holding",
-                                 f"profile rejected: {mismatch}")
-            return
-        self._tracking = self._profile.digest()
-        self.supervisor = make_supervised(self.name_, s["delay_s"], s["lag_s"], self.dt_s,
-                                          self._tables, self._profile, self._vehicle,
-                                          self._line, self._stale_steps)
-        self._publish_status("ready", f"tracking a {self.supervisor.reference.end_time_s:.1f}"
-                             " s profile")
+        if status[0] == "ready":
+            self._tracking = self.trip_tracking.tracking
+        self._publish_events(self.trip_tracking)
+        self._publish_status(*status)
 
     def _on_state(self, data: bytes) -> None:
-        if self.service:
-            if not self.legs.lines:
-                return
-            row = self.guard.decode(self._state_codec.decode_cdr, data)
-            if row is None:
-                return
-            self._event_extra = {"leg": self.legs.leg, "s_m": row[_S_MEASURED],
-                                 "v_mps": row[_V_MEASURED]}
-            supervisor = self.legs.supervisor_at(int(row[0]), row[1], row[_S_MEASURED],
-                                                 row[_V_MEASURED])
-            self._event_extra["leg"] = self.legs.leg
-            if supervisor is None:   # no section for this leg yet: hold the train
-                self._publish_command(self._command_codec.encode_cdr((
-                    int(row[0]), row[1], SAFE_COMMAND_MPS2, row[_S_MEASURED], 0.0, CODE_HOLD)))
-                self.answered += 1
-                return
-            self._answer(supervisor, row)
-            return
-        supervisor = self.supervisor
-        if supervisor is None:
+        if not (self.legs.lines if self.service else self.trip_tracking.supervisor is not None):
             return
         row = self.guard.decode(self._state_codec.decode_cdr, data)
         if row is None:
             return
-        step = int(row[0])
-        if step < self._last_step:  # the plant started another trip
-            supervisor.new_trip()
-        self._last_step = step
+        step, t, s_m, v_mps = int(row[0]), row[1], row[_S_MEASURED], row[_V_MEASURED]
+        if self.service:
+            self._event_extra = {"leg": self.legs.leg, "s_m": s_m, "v_mps": v_mps}
+            supervisor = self.legs.supervisor_at(step, t, s_m, v_mps)
+            self._event_extra["leg"] = self.legs.leg
+        else:
+            supervisor = self.trip_tracking.supervisor_at(step)
+        if supervisor is None:   # a service's leg without a section yet: hold the train
+            self._publish_command(self._command_codec.encode_cdr((
+                step, t, SAFE_COMMAND_MPS2, s_m, 0.0, CODE_HOLD)))
+            self.answered += 1
+            return
         self._answer(supervisor, row)
 
     def _answer(self, supervisor: Supervisor, row) -> None:
@@ -174,8 +152,8 @@ class TrackingControllerNode(Node):
             step, t, a_cmd, s_ref, v_ref, supervisor.code)))
         self.answered += 1
 
-    def _publish_events(self, supervisor: Supervisor) -> None:
-        for kind, step, t, message in supervisor.take_events():
+    def _publish_events(self, source: Supervisor | TripTracking) -> None:
+        for kind, step, t, message in source.take_events():
             self._event(kind, step, t, message)
 
     def _publish_status(self, state: str, message: str) -> None:

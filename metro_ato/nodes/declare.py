@@ -3,7 +3,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor
+from rcl_interfaces.msg import (FloatingPointRange, IntegerRange, ParameterDescriptor,
+                                 SetParametersResult)
 from rclpy.node import Node
 
 from metro_ato.errors import ParameterError
@@ -43,3 +44,18 @@ def check_choice(node: str, p: Parameter, value: Any) -> None:
     """Raise ParameterError when `value` is not one of `p.choices` (if it has any)."""
     if p.choices and value not in p.choices:
         raise ParameterError(p.name, value, one_of(str(value), p.choices), node)
+
+
+def accept_settings(node: str, settings: dict[str, Any], params) -> SetParametersResult:
+    """The answer of node `node` to a change of its parameters (an on-set-parameters
+    callback): each of `params` that `settings` holds is checked against its choices, then all
+    of them are taken into `settings`; one outside its choices refuses them all, saying why."""
+    changed = [p for p in params if p.name in settings]
+    for p in changed:
+        try:
+            check_choice(node, NODES[node].parameter(p.name), p.value)
+        except ParameterError as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+    for p in changed:
+        settings[p.name] = p.value
+    return SetParametersResult(successful=True)

@@ -1,8 +1,7 @@
 """The node graph in one process: build, wait until matched, depart, run, close.
 
-`GraphRun` owns the nodes of a `Scenario` (launch/scenario.py) and the executor of one
-process; `Launcher` is the small node that sends `train/depart`, watches `plan/status` and
-`train/status`, and reports at once when another run's messages reach this one (`collisions`).
+`GraphRun` owns the nodes of a `Scenario` (launch/scenario.py), the `Launcher` that sends
+`train/depart` and watches the statuses (launcher.py), and the executor of one process.
 """
 from __future__ import annotations
 
@@ -15,110 +14,16 @@ from rclpy.impl.implementation_singleton import rclpy_implementation
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 
 from metro_ato.errors import MetroAtoError
 from metro_ato.launch.scenario import Scenario, node_parameters
-from metro_ato.nodes.contract import load_contract
-from metro_ato.nodes.guard import InputGuard
-from metro_ato.nodes.messages import clock_ns_from_cdr, json_from_msg, json_msg
+from metro_ato.nodes.launcher import Launcher
+from metro_ato.nodes.messages import clock_ns_from_cdr
 from metro_ato.nodes.parameters import NODES
-from metro_ato.nodes.qos import publisher, subscription
-from metro_ato.nodes.runtime import SliceWaker, drain, make_executor, spin_until
+from metro_ato.nodes.runtime import drain, make_executor, spin_until
 
 NODE_MODULES = {name: (spec.module, spec.class_name) for name, spec in NODES.items()}
-
-
-class Launcher(Node):
-    """Sends the departure, keeps the last plan and train status, and collects every report
-    of another run's messages (`collisions`), calling `on_collision(message)` at once."""
-
-    def __init__(self, run_id: str = "", on_collision: Callable[[str], None] | None = None,
-                 **kwargs) -> None:
-        super().__init__("launcher", **kwargs)
-        self.run_id = run_id
-        self.plan_status: dict[str, Any] = {}
-        self.train_status: dict[str, Any] = {}
-        self.collisions: list[str] = []
-        self._on_collision = on_collision
-        self.finished = Future()  # done when the trip ends or planning fails
-        self.reads_clock = True   # False when an in-process recorder drives the shared clocks
-        self.waker = SliceWaker(self)
-        self.guard = InputGuard(self, lambda _kind, message: self.collision(message))
-        self._trips = 0
-        self._depart_pub = publisher(self, "train/depart")
-        self._subs = [subscription(self, "plan/status", self._on_plan),
-                      subscription(self, "train/status", self._on_train),
-                      subscription(self, "train/events",
-                                   lambda msg: self._on_event("train/events", msg)),
-                      subscription(self, "control/events",
-                                   lambda msg: self._on_event("control/events", msg))]
-
-    def collision(self, message: str) -> None:
-        if message not in self.collisions:
-            self.collisions.append(message)
-            if self._on_collision is not None:
-                self._on_collision(message)
-
-    def _on_plan(self, msg) -> None:
-        status = self.guard.decode(json_from_msg, "plan/status", msg, self.run_id)
-        if status is None:
-            return
-        self.plan_status = status
-        if status.get("state") == "failed" and not self.finished.done():
-            self.finished.set_result("plan-failed")
-            self.waker.wake()
-
-    def _on_train(self, msg) -> None:
-        status = self.guard.decode(json_from_msg, "train/status", msg, self.run_id)
-        if status is None:
-            return
-        self.train_status = status
-        if status.get("state") in ("arrived", "overrun") and not self.finished.done():
-            self.finished.set_result(status["state"])
-            self.waker.wake()
-
-    def _on_event(self, topic_name: str, msg) -> None:
-        event = self.guard.decode(json_from_msg, topic_name, msg, self.run_id)
-        if event is not None and event.get("event") == "foreign-messages":
-            self.collision(str(event.get("message")))
-
-    def depart(self) -> None:
-        self._trips += 1
-        self._depart_pub.publish(json_msg({"trip": self._trips}, self.run_id))
-
-    def foreign_publishers(self, expected_nodes: set[str]) -> list[str]:
-        """What the graph shows of another run or participant on this domain and namespace
-        (its messages are ignored by the run id): one line naming the topics with more
-        publishers than this graph has, or nothing."""
-        crowded = []
-        for spec in load_contract().values():
-            if spec.publisher in expected_nodes:
-                name = self.resolve_topic_name(spec.name)
-                count = self.count_publishers(name)
-                if count > 1:
-                    crowded.append(f"{name} ({count})")
-        if not crowded:
-            return []
-        return [f"another run or participant shares this domain and namespace: "
-                f"{len(crowded)} topics have more publishers than this graph has: "
-                + ", ".join(crowded)]
-
-    def unmatched(self, expected_nodes: set[str]) -> list[str]:
-        """Contract links not yet matched, as 'topic: what is missing' (empty: all matched)."""
-        missing = []
-        for spec in load_contract().values():
-            name = self.resolve_topic_name(spec.name)
-            wanted_pub = spec.publisher in expected_nodes
-            subs = [s for s in spec.subscribers if s in expected_nodes
-                    or s == "launcher" and (self.reads_clock or spec.name != "/clock")]
-            if wanted_pub and self.count_publishers(name) < 1:
-                missing.append(f"{name}: no publisher")
-            if self.count_subscribers(name) < len(subs):
-                missing.append(f"{name}: {self.count_subscribers(name)} of {len(subs)} "
-                               "subscribers")
-        return missing
 
 
 def build_node(name: str, context: Context, parameters: dict[str, Any], namespace: str):
@@ -187,25 +92,27 @@ class GraphRun:
         self.nodes: dict[str, Node] = {}
         params = node_parameters(scenario, output_mcap)
         wanted = nodes or tuple(NODE_MODULES)
+        launcher = None
         try:
             for name in NODE_MODULES:  # the recorder first: it must not miss anything
                 if name in wanted and name in params:
                     self.nodes[name] = build_node(name, context, params[name],
                                                   scenario.namespace)
-            self.launcher = Launcher(scenario.run_id, on_collision, context=context,
-                                     namespace=scenario.namespace or "/",
-                                     parameter_overrides=[Parameter("use_sim_time", value=True)])
+            launcher = Launcher(scenario.run_id, on_collision, context=context,
+                                namespace=scenario.namespace or "/",
+                                parameter_overrides=[Parameter("use_sim_time", value=True)])
             recorder = self.nodes.get("recorder") if clock_from_recorder else None
             if recorder is not None and not recorder.get_parameter("use_sim_time").value:
                 recorder = None  # its /clock callback parses the clock only on sim time
-            self.launcher.reads_clock = recorder is None
-            self._clock_sub = share_sim_time(self.launcher, [
+            launcher.reads_clock = recorder is None
+            self._clock_sub = share_sim_time(launcher, [
                 n for n in self.nodes.values() if n.get_parameter("use_sim_time").value],
                 recorder)
         except BaseException:
-            self.close()
+            self._close(launcher)
             raise
-        for node in [*self.nodes.values(), self.launcher]:
+        self.launcher = launcher
+        for node in [*self.nodes.values(), launcher]:
             self.executor.add_node(node)
 
     def spin_until(self, done, timeout_s: float | None, fast: bool = False) -> bool:
@@ -250,15 +157,16 @@ class GraphRun:
         # While the planner works in its thread, spin in Python (EventsExecutor's C++ spin holds
         # the GIL and would starve it); once the train runs, spin in C++ slices.
         planner = self.nodes.get("profile_planner")
+        worker = None if planner is None else planner.worker
         self.spin_until(lambda: done() or train_state() == "running"
-                        and not (planner is not None and planner.busy()), plan_timeout_s)
+                        and not (worker is not None and worker.busy()), plan_timeout_s)
         # Real-time mode is paced by the plant's own steady timer: under it, EventsExecutor's C++
         # spin never returned to Python (the slice timer starved), so it spins in Python. A
         # line service's planner re-plans in its thread during the trip: while it works, the
         # graph spins in Python too (the planner wakes the slice when it gets work).
-        if planner is not None and self.launcher.waker.wake not in planner.on_work:
-            planner.on_work.append(self.launcher.waker.wake)
-        busy = (lambda: False) if planner is None else planner.busy
+        if worker is not None and self.launcher.waker.wake not in worker.on_work:
+            worker.on_work.append(self.launcher.waker.wake)
+        busy = (lambda: False) if worker is None else worker.busy
         deadline = time.monotonic() + trip_timeout_s
         while not done() and time.monotonic() < deadline:
             left = deadline - time.monotonic()
@@ -280,12 +188,15 @@ class GraphRun:
 
     def close(self) -> None:
         """Finish the recording first, then destroy every node."""
+        self._close(self.launcher)
+
+    def _close(self, launcher: Launcher | None) -> None:
+        """`close` with the launcher, or, when building the graph failed, the one it built."""
         recorder = self.nodes.get("recorder")
         if recorder is not None:
             recorder.close()
-        if hasattr(self, "executor"):
-            self.executor.shutdown()
-        for node in list(self.nodes.values()) + [getattr(self, "launcher", None)]:
+        self.executor.shutdown()
+        for node in [*self.nodes.values(), launcher]:
             if node is not None:
                 node.destroy_node()
         self.nodes.clear()

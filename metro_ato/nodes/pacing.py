@@ -46,12 +46,6 @@ class Poller:
             self._timer = None
 
 
-def _elapsed_steps(trip) -> int:
-    """Steps since the trip's first (a line service's LineTrip counts them over its legs)."""
-    steps = getattr(trip, "steps", None)
-    return trip.k + trip.lead_steps if steps is None else steps
-
-
 class Pacer:
     """Steps `trip` on commands and timers; `after_step()` runs after every step."""
 
@@ -130,7 +124,7 @@ class Pacer:
         """Real time: catch up with the wall clock, each step with the latest command."""
         trip = self.trip
         due = int((time.perf_counter() - self.started_wall_s) * self.rate / self._dt)
-        while not trip.finished and _elapsed_steps(trip) < due:
+        while not trip.finished and trip.steps < due:
             command, self._command = self._command, None
             if command is None:
                 trip.step_without()

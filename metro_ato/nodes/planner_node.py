@@ -2,9 +2,9 @@
 
 Parameters (msg_config/profile_planner.yaml): method (rr-abc), trip_time_s, seed, budget
 (0: the method's default), objective (traction | net), speed_limit (safety | line). A trip
-time on `plan/request` replaces the parameter. Planning runs in a worker thread so the node
-keeps answering; progress goes to `plan/progress`, the result to `plan/profile` (latched) and
-the outcome, with the objective planned for, to `plan/status` (latched JSON).
+time on `plan/request` replaces the parameter. Planning runs in a worker thread (`worker.py`)
+so the node keeps answering; progress goes to `plan/progress`, the result to `plan/profile`
+(latched) and the outcome, with the objective planned for, to `plan/status` (latched JSON).
 
 A line service (`service`): the worker plans the journeys instead, publishes `plan/journey`
 and `plan/sections` and re-plans on the train's and the controller's events
@@ -13,22 +13,20 @@ and `plan/sections` and re-plans on the train's and the controller's events
 from __future__ import annotations
 
 import sys
-import threading
 import time
 
 import numpy as np
-from rcl_interfaces.msg import SetParametersResult
 from rclpy.node import Node
 
 from metro_ato.errors import MetroAtoError
-from metro_ato.nodes.declare import check_choice, declare_parameters
+from metro_ato.nodes.declare import accept_settings, declare_parameters
 from metro_ato.nodes.guard import InputGuard
 from metro_ato.nodes.identity import check_run_id
 from metro_ato.nodes.inbox import ScenarioInbox
 from metro_ato.nodes.messages import json_from_msg, json_msg, table_msg
-from metro_ato.nodes.parameters import NODES
 from metro_ato.nodes.qos import publisher, subscription
 from metro_ato.nodes.runtime import run_node
+from metro_ato.nodes.worker import Worker
 from metro_ato.planning.api import PlanResult, plan
 from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.planning.problem import PlanningProblem
@@ -64,12 +62,8 @@ class ProfilePlanner(Node):
         if self.settings["service"]:   # the journey planner's imports only for a service
             from metro_ato.nodes.service_planning import ServicePlanning
             self.service = ServicePlanning(self, self._publish_status)
-        self.on_work: list = []   # called when the worker gets work (the launcher's waker)
-        self._lock = threading.Lock()
-        self._worker: threading.Thread | None = None
-        self._pending = False
+        self.worker = Worker(self._work, "profile-planner")
         self._scenario = None
-        self._trip_time_s = float(self.settings["trip_time_s"])
         self.result = None
         self.plans_done = 0
         self._publish_status("waiting", "waiting for the line and train data")
@@ -77,7 +71,8 @@ class ProfilePlanner(Node):
         self._request_sub = subscription(self, "plan/request", self._on_request)
         self._event_subs = [subscription(self, "train/events", self._on_train_event),
                             subscription(self, "control/events", self._on_control_event)]
-        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_on_set_parameters_callback(
+            lambda params: accept_settings(NAME, self.settings, params))
 
     # -- inputs -------------------------------------------------------------------------------
     def _on_scenario(self, vehicle, line) -> None:
@@ -102,70 +97,35 @@ class ProfilePlanner(Node):
             self.get_logger().error(f"plan/request: trip time {value!r} is not allowed: "
                                     "expected a finite time > 0 s")
             return
-        self._trip_time_s = value
+        self.settings["trip_time_s"] = value   # replaces the parameter's
         self._start()
-
-    def _on_set_parameters(self, params) -> SetParametersResult:
-        spec = NODES[NAME]
-        for p in params:
-            if p.name not in self.settings:
-                continue
-            try:
-                check_choice(NAME, spec.parameter(p.name), p.value)
-            except MetroAtoError as exc:
-                return SetParametersResult(successful=False, reason=str(exc))
-        for p in params:
-            if p.name in self.settings:
-                self.settings[p.name] = p.value
-                if p.name == "trip_time_s":
-                    self._trip_time_s = float(p.value)
-        return SetParametersResult(successful=True)
 
     # -- planning -----------------------------------------------------------------------------
     def _start(self) -> None:
-        if self._scenario is None:
-            return
-        with self._lock:
-            if self._worker is not None:  # it plans again when done (`_work`)
-                self._pending = True
-                return
-            self._worker = threading.Thread(target=self._work, daemon=True,
-                                            name="profile-planner")
-            self._worker.start()
-        for wake in self.on_work:
-            wake()
-
-    def busy(self) -> bool:
-        return self._worker is not None
+        if self._scenario is not None:
+            self.worker.request()   # while it plans: once more when done
 
     def _work(self) -> None:
-        """The worker thread: plans (or does the service's work) until nothing is pending. A
-        failure is published on `plan/status` and the next request still planned."""
-        while True:
-            fields: dict = {}   # the status fields of the plan being made
-            try:
-                if self.service is None:
-                    self._plan_trip(fields)
-                else:
-                    self._serve_line()
-            except MetroAtoError as exc:
-                self.get_logger().error(f"planning failed: {exc}")
-                self._publish_status("failed", str(exc), **fields)
-            except Exception as exc:  # noqa: BLE001 - a planner bug must not leave the train waiting
-                self.get_logger().error(f"planning failed: internal error: {exc!r}")
-                self._publish_status("failed", f"internal error in the planner: {exc!r}",
-                                     **fields)
-            with self._lock:
-                if not self._pending:
-                    self._worker = None
-                    return
-                self._pending = False
+        """The worker thread's job: a plan (or the service's work). A failure is published on
+        `plan/status`; the next request is still planned."""
+        fields: dict = {}   # the status fields of the plan being made
+        try:
+            if self.service is None:
+                self._plan_trip(fields)
+            else:
+                self._serve_line()
+        except MetroAtoError as exc:
+            self.get_logger().error(f"planning failed: {exc}")
+            self._publish_status("failed", str(exc), **fields)
+        except Exception as exc:  # noqa: BLE001 - a planner bug must not leave the train waiting
+            self.get_logger().error(f"planning failed: internal error: {exc!r}")
+            self._publish_status("failed", f"internal error in the planner: {exc!r}", **fields)
 
     def _plan_trip(self, fields: dict) -> None:
         vehicle, line = self._scenario
         s = dict(self.settings)
         method, objective = s["method"], s["objective"]
-        trip = self._trip_time_s
+        trip = float(s["trip_time_s"])
         fields.update(method=method, objective=objective, trip_time_s=trip)
         self._publish_status("planning", f"{method} for {trip:g} s, objective {objective}",
                              **fields)
@@ -200,9 +160,7 @@ class ProfilePlanner(Node):
 
     def destroy_node(self) -> None:
         """Let a running plan or re-plan finish first: its thread publishes on this node."""
-        worker = self._worker
-        if worker is not None:
-            worker.join(timeout=60.0)
+        self.worker.join(timeout_s=60.0)
         super().destroy_node()
 
     def _publish_status(self, state: str, message: str, **extra) -> None:

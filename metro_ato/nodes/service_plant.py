@@ -35,7 +35,7 @@ class ServicePlant:
         self._status = subscription(node, "plan/status", self._on_plan_status)
 
     def _running(self) -> LineTrip | None:
-        trip = self.node.trip
+        trip = self.node.trips.trip
         return trip if isinstance(trip, LineTrip) and not trip.finished else None
 
     def set_train(self, plant: TrainPlant, rng) -> None:
@@ -77,9 +77,11 @@ class ServicePlant:
             self._ends[key] = section_end_s(section.profile, self.params.dt_s)
         return section.departure_s, self._ends[key]
 
-    def ready(self) -> bool:
-        """The timetable and the first leg's section are in."""
-        return self.schedule is not None and self.section_of(0) is not None
+    def blocker(self) -> tuple[str | None, None]:
+        """(what the service's departure still waits for, None): the timetable and the first
+        leg's section, or nothing (as `TripSequence.blocker`; a service refuses nothing)."""
+        ready = self.schedule is not None and self.section_of(0) is not None
+        return (None if ready else "the timetable and the first section"), None
 
     def start_trip(self, trip_args: tuple) -> LineTrip:
         """The service's LineTrip, departed: injected and seeded random dwell extensions;

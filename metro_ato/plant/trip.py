@@ -102,6 +102,11 @@ class PlantTrip:
         return state
 
     @property
+    def steps(self) -> int:
+        """Steps since the trip's first, the departure lead's (as a line service counts)."""
+        return self.k + self.lead_steps
+
+    @property
     def emergency(self) -> int:
         """What overrides the ATO now: EMERGENCY_ATP, EMERGENCY_WATCHDOG or EMERGENCY_NONE."""
         if self.plant.emergency_braking:

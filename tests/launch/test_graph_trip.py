@@ -32,7 +32,7 @@ def default_trip(tmp_path_factory):
         outcome = graph.run_trip()
         plant, controller = graph.nodes["train_plant"], graph.nodes["tracking_controller"]
         info = {"outcome": outcome, "received": dict(graph.nodes["recorder"].received),
-                "states_published": plant.states_published,
+                "states_published": plant.trips.states_published,
                 "commands_published": controller.answered,
                 "plan_status": dict(graph.launcher.plan_status)}
         # the running graph against the contract, while it still runs

@@ -49,7 +49,7 @@ def run_service_graph(tmp_path, monkeypatch, service_plans):
             outcome = graph.run_trip(trip_timeout_s=600.0)
             plant = graph.nodes["train_plant"]
             planner = graph.nodes["profile_planner"].service.planner
-            published = plant.trip.steps + 1
+            published = plant.trips.trip.steps + 1
         finally:
             graph.close()
             rclpy.shutdown(context=context)

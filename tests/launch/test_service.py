@@ -23,8 +23,8 @@ def test_trips_in_a_row(ros_context, tmp_path):
         plant = graph.nodes["train_plant"]
         for _ in range(2):
             outcomes.append(graph.run_trip())
-            trips.append(np.array(plant.trip.states))
-            published += plant.states_published
+            trips.append(np.array(plant.trips.trip.states))
+            published += plant.trips.states_published
         received = dict(graph.nodes["recorder"].received)
     finally:
         graph.close()

@@ -58,18 +58,19 @@ def _kill_and_restart_controller(ros_context, tmp_path, scenario):
         assert not graph.wait_until_matched()
         plant = graph.nodes["train_plant"]
         launcher.depart()
-        assert graph.spin_until(lambda: plant.trip is not None and plant.trip.k >= 4000, 120)
+        assert graph.spin_until(lambda: plant.trips.trip is not None
+                                and plant.trips.trip.k >= 4000, 120)
         first.send_signal(signal.SIGKILL)
         first.wait(10)
-        assert graph.spin_until(lambda: plant.trip.watchdog_braking, 15), \
+        assert graph.spin_until(lambda: plant.trips.trip.watchdog_braking, 15), \
             "the watchdog must brake while the controller is dead"
         gone = time.monotonic()
         graph.spin_until(lambda: time.monotonic() - gone > 1.0, 5)  # the train brakes a while
-        braked_at = plant.trip.k
+        braked_at = plant.trips.trip.k
         second = _start_controller(params, ros_context[1], tmp_path / "controller2.log")
-        assert graph.spin_until(lambda: plant.finished, 300)
+        assert graph.spin_until(lambda: plant.trips.finished, 300)
         graph.drain()
-        assert plant.outcome == "arrived"
+        assert plant.trips.outcome == "arrived"
     finally:
         for proc in (first, second):
             if proc is not None and proc.poll() is None:
@@ -101,7 +102,7 @@ def test_controller_killed_and_restarted_mid_run(ros_context, tmp_path):
     # the steps the plant drove without a command stay empty in the report (not shifted)
     assert result.meta["steps_without_command"] >= 30
     assert _under_ebi(run) > 0.0
-    assert run.counts["/train/state"] == plant.states_published  # nothing lost
+    assert run.counts["/train/state"] == plant.trips.states_published  # nothing lost
 
 
 def test_controller_killed_and_restarted_in_real_time_mode(ros_context, tmp_path):
@@ -128,7 +129,7 @@ def test_controller_killed_and_restarted_in_real_time_mode(ros_context, tmp_path
     # the steps the plant drove without a command stay empty in the report (not shifted)
     assert result.meta["steps_without_command"] >= 30
     assert _under_ebi(run) > 0.0
-    assert run.counts["/train/state"] == plant.states_published  # nothing lost
+    assert run.counts["/train/state"] == plant.trips.states_published  # nothing lost
 
 
 def test_five_percent_message_loss_and_delay_spikes(ros_context, tmp_path):
@@ -192,7 +193,7 @@ def test_failing_planner_keeps_the_train_at_the_platform(ros_context, tmp_path):
     try:
         outcome = graph.run_trip()
         plant = graph.nodes["train_plant"]
-        assert not plant.departed
+        assert not plant.trips.departed
     finally:
         graph.close()
     assert outcome == "plan-failed"
@@ -215,7 +216,7 @@ def test_planner_crash_is_reported_not_hung(ros_context, tmp_path, monkeypatch):
     started = time.monotonic()
     try:
         outcome = graph.run_trip(plan_timeout_s=60.0)
-        assert not graph.nodes["train_plant"].departed
+        assert not graph.nodes["train_plant"].trips.departed
     finally:
         graph.close()
     assert outcome == "plan-failed"
@@ -246,11 +247,11 @@ def test_slow_planner_train_waits_then_runs(ros_context, tmp_path, monkeypatch):
         assert graph.spin_until(lambda: launcher.plan_status.get("state") == "planning"
                                 and "state" in launcher.train_status, 10)
         plant = graph.nodes["train_plant"]
-        assert not plant.departed
+        assert not plant.trips.departed
         assert launcher.plan_status["state"] == "planning"
         assert launcher.train_status["state"] == "waiting"
-        assert graph.spin_until(lambda: plant.finished, 120)
-        assert plant.outcome == "arrived"
+        assert graph.spin_until(lambda: plant.trips.finished, 120)
+        assert plant.trips.outcome == "arrived"
     finally:
         graph.close()
 
@@ -285,13 +286,13 @@ def test_no_departure_on_a_profile_of_another_interval(ros_context, tmp_path):
             lambda: "departure refused" in graph.launcher.train_status.get("message", ""), 20)
         t0 = time.monotonic()
         graph.spin_until(lambda: time.monotonic() - t0 > 1.0, 5)
-        assert not plant.departed
+        assert not plant.trips.departed
         assert "departure refused" in graph.launcher.train_status["message"]
         assert "to 2045.0 m" in graph.launcher.train_status["message"]
         assert [e["event"] for e in controller.events] == ["profile-rejected"]
         profile_pub.publish(table_msg("plan/profile", rows))
-        assert graph.spin_until(lambda: plant.finished, 120)
-        assert plant.outcome == "arrived"
+        assert graph.spin_until(lambda: plant.trips.finished, 120)
+        assert plant.trips.outcome == "arrived"
     finally:
         graph.close()
 

@@ -128,7 +128,7 @@ def test_the_controller_keeps_answering_after_malformed_messages(graph):
     from metro_ato.nodes.controller_node import TrackingControllerNode
     controller = graph.add(TrackingControllerNode(context=graph.context))
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
-    assert graph.spin_until(lambda: controller.supervisor is not None)
+    assert graph.spin_until(lambda: controller.trip_tracking.supervisor is not None)
     good = [80.0, 0.8, 5.0, 6.0, 0.5, 1e5, 0.0, 0.5, 5.0, 6.0, 0.0]
     states = bad_tables("train/state", good)
     for msg in states:
@@ -156,8 +156,9 @@ def test_the_plant_keeps_stepping_after_malformed_messages(graph):
     plant = graph.add(TrainPlantNode(context=graph.context, parameter_overrides=[
         Parameter("command_timeout_s", value=600.0)]))
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
-    assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
-    good_profile = plant.profile
+    trips = plant.trips
+    assert graph.spin_until(lambda: trips.plant is not None and trips.profile is not None)
+    good_profile = plant.trips.profile
     profiles = bad_profiles(graph.profile_rows)
     graph.feed("plan/profile", profiles, lambda: plant.profile_inbox.rejected)
     graph.feed("line/description", [String(data=GARBLED_LINE)], lambda: plant.scenario_inbox.rejected)
@@ -165,8 +166,9 @@ def test_the_plant_keeps_stepping_after_malformed_messages(graph):
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 1)
     first = graph.heard["train/state"][0]
     k = int(first[0])
-    assert k == plant.trip.k == -plant.trip.lead_steps < 0  # the steps before the departure
-    assert plant.profile is good_profile and plant.profile_inbox.rejected == len(profiles)
+    trip = plant.trips.trip
+    assert k == trip.k == -trip.lead_steps < 0  # the steps before the departure
+    assert plant.trips.profile is good_profile and plant.profile_inbox.rejected == len(profiles)
     good = [float(k), k * 0.01, 0.3, 0.0, 0.0, 0.0]
     commands = bad_tables("train/command", good)
     for msg in commands:
@@ -175,12 +177,12 @@ def test_the_plant_keeps_stepping_after_malformed_messages(graph):
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 2)
     graph.spin_for(0.3)
     assert plant.guard.rejected == len(commands) and plant.scenario_inbox.rejected == 1
-    assert graph.heard["train/state"][1][0] == k + 1 and plant.trip.last_command == 0.3
-    assert len(graph.heard["train/state"]) == 2 and not plant.finished
+    assert graph.heard["train/state"][1][0] == k + 1 and plant.trips.trip.last_command == 0.3
+    assert len(graph.heard["train/state"]) == 2 and not plant.trips.finished
     # a finite but absurd command is not a malformed message: the plant brakes on it (below)
     graph.publish("train/command", table_msg("train/command", [[k + 1.0, 0.0, 1e300, 0, 0, 1]]))
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) == 3)
-    assert plant.trip.last_command == 1e300
+    assert plant.trips.trip.last_command == 1e300
     assert all(map(math.isfinite, graph.heard["train/state"][2]))
 
 
@@ -208,7 +210,7 @@ def test_the_planner_ignores_a_bad_trip_time_request(ros_context, value):
     planner = ProfilePlanner(context=context)
     try:
         planner._on_request(Float64(data=value))  # the subscription's callback
-        assert planner._trip_time_s == 147.0 and not planner.busy()
+        assert planner.settings["trip_time_s"] == 147.0 and not planner.worker.busy()
     finally:
         planner.destroy_node()
 
@@ -236,7 +238,7 @@ def test_a_trip_time_requested_while_planning_is_planned_next(graph, monkeypatch
     assert graph.spin_until(lambda: planned == [147.0])
     planner._on_request(Float64(data=150.0))  # the subscription's callback, while busy
     release.set()
-    assert graph.spin_until(lambda: planner.plans_done == 2 and not planner.busy(), 60.0)
+    assert graph.spin_until(lambda: planner.plans_done == 2 and not planner.worker.busy(), 60.0)
     assert planned == [147.0, 150.0]
     assert planner.result.running_time_s == pytest.approx(150.0, abs=0.5)
 
@@ -247,7 +249,7 @@ def test_the_controller_survives_a_huge_measured_speed(graph):
     from metro_ato.nodes.controller_node import TrackingControllerNode
     controller = graph.add(TrackingControllerNode(context=graph.context))
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
-    assert graph.spin_until(lambda: controller.supervisor is not None)
+    assert graph.spin_until(lambda: controller.trip_tracking.supervisor is not None)
     huge = [80.0, 0.8, 5.0, 6.0, 0.5, 1e5, 0.0, 0.5, 5.0, 1e300, 0.0]
     graph.publish("train/state", table_msg("train/state", [huge]))
     graph.publish("train/state", table_msg("train/state", [[81.0, 0.81, *huge[2:9], 6.0, 0.0]]))
@@ -256,7 +258,7 @@ def test_the_controller_survives_a_huge_measured_speed(graph):
 
 
 def test_the_launcher_ignores_garbled_status(ros_context):
-    from metro_ato.nodes.graph import Launcher
+    from metro_ato.nodes.launcher import Launcher
     context, _ = ros_context
     launcher = Launcher(context=context)
     try:
@@ -280,22 +282,24 @@ def test_in_real_time_mode_the_plant_ignores_commands_older_than_the_watchdog_ho
     plant = graph.add(TrainPlantNode(context=graph.context, parameter_overrides=[
         Parameter("rate", value=0.5)]))  # 20 ms of wall time per 10 ms step
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
-    assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
+    trips = plant.trips
+    assert graph.spin_until(lambda: trips.plant is not None and trips.profile is not None)
     graph.publish("train/depart", json_msg({"trip": 1}))
     assert graph.spin_until(lambda: len(graph.heard["train/state"]) >= 1)
     first = int(graph.heard["train/state"][0][0])
-    assert graph.spin_until(lambda: plant.trip is not None and plant.trip.k >= first + plant.trip.hold_steps + 10)
-    old = plant.trip.k - plant.trip.hold_steps - 5
-    assert old > plant.trip.fresh_step  # newer than anything applied: only its age makes it stale
+    trip = plant.trips.trip
+    assert graph.spin_until(lambda: trip.k >= first + trip.hold_steps + 10)
+    old = trip.k - trip.hold_steps - 5
+    assert old > trip.fresh_step  # newer than anything applied: only its age makes it stale
     graph.publish("train/command", table_msg("train/command",
                                              [[float(old), old * 0.01, 0.4, 0, 0, 0]]))
     assert graph.spin_until(lambda: plant.stale_commands == 1)
-    assert plant.trip.fresh_step < old and plant.trip.watchdog_braking
-    now = plant.trip.k
+    assert plant.trips.trip.fresh_step < old and plant.trips.trip.watchdog_braking
+    now = plant.trips.trip.k
     graph.publish("train/command", table_msg("train/command",
                                              [[float(now), now * 0.01, 0.4, 0, 0, 0]]))
-    assert graph.spin_until(lambda: plant.trip.fresh_step == now)
-    assert plant.stale_commands == 1 and not plant.trip.watchdog_braking
+    assert graph.spin_until(lambda: plant.trips.trip.fresh_step == now)
+    assert plant.stale_commands == 1 and not plant.trips.trip.watchdog_braking
 
 
 def _gated_plant(graph, readers: str, timeout_s: float):
@@ -306,7 +310,8 @@ def _gated_plant(graph, readers: str, timeout_s: float):
         Parameter("command_timeout_s", value=600.0), Parameter("departure_readers", value=readers),
         Parameter("match_timeout_s", value=timeout_s)]))
     graph.publish("plan/profile", table_msg("plan/profile", graph.profile_rows))
-    assert graph.spin_until(lambda: plant.plant is not None and plant.profile is not None)
+    trips = plant.trips
+    assert graph.spin_until(lambda: trips.plant is not None and trips.profile is not None)
     return plant
 
 
@@ -316,7 +321,7 @@ def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(grap
     plant = _gated_plant(graph, "tracking_controller,recorder", 1.5)
     graph.publish("train/depart", json_msg({"trip": 1}))
     graph.spin_for(0.5)
-    assert not plant.departed
+    assert not plant.trips.departed
     unreported = "the recorder has not reported the writer matched (recorder/status)"
     assert sorted(plant.missing_readers()) == sorted([
         "/clock: recorder", f"/clock: {unreported}", f"/control/events: {unreported}",
@@ -327,11 +332,11 @@ def test_the_departure_waits_for_the_named_readers_then_goes_with_a_warning(grap
         f"/train/command: {unreported}", f"/train/events: {unreported}",
         "/train/state: recorder", f"/train/state: {unreported}",
         "/train/state: tracking_controller"])
-    assert graph.spin_until(lambda: plant.departed, 10.0)
+    assert graph.spin_until(lambda: plant.trips.departed, 10.0)
     kinds = [e["event"] for e in plant.events]
     assert kinds == ["readers-missing"]
     assert "/train/state: recorder" in plant.events[0]["message"]
-    assert plant.events[0]["step"] == plant.trip.k == -plant.trip.lead_steps
+    assert plant.events[0]["step"] == plant.trips.trip.k == -plant.trips.trip.lead_steps
 
 
 def test_the_departure_waits_for_the_recorder_to_hear_the_writers(graph):
@@ -343,7 +348,7 @@ def test_the_departure_waits_for_the_recorder_to_hear_the_writers(graph):
     plant = _gated_plant(graph, "recorder", 60.0)
     graph.publish("train/depart", json_msg({"trip": 1}))
     graph.spin_for(0.3)
-    assert not plant.departed and plant.missing_readers()[:2] == ["/train/state: recorder",
+    assert not plant.trips.departed and plant.missing_readers()[:2] == ["/train/state: recorder",
                                                                    "/clock: recorder"]
     reader = graph.add(Node("recorder", context=graph.context))
     reader.subs = [subscription(reader, name, lambda m: None, raw=True)
@@ -351,14 +356,14 @@ def test_the_departure_waits_for_the_recorder_to_hear_the_writers(graph):
     status = publisher(reader, "recorder/status")
     assert graph.spin_until(lambda: len(plant.missing_readers()) == 3)
     graph.spin_for(0.3)
-    assert not plant.departed
+    assert not plant.trips.departed
     status.publish(json_msg({"state": "recording", "writers_matched": ["/clock", "train/state"]}))
     assert graph.spin_until(lambda: len(plant.missing_readers()) == 1)
-    assert not plant.departed and plant.missing_readers() == [
+    assert not plant.trips.departed and plant.missing_readers() == [
         "/train/events: the recorder has not reported the writer matched (recorder/status)"]
     status.publish(json_msg({"state": "recording",
                              "writers_matched": ["/clock", "train/events", "train/state"]}))
-    assert graph.spin_until(lambda: plant.departed, 10.0)
+    assert graph.spin_until(lambda: plant.trips.departed, 10.0)
     assert plant.events == [] and plant.missing_readers() == []
 
 
@@ -383,10 +388,10 @@ def test_the_departure_waits_for_the_controller_to_track_the_plants_profile(grap
                              "tracking": None}))
     assert graph.spin_until(lambda: unreported not in plant.missing_readers())
     graph.spin_for(0.3)
-    assert not plant.departed
+    assert not plant.trips.departed
     status.publish(json_msg({"state": "ready", "command_readers_matched": True,
-                             "tracking": plant.profile.digest()}))
-    assert graph.spin_until(lambda: plant.departed, 10.0)
+                             "tracking": plant.trips.profile.digest()}))
+    assert graph.spin_until(lambda: plant.trips.departed, 10.0)
     assert plant.events == [] and plant.missing_readers() == []
 
 
@@ -401,7 +406,7 @@ def test_the_recorder_reports_the_writers_it_has_matched(graph, tmp_path):
         Parameter("output", value=str(tmp_path / "run.mcap"))]))
     try:
         graph.publish("train/depart", json_msg({"trip": 1}))
-        assert graph.spin_until(lambda: plant.departed, 10.0)
+        assert graph.spin_until(lambda: plant.trips.departed, 10.0)
         assert plant.events == []
         assert {"/clock", "train/events", "train/state"} <= recorder.writers_matched
     finally:

@@ -36,11 +36,12 @@ def test_the_lead_starts_before_the_departure_and_nothing_moves_before_it(train_
     trip.depart(0.0, 0.0, end_time_s=10.0)
     lead = trip.lead_steps
     assert lead == round(departure_lead_s(trip.plant.params) / trip.dt_s) == 100
-    assert trip.k == -lead
+    assert trip.k == -lead and trip.steps == 0   # `steps` count from the lead's first
     for _ in range(lead):
         state = trip.step_with(0.5, trip.k)  # full effort against the holding brake
         assert state.v_mps == 0.0
     assert trip.k == 0 and len(trip.states) == 1 and len(trip.commands) == 0
+    assert trip.steps == lead
     trip.step_with(0.5, 0)
     assert trip.plant.state.v_mps > 0.0 and len(trip.commands) == 1
 

@@ -82,29 +82,30 @@ class Recorder(Node):
         self._raw_subs = []
         with_info = not self.get_parameter("use_sim_time").value
         contract = load_contract()
-        streams = {}
-        for spec in contract.values():
-            if NAME not in spec.subscribers:
-                continue
-            name = self.resolve_topic_name(spec.name)
-            self.writer.add_topic(name, spec.type_name, spec.qos)
-            self.received[name] = self.foreign[name] = 0
-            if spec.qos.durability == "transient_local":
-                qos = qos_profile(spec.qos, max(spec.qos.depth, LATCHED_READER_DEPTH))
-            else:  # never drop on this side: a writer's KEEP_LAST does not bind its readers
-                qos = qos_profile(replace(spec.qos, history="keep_all",
-                                          depth=max(RECORD_DEPTH, spec.qos.depth)))
-            own = own_message(spec.type_name, name, self.run_id)
-            sub = self.create_subscription(message_class(spec.type_name), name,
-                                           self._callback(name, own), qos, raw=True)
-            if with_info:
-                # rclpy marks a callback that takes one argument "message only"; EventsExecutor
-                # then passes (message, info) as one tuple when told otherwise, whereas its
-                # two-argument calls crash here (ROS2_NOTES.md). The callback takes both forms.
-                sub._callback_type = Subscription.CallbackType.WithMessageInfo
-            self._raw_subs.append(sub)
-            streams[spec.name] = sub
+        streams = {spec.name: self._record(spec, with_info) for spec in contract.values()
+                   if NAME in spec.subscribers}
         self._writers = WriterWatch(self, contract, streams, self.run_id)
+
+    def _record(self, spec, with_info: bool):
+        """The raw reader that records contract topic `spec` into its channel of the file."""
+        name = self.resolve_topic_name(spec.name)
+        self.writer.add_topic(name, spec.type_name, spec.qos)
+        self.received[name] = self.foreign[name] = 0
+        if spec.qos.durability == "transient_local":
+            qos = qos_profile(spec.qos, max(spec.qos.depth, LATCHED_READER_DEPTH))
+        else:  # never drop on this side: a writer's KEEP_LAST does not bind its readers
+            qos = qos_profile(replace(spec.qos, history="keep_all",
+                                      depth=max(RECORD_DEPTH, spec.qos.depth)))
+        own = own_message(spec.type_name, name, self.run_id)
+        sub = self.create_subscription(message_class(spec.type_name), name,
+                                       self._callback(name, own), qos, raw=True)
+        if with_info:
+            # rclpy marks a callback that takes one argument "message only"; EventsExecutor
+            # then passes (message, info) as one tuple when told otherwise, whereas its
+            # two-argument calls crash here (ROS2_NOTES.md). The callback takes both forms.
+            sub._callback_type = Subscription.CallbackType.WithMessageInfo
+        self._raw_subs.append(sub)
+        return sub
 
     @property
     def writers_matched(self) -> set[str]:

@@ -140,7 +140,7 @@ def run_node(node_class, argv: list[str], executor_kind: str = "events") -> int:
         node = node_class(context=context, cli_args=argv[1:] if len(argv) > 1 else None)
         executor = make_executor(executor_kind, context)
         executor.add_node(node)
-        while context.ok() and not stop["now"] and not getattr(node, "exit_requested", False):
+        while context.ok() and not stop["now"]:
             executor.spin_once(timeout_sec=0.1)
         if hasattr(node, "received"):  # a recorder: take in what is still on its way
             drain(executor, node, context)

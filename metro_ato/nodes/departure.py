@@ -8,8 +8,9 @@ plant waits until
   matched the controller's writer;
 - the controller reports on `control/status` that its `train/command` writer and its
   `train/state` reader are matched with the plant (and the recorder), and that it answers
-  train/state (`tracking`: the plant's profile, `SpeedProfile.digest`; in a line service
-  `SERVICE_TRACKING`, once it has the line): else the first states would go unanswered;
+  train/state (`tracking`: the digest of the plant's profile, which the plant keeps with the
+  profile, `TripSequence.profile_digest`; in a line service `SERVICE_TRACKING`, once it has
+  the line): else the first states would go unanswered;
 - the recorder reports on `recorder/status` that its readers have matched the writers of the
   plant's and the controller's streams (`writer_watch`);
 after `match_timeout_s` the train goes anyway and `late` says who will miss the start.

@@ -51,6 +51,7 @@ import numpy as np
 from metro_ato.errors import InfeasibleError, require
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.planning.api import PlanResult, plan
+from metro_ato.planning.comfort import comfort_plan
 from metro_ato.planning.fitness import average_jerk_mps3
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
@@ -226,9 +227,10 @@ def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: in
     shaped that plan (`_comfort_bound`), the same problem with its short braking plateaus
     bridged (`bridged_problem`) where that changes its braking curve; of
     the plans within PLAN_TIME_TOLERANCE_S of the trip time, the one of least energy is the
-    result. The timetable comes first: when neither is on time and the plan without the
-    comfort headroom misses the trip time by less than the first comfort plan does, that plan
-    is the result (`comfortable` False)."""
+    result. When neither is on time, the comfort LP's plan (planning.comfort, method
+    "comfort-lp") is the result where it finds one within the comfort budget. The timetable
+    comes first: otherwise, when the plan without the comfort headroom misses the trip time
+    by less than the first comfort plan does, that plan is the result (`comfortable` False)."""
     comfort = tracking_problem(problem, jerk_mps3)
     result = plan(comfort, method, rng=np.random.default_rng(seed), budget=budget,
                   callback=callback)
@@ -245,6 +247,9 @@ def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: in
     if on_time:
         best, solved = min(on_time, key=lambda c: c[0].energy_j)
         return TrackingPlan(best, solved, caps, True)
+    lp = comfort_plan(comfort)
+    if lp is not None and abs(lp.time_error_s) <= PLAN_TIME_TOLERANCE_S:
+        return TrackingPlan(lp, comfort, caps, True)
     plain = tracking_problem(problem, None)
     other = plan(plain, method, rng=np.random.default_rng(seed), budget=budget,
                  callback=callback)

@@ -1,0 +1,192 @@
+"""Comfort plans by sequential LPs: the least traction work under an average-jerk budget.
+
+The average jerk of a plan (Eq. 16, as `fitness.average_jerk_mps3` reads it) is the total
+variation of its cells' accelerations over T_D, and a_k = (E_{k+1} - E_k) / ds is linear in
+the grid model's E. So a budget B on the variation, sum_k j_k <= B with
+j_k >= |a_{k+1} - a_k|, is a set of linear rows, and so is a peak jerk bound
+j_k <= J w_k, w_k the least time between the two cells' centres in the trust region. Added to
+the polish's inner restrictions (`polish._Restriction`), every LP solution is again a path of
+the grid model that meets T_D, now within the budget and the peak jerk.
+
+Two stages, from the fastest profile under the service braking curve (the heuristics' cap,
+`Track.service_curve_e`):
+1. `least_variation`: the LPs minimise the variation plus a large weight on the peak-jerk
+   excess, until the variation is within the budget (or can fall no more: then no profile near
+   this path meets the budget, and the least variation found is reported);
+2. the LPs minimise the traction work within the budget and the peak jerk, as `polish` does.
+"""
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.optimize import linprog
+
+from metro_ato.planning.api import PlanResult, _result
+from metro_ato.planning.dynamic_program import path_totals
+from metro_ato.planning.optimal import _modes
+from metro_ato.planning.polish import (
+    LP_METHOD,
+    MIN_RADIUS_MPS,
+    SHRINK,
+    START_RADIUS_MPS,
+    _Restriction,
+)
+from metro_ato.planning.problem import PlanningProblem
+
+COMFORT_METHOD = "comfort-lp"   # the method named in the plans of `comfort_plan`
+EXCESS_WEIGHT = 1e3      # per m/s^2 of peak-jerk excess, against the variation's 1
+MAX_ITERATIONS = 60
+
+
+@dataclass(frozen=True)
+class ComfortPath:
+    """A grid path that meets T_D within the peak jerk; `within_budget` when its variation
+    (sum |a_{k+1} - a_k| [m/s^2]) is within the budget asked for."""
+    e: np.ndarray
+    energy_j: float
+    time_s: float
+    variation_mps2: float
+    within_budget: bool
+    iterations: int
+
+
+def variation_mps2(e: np.ndarray, ds_m: float) -> float:
+    """Total variation of the cells' accelerations of the path E."""
+    return float(np.sum(np.abs(np.diff(np.diff(e) / ds_m))))
+
+
+def peak_jerk_mps3(e: np.ndarray, ds_m: float) -> float:
+    """Largest |a_{k+1} - a_k| over the time between the cells' centres (decoding._summarise)."""
+    v = np.sqrt(2.0 * np.maximum(e, 0.0))
+    dt = 2.0 * ds_m / np.maximum(v[:-1] + v[1:], 1e-9)
+    return float(np.max(np.abs(np.diff(np.diff(e) / ds_m)) / (0.5 * (dt[:-1] + dt[1:]))))
+
+
+class _ComfortLP(_Restriction):
+    """The polish's restriction with the variation columns j_k and the peak-excess columns x_k."""
+
+    def __init__(self, problem: PlanningProblem, trip_time_s: float, peak_mps3: float) -> None:
+        super().__init__(problem, trip_time_s)
+        self.peak_mps3 = peak_mps3
+        self.top_v = np.minimum(self.top_v, np.sqrt(2.0 * self.track.service_curve_e))
+
+    def solve_stage(self, e_c: np.ndarray, radius: float,
+                    budget_mps2: float | None) -> np.ndarray | None:
+        """Stage 1 (`budget_mps2` None): least variation + weighted excess; stage 2: least
+        traction work with the variation within the budget and no excess."""
+        n, ds, lay = self.n, self.ds, self.layout
+        rows, bounds = self.rows(e_c, radius)
+        base = self.size
+        ij, ix = base, base + n - 1
+        size = base + 2 * (n - 1)
+        k = np.arange(n - 1)
+        inv = 1.0 / ds
+        curvature = [(k + 2, inv), (k + 1, -2.0 * inv), (k, inv)]
+        rows.add(curvature + [(ij + k, -1.0)], np.zeros(n - 1))
+        rows.add([(c, -w) for c, w in curvature] + [(ij + k, -1.0)], np.zeros(n - 1))
+        v_lo, v_hi = self.region(e_c, radius)
+        dt_lo = 2.0 * ds / np.maximum(v_hi[:-1] + v_hi[1:], 1e-9)
+        width_lo = 0.5 * (dt_lo[:-1] + dt_lo[1:])
+        rows.add([(ij + k, 1.0), (ix + k, -1.0)], self.peak_mps3 * width_lo)
+        cost = np.zeros(size)
+        if budget_mps2 is None:
+            cost[ij:ix] = 1.0
+            cost[ix:] = EXCESS_WEIGHT
+            bounds += [(0.0, None)] * (2 * (n - 1))
+        else:
+            rows.add([(ij + k, 1.0)], np.array([budget_mps2]), one_row=True)
+            cost[lay.iw:lay.it] = 1.0
+            bounds += [(0.0, None)] * (n - 1) + [(0.0, 0.0)] * (n - 1)
+        a_ub, b_ub = rows.matrix(size)
+        keep = np.isfinite(b_ub)
+        res = linprog(cost, A_ub=a_ub[keep], b_ub=b_ub[keep], bounds=bounds, method=LP_METHOD)
+        if res.status != 0:
+            return None
+        e = np.array(res.x[:n + 1])
+        e[0], e[-1] = e_c[0], e_c[-1]
+        return np.maximum(e, 0.0)
+
+
+def _excess(e: np.ndarray, ds: float, peak: float) -> float:
+    v = np.sqrt(2.0 * np.maximum(e, 0.0))
+    dt = 2.0 * ds / np.maximum(v[:-1] + v[1:], 1e-9)
+    step = np.abs(np.diff(np.diff(e) / ds))
+    return float(np.sum(np.maximum(step - peak * 0.5 * (dt[:-1] + dt[1:]), 0.0)))
+
+
+def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
+                 start_e: np.ndarray | None = None, tolerance: float = 2e-5) -> ComfortPath:
+    """The least-work grid path meeting `problem.trip_time_s` with a variation within
+    `budget_mps2` and a peak jerk within `peak_mps3` (module docstring), from `start_e` (a
+    path under the service curve that meets T_D; default: the fastest one); where stage 1
+    finds no path within the budget, its least-variation path (`within_budget` False)."""
+    track, ds, target = problem.track, problem.track.ds_m, problem.trip_time_s
+    lp = _ComfortLP(problem, target, peak_mps3)
+    if start_e is None:
+        e = np.minimum(track.ceiling_e, track.service_curve_e)
+        e[0], e[-1] = 0.5 * problem.start_speed_mps ** 2, 0.0
+    else:
+        e = np.minimum(np.asarray(start_e, dtype=float), track.service_curve_e)
+
+    def score(path: np.ndarray) -> float:
+        return variation_mps2(path, ds) + EXCESS_WEIGHT * _excess(path, ds, peak_mps3)
+
+    radius, count, stalled = START_RADIUS_MPS, 0, 0
+    value = score(e)
+    while (count < MAX_ITERATIONS and radius >= MIN_RADIUS_MPS and stalled < 3
+           and not (variation_mps2(e, ds) <= budget_mps2
+                    and _excess(e, ds, peak_mps3) <= 1e-9)):
+        count += 1
+        trial = lp.solve_stage(e, radius, None)
+        t_time = None if trial is None else float(path_totals(track, trial)[1])
+        if trial is None or t_time > target + 1e-6 or score(trial) >= value - 1e-9:
+            radius *= SHRINK
+            stalled += 1
+            continue
+        e, value, stalled = trial, score(trial), 0
+        radius = min(radius / SHRINK, START_RADIUS_MPS)
+    energy, time = (float(x) for x in path_totals(track, e))
+    within = variation_mps2(e, ds) <= budget_mps2 and _excess(e, ds, peak_mps3) <= 1e-9
+    if not within:
+        return ComfortPath(e, energy, time, variation_mps2(e, ds), False, count)
+    radius, stalled = START_RADIUS_MPS, 0
+    while count < 2 * MAX_ITERATIONS and radius >= MIN_RADIUS_MPS and stalled < 2:
+        count += 1
+        trial = lp.solve_stage(e, radius, budget_mps2)
+        if trial is None:
+            radius *= SHRINK
+            stalled += 1
+            continue
+        t_energy, t_time = (float(x) for x in path_totals(track, trial))
+        if (t_energy > energy or t_time > target + 1e-6
+                or variation_mps2(trial, ds) > budget_mps2 + 1e-9):
+            radius *= SHRINK
+            stalled += 1
+            continue
+        gain = (energy - t_energy) / max(energy, 1.0)
+        e, energy, time = trial, t_energy, t_time
+        if gain < tolerance:
+            radius *= SHRINK
+            stalled += 1
+        else:
+            stalled = 0
+    return ComfortPath(e, energy, time, variation_mps2(e, ds), True, count)
+
+
+def comfort_plan(problem: PlanningProblem) -> PlanResult | None:
+    """The comfort path of `problem` as a plan of method COMFORT_METHOD: the budget is the free
+    zone of its average-jerk term (f J_avg T_D, `Penalties`), the peak jerk the free zone of
+    its peak term (f J_d); None where stage 1 finds no path within the budget."""
+    pen = problem.penalties
+    start = time.perf_counter()
+    path = comfort_path(problem,
+                        pen.comfort_free_fraction * pen.max_average_jerk_mps3 * problem.trip_time_s,
+                        pen.comfort_free_fraction * pen.max_jerk_mps3)
+    if not path.within_budget:
+        return None
+    a, mode = _modes(problem.track, path.e)
+    return _result(problem, COMFORT_METHOD, None, path.iterations, path.iterations,
+                   f"sequential LPs within the average-jerk budget ({path.iterations})", (),
+                   None, {"e": path.e, "a": a, "mode": mode}, time.perf_counter() - start)

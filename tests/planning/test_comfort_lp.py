@@ -1,0 +1,69 @@
+"""The comfort LP (planning.comfort): the least-work grid path within an average-jerk budget
+and a peak jerk, on time, and plan_for_tracking's use of it where the comfort plans are late."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from metro_ato.io import load_interval, load_train
+from metro_ato.planning import PlanningProblem, plan
+from metro_ato.planning.comfort import (
+    COMFORT_METHOD,
+    comfort_path,
+    peak_jerk_mps3,
+    variation_mps2,
+)
+from metro_ato.planning.dynamic_program import path_totals
+from metro_ato.planning.headroom import PLAN_TIME_TOLERANCE_S, plan_for_tracking, tracking_problem
+
+YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
+HEADROOM = dict(braking_share=0.9, speed_margin_mps=0.2)
+
+
+@pytest.fixture(scope="module")
+def tight() -> PlanningProblem:
+    """Yizhuang 12 -> 13 at 1.05 x T_min, the comfort headroom's problem."""
+    train = load_train("ttobench:CN_Beijing_Subway")
+    line = load_interval(YIZHUANG, 12, 13)
+    t_min = PlanningProblem(train, line, 1e6, **HEADROOM).track.minimum_running_time_s
+    return tracking_problem(PlanningProblem(train, line, round(1.05 * t_min, 2), **HEADROOM),
+                            0.04)
+
+
+def test_the_path_meets_the_time_the_budget_the_peak_and_the_service_curve(tight):
+    track, ds = tight.track, tight.track.ds_m
+    budget = 0.036 * tight.trip_time_s
+    path = comfort_path(tight, budget, 0.9)
+    assert path.within_budget
+    assert path.time_s <= tight.trip_time_s + 1e-6
+    assert path.time_s == pytest.approx(tight.trip_time_s, abs=0.05)
+    assert variation_mps2(path.e, ds) <= budget + 1e-9
+    assert peak_jerk_mps3(path.e, ds) <= 0.9 + 1e-9
+    assert np.all(path.e <= track.service_curve_e + 1e-9)
+    energy, time = path_totals(track, path.e)
+    assert float(energy) == pytest.approx(path.energy_j) and float(time) == pytest.approx(
+        path.time_s)
+    # the comfort costs energy against the optimum without it, but not much here
+    best = plan(tight, "optimal", certify=False)
+    assert best.energy_j < path.energy_j < 1.05 * best.energy_j
+
+
+def test_a_budget_no_path_can_meet_is_reported_with_the_least_variation_found(tight):
+    path = comfort_path(tight, 0.2, 0.9)
+    assert not path.within_budget
+    assert path.variation_mps2 > 0.2
+    assert path.time_s <= tight.trip_time_s + 1e-6
+
+
+def test_plan_for_tracking_takes_the_comfort_lp_where_the_comfort_plans_are_late():
+    train = load_train("ttobench:CN_Beijing_Subway")
+    line = load_interval(YIZHUANG, 12, 13)
+    t_min = PlanningProblem(train, line, 1e6, **HEADROOM).track.minimum_running_time_s
+    raw = PlanningProblem(train, line, round(1.05 * t_min, 2), **HEADROOM)
+    late = plan(tracking_problem(raw, 0.04), "rr-abc", rng=np.random.default_rng(1))
+    assert abs(late.time_error_s) > PLAN_TIME_TOLERANCE_S      # why the LP is asked here
+    tracked = plan_for_tracking(raw, "rr-abc", 1)
+    assert tracked.comfortable and tracked.result.method == COMFORT_METHOD
+    assert tracked.result.profile.meta["method"] == COMFORT_METHOD
+    assert abs(tracked.result.time_error_s) <= PLAN_TIME_TOLERANCE_S
+    assert tracked.result.avg_jerk_mps3 <= 0.04

@@ -32,16 +32,16 @@ TUNED_PID = PIDParams()
 TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
 # regenerate with `python scripts/tune_controllers.py`). "preview_factor" scales the PID's
-# feed-forward preview with T_d + tau. The PID's gains were tuned on the training plans of
-# planning.headroom.plan_for_tracking, the SMCs' on plans without the comfort headroom.
+# feed-forward preview with T_d + tau. PID, ATSMC and STSMC were tuned on the training plans of
+# planning.headroom.plan_for_tracking, ATSMC+DOB on plans without the comfort headroom.
 TUNED: dict[str, dict[str, Any]] = {
     "pid": {"kp_per_s": 0.6631, "ki_per_s2": 0.0057, "kd": 0.228, "kx_per_s2": 0.136,
             "preview_factor": 1.0051, "coast_dead_zone_mps2": 0.0274},
-    "stsmc": {"beta_per_s": 0.1152, "switching_gain_mps2": 0.3059, "boundary_layer": 0.0819,
-              "pq": (5, 3), "power_band_mps": 0.1045, "coast_dead_zone_mps2": 0.03},
-    "atsmc": {"beta_per_s": 0.4386, "switching_gain_mps2": 0.1358, "boundary_layer": 0.076,
-              "pq": (5, 3), "power_band_mps": 0.13, "coast_dead_zone_mps2": 0.0294,
-              "a_rate": 0.4031},
+    "stsmc": {"beta_per_s": 0.05, "switching_gain_mps2": 0.3824, "boundary_layer": 0.078,
+              "pq": (5, 3), "power_band_mps": 0.13, "coast_dead_zone_mps2": 0.03},
+    "atsmc": {"beta_per_s": 0.4457, "switching_gain_mps2": 0.1382, "boundary_layer": 0.0881,
+              "pq": (5, 3), "power_band_mps": 0.1643, "coast_dead_zone_mps2": 0.026,
+              "a_rate": 0.4497},
     "atsmc-dob": {"beta_per_s": 0.152, "switching_gain_mps2": 0.0501, "boundary_layer": 0.5045,
                   "pq": (5, 3), "power_band_mps": 0.0991, "coast_dead_zone_mps2": 0.0068,
                   "a_rate": 0.003, "dob_filter_s": 1.4995},

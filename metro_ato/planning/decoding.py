@@ -26,8 +26,9 @@ Driving law per grid cell, for every candidate at once (numpy over the populatio
 ahead ends on a lower limit (a plateau, not the stop) and the constant deceleration that meets
 it there is within one cell's jerk step (j dt), that deceleration is allowed as well: a train
 slightly above a small limit drop brakes gently onto it instead of following the curve's
-slope down and driving back up. Driven or coasted,
-  the acceleration is also capped by the approach (with jerk j) to the curve's speed a
+slope down and driving back up. Driving, and
+  coasting where the curve ahead bends down (its slope steeper by BEND_MPS2), the
+  acceleration is also capped by the approach (with jerk j) to the curve's speed a
   braking-onset time (d / j) ahead, so a train riding a limit, or carried up to it by a
   descent, starts braking before the curve bends down instead of at the bend.
 The jerk limit is part of the decoding: instant mode switches would give unbounded jerk. The
@@ -51,6 +52,7 @@ MIN_E = 0.5 * 0.05 ** 2      # below 5 cm/s inside the interval the candidate ha
 GRADE_SPLIT_MPS2 = 0.08      # a gradient change of at least this (about 8 per mille) splits
 NO_CRUISE_BRAKING = True     # faster than the cruise speed: coast (False: brake to it)
 MIN_PIECE_M = 200.0          # ... where both pieces are at least this long
+BEND_MPS2 = 0.2              # the curve ahead bends down: its slope steeper by at least this
 
 
 @dataclass(frozen=True)
@@ -152,6 +154,7 @@ class CellTables:
     curve_next: list[np.ndarray]    # the curve's E at each cell's end
     curve_next_below: list[np.ndarray]   # that E - 1e-9: below it a coast goes on
     slope: list[np.ndarray]      # dE/ds of the curve over each cell
+    slope_bent: np.ndarray       # that slope - BEND_MPS2 per cell, as one array
     plateau_e: list[np.ndarray]  # `_plateaus`
     plateau_inv_m: list[float]
     brake_decel_mps2: float      # median full-braking deceleration under the cap
@@ -183,6 +186,7 @@ class CellTables:
             curve_next=scalars(curve_l[1:]),
             curve_next_below=scalars(c - 1e-9 for c in curve_l[1:]),
             slope=scalars((curve_l[k + 1] - curve_l[k]) / ds for k in range(n)),
+            slope_bent=np.diff(curve) / ds - BEND_MPS2,
             plateau_e=scalars(plateau_e), plateau_inv_m=plateau_inv_m,
             brake_decel_mps2=float(np.median(track.braking_decel(np.arange(n),
                                                                  track.cap_mps[:-1]))))
@@ -236,6 +240,8 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     look_cells = cells.brake_decel_mps2 / jerk / ds
     pad = int(np.ceil(float(np.max(look_cells)) * float(np.max(cells.curve_v)))) + 2
     curve_v_ahead = np.concatenate([cells.curve_v, np.full(pad, cells.curve_v[-1])])
+    slope_ahead = np.concatenate([cells.slope_bent + BEND_MPS2,
+                                  np.full(pad + 1, cells.slope_bent[-1] + BEND_MPS2)])
     sqrt, minimum, maximum = np.sqrt, np.minimum, np.maximum   # local names: a call per cell
     piece_of, tables, static, quad = cells.piece_of, cells.tables, cells.static, cells.quad
     curve_v_at, curve_next, slope = cells.curve_v_at, cells.curve_next, cells.slope
@@ -264,21 +270,24 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         jdt2 = jdt * jdt
         # Look ahead along the curve by the time a jerk-limited brake onset takes, so a train
         # riding a limit starts braking before the curve bends down, not at the bend.
-        ahead = curve_v_ahead[k:].take((v * look_cells).astype(np.int64))
+        look = (v * look_cells).astype(np.int64)
+        ahead = curve_v_ahead[k:].take(look)
         # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
         err = target_rows[sec] - v
         drive = maximum(np.copysign(sqrt(jdt2 + two_j * np.abs(err)) - jdt, err), neg_d_srv)
         if NO_CRUISE_BRAKING:   # faster than the cruise speed (not the curve): coast
             drive = maximum(drive, neg_resist)
-        drive = minimum(drive, a_tr)
         err = ahead - v
         onset = maximum(np.copysign(sqrt(jdt2 + two_j * np.abs(err)) - jdt, err), neg_d_srv)
+        drive = minimum(minimum(drive, onset), a_tr)    # driving: the look-ahead always
         coasted = coasted_rows[k]
         if any_persist:
             np.copyto(coasted, one, where=persist)
-        # Driven or coasted, never faster than the look-ahead allows: a coast that a descent
-        # carries up to a limit starts braking before the curve bends down as well.
-        want = minimum(drive + coasted * (neg_resist - drive), onset)
+        want = drive + coasted * (neg_resist - drive)
+        # Coasting: the look-ahead where the curve ahead bends down (a coast that a descent
+        # carries up to a limit starts braking before the bend); on a curve that descends
+        # evenly (to the stop) `follow` below meets it.
+        minimum(want, onset, out=want, where=slope_ahead[k:].take(look) < cells.slope_bent[k])
         gap = maximum(curve_v_at[k] - v, zero)
         follow = sqrt(jdt2 + two_j * gap) + (slope[k] - jdt)
         if plateau_inv_m[k] > 0.0:

@@ -157,7 +157,7 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
     start = time.perf_counter()
     x, nit, nfev, message, history, bound, details = METHODS[method](
         problem, rng, budget, callback, objective_factory, **options)
-    return _result(problem, method, x, nit, nfev, message, history, bound, details,
+    return plan_result(problem, method, x, nit, nfev, message, history, bound, details,
                    time.perf_counter() - start)
 
 
@@ -183,7 +183,7 @@ def plan_times(problem: PlanningProblem, trip_times_s, **options: Any) -> list[P
     out = []
     for t, sol in zip(np.atleast_1d(trip_times_s), solutions):
         details, bound = _optimal_details(sol)
-        out.append(_result(problem.with_trip_time(float(t)), "optimal", None, sol.solves,
+        out.append(plan_result(problem.with_trip_time(float(t)), "optimal", None, sol.solves,
                            sol.solves, sol.message, (), bound, details, wall))
     return out
 
@@ -203,13 +203,13 @@ def plan_curve(problem: PlanningProblem, trip_times_s, known=(),
     out = []
     for sol in solutions:
         details, bound = _optimal_details(sol)
-        out.append(_result(problem.with_trip_time(sol.time_s), "optimal", None, sol.solves,
+        out.append(plan_result(problem.with_trip_time(sol.time_s), "optimal", None, sol.solves,
                            sol.solves, sol.message, (), bound, details, wall))
     return out
 
 
-def _result(problem, method, x, nit, nfev, message, history, bound, details,
-            wall) -> PlanResult:
+def plan_result(problem, method, x, nit, nfev, message, history, bound, details,
+                wall) -> PlanResult:
     """The PlanResult of a method's solution (decision vector x, or the exact method's path
     in `details`)."""
     track = problem.track

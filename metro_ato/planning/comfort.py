@@ -5,7 +5,7 @@ variation of its cells' accelerations over T_D, and a_k = (E_{k+1} - E_k) / ds i
 the grid model's E. So a budget B on the variation, sum_k j_k <= B with
 j_k >= |a_{k+1} - a_k|, is a set of linear rows, and so is a peak jerk bound
 j_k <= J w_k, w_k the least time between the two cells' centres in the trust region. Added to
-the polish's inner restrictions (`polish._Restriction`), every LP solution is again a path of
+the polish's inner restrictions (`polish.Restriction`), every LP solution is again a path of
 the grid model that meets T_D, now within the budget and the peak jerk.
 
 Two stages, from the fastest profile under the service braking curve (the heuristics' cap,
@@ -23,15 +23,15 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.optimize import linprog
 
-from metro_ato.planning.api import PlanResult, _result
+from metro_ato.planning.api import PlanResult, plan_result
 from metro_ato.planning.dynamic_program import path_totals
-from metro_ato.planning.optimal import _modes
+from metro_ato.planning.optimal import path_modes
 from metro_ato.planning.polish import (
     LP_METHOD,
     MIN_RADIUS_MPS,
     SHRINK,
     START_RADIUS_MPS,
-    _Restriction,
+    Restriction,
 )
 from metro_ato.planning.problem import PlanningProblem
 
@@ -64,7 +64,7 @@ def peak_jerk_mps3(e: np.ndarray, ds_m: float) -> float:
     return float(np.max(np.abs(np.diff(np.diff(e) / ds_m)) / (0.5 * (dt[:-1] + dt[1:]))))
 
 
-class _ComfortLP(_Restriction):
+class _ComfortLP(Restriction):
     """The polish's restriction with the variation columns j_k and the peak-excess columns x_k."""
 
     def __init__(self, problem: PlanningProblem, trip_time_s: float, peak_mps3: float) -> None:
@@ -186,7 +186,7 @@ def comfort_plan(problem: PlanningProblem) -> PlanResult | None:
                         pen.comfort_free_fraction * pen.max_jerk_mps3)
     if not path.within_budget:
         return None
-    a, mode = _modes(problem.track, path.e)
-    return _result(problem, COMFORT_METHOD, None, path.iterations, path.iterations,
+    a, mode = path_modes(problem.track, path.e)
+    return plan_result(problem, COMFORT_METHOD, None, path.iterations, path.iterations,
                    f"sequential LPs within the average-jerk budget ({path.iterations})", (),
                    None, {"e": path.e, "a": a, "mode": mode}, time.perf_counter() - start)

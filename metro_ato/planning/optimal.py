@@ -57,7 +57,8 @@ class OptimalSolution:
     message: str = ""
 
 
-def _modes(track: Track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def path_modes(track: Track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The cells' accelerations and driving modes of the grid path E."""
     acc = np.diff(e) / track.ds_m
     force = track.cell_force(e)
     mode = np.where(force < -1e-6, Mode.BRAKE,
@@ -136,7 +137,7 @@ def _solve_from(problem: PlanningProblem, start: dp.DpPath, target_s: float, lev
     if certify:
         lb = lower_bound(problem, seeds=[e], trip_time_s=target_s)
         bound, rounds = lb.energy_j, lb.rounds
-    acc, mode = _modes(track, e)
+    acc, mode = path_modes(track, e)
     sol = OptimalSolution(e=e, a_mps2=acc, mode=mode, energy_j=energy, time_s=time,
                           lower_bound_j=bound, multiplier_j_per_s=start.multiplier_j_per_s,
                           levels=levels, solves=solves, dp_energy_j=start.energy_j,

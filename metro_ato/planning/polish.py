@@ -19,7 +19,7 @@ in the region by a piecewise-linear function through its value at E^c on the saf
 
 With the objective "net" (`Track.cell_cost`) a column z_k per cell is at least each piece of
 max(f / eta_t, r eta_b f, -r eta_b F_e) ds, f from both upper lines of R and F_e from both
-lower lines of the electric brake's envelope (`_Restriction._regen_rows`), and the LP
+lower lines of the electric brake's envelope (`Restriction._regen_rows`), and the LP
 minimises sum z_k + P_aux tau_k / m.
 
 The tables are linear in v between entries, hence convex or concave in E on each piece, so a
@@ -115,7 +115,7 @@ def _secant_slopes(f, k: np.ndarray, e_c: np.ndarray, samples: np.ndarray,
     return f_c, s_l, s_r
 
 
-class _Restriction:
+class Restriction:
     """The LP of one iteration around E^c with trust radius r (per unit effective mass)."""
 
     def __init__(self, problem: PlanningProblem, trip_time_s: float) -> None:
@@ -270,7 +270,7 @@ def polish(problem: PlanningProblem, e_start: np.ndarray, trip_time_s: float | N
     meets `trip_time_s` (default: the problem's T_D), by the iteration of the module doc."""
     target = problem.trip_time_s if trip_time_s is None else float(trip_time_s)
     track = problem.track
-    lp = _Restriction(problem, target)
+    lp = Restriction(problem, target)
     e = np.array(e_start, dtype=float)
     energy, time = (float(x) for x in path_totals(track, e))
     radius, count, stalled = float(radius_mps), 0, 0

@@ -158,7 +158,7 @@ def plan_with(problem: PlanningProblem, method: str, rng: np.random.Generator | 
     x, nit, nfev, message, history, bound, details = METHODS[method](
         problem, rng, budget, callback, objective_factory, **options)
     return plan_result(problem, method, x, nit, nfev, message, history, bound, details,
-                   time.perf_counter() - start)
+                       time.perf_counter() - start)
 
 
 def _optimal_details(sol) -> tuple[dict[str, Any], float | None]:
@@ -183,8 +183,8 @@ def plan_times(problem: PlanningProblem, trip_times_s, **options: Any) -> list[P
     out = []
     for t, sol in zip(np.atleast_1d(trip_times_s), solutions):
         details, bound = _optimal_details(sol)
-        out.append(plan_result(problem.with_trip_time(float(t)), "optimal", None, sol.solves,
-                           sol.solves, sol.message, (), bound, details, wall))
+        out.append(plan_result(problem.with_trip_time(float(t)), "optimal", None,
+                               sol.solves, sol.solves, sol.message, (), bound, details, wall))
     return out
 
 
@@ -203,8 +203,8 @@ def plan_curve(problem: PlanningProblem, trip_times_s, known=(),
     out = []
     for sol in solutions:
         details, bound = _optimal_details(sol)
-        out.append(plan_result(problem.with_trip_time(sol.time_s), "optimal", None, sol.solves,
-                           sol.solves, sol.message, (), bound, details, wall))
+        out.append(plan_result(problem.with_trip_time(sol.time_s), "optimal", None,
+                               sol.solves, sol.solves, sol.message, (), bound, details, wall))
     return out
 
 

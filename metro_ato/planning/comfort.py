@@ -10,9 +10,9 @@ the grid model that meets T_D, now within the budget and the peak jerk.
 
 Two stages, from the fastest profile under the service braking curve (the heuristics' cap,
 `Track.service_curve_e`):
-1. `least_variation`: the LPs minimise the variation plus a large weight on the peak-jerk
-   excess, until the variation is within the budget (or can fall no more: then no profile near
-   this path meets the budget, and the least variation found is reported);
+1. the LPs minimise the variation plus a large weight on the peak-jerk excess, until the
+   variation is within the budget (or can fall no more: then no profile near this path meets
+   the budget, and the least variation found is reported);
 2. the LPs minimise the traction work within the budget and the peak jerk, as `polish` does.
 """
 from __future__ import annotations
@@ -52,16 +52,29 @@ class ComfortPath:
     iterations: int
 
 
+def _jerk_steps(e: np.ndarray, ds_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """|a_{k+1} - a_k| of the path E and the time between the two cells' centres."""
+    v = np.sqrt(2.0 * np.maximum(e, 0.0))
+    dt = 2.0 * ds_m / np.maximum(v[:-1] + v[1:], 1e-9)
+    return np.abs(np.diff(np.diff(e) / ds_m)), 0.5 * (dt[:-1] + dt[1:])
+
+
 def variation_mps2(e: np.ndarray, ds_m: float) -> float:
     """Total variation of the cells' accelerations of the path E."""
-    return float(np.sum(np.abs(np.diff(np.diff(e) / ds_m))))
+    return float(np.sum(_jerk_steps(e, ds_m)[0]))
 
 
 def peak_jerk_mps3(e: np.ndarray, ds_m: float) -> float:
-    """Largest |a_{k+1} - a_k| over the time between the cells' centres (decoding._summarise)."""
-    v = np.sqrt(2.0 * np.maximum(e, 0.0))
-    dt = 2.0 * ds_m / np.maximum(v[:-1] + v[1:], 1e-9)
-    return float(np.max(np.abs(np.diff(np.diff(e) / ds_m)) / (0.5 * (dt[:-1] + dt[1:]))))
+    """Largest |a_{k+1} - a_k| over the time between the cells' centres, as
+    `api.plan_result` reads a path's peak jerk."""
+    step, width = _jerk_steps(e, ds_m)
+    return float(np.max(step / width))
+
+
+def _excess(e: np.ndarray, ds_m: float, peak_mps3: float) -> float:
+    """Sum of the jerk steps' excess over the peak bound (`peak_mps3` times their time)."""
+    step, width = _jerk_steps(e, ds_m)
+    return float(np.sum(np.maximum(step - peak_mps3 * width, 0.0)))
 
 
 class _ComfortLP(Restriction):
@@ -109,13 +122,6 @@ class _ComfortLP(Restriction):
         return np.maximum(e, 0.0)
 
 
-def _excess(e: np.ndarray, ds: float, peak: float) -> float:
-    v = np.sqrt(2.0 * np.maximum(e, 0.0))
-    dt = 2.0 * ds / np.maximum(v[:-1] + v[1:], 1e-9)
-    step = np.abs(np.diff(np.diff(e) / ds))
-    return float(np.sum(np.maximum(step - peak * 0.5 * (dt[:-1] + dt[1:]), 0.0)))
-
-
 def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
                  start_e: np.ndarray | None = None, tolerance: float = 2e-5) -> ComfortPath:
     """The least-work grid path meeting `problem.trip_time_s` with a variation within
@@ -133,11 +139,14 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
     def score(path: np.ndarray) -> float:
         return variation_mps2(path, ds) + EXCESS_WEIGHT * _excess(path, ds, peak_mps3)
 
+    def within(path: np.ndarray) -> bool:
+        return (variation_mps2(path, ds) <= budget_mps2
+                and _excess(path, ds, peak_mps3) <= 1e-9)
+
     radius, count, stalled = START_RADIUS_MPS, 0, 0
     value = score(e)
     while (count < MAX_ITERATIONS and radius >= MIN_RADIUS_MPS and stalled < 3
-           and not (variation_mps2(e, ds) <= budget_mps2
-                    and _excess(e, ds, peak_mps3) <= 1e-9)):
+           and not within(e)):
         count += 1
         trial = lp.solve_stage(e, radius, None)
         t_time = None if trial is None else float(path_totals(track, trial)[1])
@@ -148,8 +157,7 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
         e, value, stalled = trial, score(trial), 0
         radius = min(radius / SHRINK, START_RADIUS_MPS)
     energy, time = (float(x) for x in path_totals(track, e))
-    within = variation_mps2(e, ds) <= budget_mps2 and _excess(e, ds, peak_mps3) <= 1e-9
-    if not within:
+    if not within(e):
         return ComfortPath(e, energy, time, variation_mps2(e, ds), False, count)
     radius, stalled = START_RADIUS_MPS, 0
     while count < 2 * MAX_ITERATIONS and radius >= MIN_RADIUS_MPS and stalled < 2:
@@ -188,5 +196,6 @@ def comfort_plan(problem: PlanningProblem) -> PlanResult | None:
         return None
     a, mode = path_modes(problem.track, path.e)
     return plan_result(problem, COMFORT_METHOD, None, path.iterations, path.iterations,
-                   f"sequential LPs within the average-jerk budget ({path.iterations})", (),
-                   None, {"e": path.e, "a": a, "mode": mode}, time.perf_counter() - start)
+                       f"sequential LPs within the average-jerk budget ({path.iterations})",
+                       (), None, {"e": path.e, "a": a, "mode": mode},
+                       time.perf_counter() - start)

@@ -154,7 +154,8 @@ class CellTables:
     curve_next: list[np.ndarray]    # the curve's E at each cell's end
     curve_next_below: list[np.ndarray]   # that E - 1e-9: below it a coast goes on
     slope: list[np.ndarray]      # dE/ds of the curve over each cell
-    slope_bent: np.ndarray       # that slope - BEND_MPS2 per cell, as one array
+    slope_all: np.ndarray        # the same as one array (the look-ahead reads it)
+    bend_below: list[np.ndarray]  # slope - BEND_MPS2: a slope ahead below it is a bend
     plateau_e: list[np.ndarray]  # `_plateaus`
     plateau_inv_m: list[float]
     brake_decel_mps2: float      # median full-braking deceleration under the cap
@@ -186,7 +187,9 @@ class CellTables:
             curve_next=scalars(curve_l[1:]),
             curve_next_below=scalars(c - 1e-9 for c in curve_l[1:]),
             slope=scalars((curve_l[k + 1] - curve_l[k]) / ds for k in range(n)),
-            slope_bent=np.diff(curve) / ds - BEND_MPS2,
+            slope_all=np.diff(curve) / ds,
+            bend_below=scalars((curve_l[k + 1] - curve_l[k]) / ds - BEND_MPS2
+                               for k in range(n)),
             plateau_e=scalars(plateau_e), plateau_inv_m=plateau_inv_m,
             brake_decel_mps2=float(np.median(track.braking_decel(np.arange(n),
                                                                  track.cap_mps[:-1]))))
@@ -240,12 +243,12 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     look_cells = cells.brake_decel_mps2 / jerk / ds
     pad = int(np.ceil(float(np.max(look_cells)) * float(np.max(cells.curve_v)))) + 2
     curve_v_ahead = np.concatenate([cells.curve_v, np.full(pad, cells.curve_v[-1])])
-    slope_ahead = np.concatenate([cells.slope_bent + BEND_MPS2,
-                                  np.full(pad + 1, cells.slope_bent[-1] + BEND_MPS2)])
+    slope_ahead = np.concatenate([cells.slope_all, np.full(pad + 1, cells.slope_all[-1])])
     sqrt, minimum, maximum = np.sqrt, np.minimum, np.maximum   # local names: a call per cell
     piece_of, tables, static, quad = cells.piece_of, cells.tables, cells.static, cells.quad
     curve_v_at, curve_next, slope = cells.curve_v_at, cells.curve_next, cells.slope
     plateau_e, plateau_inv_m, drop_end = cells.plateau_e, cells.plateau_inv_m, cells.drop_end
+    bend_below = cells.bend_below
     for k in range(n):
         sec = piece_of[k]
         v = sqrt(e + e)
@@ -287,7 +290,7 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
         # Coasting: the look-ahead where the curve ahead bends down (a coast that a descent
         # carries up to a limit starts braking before the bend); on a curve that descends
         # evenly (to the stop) `follow` below meets it.
-        minimum(want, onset, out=want, where=slope_ahead[k:].take(look) < cells.slope_bent[k])
+        minimum(want, onset, out=want, where=slope_ahead[k:].take(look) < bend_below[k])
         gap = maximum(curve_v_at[k] - v, zero)
         follow = sqrt(jdt2 + two_j * gap) + (slope[k] - jdt)
         if plateau_inv_m[k] > 0.0:

@@ -37,8 +37,9 @@ a lower limit shortly before the stop, runs level and brakes again, and those tw
 the acceleration are most of a short section's budget. `plan_for_tracking` therefore also
 plans the same problem with those short plateaus bridged by one constant deceleration
 (`PlanningProblem.bridge_ratio`, planning.bridging: some running time for much less
-variation), keeps the on-time comfort plan of least energy, and keeps the plan without the
-comfort headroom only when no comfort plan is on time.
+variation) and keeps the on-time comfort plan of least energy. Where neither is on time, the
+comfort LP (planning.comfort) plans the least traction work within the budget on time; the
+plan without the comfort headroom is kept only when that finds no plan either.
 """
 from __future__ import annotations
 

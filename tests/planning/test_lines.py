@@ -30,8 +30,9 @@ def beijing():
     return load_train(BEIJING)
 
 
-def _problem(train, section: int, factor: float, **kw) -> PlanningProblem:
-    line = load_interval(YIZHUANG, section, section + 1)
+def _problem(train, section: int, factor: float, direction: str = "up",
+             **kw) -> PlanningProblem:
+    line = interval(YIZHUANG, section, section + 1, direction)
     fastest = PlanningProblem(train, line, 1e4, speed_limit="line", **kw)
     t = round(factor * fastest.track.minimum_running_time_s, 1)
     return PlanningProblem(train, line, t, speed_limit="line", **kw)
@@ -166,9 +167,11 @@ def test_energy_accounting_agrees_with_an_independent_integration(beijing):
     assert at_start - energy > 300e3
 
 
-def test_rr_abc_near_the_optimum_on_a_held_out_section(beijing):
-    """Yizhuang 7 -> 8 is not in the tuning set (docs/PLANNING.md)."""
-    problem = _problem(beijing, 7, 1.15)
+@pytest.mark.parametrize("section, direction", [(7, "up"), (2, "down")])
+def test_rr_abc_near_the_optimum_on_a_held_out_section(beijing, section, direction):
+    """Yizhuang 7 -> 8 is not in the tuning set (docs/PLANNING.md); no section run down is,
+    and down 11 -> 10 descends at up to 24 per mille to the stop."""
+    problem = _problem(beijing, section, 1.15, direction)
     r = plan(problem, "rr-abc", rng=np.random.default_rng(1))
     at = max(problem.trip_time_s, r.running_time_s)
     best = plan(replace(problem, trip_time_s=at), "optimal", certify=False)
@@ -177,18 +180,11 @@ def test_rr_abc_near_the_optimum_on_a_held_out_section(beijing):
     assert math.isfinite(r.peak_jerk_mps3) and r.peak_jerk_mps3 <= 1.0
 
 
-def _down_problem(train, section: int, factor: float) -> PlanningProblem:
-    line = interval(YIZHUANG, section, section + 1, "down")
-    fastest = PlanningProblem(train, line, 1e4, speed_limit="line")
-    t = round(factor * fastest.track.minimum_running_time_s, 1)
-    return PlanningProblem(train, line, t, speed_limit="line")
-
-
 def test_a_coast_carried_up_to_the_limit_by_a_descent_brakes_within_its_jerk(beijing):
     """Yizhuang down 11 -> 10 descends at up to 24 per mille onto the stop's braking curve: a
     candidate that coasts down the descent reaches the 80 km/h limit and must start braking
     before the curve bends, with the jerk its gene allows, not at the bend."""
-    problem = _down_problem(beijing, 2, 1.15)
+    problem = _problem(beijing, 2, 1.15, "down")
     enc = Encoding.for_track(problem.track)
     u = np.zeros(enc.dim)
     u[0] = 1.0                                   # first piece: up to its limit
@@ -197,17 +193,6 @@ def test_a_coast_carried_up_to_the_limit_by_a_descent_brakes_within_its_jerk(bei
     v = batch.v_mps[0]
     assert np.max(v) == pytest.approx(problem.track.cap_mps.max(), abs=0.05)
     assert batch.peak_jerk_mps3[0] <= JERK_RANGE_MPS3[0] * 1.01
-
-
-def test_rr_abc_near_the_optimum_on_a_steep_descent_run_down(beijing):
-    """RR-ABC on Yizhuang down 11 -> 10 (held out: every section run down is) within 2 % of
-    the exact optimum."""
-    problem = _down_problem(beijing, 2, 1.15)
-    r = plan(problem, "rr-abc", rng=np.random.default_rng(1))
-    at = max(problem.trip_time_s, r.running_time_s)
-    best = plan(replace(problem, trip_time_s=at), "optimal", certify=False)
-    assert r.success, r.message
-    assert r.energy_j <= best.energy_j * 1.02
 
 
 def test_profiles_of_a_power_limited_train_satisfy_the_relaxation(beijing):

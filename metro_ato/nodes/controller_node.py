@@ -85,6 +85,7 @@ class TrackingControllerNode(Node):
         self._command_readers = node_names(s["command_readers"])
         self._readers_matched = not self._command_readers
         self._status = ("waiting", "waiting for line data and a profile")
+        self._status_logged = False
         self._readers_poller = None if self._readers_matched else Poller(self,
                                                                           self._check_readers)
         self._publish_status(*self._status)
@@ -150,6 +151,8 @@ class TrackingControllerNode(Node):
         s_ref, v_ref = supervisor.reference_at(t)
         self._publish_command(self._command_codec.encode_cdr((
             step, t, a_cmd, s_ref, v_ref, supervisor.code)))
+        if not self.answered:
+            self.get_logger().info(f"answering train/state from step {step}")
         self.answered += 1
 
     def _publish_events(self, source: Supervisor | TripTracking) -> None:
@@ -157,6 +160,9 @@ class TrackingControllerNode(Node):
             self._event(kind, step, t, message)
 
     def _publish_status(self, state: str, message: str) -> None:
+        if (state, message) != self._status or not self._status_logged:
+            self.get_logger().info(f"status {state}: {message}")
+            self._status_logged = True
         self._status = (state, message)
         s = self.settings
         self._pubs["control/status"].publish(json_msg({

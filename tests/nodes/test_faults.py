@@ -38,6 +38,14 @@ def _start_controller(params_file, domain: int, log_path):
     return start_node("tracking_controller", params_file, domain, log_path)
 
 
+def _controller_logs(tmp_path, second) -> str:
+    """Both controller processes' output and the second one's state, for a failure message."""
+    logs = [f"--- {name}:\n" + (tmp_path / name).read_text()[-4000:]
+            for name in ("controller1.log", "controller2.log")]
+    return f"second controller {'running' if second.poll() is None else 'exited'}\n" + \
+        "\n".join(logs)
+
+
 def _kill_and_restart_controller(ros_context, tmp_path, scenario):
     """Run `scenario` with the controller in its own process, SIGKILL it 40 s into the trip,
     start a new one a second after the watchdog brakes; returns (recorded run, plant node,
@@ -68,9 +76,9 @@ def _kill_and_restart_controller(ros_context, tmp_path, scenario):
         graph.spin_until(lambda: time.monotonic() - gone > 1.0, 5)  # the train brakes a while
         braked_at = plant.trips.trip.k
         second = _start_controller(params, ros_context[1], tmp_path / "controller2.log")
-        assert graph.spin_until(lambda: plant.trips.finished, 300)
+        finished = graph.spin_until(lambda: plant.trips.finished, 300)
         graph.drain()
-        assert plant.trips.outcome == "arrived"
+        assert finished and plant.trips.outcome == "arrived", _controller_logs(tmp_path, second)
     finally:
         for proc in (first, second):
             if proc is not None and proc.poll() is None:

@@ -345,11 +345,15 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float,
 # The settings compared on the tuning set, as changes from the defaults (the defaults are the
 # winners: lowest median gap, medians within 0.05 % decided by the mean gap; docs/PLANNING.md
 # says where a tie was decided otherwise). "budget" is the evaluation budget (default
-# 6000); "grade_split_mps2", "min_piece_m" and "split_window" set the decoder's piece split
-# (decoding.py, shared by the three methods; inf: no split, one piece per speed-limit section).
-ENCODING_KEYS = ("grade_split_mps2", "min_piece_m", "no_cruise_braking", "split_window")
+# 6000); "grade_split_mps2", "min_piece_m", "split_window" and "valley_j_per_kg" set the
+# decoder's piece split (decoding.py, shared by the three methods; inf: no split, one piece
+# per speed-limit section).
+ENCODING_KEYS = ("grade_split_mps2", "min_piece_m", "no_cruise_braking", "split_window",
+                 "valley_j_per_kg")
 TUNE_GRID = {
-    "rr-abc": [{}, {"split_window": 1}, {"no_cruise_braking": 0}, {"n_sources": 40},
+    "rr-abc": [{}, {"split_window": 1}, {"valley_j_per_kg": 0.0}, {"valley_j_per_kg": 5.0},
+               {"valley_j_per_kg": 10.0}, {"valley_j_per_kg": 40.0},
+               {"no_cruise_braking": 0}, {"n_sources": 40},
                {"dims_per_move": 4}],
     "ga": [{}, {"population": 80}],
     "abc": [{}, {"n_sources": 80}],

@@ -3,8 +3,10 @@
 Decision vector u in [0, 1]^D (every method searches the unit cube). Its sections are the
 speed-limit sections of the line, each split where the gradient changes by at least
 `GRADE_SPLIT_MPS2` (as an acceleration, m/s^2; at a step, and with `SPLIT_WINDOW` also
-between the means of a piece's length on either side) into pieces of at least `MIN_PIECE_M`
-(`Encoding.for_track`): S pieces, each with its own cruise speed and coast point.
+between the means of a piece's length on either side) and at the foot of a valley at least
+`VALLEY_J_PER_KG` deep (a descent the train can coast down, then a climb it drives up) into
+pieces of at least `MIN_PIECE_M` (`Encoding.for_track`): S pieces, each with its own cruise
+speed and coast point.
   * u[0:S]      cruise speed of each piece i: v_i = (0.3 + 0.7 u) top_i (top of its section)
   * u[S:2S]     coast start in piece i at fraction u of the piece (u >= 0.999: no coast); the
                 cell holding the coast point is driven up to it and coasted after it (its
@@ -54,6 +56,7 @@ GRADE_SPLIT_MPS2 = 0.08      # a gradient change of at least this (about 8 per m
 NO_CRUISE_BRAKING = True     # faster than the cruise speed: coast (False: brake to it)
 MIN_PIECE_M = 200.0          # ... where both pieces are at least this long
 SPLIT_WINDOW = False         # True: also between the means of MIN_PIECE_M on either side
+VALLEY_J_PER_KG = 20.0       # ... and at the foot of a valley this deep on both sides
 BEND_MPS2 = 0.2              # the curve ahead bends down: its slope steeper by at least this
 
 
@@ -67,12 +70,14 @@ class Encoding:
 
     @classmethod
     def for_track(cls, track: Track) -> "Encoding":
-        """The pieces of `track` with the module's GRADE_SPLIT_MPS2 and MIN_PIECE_M."""
+        """The pieces of `track` with the module's GRADE_SPLIT_MPS2, VALLEY_J_PER_KG and
+        MIN_PIECE_M."""
         min_cells = max(1, round(MIN_PIECE_M / track.ds_m))
         pieces = []
         for a, b, top in track.sections:
-            pieces += [(c, d, top) for c, d in _split_at_grades(
-                track.static, a, b, GRADE_SPLIT_MPS2, min_cells)]
+            for c, d in _split_at_grades(track.static, a, b, GRADE_SPLIT_MPS2, min_cells):
+                pieces += [(e, f, top) for e, f in _split_at_valleys(
+                    track.static, c, d, track.ds_m, VALLEY_J_PER_KG, min_cells)]
         drops = tuple(i for i in range(len(pieces) - 1)
                       if pieces[i + 1][2] < pieces[i][2] - 1e-6)
         return cls(tuple(pieces), drops)
@@ -109,6 +114,25 @@ def _split_at_grades(static: np.ndarray, a: int, b: int, step_mps2: float,
         if c - cuts[k - 1] >= min_cells and cuts[k] - c >= min_cells:
             cuts.insert(k, c)
     return list(zip(cuts[:-1], cuts[1:]))
+
+
+def _split_at_valleys(static: np.ndarray, a: int, b: int, ds_m: float, depth_j_per_kg: float,
+                      min_cells: int) -> list[tuple[int, int]]:
+    """Cells [a, b) cut at the foot of each valley of the static resistance's work W(s) =
+    integral of R_static / m ds (a descent steeper than the rolling resistance, then a climb),
+    where W falls by at least `depth_j_per_kg` before the foot and rises as much after it, so
+    that a train can coast down to the foot and drive up from it; every piece >= min_cells
+    (none with a depth of 0)."""
+    if depth_j_per_kg <= 0.0 or b - a < 2 * min_cells:
+        return [(a, b)]
+    work = np.concatenate([[0.0], np.cumsum(static[a:b]) * ds_m])   # at cell boundaries
+    inner = np.arange(min_cells, b - a - min_cells + 1)
+    foot = int(inner[np.argmin(work[inner])])
+    if min(np.max(work[:foot + 1]), np.max(work[foot:])) - work[foot] < depth_j_per_kg:
+        return [(a, b)]
+    c = a + foot
+    return (_split_at_valleys(static, a, c, ds_m, depth_j_per_kg, min_cells)
+            + _split_at_valleys(static, c, b, ds_m, depth_j_per_kg, min_cells))
 
 
 @dataclass(frozen=True)

@@ -90,7 +90,7 @@ class PlanningProblem:
     start_speed_mps: float = 0.0
     end_speed_mps: float = 0.0
     penalties: Penalties = field(default_factory=Penalties)
-    braking_margin: float = 0.98       # heuristic braking curves use this share of F_b,max
+    braking_margin: float = 1.0        # heuristic braking curves use this share of F_b,max
     # Tracking headroom (all methods): plan with these shares of the traction and braking
     # envelopes (and of the train's net acceleration and deceleration limits, where it has
     # them) and this far under the speed limit, so a controller tracking the profile against

@@ -51,7 +51,7 @@ def test_pieces_tile_the_sections_and_cut_at_large_gradient_changes(beijing):
     assert enc.drops == tuple(i for i in range(len(tops) - 1) if tops[i + 1] < tops[i] - 1e-6)
 
 
-def test_the_window_split_cuts_a_descent_turning_into_a_climb_in_small_steps(monkeypatch):
+def test_a_descent_turning_into_a_climb_in_small_steps_is_cut_at_the_valley_foot(monkeypatch):
     # Stadelhofen 1 -> 0 (run down): a 22-25 per mille descent from 150 m turns into a climb
     # to 32 per mille by 500 m in steps of 1-3 per mille, no step near GRADE_SPLIT_MPS2.
     line = oriented(load_line("ttobench:CH_Stadelhofen_Altstetten"), "down").interval(2, 3)
@@ -59,12 +59,29 @@ def test_the_window_split_cuts_a_descent_turning_into_a_climb_in_small_steps(mon
                             speed_limit="line").track
     first_section_end = track.sections[0][1]
     assert np.abs(np.diff(track.static[:first_section_end])).max() < GRADE_SPLIT_MPS2
-    # the default cuts at steps only: none in the section
+    # the valley cut: at the foot, the lowest point of the static resistance's work
+    work = np.concatenate([[0.0], np.cumsum(track.static[:first_section_end])])
+    foot = int(np.argmin(work))
+    assert [p[0] for p in Encoding.for_track(track).pieces][:3] == [0, foot, first_section_end]
+    assert track.static[foot - 1] < 0.0 < track.static[foot] and abs(foot - 40) <= 2
+    monkeypatch.setattr(decoding, "VALLEY_J_PER_KG", 0.0)   # without it: cuts at steps only
     assert [p[0] for p in Encoding.for_track(track).pieces][:2] == [0, first_section_end]
     monkeypatch.setattr(decoding, "SPLIT_WINDOW", True)    # and between 200 m means
     cuts = [p[0] for p in Encoding.for_track(track).pieces]
     turn = int(np.argmax(np.diff(track.static[:first_section_end]) > 0.0)) + 1
     assert any(abs(c - 40) <= 2 for c in cuts) and 15 <= turn <= 40
+
+
+@pytest.mark.parametrize("depth_j_per_kg, cuts", [(20.0, [0, 30, 60]), (31.0, [0, 60])])
+def test_the_valley_cut_needs_the_depth_on_both_sides_and_long_enough_pieces(depth_j_per_kg,
+                                                                                cuts):
+    # 30 cells of 10 m down at 0.1 m/s^2 net, 30 up at 0.15: W falls 30 J/kg, rises 45
+    static = np.concatenate([np.full(30, -0.1), np.full(30, 0.15)])
+    split = decoding._split_at_valleys(static, 0, 60, 10.0, depth_j_per_kg, min_cells=20)
+    assert [a for a, _ in split] + [split[-1][1]] == cuts
+    # a foot closer to an end than min_cells is not cut; nor with the cut off
+    assert decoding._split_at_valleys(static, 0, 60, 10.0, 20.0, min_cells=31) == [(0, 60)]
+    assert decoding._split_at_valleys(static, 0, 60, 10.0, 0.0, min_cells=20) == [(0, 60)]
 
 
 def test_coasting_onto_a_small_limit_drop_brakes_gently_and_holds_the_limit(beijing):

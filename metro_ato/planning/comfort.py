@@ -38,6 +38,9 @@ from metro_ato.planning.problem import PlanningProblem
 COMFORT_METHOD = "comfort-lp"   # the method named in the plans of `comfort_plan`
 EXCESS_WEIGHT = 1e3      # per m/s^2 of peak-jerk excess, against the variation's 1
 MAX_ITERATIONS = 60
+# The LPs meet their rows to the solver's tolerance (paths over the budget by up to 3e-7
+# m/s^2 were measured), and a step over the budget is refused: they ask this much less.
+LP_SLACK_MPS2 = 1e-6
 
 
 @dataclass(frozen=True)
@@ -102,14 +105,14 @@ class _ComfortLP(Restriction):
         v_lo, v_hi = self.region(e_c, radius)
         dt_lo = 2.0 * ds / np.maximum(v_hi[:-1] + v_hi[1:], 1e-9)
         width_lo = 0.5 * (dt_lo[:-1] + dt_lo[1:])
-        rows.add([(ij + k, 1.0), (ix + k, -1.0)], self.peak_mps3 * width_lo)
+        rows.add([(ij + k, 1.0), (ix + k, -1.0)], self.peak_mps3 * width_lo - LP_SLACK_MPS2)
         cost = np.zeros(size)
         if budget_mps2 is None:
             cost[ij:ix] = 1.0
             cost[ix:] = EXCESS_WEIGHT
             bounds += [(0.0, None)] * (2 * (n - 1))
         else:
-            rows.add([(ij + k, 1.0)], np.array([budget_mps2]), one_row=True)
+            rows.add([(ij + k, 1.0)], np.array([budget_mps2 - LP_SLACK_MPS2]), one_row=True)
             cost[lay.iw:lay.it] = 1.0
             bounds += [(0.0, None)] * (n - 1) + [(0.0, 0.0)] * (n - 1)
         a_ub, b_ub = rows.matrix(size)

@@ -48,6 +48,22 @@ def test_the_path_meets_the_time_the_budget_the_peak_and_the_service_curve(tight
     assert best.energy_j < path.energy_j < 1.05 * best.energy_j
 
 
+def test_steps_onto_the_budget_are_taken_although_the_lp_meets_it_to_its_tolerance():
+    # Yizhuang 2 -> 3 at 1.05 x T_min: the LP's best steps end on the budget, met by the
+    # solver to about 3e-7 m/s^2; refused as over it, the path stalled at 54.3 MJ
+    train = load_train("ttobench:CN_Beijing_Subway")
+    line = load_interval(YIZHUANG, 2, 3)
+    t_min = PlanningProblem(train, line, 1e6, **HEADROOM).track.minimum_running_time_s
+    problem = tracking_problem(PlanningProblem(train, line, round(1.05 * t_min, 2),
+                                               **HEADROOM), 0.04)
+    pen = problem.penalties
+    budget = pen.comfort_free_fraction * pen.max_average_jerk_mps3 * problem.trip_time_s
+    path = comfort_path(problem, budget, pen.comfort_free_fraction * pen.max_jerk_mps3)
+    assert path.within_budget and variation_mps2(path.e, problem.track.ds_m) <= budget
+    best = plan(problem, "optimal", certify=False)
+    assert best.energy_j < path.energy_j < 1.05 * best.energy_j
+
+
 def test_a_budget_no_path_can_meet_is_reported_with_the_least_variation_found(tight):
     path = comfort_path(tight, 0.2, 0.9)
     assert not path.within_budget

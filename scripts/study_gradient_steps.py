@@ -32,11 +32,13 @@ from metro_ato.units import GRAVITY_MPS2
 
 from bench_lines_tracking import LINES, PLAN_SEED, headroom_problem, track  # noqa: E402
 
-# The ATSMC+DOB runs of BENCHMARKS.md "Tracking on every line" (2026-12-17) that missed only
-# the jerk target: line, direction, section along it, factor, T_d, tau.
+# The ATSMC+DOB runs of BENCHMARKS.md "Tracking on every line" (2026-12-18) that missed only
+# the jerk target (11 -> 12 is a training section): line, direction, section along it,
+# factor, T_d, tau.
 JERK_MISSES = (
     "ttobench:CN_Songjiazhuang_Yizhuang up 2 1.05 0.5 0.1",
     "ttobench:CN_Songjiazhuang_Yizhuang up 4 1.05 0.5 0.1",
+    "ttobench:CN_Songjiazhuang_Yizhuang up 11 1.05 0.5 0.1",
     "ttobench:CN_Songjiazhuang_Yizhuang up 12 1.05 0.5 0.1",
     "ttobench:CN_Songjiazhuang_Yizhuang up 12 1.05 1.2 0.4",
     "ttobench:CN_Songjiazhuang_Yizhuang up 12 1.15 0.5 0.1",

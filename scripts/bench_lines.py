@@ -353,7 +353,7 @@ ENCODING_KEYS = ("grade_split_mps2", "min_piece_m", "no_cruise_braking", "split_
 TUNE_GRID = {
     "rr-abc": [{}, {"split_window": 1}, {"valley_j_per_kg": 0.0}, {"valley_j_per_kg": 5.0},
                {"valley_j_per_kg": 10.0}, {"valley_j_per_kg": 40.0},
-               {"no_cruise_braking": 0}, {"n_sources": 80},
+               {"no_cruise_braking": 0}, {"n_sources": 40},
                {"dims_per_move": 4}],
     "ga": [{}, {"population": 80}],
     "abc": [{}, {"n_sources": 80}],

@@ -68,7 +68,7 @@ class BeeColonySettings:
 
 
 ABC_SETTINGS = BeeColonySettings(n_sources=20, limit=60)
-RR_ABC_SETTINGS = BeeColonySettings(n_sources=40, limit=60, dims_per_move=6,
+RR_ABC_SETTINGS = BeeColonySettings(n_sources=80, limit=60, dims_per_move=6,
                                     chaotic_mirror_init=True, onlooker_radius=True,
                                     elite_size=4, refine_share=0.15, refine_step=0.1)
 

@@ -1,4 +1,4 @@
-"""Comfort plans by sequential LPs: the least traction work under an average-jerk budget.
+"""Comfort plans by sequential LPs: the least energy under an average-jerk budget.
 
 The average jerk of a plan (Eq. 16, as `fitness.average_jerk_mps3` reads it) is the total
 variation of its cells' accelerations over T_D, and a_k = (E_{k+1} - E_k) / ds is linear in
@@ -13,7 +13,8 @@ Two stages, from the fastest profile under the service braking curve (the heuris
 1. the LPs minimise the variation plus a large weight on the peak-jerk excess, until the
    variation is within the budget (or can fall no more: then no profile near this path meets
    the budget, and the least variation found is reported);
-2. the LPs minimise the traction work within the budget and the peak jerk, as `polish` does.
+2. the LPs minimise the problem's objective (the traction work, or the net energy) within
+   the budget and the peak jerk, as `polish` does.
 """
 from __future__ import annotations
 
@@ -32,6 +33,7 @@ from metro_ato.planning.polish import (
     SHRINK,
     START_RADIUS_MPS,
     Restriction,
+    gain_scale,
 )
 from metro_ato.planning.problem import PlanningProblem
 
@@ -91,8 +93,8 @@ class _ComfortLP(Restriction):
     def solve_stage(self, e_c: np.ndarray, radius: float,
                     budget_mps2: float | None) -> np.ndarray | None:
         """Stage 1 (`budget_mps2` None): least variation + weighted excess; stage 2: least
-        traction work with the variation within the budget and no excess."""
-        n, ds, lay = self.n, self.ds, self.layout
+        objective with the variation within the budget and no excess."""
+        n, ds = self.n, self.ds
         rows, bounds = self.rows(e_c, radius)
         base = self.size
         ij, ix = base, base + n - 1
@@ -106,14 +108,14 @@ class _ComfortLP(Restriction):
         dt_lo = 2.0 * ds / np.maximum(v_hi[:-1] + v_hi[1:], 1e-9)
         width_lo = 0.5 * (dt_lo[:-1] + dt_lo[1:])
         rows.add([(ij + k, 1.0), (ix + k, -1.0)], self.peak_mps3 * width_lo - LP_SLACK_MPS2)
-        cost = np.zeros(size)
         if budget_mps2 is None:
+            cost = np.zeros(size)
             cost[ij:ix] = 1.0
             cost[ix:] = EXCESS_WEIGHT
             bounds += [(0.0, None)] * (2 * (n - 1))
         else:
             rows.add([(ij + k, 1.0)], np.array([budget_mps2 - LP_SLACK_MPS2]), one_row=True)
-            cost[lay.iw:lay.it] = 1.0
+            cost = self.objective(size)
             bounds += [(0.0, None)] * (n - 1) + [(0.0, 0.0)] * (n - 1)
         a_ub, b_ub = rows.matrix(size)
         keep = np.isfinite(b_ub)
@@ -127,8 +129,9 @@ class _ComfortLP(Restriction):
 
 def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
                  start_e: np.ndarray | None = None, tolerance: float = 2e-5) -> ComfortPath:
-    """The least-work grid path meeting `problem.trip_time_s` with a variation within
-    `budget_mps2` and a peak jerk within `peak_mps3` (module docstring), from `start_e` (a
+    """The grid path of least objective (traction work or net energy) meeting
+    `problem.trip_time_s` with a variation within `budget_mps2` and a peak jerk within
+    `peak_mps3` (module docstring), from `start_e` (a
     path under the service curve that meets T_D; default: the fastest one); where stage 1
     finds no path within the budget, its least-variation path (`within_budget` False)."""
     track, ds, target = problem.track, problem.track.ds_m, problem.trip_time_s
@@ -176,7 +179,7 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
             radius *= SHRINK
             stalled += 1
             continue
-        gain = (energy - t_energy) / max(energy, 1.0)
+        gain = (energy - t_energy) / gain_scale(track, energy)
         e, energy, time = trial, t_energy, t_time
         if gain < tolerance:
             radius *= SHRINK

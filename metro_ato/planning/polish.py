@@ -244,23 +244,37 @@ class Restriction:
                              s * qa * e_c[:-1] + s * qb * e_c[1:] - h_c)
         rows.add([(lay.it + k, 1.0)], np.array([self.trip_time_s]), one_row=True)
 
+    def objective(self, size: int) -> np.ndarray:
+        """The LP's cost over `size` columns (>= self.size): the problem's objective, the
+        traction work or (objective "net") sum z + P_aux tau / m (model/energy.py)."""
+        cost = np.zeros(size)
+        lay, track = self.layout, self.track
+        if track.net:
+            cost[lay.it:lay.size] = track.aux_power_w_per_kg
+            cost[lay.size:self.size] = 1.0
+        else:
+            cost[lay.iw:lay.it] = 1.0
+        return cost
+
     def solve(self, e_c: np.ndarray, radius: float) -> np.ndarray | None:
         rows, bounds = self.rows(e_c, radius)
         a_ub, b_ub = rows.matrix(self.size)
         keep = np.isfinite(b_ub)
-        cost = np.zeros(self.size)
-        lay, track = self.layout, self.track
-        if track.net:   # sum z + P_aux tau / m (model/energy.py)
-            cost[lay.it:lay.size] = track.aux_power_w_per_kg
-            cost[lay.size:] = 1.0
-        else:
-            cost[lay.iw:lay.it] = 1.0
+        cost = self.objective(self.size)
         res = linprog(cost, A_ub=a_ub[keep], b_ub=b_ub[keep], bounds=bounds, method=LP_METHOD)
         if res.status != 0:
             return None
         e = np.array(res.x[:self.n + 1])
         e[0], e[-1] = e_c[0], e_c[-1]
         return np.maximum(e, 0.0)
+
+
+def gain_scale(track, energy_j: float) -> float:
+    """What an iteration's gain in the objective is relative to: the net energy may be near
+    zero or negative, so its gains count against at least 1 % of the fastest profile's
+    traction work."""
+    return (max(abs(energy_j), 0.01 * track.energy_scale_j) if track.net
+            else max(energy_j, 1.0))
 
 
 def polish(problem: PlanningProblem, e_start: np.ndarray, trip_time_s: float | None = None,
@@ -286,11 +300,7 @@ def polish(problem: PlanningProblem, e_start: np.ndarray, trip_time_s: float | N
             radius *= SHRINK   # rounding of the LP: keep the current path
             stalled += 1
             continue
-        # the net energy may be near zero or negative: its gains count against at least 1 %
-        # of the fastest profile's traction work
-        scale = (max(abs(energy), 0.01 * track.energy_scale_j) if track.net
-                 else max(energy, 1.0))
-        gain = (energy - t_energy) / scale
+        gain = (energy - t_energy) / gain_scale(track, energy)
         e, energy, time = trial, t_energy, t_time
         if gain < tolerance:
             radius *= SHRINK   # two small gains in a row end the polish

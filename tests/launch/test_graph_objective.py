@@ -14,8 +14,11 @@ from tests.conftest import REPO
 pytestmark = pytest.mark.dds  # the run starts DDS participants
 
 # A short RR-ABC search: with this budget the net and the traction objective lead the search to
-# different profiles on the default interval, so the plan shows which objective it minimised.
+# different profiles on the default interval at 153 s, so the plan shows which objective it
+# minimised. (The default 147 s is 0.05 s above the minimum running time with the graph's
+# headroom: the one plan on time is the fastest, whatever the objective.)
 BUDGET = 1000
+TRIP_TIME_S = 153.0
 
 
 def _core_plan(objective: str):
@@ -27,7 +30,7 @@ def _core_plan(objective: str):
 
     s = Scenario()
     problem = PlanningProblem(
-        load_train(), load_interval(), s.trip_time_s, speed_limit=s.speed_limit,
+        load_train(), load_interval(), TRIP_TIME_S, speed_limit=s.speed_limit,
         traction_share=s.traction_share, braking_share=s.braking_share,
         speed_margin_mps=s.speed_margin_mps, objective=objective)
     return plan_for_tracking(problem, "rr-abc", s.seed, BUDGET).result
@@ -36,8 +39,8 @@ def _core_plan(objective: str):
 def test_run_ato_plans_with_the_net_objective(tmp_path):
     out = subprocess.run([sys.executable, "scripts/run_ato.py", "--out", str(tmp_path),
                           "--no-plots", "--method", "rr-abc", "--budget", str(BUDGET),
-                          "--objective", "net"], cwd=REPO, capture_output=True, text=True,
-                         timeout=240)
+                          "--trip-time", str(TRIP_TIME_S), "--objective", "net"], cwd=REPO,
+                         capture_output=True, text=True, timeout=240)
     assert out.returncode == 0, out.stdout + out.stderr
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert summary["outcome"] == "arrived"

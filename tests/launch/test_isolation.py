@@ -44,10 +44,20 @@ def start_run(out, *extra):
 
 
 def finish(procs, timeout=300):
+    """(stdout, stderr) of each run; a run still going after `timeout` fails the test with
+    every run's output (all are killed), so a hang says where each run stood."""
     outputs = []
     try:
         for p in procs:
             outputs.append(p.communicate(timeout=timeout))
+    except subprocess.TimeoutExpired as exc:
+        for p in procs:
+            if p.poll() is None:
+                p.kill()
+        tails = [f"--- run {i} (exit {p.wait()}):\n" + "\n".join(
+            s[-3000:] for s in p.communicate()) for i, p in enumerate(procs)
+            if i >= len(outputs)]
+        raise AssertionError(f"{exc}\n" + "\n".join(tails)) from None
     finally:
         for p in procs:
             if p.poll() is None:

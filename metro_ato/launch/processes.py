@@ -22,11 +22,35 @@ from metro_ato.nodes.parameters import NODES
 STOP_TIMEOUT_S = 20.0
 
 
+class _Quoted(str):
+    """A string parameter value, written double-quoted: the ROS params parser types an
+    unquoted scalar by its look, so a run id such as 95750565239581e5 became a double."""
+
+
+class _ParamsDumper(yaml.SafeDumper):
+    pass
+
+
+_ParamsDumper.add_representer(
+    _Quoted, lambda dumper, value: dumper.represent_scalar("tag:yaml.org,2002:str", value,
+                                                           style='"'))
+
+
+def _quoted(value):
+    if isinstance(value, str):
+        return _Quoted(value)
+    if isinstance(value, list):
+        return [_quoted(v) for v in value]
+    return value
+
+
 def write_params_file(scenario: Scenario, output_mcap: str | None, path: Path) -> Path:
-    """Write every node's parameters for `scenario` into one ROS params file."""
+    """Write every node's parameters for `scenario` into one ROS params file (string values
+    double-quoted, so that they stay strings)."""
     params = node_parameters(scenario, output_mcap)
-    doc = {f"/**/{name}": {"ros__parameters": values} for name, values in params.items()}
-    path.write_text(yaml.safe_dump(doc, sort_keys=False))
+    doc = {f"/**/{name}": {"ros__parameters": {k: _quoted(v) for k, v in values.items()}}
+           for name, values in params.items()}
+    path.write_text(yaml.dump(doc, Dumper=_ParamsDumper, sort_keys=False))
     return path
 
 

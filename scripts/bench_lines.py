@@ -142,7 +142,11 @@ def run_exact(problem: PlanningProblem, rec: Record, optima: Optima) -> None:
 def same_braking(problem: PlanningProblem) -> PlanningProblem:
     """`problem` with the braking the heuristics' decoder uses (`braking_margin` of the
     envelope's share) as the envelope itself: its exact optimum is the best the heuristics
-    could reach, and what it saves less than the full optimum is the margin's cost."""
+    could reach, and what it saves less than the full optimum is the margin's cost;
+    `problem` itself when they brake with the whole envelope (its optimum is not solved
+    twice)."""
+    if problem.braking_margin == 1.0:
+        return problem
     return replace(problem, braking_share=problem.braking_share * problem.braking_margin,
                    braking_margin=1.0)
 

@@ -84,11 +84,10 @@ class TrackingControllerNode(Node):
         self._state_input = subscription(self, "train/state", self._on_state, raw=True)
         self._command_readers = node_names(s["command_readers"])
         self._readers_matched = not self._command_readers
-        self._status = ("waiting", "waiting for line data and a profile")
-        self._status_logged = False
+        self._status = ("", "")   # (state, message) last published: none yet
         self._readers_poller = None if self._readers_matched else Poller(self,
                                                                           self._check_readers)
-        self._publish_status(*self._status)
+        self._publish_status("waiting", "waiting for line data and a profile")
 
     def _check_readers(self) -> bool:
         plant = ["train_plant"] if "train_plant" in self._command_readers else []
@@ -160,9 +159,8 @@ class TrackingControllerNode(Node):
             self._event(kind, step, t, message)
 
     def _publish_status(self, state: str, message: str) -> None:
-        if (state, message) != self._status or not self._status_logged:
+        if (state, message) != self._status:
             self.get_logger().info(f"status {state}: {message}")
-            self._status_logged = True
         self._status = (state, message)
         s = self.settings
         self._pubs["control/status"].publish(json_msg({

@@ -55,14 +55,19 @@ class ReferenceTable:
 
     `at(t)` gives (s, v, a): s and v interpolated, a held over the step (as the profile
     stores it); before the start the first sample, after the end the stop at standstill.
-    The table does not check its values: a controller checks what it reads.
+    `cells_s_m` are the positions between which the profile's accelerations hold (its own
+    samples; empty for a table built from arrays): a planner books each cell with the line's
+    mean resistance over it, and a controller that feeds the known resistance forward reads
+    it the same way (`smc.LineResistance`). The table does not check its values: a
+    controller checks what it reads.
     """
 
     __slots__ = ("dt_s", "_inv", "_s", "_v", "_a", "_n", "end_time_s", "stop_m", "_s0",
-                 "_pos_inv", "_v_pos", "_pos_last", "_coast")
+                 "_pos_inv", "_v_pos", "_pos_last", "_coast", "cells_s_m")
 
     def __init__(self, s_m: list[float], v_mps: list[float], a_mps2: list[float],
-                 dt_s: float, coast: list[bool] | None = None) -> None:
+                 dt_s: float, coast: list[bool] | None = None,
+                 cells_s_m: list[float] | None = None) -> None:
         require(math.isfinite(dt_s) and dt_s > 0, "dt_s", dt_s, "a step > 0 s",
                 "ReferenceTable")
         n = len(s_m)
@@ -76,6 +81,7 @@ class ReferenceTable:
             raise ParameterError("coast", len(coast), f"one flag per sample ({n})",
                                  "ReferenceTable")
         self._coast = [bool(c) for c in coast] if coast is not None else [False] * n
+        self.cells_s_m: list[float] = [] if cells_s_m is None else list(cells_s_m)
         self.end_time_s = (n - 1) * dt_s
         self.stop_m = self._s[-1]
         # The reference speed over position (POSITION_STEP_M grid) for speed_at_position.
@@ -104,7 +110,8 @@ class ReferenceTable:
                     len(profile.t_s) - 2)
         coast = np.asarray(profile.mode)[k] == COAST_MODE
         coast[-1] = False
-        return cls(s.tolist(), v.tolist(), a.tolist(), dt_s, coast.tolist())
+        return cls(s.tolist(), v.tolist(), a.tolist(), dt_s, coast.tolist(),
+                   np.asarray(profile.s_m, dtype=float).tolist())
 
     def coasting(self, t_s: float) -> bool:
         """True where the reference coasts (the profile's mode: no force, the train runs

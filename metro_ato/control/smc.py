@@ -19,7 +19,10 @@ Disturbance estimate d_hat (d = -(a + b v + c v^2) - W, Eq. 30):
                 g = (p/q)|e2|^(p/q-1) (sign convention of this code: u adds +a_hat)
     ATSMC+DOB:  d_hat = DOB estimate (Eq. 53-57) plus the adapted part for what it misses;
                 with the nominal tables given, the known line resistance is fed forward at
-                the predicted position and the DOB estimates the rest (dob.py).
+                the predicted position and the DOB estimates the rest (dob.py); the line's
+                part is read as the reference's cells book it (their mean over each cell,
+                `LineResistance`), so the command holds the plan's force across a step of
+                the resistance inside a cell instead of stepping with it there.
 
 Departures from the paper (its derivation is garbled, docs/MODEL.md):
 - q1..q3 are not put into u as in Eq. 45: that inverts the non-minimum-phase Pade zero and
@@ -66,6 +69,7 @@ from bisect import bisect_right
 from dataclasses import dataclass
 
 from mypy_extensions import mypyc_attr
+import numpy as np
 
 from metro_ato.control.base import (
     STATUS_HOLD,
@@ -158,7 +162,8 @@ class TerminalSlidingModeController:
 
     __slots__ = ("params", "observer", "envelope", "_range", "name", "_horizon", "_predictor",
                  "_r", "_k", "_a_only", "_l7", "_a_lo", "_a_hi", "_u_prev", "a_hat", "b_hat",
-                 "c_hat", "surface", "_lag", "stop", "_known", "_engage_m")
+                 "c_hat", "surface", "_lag", "stop", "_known", "_engage_m", "_booked",
+                 "_booked_cells")
 
     def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
                  observer: DisturbanceObserver | None = None, name: str | None = None,
@@ -194,6 +199,9 @@ class TerminalSlidingModeController:
         # The known line resistance (DOB with the line known, module docstring).
         self._known = (LineResistance(envelope) if observer is not None
                        and envelope is not None else None)
+        # ... as the reference's cells book it (`_known_for`), rebuilt for a new reference.
+        self._booked: LineResistance | None = self._known
+        self._booked_cells: list[float] = []
         self.reset()
 
     @staticmethod
@@ -223,7 +231,7 @@ class TerminalSlidingModeController:
         if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
             return _new(Command, (u_min, STATUS_INVALID_INPUT))
         u_prev = self._u_prev
-        known = self._known
+        known = self._known_for(reference)
         d_known = known.at(s_m, v_mps) if known is not None else 0.0
         obs = self.observer
         if obs is None:
@@ -341,6 +349,19 @@ class TerminalSlidingModeController:
         self._u_prev = u
         return _new(Command, (u, STATUS_SATURATED if clipped else STATUS_OK))
 
+    def _known_for(self, reference: ReferenceTable) -> LineResistance | None:
+        """The known resistance over the reference's cells (`LineResistance` with
+        `cells_s_m`): the plan's force per cell is then fed forward as the plan booked it,
+        and a step of the resistance inside a cell does not step the command."""
+        known, envelope = self._known, self.envelope
+        if known is None or envelope is None:
+            return known
+        cells = reference.cells_s_m
+        if cells is not self._booked_cells:
+            self._booked_cells = cells
+            self._booked = LineResistance(envelope, cells) if len(cells) >= 2 else known
+        return self._booked
+
     def _departure(self, a_ff: float, s_m: float, u_max: float, u_min: float) -> Command:
         """Before t = 0: the reference's acceleration plus the resistance estimate (what the
         drive must deliver), as far as the drive can at rest."""
@@ -363,20 +384,24 @@ class TerminalSlidingModeController:
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class LineResistance:
     """The nominal model's resistance as an acceleration, -(R_b(v) + R_c(s, v)) / m(1+gamma)
-    (Eq. 6-8, 30): the part of the disturbance the controller knows."""
+    (Eq. 6-8, 30): the part of the disturbance the controller knows. The line's part is
+    piecewise linear in position (`TrainTables.line_tables`), or, with `cells_s_m` (a
+    profile's cells), the mean over each cell, as the planners book a cell."""
 
     __slots__ = ("_starts", "_static", "_slope", "_quad", "_r0", "_r1", "_r2")
 
-    def __init__(self, envelope: TrainTables) -> None:
+    def __init__(self, envelope: TrainTables, cells_s_m: list[float] | None = None) -> None:
         inv_m = -1.0 / envelope.effective_mass_kg
         starts, static_per_kg, quad = envelope.line_tables()
-        self._starts = starts
+        self._starts = list(starts)
         self._static = [x * envelope.mass_kg * inv_m for x in static_per_kg]
         self._slope = [x * envelope.mass_kg * inv_m for x in envelope.line_slopes()]
         self._quad = [x * inv_m for x in quad]
         self._r0 = envelope.r0_n * inv_m
         self._r1 = envelope.r1_n_per_mps * inv_m
         self._r2 = envelope.r2_n_per_mps2 * inv_m
+        if cells_s_m is not None:
+            self._book(cells_s_m)
 
     def at(self, s_m: float, v_mps: float) -> float:
         k = bisect_right(self._starts, s_m) - 1
@@ -384,6 +409,32 @@ class LineResistance:
         v = v_mps
         static = self._static[k] + self._slope[k] * (s_m - self._starts[k])
         return static + self._r0 + (self._r1 + (self._r2 + self._quad[k]) * v) * v
+
+    def _book(self, cells_s_m: list[float]) -> None:
+        """The line's part averaged over each cell between `cells_s_m` (a cell of no
+        length is skipped), constant inside a cell; before the first and after the last
+        cell, the first and last cell's mean."""
+        edges = np.unique(np.asarray(cells_s_m, dtype=float))
+        if len(edges) < 2:
+            return
+        starts = np.asarray(self._starts)
+        static, slope, quad = (np.asarray(x) for x in (self._static, self._slope, self._quad))
+        lengths = np.diff(np.append(starts, max(float(edges[-1]), float(starts[-1])) + 1.0))
+        # Integrals of the static part and of the v^2 coefficient from starts[0] to each start.
+        w0 = np.concatenate(([0.0], np.cumsum(static * lengths + 0.5 * slope * lengths ** 2)))
+        q0 = np.concatenate(([0.0], np.cumsum(quad * lengths)))
+
+        def integrals(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            k = np.clip(np.searchsorted(starts, x, side="right") - 1, 0, len(starts) - 1)
+            dx = x - starts[k]
+            return (w0[k] + static[k] * dx + 0.5 * slope[k] * dx * dx, q0[k] + quad[k] * dx)
+
+        w, q = integrals(edges)
+        width = np.diff(edges)
+        self._starts = edges[:-1].tolist()
+        self._static = (np.diff(w) / width).tolist()
+        self._slope = [0.0] * (len(edges) - 1)
+        self._quad = (np.diff(q) / width).tolist()
 
 
 _new = tuple.__new__  # Command(...) without the slow NamedTuple constructor

@@ -1,12 +1,20 @@
 """Comfort plans by sequential LPs: the least energy under an average-jerk budget.
 
-The average jerk of a plan (Eq. 16, as `fitness.average_jerk_mps3` reads it) is the total
-variation of its cells' accelerations over T_D, and a_k = (E_{k+1} - E_k) / ds is linear in
-the grid model's E. So a budget B on the variation, sum_k j_k <= B with
-j_k >= |a_{k+1} - a_k|, is a set of linear rows, and so is a peak jerk bound
-j_k <= J w_k, w_k the least time between the two cells' centres in the trust region. Added to
-the polish's inner restrictions (`polish.Restriction`), every LP solution is again a path of
-the grid model that meets T_D, now within the budget and the peak jerk.
+The average jerk of a run (Eq. 16, as `metrics.average_jerk_mps3` reads it) is the total
+variation of the train's acceleration over T_D. The planning grid's cells have accelerations
+a_k = (E_{k+1} - E_k) / ds, linear in E, but the train does not follow a step of them where
+the line's resistance steps (a gradient section ends, a curve or tunnel starts): its traction
+force follows its command through a lag, so at such a step the acceleration jumps by
+-delta r_k (r the line resistance per unit effective mass) and only the force moves it on,
+to a_{k+1}. The variation the train has there is |delta r_k| + |delta a_k + delta r_k|, at
+least |delta a_k| (the plan's), and equal to it where the plan keeps the force across the
+step (coasting, full traction, or a regulated force held on). `train_variation_mps2` is that
+measure over the path. A budget B on it, sum_k j_k <= B - sum_k |delta r_k| with
+j_k >= |delta a_k + delta r_k|, is a set of linear rows, and so is a peak bound on the force's
+rate, j_k <= J w_k, w_k the least time between the two cells' centres in the trust region.
+Added to the polish's inner restrictions (`polish.Restriction`), every LP solution is again a
+path of the grid model that meets T_D, now within the budget and the peak jerk: the LP
+chooses where a plan holds its force across a step and where it regulates.
 
 Two stages, from the fastest profile under the service braking curve (the heuristics' cap,
 `Track.service_curve_e`):
@@ -48,7 +56,7 @@ LP_SLACK_MPS2 = 1e-6
 @dataclass(frozen=True)
 class ComfortPath:
     """A grid path that meets T_D within the peak jerk; `within_budget` when its variation
-    (sum |a_{k+1} - a_k| [m/s^2]) is within the budget asked for."""
+    (`train_variation_mps2` [m/s^2]) is within the budget asked for."""
     e: np.ndarray
     energy_j: float
     time_s: float
@@ -65,8 +73,37 @@ def _jerk_steps(e: np.ndarray, ds_m: float) -> tuple[np.ndarray, np.ndarray]:
 
 
 def variation_mps2(e: np.ndarray, ds_m: float) -> float:
-    """Total variation of the cells' accelerations of the path E."""
+    """Total variation of the cells' accelerations of the path E (the plan's, Eq. 16)."""
     return float(np.sum(_jerk_steps(e, ds_m)[0]))
+
+
+def resistance_steps_mps2(track, e: np.ndarray) -> np.ndarray:
+    """delta r_k between cells k and k + 1: the line resistance per unit effective mass
+    (gradient, curves, and the tunnels' v^2 term at the path's cell speeds)."""
+    n = track.n_cells
+    v2 = np.maximum(e[:-1] + e[1:], 0.0)   # (v_k^2 + v_k+1^2) / 2 per cell
+    return np.diff(track.static[:n] + track.quad[:n] * v2)
+
+
+def _force_steps(track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """|delta a_k + delta r_k| (the force's part of the variation at each cell boundary) and
+    |delta r_k| (the resistance's jump)."""
+    dr = resistance_steps_mps2(track, e)
+    return np.abs(np.diff(np.diff(e) / track.ds_m) + dr), np.abs(dr)
+
+
+def train_variation_mps2(track, e: np.ndarray) -> float:
+    """The variation of the acceleration a train whose force cannot step has on the path E
+    (module docstring): sum_k |delta r_k| + |delta a_k + delta r_k|."""
+    force, jump = _force_steps(track, e)
+    return float(np.sum(force) + np.sum(jump))
+
+
+def train_average_jerk_mps3(problem: PlanningProblem, profile) -> float:
+    """`train_variation_mps2` of a planned profile (read at the grid's nodes) over T_D."""
+    track = problem.track
+    v = np.interp(track.s_m, profile.s_m, profile.v_mps)
+    return train_variation_mps2(track, 0.5 * v * v) / problem.trip_time_s
 
 
 def peak_jerk_mps3(e: np.ndarray, ds_m: float) -> float:
@@ -76,10 +113,10 @@ def peak_jerk_mps3(e: np.ndarray, ds_m: float) -> float:
     return float(np.max(step / width))
 
 
-def _excess(e: np.ndarray, ds_m: float, peak_mps3: float) -> float:
-    """Sum of the jerk steps' excess over the peak bound (`peak_mps3` times their time)."""
-    step, width = _jerk_steps(e, ds_m)
-    return float(np.sum(np.maximum(step - peak_mps3 * width, 0.0)))
+def _excess(track, e: np.ndarray, peak_mps3: float) -> float:
+    """Sum of the force steps' excess over the peak bound (`peak_mps3` times their time)."""
+    width = _jerk_steps(e, track.ds_m)[1]
+    return float(np.sum(np.maximum(_force_steps(track, e)[0] - peak_mps3 * width, 0.0)))
 
 
 class _ComfortLP(Restriction):
@@ -102,8 +139,9 @@ class _ComfortLP(Restriction):
         k = np.arange(n - 1)
         inv = 1.0 / ds
         curvature = [(k + 2, inv), (k + 1, -2.0 * inv), (k, inv)]
-        rows.add(curvature + [(ij + k, -1.0)], np.zeros(n - 1))
-        rows.add([(c, -w) for c, w in curvature] + [(ij + k, -1.0)], np.zeros(n - 1))
+        dr = resistance_steps_mps2(self.track, e_c)   # held at the trust region's centre
+        rows.add(curvature + [(ij + k, -1.0)], -dr)
+        rows.add([(c, -w) for c, w in curvature] + [(ij + k, -1.0)], dr)
         v_lo, v_hi = self.region(e_c, radius)
         dt_lo = 2.0 * ds / np.maximum(v_hi[:-1] + v_hi[1:], 1e-9)
         width_lo = 0.5 * (dt_lo[:-1] + dt_lo[1:])
@@ -114,7 +152,9 @@ class _ComfortLP(Restriction):
             cost[ix:] = EXCESS_WEIGHT
             bounds += [(0.0, None)] * (2 * (n - 1))
         else:
-            rows.add([(ij + k, 1.0)], np.array([budget_mps2 - LP_SLACK_MPS2]), one_row=True)
+            rows.add([(ij + k, 1.0)],
+                     np.array([budget_mps2 - float(np.sum(np.abs(dr))) - LP_SLACK_MPS2]),
+                     one_row=True)
             cost = self.objective(size)
             bounds += [(0.0, None)] * (n - 1) + [(0.0, 0.0)] * (n - 1)
         a_ub, b_ub = rows.matrix(size)
@@ -134,7 +174,7 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
     `peak_mps3` (module docstring), from `start_e` (a
     path under the service curve that meets T_D; default: the fastest one); where stage 1
     finds no path within the budget, its least-variation path (`within_budget` False)."""
-    track, ds, target = problem.track, problem.track.ds_m, problem.trip_time_s
+    track, target = problem.track, problem.trip_time_s
     lp = _ComfortLP(problem, target, peak_mps3)
     if start_e is None:
         e = np.minimum(track.ceiling_e, track.service_curve_e)
@@ -143,11 +183,12 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
         e = np.minimum(np.asarray(start_e, dtype=float), track.service_curve_e)
 
     def score(path: np.ndarray) -> float:
-        return variation_mps2(path, ds) + EXCESS_WEIGHT * _excess(path, ds, peak_mps3)
+        return train_variation_mps2(track, path) + EXCESS_WEIGHT * _excess(track, path,
+                                                                            peak_mps3)
 
     def within(path: np.ndarray) -> bool:
-        return (variation_mps2(path, ds) <= budget_mps2
-                and _excess(path, ds, peak_mps3) <= 1e-9)
+        return (train_variation_mps2(track, path) <= budget_mps2
+                and _excess(track, path, peak_mps3) <= 1e-9)
 
     radius, count, stalled = START_RADIUS_MPS, 0, 0
     value = score(e)
@@ -164,7 +205,7 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
         radius = min(radius / SHRINK, START_RADIUS_MPS)
     energy, time = (float(x) for x in path_totals(track, e))
     if not within(e):
-        return ComfortPath(e, energy, time, variation_mps2(e, ds), False, count)
+        return ComfortPath(e, energy, time, train_variation_mps2(track, e), False, count)
     radius, stalled = START_RADIUS_MPS, 0
     while count < 2 * MAX_ITERATIONS and radius >= MIN_RADIUS_MPS and stalled < 2:
         count += 1
@@ -175,7 +216,7 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
             continue
         t_energy, t_time = (float(x) for x in path_totals(track, trial))
         if (t_energy > energy or t_time > target + 1e-6
-                or variation_mps2(trial, ds) > budget_mps2 + 1e-9):
+                or train_variation_mps2(track, trial) > budget_mps2 + 1e-9):
             radius *= SHRINK
             stalled += 1
             continue
@@ -186,7 +227,7 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
             stalled += 1
         else:
             stalled = 0
-    return ComfortPath(e, energy, time, variation_mps2(e, ds), True, count)
+    return ComfortPath(e, energy, time, train_variation_mps2(track, e), True, count)
 
 
 def comfort_plan(problem: PlanningProblem) -> PlanResult | None:

@@ -52,7 +52,7 @@ import numpy as np
 from metro_ato.errors import InfeasibleError, require
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.planning.api import PlanResult, plan
-from metro_ato.planning.comfort import comfort_plan
+from metro_ato.planning.comfort import comfort_plan, train_average_jerk_mps3
 from metro_ato.planning.fitness import average_jerk_mps3
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.planning.search import Callback
@@ -245,18 +245,29 @@ def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: in
                      callback=callback)
         candidates.append((other, bridged))
     on_time = [c for c in candidates if abs(c[0].time_error_s) <= PLAN_TIME_TOLERANCE_S]
-    if on_time:
-        best, solved = min(on_time, key=lambda c: c[0].energy_j)
-        return TrackingPlan(best, solved, caps, True)
+    best = min(on_time, key=lambda c: c[0].energy_j) if on_time else None
+    if best is not None and _train_comfortable(*best):
+        return TrackingPlan(best[0], best[1], caps, True)
     lp = comfort_plan(comfort)
     if lp is not None and abs(lp.time_error_s) <= PLAN_TIME_TOLERANCE_S:
         return TrackingPlan(lp, comfort, caps, True)
+    if best is not None:
+        return TrackingPlan(best[0], best[1], caps, True)
     plain = tracking_problem(problem, None)
     other = plan(plain, method, rng=np.random.default_rng(seed), budget=budget,
                  callback=callback)
     if abs(other.time_error_s) < abs(result.time_error_s) - 0.05:
         return TrackingPlan(other, plain, caps, False)
     return TrackingPlan(result, comfort, caps, True)
+
+
+def _train_comfortable(result: PlanResult, problem: PlanningProblem) -> bool:
+    """Whether the train's variation on `result` (`comfort.train_average_jerk_mps3`: the plan's
+    own, plus what the resistance's steps add where it regulates its force across them) is
+    within the comfort term's free zone."""
+    pen = problem.penalties
+    free = pen.comfort_free_fraction * pen.max_average_jerk_mps3
+    return train_average_jerk_mps3(problem, result.profile) <= free * (1.0 + 1e-6)
 
 
 def _comfort_bound(result: PlanResult, problem: PlanningProblem) -> bool:

@@ -1,5 +1,7 @@
 """The comfort LP (planning.comfort): the least-work grid path within an average-jerk budget
-and a peak jerk, on time, and plan_for_tracking's use of it where the comfort plans are late."""
+(on the variation the train has, its force unable to step with the line's resistance) and a
+peak jerk, on time, and plan_for_tracking's use of it where the comfort plans are late or
+over the budget."""
 from __future__ import annotations
 
 import numpy as np
@@ -11,6 +13,8 @@ from metro_ato.planning.comfort import (
     COMFORT_METHOD,
     comfort_path,
     peak_jerk_mps3,
+    resistance_steps_mps2,
+    train_variation_mps2,
     variation_mps2,
 )
 from metro_ato.planning.dynamic_program import path_totals
@@ -83,3 +87,43 @@ def test_plan_for_tracking_takes_the_comfort_lp_where_the_comfort_plans_are_late
     assert tracked.result.profile.meta["method"] == COMFORT_METHOD
     assert abs(tracked.result.time_error_s) <= PLAN_TIME_TOLERANCE_S
     assert tracked.result.avg_jerk_mps3 <= 0.04
+
+
+class _Steps:
+    """A grid of four 10 m cells whose line resistance steps up by 0.02 m/s^2 between the
+    second and the third (the part of a Track the train variation reads)."""
+    n_cells, ds_m = 4, 10.0
+    static = np.array([0.0, 0.0, 0.02, 0.02, 0.02])
+    quad = np.zeros(5)
+
+
+def _path(a_cells: list[float], e0: float = 50.0) -> np.ndarray:
+    return np.concatenate(([e0], e0 + np.cumsum(np.asarray(a_cells) * _Steps.ds_m)))
+
+
+def test_the_train_variation_counts_a_regulated_step_twice_and_a_held_force_once():
+    held = _path([0.1, 0.1, 0.08, 0.08])       # the force held across the step
+    cruise = _path([0.0, 0.0, 0.0, 0.0])       # the speed held: the force steps
+    assert variation_mps2(held, 10.0) == pytest.approx(0.02)
+    assert train_variation_mps2(_Steps, held) == pytest.approx(0.02)
+    assert variation_mps2(cruise, 10.0) == 0.0
+    assert train_variation_mps2(_Steps, cruise) == pytest.approx(0.04)
+    assert resistance_steps_mps2(_Steps, cruise) == pytest.approx([0.0, 0.02, 0.0])
+
+
+def test_without_resistance_steps_the_train_variation_is_the_plans(tight):
+    flat = 50.0 + np.linspace(0.0, 1.0, 5) ** 2
+    class Level(_Steps):
+        static = np.full(5, 0.02)
+    assert train_variation_mps2(Level, flat) == pytest.approx(variation_mps2(flat, 10.0))
+    # on a real section it is never below the plan's
+    e = np.minimum(tight.track.ceiling_e, tight.track.service_curve_e)
+    assert train_variation_mps2(tight.track, e) >= variation_mps2(e, tight.track.ds_m) - 1e-12
+
+
+def test_the_comfort_path_keeps_the_trains_variation_within_the_budget(tight):
+    budget = 0.036 * tight.trip_time_s
+    path = comfort_path(tight, budget, 0.9)
+    assert path.within_budget
+    assert train_variation_mps2(tight.track, path.e) <= budget + 1e-9
+    assert path.variation_mps2 == pytest.approx(train_variation_mps2(tight.track, path.e))

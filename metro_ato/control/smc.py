@@ -19,10 +19,11 @@ Disturbance estimate d_hat (d = -(a + b v + c v^2) - W, Eq. 30):
                 g = (p/q)|e2|^(p/q-1) (sign convention of this code: u adds +a_hat)
     ATSMC+DOB:  d_hat = DOB estimate (Eq. 53-57) plus the adapted part for what it misses;
                 with the nominal tables given, the known line resistance is fed forward at
-                the predicted position and the DOB estimates the rest (dob.py); the line's
-                part is read as the reference's cells book it (their mean over each cell,
-                `LineResistance`), so the command holds the plan's force across a step of
-                the resistance inside a cell instead of stepping with it there.
+                the predicted position and the DOB estimates the rest (dob.py); the
+                feed-forward reads the line's part as the reference's cells book it (their
+                mean over each cell, `LineResistance`), so the command holds the plan's force
+                across a step of the resistance inside a cell instead of stepping with it
+                there (the observer and the prediction read the line as it is).
 
 Departures from the paper (its derivation is garbled, docs/MODEL.md):
 - q1..q3 are not put into u as in Eq. 45: that inverts the non-minimum-phase Pade zero and
@@ -231,7 +232,7 @@ class TerminalSlidingModeController:
         if (s_m + v_mps + sr + vr + a_ff + t_s) * 0.0 != 0.0:  # a NaN or an infinity
             return _new(Command, (u_min, STATUS_INVALID_INPUT))
         u_prev = self._u_prev
-        known = self._known_for(reference)
+        known = self._known
         d_known = known.at(s_m, v_mps) if known is not None else 0.0
         obs = self.observer
         if obs is None:
@@ -282,9 +283,11 @@ class TerminalSlidingModeController:
             v_pred = 0.0
         if s_pred < s_m:
             s_pred = s_m
-        if known is not None:  # the known resistance where the command will act: read,
-            # as a_ff is, tau beyond t + T_d (so a gradient change moves both at once)
-            d_hat += known.at(s_pred + v_pred * lag, v_pred) - d_known
+        booked = self._known_for(reference)
+        if booked is not None:  # the known resistance where the command will act, as the
+            # reference's cells book it: read, as a_ff is, tau beyond t + T_d (so the plan's
+            # force per cell is fed forward, and a cell boundary moves both at once)
+            d_hat += booked.at(s_pred + v_pred * lag, v_pred) - d_known
         e1 = s_pred - sr
         dz = coast_dz
         ref_coasts = reference.coasting(t_pred + lag)

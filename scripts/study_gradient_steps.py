@@ -10,6 +10,8 @@ whose traction force follows its command with a lag cannot follow a step of the 
 every step of g |delta i| crossed while the traction is regulated (on, below its envelope)
 adds at least twice that to the variation of the acceleration (it jumps at the step and comes
 back), which the plan, cruising or accelerating smoothly across the step, does not have.
+The plan's train jerk (`planning.comfort.train_average_jerk_mps3`) is that variation read off
+the plan itself, which `plan_for_tracking` budgets.
 
     python scripts/study_gradient_steps.py        # the runs that missed the jerk target
     python scripts/study_gradient_steps.py --radii 0 3000 --runs \\
@@ -25,6 +27,7 @@ import numpy as np
 from metro_ato.io import load_train
 from metro_ato.metrics import average_jerk_mps3
 from metro_ato.model.tables import TrainTables
+from metro_ato.planning.comfort import train_average_jerk_mps3
 from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.safety import compute_safety_limits
 from metro_ato.sweep.scenario import interval, section_label, stop_count
@@ -32,9 +35,9 @@ from metro_ato.units import GRAVITY_MPS2
 
 from bench_lines_tracking import LINES, PLAN_SEED, headroom_problem, track  # noqa: E402
 
-# The ATSMC+DOB runs of BENCHMARKS.md "Tracking on every line" (2026-12-18) that missed only
-# the jerk target (11 -> 12 is a training section): line, direction, section along it,
-# factor, T_d, tau.
+# The ATSMC+DOB runs of BENCHMARKS.md "Tracking on every line" (2026-12-18, before the
+# comfort headroom budgeted the train's variation) that missed only the jerk target
+# (11 -> 12 is a training section): line, direction, section along it, factor, T_d, tau.
 JERK_MISSES = (
     "ttobench:CN_Songjiazhuang_Yizhuang up 2 1.05 0.5 0.1",
     "ttobench:CN_Songjiazhuang_Yizhuang up 4 1.05 0.5 0.1",
@@ -83,11 +86,13 @@ def study(run: str, radius_m: float) -> str:
                    delay, lag)
     running = result.kpis.running_time_s
     plan_j = average_jerk_mps3(profile.t_s, profile.a_mps2)
+    train_j = train_average_jerk_mps3(tracked.problem, profile)
     floor = step_floor_mps3(result, vehicle, line, running) if radius_m == 0.0 else 0.0
     label = section_label(direction, section, stop_count(line_name, direction))
     floor_text = f"{floor:.4f}" if radius_m == 0.0 else "-"
     return (f"| {line_name.split(':')[-1]} {label} x{factor:.2f} {delay:g}/{lag:g} | "
-            f"{radius_m:g} | {plan_j:.4f} | {result.kpis.avg_jerk_mps3:.4f} | "
+            f"{radius_m:g} | {tracked.result.method} | {plan_j:.4f} | {train_j:.4f} | "
+            f"{result.kpis.avg_jerk_mps3:.4f} | "
             f"{result.kpis.avg_jerk_mps3 - plan_j:+.4f} | {floor_text} |")
 
 
@@ -98,8 +103,9 @@ def main() -> int:
     ap.add_argument("--radii", type=float, nargs="+", default=[0.0, 1000.0, 3000.0, 5000.0],
                     help="vertical curve radii [m] (0: the steps as stored)")
     args = ap.parse_args()
-    print("| run | R [m] | plan jerk | run jerk | added | step floor (R = 0) |")
-    print("|---|---|---|---|---|---|")
+    print("| run | R [m] | plan | plan jerk | plan's train jerk | run jerk | added | "
+          "step floor (R = 0) |")
+    print("|---|---|---|---|---|---|---|---|")
     for run in args.runs:
         for radius in args.radii:
             print(study(run, radius), flush=True)

@@ -37,9 +37,14 @@ a lower limit shortly before the stop, runs level and brakes again, and those tw
 the acceleration are most of a short section's budget. `plan_for_tracking` therefore also
 plans the same problem with those short plateaus bridged by one constant deceleration
 (`PlanningProblem.bridge_ratio`, planning.bridging: some running time for much less
-variation) and keeps the on-time comfort plan of least energy. Where neither is on time, the
-comfort LP (planning.comfort) plans the least traction work within the budget on time; the
-plan without the comfort headroom is kept only when that finds no plan either.
+variation) and keeps the on-time comfort plan of least energy. The train itself has more
+variation than its plan where the line's resistance steps and the plan regulates its force
+across the step (`comfort.train_average_jerk_mps3`: its force cannot step, so its
+acceleration jumps with the resistance and comes back): where that is over the budget, or
+neither plan is on time, the comfort LP (planning.comfort), which budgets that variation and
+so chooses where to hold the force across a step, plans the least traction work within the
+budget on time; the on-time comfort plan, else the plan without the comfort headroom, is
+kept only when the LP finds no plan.
 """
 from __future__ import annotations
 
@@ -228,10 +233,12 @@ def plan_for_tracking(problem: PlanningProblem, method: str = "rr-abc", seed: in
     shaped that plan (`_comfort_bound`), the same problem with its short braking plateaus
     bridged (`bridged_problem`) where that changes its braking curve; of
     the plans within PLAN_TIME_TOLERANCE_S of the trip time, the one of least energy is the
-    result. When neither is on time, the comfort LP's plan (planning.comfort, method
-    "comfort-lp") is the result where it finds one within the comfort budget. The timetable
-    comes first: otherwise, when the plan without the comfort headroom misses the trip time
-    by less than the first comfort plan does, that plan is the result (`comfortable` False)."""
+    result if the train's variation on it is within the comfort budget (`_train_comfortable`).
+    Otherwise, or when neither is on time, the comfort LP's plan (planning.comfort, method
+    "comfort-lp") is the result where it finds one within the budget on time, else the
+    on-time comfort plan. The timetable comes first: with no plan on time, when the plan
+    without the comfort headroom misses the trip time by less than the first comfort plan
+    does, that plan is the result (`comfortable` False)."""
     comfort = tracking_problem(problem, jerk_mps3)
     result = plan(comfort, method, rng=np.random.default_rng(seed), budget=budget,
                   callback=callback)

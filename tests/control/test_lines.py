@@ -160,3 +160,28 @@ def test_a_reference_carries_its_profiles_cells():
     ref = ReferenceTable.from_profile(profile, 0.01)
     assert ref.cells_s_m == pytest.approx(profile.s_m.tolist())
     assert ReferenceTable([0.0, 1.0], [1.0, 1.0], [0.0, 0.0], 1.0).cells_s_m == []
+
+
+def test_a_plan_that_holds_its_force_across_gradient_steps_is_tracked_within_the_jerk():
+    """Yizhuang 12 -> 13 at 1.15 x T_min, (1.2, 0.4): RR-ABC's comfort plan regulates its
+    traction across the 2-4 per mille steps, and the train, whose force cannot step, had
+    0.042 m/s^3 for the plan's 0.036. plan_for_tracking now budgets the train's variation
+    (planning.comfort) and gives the comfort LP's plan, which ATSMC+DOB, feeding the plan's
+    force forward as its cells book it, tracks within 0.04 m/s^3 and every other target."""
+    from metro_ato.planning.comfort import COMFORT_METHOD, train_average_jerk_mps3
+    from metro_ato.planning.headroom import plan_for_tracking
+    vehicle = load_train("ttobench:CN_Beijing_Subway")
+    line = load_interval("ttobench:CN_Songjiazhuang_Yizhuang", 12, 13)
+    t_min = PlanningProblem(vehicle, line, 1e6, **HEADROOM).track.minimum_running_time_s
+    tracked = plan_for_tracking(PlanningProblem(vehicle, line, round(1.15 * t_min, 2),
+                                                **HEADROOM), "rr-abc", 1)
+    assert tracked.result.method == COMFORT_METHOD
+    assert train_average_jerk_mps3(tracked.problem, tracked.result.profile) <= 0.036 + 1e-6
+    limits = compute_safety_limits(vehicle, line)
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=1.2, lag_s=0.4), limits=limits)
+    ctrl = make_controller("atsmc-dob", 1.2, 0.4, envelope=plant.nominal_tables)
+    s = run_closed_loop(tracked.result.profile, ctrl, plant, limit=limits.safety).summary()
+    assert s["stopped"] and s["atp_interventions"] == 0, plant.atp_events
+    assert s["avg_jerk_mps3"] <= 0.04, s
+    assert s["avg_speed_error_mps"] <= 0.05 and abs(s["stop_error_m"]) <= 0.1, s
+    assert abs(s["arrival_time_error_s"]) <= 0.5 and s["energy_excess_pct"] <= 1.0, s

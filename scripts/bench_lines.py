@@ -29,6 +29,7 @@ import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -133,6 +134,7 @@ def run_exact(problem: PlanningProblem, rec: Record, optima: Optima) -> None:
     r = plan(problem, "optimal")
     rec.cpu_s.append(time.process_time() - start)
     rec.time_error_s.append(r.time_error_s)
+    assert r.lower_bound_j is not None  # the optimal method certifies its plans
     rec.gap.append(r.energy_j / r.lower_bound_j - 1.0)
     if not r.success:
         rec.messages.append(r.message)
@@ -354,7 +356,7 @@ def report(records: list[Record], quick: bool, wall_s: float, cpu_s: float,
 # per speed-limit section).
 ENCODING_KEYS = ("grade_split_mps2", "min_piece_m", "no_cruise_braking", "split_window",
                  "valley_j_per_kg")
-TUNE_GRID = {
+TUNE_GRID: dict[str, list[dict[str, Any]]] = {
     "rr-abc": [{}, {"split_window": 1}, {"valley_j_per_kg": 0.0}, {"valley_j_per_kg": 5.0},
                {"valley_j_per_kg": 10.0}, {"valley_j_per_kg": 40.0},
                {"no_cruise_braking": 0}, {"n_sources": 40},

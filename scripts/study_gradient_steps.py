@@ -10,8 +10,10 @@ whose traction force follows its command with a lag cannot follow a step of the 
 every step of g |delta i| crossed while the traction is regulated (on, below its envelope)
 adds at least twice that to the variation of the acceleration (it jumps at the step and comes
 back), which the plan, cruising or accelerating smoothly across the step, does not have.
-The plan's train jerk (`planning.comfort.train_average_jerk_mps3`) is that variation read off
-the plan itself, which `plan_for_tracking` budgets.
+That floor holds for a plan that keeps its speed across the step; where the plan holds its
+force instead (the comfort LP's plans may), the step adds |dr| once and is in the plan's own
+jerk. The plan's train jerk (`planning.comfort.train_average_jerk_mps3`) is the variation the
+train has on the plan either way, read off the plan itself, which `plan_for_tracking` budgets.
 
     python scripts/study_gradient_steps.py        # the runs that missed the jerk target
     python scripts/study_gradient_steps.py --radii 0 3000 --runs \\

@@ -196,8 +196,8 @@ def comfort_path(problem: PlanningProblem, budget_mps2: float, peak_mps3: float,
            and not within(e)):
         count += 1
         trial = lp.solve_stage(e, radius, None)
-        t_time = None if trial is None else float(path_totals(track, trial)[1])
-        if trial is None or t_time > target + 1e-6 or score(trial) >= value - 1e-9:
+        if (trial is None or float(path_totals(track, trial)[1]) > target + 1e-6
+                or score(trial) >= value - 1e-9):
             radius *= SHRINK
             stalled += 1
             continue

@@ -33,15 +33,16 @@ TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
 # regenerate with `python scripts/tune_controllers.py`). "preview_factor" scales the PID's
 # feed-forward preview with T_d + tau. PID, ATSMC and STSMC were tuned on the training plans of
-# planning.headroom.plan_for_tracking, ATSMC+DOB on plans without the comfort headroom.
+# planning.headroom.plan_for_tracking (with the comfort budget on the train's variation),
+# ATSMC+DOB on plans without the comfort headroom.
 TUNED: dict[str, dict[str, Any]] = {
-    "pid": {"kp_per_s": 0.6631, "ki_per_s2": 0.0057, "kd": 0.228, "kx_per_s2": 0.136,
-            "preview_factor": 1.0051, "coast_dead_zone_mps2": 0.0274},
-    "stsmc": {"beta_per_s": 0.05, "switching_gain_mps2": 0.3824, "boundary_layer": 0.078,
-              "pq": (5, 3), "power_band_mps": 0.13, "coast_dead_zone_mps2": 0.03},
-    "atsmc": {"beta_per_s": 0.4457, "switching_gain_mps2": 0.1382, "boundary_layer": 0.0881,
-              "pq": (5, 3), "power_band_mps": 0.1643, "coast_dead_zone_mps2": 0.026,
-              "a_rate": 0.4497},
+    "pid": {"kp_per_s": 0.6017, "ki_per_s2": 0.0056, "kd": 0.234, "kx_per_s2": 0.1363,
+            "preview_factor": 0.9908, "coast_dead_zone_mps2": 0.0277},
+    "stsmc": {"beta_per_s": 0.0503, "switching_gain_mps2": 0.3051, "boundary_layer": 0.0745,
+              "pq": (5, 3), "power_band_mps": 0.1272, "coast_dead_zone_mps2": 0.0297},
+    "atsmc": {"beta_per_s": 0.5356, "switching_gain_mps2": 0.176, "boundary_layer": 0.1294,
+              "pq": (5, 3), "power_band_mps": 0.151, "coast_dead_zone_mps2": 0.0299,
+              "a_rate": 0.5},
     "atsmc-dob": {"beta_per_s": 0.152, "switching_gain_mps2": 0.0501, "boundary_layer": 0.5045,
                   "pq": (5, 3), "power_band_mps": 0.0991, "coast_dead_zone_mps2": 0.0068,
                   "a_rate": 0.003, "dob_filter_s": 1.4995},

@@ -16,6 +16,7 @@ from metro_ato.planning.comfort import (
     resistance_steps_mps2,
     train_variation_mps2,
     variation_mps2,
+    variation_with_steps_mps2,
 )
 from metro_ato.planning.dynamic_program import path_totals
 from metro_ato.planning.headroom import PLAN_TIME_TOLERANCE_S, plan_for_tracking, tracking_problem
@@ -89,36 +90,41 @@ def test_plan_for_tracking_takes_the_comfort_lp_where_the_comfort_plans_are_late
     assert tracked.result.avg_jerk_mps3 <= 0.04
 
 
-class _Steps:
-    """A grid of four 10 m cells whose line resistance steps up by 0.02 m/s^2 between the
-    second and the third (the part of a Track the train variation reads)."""
-    n_cells, ds_m = 4, 10.0
-    static = np.array([0.0, 0.0, 0.02, 0.02, 0.02])
-    quad = np.zeros(5)
-
-
 def _path(a_cells: list[float], e0: float = 50.0) -> np.ndarray:
-    return np.concatenate(([e0], e0 + np.cumsum(np.asarray(a_cells) * _Steps.ds_m)))
+    return np.concatenate(([e0], e0 + np.cumsum(np.asarray(a_cells) * 10.0)))
 
 
 def test_the_train_variation_counts_a_regulated_step_twice_and_a_held_force_once():
+    # four 10 m cells, the resistance 0.02 m/s^2 higher from the third on
+    dr = np.array([0.0, 0.02, 0.0])
     held = _path([0.1, 0.1, 0.08, 0.08])       # the force held across the step
     cruise = _path([0.0, 0.0, 0.0, 0.0])       # the speed held: the force steps
     assert variation_mps2(held, 10.0) == pytest.approx(0.02)
-    assert train_variation_mps2(_Steps, held) == pytest.approx(0.02)
+    assert variation_with_steps_mps2(held, 10.0, dr) == pytest.approx(0.02)
     assert variation_mps2(cruise, 10.0) == 0.0
-    assert train_variation_mps2(_Steps, cruise) == pytest.approx(0.04)
-    assert resistance_steps_mps2(_Steps, cruise) == pytest.approx([0.0, 0.02, 0.0])
+    assert variation_with_steps_mps2(cruise, 10.0, dr) == pytest.approx(0.04)
+    flat = 50.0 + np.linspace(0.0, 1.0, 5) ** 2   # no steps: the plan's own variation
+    assert variation_with_steps_mps2(flat, 10.0, np.zeros(3)) == pytest.approx(
+        variation_mps2(flat, 10.0))
 
 
-def test_without_resistance_steps_the_train_variation_is_the_plans(tight):
-    flat = 50.0 + np.linspace(0.0, 1.0, 5) ** 2
-    class Level(_Steps):
-        static = np.full(5, 0.02)
-    assert train_variation_mps2(Level, flat) == pytest.approx(variation_mps2(flat, 10.0))
-    # on a real section it is never below the plan's
-    e = np.minimum(tight.track.ceiling_e, tight.track.service_curve_e)
-    assert train_variation_mps2(tight.track, e) >= variation_mps2(e, tight.track.ds_m) - 1e-12
+def test_the_steps_are_the_files_sections_and_a_vertical_curve_has_none():
+    """On the gradient sections as stored the steps are the cell means' changes (a step
+    inside a cell shares itself between the cell's two ends); a vertical curve changes the
+    resistance linearly, which a lagged force follows: no step."""
+    train = load_train("ttobench:CH_Stadler_FLIRT_TPF")
+    stepped = load_interval("ttobench:CH_Stadelhofen_Altstetten", 0, 1)
+    track = PlanningProblem(train, stepped, 120.0).track
+    e = np.full(track.n_cells + 1, 100.0)
+    n = track.n_cells
+    dr = resistance_steps_mps2(track, e)
+    assert np.abs(dr).sum() > 1.0
+    assert dr == pytest.approx(np.diff(track.static[:n] + track.quad[:n] * 200.0), abs=1e-12)
+    curved = PlanningProblem(train, stepped.with_vertical_curves(3000.0), 120.0).track
+    assert np.abs(resistance_steps_mps2(curved, e)).max() < 1e-12
+    # on a real section the train's variation is never below the plan's
+    e = np.minimum(track.ceiling_e, track.service_curve_e)
+    assert train_variation_mps2(track, e) >= variation_mps2(e, track.ds_m) - 1e-12
 
 
 def test_the_comfort_path_keeps_the_trains_variation_within_the_budget(tight):

@@ -389,7 +389,7 @@ class LineResistance:
     """The nominal model's resistance as an acceleration, -(R_b(v) + R_c(s, v)) / m(1+gamma)
     (Eq. 6-8, 30): the part of the disturbance the controller knows. The line's part is
     piecewise linear in position (`TrainTables.line_tables`), or, with `cells_s_m` (a
-    profile's cells), the mean over each cell, as the planners book a cell."""
+    profile's cells), its jumps spread over each cell, as the planners book a cell."""
 
     __slots__ = ("_starts", "_static", "_slope", "_quad", "_r0", "_r1", "_r2")
 
@@ -414,30 +414,40 @@ class LineResistance:
         return static + self._r0 + (self._r1 + (self._r2 + self._quad[k]) * v) * v
 
     def _book(self, cells_s_m: list[float]) -> None:
-        """The line's part averaged over each cell between `cells_s_m` (a cell of no
-        length is skipped), constant inside a cell; before the first and after the last
-        cell, the first and last cell's mean."""
+        """The line's jumps (where a gradient section, curve or tunnel ends) averaged over
+        each cell between `cells_s_m` (a cell of no length is skipped), as a planner's cell
+        spreads them; its continuous change (inside a vertical curve) as it is, which the
+        force can follow. Before the first and after the last cell, the first and last
+        cell's mean of the jumps."""
         edges = np.unique(np.asarray(cells_s_m, dtype=float))
         if len(edges) < 2:
             return
         starts = np.asarray(self._starts)
         static, slope, quad = (np.asarray(x) for x in (self._static, self._slope, self._quad))
-        lengths = np.diff(np.append(starts, max(float(edges[-1]), float(starts[-1])) + 1.0))
-        # Integrals of the static part and of the v^2 coefficient from starts[0] to each start.
-        w0 = np.concatenate(([0.0], np.cumsum(static * lengths + 0.5 * slope * lengths ** 2)))
-        q0 = np.concatenate(([0.0], np.cumsum(quad * lengths)))
-
-        def integrals(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            k = np.clip(np.searchsorted(starts, x, side="right") - 1, 0, len(starts) - 1)
-            dx = x - starts[k]
-            return (w0[k] + static[k] * dx + 0.5 * slope[k] * dx * dx, q0[k] + quad[k] * dx)
-
-        w, q = integrals(edges)
+        # The jumps: H(s) = sum of them up to s; the rest, static - H, is continuous.
+        jumps = static[1:] - static[:-1] - slope[:-1] * np.diff(starts)
+        level = np.concatenate(([0.0], np.cumsum(jumps)))   # H on each piece
         width = np.diff(edges)
-        self._starts = edges[:-1].tolist()
-        self._static = (np.diff(w) / width).tolist()
-        self._slope = [0.0] * (len(edges) - 1)
-        self._quad = (np.diff(q) / width).tolist()
+        # Cell means of H and of the v^2 coefficient (both piecewise constant).
+        ends = np.append(starts[1:], max(float(edges[-1]), float(starts[-1])) + 1.0)
+        h0 = np.concatenate(([0.0], np.cumsum(level * (ends - starts))))
+        q0 = np.concatenate(([0.0], np.cumsum(quad * (ends - starts))))
+
+        def integral(x: np.ndarray, base: np.ndarray, value: np.ndarray) -> np.ndarray:
+            k = np.clip(np.searchsorted(starts, x, side="right") - 1, 0, len(starts) - 1)
+            return base[k] + value[k] * (x - starts[k])
+
+        h_mean = np.diff(integral(edges, h0, level)) / width
+        q_mean = np.diff(integral(edges, q0, quad)) / width
+        # Pieces of both partitions: the continuous part keeps its piece's slope.
+        cuts = np.union1d(starts, edges[:-1])
+        piece = np.clip(np.searchsorted(starts, cuts, side="right") - 1, 0, len(starts) - 1)
+        cell = np.clip(np.searchsorted(edges, cuts, side="right") - 1, 0, len(width) - 1)
+        continuous = static[piece] + slope[piece] * (cuts - starts[piece]) - level[piece]
+        self._starts = cuts.tolist()
+        self._static = (continuous + h_mean[cell]).tolist()
+        self._slope = slope[piece].tolist()
+        self._quad = q_mean[cell].tolist()
 
 
 _new = tuple.__new__  # Command(...) without the slow NamedTuple constructor

@@ -130,29 +130,27 @@ def test_atsmc_dob_meets_every_target_on_ttobench_sections(pinned, delay, lag):
 
 
 def test_the_known_resistance_is_read_as_the_references_cells_book_it():
-    """Booked over a profile's cells, the controller's known resistance is the line's mean
-    over each cell (as the planners book a cell, model.dynamics), constant inside it."""
+    """Booked over a profile's cells, the controller's known resistance spreads the line's
+    jumps over each cell (their mean, as the planners book a cell, model.dynamics) and keeps
+    a vertical curve's linear change as it is."""
     from metro_ato.control.smc import LineResistance
     from metro_ato.model.dynamics import cell_mean_line_resistance_n
     vehicle = load_train("ttobench:CH_Stadler_FLIRT_TPF")
-    line = load_interval("ttobench:CH_Stadelhofen_Altstetten", 0, 1).with_vertical_curves(
-        2000.0)
-    tables = TrainTables(vehicle, line)
-    cells = np.linspace(0.0, line.length_m, 97)        # ~ 10 m cells, not on the steps
-    booked = LineResistance(tables, cells.tolist())
-    point = LineResistance(tables)
-    static, quad = cell_mean_line_resistance_n(vehicle, line, cells)
+    stepped = load_interval("ttobench:CH_Stadelhofen_Altstetten", 0, 1)
+    cells = np.linspace(0.0, stepped.length_m, 97)        # ~ 10 m cells, not on the steps
+    booked = LineResistance(TrainTables(vehicle, stepped), cells.tolist())
+    static, quad = cell_mean_line_resistance_n(vehicle, stepped, cells)
     m = vehicle.effective_mass_kg
     davis = -vehicle.davis.force_n(np.array([12.0]))[0] / m
     for k in (0, 10, 40, 95):
         for x in (cells[k] + 0.1, 0.5 * (cells[k] + cells[k + 1]), cells[k + 1] - 0.1):
             expected = davis - (static[k] + quad[k] * 144.0) / m
             assert booked.at(float(x), 12.0) == pytest.approx(expected, rel=1e-6)
-    # the mean of the pointwise resistance over a cell is the booked value
-    k = 50
-    xs = np.linspace(cells[k], cells[k + 1], 2001)
-    mean = np.mean([point.at(float(x), 12.0) for x in xs])
-    assert booked.at(float(xs[1000]), 12.0) == pytest.approx(mean, rel=1e-4)
+    curved = stepped.with_vertical_curves(2000.0)
+    tables = TrainTables(vehicle, curved)
+    booked, point = LineResistance(tables, cells.tolist()), LineResistance(tables)
+    for x in np.linspace(0.0, curved.length_m - 0.1, 501):
+        assert booked.at(float(x), 12.0) == pytest.approx(point.at(float(x), 12.0), abs=1e-12)
 
 
 def test_a_reference_carries_its_profiles_cells():

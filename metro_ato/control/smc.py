@@ -20,10 +20,11 @@ Disturbance estimate d_hat (d = -(a + b v + c v^2) - W, Eq. 30):
     ATSMC+DOB:  d_hat = DOB estimate (Eq. 53-57) plus the adapted part for what it misses;
                 with the nominal tables given, the known line resistance is fed forward at
                 the predicted position and the DOB estimates the rest (dob.py); the
-                feed-forward reads the line's part as the reference's cells book it (their
-                mean over each cell, `LineResistance`), so the command holds the plan's force
-                across a step of the resistance inside a cell instead of stepping with it
-                there (the observer and the prediction read the line as it is).
+                feed-forward reads the line's jumps as the reference's cells book them
+                (their mean over each cell, `LineResistance`), so the command holds the
+                plan's force across a step of the resistance inside a cell instead of
+                stepping with it there (the observer and the prediction read the line as
+                it is).
 
 Departures from the paper (its derivation is garbled, docs/MODEL.md):
 - q1..q3 are not put into u as in Eq. 45: that inverts the non-minimum-phase Pade zero and

@@ -405,7 +405,8 @@ class LineResistance:
         self._r1 = envelope.r1_n_per_mps * inv_m
         self._r2 = envelope.r2_n_per_mps2 * inv_m
         if cells_s_m is not None:
-            self._book(cells_s_m)
+            jumps = envelope.line_jumps()[1]
+            self._book(cells_s_m, [0.0] + [x * envelope.mass_kg * inv_m for x in jumps])
 
     def at(self, s_m: float, v_mps: float) -> float:
         k = bisect_right(self._starts, s_m) - 1
@@ -414,20 +415,21 @@ class LineResistance:
         static = self._static[k] + self._slope[k] * (s_m - self._starts[k])
         return static + self._r0 + (self._r1 + (self._r2 + self._quad[k]) * v) * v
 
-    def _book(self, cells_s_m: list[float]) -> None:
+    def _book(self, cells_s_m: list[float], jumps: list[float]) -> None:
         """The line's jumps (where a gradient section, curve or tunnel ends) averaged over
         each cell between `cells_s_m` (a cell of no length is skipped), as a planner's cell
         spreads them; its continuous change (inside a vertical curve) as it is, which the
         force can follow. Before the first and after the last cell, the first and last
-        cell's mean of the jumps."""
+        cell's mean of the jumps. `jumps`: the static part's jump at each piece's start (0
+        at the first), as this table reads it (`TrainTables.line_jumps`)."""
         edges = np.unique(np.asarray(cells_s_m, dtype=float))
         if len(edges) < 2:
             return
         starts = np.asarray(self._starts)
         static, slope, quad = (np.asarray(x) for x in (self._static, self._slope, self._quad))
-        # The jumps: H(s) = sum of them up to s; the rest, static - H, is continuous.
-        jumps = static[1:] - static[:-1] - slope[:-1] * np.diff(starts)
-        level = np.concatenate(([0.0], np.cumsum(jumps)))   # H on each piece
+        # H(s), the sum of the jumps up to s, on each piece; the rest, static - H, is
+        # continuous.
+        level = np.cumsum(np.asarray(jumps, dtype=float))
         width = np.diff(edges)
         # Cell means of H and of the v^2 coefficient (both piecewise constant).
         ends = np.append(starts[1:], max(float(edges[-1]), float(starts[-1])) + 1.0)

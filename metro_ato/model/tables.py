@@ -91,6 +91,17 @@ class TrainTables:
         curves."""
         return self._slope_per_kg
 
+    def line_jumps(self) -> tuple[list[float], list[float], list[float]]:
+        """Where the line resistance steps (a gradient section, curve or tunnel ends), the
+        start of every piece after the first: (positions, jump of the static resistance per
+        kg, jump of the v^2 coefficient), each piece's start less the previous piece's end
+        (0 where the change is continuous, as at the ends of a vertical curve)."""
+        s, static, slope, quad = self._starts, self._static_per_kg, self._slope_per_kg, self._quad
+        return (s[1:],
+                [static[k] - static[k - 1] - slope[k - 1] * (s[k] - s[k - 1])
+                 for k in range(1, len(s))],
+                [quad[k] - quad[k - 1] for k in range(1, len(s))])
+
     def _interp(self, table: list[float], v: float) -> float:
         return speed_table_value(table, self.inv_step, self._last, v)
 

@@ -28,13 +28,11 @@ Two stages, from the fastest profile under the service braking curve (the heuris
 from __future__ import annotations
 
 import time
-import weakref
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.optimize import linprog
 
-from metro_ato.model.tables import TrainTables
 from metro_ato.planning.api import PlanResult, plan_result
 from metro_ato.planning.dynamic_program import path_totals
 from metro_ato.planning.optimal import path_modes
@@ -80,54 +78,24 @@ def variation_mps2(e: np.ndarray, ds_m: float) -> float:
     return float(np.sum(_jerk_steps(e, ds_m)[0]))
 
 
-_STEP_PARTS: "weakref.WeakKeyDictionary[Track, tuple[np.ndarray, np.ndarray]]" = (
-    weakref.WeakKeyDictionary())
-
-
-def _step_part(track: Track) -> tuple[np.ndarray, np.ndarray]:
-    """The cell means of the part of the line resistance per unit effective mass that steps
-    (the jumps of `TrainTables`' pieces: gradient sections, curves, tunnels; not the linear
-    change inside a vertical curve, which a lagged force follows): (static [m/s^2], v^2
-    coefficient [1/m]) per cell."""
-    if track in _STEP_PARTS:
-        return _STEP_PARTS[track]
-    vehicle = track.problem.vehicle
-    tables = TrainTables(vehicle, track.problem.line)
-    starts, static_kg, quad = (np.asarray(x, dtype=float) for x in tables.line_tables())
-    slope = np.asarray(tables.line_slopes(), dtype=float)
-    inv_m = 1.0 / vehicle.effective_mass_kg
-    jump_static = (static_kg[1:] - static_kg[:-1] - slope[:-1] * np.diff(starts)) * (
-        vehicle.mass_kg * inv_m)
-    jump_quad = np.diff(quad) * inv_m
-    at = (np.abs(jump_static) > 1e-12) | (np.abs(jump_quad) > 1e-15)
-    x, js, jq = starts[1:][at], jump_static[at], jump_quad[at]
-    lo, hi = track.s_m[:-1, np.newaxis], track.s_m[1:, np.newaxis]
-    share = np.clip((hi - x[np.newaxis, :]) / (hi - lo), 0.0, 1.0)  # of each cell past x
-    part = (share @ js, share @ jq)
-    _STEP_PARTS[track] = part
-    return part
-
-
 def resistance_steps_mps2(track: Track, e: np.ndarray) -> np.ndarray:
     """delta r_k between cells k and k + 1 of the line resistance's steps per unit effective
-    mass (`_step_part`; tunnels' v^2 term at the path's cell speeds): zero where it changes
-    continuously."""
-    static, quad = _step_part(track)
+    mass (`Track.resistance_jumps`; tunnels' v^2 term at the path's cell speeds): zero where
+    it changes continuously."""
+    static, quad = track.resistance_jumps
     v2 = np.maximum(e[:-1] + e[1:], 0.0)   # (v_k^2 + v_k+1^2) / 2 per cell
     return np.diff(static + quad * v2)
 
 
-def _force_steps(track: Track, e: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """|delta a_k + delta r_k| (the force's part of the variation at each cell boundary) and
-    |delta r_k| (the resistance's jump)."""
-    dr = resistance_steps_mps2(track, e)
-    return np.abs(np.diff(np.diff(e) / track.ds_m) + dr), np.abs(dr)
+def _force_steps(e: np.ndarray, ds_m: float, dr: np.ndarray) -> np.ndarray:
+    """|delta a_k + delta r_k|: the force's part of the variation at each cell boundary."""
+    return np.abs(np.diff(np.diff(e) / ds_m) + dr)
 
 
 def variation_with_steps_mps2(e: np.ndarray, ds_m: float, dr: np.ndarray) -> float:
     """sum_k |delta r_k| + |delta a_k + delta r_k| of the path E on cells of `ds_m` with the
     resistance steps `dr` between them (module docstring)."""
-    return float(np.sum(np.abs(np.diff(np.diff(e) / ds_m) + dr)) + np.sum(np.abs(dr)))
+    return float(np.sum(_force_steps(e, ds_m, dr)) + np.sum(np.abs(dr)))
 
 
 def train_variation_mps2(track: Track, e: np.ndarray) -> float:
@@ -153,7 +121,8 @@ def peak_jerk_mps3(e: np.ndarray, ds_m: float) -> float:
 def _excess(track: Track, e: np.ndarray, peak_mps3: float) -> float:
     """Sum of the force steps' excess over the peak bound (`peak_mps3` times their time)."""
     width = _jerk_steps(e, track.ds_m)[1]
-    return float(np.sum(np.maximum(_force_steps(track, e)[0] - peak_mps3 * width, 0.0)))
+    force = _force_steps(e, track.ds_m, resistance_steps_mps2(track, e))
+    return float(np.sum(np.maximum(force - peak_mps3 * width, 0.0)))
 
 
 class _ComfortLP(Restriction):

@@ -34,6 +34,7 @@ from metro_ato.errors import InfeasibleError, require
 from metro_ato.model.dynamics import cell_line_resistance_work
 from metro_ato.model.energy import OBJECTIVES, ElectricalEnergy
 from metro_ato.model.line import Line
+from metro_ato.model.tables import TrainTables
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.planning.bridging import bridge_plateaus
 from metro_ato.safety.limits import SafetyLimits, SpeedCurve, compute_safety_limits
@@ -310,6 +311,20 @@ class Track:
         work = cell_line_resistance_work(self.problem.vehicle, self.problem.line, self.s_m)
         static, quad = (w / self.ds_m for w in work)
         return np.append(static, static[-1]), np.append(quad, quad[-1])
+
+    @cached_property
+    def resistance_jumps(self) -> tuple[np.ndarray, np.ndarray]:
+        """The cell means of the part of the line resistance per unit effective mass that
+        steps (`TrainTables.line_jumps`: gradient sections, curves, tunnels; not the linear
+        change inside a vertical curve): (static [m/s^2], v^2 coefficient [1/m]) per cell,
+        a step inside a cell shared by the cell's two ends (planning.comfort)."""
+        vehicle = self.problem.vehicle
+        x, static, quad = (np.asarray(v, dtype=float) for v in
+                           TrainTables(vehicle, self.problem.line).line_jumps())
+        lo, hi = self.s_m[:-1, np.newaxis], self.s_m[1:, np.newaxis]
+        share = np.clip((hi - x[np.newaxis, :]) / (hi - lo), 0.0, 1.0)  # of each cell past x
+        return (share @ static * (vehicle.mass_kg / self.m_eff_kg),
+                share @ quad / self.m_eff_kg)
 
     @cached_property
     def limits(self) -> SafetyLimits:

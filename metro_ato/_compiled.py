@@ -32,6 +32,7 @@ COMPILED_MODULES = (
     "metro_ato.control.base",
     "metro_ato.control.closed_loop",
     "metro_ato.control.dob",
+    "metro_ato.control.overspeed",
     "metro_ato.control.pid",
     "metro_ato.control.predictor",
     "metro_ato.control.smc",

@@ -120,12 +120,14 @@ def headroom_problem(vehicle, line, trip_time_s: float) -> PlanningProblem:
                            braking_share=HEADROOM[1], speed_margin_mps=HEADROOM[2])
 
 
-def track(profile, vehicle, line, limits, name: str, delay_s: float, lag_s: float):
+def track(profile, vehicle, line, limits, name: str, delay_s: float, lag_s: float,
+          guard: bool = True):
     """`profile` tracked by controller `name` against the plant with this delay and lag,
-    the ATP on (`limits`: the line's safety limits)."""
+    the ATP on (`limits`: the line's safety limits), under the overspeed guard unless
+    `guard` is False."""
     plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay_s, lag_s=lag_s), limits=limits)
     ctrl = make_controller(name, delay_s, lag_s, envelope=plant.nominal_tables)
-    return run_closed_loop(profile, ctrl, plant, limit=limits.safety)
+    return run_closed_loop(profile, ctrl, plant, limit=limits.safety, guard=guard)
 
 
 def run_section(job: tuple) -> list[dict]:
@@ -160,7 +162,8 @@ def run_section(job: tuple) -> list[dict]:
                 row = {k: summary[k] for k in (
                     "controller", "atp_interventions", "avg_speed_error_mps",
                     "max_speed_error_mps", "stop_error_m", "arrival_time_error_s",
-                    "energy_excess_pct", "avg_jerk_mps3", "min_safety_margin_mps", "stopped")}
+                    "energy_excess_pct", "avg_jerk_mps3", "min_safety_margin_mps", "stopped",
+                    "guarded_steps")}
                 row.update(line=line_name, train=train_name, direction=direction,
                            section=section, label=label, factor=factor,
                            trip_time_s=trip, min_time_s=t_min, delay_s=delay, lag_s=lag,

@@ -208,14 +208,31 @@ def resample_profile(profile: SpeedProfile,
     return s, v, a.copy()
 
 
+class NominalActuator(Protocol):
+    """The nominal actuator a controller compensates (Eq. 28)."""
+
+    @property
+    def delay_s(self) -> float: ...
+
+    @property
+    def lag_s(self) -> float: ...
+
+
 class Controller(Protocol):
     """What the closed loop and the controller node call: reset, then a step per period."""
     name: str
+
+    @property
+    def params(self) -> NominalActuator: ...
 
     def reset(self) -> None: ...
 
     def step(self, t_s: float, s_m: float, v_mps: float,
              reference: ReferenceTable) -> Command: ...
+
+    def issued(self, u_mps2: float) -> None:
+        """The command sent for the last step was `u_mps2`, lower than `step` answered (the
+        supervisor's overspeed guard): what the controller's predictor and observer replay."""
 
 
 def check_gain(owner: str, name: str, value: float, strict: bool = False) -> None:

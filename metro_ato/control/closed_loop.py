@@ -15,13 +15,14 @@ from itertools import chain
 import numpy as np
 
 from metro_ato.control.base import Controller, ReferenceTable
+from metro_ato.control.overspeed import OverspeedGuard
 from metro_ato.control.supervision import CODE_INVALID_INPUT, CODE_SATURATED, Supervisor
 from metro_ato.control.tracking_result import TrackingResult, summarize_tracking
 from metro_ato.errors import require
 from metro_ato.plant.train_plant import TrainPlant, TrainState
 from metro_ato.plant.trip import PlantTrip
 from metro_ato.profile import SpeedProfile
-from metro_ato.safety.limits import SpeedCurve
+from metro_ato.safety.limits import SpeedCurve, section_limits
 
 __all__ = ["TrackingResult", "run_closed_loop"]
 
@@ -30,17 +31,26 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
                     limit: SpeedCurve | None = None, dwell_s: float = 2.0,
                     max_overrun_s: float = 60.0,
                     reference: ReferenceTable | None = None,
-                    lead_s: float | None = None) -> TrackingResult:
+                    lead_s: float | None = None, guard: bool = True) -> TrackingResult:
     """Track `profile` from standstill at its start; see the module docstring. The stop
     error is measured against the last station of the plant's line. `reference`: the
-    profile's table, when the caller has it already."""
+    profile's table, when the caller has it already; `guard`: the supervisor's overspeed
+    guard on the nominal train (the controller's T_d and tau) under the limits the plant's
+    ATP supervises."""
     require(math.isfinite(dwell_s) and dwell_s >= 0, "dwell_s", dwell_s, "a time >= 0 s",
             "run_closed_loop")
     require(math.isfinite(max_overrun_s) and max_overrun_s >= 0, "max_overrun_s",
             max_overrun_s, "a time >= 0 s", "run_closed_loop")
     dt = plant.params.dt_s
     trip = PlantTrip(plant, dwell_s=dwell_s, max_overrun_s=max_overrun_s)
-    supervisor = Supervisor(controller, profile, plant.vehicle, plant.line, dt, 1 << 30)
+    overspeed = None
+    if guard:
+        limits = plant.limits if plant.limits is not None else section_limits(plant.vehicle,
+                                                                               plant.line)
+        overspeed = OverspeedGuard(plant.nominal_tables, limits.safety,
+                                   controller.params.delay_s, controller.params.lag_s, dt)
+    supervisor = Supervisor(controller, profile, plant.vehicle, plant.line, dt, 1 << 30,
+                            overspeed)
     if reference is not None:
         supervisor.reference = reference
     state = trip.depart(float(profile.s_m[0]), float(profile.v_mps[0]),
@@ -67,5 +77,6 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
         plant.vehicle, plant.line, dt, stopped=stopped, still=trip.still if stopped else 0,
         limit=limit, saturated=saturated, invalid=invalid,
         meta={"delay_s": plant.params.delay_s, "lag_s": plant.params.lag_s, "dt_s": dt,
-              "supervision_events": [e[0] for e in supervisor.take_events()]},
+              "supervision_events": [e[0] for e in supervisor.take_events()],
+              "guarded_steps": supervisor.guarded_steps},
         atp_events=tuple(e._replace(t_s=e.t_s - lead) for e in plant.atp_events))

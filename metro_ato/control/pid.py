@@ -114,6 +114,9 @@ class PIDController:
         self.stop = PrecisionStop(params.stop, params.delay_s, params.lag_s)
         self.reset()
 
+    def issued(self, u_mps2: float) -> None:
+        self._u_prev = u_mps2
+
     def reset(self) -> None:
         self._integral = 0.0
         self._ev_prev: float | None = None

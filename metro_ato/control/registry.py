@@ -16,6 +16,7 @@ from typing import Any, Callable
 
 from metro_ato.control.base import Controller
 from metro_ato.control.dob import DisturbanceObserver, DisturbanceObserverParams
+from metro_ato.control.overspeed import guard_for
 from metro_ato.control.pid import PIDController, PIDParams
 from metro_ato.control.smc import TerminalSlidingModeController, TerminalSlidingModeParams
 from metro_ato.control.stopping import PrecisionStopParams
@@ -159,6 +160,8 @@ def make_supervised(name: str, delay_s: float, lag_s: float, dt_s: float, tables
                     profile: SpeedProfile, vehicle: Vehicle, line: Line,
                     stale_steps: int) -> Supervisor:
     """`make_controller` on the train's tables under the core's supervision of `profile`
-    (stale input after `stale_steps` steps, the safe command, recovery)."""
+    (stale input after `stale_steps` steps, the safe command, recovery, the overspeed
+    guard)."""
     controller = make_controller(name, delay_s, lag_s, dt_s, envelope=tables)
-    return Supervisor(controller, profile, vehicle, line, dt_s, stale_steps)
+    return Supervisor(controller, profile, vehicle, line, dt_s, stale_steps,
+                      guard_for(tables, vehicle, line, delay_s, lag_s, dt_s))

@@ -214,6 +214,9 @@ class TerminalSlidingModeController:
         power = c * band ** (r - 1.0) if c < band else c ** r
         return min(params.catch_up_limit_m, power / params.beta_per_s)
 
+    def issued(self, u_mps2: float) -> None:
+        self._u_prev = u_mps2
+
     def reset(self) -> None:
         self._predictor.reset()
         self.stop.reset()

@@ -73,6 +73,7 @@ class TrackingResult:
             "saturated_steps": self.saturated_steps,
             "invalid_input_steps": self.invalid_input_steps,
             "atp_interventions": len(self.atp_events),
+            "guarded_steps": int(self.meta.get("guarded_steps", 0)),
         }
 
 

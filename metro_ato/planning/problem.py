@@ -26,7 +26,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, replace
-from functools import cached_property, lru_cache
+from functools import cached_property
 
 import numpy as np
 
@@ -37,11 +37,10 @@ from metro_ato.model.line import Line
 from metro_ato.model.tables import TrainTables
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.planning.bridging import bridge_plateaus
-from metro_ato.safety.limits import SafetyLimits, SpeedCurve, compute_safety_limits
+from metro_ato.safety.limits import SafetyLimits, SpeedCurve, section_limits
 
 SPEED_LIMIT_KINDS = ("safety", "line")
 TABLE_STEP_MPS = 0.01
-LIMITS_CACHE_SIZE = 64    # sections whose safety limits are kept (`section_limits`)
 OVER_CELL_SAMPLES = 6     # midpoints of a cell's mean of the envelope (`_over_cell`)
 OVER_CELL_ITERATIONS = 3  # fixed-point steps to a cell's end speed (`_over_cell`)
 
@@ -203,14 +202,6 @@ def _over_cell(speeds: np.ndarray, accel, ds_m: float, pull: float,
         v = np.sqrt(2.0 * (e0[:, None] + frac[None, :] * (e1 - e0)[:, None]))
         mean = accel(v.ravel()).reshape(v.shape).mean(axis=1)
     return mean
-
-
-@lru_cache(maxsize=LIMITS_CACHE_SIZE)
-def section_limits(vehicle: Vehicle, line: Line) -> SafetyLimits:
-    """`compute_safety_limits` of a train on a line, kept for the LIMITS_CACHE_SIZE lines
-    asked for last (keyed by value: every problem of a section shares them, whatever its trip
-    time or start speed; `section_limits.cache_clear()` empties the cache)."""
-    return compute_safety_limits(vehicle, line)
 
 
 def _fixed_limit_curve(line: Line, step_m: float = 1.0) -> SpeedCurve:

@@ -34,7 +34,7 @@ from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.actuator import DelayLine, lag_factor
 from metro_ato.plant.atp import AtpEvent, AtpTables
 from metro_ato.model.tables import TrainTables
-from metro_ato.safety.limits import SafetyLimits, compute_safety_limits
+from metro_ato.safety.limits import SafetyLimits, section_limits
 
 _NOISE_BLOCK = 4096
 
@@ -143,9 +143,10 @@ class TrainPlant:
         self._gusty = params.disturbance_std_mps2 > 0.0
         self._noisy = params.speed_noise_std_mps > 0.0 or params.position_noise_std_m > 0.0
         self.atp_tables: AtpTables | None = None
+        self.limits = limits  # what the ATP supervises (and the ATO's guard reads)
         if params.atp:
             if limits is None:
-                limits = compute_safety_limits(vehicle, line)
+                limits = self.limits = section_limits(vehicle, line)
             starts, static, slope = self._starts, self._static_n, self._slope_n
 
             def static_n(x: float) -> float:

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -36,6 +37,8 @@ from metro_ato.model.line import Line
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.safety.bisect import largest_passing_speed
 from metro_ato.safety.supervision import permitted_limit
+
+LIMITS_CACHE_SIZE = 64    # sections whose safety limits are kept (`section_limits`)
 
 
 @dataclass(frozen=True)
@@ -173,3 +176,11 @@ def compute_safety_limits(vehicle: Vehicle, line: Line, grid_step_m: float = 1.0
     return SafetyLimits(fixed=SpeedCurve(grid, fixed), emergency_braking=SpeedCurve(grid, ebd),
                         ebi=SpeedCurve(grid, ebi), permitted=SpeedCurve(grid, permitted),
                         warning=SpeedCurve(grid, warning), train_length_m=length)
+
+
+@lru_cache(maxsize=LIMITS_CACHE_SIZE)
+def section_limits(vehicle: Vehicle, line: Line) -> SafetyLimits:
+    """`compute_safety_limits` of a train on a line, kept for the LIMITS_CACHE_SIZE lines
+    asked for last (keyed by value: the planners' problems of a section, its plants and its
+    supervisors share them; `section_limits.cache_clear()` empties the cache)."""
+    return compute_safety_limits(vehicle, line)

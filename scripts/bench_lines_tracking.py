@@ -48,7 +48,7 @@ from metro_ato.plant import PlantParams, TrainPlant
 from metro_ato.planning.api import plan
 from metro_ato.planning.headroom import plan_for_tracking, tracking_problem
 from metro_ato.planning.problem import PlanningProblem
-from metro_ato.safety import compute_safety_limits
+from metro_ato.safety.limits import section_limits
 from metro_ato.sweep.scenario import interval, section_label, stop_count
 
 from benchmarks_md import write_section  # noqa: E402  (scripts/ is on sys.path)
@@ -137,7 +137,7 @@ def run_section(job: tuple) -> list[dict]:
     vehicle = load_train(train_name)
     line = interval(line_name, section, section + 1, direction).with_vertical_curves(radius_m)
     label = section_label(direction, section, stop_count(line_name, direction))
-    limits = compute_safety_limits(vehicle, line)
+    limits = section_limits(vehicle, line)  # shared with the supervisor's guard
     t_min = headroom_problem(vehicle, line, 1e6).track.minimum_running_time_s
     rows = []
     for factor in factors:

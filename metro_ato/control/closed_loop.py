@@ -15,7 +15,12 @@ from itertools import chain
 import numpy as np
 
 from metro_ato.control.base import Controller, ReferenceTable
-from metro_ato.control.overspeed import OverspeedGuard
+from metro_ato.control.overspeed import (
+    GUARD_REACH_S,
+    GuardCurve,
+    OverspeedGuard,
+    guard_curve,
+)
 from metro_ato.control.supervision import CODE_INVALID_INPUT, CODE_SATURATED, Supervisor
 from metro_ato.control.tracking_result import TrackingResult, summarize_tracking
 from metro_ato.errors import require
@@ -45,10 +50,13 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     trip = PlantTrip(plant, dwell_s=dwell_s, max_overrun_s=max_overrun_s)
     overspeed = None
     if guard:
-        limits = plant.limits if plant.limits is not None else section_limits(plant.vehicle,
-                                                                               plant.line)
-        overspeed = OverspeedGuard(plant.nominal_tables, limits.safety,
-                                   controller.params.delay_s, controller.params.lag_s, dt)
+        vehicle, line, limits = plant.vehicle, plant.line, plant.limits
+        if limits is None or limits is section_limits(vehicle, line):
+            curve = guard_curve(vehicle, line)  # shared by the runs of this section
+        else:
+            curve = GuardCurve(plant.nominal_tables, limits.safety, GUARD_REACH_S)
+        overspeed = OverspeedGuard(curve, controller.params.delay_s, controller.params.lag_s,
+                                   dt)
     supervisor = Supervisor(controller, profile, plant.vehicle, plant.line, dt, 1 << 30,
                             overspeed)
     if reference is not None:

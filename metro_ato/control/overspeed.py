@@ -7,37 +7,41 @@ brakes to standstill. The supervisor therefore caps every command, on the nomina
 Eq. 28 (T_d, tau), by a control barrier on the fallback of braking fully:
 
 - the commands issued are replayed through the nominal lag: z, the actuator's a_c at
-  t + T_d, and the last n = T_d / dt values of z, which are the a_c of the next n plant
+  t + T_d (wound up by a command beyond the drive's range, as the plant's is), and the last
+  n = T_d / dt values of z as the drive delivers them, which are the a_c of the next n plant
   steps (whole steps; a fractional delay is rounded down). They take the train to
   v_d = v + sum(z) dt - r T_d at s_d when the command issued now acts (r: the nominal
-  resistance per unit effective mass, read half-way along that path);
-- from there the fallback brakes as hard as the drive can (u_b): with r held at its value
-  at (s_d, v_d), z(th) = u_b + (z - u_b) e^(-th / tau), v(th) = v_d + (u_b - r) th +
+  resistance per unit effective mass averaged over that path);
+- from there the fallback brakes as hard as the drive can (u_b), against the steepest pull r
+  of its path: z(th) = u_b + (z - u_b) e^(-th / tau), v(th) = v_d + (u_b - r) th +
   (z - u_b) tau (1 - e^(-th / tau)) and the position by its integral;
-- the supervised speed g = v + tau max(z, 0) adds what a traction still gives after the ATP
-  cuts it (as the ATP supervises a driving train); the slack h(th) = W - GUARD_MARGIN_MPS - g,
-  W the smallest safety limit over the distance covered since the previous point of th, is
-  read at th = 0 and at SETTLE_POINTS points up to SETTLE_LAGS tau;
+- the supervised speed g = v + tau F_t / m adds what a traction still gives after the ATP
+  cuts it (as the ATP supervises a driving train). Its slack h = G - g is read at th = 0
+  and at SETTLE_POINTS points up to SETTLE_LAGS tau, G the smallest guard curve over the
+  distance covered since the previous point: the highest speed from which braking fully
+  keeps the train GUARD_MARGIN_MPS under the safety limit W everywhere ahead (`GuardCurve`),
+  so a fallback that has settled on the brake under G stays under W;
 - the command issued now instead of u_b raises every later g by at most (u - u_b) dt, so
-  h' = min over th >= dt of the slack less (u - u_b) dt is the next step's slack. The guard
-  asks h' >= (1 - dt / T_g) h (T_g = GUARD_TIME_CONSTANT_S): the slack may shrink no faster
-  than with time constant T_g, and a train inside it stays inside. Where the fallback starts
+  the next step's slack is h' = min over th >= dt of the slack, less (u - u_b) dt. The guard
+  asks h' >= (1 - dt / T_g) h (T_g = GUARD_TIME_CONSTANT_S): the slack shrinks no faster than
+  with time constant T_g, and a train inside it stays inside. Where the fallback starts
   braking at once this is u <= r + h / T_g.
 
-The cap binds only within about (u - r) T_g of the limit: a controller that keeps to a plan
-of the graph (0.2 m/s under the safety limit, the ATP's room for the traction included) is
-left alone. Beyond SETTLE_LAGS tau the train is taken to follow the limit by braking, which
-holds where the EBI is built on the braking the drive has (`Vehicle.emergency_deceleration`).
-The commands replayed are what the drive can deliver at the measured state (`CommandRange`).
+The cap binds only within about (u - r) T_g of the guard curve: a controller that keeps to a
+plan of the graph (0.2 m/s under the safety limit, the ATP's room for the traction included)
+is left alone.
 """
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 from mypy_extensions import mypyc_attr
+import numpy as np
 
-from metro_ato.control.base import CommandRange
+from metro_ato.control.base import CommandRange, check_actuator
 from metro_ato.control.smc import LineResistance
+from metro_ato.errors import require
 from metro_ato.model.line import Line
 from metro_ato.model.tables import TrainTables
 from metro_ato.model.vehicle import Vehicle
@@ -50,37 +54,131 @@ GUARD_MARGIN_MPS = 0.05      # the supervised speed stays this far under the lim
 RESUM_STEPS = 4096           # the running sum of the window is recomputed this often
 SETTLE_LAGS = 3.0            # the fallback is followed for this many tau
 SETTLE_POINTS = 6            # points of the fallback at which the slack is read
+MAX_LAG_S = 2.0              # the longest nominal lag the guard's tables cover
+GUARD_REACH_S = SETTLE_LAGS * MAX_LAG_S  # the longest fallback they cover
+CURVE_CACHE_SIZE = 16        # (train, line) pairs whose guard curve is kept
+
+
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
+class GuardCurve:
+    """What the guard reads of one nominal train on one line: G(s), the highest speed from
+    which braking as hard as the drive can (the line's resistance helping, Eq. 4-8) keeps
+    the train GUARD_MARGIN_MPS under the safety limit W everywhere ahead, and the line's
+    static resistance per unit effective mass (gradients, curves, R_b(0)), as sparse tables
+    of window minima and a running integral on the limit's grid; the line resistance and
+    the command range (`tables`). Windows up to `reach_s` of the fastest speed."""
+
+    __slots__ = ("tables", "known", "command_range", "levels", "static_levels", "static_sum",
+                 "log2", "step_m", "inv_step", "last", "max_cells", "top_mps", "reach_s")
+
+    def __init__(self, tables: TrainTables, limit: SpeedCurve, reach_s: float) -> None:
+        self.tables, self.reach_s = tables, reach_s
+        self.known = LineResistance(tables)
+        self.command_range = CommandRange(tables)
+        grid = np.asarray(limit.s_m, dtype=float)
+        self.step_m = float(grid[1] - grid[0])
+        self.inv_step = 1.0 / self.step_m
+        self.last = len(grid) - 1
+        # The limit between grid points reads the smaller neighbour (as SpeedCurve.at does).
+        curve = self._braking_curve(grid, pair_min(np.asarray(limit.v_mps, dtype=float))
+                                    - GUARD_MARGIN_MPS)
+        self.top_mps = float(curve.max())
+        self.max_cells = int(math.ceil((self.top_mps * reach_s + 2.0) * self.inv_step)) + 1
+        table = SparseMin(curve, self.max_cells + 1)
+        self.levels = [level.tolist() for level in table.levels]
+        static = np.asarray([-self.known.at(float(x), 0.0) for x in grid])
+        self.static_levels = [level.tolist()
+                              for level in SparseMin(pair_min(static), self.max_cells + 1).levels]
+        self.static_sum = np.concatenate(([0.0], np.cumsum(
+            0.5 * (static[1:] + static[:-1]) * np.diff(grid)))).tolist()
+        self.log2 = [0, 0] + [int(math.floor(math.log2(w))) for w in range(2, self.max_cells + 2)]
+
+    def _braking_curve(self, grid: np.ndarray, ceiling: np.ndarray) -> np.ndarray:
+        """min(ceiling, the full-braking curve of every point ahead), backwards; the
+        deceleration of a cell at the higher of its speeds, found in two passes."""
+        known, tables = self.known, self.tables
+        inv_m = 1.0 / tables.effective_mass_kg
+        out = ceiling.tolist()
+        for k in range(len(out) - 2, -1, -1):
+            s = float(grid[k])
+            ds = float(grid[k + 1]) - s
+            v_next = out[k + 1] if out[k + 1] > 0.0 else 0.0
+            reachable = v_next
+            for _ in range(2):
+                decel = tables.max_braking_n(s, reachable) * inv_m - known.at(s, reachable)
+                if decel <= 0.0:  # a downhill steeper than the brake: nothing to gain
+                    reachable = v_next
+                    break
+                reachable = math.sqrt(v_next * v_next + 2.0 * decel * ds)
+            if reachable < out[k]:
+                out[k] = reachable
+        return np.asarray(out)
+
+    def minimum(self, first_m: float, last_m: float) -> float:
+        """The smallest G between two positions."""
+        return self._window(self.levels, first_m, last_m)
+
+    def least_static(self, first_m: float, last_m: float) -> float:
+        """The smallest static resistance between two positions (the steepest pull)."""
+        return self._window(self.static_levels, first_m, last_m)
+
+    def mean_static(self, first_m: float, last_m: float) -> float:
+        """The static resistance averaged over the path between two positions."""
+        if last_m - first_m < self.step_m:
+            return self._window(self.static_levels, first_m, last_m)
+        return (self._integral(last_m) - self._integral(first_m)) / (last_m - first_m)
+
+    def _integral(self, s_m: float) -> float:
+        x = s_m * self.inv_step
+        k = int(x) if x > 0.0 else 0
+        if k >= self.last:
+            k = self.last - 1
+        frac = x - k
+        table = self.static_sum
+        return table[k] + frac * (table[k + 1] - table[k])
+
+    def _window(self, levels: list[list[float]], first_m: float, last_m: float) -> float:
+        """min over the grid cells between two positions of a sparse table (clipped to the
+        line and to the longest window)."""
+        inv = self.inv_step
+        first = int(first_m * inv) if first_m > 0.0 else 0
+        last = int(last_m * inv) + 1 if last_m > 0.0 else 0
+        if first > self.last:
+            first = self.last
+        if last > first + self.max_cells:
+            last = first + self.max_cells
+        if last > self.last:
+            last = self.last
+        if last < first:
+            last = first
+        j = self.log2[last - first + 1]
+        table = levels[j]
+        x, y = table[first], table[last - (1 << j) + 1]
+        return x if x < y else y
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class OverspeedGuard:
-    """The cap on the command of one train on one line (module docstring): `limit` the
-    safety limit W(s) on the line's coordinates, `tables` the nominal train's, T_d =
-    `delay_s`, tau = `lag_s`, control step `dt_s`."""
+    """The cap on the command of one train on one line (module docstring): `curve` its
+    `GuardCurve`, T_d = `delay_s`, tau = `lag_s`, control step `dt_s`."""
 
     __slots__ = ("delay_s", "lag_s", "dt_s", "time_constant_s", "_alpha", "_n", "_ring",
-                 "_head", "_sum", "_z", "_steps", "_known", "_range", "_levels", "_log2",
-                 "_inv_step", "_last", "_max_cells", "_settle")
+                 "_head", "_sum", "_z", "_steps", "_known", "_range", "_curve", "_settle",
+                 "_fallback_s")
 
-    def __init__(self, tables: TrainTables, limit: SpeedCurve, delay_s: float, lag_s: float,
-                 dt_s: float) -> None:
+    def __init__(self, curve: GuardCurve, delay_s: float, lag_s: float, dt_s: float) -> None:
+        check_actuator("OverspeedGuard", delay_s, lag_s, dt_s)
+        longest = curve.reach_s / SETTLE_LAGS
+        require(lag_s <= longest, "lag_s", lag_s, f"a lag up to {longest:g} s (the guard "
+                "curve's windows)", "OverspeedGuard")
         self.delay_s, self.lag_s, self.dt_s = delay_s, lag_s, dt_s
         self.time_constant_s = max(GUARD_TIME_CONSTANT_S, 2.0 * dt_s)
         self._alpha = lag_factor(lag_s, dt_s)
         self._n = int(math.floor(delay_s / dt_s + 1e-9))
-        self._known = LineResistance(tables)
-        self._range = CommandRange(tables)
-        grid = limit.s_m
-        self._inv_step = 1.0 / float(grid[1] - grid[0])
-        self._last = len(grid) - 1
-        top = float(limit.v_mps.max())
-        reach_s = delay_s + self.time_constant_s + SETTLE_LAGS * lag_s
-        self._max_cells = int(math.ceil((top * reach_s + 2.0) * self._inv_step)) + 1
-        # The limit between grid points reads the smaller neighbour (as SpeedCurve.at does).
-        table = SparseMin(pair_min(limit.v_mps), self._max_cells + 1)
-        self._levels = [level.tolist() for level in table.levels]
-        self._log2 = [0, 0] + [int(math.floor(math.log2(w)))
-                               for w in range(2, self._max_cells + 2)]
+        self._curve = curve
+        self._known = curve.known
+        self._range = curve.command_range
+        self._fallback_s = SETTLE_LAGS * lag_s
         self._settle = [(theta, math.exp(-theta / lag_s)) for theta in (
             SETTLE_LAGS * lag_s * (j + 1) / SETTLE_POINTS for j in range(SETTLE_POINTS))]
         self._ring = [0.0] * max(self._n, 1)
@@ -97,19 +195,24 @@ class OverspeedGuard:
     def cap(self, s_m: float, v_mps: float, u_mps2: float) -> float:
         """The command `u_mps2` capped for the measured state (s, v) (module docstring)."""
         delay, lag, dt = self.delay_s, self.lag_s, self.dt_s
-        known = self._known
+        known, curve = self._known, self._curve
         v = v_mps if v_mps > 0.0 else 0.0
-        r_path = -known.at(s_m + 0.5 * v * delay, v)
+        # The resistance over the path to s_d averaged, and the steepest pull of the
+        # fallback's path; the speed's part (R_b(v) - R_b(0)) where each begins.
+        s_d = s_m + v * delay
+        r_path = curve.mean_static(s_m, s_d) + known.at(s_m, 0.0) - known.at(s_m, v)
         v_d = v + self._sum * dt - r_path * delay if self._n > 0 else v
         if v_d < 0.0:
             v_d = 0.0
         s_d = s_m + 0.5 * (v + v_d) * delay
-        r = -known.at(s_d, v_d)
+        r = (curve.least_static(s_d, s_d + v_d * self._fallback_s)
+             + known.at(s_d, 0.0) - known.at(s_d, v_d))
         z = self._z
-        _, u_b = self._range.at(s_d, v_d, math.inf, -math.inf)
+        top, u_b = self._range.at(s_d, v_d, math.inf, -math.inf)
         # The slack at th = 0, and the same point one step on (its slope under the fallback).
-        h = self._limit_over(s_d, s_d) - GUARD_MARGIN_MPS - v_d - (lag * z if z > 0.0 else 0.0)
-        slope = u_b - r if z > 0.0 else z - r
+        h = curve.minimum(s_d, s_d) - v_d - lag * _traction(z, top)
+        # g' at th = 0: the speed's while a wound-up or braking actuator keeps the force
+        slope = top - r if z >= top else u_b - r if z > 0.0 else z - r
         h_next = h - slope * dt
         dz = z - u_b
         s_prev = s_d
@@ -120,8 +223,7 @@ class OverspeedGuard:
             s_th = (s_d + v_d * theta + 0.5 * (u_b - r) * theta * theta
                     + dz * lag * (theta - lag * (1.0 - decay)))
             z_th = u_b + dz * decay
-            slack = (self._limit_over(s_prev, s_th) - GUARD_MARGIN_MPS - v_th
-                     - (lag * z_th if z_th > 0.0 else 0.0))
+            slack = curve.minimum(s_prev, s_th) - v_th - lag * _traction(z_th, top)
             if slack < h:
                 h = slack
             if slack < h_next:
@@ -133,13 +235,14 @@ class OverspeedGuard:
         return u_cap if u_cap > u_b else u_b
 
     def issue(self, s_m: float, v_mps: float, u_mps2: float) -> None:
-        """Replay the command issued at the measured state (s, v) through the nominal lag."""
-        u, _ = self._range.clip(u_mps2, s_m, v_mps if v_mps > 0.0 else 0.0, math.inf,
-                                -math.inf)
-        z = self._z + self._alpha * (u - self._z)
+        """Replay the command issued at the measured state (s, v) through the nominal lag:
+        z as the actuator's a_c (a command beyond the drive's range winds it up, as it does
+        the plant's), the window as the drive delivers it at (s, v)."""
+        z = self._z + self._alpha * (u_mps2 - self._z)
         self._z = z
         if self._n == 0:
             return
+        z, _ = self._range.clip(z, s_m, v_mps if v_mps > 0.0 else 0.0, math.inf, -math.inf)
         ring, head = self._ring, self._head
         self._sum += z - ring[head]
         ring[head] = z
@@ -148,27 +251,22 @@ class OverspeedGuard:
         if self._steps % RESUM_STEPS == 0:
             self._sum = math.fsum(ring)
 
-    def _limit_over(self, first_m: float, last_m: float) -> float:
-        """The smallest limit between two positions (clipped to the line and to the
-        longest reach)."""
-        inv = self._inv_step
-        first = int(first_m * inv) if first_m > 0.0 else 0
-        last = int(last_m * inv) + 1 if last_m > 0.0 else 0
-        if first > self._last:
-            first = self._last
-        if last > first + self._max_cells:
-            last = first + self._max_cells
-        if last > self._last:
-            last = self._last
-        if last < first:
-            last = first
-        j = self._log2[last - first + 1]
-        table = self._levels[j]
-        a, b = table[first], table[last - (1 << j) + 1]
-        return a if a < b else b
+
+def _traction(z: float, top: float) -> float:
+    """The traction part of the actuator's a_c, as far as the drive delivers it."""
+    return 0.0 if z <= 0.0 else top if z > top else z
 
 
-def guard_for(tables: TrainTables, vehicle: Vehicle, line: Line, delay_s: float,
-              lag_s: float, dt_s: float) -> OverspeedGuard:
-    """The guard of `vehicle` (nominal `tables`) on `line` under its safety limit."""
-    return OverspeedGuard(tables, section_limits(vehicle, line).safety, delay_s, lag_s, dt_s)
+@lru_cache(maxsize=CURVE_CACHE_SIZE)
+def guard_curve(vehicle: Vehicle, line: Line) -> GuardCurve:
+    """The `GuardCurve` of `vehicle` (its nominal tables) on `line` under its safety limit,
+    kept for the CURVE_CACHE_SIZE lines asked for last (every run of a section shares it).
+    Its windows cover nominal lags up to MAX_LAG_S."""
+    return GuardCurve(TrainTables(vehicle, line), section_limits(vehicle, line).safety,
+                      GUARD_REACH_S)
+
+
+def guard_for(vehicle: Vehicle, line: Line, delay_s: float, lag_s: float,
+              dt_s: float) -> OverspeedGuard:
+    """The guard of `vehicle` on `line` for the nominal actuator (T_d, tau) at step dt."""
+    return OverspeedGuard(guard_curve(vehicle, line), delay_s, lag_s, dt_s)

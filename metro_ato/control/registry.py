@@ -164,4 +164,4 @@ def make_supervised(name: str, delay_s: float, lag_s: float, dt_s: float, tables
     guard)."""
     controller = make_controller(name, delay_s, lag_s, dt_s, envelope=tables)
     return Supervisor(controller, profile, vehicle, line, dt_s, stale_steps,
-                      guard_for(tables, vehicle, line, delay_s, lag_s, dt_s))
+                      guard_for(vehicle, line, delay_s, lag_s, dt_s))

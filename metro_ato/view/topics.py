@@ -26,7 +26,8 @@ TRAIN_FIELDS: dict[str, str] = {
     "a_cmd_mps2": "commanded acceleration [m/s^2]",
     "v_ref_mps": "the controller's reference speed [m/s]",
     "s_ref_m": "the controller's reference position [m]",
-    "command_status": "0 ok, 1 saturated, 2 invalid input, 3 holding, 4 stale, 5 foreign profile",
+    "command_status": "0 ok, 1 saturated, 2 invalid input, 3 holding, 4 stale, 5 foreign profile, "
+                      "6 guarded",
     "speed_error_mps": "v_mps - v_ref_mps [m/s]",
     "position_error_m": "s_m - s_ref_m [m]",
     "energy_kJ": "traction energy at the wheel since the departure (Eq. 11-13) [kJ]",

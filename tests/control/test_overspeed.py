@@ -4,7 +4,10 @@ alone."""
 from __future__ import annotations
 
 import math
+import os
 
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
 import numpy as np
 import pytest
 
@@ -137,3 +140,32 @@ def test_a_controller_on_its_plan_is_never_capped(scenario, planned_147):
             "atsmc-dob", delay, lag, envelope=plant.nominal_tables), plant,
             limit=limits.safety, guard=False)
         assert np.array_equal(guarded.a_cmd_mps2, free.a_cmd_mps2)
+
+
+GUARD_EXAMPLES = settings(max_examples=int(os.environ.get("GUARD_EXAMPLES", "16")),
+                          deadline=None, derandomize=True, database=None,
+                          suppress_health_check=[HealthCheck.function_scoped_fixture,
+                                                 HealthCheck.too_slow])
+
+
+@GUARD_EXAMPLES
+@given(factor=st.floats(1.0, 1.35), delay=st.sampled_from([0.0, 0.5, 0.8, 1.2, 1.5]),
+       lag=st.floats(0.05, 0.5), name=st.sampled_from(["atsmc-dob", "atsmc", "stsmc", "pid"]))
+def test_a_guarded_run_that_overspeeds_its_plan_stays_under_the_limit(
+        scenario, reference_153, factor, delay, lag, name):
+    """The coast reference scaled up in speed (the controller asked to overspeed); the
+    nominal train: no ATP brake, never above the safety limit."""
+    from metro_ato.control import run_closed_loop
+    from metro_ato.profile import SpeedProfile
+
+    vehicle, line, limits = scenario
+    ref = reference_153
+    profile = SpeedProfile(ref.t_s / factor, ref.s_m, ref.v_mps * factor,
+                           ref.a_mps2 * factor * factor, ref.mode, dict(ref.meta))
+    plant = TrainPlant(vehicle, line, PlantParams(delay_s=delay, lag_s=lag), limits=limits)
+    ctrl = make_controller(name, delay, lag, envelope=plant.nominal_tables)
+    result = run_closed_loop(profile, ctrl, plant, max_overrun_s=20.0, limit=limits.safety)
+    summary = result.summary()
+    event(f"guarded: {summary['guarded_steps'] > 0}")
+    assert plant.atp_events == []
+    assert summary["min_safety_margin_mps"] >= 0.0

@@ -56,7 +56,9 @@ def test_no_closed_loop_run_crosses_the_ebi_curve(scenario, reference_153, facto
                          disturbance_std_mps2=gust)
     plant = TrainPlant(vehicle, line, params, np.random.default_rng(seed), limits=limits)
     ctrl = make_controller(name, delay, max(lag, 0.05), envelope=plant.nominal_tables)
-    result = run_closed_loop(scaled(reference_153, factor), ctrl, plant, max_overrun_s=20.0)
+    # unguarded (control/overspeed.py): the ATP itself is under test, on runs that overspeed
+    result = run_closed_loop(scaled(reference_153, factor), ctrl, plant, max_overrun_s=20.0,
+                             guard=False)
     event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
     assert ebi_excess(limits, result.s_m, result.v_mps) <= 0.0, plant.atp_events
 
@@ -151,7 +153,8 @@ def test_no_run_of_a_train_without_friction_brake_crosses_the_ebi_curve(
                          resistance_error_pct=resistance)
     plant = TrainPlant(vehicle, line, params, limits=limits)
     ctrl = make_controller(name, delay, max(lag, 0.05), envelope=plant.nominal_tables)
-    result = run_closed_loop(scaled(profile, factor), ctrl, plant, max_overrun_s=20.0)
+    result = run_closed_loop(scaled(profile, factor), ctrl, plant, max_overrun_s=20.0,
+                             guard=False)
     event(f"ATP interventions: {min(len(plant.atp_events), 2)}")
     assert ebi_excess(limits, result.s_m, result.v_mps) <= 0.0, plant.atp_events
     # the emergency brake is what the (nominal) train's brakes give, never more

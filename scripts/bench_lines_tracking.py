@@ -199,19 +199,20 @@ def _table_row(line_label: str, name: str, direction: str, group: list[dict]) ->
         cells.append(f"{fmt.format(float(np.median(values)))} / "
                      f"{fmt.format(worst[key])} ({_where(worst)})")
     atp = sum(r["atp_interventions"] for r in group)
+    guarded = sum(r.get("guarded_steps", 0) > 0 for r in group)
     met = sum(r["meets"] for r in group)
     return (f"| {line_label} | {name} | {direction} | {len(group)} | {met}/{len(group)} | "
-            f"{atp} | " + " | ".join(cells) + " |")
+            f"{atp} | {guarded} | " + " | ".join(cells) + " |")
 
 
 def table(rows: list[dict], title: str) -> list[str]:
     """Per (line, controller): one row per direction and one over both directions (runs
     meeting every target, median and worst); then the same over every line."""
     out = [f"**{title}**", "",
-           "| line | controller | direction | runs | all targets | ATP | "
+           "| line | controller | direction | runs | all targets | ATP | guarded | "
            + " | ".join(f"{label} median / worst (section, factor, pair)"
                         for _, label, _, _ in SHOWN) + " |",
-           "|---|---|---|---|---|---|" + "---|" * len(SHOWN)]
+           "|---|---|---|---|---|---|---|" + "---|" * len(SHOWN)]
     order = [x for x, _ in LINES]
     keys = sorted({(r["line"], r["controller"]) for r in rows},
                   key=lambda k: (order.index(k[0]), NAMES.index(k[1])))
@@ -381,7 +382,9 @@ def main() -> int:
             "(planning.headroom.plan_for_tracking; docs/CONTROL.md, \"Comfort headroom\"); "
             "the reference energy is the plan's as the planner books it; "
             "(T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s; "
-            "ATP on. Targets: no ATP intervention, average speed error <= 0.05 m/s, |stop "
+            "ATP on; the supervisor's overspeed guard on (control/overspeed.py; \"guarded\": "
+            "the runs in which it lowered a command). "
+            "Targets: no ATP intervention, average speed error <= 0.05 m/s, |stop "
             "error| <= 0.1 m, |arrival error| <= 0.5 s, energy <= +1 % over the reference, "
             "average jerk <= 0.04 m/s^3. The worst run of each index is named by (section, "
             "trip-time factor, T_d/tau).", ""]

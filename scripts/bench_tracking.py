@@ -355,15 +355,17 @@ def main(argv=None) -> int:
         "", *headroom_table(head_rows), "",
         "The traction share stays 1: at 0.9 the 147 s trip is infeasible (see the minimum "
         "running times), and the departure against the holding brake removes the need for "
-        "traction headroom at the start. Without braking and speed headroom (1, 1, 0) the "
-        "train runs on the safety limit itself: any tracking error crosses it, and the ATP "
-        "intervenes where the EBI curve is within the reaction distance. With 0.1 m/s the "
-        "plan itself reaches its cap at full traction 0.1 m/s under the EBI curve (where "
-        "the safety limit is the EBI curve): a drive that still adds F_t/m tau after an "
-        "emergency brake command would cross it, so the ATP intervenes. The speed margin must "
-        "exceed F_t,max(v_cap)/m tau + atp_margin_mps at every cap reached at full traction: "
-        "about 0.195 m/s at tau 0.4 s on this line (first cap, 16.05 m/s), so 0.2 m/s is "
-        "just enough.", "",
+        "traction headroom at the start. The supervisor's overspeed guard "
+        "(control/overspeed.py, docs/CONTROL.md) keeps every run under the safety limit and "
+        "the ATP out of it, so the headroom no longer decides safety but tracking quality. "
+        "Without braking and speed headroom (1, 1, 0) the plan runs on the safety limit "
+        "itself and the guard trims the command wherever the plan's own traction gain "
+        "F_t/m tau would take the train over it: the speed error and the stop error (the "
+        "final brake trimmed) miss their targets. From 0.1 m/s every target is met here; "
+        "without the guard 0.1 m/s was not enough (the plan reaches its cap at full "
+        "traction, and F_t,max(v_cap)/m tau + the ATP's 0.02 m/s is about 0.195 m/s at tau "
+        "0.4 s on this line). The graph keeps 0.2 m/s: it leaves the guard idle on the plans "
+        "of every bundled line (BENCHMARKS.md, tracking on every line).", "",
         f"### Table 9: all controllers on the 153 s RR-ABC profile "
         f"({profile.running_time_s:.2f} s, {ref_energy:,.0f} kJ, average jerk "
         f"{ref_jerk:.4f} m/s^3; best in bold)", *t9, "",

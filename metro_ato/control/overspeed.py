@@ -200,19 +200,26 @@ class OverspeedGuard:
         # The resistance over the path to s_d averaged, and the steepest pull of the
         # fallback's path; the speed's part (R_b(v) - R_b(0)) where each begins.
         s_d = s_m + v * delay
-        r_path = curve.mean_static(s_m, s_d) + known.at(s_m, 0.0) - known.at(s_m, v)
+        r_path = curve.mean_static(s_m, s_d) - known.speed_part(s_m, v)
         v_d = v + self._sum * dt - r_path * delay if self._n > 0 else v
         if v_d < 0.0:
             v_d = 0.0
         s_d = s_m + 0.5 * (v + v_d) * delay
-        r = (curve.least_static(s_d, s_d + v_d * self._fallback_s)
-             + known.at(s_d, 0.0) - known.at(s_d, v_d))
+        r = curve.least_static(s_d, s_d + v_d * self._fallback_s) - known.speed_part(s_d, v_d)
         z = self._z
         top, u_b = self._range.at(s_d, v_d, math.inf, -math.inf)
-        # The slack at th = 0, and the same point one step on (its slope under the fallback).
-        h = curve.minimum(s_d, s_d) - v_d - lag * _traction(z, top)
+        gain = lag * _traction(z, top)
         # g' at th = 0: the speed's while a wound-up or braking actuator keeps the force
         slope = top - r if z >= top else u_b - r if z > 0.0 else z - r
+        # Far from the curve: the whole fallback under one bound (its speed at most v_d plus
+        # the largest acceleration it can have) leaves the cap above u.
+        rise = _traction(z, top) - r
+        v_up = v_d + rise * self._fallback_s if rise > 0.0 else v_d
+        h_low = curve.minimum(s_d, s_d + v_up * self._fallback_s) - v_up - gain
+        if u_b - (slope if slope > 0.0 else 0.0) + h_low / self.time_constant_s >= u_mps2:
+            return u_mps2
+        # The slack at th = 0, and the same point one step on (its slope under the fallback).
+        h = curve.minimum(s_d, s_d) - v_d - gain
         h_next = h - slope * dt
         dz = z - u_b
         s_prev = s_d

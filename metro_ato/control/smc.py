@@ -418,6 +418,12 @@ class LineResistance:
         static = self._static[k] + self._slope[k] * (s_m - self._starts[k])
         return static + self._r0 + (self._r1 + (self._r2 + self._quad[k]) * v) * v
 
+    def speed_part(self, s_m: float, v_mps: float) -> float:
+        """at(s, v) - at(s, 0): the part of the resistance that grows with the speed."""
+        k = bisect_right(self._starts, s_m) - 1
+        k = k if k > 0 else 0
+        return (self._r1 + (self._r2 + self._quad[k]) * v_mps) * v_mps
+
     def _book(self, cells_s_m: list[float], jumps: list[float]) -> None:
         """The line's jumps (where a gradient section, curve or tunnel ends) averaged over
         each cell between `cells_s_m` (a cell of no length is skipped), as a planner's cell

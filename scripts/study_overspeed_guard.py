@@ -8,18 +8,25 @@ nominal one (mass +-10 %, resistance +-20 %); and that plus speed noise (0.02 m/
 delay 20 % off the nominal. Prints, per set and guard: runs, runs the ATP braked, runs
 above the safety limit (and the largest excess), runs the guard acted in.
 
-    python scripts/study_overspeed_guard.py [--runs 60] [--seed 2026]
+    python scripts/study_overspeed_guard.py [--runs 60] [--seed 2026] [--no-write]
+
+writes the section "overspeed-guard" of BENCHMARKS.md.
 """
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import time
+from datetime import date
 from pathlib import Path
 
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from benchmarks_md import write_section  # noqa: E402
 
 from metro_ato.control import make_controller, run_closed_loop  # noqa: E402
 from metro_ato.control.reference import coast_reference  # noqa: E402
@@ -74,6 +81,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=60, help="runs per section and plant set")
     ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--no-write", action="store_true", help="do not touch BENCHMARKS.md")
     args = ap.parse_args()
     wall = time.time()
     rows = []
@@ -97,14 +105,26 @@ def main() -> None:
                              max(above) if above else 0.0, sum(r["guarded"] for r in out)))
                 print(f"{label}, {kind}, guard {rows[-1][2]}: done", file=sys.stderr,
                       flush=True)
-    print(f"`python scripts/study_overspeed_guard.py --runs {args.runs} --seed {args.seed}` "
-          f"({time.time() - wall:.0f} s wall)\n")
-    print("| section | plant | guard | runs | ATP braked | above the safety limit | "
-          "largest excess [m/s] | guard acted |")
-    print("|---|---|---|---|---|---|---|---|")
-    for r in rows:
-        print(f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]:.3f} | "
-              f"{r[7]} |")
+    text = [f"## Overspeed guard against controllers asked to overspeed "
+            f"({date.today().isoformat()})", "",
+            f"`python scripts/study_overspeed_guard.py --runs {args.runs} --seed {args.seed}`; "
+            f"{time.time() - wall:.0f} s wall, load average {os.getloadavg()[0]:.1f} at the "
+            "end. Closed loops on the Qingdao interval (coast reference, 153 s) and on "
+            "CN_Songjiazhuang_Yizhuang 2 -> 3 (the graph's RR-ABC plan, 149 s, Beijing "
+            "Subway), the reference scaled 1.0-1.3 in speed (the controller is asked to run "
+            "over the safety limit), T_d from {0, 0.5, 0.8, 1.2, 1.5} s, tau 0.05-0.5 s, the "
+            "four controllers in turn; the same draws with and without the guard "
+            "(control/overspeed.py). Plants: nominal; the true train off the nominal one "
+            "(mass +-10 %, resistance +-20 %); and that with speed noise 0.02 m/s and the "
+            "delay 0.8-1.2 x the nominal. \"above the safety limit\": runs whose speed "
+            "exceeded the warning limit W anywhere.", "",
+            "| section | plant | guard | runs | ATP braked | above the safety limit | "
+            "largest excess [m/s] | guard acted |", "|---|---|---|---|---|---|---|---|"]
+    text += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]:.3f} | {r[7]} |"
+             for r in rows]
+    print("\n".join(text))
+    if not args.no_write:
+        write_section("overspeed-guard", "\n".join(text))
 
 
 if __name__ == "__main__":

@@ -54,7 +54,7 @@ GUARD_MARGIN_MPS = 0.05      # the supervised speed stays this far under the lim
 RESUM_STEPS = 4096           # the running sum of the window is recomputed this often
 SETTLE_LAGS = 3.0            # the fallback is followed for this many tau
 SETTLE_POINTS = 6            # points of the fallback at which the slack is read
-MAX_LAG_S = 2.0              # the longest nominal lag the guard's tables cover
+MAX_LAG_S = 10.0             # the longest nominal lag (the nodes' range) the tables cover
 GUARD_REACH_S = SETTLE_LAGS * MAX_LAG_S  # the longest fallback they cover
 CURVE_CACHE_SIZE = 16        # (train, line) pairs whose guard curve is kept
 

@@ -20,6 +20,7 @@ import sys
 import time
 from datetime import date
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -88,7 +89,7 @@ def main() -> None:
     for label, vehicle, line, limits, profile in scenarios():
         for kind in SETS:
             draws_rng = np.random.default_rng(args.seed)
-            draws = [{"factor": draws_rng.uniform(1.0, 1.3),
+            draws: list[dict[str, Any]] = [{"factor": draws_rng.uniform(1.0, 1.3),
                       "delay": float(draws_rng.choice([0.0, 0.5, 0.8, 1.2, 1.5])),
                       "lag": draws_rng.uniform(0.05, 0.5),
                       "name": CONTROLLERS[i % len(CONTROLLERS)],

@@ -46,8 +46,9 @@ from metro_ato.model.line import Line
 from metro_ato.model.tables import TrainTables
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.actuator import lag_factor
+from metro_ato.plant.atp import WindowMin
 from metro_ato.safety.limits import SpeedCurve, section_limits
-from metro_ato.safety.supervision import SparseMin, pair_min
+from metro_ato.safety.supervision import pair_min
 
 GUARD_TIME_CONSTANT_S = 0.1  # the slack to the limit shrinks no faster than this
 GUARD_MARGIN_MPS = 0.05      # the supervised speed stays this far under the limit
@@ -68,8 +69,8 @@ class GuardCurve:
     of window minima and a running integral on the limit's grid; the line resistance and
     the command range (`tables`). Windows up to `reach_s` of the fastest speed."""
 
-    __slots__ = ("tables", "known", "command_range", "levels", "static_levels", "static_sum",
-                 "log2", "step_m", "inv_step", "last", "max_cells", "top_mps", "reach_s")
+    __slots__ = ("tables", "known", "command_range", "curve", "static", "static_sum",
+                 "step_m", "inv_step", "last", "top_mps", "reach_s")
 
     def __init__(self, tables: TrainTables, limit: SpeedCurve, reach_s: float) -> None:
         self.tables, self.reach_s = tables, reach_s
@@ -83,15 +84,12 @@ class GuardCurve:
         curve = self._braking_curve(grid, pair_min(np.asarray(limit.v_mps, dtype=float))
                                     - GUARD_MARGIN_MPS)
         self.top_mps = float(curve.max())
-        self.max_cells = int(math.ceil((self.top_mps * reach_s + 2.0) * self.inv_step)) + 1
-        table = SparseMin(curve, self.max_cells + 1)
-        self.levels = [level.tolist() for level in table.levels]
+        max_cells = int(math.ceil((self.top_mps * reach_s + 2.0) * self.inv_step)) + 1
+        self.curve = WindowMin(curve, max_cells)
         static = np.asarray([-self.known.at(float(x), 0.0) for x in grid])
-        self.static_levels = [level.tolist()
-                              for level in SparseMin(pair_min(static), self.max_cells + 1).levels]
+        self.static = WindowMin(pair_min(static), max_cells)
         self.static_sum = np.concatenate(([0.0], np.cumsum(
             0.5 * (static[1:] + static[:-1]) * np.diff(grid)))).tolist()
-        self.log2 = [0, 0] + [int(math.floor(math.log2(w))) for w in range(2, self.max_cells + 2)]
 
     def _braking_curve(self, grid: np.ndarray, ceiling: np.ndarray) -> np.ndarray:
         """min(ceiling, the full-braking curve of every point ahead), backwards; the
@@ -116,17 +114,25 @@ class GuardCurve:
 
     def minimum(self, first_m: float, last_m: float) -> float:
         """The smallest G between two positions."""
-        return self._window(self.levels, first_m, last_m)
+        first, last = self._cells(first_m, last_m)
+        return self.curve.minimum(first, last)
 
     def least_static(self, first_m: float, last_m: float) -> float:
         """The smallest static resistance between two positions (the steepest pull)."""
-        return self._window(self.static_levels, first_m, last_m)
+        first, last = self._cells(first_m, last_m)
+        return self.static.minimum(first, last)
 
     def mean_static(self, first_m: float, last_m: float) -> float:
         """The static resistance averaged over the path between two positions."""
         if last_m - first_m < self.step_m:
-            return self._window(self.static_levels, first_m, last_m)
+            return self.least_static(first_m, last_m)
         return (self._integral(last_m) - self._integral(first_m)) / (last_m - first_m)
+
+    def _cells(self, first_m: float, last_m: float) -> tuple[int, int]:
+        """The grid cells from the one holding `first_m` to the one past `last_m`."""
+        inv = self.inv_step
+        return (int(first_m * inv) if first_m > 0.0 else 0,
+                int(last_m * inv) + 1 if last_m > 0.0 else 0)
 
     def _integral(self, s_m: float) -> float:
         x = s_m * self.inv_step
@@ -136,25 +142,6 @@ class GuardCurve:
         frac = x - k
         table = self.static_sum
         return table[k] + frac * (table[k + 1] - table[k])
-
-    def _window(self, levels: list[list[float]], first_m: float, last_m: float) -> float:
-        """min over the grid cells between two positions of a sparse table (clipped to the
-        line and to the longest window)."""
-        inv = self.inv_step
-        first = int(first_m * inv) if first_m > 0.0 else 0
-        last = int(last_m * inv) + 1 if last_m > 0.0 else 0
-        if first > self.last:
-            first = self.last
-        if last > first + self.max_cells:
-            last = first + self.max_cells
-        if last > self.last:
-            last = self.last
-        if last < first:
-            last = first
-        j = self.log2[last - first + 1]
-        table = levels[j]
-        x, y = table[first], table[last - (1 << j) + 1]
-        return x if x < y else y
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)

@@ -60,6 +60,34 @@ class AtpEvent(NamedTuple):
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
+class WindowMin:
+    """min(values[first : last + 1]) by scalar look-ups (`SparseMin`'s tables as lists):
+    `last` is clipped to `max_cells` past `first`, both to the samples."""
+
+    __slots__ = ("levels", "log2", "last", "max_cells")
+
+    def __init__(self, values: np.ndarray, max_cells: int) -> None:
+        self.levels = [level.tolist() for level in SparseMin(values, max_cells + 1).levels]
+        self.log2 = [0, 0] + [int(math.floor(math.log2(w))) for w in range(2, max_cells + 2)]
+        self.last = len(values) - 1
+        self.max_cells = max_cells
+
+    def minimum(self, first: int, last: int) -> float:
+        if first > self.last:
+            first = self.last
+        if last > first + self.max_cells:
+            last = first + self.max_cells
+        if last > self.last:
+            last = self.last
+        if last < first:
+            last = first
+        j = self.log2[last - first + 1]
+        table = self.levels[j]
+        a, b = table[first], table[last - (1 << j) + 1]
+        return a if a < b else b
+
+
+@mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class AtpTables:
     """Supervision tables of one (true) train on one line: the EBI and the line pull as
     sparse tables of window minima, the minima over the longest reach per grid cell for the
@@ -91,10 +119,8 @@ class AtpTables:
         # on), the lower side between grid points.
         resistance = pair_min(np.asarray([static_n(x) for x in s]) / effective_mass_kg)
         self.pull_min = _min_ahead(resistance, cells).tolist()  # over the longest reach
-        self._ebi_levels = [level.tolist() for level in SparseMin(ebi_pair, cells + 1).levels]
-        self._res_levels = [level.tolist()
-                            for level in SparseMin(resistance, cells + 1).levels]
-        self._log2 = [0, 0] + [int(math.floor(math.log2(w))) for w in range(2, cells + 2)]
+        self._ebi_window = WindowMin(ebi_pair, cells)
+        self._res_window = WindowMin(resistance, cells)
         self.last = len(s) - 1
         speeds = np.linspace(0.0, vehicle.max_speed_mps * 1.2 + 1.0, 512)
         self._eb_speeds_step = float(speeds[1])
@@ -104,23 +130,9 @@ class AtpTables:
         k = int(s_m * self.inv_step) if s_m > 0.0 else 0
         return k if k < self.last else self.last
 
-    def _window(self, levels: list[list[float]], first: int, last: int) -> float:
-        """min over grid cells [first, last] of a sparse table (last clipped to the longest
-        reach and to the line)."""
-        if last > first + self.max_cells:
-            last = first + self.max_cells
-        if last > self.last:
-            last = self.last
-        if last < first:
-            last = first
-        j = self._log2[last - first + 1]
-        table = levels[j]
-        a, b = table[first], table[last - (1 << j) + 1]
-        return a if a < b else b
-
     def ebi_min(self, first: int, last: int) -> float:
         """The smallest EBI between grid cells `first` and `last` (both included)."""
-        return self._window(self._ebi_levels, first, last)
+        return self._ebi_window.minimum(first, last)
 
     def reaction_crossing(self, cell: int, s_m: float, v_mps: float, traction_gain_mps: float,
                           held_brake_mps2: float) -> float:
@@ -132,7 +144,7 @@ class AtpTables:
         far = -self.pull_min[cell] - held_brake_mps2  # a_c over the longest reach
         reach_max = (v0 + (far * R if far > 0.0 else 0.0)) * R
         x = s_m + reach_max
-        a_c = -self._window(self._res_levels, cell,
+        a_c = -self._res_window.minimum(cell,
                             int(x * self.inv_step) + 1 if x > 0.0 else 0) - held_brake_mps2
         h = R / SUB_INTERVALS
         reach = 0.0

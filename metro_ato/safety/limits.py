@@ -83,8 +83,11 @@ class SafetyLimits:
         """Every curve on [start_m, end_m], re-based to 0 (`SpeedCurve.part`): the limits of
         part of the line as the whole line's limits read them (the train-length buffers
         still see the line behind start_m)."""
-        return SafetyLimits(*(getattr(self, name).part(start_m, end_m) for name in
-                              ("fixed", "emergency_braking", "ebi", "permitted", "warning")),
+        return SafetyLimits(fixed=self.fixed.part(start_m, end_m),
+                            emergency_braking=self.emergency_braking.part(start_m, end_m),
+                            ebi=self.ebi.part(start_m, end_m),
+                            permitted=self.permitted.part(start_m, end_m),
+                            warning=self.warning.part(start_m, end_m),
                             train_length_m=self.train_length_m)
 
 

@@ -32,6 +32,10 @@ from metro_ato.safety.limits import SpeedCurve, section_limits
 __all__ = ["TrackingResult", "run_closed_loop"]
 
 
+def _same_curve(a: SpeedCurve, b: SpeedCurve) -> bool:
+    return a is b or (np.array_equal(a.s_m, b.s_m) and np.array_equal(a.v_mps, b.v_mps))
+
+
 def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainPlant, *,
                     limit: SpeedCurve | None = None, dwell_s: float = 2.0,
                     max_overrun_s: float = 60.0,
@@ -51,7 +55,7 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     overspeed = None
     if guard:
         vehicle, line, limits = plant.vehicle, plant.line, plant.limits
-        if limits is None or limits is section_limits(vehicle, line):
+        if limits is None or _same_curve(limits.safety, section_limits(vehicle, line).safety):
             curve = guard_curve(vehicle, line)  # shared by the runs of this section
         else:
             curve = GuardCurve(plant.nominal_tables, limits.safety, GUARD_REACH_S)

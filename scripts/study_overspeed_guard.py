@@ -3,10 +3,11 @@
 Closed loops on the Qingdao interval (the 153 s coast reference) and on Yizhuang 2 -> 3 (the
 graph's plan, Beijing Subway), the reference scaled up in speed by a random factor (the
 controller is asked to run above the safety limit), random T_d and tau, all four
-controllers, with and without the guard. Three plant sets: nominal; the true train off the
-nominal one (mass +-10 %, resistance +-20 %); and that plus speed noise (0.02 m/s) and a
-delay 20 % off the nominal. Prints, per set and guard: runs, runs the ATP braked, runs
-above the safety limit (and the largest excess), runs the guard acted in.
+controllers, with and without the guard. Plant sets: nominal; the true train off the
+nominal one (mass +-10 %, resistance +-20 %); that plus speed noise (0.02 m/s) and a delay
+up to 20 % off the nominal; the noise alone; the delay alone. Prints, per set and guard:
+runs, runs the ATP braked, runs above the safety limit (and the largest excess), runs the
+guard acted in.
 
     python scripts/study_overspeed_guard.py [--runs 60] [--seed 2026] [--no-write]
 
@@ -39,7 +40,8 @@ from metro_ato.profile import SpeedProfile  # noqa: E402
 from metro_ato.safety.limits import section_limits  # noqa: E402
 
 CONTROLLERS = ("atsmc-dob", "atsmc", "stsmc", "pid")
-SETS = ("nominal", "model error", "model error, noise, delay off")
+SETS = ("nominal", "model error", "model error, noise, delay off", "noise only",
+        "delay off only")
 
 
 def scenarios():
@@ -65,10 +67,12 @@ def one_run(vehicle, line, limits, profile, kind: str, rng: np.random.Generator,
             guard: bool, draw: dict) -> dict:
     delay, lag, name, factor = draw["delay"], draw["lag"], draw["name"], draw["factor"]
     params = {"delay_s": delay, "lag_s": lag}
-    if kind != "nominal":
+    if kind in SETS[1:3]:
         params.update(mass_error_pct=draw["mass"], resistance_error_pct=draw["resistance"])
-    if kind == SETS[2]:
-        params.update(speed_noise_std_mps=0.02, delay_s=delay * draw["delay_off"])
+    if kind in (SETS[2], SETS[3]):
+        params.update(speed_noise_std_mps=0.02)
+    if kind in (SETS[2], SETS[4]):
+        params.update(delay_s=delay * draw["delay_off"])
     plant = TrainPlant(vehicle, line, PlantParams(**params), rng, limits=limits)
     ctrl = make_controller(name, delay, lag, envelope=plant.nominal_tables)
     result = run_closed_loop(scaled(profile, factor), ctrl, plant, max_overrun_s=20.0,
@@ -116,9 +120,9 @@ def main() -> None:
             "over the safety limit), T_d from {0, 0.5, 0.8, 1.2, 1.5} s, tau 0.05-0.5 s, the "
             "four controllers in turn; the same draws with and without the guard "
             "(control/overspeed.py). Plants: nominal; the true train off the nominal one "
-            "(mass +-10 %, resistance +-20 %); and that with speed noise 0.02 m/s and the "
-            "delay 0.8-1.2 x the nominal. \"above the safety limit\": runs whose speed "
-            "exceeded the warning limit W anywhere.", "",
+            "(mass +-10 %, resistance +-20 %); that with speed noise 0.02 m/s and the "
+            "delay 0.8-1.2 x the nominal; the noise alone; the delay alone. \"above the "
+            "safety limit\": runs whose speed exceeded the warning limit W anywhere.", "",
             "| section | plant | guard | runs | ATP braked | above the safety limit | "
             "largest excess [m/s] | guard acted |", "|---|---|---|---|---|---|---|---|"]
     text += [f"| {r[0]} | {r[1]} | {r[2]} | {r[3]} | {r[4]} | {r[5]} | {r[6]:.3f} | {r[7]} |"

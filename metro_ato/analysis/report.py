@@ -6,6 +6,7 @@ from typing import Any
 import numpy as np
 
 from metro_ato.analysis.recorded_run import RecordedRun, load_recorded_run
+from metro_ato.control.supervision import CODE_GUARDED
 from metro_ato.control.tracking_result import (
     TrackingResult,
     summarize_tracking,
@@ -22,6 +23,8 @@ def tracking_result(run: RecordedRun) -> TrackingResult:
     if missing or len(run.states) < 2:
         what = ", ".join(missing) or "the train states"
         raise MetroAtoError(f"{run.path}: the recording has no {what}: nothing to report")
+    profile, vehicle, line = run.profile, run.vehicle, run.line
+    assert profile is not None and vehicle is not None and line is not None  # checked above
     dt = float(run.control_status.get("dt_s") or _step_of(run))
     trip = run.states[run.states[:, 0] >= 0]
     gaps = np.nonzero(np.diff(trip[:, 0]) != 1.0)[0]
@@ -40,10 +43,11 @@ def tracking_result(run: RecordedRun) -> TrackingResult:
     status = commands[:, 5]
     return summarize_tracking(
         run.control_status.get("controller", "recorded"), states, commands[:, 2],
-        run.profile, run.vehicle, run.line, dt, stopped=arrived, still=still, limit=limit,
+        profile, vehicle, line, dt, stopped=arrived, still=still, limit=limit,
         saturated=int(np.sum(status == 1)), invalid=int(np.sum(status == 2)),
         meta={"source": run.path,
-              "steps_without_command": int(np.sum(np.isnan(commands[:, 0])))})
+              "steps_without_command": int(np.sum(np.isnan(commands[:, 0]))),
+              "guarded_steps": int(np.sum(status == CODE_GUARDED))})
 
 
 def commands_by_step(commands: np.ndarray, steps: int) -> np.ndarray:

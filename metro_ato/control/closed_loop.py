@@ -15,25 +15,16 @@ from itertools import chain
 import numpy as np
 
 from metro_ato.control.base import Controller, ReferenceTable
-from metro_ato.control.overspeed import (
-    GUARD_REACH_S,
-    GuardCurve,
-    OverspeedGuard,
-    guard_curve,
-)
+from metro_ato.control.overspeed import guard_for
 from metro_ato.control.supervision import CODE_INVALID_INPUT, CODE_SATURATED, Supervisor
 from metro_ato.control.tracking_result import TrackingResult, summarize_tracking
 from metro_ato.errors import require
 from metro_ato.plant.train_plant import TrainPlant, TrainState
 from metro_ato.plant.trip import PlantTrip
 from metro_ato.profile import SpeedProfile
-from metro_ato.safety.limits import SpeedCurve, section_limits
+from metro_ato.safety.limits import SpeedCurve
 
 __all__ = ["TrackingResult", "run_closed_loop"]
-
-
-def _same_curve(a: SpeedCurve, b: SpeedCurve) -> bool:
-    return a is b or (np.array_equal(a.s_m, b.s_m) and np.array_equal(a.v_mps, b.v_mps))
 
 
 def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainPlant, *,
@@ -54,13 +45,8 @@ def run_closed_loop(profile: SpeedProfile, controller: Controller, plant: TrainP
     trip = PlantTrip(plant, dwell_s=dwell_s, max_overrun_s=max_overrun_s)
     overspeed = None
     if guard:
-        vehicle, line, limits = plant.vehicle, plant.line, plant.limits
-        if limits is None or _same_curve(limits.safety, section_limits(vehicle, line).safety):
-            curve = guard_curve(vehicle, line)  # shared by the runs of this section
-        else:
-            curve = GuardCurve(plant.nominal_tables, limits.safety, GUARD_REACH_S)
-        overspeed = OverspeedGuard(curve, controller.params.delay_s, controller.params.lag_s,
-                                   dt)
+        overspeed = guard_for(plant.vehicle, plant.line, controller.params.delay_s,
+                              controller.params.lag_s, dt, plant.limits, plant.nominal_tables)
     supervisor = Supervisor(controller, profile, plant.vehicle, plant.line, dt, 1 << 30,
                             overspeed)
     if reference is not None:

@@ -47,7 +47,7 @@ from metro_ato.model.tables import TrainTables
 from metro_ato.model.vehicle import Vehicle
 from metro_ato.plant.actuator import lag_factor
 from metro_ato.plant.atp import WindowMin
-from metro_ato.safety.limits import SpeedCurve, section_limits
+from metro_ato.safety.limits import SafetyLimits, SpeedCurve, braking_curve, section_limits
 from metro_ato.safety.supervision import pair_min
 
 GUARD_TIME_CONSTANT_S = 0.1  # the slack to the limit shrinks no faster than this
@@ -92,25 +92,17 @@ class GuardCurve:
             0.5 * (static[1:] + static[:-1]) * np.diff(grid)))).tolist()
 
     def _braking_curve(self, grid: np.ndarray, ceiling: np.ndarray) -> np.ndarray:
-        """min(ceiling, the full-braking curve of every point ahead), backwards; the
-        deceleration of a cell at the higher of its speeds, found in two passes."""
+        """min(ceiling, the full-braking curve of every point ahead) (`braking_curve`): the
+        drive's braking at the cell's start, with the line's resistance there."""
         known, tables = self.known, self.tables
         inv_m = 1.0 / tables.effective_mass_kg
-        out = ceiling.tolist()
-        for k in range(len(out) - 2, -1, -1):
-            s = float(grid[k])
-            ds = float(grid[k + 1]) - s
-            v_next = out[k + 1] if out[k + 1] > 0.0 else 0.0
-            reachable = v_next
-            for _ in range(2):
-                decel = tables.max_braking_n(s, reachable) * inv_m - known.at(s, reachable)
-                if decel <= 0.0:  # a downhill steeper than the brake: nothing to gain
-                    reachable = v_next
-                    break
-                reachable = math.sqrt(v_next * v_next + 2.0 * decel * ds)
-            if reachable < out[k]:
-                out[k] = reachable
-        return np.asarray(out)
+        starts = grid.tolist()
+
+        def deceleration(k: int, v: float) -> float:
+            s = starts[k]
+            return tables.max_braking_n(s, v) * inv_m - known.at(s, v)
+
+        return braking_curve(grid, ceiling, deceleration)
 
     def minimum(self, first_m: float, last_m: float) -> float:
         """The smallest G between two positions."""
@@ -260,7 +252,19 @@ def guard_curve(vehicle: Vehicle, line: Line) -> GuardCurve:
                       GUARD_REACH_S)
 
 
-def guard_for(vehicle: Vehicle, line: Line, delay_s: float, lag_s: float,
-              dt_s: float) -> OverspeedGuard:
-    """The guard of `vehicle` on `line` for the nominal actuator (T_d, tau) at step dt."""
-    return OverspeedGuard(guard_curve(vehicle, line), delay_s, lag_s, dt_s)
+def guard_for(vehicle: Vehicle, line: Line, delay_s: float, lag_s: float, dt_s: float,
+              limits: SafetyLimits | None = None,
+              tables: TrainTables | None = None) -> OverspeedGuard:
+    """The guard of `vehicle` on `line` for the nominal actuator (T_d, tau) at step dt,
+    under `limits` (None: the section's): the cached `guard_curve` when they are the
+    section's (by value), else a curve of their own on `tables` (default: the train's)."""
+    if limits is None or _same_curve(limits.safety, section_limits(vehicle, line).safety):
+        curve = guard_curve(vehicle, line)
+    else:
+        curve = GuardCurve(tables if tables is not None else TrainTables(vehicle, line),
+                           limits.safety, GUARD_REACH_S)
+    return OverspeedGuard(curve, delay_s, lag_s, dt_s)
+
+
+def _same_curve(a: SpeedCurve, b: SpeedCurve) -> bool:
+    return a is b or (np.array_equal(a.s_m, b.s_m) and np.array_equal(a.v_mps, b.v_mps))

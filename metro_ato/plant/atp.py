@@ -144,8 +144,8 @@ class AtpTables:
         far = -self.pull_min[cell] - held_brake_mps2  # a_c over the longest reach
         reach_max = (v0 + (far * R if far > 0.0 else 0.0)) * R
         x = s_m + reach_max
-        a_c = -self._res_window.minimum(cell,
-                            int(x * self.inv_step) + 1 if x > 0.0 else 0) - held_brake_mps2
+        a_c = -self._res_window.minimum(
+            cell, int(x * self.inv_step) + 1 if x > 0.0 else 0) - held_brake_mps2
         h = R / SUB_INTERVALS
         reach = 0.0
         margin = self.margin_mps

@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Callable
 from functools import lru_cache
 
 import numpy as np
@@ -100,6 +101,29 @@ def _fixed_limit_on_grid(line: Line, grid: np.ndarray) -> np.ndarray:
     return np.minimum(left, right)
 
 
+def braking_curve(grid: np.ndarray, ceiling: np.ndarray,
+                  deceleration: Callable[[int, float], float]) -> np.ndarray:
+    """min(ceiling, the braking curve of every point ahead), by backward integration of
+    d(v^2/2)/ds = -d: `deceleration(k, v)` is what cell k (grid[k] to grid[k + 1]) gives at
+    speeds up to v, read at the upper end of the cell's speeds, found in two passes; where it
+    is <= 0 (a downhill steeper than the brake) nothing can be gained."""
+    edges = grid.tolist()
+    out = ceiling.tolist()
+    for k in range(len(out) - 2, -1, -1):
+        ds = edges[k + 1] - edges[k]
+        v_next = out[k + 1] if out[k + 1] > 0.0 else 0.0
+        reachable = v_next
+        for _ in range(2):
+            decel = deceleration(k, reachable)
+            if decel <= 0.0:
+                reachable = v_next
+                break
+            reachable = math.sqrt(v_next * v_next + 2.0 * decel * ds)
+        if reachable < out[k]:
+            out[k] = reachable
+    return np.asarray(out)
+
+
 def _emergency_braking_curve(vehicle: Vehicle, line: Line, grid: np.ndarray,
                              fixed: np.ndarray) -> np.ndarray:
     """EBD by backward integration of the emergency brake, d(v^2/2)/ds = -(a_e + g_eff), with
@@ -112,21 +136,11 @@ def _emergency_braking_curve(vehicle: Vehicle, line: Line, grid: np.ndarray,
     # braking than the train has anywhere in between.
     table_d = np.minimum.accumulate(vehicle.emergency_deceleration_mps2(table_v)).tolist()
     inv_step = 1.0 / float(table_v[1])
-    limit = fixed.tolist()
-    ebd = list(limit)
-    for k in range(len(ebd) - 2, -1, -1):
-        ds = float(grid[k + 1] - grid[k])
-        v_next = ebd[k + 1]
-        g = 0.5 * (grade[k] + grade[k + 1])
-        reachable = v_next
-        for _ in range(2):  # a_e at the upper end of the cell's speeds, found in two passes
-            decel = table_d[min(int(reachable * inv_step) + 1, 2048)] + g
-            if decel <= 0.0:  # a downhill steeper than the brake: nothing can be gained
-                reachable = v_next
-                break
-            reachable = math.sqrt(v_next * v_next + 2.0 * decel * ds)
-        ebd[k] = min(limit[k], reachable)
-    return np.asarray(ebd)
+
+    def deceleration(k: int, v: float) -> float:
+        return table_d[min(int(v * inv_step) + 1, 2048)] + 0.5 * (grade[k] + grade[k + 1])
+
+    return braking_curve(grid, fixed, deceleration)
 
 
 def _ebi_curve(vehicle: Vehicle, line: Line, grid: np.ndarray, ebd: np.ndarray,

@@ -7,15 +7,16 @@ the line's resistance steps (a gradient section ends, a curve or tunnel starts):
 force follows its command through a lag, so at such a step the acceleration jumps by
 -delta r_k (the change of the cell means of the line resistance's steps, per unit effective
 mass; the linear change inside a vertical curve is no step, a lagged force follows it) and
-only the force moves it on, to a_{k+1}. The variation the train has there is |delta r_k| + |delta a_k + delta r_k|, at
-least |delta a_k| (the plan's), and equal to it where the plan keeps the force across the
-step (coasting, full traction, or a regulated force held on). `train_variation_mps2` is that
-measure over the path. A budget B on it, sum_k j_k <= B - sum_k |delta r_k| with
-j_k >= |delta a_k + delta r_k|, is a set of linear rows, and so is a peak bound on the force's
-rate, j_k <= J w_k, w_k the least time between the two cells' centres in the trust region.
-Added to the polish's inner restrictions (`polish.Restriction`), every LP solution is again a
-path of the grid model that meets T_D, now within the budget and the peak jerk: the LP
-chooses where a plan holds its force across a step and where it regulates.
+only the force moves it on, to a_{k+1}. The variation the train has there is
+|delta r_k| + |delta a_k + delta r_k|, at least |delta a_k| (the plan's), and equal to it
+where the plan keeps the force across the step (coasting, full traction, or a regulated
+force held on). `train_variation_mps2` is that measure over the path. A budget B on it,
+sum_k j_k <= B - sum_k |delta r_k| with j_k >= |delta a_k + delta r_k|, is a set of linear
+rows, and so is a peak bound on the force's rate, j_k <= J w_k, w_k the least time between
+the two cells' centres in the trust region. Added to the polish's inner restrictions
+(`polish.Restriction`), every LP solution is again a path of the grid model that meets T_D,
+now within the budget and the peak jerk: the LP chooses where a plan holds its force across a
+step and where it regulates.
 
 Two stages, from the fastest profile under the service braking curve (the heuristics' cap,
 `Track.service_curve_e`):

@@ -4,10 +4,11 @@ VENV := .venv
 PY := $(VENV)/bin/python
 STAMP := $(VENV)/.installed
 BUILT := $(VENV)/.built
-# The package is rebuilt (mypyc compiles the closed loop's hot modules, metro_ato/_compiled.py)
+# The package is rebuilt (mypyc compiles the hot modules: the closed loop and the planners'
+# driving law, metro_ato/_compiled.py)
 # whenever one of these changes; a stale build would otherwise fall back to pure Python.
 CORE_SOURCES := $(wildcard metro_ato/control/*.py metro_ato/plant/*.py) metro_ato/model/tables.py \
-	metro_ato/_compiled.py
+	metro_ato/planning/driving_law.py metro_ato/_compiled.py
 
 .PHONY: setup run test test-core clean
 

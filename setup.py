@@ -1,6 +1,6 @@
 """ament_python package metro_ato; also installs with plain pip into a venv.
 
-The closed loop's hot modules (metro_ato/_compiled.py) are compiled with mypyc when mypy and a
+The hot modules (metro_ato/_compiled.py) are compiled with mypyc when mypy and a
 C compiler are there; otherwise, or with METRO_ATO_PURE_PYTHON=1, the package installs as pure
 Python (the same code, about 3x slower in the closed loop) and says so.
 """

@@ -1,7 +1,8 @@
 """The core modules that run compiled, and the switch back to their Python source.
 
 setup.py compiles COMPILED_MODULES with mypyc (the same source, type-checked by mypy and
-translated to C: the closed loop's hot path, docs/CONTROL.md "Speed") and records in
+translated to C: the closed loop's hot path, docs/CONTROL.md "Speed", and the planners'
+driving law, docs/BUILD.md) and records in
 MANIFEST the SHA-256 of each source it compiled. When `metro_ato` is imported, the compiled
 modules are used only if every one of them is built and was built from the source beside
 it; otherwise, or with METRO_ATO_PURE_PYTHON=1, all of them load from their `.py` files (the
@@ -39,6 +40,7 @@ COMPILED_MODULES = (
     "metro_ato.control.stopping",
     "metro_ato.control.supervision",
     "metro_ato.model.tables",
+    "metro_ato.planning.driving_law",
     "metro_ato.plant.actuator",
     "metro_ato.plant.atp",
     "metro_ato.plant.train_plant",

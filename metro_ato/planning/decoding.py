@@ -17,7 +17,7 @@ speed and coast point.
                 u >= 0.5 -> x2: the coast goes on across the change until the braking curve.
   * u[-1]       the jerk limit of the mode transitions, j = 0.3 + 1.2 u m/s^3.
 
-Driving law per grid cell, for every candidate at once (numpy over the population):
+Driving law per grid cell (`driving_law.drive`, compiled, one candidate after another):
   drive towards v_i: a = min(a_trac, sqrt(2 j (v_i - v))) when slower; when faster the train
   coasts (a = -R / m_eff; with NO_CRUISE_BRAKING, else it brakes with -min(d_s, sqrt(2 j
   (v - v_i)))): braking below the limit only wastes energy, braking is left to the braking
@@ -39,13 +39,14 @@ jerk of the result is measured afterwards and penalised (Eq. 17) where it exceed
 """
 from __future__ import annotations
 
+import math
 import weakref
 from dataclasses import dataclass
 
 import numpy as np
 
+from metro_ato.planning.driving_law import CellLaw, drive
 from metro_ato.planning.problem import TABLE_STEP_MPS, PlanningProblem, Track
-from metro_ato.sim.modes import Mode
 
 CRUISE_LOW_FRACTION = 0.3
 NO_COAST = 0.999
@@ -172,32 +173,15 @@ def _parameters(enc: Encoding, u: np.ndarray):
 
 @dataclass(frozen=True, eq=False)
 class CellTables:
-    """What the decoder reads per grid cell of one track, built once per track
-    (`cell_tables`). The force tables are stacked for one look-up per cell, braking and
-    resistance negated (the decoder bounds accelerations from below by -d and -R); the
-    per-cell scalars are 0-d arrays, which numpy combines with the population's arrays
-    faster than Python floats."""
+    """What the decoder reads of one track, built once per track (`cell_tables`): the
+    encoding and the driving law's per-cell tables (`driving_law.CellLaw`)."""
 
     enc: Encoding
-    piece_of: list[int]          # cell -> its piece
-    drop_end: list[bool]         # the last cell of a piece followed by a lower limit
-    tables: np.ndarray           # (3, speeds): traction, -braking, -Davis [m/s^2]
-    static: list[np.ndarray]     # line resistance per unit mass in each cell
-    quad: list[np.ndarray] | None   # its v^2 coefficient per cell (None: zero everywhere)
-    curve_v: np.ndarray          # speed on the service braking curve at the grid points
-    curve_v_at: list[np.ndarray]    # the same at each cell's start
-    curve_next: list[np.ndarray]    # the curve's E at each cell's end
-    curve_next_below: list[np.ndarray]   # that E - 1e-9: below it a coast goes on
-    slope: list[np.ndarray]      # dE/ds of the curve over each cell
-    slope_all: np.ndarray        # the same as one array (the look-ahead reads it)
-    bend_below: list[np.ndarray]  # slope - BEND_MPS2: a slope ahead below it is a bend
-    plateau_e: list[np.ndarray]  # `_plateaus`
-    plateau_inv_m: list[float]
-    brake_decel_mps2: float      # median full-braking deceleration under the cap
+    law: CellLaw
 
     @classmethod
     def for_track(cls, track: Track) -> "CellTables":
-        """The tables of `track`."""
+        """The tables of `track`, with the module's constants."""
         n, ds = track.n_cells, track.ds_m
         enc = Encoding.for_track(track)
         piece_of = [0] * n
@@ -206,28 +190,21 @@ class CellTables:
             piece_of[a:b] = [i] * (b - a)
             drop_end[b - 1] = i in enc.drops
         curve = track.service_curve_e
-        curve_l = curve.tolist()
-        curve_v = np.sqrt(2.0 * curve)
         plateau_e, plateau_inv_m = _plateaus(curve, ds)
-        has_quad = bool(np.any(track.quad != 0.0))
-
-        def scalars(values) -> list[np.ndarray]:
-            return [np.array(x) for x in values]
-        return cls(
-            enc=enc, piece_of=piece_of, drop_end=drop_end,
-            tables=np.stack([track.trac_tab, -track.brake_tab, -track.davis_tab]),
-            static=scalars(track.static.tolist()),
-            quad=scalars(track.quad.tolist()) if has_quad else None,
-            curve_v=curve_v, curve_v_at=scalars(curve_v.tolist()),
-            curve_next=scalars(curve_l[1:]),
-            curve_next_below=scalars(c - 1e-9 for c in curve_l[1:]),
-            slope=scalars((curve_l[k + 1] - curve_l[k]) / ds for k in range(n)),
-            slope_all=np.diff(curve) / ds,
-            bend_below=scalars((curve_l[k + 1] - curve_l[k]) / ds - BEND_MPS2
-                               for k in range(n)),
-            plateau_e=scalars(plateau_e), plateau_inv_m=plateau_inv_m,
-            brake_decel_mps2=float(np.median(track.braking_decel(np.arange(n),
-                                                                 track.cap_mps[:-1]))))
+        brake_decel = float(np.median(track.braking_decel(np.arange(n), track.cap_mps[:-1])))
+        law = CellLaw(
+            ds_m=ds, speed_step_mps=TABLE_STEP_MPS, trac=track.trac_tab.tolist(),
+            neg_brake=(-track.brake_tab).tolist(), neg_davis=(-track.davis_tab).tolist(),
+            piece_of=piece_of, drop_end=drop_end, static=track.static.tolist(),
+            quad=track.quad.tolist() if np.any(track.quad != 0.0) else None,
+            curve_e=curve.tolist(), curve_v=np.sqrt(2.0 * curve).tolist(),
+            slope=(np.diff(curve) / ds).tolist(), plateau_e=plateau_e,
+            plateau_inv_m=plateau_inv_m,
+            a_max_mps2=math.inf if track.a_max is None else float(track.a_max),
+            d_max_mps2=math.inf if track.d_max is None else float(track.d_max),
+            brake_decel_mps2=brake_decel, bend_mps2=BEND_MPS2, min_accel_mps2=MIN_TIME_ACCEL,
+            min_e=MIN_E, coast_when_faster=NO_CRUISE_BRAKING)
+        return cls(enc=enc, law=law)
 
 
 _CELL_TABLES: "weakref.WeakKeyDictionary[Track, CellTables]" = weakref.WeakKeyDictionary()
@@ -248,118 +225,21 @@ def cell_tables(track: Track) -> CellTables:
 
 def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     """Decode a population u (P, D) into profiles; with `modes`, also the driving mode of
-    every cell (P, n) as `metro_ato.sim.Mode` values."""
+    every cell (P, n) as `metro_ato.sim.Mode` values. The driving law runs in
+    `driving_law.drive`, candidate by candidate."""
     track = problem.track
     cells = cell_tables(track)
     u = np.atleast_2d(np.clip(np.asarray(u, dtype=float), 0.0, 1.0))
     target, coast_cell, x2, jerk = _parameters(cells.enc, u)
-    p, n, ds = u.shape[0], track.n_cells, track.ds_m
-    # The loop's operands: numpy calls on arrays of P candidates, once per cell, so their
-    # count sets the cost; scalars as 0-d arrays (CellTables).
-    share = np.array(problem.braking_margin)
-    zero, one, half = np.array(0.0), np.array(1.0), np.array(0.5)
-    ds_0, inv_ds, two_ds = np.array(ds), np.array(1.0 / ds), np.array(2.0 * ds)
-    inv_step = np.array(1.0 / TABLE_STEP_MPS)
-    min_accel, min_e = np.array(MIN_TIME_ACCEL), np.array(MIN_E)
-    a_max = None if track.a_max is None else np.array(track.a_max)
-    neg_d_max = None if track.d_max is None else np.array(-track.d_max)
-    persist = np.zeros(p, dtype=bool)
-    any_persist = False
-    # Rows per cell (contiguous writes); transposed at the end.
-    e_rows = np.empty((n + 1, p))
-    a_rows = np.empty((n, p))
-    mode_rows = np.empty((n, p), dtype=np.int8) if modes else None
-    e_rows[0] = 0.5 * problem.start_speed_mps ** 2
-    e = e_rows[0]
-    a_prev = np.zeros(p)
-    target_rows = np.ascontiguousarray(target.T)
-    x2_rows = np.ascontiguousarray(x2.T)
-    # Share of each cell coasted: 1 from the coast point on, the part after it in the cell
-    # that holds it, so the profile moves continuously with the coast gene (a coast carried
-    # on across a limit drop, `persist`, is added in the loop).
-    coasted_rows = np.minimum(np.maximum(
-        (np.arange(n) + 1.0)[:, None] - coast_cell.T[cells.piece_of], 0.0), 1.0)
-    two_j = 2.0 * jerk
-    look_cells = cells.brake_decel_mps2 / jerk / ds
-    pad = int(np.ceil(float(np.max(look_cells)) * float(np.max(cells.curve_v)))) + 2
-    curve_v_ahead = np.concatenate([cells.curve_v, np.full(pad, cells.curve_v[-1])])
-    slope_ahead = np.concatenate([cells.slope_all, np.full(pad + 1, cells.slope_all[-1])])
-    sqrt, minimum, maximum = np.sqrt, np.minimum, np.maximum   # local names: a call per cell
-    piece_of, tables, static, quad = cells.piece_of, cells.tables, cells.static, cells.quad
-    curve_v_at, curve_next, slope = cells.curve_v_at, cells.curve_next, cells.slope
-    plateau_e, plateau_inv_m, drop_end = cells.plateau_e, cells.plateau_inv_m, cells.drop_end
-    bend_below = cells.bend_below
-    for k in range(n):
-        sec = piece_of[k]
-        v = sqrt(e + e)
-        # Nearest table entry (0.01 m/s apart): interpolating would double the cost.
-        # (v <= the cap <= the top speed, inside the table by construction.)
-        trac, neg_brake, neg_davis = tables.take((v * inv_step + half).astype(np.int64), axis=1)
-        line_r = static[k] if quad is None else static[k] + quad[k] * v * v
-        neg_resist = neg_davis - line_r                  # -R
-        a_tr = trac - line_r
-        if a_max is not None:
-            a_tr = minimum(a_tr, a_max)
-        neg_d_br = neg_brake - line_r                    # -d (full braking)
-        if neg_d_max is not None:
-            neg_d_br = maximum(neg_d_br, neg_d_max)
-        neg_d_br = minimum(neg_d_br, neg_resist)
-        neg_d_srv = neg_resist - share * (neg_resist - neg_d_br)   # -d_s (service share)
-        # The cell's time at full traction: a lower estimate of its time, so the jerk limit
-        # |a_k - a_{k-1}| <= j dt is kept, and at low speed the estimate stays finite (from
-        # standstill the first cell takes sqrt(2 ds / a), not ds / v).
-        dt = two_ds / (v + sqrt(v * v + two_ds * maximum(a_tr, min_accel)))
-        jdt = jerk * dt
-        jdt2 = jdt * jdt
-        # Look ahead along the curve by the time a jerk-limited brake onset takes, so a train
-        # riding a limit starts braking before the curve bends down, not at the bend.
-        look = (v * look_cells).astype(np.int64)
-        ahead = curve_v_ahead[k:].take(look)
-        # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
-        err = target_rows[sec] - v
-        drive = maximum(np.copysign(sqrt(jdt2 + two_j * np.abs(err)) - jdt, err), neg_d_srv)
-        if NO_CRUISE_BRAKING:   # faster than the cruise speed (not the curve): coast
-            drive = maximum(drive, neg_resist)
-        err = ahead - v
-        onset = maximum(np.copysign(sqrt(jdt2 + two_j * np.abs(err)) - jdt, err), neg_d_srv)
-        drive = minimum(minimum(drive, onset), a_tr)    # driving: the look-ahead always
-        coasted = coasted_rows[k]
-        if any_persist:
-            np.copyto(coasted, one, where=persist)
-        want = drive + coasted * (neg_resist - drive)
-        # Coasting: the look-ahead where the curve ahead bends down (a coast that a descent
-        # carries up to a limit starts braking before the bend); on a curve that descends
-        # evenly (to the stop) `follow` below meets it.
-        minimum(want, onset, out=want, where=slope_ahead[k:].take(look) < bend_below[k])
-        gap = maximum(curve_v_at[k] - v, zero)
-        follow = sqrt(jdt2 + two_j * gap) + (slope[k] - jdt)
-        if plateau_inv_m[k] > 0.0:
-            onto = (plateau_e[k] - e) * plateau_inv_m[k]
-            maximum(follow, onto, out=follow, where=onto >= -jdt)
-        want = minimum(want, follow)
-        acc = minimum(maximum(want, a_prev - jdt), a_prev + jdt)
-        acc = minimum(maximum(acc, neg_d_br), a_tr)
-        e_next = e_rows[k + 1]
-        minimum(e + ds_0 * acc, curve_next[k], out=e_next)
-        if k < n - 1:
-            maximum(e_next, min_e, out=e_next)
-        acc = np.multiply(e_next - e, inv_ds, out=a_rows[k])
-        if modes:
-            force = acc - neg_resist
-            mode_rows[k] = np.where(
-                force > 1e-6, np.where(acc > 1e-4, Mode.TRACTION, Mode.CRUISE),
-                np.where(force < -1e-6, Mode.BRAKE, Mode.COAST))
-        if drop_end[k]:
-            persist = persist | ((coasted > zero) & x2_rows[sec])
-            any_persist = bool(persist.any())
-        if any_persist:
-            persist = persist & (e_next < cells.curve_next_below[k])  # the curve ends a coast
-        a_prev = acc
-        e = e_next
-    e_all, a_all = e_rows.T, a_rows.T
-    mode_all = mode_rows.T if modes else None
-    batch = _summarise(track, e_all, a_all)
-    return (batch, mode_all) if modes else batch
+    p, n = u.shape[0], track.n_cells
+    e, a, mode = drive(cells.law, 0.5 * problem.start_speed_mps ** 2,
+                       float(problem.braking_margin), target.tolist(), coast_cell.tolist(),
+                       x2.tolist(), jerk.tolist(), modes)
+    e_all = np.fromiter(e, dtype=float, count=p * (n + 1)).reshape(p, n + 1)
+    batch = _summarise(track, e_all, np.fromiter(a, dtype=float, count=p * n).reshape(p, n))
+    if modes:
+        return batch, np.array(mode, dtype=np.int8).reshape(p, n)
+    return batch
 
 
 def _plateaus(curve: np.ndarray, ds: float) -> tuple[list[float], list[float]]:

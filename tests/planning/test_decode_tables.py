@@ -41,11 +41,13 @@ def test_the_tables_are_built_once_per_track_and_shared_across_trip_times(proble
     tables = cell_tables(problem.track)
     assert cell_tables(problem.track) is tables
     assert cell_tables(problem.with_trip_time(150.0).track) is tables
-    n = problem.track.n_cells
-    assert len(tables.piece_of) == len(tables.slope) == len(tables.curve_next) == n
+    n, law = problem.track.n_cells, tables.law
+    assert law.n_cells == len(law.piece_of) == len(law.slope) == len(law.drop_end) == n
+    assert len(law.curve_e) == len(law.curve_v) == n + 1
     enc = tables.enc
-    assert [tables.drop_end[b - 1] for _, b, _ in enc.pieces] == [
+    assert [law.drop_end[b - 1] for _, b, _ in enc.pieces] == [
         i in enc.drops for i in range(enc.n_pieces)]
+    assert [law.piece_of[a] for a, _, _ in enc.pieces] == list(range(enc.n_pieces))
 
 
 def test_cell_force_leaves_its_input_alone_and_takes_integer_paths(problem):

@@ -235,10 +235,10 @@ def decode(problem: PlanningProblem, u: np.ndarray, modes: bool = False):
     e, a, mode = drive(cells.law, 0.5 * problem.start_speed_mps ** 2,
                        float(problem.braking_margin), target.tolist(), coast_cell.tolist(),
                        x2.tolist(), jerk.tolist(), modes)
-    e_all = np.fromiter(e, dtype=float, count=p * (n + 1)).reshape(p, n + 1)
-    batch = _summarise(track, e_all, np.fromiter(a, dtype=float, count=p * n).reshape(p, n))
+    e_all = np.fromiter(e, dtype=float, count=p * (n + 1)).reshape(n + 1, p).T
+    batch = _summarise(track, e_all, np.fromiter(a, dtype=float, count=p * n).reshape(n, p).T)
     if modes:
-        return batch, np.array(mode, dtype=np.int8).reshape(p, n)
+        return batch, np.array(mode, dtype=np.int8).reshape(n, p).T
     return batch
 
 

@@ -53,7 +53,9 @@ def drive(law: CellLaw, start_e: float, share: float,
           target: list[list[float]], coast_cell: list[list[float]], x2: list[list[bool]],
           jerk: list[float], want_modes: bool) -> tuple[list[float], list[float], list[int]]:
     """E at the n + 1 grid points, the acceleration and (with `want_modes`) the mode of the n
-    cells of every candidate, concatenated candidate after candidate. Per candidate i: `target[i]` the cruise
+    cells of every candidate, cell-major: point or cell k of candidate i at k P + i, P the
+    number of candidates (the sums over the cells then run in the decoder's order, which
+    the results in BENCHMARKS.md were made with). Per candidate i: `target[i]` the cruise
     speed and `coast_cell[i]` the coast point (cells, inf: none) of each piece, `x2[i]` its
     strategy at a following lower limit, `jerk[i]` the jerk limit."""
     n, ds = law.n_cells, law.ds_m
@@ -67,10 +69,11 @@ def drive(law: CellLaw, start_e: float, share: float,
     min_accel, min_e, bend = law.min_accel_mps2, law.min_e, law.bend_mps2
     coast_when_faster = law.coast_when_faster
     last_v, last_slope = n, n - 1      # the look-ahead stays on the last point past the end
-    e_out: list[float] = []
-    a_out: list[float] = []
-    modes: list[int] = []
-    for i in range(len(jerk)):
+    p = len(jerk)
+    e_out = [0.0] * (p * (n + 1))
+    a_out = [0.0] * (p * n)
+    modes = [0] * (p * n) if want_modes else []
+    for i in range(p):
         j = jerk[i]
         two_j = 2.0 * j
         look_cells = law.brake_decel_mps2 / j / ds
@@ -78,7 +81,7 @@ def drive(law: CellLaw, start_e: float, share: float,
         e = start_e
         a_prev = 0.0
         persist = False     # a coast carried on across a limit drop (strategy x2)
-        e_out.append(e)
+        e_out[i] = e
         for k in range(n):
             sec = piece_of[k]
             v = math.sqrt(e + e)
@@ -141,14 +144,14 @@ def drive(law: CellLaw, start_e: float, share: float,
             if k < n - 1 and e_next < min_e:
                 e_next = min_e
             acc = (e_next - e) * inv_ds
-            e_out.append(e_next)
-            a_out.append(acc)
+            e_out[(k + 1) * p + i] = e_next
+            a_out[k * p + i] = acc
             if want_modes:
                 force = acc - neg_resist
                 if force > 1e-6:
-                    modes.append(TRACTION if acc > 1e-4 else CRUISE)
+                    modes[k * p + i] = TRACTION if acc > 1e-4 else CRUISE
                 else:
-                    modes.append(BRAKE if force < -1e-6 else COAST)
+                    modes[k * p + i] = BRAKE if force < -1e-6 else COAST
             if drop_end[k] and coasted > 0.0 and strategy[sec]:
                 persist = True
             if persist and not e_next < curve_e[k + 1] - 1e-9:   # the curve ends a coast

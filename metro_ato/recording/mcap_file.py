@@ -73,7 +73,10 @@ class ChunkedMcapFile:
         self._chunk_messages = 0
         self._chunk_start_ns = self._chunk_end_ns = 0
         self._index: dict[int, array] = {}       # channel id -> [log time, offset, ...]
-        self._chunk_indexes: list[ChunkIndex] = []
+        # The summary's chunk index records, serialised as each chunk is written: a long
+        # recording keeps one of about 200 bytes per chunk instead of its record objects.
+        self._chunk_index_records = bytearray()
+        self._chunks_written = 0
         self._counts: dict[int, int] = {}
         self._flushed_messages = 0
         self._start_ns = self._end_ns = 0
@@ -129,7 +132,7 @@ class ChunkedMcapFile:
 
     @property
     def chunk_count(self) -> int:
-        return len(self._chunk_indexes)
+        return self._chunks_written
 
     @property
     def flushed_message_count(self) -> int:
@@ -173,12 +176,13 @@ class ChunkedMcapFile:
             position += len(pieces[-1])
             self._counts[channel_id] = self._counts.get(channel_id, 0) + len(index) // 2
         self._stream.write(b"".join(pieces))
-        self._chunk_indexes.append(ChunkIndex(
+        self._chunk_index_records += _record(ChunkIndex(
             message_start_time=self._chunk_start_ns, message_end_time=self._chunk_end_ns,
             chunk_start_offset=start, chunk_length=len(chunk),
             message_index_offsets=offsets, message_index_length=position - start - len(chunk),
             compression=self._compression, compressed_size=len(compressed),
             uncompressed_size=len(data)))
+        self._chunks_written += 1
         self._start_ns, self._end_ns = self.time_range_ns
         self._flushed_messages += self._chunk_messages
         self._chunk = bytearray()
@@ -194,15 +198,16 @@ class ChunkedMcapFile:
         statistics = Statistics(
             message_count=self._flushed_messages, schema_count=len(self._schemas),
             channel_count=len(self._channels), attachment_count=0, metadata_count=0,
-            chunk_count=len(self._chunk_indexes), message_start_time=self._start_ns,
+            chunk_count=self._chunks_written, message_start_time=self._start_ns,
             message_end_time=self._end_ns, channel_message_counts=dict(self._counts))
         summary = bytearray()
         offsets = []
-        for opcode, records in ((Opcode.SCHEMA, self._schemas), (Opcode.CHANNEL, self._channels),
-                                (Opcode.STATISTICS, [statistics]),
-                                (Opcode.CHUNK_INDEX, self._chunk_indexes)):
-            if records:
-                group = b"".join(_record(r) for r in records)
+        groups = ((Opcode.SCHEMA, b"".join(_record(r) for r in self._schemas)),
+                  (Opcode.CHANNEL, b"".join(_record(r) for r in self._channels)),
+                  (Opcode.STATISTICS, _record(statistics)),
+                  (Opcode.CHUNK_INDEX, bytes(self._chunk_index_records)))
+        for opcode, group in groups:
+            if group:
                 offsets.append(SummaryOffset(group_opcode=opcode,
                                              group_start=summary_start + len(summary),
                                              group_length=len(group)))

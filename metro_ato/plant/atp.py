@@ -35,7 +35,7 @@ window minimum in two look-ups).
 from __future__ import annotations
 
 import math
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 from mypy_extensions import mypyc_attr
 import numpy as np
@@ -59,6 +59,14 @@ class AtpEvent(NamedTuple):
     peak_bound_mps: float   # the highest speed the train could still reach
 
 
+def _shared(values: list[Any], pool: dict[Any, Any]) -> list[Any]:
+    """`values` with every value that is in `pool` replaced by the pool's object (added if
+    not): the levels of a `WindowMin` hold values of the level below, and sharing one float
+    object per value takes 8 bytes per entry instead of 32. Zeros are left apart, keeping
+    their sign. (Typed Any: compiled, a float would be unboxed and boxed again.)"""
+    return [pool.setdefault(x, x) if x != 0.0 else x for x in values]
+
+
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
 class WindowMin:
     """min(values[first : last + 1]) by scalar look-ups (`SparseMin`'s tables as lists):
@@ -67,7 +75,9 @@ class WindowMin:
     __slots__ = ("levels", "log2", "last", "max_cells")
 
     def __init__(self, values: np.ndarray, max_cells: int) -> None:
-        self.levels = [level.tolist() for level in SparseMin(values, max_cells + 1).levels]
+        pool: dict[Any, Any] = {}
+        self.levels: list[list[float]] = [_shared(level.tolist(), pool)
+                                          for level in SparseMin(values, max_cells + 1).levels]
         self.log2 = [0, 0] + [int(math.floor(math.log2(w))) for w in range(2, max_cells + 2)]
         self.last = len(values) - 1
         self.max_cells = max_cells

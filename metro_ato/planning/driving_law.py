@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 
-# Driving mode codes of `metro_ato.sim.Mode` (this module imports no numpy code).
+# The codes of `metro_ato.sim.Mode`, as plain ints for the compiled loop (tested equal).
 TRACTION, CRUISE, COAST, BRAKE = 0, 1, 2, 3
 
 
@@ -25,8 +25,8 @@ class CellLaw:
                  neg_brake: list[float], neg_davis: list[float], piece_of: list[int],
                  drop_end: list[bool], static: list[float], quad: list[float] | None,
                  curve_e: list[float], curve_v: list[float], slope: list[float],
-                 plateau_e: list[float],
-                 plateau_inv_m: list[float], a_max_mps2: float, d_max_mps2: float,
+                 plateau_e: list[float], plateau_inv_m: list[float], a_max_mps2: float,
+                 d_max_mps2: float,
                  brake_decel_mps2: float, bend_mps2: float, min_accel_mps2: float,
                  min_e: float, coast_when_faster: bool) -> None:
         self.n_cells = len(piece_of)
@@ -54,8 +54,8 @@ def drive(law: CellLaw, start_e: float, share: float,
           jerk: list[float], want_modes: bool) -> tuple[list[float], list[float], list[int]]:
     """E at the n + 1 grid points, the acceleration and (with `want_modes`) the mode of the n
     cells of every candidate, cell-major: point or cell k of candidate i at k P + i, P the
-    number of candidates (the sums over the cells then run in the decoder's order, which
-    the results in BENCHMARKS.md were made with). Per candidate i: `target[i]` the cruise
+    number of candidates (numpy then sums a candidate's cells in a fixed order, whatever the
+    population, so a search reproduces bit for bit). Per candidate i: `target[i]` the cruise
     speed and `coast_cell[i]` the coast point (cells, inf: none) of each piece, `x2[i]` its
     strategy at a following lower limit, `jerk[i]` the jerk limit."""
     n, ds = law.n_cells, law.ds_m

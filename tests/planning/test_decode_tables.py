@@ -8,7 +8,9 @@ import pytest
 
 from metro_ato.io import load_interval, load_train
 from metro_ato.planning import PlanningProblem
+from metro_ato.planning import driving_law
 from metro_ato.planning.decoding import Encoding, cell_tables, decode
+from metro_ato.sim.modes import Mode
 
 YIZHUANG = "ttobench:CN_Songjiazhuang_Yizhuang"
 
@@ -63,3 +65,8 @@ def test_cell_force_leaves_its_input_alone_and_takes_integer_paths(problem):
     assert np.array_equal(track.resistance(4, v),
                           [track.resistance(4, np.float64(x)) for x in v])
     assert force.shape == (track.n_cells,)
+
+
+def test_the_driving_law_writes_the_mode_codes_of_sim_mode():
+    assert (driving_law.TRACTION, driving_law.CRUISE, driving_law.COAST, driving_law.BRAKE) == (
+        Mode.TRACTION, Mode.CRUISE, Mode.COAST, Mode.BRAKE)

@@ -2,7 +2,8 @@
 
 The hot modules (metro_ato/_compiled.py) are compiled with mypyc when mypy and a
 C compiler are there; otherwise, or with METRO_ATO_PURE_PYTHON=1, the package installs as pure
-Python (the same code, about 3x slower in the closed loop) and says so.
+Python (the same code, about 3x slower in the closed loop and 8x in the planners' decoder)
+and says so.
 """
 import importlib.util
 import os

@@ -38,12 +38,18 @@ def _start_controller(params_file, domain: int, log_path):
     return start_node("tracking_controller", params_file, domain, log_path)
 
 
-def _controller_logs(tmp_path, second) -> str:
-    """Both controller processes' output and the second one's state, for a failure message."""
+LATCHED_INPUTS = ("line/description", "line/vehicle", "line/safety_limit", "plan/profile")
+
+
+def _controller_logs(tmp_path, second, launcher) -> str:
+    """Both controller processes' output, the second one's state and how many readers the
+    graph's participant sees on the latched topics the controller reads (the recorder's and
+    the live controller's), for a failure message."""
     logs = [f"--- {name}:\n" + (tmp_path / name).read_text()[-4000:]
             for name in ("controller1.log", "controller2.log")]
-    return f"second controller {'running' if second.poll() is None else 'exited'}\n" + \
-        "\n".join(logs)
+    readers = ", ".join(f"{name} {launcher.count_subscribers(name)}" for name in LATCHED_INPUTS)
+    return (f"second controller {'running' if second.poll() is None else 'exited'}; readers "
+            f"seen: {readers}\n" + "\n".join(logs))
 
 
 def _kill_and_restart_controller(ros_context, tmp_path, scenario):
@@ -78,7 +84,8 @@ def _kill_and_restart_controller(ros_context, tmp_path, scenario):
         second = _start_controller(params, ros_context[1], tmp_path / "controller2.log")
         finished = graph.spin_until(lambda: plant.trips.finished, 300)
         graph.drain()
-        assert finished and plant.trips.outcome == "arrived", _controller_logs(tmp_path, second)
+        assert finished and plant.trips.outcome == "arrived", _controller_logs(tmp_path, second,
+                                                                               launcher)
     finally:
         for proc in (first, second):
             if proc is not None and proc.poll() is None:

@@ -85,23 +85,31 @@ def drive(law: CellLaw, start_e: float, share: float,
         for k in range(n):
             sec = piece_of[k]
             v = math.sqrt(e + e)
-            at = int(v * inv_step + 0.5)     # nearest table entry
+            # Nearest table entry (0.01 m/s apart): interpolating would double the cost.
+            # (v <= the cap <= the top speed, inside the table by construction.)
+            at = int(v * inv_step + 0.5)
             line_r = static[k] if quad is None else static[k] + quad[k] * v * v
-            neg_resist = neg_davis_of[at] - line_r
+            neg_resist = neg_davis_of[at] - line_r          # -R
             a_tr = trac_of[at] - line_r
             if a_max < a_tr:
                 a_tr = a_max
-            neg_d_br = neg_brake_of[at] - line_r
+            neg_d_br = neg_brake_of[at] - line_r            # -d (full braking)
             if neg_d_br < neg_d_max:
                 neg_d_br = neg_d_max
             if neg_resist < neg_d_br:
                 neg_d_br = neg_resist
-            neg_d_srv = neg_resist - share * (neg_resist - neg_d_br)
+            neg_d_srv = neg_resist - share * (neg_resist - neg_d_br)   # -d_s (service share)
+            # The cell's time at full traction: a lower estimate of its time, so the jerk
+            # limit |a_k - a_{k-1}| <= j dt is kept, and at low speed the estimate stays
+            # finite (from standstill the first cell takes sqrt(2 ds / a), not ds / v).
             traction = a_tr if a_tr > min_accel else min_accel
             dt = two_ds / (v + math.sqrt(v * v + two_ds * traction))
             jdt = j * dt
             jdt2 = jdt * jdt
+            # Look ahead along the curve by the time a jerk-limited brake onset takes, so a
+            # train riding a limit starts braking before the curve bends down, not at the bend.
             look = int(v * look_cells)
+            # Largest x with x dt + x^2 / (2 j) <= |err|: meets the speed with a = 0 at jerk j.
             err = tgt[sec] - v
             drive_a = math.copysign(math.sqrt(jdt2 + two_j * abs(err)) - jdt, err)
             if drive_a < neg_d_srv:
@@ -114,15 +122,21 @@ def drive(law: CellLaw, start_e: float, share: float,
                 onset = neg_d_srv
             if onset < drive_a:
                 drive_a = onset
-            if a_tr < drive_a:
+            if a_tr < drive_a:                 # driving: the look-ahead always
                 drive_a = a_tr
+            # Share of the cell coasted: 1 from the coast point on, the part after it in the
+            # cell that holds it, so the profile moves continuously with the coast gene.
             coasted = (k + 1.0) - coast_at[sec]
             coasted = 0.0 if not coasted > 0.0 else (1.0 if coasted > 1.0 else coasted)
             if persist:
                 coasted = 1.0
             want = drive_a + coasted * (neg_resist - drive_a)
+            # Coasting: the look-ahead where the curve ahead bends down (a coast that a descent
+            # carries up to a limit starts braking before the bend); on a curve that descends
+            # evenly (to the stop) `follow` meets it.
             if slope[min(k + look, last_slope)] < slope[k] - bend and onset < want:
                 want = onset
+            # Meet the service curve with jerk j, or brake gently onto a plateau just below.
             gap = curve_v[k] - v
             follow = math.sqrt(jdt2 + two_j * (gap if gap > 0.0 else 0.0)) + (slope[k] - jdt)
             if plateau_inv_m[k] > 0.0:
@@ -131,7 +145,7 @@ def drive(law: CellLaw, start_e: float, share: float,
                     follow = onto
             if follow < want:
                 want = follow
-            acc = want if want > a_prev - jdt else a_prev - jdt
+            acc = want if want > a_prev - jdt else a_prev - jdt   # the jerk limit, the envelopes
             if acc > a_prev + jdt:
                 acc = a_prev + jdt
             if acc < neg_d_br:

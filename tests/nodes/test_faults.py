@@ -43,8 +43,8 @@ LATCHED_INPUTS = ("line/description", "line/vehicle", "line/safety_limit", "plan
 
 def _controller_logs(tmp_path, second, launcher) -> str:
     """Both controller processes' output, the second one's state and how many readers the
-    graph's participant sees on the latched topics the controller reads (the recorder's and
-    the live controller's), for a failure message."""
+    graph's participant sees on the latched topics the controller reads (the graph's own
+    nodes' and the new controller's), for a failure message."""
     logs = [f"--- {name}:\n" + (tmp_path / name).read_text()[-4000:]
             for name in ("controller1.log", "controller2.log")]
     readers = ", ".join(f"{name} {launcher.count_subscribers(name)}" for name in LATCHED_INPUTS)

@@ -104,14 +104,21 @@ class ReferenceTable:
         of constant-acceleration pieces, such as the planner's 10 m cells)."""
         t0 = float(profile.t_s[0])
         grid = t0 + _grid(profile, dt_s)
-        s, v, a = resample_profile(profile, grid)
-        v[-1], a[-1] = 0.0, 0.0
+        s, v, _ = resample_profile(profile, grid)
+        v[-1] = 0.0
+        # a held over each step is the step's mean (v is exact at the grid's points): a
+        # step that holds a cell boundary then integrates to the reference's own speed.
+        a = np.append(np.diff(v) / dt_s, 0.0)
         k = np.clip(np.searchsorted(profile.t_s, grid, side="right") - 1, 0,
                     len(profile.t_s) - 2)
         coast = np.asarray(profile.mode)[k] == COAST_MODE
         coast[-1] = False
         return cls(s.tolist(), v.tolist(), a.tolist(), dt_s, coast.tolist(),
                    np.asarray(profile.s_m, dtype=float).tolist())
+
+    def samples(self) -> tuple[list[float], list[float], list[float], list[bool]]:
+        """The grid's (s, v, a, coasting) per step."""
+        return self._s, self._v, self._a, self._coast
 
     def coasting(self, t_s: float) -> bool:
         """True where the reference coasts (the profile's mode: no force, the train runs

@@ -40,7 +40,7 @@ from metro_ato.control.base import (
     CommandRange,
     check_actuator,
 )
-from metro_ato.control.predictor import PadePredictor
+from metro_ato.control.predictor import DelayPredictor
 from metro_ato.control.stopping import PrecisionStop, PrecisionStopParams
 from metro_ato.errors import require
 from metro_ato.model.tables import TrainTables
@@ -68,6 +68,7 @@ class PIDParams:
     coast_dead_zone_mps2: float = 0.01  # coasting where the reference coasts (smc.py)
     delay_s: float = 0.5              # nominal T_d and tau: the precision stop's predictor
     lag_s: float = 0.1
+    exact_delay: bool = True          # the precision stop's predictor (predictor.py)
     stop: PrecisionStopParams = PrecisionStopParams()
 
     def __post_init__(self) -> None:
@@ -110,7 +111,8 @@ class PIDController:
                                params.catch_up_speed_mps * params.kp_per_s / params.kx_per_s2)
         # The ATO's departure and precision stop, shared with the SMCs: they need the
         # commands in flight, which the PID itself does not model.
-        self._predictor = PadePredictor(params.delay_s, params.lag_s, params.dt_s)
+        self._predictor = DelayPredictor(params.delay_s, params.lag_s, params.dt_s,
+                                        params.exact_delay)
         self.stop = PrecisionStop(params.stop, params.delay_s, params.lag_s)
         self.reset()
 

@@ -1,8 +1,8 @@
 """Terminal sliding mode tracking controllers: STSMC, ATSMC (Eq. 35-52) and ATSMC+DOB
 (Eq. 53-57), one class whose variants differ by parameters, not by copies.
 
-Errors at the predicted time t + T_d (Eq. 35, predictor of `metro_ato.control.predictor`,
-which is how the Pade model of Eq. 32-34 compensates the delay):
+Errors at the predicted time t + T_d (Eq. 35; `metro_ato.control.predictor`: the commands in
+flight, T_d late, or the paper's Pade model of Eq. 32-34 with `exact_delay` False):
     e1 = x - x_r,  e2 = v - v_r,   de1/dt = e2,  de2/dt = a_c + d - dv_r/dt       (Eq. 36)
 Nonsingular terminal sliding surface, p, q positive odd, 1 < p/q < 2:
     s_m = beta e1 + e2^(p/q)                                                    (Eq. 37)
@@ -28,8 +28,15 @@ Disturbance estimate d_hat (d = -(a + b v + c v^2) - W, Eq. 30):
 
 Departures from the paper (its derivation is garbled, docs/MODEL.md):
 - q1..q3 are not put into u as in Eq. 45: that inverts the non-minimum-phase Pade zero and
-  is unstable; they drive the predictor instead (same model, stable use). q1..q6 are not
-  adapted: the paper itself takes T_d and tau as known constants (Sec. 5.1).
+  is unstable; they drive the predictor instead (same model, stable use), and by default
+  the predictor delays the commands exactly instead (the controller has them; the Pade
+  model errs after each change of the command). q1..q6 are not adapted: the paper itself
+  takes T_d and tau as known constants (Sec. 5.1).
+- Lag shaping (ATSMC+DOB, `shape_lag`): the plan's force (its acceleration plus the known
+  resistance it books, zero where it coasts) is fed forward as its mean over +-tau through
+  the exact inverse of the lag, and the errors are taken against the plan moved by what that
+  mean does to it (`lag_shaping`): a step of the plan's force reaches the train as a ramp
+  centred on it, and the transient of reading it tau ahead is not corrected as an error.
 - W(t) (the grade) is not differentiated (its derivatives are impulses at gradient changes);
   the adapted constant a_hat absorbs it, the DOB estimates it directly.
 - Fractional powers are linear inside |e2| < `power_band_mps` (continuous at the band edge):
@@ -87,10 +94,11 @@ from metro_ato.control.base import (
     check_limits,
 )
 from metro_ato.control.dob import DisturbanceObserver
-from metro_ato.control.predictor import PadePredictor
+from metro_ato.control.predictor import DelayPredictor
 from metro_ato.control.stopping import PrecisionStop, PrecisionStopParams
 from metro_ato.errors import require
 from metro_ato.model.tables import TrainTables
+from metro_ato.plant.actuator import lag_factor
 
 
 @mypyc_attr(native_class=False)  # a plain Python class: pickles, copies
@@ -111,7 +119,7 @@ class TerminalSlidingModeParams:
     a_hat_bounds_mps2: tuple[float, float] = (-0.5, 0.5)
     b_hat_bounds_per_s: tuple[float, float] = (-0.02, 0.02)
     c_hat_bounds_per_m: tuple[float, float] = (-0.002, 0.002)
-    predict: bool = True              # Pade predictor (Eq. 32-34); False: no compensation
+    predict: bool = True              # delay predictor (predictor.py); False: no compensation
     max_command_mps2: float = 1.2
     min_command_mps2: float = -1.2
     standstill_mps: float = 0.05
@@ -122,6 +130,10 @@ class TerminalSlidingModeParams:
     # Where the reference coasts the train coasts too (zero force, no feed-forward of the
     # plan's acceleration), corrected only by the feedback beyond this dead zone; < 0: off.
     coast_dead_zone_mps2: float = 0.01
+    # With the line resistance known (ATSMC+DOB): the plan's force fed forward through the
+    # lag as its centred mean over +-tau (`lag_shaping`) instead of read tau ahead.
+    shape_lag: bool = True
+    exact_delay: bool = True          # predictor: the commands T_d late; False: Pade (Eq. 32-34)
     stop: PrecisionStopParams = PrecisionStopParams()
 
     def __post_init__(self) -> None:
@@ -165,7 +177,7 @@ class TerminalSlidingModeController:
     __slots__ = ("params", "observer", "envelope", "_range", "name", "_horizon", "_predictor",
                  "_r", "_k", "_a_only", "_l7", "_a_lo", "_a_hi", "_u_prev", "a_hat", "b_hat",
                  "c_hat", "surface", "_lag", "stop", "_known", "_engage_m", "_booked",
-                 "_booked_cells")
+                 "_booked_cells", "_shaped", "_shape", "_shape_inv")
 
     def __init__(self, params: TerminalSlidingModeParams = TerminalSlidingModeParams(),
                  observer: DisturbanceObserver | None = None, name: str | None = None,
@@ -178,7 +190,8 @@ class TerminalSlidingModeController:
                              else "stsmc")
         self._horizon = params.delay_s if params.predict else 0.0
         self._lag = params.lag_s
-        self._predictor = PadePredictor(self._horizon, params.lag_s, params.dt_s)
+        self._predictor = DelayPredictor(self._horizon, params.lag_s, params.dt_s,
+                                        params.exact_delay)
         r = params.p / params.q
         self._r = r
         band = params.power_band_mps
@@ -204,6 +217,10 @@ class TerminalSlidingModeController:
         # ... as the reference's cells book it (`_known_for`), rebuilt for a new reference.
         self._booked: LineResistance | None = self._known
         self._booked_cells: list[float] = []
+        # ... and the lag shaping of the reference's force (`_shape_for`), per reference.
+        self._shaped: ReferenceTable | None = None
+        self._shape: LagShaping | None = None
+        self._shape_inv = 0.0
         self.reset()
 
     @staticmethod
@@ -292,6 +309,15 @@ class TerminalSlidingModeController:
             # reference's cells book it: read, as a_ff is, tau beyond t + T_d (so the plan's
             # force per cell is fed forward, and a cell boundary moves both at once)
             d_hat += booked.at(s_pred + v_pred * lag, v_pred) - d_known
+        shaping = 0.0
+        if booked is not None and self.params.shape_lag:  # track the reference as the lag
+            # delivers it (`lag_shaping`)
+            shape = self._shape_for(reference, booked)
+            i = int(t_pred * self._shape_inv)
+            if 0 <= i < len(shape.command_mps2):
+                shaping = shape.command_mps2[i]
+                sr += shape.position_m[i]
+                vr += shape.speed_mps[i]
         e1 = s_pred - sr
         dz = coast_dz
         ref_coasts = reference.coasting(t_pred + lag)
@@ -319,6 +345,7 @@ class TerminalSlidingModeController:
             u = (u - dz if u > dz else u + dz if u < -dz else 0.0) - d_obs
         else:
             u += a_ff - d_hat
+        u += shaping
         if safe_lo < u < safe_hi and u_min < u < u_max:
             status = STATUS_OK  # inside the envelope at every speed: no look-up
         else:
@@ -369,6 +396,25 @@ class TerminalSlidingModeController:
             self._booked = LineResistance(envelope, cells) if len(cells) >= 2 else known
         return self._booked
 
+    def _shape_for(self, reference: ReferenceTable, booked: "LineResistance") -> "LagShaping":
+        """The lag shaping of `reference` (`lag_shaping` of the force per mass its cells
+        book, zero where it coasts), per step of its grid; built once per reference."""
+        shape = self._shape
+        if reference is not self._shaped or shape is None:
+            s, v, a, coast = reference.samples()
+            force = [0.0 if c else a_k - booked.at(s_k, v_k)
+                     for s_k, v_k, a_k, c in zip(s, v, a, coast)]
+            # Standing at the start (the holding brake, then the departure's built-up
+            # traction: a step at t = 0, closed_loop) and at rest at the end, the train has
+            # the force of its first and last moving step: no step of f to spread there.
+            first = next((k for k in range(len(force) - 1) if v[k + 1] > 0.0), 0)
+            force[:first] = [force[first]] * first
+            if len(force) >= 2:
+                force[-1] = force[-2]
+            shape = lag_shaping(force, s, v, self._lag, reference.dt_s)
+            self._shape, self._shape_inv, self._shaped = shape, 1.0 / reference.dt_s, reference
+        return shape
+
     def _departure(self, a_ff: float, s_m: float, u_max: float, u_min: float) -> Command:
         """Before t = 0: the reference's acceleration plus the resistance estimate (what the
         drive must deliver), as far as the drive can at rest."""
@@ -386,6 +432,61 @@ class TerminalSlidingModeController:
         if l9:
             lo, hi = p.c_hat_bounds_per_m
             self.c_hat = min(max(self.c_hat - l9 * step * v_mps * v_mps, lo), hi)
+
+
+@mypyc_attr(native_class=False)
+@dataclass(frozen=True)
+class LagShaping:
+    """Per step k of a reference's grid: the correction of the feed-forward read tau ahead,
+    and the offsets of the position and speed the train then follows (`lag_shaping`)."""
+    command_mps2: list[float]
+    position_m: list[float]
+    speed_mps: list[float]
+
+
+def lag_shaping(force: list[float], s_m: list[float], v_mps: list[float], lag_s: float,
+                dt_s: float) -> LagShaping:
+    """The plan's force fed forward through the lag as its centred mean.
+
+    `force` [m/s^2]: the force per mass f a reference asks for, held over each step of its
+    grid (dt_s); `s_m`, `v_mps`: its position and speed at the grid's points. Fed forward at
+    t + T_d as f(t + tau), a step of f reaches the train through the lag (Eq. 28) early by tau
+    with an exponential tail: a transient that the feedback corrects as if it were an error,
+    after which the train runs off the plan and brakes the difference away. Here the train is
+    given z = M f instead, M the mean over [t - tau, t + tau] (the 2 h + 1 samples centred on
+    each, h = tau / dt, the ends at half weight), so that a step of f arrives as a ramp
+    centred on it, and the command is the exact inverse of the sampled lag (`lag_factor`:
+    z_k = z_k-1 + alpha (u_k - z_k-1)). Per step k of the predicted time:
+        command_k = z_k-1 + (z_k - z_k-1) / alpha - f_k+h   (a correction of f(t + tau))
+    and the position and speed the train then follows are the plan's under the same mean,
+    M s and M v (the response to M f is M v): offsets of M s - s and M v - v, which vanish
+    wherever the plan's acceleration is constant or linear. Each series is continued by its
+    first and last values.
+    """
+    n = len(force)
+    h = int(round(lag_s / dt_s))
+    if h <= 0 or n == 0:
+        zero = [0.0] * n
+        return LagShaping(zero, zero, zero)
+    f = _padded(force, h)
+    z = _centred_mean(f, h)
+    before = np.concatenate((z[:1], z[:-1]))
+    command = before + (z - before) / lag_factor(lag_s, dt_s) - f[2 * h:]
+    s, v = _padded(s_m, h), _padded(v_mps, h)
+    return LagShaping(command.tolist(), (_centred_mean(s, h) - s[h:-h]).tolist(),
+                      (_centred_mean(v, h) - v[h:-h]).tolist())
+
+
+def _padded(x: list[float], h: int) -> np.ndarray:
+    """`x` with h copies of its first value before it and of its last after it."""
+    return np.concatenate((np.full(h, x[0]), np.asarray(x, dtype=float), np.full(h, x[-1])))
+
+
+def _centred_mean(padded: np.ndarray, h: int) -> np.ndarray:
+    """Per original sample k: the mean of padded[k .. k + 2h], the ends at half weight."""
+    total = np.concatenate(([0.0], np.cumsum(padded)))
+    k = np.arange(len(padded) - 2 * h) + h  # sample k in the padded series
+    return (total[k + h] - total[k - h + 1] + 0.5 * (padded[k - h] + padded[k + h])) / (2 * h)
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)

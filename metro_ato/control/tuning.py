@@ -60,7 +60,8 @@ SEARCH_SPACES: dict[str, dict[str, tuple]] = {
               "power_band_mps": (0.005, 0.2, "log"), **_COAST},
 }
 SEARCH_SPACES["atsmc"] = dict(SEARCH_SPACES["stsmc"], a_rate=(0.002, 0.5, "log"))
-SEARCH_SPACES["atsmc-dob"] = dict(SEARCH_SPACES["atsmc"], dob_filter_s=(0.1, 1.5, "log"))
+SEARCH_SPACES["atsmc-dob"] = dict(SEARCH_SPACES["atsmc"], dob_filter_s=(0.1, 1.5, "log"),
+                                 shape_lag=(True, False))
 
 
 @dataclass(frozen=True)
@@ -89,10 +90,15 @@ def score(result: TrackingResult) -> float:
     return value + (0.0 if result.stopped else 100.0) + 10.0 * len(result.atp_events)
 
 
+def _is_choice(spec: tuple) -> bool:
+    """A search dimension of choices, not a (low, high, scale) range."""
+    return not (len(spec) == 3 and spec[2] in ("log", "lin"))
+
+
 def _draw(space: dict[str, tuple], rng: np.random.Generator) -> dict[str, Any]:
     sample: dict[str, Any] = {}
     for key, spec in space.items():
-        if isinstance(spec[0], tuple):
+        if _is_choice(spec):
             sample[key] = spec[int(rng.integers(len(spec)))]
         elif spec[2] == "log":
             sample[key] = float(math.exp(rng.uniform(math.log(spec[0]), math.log(spec[1]))))
@@ -131,7 +137,7 @@ def _perturb(space: dict[str, tuple], sample: dict[str, Any], sigma: float,
     """A neighbour of `sample`: log-normal steps for gains, a changed choice now and then."""
     out = dict(sample)
     for key, spec in space.items():
-        if isinstance(spec[0], tuple):
+        if _is_choice(spec):
             if rng.random() < 0.15:
                 out[key] = spec[int(rng.integers(len(spec)))]
             continue

@@ -1,11 +1,12 @@
-"""The disturbance observer (Eq. 53-57) and the Pade predictor (Eq. 32-34) against the plant."""
+"""The disturbance observer (Eq. 53-57) and the delay predictor (exact, and the Pade model of
+Eq. 32-34) against the plant."""
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
 from metro_ato.control import DisturbanceObserver, DisturbanceObserverParams
-from metro_ato.control.predictor import PadePredictor, pade_coefficients
+from metro_ato.control.predictor import DelayPredictor, pade_coefficients
 from metro_ato.model.dynamics import total_resistance_n
 from metro_ato.plant import PlantParams, TrainPlant
 
@@ -15,18 +16,16 @@ def test_pade_coefficients_of_eq_34():
     assert (q1, q2, q3) == pytest.approx((0.15, 0.8, 0.5))
 
 
-def test_predictor_is_exact_for_slow_commands_and_close_after_steps(scenario):
-    vehicle, line, _ = scenario
-    delay, lag = 1.0, 0.3
-    plant = TrainPlant(vehicle, line, PlantParams(delay_s=0.0, lag_s=0.0))
-    pred = PadePredictor(delay, lag, 0.01)
-    # a kinematic plant: the commands through the exact delay and lag
+def _prediction_errors(exact: bool) -> np.ndarray:
+    """(distance, speed) error of the prediction T_d ahead on a kinematic plant (the commands
+    through the exact delay and lag), per step: 15 s at 0.5 m/s^2, then 15 s at -0.3."""
     from metro_ato.plant.actuator import DelayLine, lag_factor
+    delay, lag = 1.0, 0.3
+    pred = DelayPredictor(delay, lag, 0.01, exact=exact)
     line_, alpha = DelayLine(delay, 0.01), lag_factor(lag, 0.01)
     ac = s = v = 0.0
     preds, truth = [], []
-    commands = [0.5] * 1500 + [-0.3] * 1500
-    for u in commands:
+    for u in [0.5] * 1500 + [-0.3] * 1500:
         preds.append(pred.predict(s, v, 0.0))
         truth.append((s, v))
         pred.update(u)
@@ -34,11 +33,20 @@ def test_predictor_is_exact_for_slow_commands_and_close_after_steps(scenario):
         s += (v + 0.5 * ac * 0.01) * 0.01
         v += ac * 0.01
     n = 100
-    err = np.array([(p[0] - t[0], p[1] - t[1]) for p, t in zip(preds[:-n], truth[n:])])
+    return np.array([(p[0] - t[0], p[1] - t[1]) for p, t in zip(preds[:-n], truth[n:])])
+
+
+def test_exact_predictor_predicts_the_nominal_plant():
+    err = _prediction_errors(exact=True)
+    assert np.max(np.abs(err[:, 1])) < 1e-9   # speed, through both steps of the command
+    assert np.max(np.abs(err[:, 0])) < 1e-9   # distance
+
+
+def test_pade_predictor_is_exact_for_slow_commands_and_close_after_steps():
+    err = _prediction_errors(exact=False)
     assert np.max(np.abs(err[1000:1400, 1])) < 1e-8   # steady command: speed exact,
     assert np.max(np.abs(err[1000:1400, 0])) < 5e-3   # distance within half a step
-    assert np.max(np.abs(err[:, 1])) < 0.1  # after a 0.8 m/s^2 step: the Pade error, transient
-    assert plant is not None
+    assert 0.01 < np.max(np.abs(err[:, 1])) < 0.1  # after a 0.8 m/s^2 step: a transient
 
 
 def test_observer_recovers_the_resistance_on_a_grade(scenario):

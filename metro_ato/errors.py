@@ -12,9 +12,12 @@ class ParameterError(MetroAtoError, ValueError):
     """An invalid parameter of a core object (dataclass field, function argument)."""
 
     def __init__(self, field: str, value: Any, allowed: str, owner: str = "") -> None:
-        self.field, self.value, self.allowed = field, value, allowed
+        self.field, self.value, self.allowed, self.owner = field, value, allowed, owner
         where = f"{owner}.{field}" if owner else field
         super().__init__(f"{where} = {value!r} is not allowed: expected {allowed}")
+
+    def __reduce__(self) -> tuple:  # re-raised from a worker process with its own fields
+        return type(self), (self.field, self.value, self.allowed, self.owner)
 
 
 class DataFileError(MetroAtoError, ValueError):
@@ -24,6 +27,9 @@ class DataFileError(MetroAtoError, ValueError):
         self.path, self.field, self.value, self.allowed = path, field, value, allowed
         shown = value if isinstance(value, str) and value.startswith("<") else repr(value)
         super().__init__(f"{path}: field '{field}': {shown} is not allowed: expected {allowed}")
+
+    def __reduce__(self) -> tuple:
+        return type(self), (self.path, self.field, self.value, self.allowed)
 
 
 class MessageError(MetroAtoError):

@@ -56,3 +56,18 @@ def test_reference_table_reads_the_profile(reference_153):
         assert got[1] == pytest.approx(float(v), abs=1e-6)
     assert table.at(1e4) == (table.stop_m, 0.0, 0.0)
     assert table.preview(10.0, 0.3)[2] == table.at(10.3)[2]
+
+
+def test_the_acceleration_held_over_a_step_integrates_to_the_reference_speed(planned_147):
+    """A step that holds one of the planner's cell boundaries holds the step's mean
+    acceleration, not the earlier cell's: the held accelerations add up to the speed."""
+    profile = planned_147
+    table = ReferenceTable.from_profile(profile, 0.01)
+    _, v, a, _ = table.samples()
+    v, a = np.asarray(v), np.asarray(a)
+    assert np.max(np.abs(np.diff(v) - a[:-1] * 0.01)) < 1e-12
+    # ... where the cells' acceleration steps, the step's mean lies between the two cells'
+    k = int(np.argmax(np.abs(np.diff(profile.a_mps2[:-1]))))
+    step = int(profile.t_s[k + 1] / 0.01)
+    lo, hi = sorted((profile.a_mps2[k], profile.a_mps2[k + 1]))
+    assert lo - 1e-9 <= a[step] <= hi + 1e-9

@@ -33,20 +33,20 @@ TUNED_PID = PIDParams()
 TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
 # regenerate with `python scripts/tune_controllers.py`). "preview_factor" scales the PID's
-# feed-forward preview with T_d + tau. PID, ATSMC and STSMC were tuned on the training plans of
-# planning.headroom.plan_for_tracking (with the comfort budget on the train's variation),
-# ATSMC+DOB on plans without the comfort headroom.
+# feed-forward preview with T_d + tau. All four were tuned on the training plans of
+# planning.headroom.plan_for_tracking, with the exact delay predictor and the step-mean
+# reference acceleration (2026-12-18).
 TUNED: dict[str, dict[str, Any]] = {
-    "pid": {"kp_per_s": 0.6017, "ki_per_s2": 0.0056, "kd": 0.234, "kx_per_s2": 0.1363,
-            "preview_factor": 0.9908, "coast_dead_zone_mps2": 0.0277},
-    "stsmc": {"beta_per_s": 0.0503, "switching_gain_mps2": 0.3051, "boundary_layer": 0.0745,
-              "pq": (5, 3), "power_band_mps": 0.1272, "coast_dead_zone_mps2": 0.0297},
-    "atsmc": {"beta_per_s": 0.5356, "switching_gain_mps2": 0.176, "boundary_layer": 0.1294,
-              "pq": (5, 3), "power_band_mps": 0.151, "coast_dead_zone_mps2": 0.0299,
-              "a_rate": 0.5},
-    "atsmc-dob": {"beta_per_s": 0.152, "switching_gain_mps2": 0.0501, "boundary_layer": 0.5045,
-                  "pq": (5, 3), "power_band_mps": 0.0991, "coast_dead_zone_mps2": 0.0068,
-                  "a_rate": 0.003, "dob_filter_s": 1.4995},
+    "pid": {"kp_per_s": 0.6103, "ki_per_s2": 0.0057, "kd": 0.2193, "kx_per_s2": 0.1226,
+            "preview_factor": 0.999, "coast_dead_zone_mps2": 0.0299},
+    "stsmc": {"beta_per_s": 0.0503, "switching_gain_mps2": 0.3095, "boundary_layer": 0.0782,
+              "pq": (5, 3), "power_band_mps": 0.141, "coast_dead_zone_mps2": 0.0299},
+    "atsmc": {"beta_per_s": 0.5622, "switching_gain_mps2": 0.2463, "boundary_layer": 0.1664,
+              "pq": (9, 7), "power_band_mps": 0.1828, "coast_dead_zone_mps2": 0.0298,
+              "a_rate": 0.4928},
+    "atsmc-dob": {"beta_per_s": 0.0542, "switching_gain_mps2": 0.2395, "boundary_layer": 0.1854,
+                  "pq": (5, 3), "power_band_mps": 0.0376, "coast_dead_zone_mps2": 0.0084,
+                  "a_rate": 0.012, "dob_filter_s": 1.4959, "shape_lag": True},
 }
 STOP_SPEED_MPS = 10.0      # the precision stop's deceleration is what the train has below this
 HOLD_BRAKE_SHARE = 0.5     # the holding brake at the platform: this share of that deceleration

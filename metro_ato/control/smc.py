@@ -459,8 +459,11 @@ def lag_shaping(force: list[float], s_m: list[float], v_mps: list[float], lag_s:
     z_k = z_k-1 + alpha (u_k - z_k-1)). Per step k of the predicted time:
         command_k = z_k-1 + (z_k - z_k-1) / alpha - f_k+h   (a correction of f(t + tau))
     and the position and speed the train then follows are the plan's under the same mean,
-    M s and M v (the response to M f is M v): offsets of M s - s and M v - v, which vanish
-    wherever the plan's acceleration is constant or linear. Each series is continued by its
+    M s and M v (the response to M f is M v): offsets of M s - s and M v - v. The speed's
+    vanishes wherever the plan's acceleration is constant; the position's is then
+    a tau^2 / 6 (the mean of a parabola): a bias of up to 3 cm at tau = 0.4 s and the
+    bundled trains' accelerations, where the double integral of M f - f would be exact but
+    carries any error at the series' ends on to the stop. Each series is continued by its
     first and last values.
     """
     n = len(force)

@@ -134,6 +134,9 @@ class TerminalSlidingModeParams:
     # lag as its centred mean over +-tau (`lag_shaping`) instead of read tau ahead.
     shape_lag: bool = True
     exact_delay: bool = True          # predictor: the commands T_d late; False: Pade (Eq. 32-34)
+    # ... and against the speed by which the plan's force runs the train off the plan inside
+    # its cells (`line_speed_offsets`); off: the training sections do not choose it (CONTROL.md)
+    follow_line: bool = False
     stop: PrecisionStopParams = PrecisionStopParams()
 
     def __post_init__(self) -> None:
@@ -412,6 +415,11 @@ class TerminalSlidingModeController:
             if len(force) >= 2:
                 force[-1] = force[-2]
             shape = lag_shaping(force, s, v, self._lag, reference.dt_s)
+            known = self._known
+            if known is not None and self.params.follow_line:
+                extra = line_speed_offsets(s, v, reference.cells_s_m, known, booked)
+                shape = LagShaping(shape.command_mps2, shape.position_m,
+                                   [x + y for x, y in zip(shape.speed_mps, extra)])
             self._shape, self._shape_inv, self._shaped = shape, 1.0 / reference.dt_s, reference
         return shape
 
@@ -478,6 +486,31 @@ def lag_shaping(force: list[float], s_m: list[float], v_mps: list[float], lag_s:
     s, v = _padded(s_m, h), _padded(v_mps, h)
     return LagShaping(command.tolist(), (_centred_mean(s, h) - s[h:-h]).tolist(),
                       (_centred_mean(v, h) - v[h:-h]).tolist())
+
+
+def line_speed_offsets(s_m: list[float], v_mps: list[float], cells_s_m: list[float],
+                       known: "LineResistance", booked: "LineResistance") -> list[float]:
+    """The speed by which a train given the plan's force runs off the plan inside its cells.
+
+    The plan books each cell's line resistance as its mean (`booked`); the train meets it
+    where it is (`known`). Under the plan's force the two differ in kinetic energy per mass
+    by the work of the difference since the cell's start, which is zero again at the cell's
+    end: v_train = sqrt(v^2 + 2 W) at the grid's points."""
+    n = len(s_m)
+    out = [0.0] * n
+    edges = sorted(cells_s_m)
+    c = 0
+    work = 0.0
+    for k in range(n - 1):
+        s0 = s_m[k]
+        while c < len(edges) and edges[c] <= s0:  # a new cell: the energies agree again
+            c += 1
+            work = 0.0
+        v = v_mps[k]
+        e = v * v + 2.0 * work
+        out[k] = (math.sqrt(e) if e > 0.0 else 0.0) - v
+        work += (known.at(s0, v) - booked.at(s0, v)) * (s_m[k + 1] - s0)
+    return out
 
 
 def _padded(x: list[float], h: int) -> np.ndarray:

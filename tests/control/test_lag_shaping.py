@@ -60,3 +60,25 @@ def test_the_offsets_are_what_the_ramp_does_to_the_speed():
     assert np.max(np.abs((v_z - v) - off)[2 * H:]) < 2e-3
     assert min(off) == pytest.approx(-0.6 * LAG / 4, rel=0.05)
     assert abs(shape.speed_mps[700]) < 1e-12 and abs(v_z[700] - v[700]) < 1e-9
+
+
+def test_the_line_offsets_vanish_at_each_cell_end(scenario, planned_147):
+    """Under the plan's force the train meets the line's resistance where it is, the plan its
+    cells' mean: their kinetic energies part inside a cell and agree at its end."""
+    from metro_ato.control import ReferenceTable
+    from metro_ato.control.smc import LineResistance, line_speed_offsets
+    from metro_ato.model.tables import TrainTables
+
+    vehicle, line, _ = scenario
+    ref = ReferenceTable.from_profile(planned_147, 0.01)
+    tables = TrainTables(vehicle, line)
+    known, booked = LineResistance(tables), LineResistance(tables, ref.cells_s_m)
+    s, v, _, _ = ref.samples()
+    off = np.asarray(line_speed_offsets(s, v, ref.cells_s_m, known, booked))
+    s = np.asarray(s)
+    assert np.max(np.abs(off)) > 1e-3  # the Qingdao line has gradient steps inside cells
+    # ... and they close again at the cells' ends (the last sample before each boundary: the
+    # work of the difference over the whole cell, less its last 10 ms, is about zero)
+    last = np.searchsorted(s, np.asarray(ref.cells_s_m[1:-1]), side="left") - 1
+    last = last[last > 0]
+    assert np.max(np.abs(off[last])) < min(0.2 * np.max(np.abs(off)), 2e-3)

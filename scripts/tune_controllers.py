@@ -64,7 +64,7 @@ def training_scenarios() -> list[TuningScenario]:
 def start_sample(name: str) -> dict:
     """The current defaults in the search space's names (defaults for new dimensions)."""
     defaults = {"coast_dead_zone_mps2": 0.01, "dob_filter_s": 1.5, "a_rate": 0.002,
-                "shape_lag": True}
+                "shape_lag": True, "follow_line": False}
     return {k: TUNED[name].get(k, defaults.get(k)) for k in SEARCH_SPACES[name]}
 
 

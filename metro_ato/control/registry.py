@@ -44,9 +44,10 @@ TUNED: dict[str, dict[str, Any]] = {
     "atsmc": {"beta_per_s": 0.5622, "switching_gain_mps2": 0.2463, "boundary_layer": 0.1664,
               "pq": (9, 7), "power_band_mps": 0.1828, "coast_dead_zone_mps2": 0.0298,
               "a_rate": 0.4928},
-    "atsmc-dob": {"beta_per_s": 0.0542, "switching_gain_mps2": 0.2395, "boundary_layer": 0.1854,
-                  "pq": (5, 3), "power_band_mps": 0.0376, "coast_dead_zone_mps2": 0.0084,
-                  "a_rate": 0.012, "dob_filter_s": 1.4959, "shape_lag": True},
+    "atsmc-dob": {"beta_per_s": 0.0564, "switching_gain_mps2": 0.2661, "boundary_layer": 0.2507,
+                  "pq": (5, 3), "power_band_mps": 0.054, "coast_dead_zone_mps2": 0.0071,
+                  "a_rate": 0.0187, "dob_filter_s": 1.5, "shape_lag": True,
+                  "follow_line": False},
 }
 STOP_SPEED_MPS = 10.0      # the precision stop's deceleration is what the train has below this
 HOLD_BRAKE_SHARE = 0.5     # the holding brake at the platform: this share of that deceleration

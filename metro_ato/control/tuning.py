@@ -61,7 +61,7 @@ SEARCH_SPACES: dict[str, dict[str, tuple]] = {
 }
 SEARCH_SPACES["atsmc"] = dict(SEARCH_SPACES["stsmc"], a_rate=(0.002, 0.5, "log"))
 SEARCH_SPACES["atsmc-dob"] = dict(SEARCH_SPACES["atsmc"], dob_filter_s=(0.1, 1.5, "log"),
-                                 shape_lag=(True, False))
+                                 shape_lag=(True, False), follow_line=(False, True))
 
 
 @dataclass(frozen=True)

@@ -130,12 +130,13 @@ class TerminalSlidingModeParams:
     # Where the reference coasts the train coasts too (zero force, no feed-forward of the
     # plan's acceleration), corrected only by the feedback beyond this dead zone; < 0: off.
     coast_dead_zone_mps2: float = 0.01
-    # With the line resistance known (ATSMC+DOB): the plan's force fed forward through the
-    # lag as its centred mean over +-tau (`lag_shaping`) instead of read tau ahead.
-    shape_lag: bool = True
     exact_delay: bool = True          # predictor: the commands T_d late; False: Pade (Eq. 32-34)
-    # ... and against the speed by which the plan's force runs the train off the plan inside
-    # its cells (`line_speed_offsets`); off: the training sections do not choose it (CONTROL.md)
+    # With the line resistance known (ATSMC+DOB): the plan's force fed forward through the
+    # lag as its centred mean over +-tau (`lag_shaping`) instead of read tau ahead, the
+    # errors taken against the plan under the same mean ...
+    shape_lag: bool = True
+    # ... and, with shape_lag, against the speed by which the plan's force runs the train off
+    # the plan inside its cells (`line_speed_offsets`); the tuning did not choose it (CONTROL.md)
     follow_line: bool = False
     stop: PrecisionStopParams = PrecisionStopParams()
 

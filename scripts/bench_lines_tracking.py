@@ -15,8 +15,8 @@ without it is planned too, for its energy cost), tracked
 by each controller for (T_d, tau) = (0.5, 0.1) and (1.2, 0.4) s with the ATP on. One row per line and controller: how many runs meet every
 target, and the median and worst run of each index (with its section, factor and pair).
 Whether a section served to tune the controllers (metro_ato.control.tuning.TRAINING_SECTIONS,
-all run up) is reported apart: "held-out" rows are sections no tuning ever saw (every other
-section, and every section run down), per direction and over both.
+each in its direction) is reported apart: "held-out" rows are sections no tuning ever saw
+(every other section and direction), per direction and over both.
 
     python scripts/bench_lines_tracking.py                 # everything (see BENCHMARKS.md)
     python scripts/bench_lines_tracking.py --skip-long     # without the 00_* reference tracks
@@ -39,7 +39,7 @@ import numpy as np
 
 from metro_ato.control import ReferenceTable, make_controller, run_closed_loop
 from metro_ato.control.reference import profile_energy_j
-from metro_ato.control.tuning import TRAINING_SECTIONS
+from metro_ato.control.tuning import is_training
 from metro_ato.io import load_train
 from metro_ato.metrics import average_jerk_mps3
 from metro_ato.model.line import DIRECTIONS
@@ -180,8 +180,7 @@ def run_section(job: tuple) -> list[dict]:
                            plan_beyond_envelope_mps=beyond,
                            plan_exact_energy_pct=100.0 * (work_kJ / planned_kJ - 1.0),
                            plan_cpu_s=plan_cpu, run_cpu_s=time.process_time() - cpu,
-                           training=(direction == "up" and section
-                                     in TRAINING_SECTIONS.get(line_name, ())))
+                           training=is_training(line_name, direction, section))
                 row["meets"] = meets(row)
                 rows.append(row)
     return rows
@@ -388,8 +387,8 @@ def main() -> int:
             "error| <= 0.1 m, |arrival error| <= 0.5 s, energy <= +1 % over the reference, "
             "average jerk <= 0.04 m/s^3. The worst run of each index is named by (section, "
             "trip-time factor, T_d/tau).", ""]
-    text += table(held, "Held-out sections (never seen by the tuning procedure, which ran "
-                        "the training sections up only: every section run down is held out)")
+    text += table(held, "Held-out sections (never seen by the tuning procedure in this "
+                        "direction)")
     if trained:
         text += table(trained, "Training sections (metro_ato.control.tuning."
                                "TRAINING_SECTIONS)")

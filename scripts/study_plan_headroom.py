@@ -22,19 +22,20 @@ from benchmarks_md import write_section  # noqa: E402
 from metro_ato.control import make_controller, run_closed_loop
 from metro_ato.control.tuning import (TRAINING_FACTORS, TRAINING_SECTIONS, TRAINING_TRAINS,
                                       TUNING_PAIRS)
-from metro_ato.io import load_interval, load_train
+from metro_ato.io import load_train
 from metro_ato.metrics import average_jerk_mps3
 from metro_ato.plant import PlantParams, TrainPlant
 from metro_ato.planning.api import plan
 from metro_ato.planning.problem import PlanningProblem
 from metro_ato.safety import compute_safety_limits
+from metro_ato.sweep.scenario import interval
 
 
 def job(args: tuple) -> list[dict]:
     """One training section at every training factor and pair, for one share pair."""
-    line_name, sec, tr, br, margin = args
+    line_name, (direction, sec), tr, br, margin = args
     vehicle = load_train(TRAINING_TRAINS[line_name])
-    line = load_interval(line_name, sec, sec + 1)
+    line = interval(line_name, sec, sec + 1, direction)
     limits = compute_safety_limits(vehicle, line)
     kw = dict(traction_share=tr, braking_share=br, speed_margin_mps=margin)
     tmin = PlanningProblem(vehicle, line, 1e6, **kw).track.minimum_running_time_s
@@ -49,7 +50,7 @@ def job(args: tuple) -> list[dict]:
             ctrl = make_controller("atsmc-dob", d, lag, envelope=plant.nominal_tables)
             s = run_closed_loop(prof, ctrl, plant, limit=limits.safety).summary()
             row = {k: s[k] for k in list(TARGETS) + ["stopped"]}
-            row.update(line=line_name, section=sec, factor=f, delay=d, tr=tr, br=br,
+            row.update(line=line_name, direction=direction, section=sec, factor=f, delay=d, tr=tr, br=br,
                        margin=margin, tmin=tmin, ref_jerk=rj, beyond=beyond)
             row["meets"] = meets(row)
             rows.append(row)

@@ -2,9 +2,9 @@
 """Run the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md) for the controllers
 and print the gains for metro_ato/control/registry.py TUNED.
 
-The training scenarios: every section of `TRAINING_SECTIONS` (run up) with its natural train,
-planned as the node graph plans a tracked trip and as scripts/bench_lines_tracking.py plans its
-evaluation sections (RR-ABC seed 1, headroom 1, 0.9, 0.2 m/s, then
+The training scenarios: every section of `TRAINING_SECTIONS` (in its direction) with its
+natural train, planned as the node graph plans a tracked trip and as
+scripts/bench_lines_tracking.py plans its evaluation sections (RR-ABC seed 1, headroom 1, 0.9, 0.2 m/s, then
 planning.headroom.plan_for_tracking: the traction share the trip time leaves and the comfort
 headroom) for each of `TRAINING_FACTORS` times the minimum running time of that problem.
 Same seed and budget for every controller; the current defaults are the first candidate.
@@ -32,9 +32,10 @@ from metro_ato.control.tuning import (
     scenario,
     tune,
 )
-from metro_ato.io import load_interval, load_train
+from metro_ato.io import load_train
 from metro_ato.planning.headroom import plan_for_tracking
 from metro_ato.planning.problem import PlanningProblem
+from metro_ato.sweep.scenario import interval, section_label, stop_count
 
 NAMES = ("atsmc-dob", "atsmc", "stsmc", "pid")
 HEADROOM = (1.0, 0.9, 0.2)  # the graph's default (metro_ato/launch/options.py --headroom)
@@ -46,8 +47,9 @@ def training_scenarios() -> list[TuningScenario]:
     out = []
     for line_name, sections in TRAINING_SECTIONS.items():
         vehicle = load_train(TRAINING_TRAINS[line_name])
-        for i in sections:
-            line = load_interval(line_name, i, i + 1)
+        for direction, i in sections:
+            line = interval(line_name, i, i + 1, direction)
+            label = section_label(direction, i, stop_count(line_name, direction))
             base = PlanningProblem(vehicle, line, 1e6, traction_share=HEADROOM[0],
                                    braking_share=HEADROOM[1], speed_margin_mps=HEADROOM[2])
             t_min = base.track.minimum_running_time_s
@@ -57,7 +59,7 @@ def training_scenarios() -> list[TuningScenario]:
                                           braking_share=HEADROOM[1],
                                           speed_margin_mps=HEADROOM[2])
                 profile = plan_for_tracking(problem, "rr-abc", 1).result.profile
-                out.append(scenario(vehicle, line, profile, f"{line_name} {i} x{factor:g}"))
+                out.append(scenario(vehicle, line, profile, f"{line_name} {label} x{factor:g}"))
     return out
 
 

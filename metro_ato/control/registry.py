@@ -11,7 +11,7 @@ A controller is built from three layers, later ones overriding earlier ones:
 """
 from __future__ import annotations
 
-from dataclasses import replace
+from dataclasses import fields, replace
 from typing import Any, Callable
 
 from metro_ato.control.base import Controller
@@ -128,11 +128,11 @@ def _pid(delay_s: float, lag_s: float, dt_s: float = 0.01, envelope: TrainTables
 
 
 def _checked(cls: type, overrides: dict[str, Any]) -> dict[str, Any]:
-    fields = cls.__dataclass_fields__
+    names = [f.name for f in fields(cls)]
     for key in overrides:
-        if key not in fields:
+        if key not in names:
             raise ParameterError(key, overrides[key], f"a field of {cls.__name__}: "
-                                 + ", ".join(fields), "make_controller")
+                                 + ", ".join(names), "make_controller")
     return overrides
 
 

@@ -3,8 +3,8 @@
 Random search (log-uniform where a gain spans decades) over a controller's gains, then a
 local (1+1) refinement around the best, each candidate scored on *training* scenarios: the
 sections of `TRAINING_SECTIONS` (every bundled train, a few sections of each of its short
-lines), planned as the node graph plans them for `TRAINING_FACTORS` times their minimum
-running time, tracked at the `TUNING_CASES` delay pairs (one with speed noise). None of them
+lines and one steep descent), planned as the node graph plans them for `TRAINING_FACTORS`
+times their minimum running time, tracked at the `TUNING_CASES` delay pairs (one with speed noise). None of them
 is an evaluation case: scripts/bench_lines_tracking.py evaluates on the other sections (the
 held-out set), at other trip-time factors and other delay pairs, and reports the training
 sections apart; Tables 8-9 (scripts/bench_tracking.py) use other trip times and pairs.
@@ -38,16 +38,26 @@ from metro_ato.safety.limits import SafetyLimits, compute_safety_limits
 # set that amplifies measurement noise (chattering, jerk) loses.
 TUNING_CASES = ((0.6, 0.15, 0.0), (1.1, 0.35, 0.01))
 TUNING_PAIRS = tuple((d, tau) for d, tau, _ in TUNING_CASES)
-# line name -> the section indices the tuning runs on (every train, short lines only)
-TRAINING_SECTIONS: dict[str, tuple[int, ...]] = {
-    "qingdao": (0,),
-    "ttobench:CN_Songjiazhuang_Yizhuang": (1, 5, 8, 11),
-    "ttobench:CH_Stadelhofen_Altstetten": (1,),
+# line name -> the sections the tuning runs on, as (direction, section counted along it):
+# every train, short lines only, and for each train one sustained steep descent (at least
+# 500 m steeper than -15 per mille), where a plan coasts downhill on little energy. The
+# descents are run down, so that every up section outside this set stays held out.
+TRAINING_SECTIONS: dict[str, tuple[tuple[str, int], ...]] = {
+    "qingdao": (("up", 0), ("down", 0)),
+    "ttobench:CN_Songjiazhuang_Yizhuang": (("up", 1), ("up", 5), ("up", 8), ("up", 11),
+                                           ("down", 2)),
+    "ttobench:CH_Stadelhofen_Altstetten": (("up", 1), ("down", 1)),
 }
 TRAINING_TRAINS = {"qingdao": "qingdao",
                    "ttobench:CN_Songjiazhuang_Yizhuang": "ttobench:CN_Beijing_Subway",
                    "ttobench:CH_Stadelhofen_Altstetten": "ttobench:CH_Stadler_FLIRT_TPF"}
 TRAINING_FACTORS = (1.10, 1.22)  # x the minimum running time (evaluation: 1.05, 1.15, 1.30)
+
+
+def is_training(line_name: str, direction: str, section: int) -> bool:
+    """Whether the tuning runs on this section (`section` counted along `direction`)."""
+    return (direction, section) in TRAINING_SECTIONS.get(line_name, ())
+
 
 # name -> {parameter: (low, high, "log" | "lin") or a tuple of choices}
 _COAST = {"coast_dead_zone_mps2": (-0.01, 0.03, "lin")}  # < 0: no coasting logic

@@ -94,14 +94,19 @@ class DelayPredictor:
         self._p = self._p + self._dv * dt + half_dt2 * e - dt_t * zd
         self._dv = self._dv + e * dt
 
-    def predict(self, s_m: float, v_mps: float, d_hat_mps2: float) -> tuple[float, float]:
-        """(s, v) expected at t + T_d from the measured (s, v) and a disturbance estimate."""
+    def predict(self, s_m: float, v_mps: float, d_hat_mps2: float,
+                d_position_mps2: float | None = None) -> tuple[float, float]:
+        """(s, v) expected at t + T_d from the measured (s, v) and a disturbance estimate:
+        `d_hat_mps2` its mean over the horizon, `d_position_mps2` its mean weighted by the
+        time left, 2 (T_d - t) / T_d^2, which is what moves the position (default: the
+        mean, right for a disturbance constant over the horizon)."""
         _, _, _, T, half_t2 = self._c
-        return (s_m + v_mps * T + self._p + half_t2 * d_hat_mps2,
+        d_s = d_hat_mps2 if d_position_mps2 is None else d_position_mps2
+        return (s_m + v_mps * T + self._p + half_t2 * d_s,
                 v_mps + self._dv + d_hat_mps2 * T)
 
-    def advance(self, u: float, s_m: float, v_mps: float,
-                d_hat_mps2: float) -> tuple[float, float]:
-        """update(u) then predict(s, v, d_hat): the controller's step."""
+    def advance(self, u: float, s_m: float, v_mps: float, d_hat_mps2: float,
+                d_position_mps2: float | None = None) -> tuple[float, float]:
+        """update(u) then predict(s, v, d_hat, d_position): the controller's step."""
         self.update(u)
-        return self.predict(s_m, v_mps, d_hat_mps2)
+        return self.predict(s_m, v_mps, d_hat_mps2, d_position_mps2)

@@ -284,17 +284,16 @@ class TerminalSlidingModeController:
                 self.a_hat + (self.b_hat + self.c_hat * v_mps) * v_mps)
         # At rest the brake holds the train: resistance cannot move it, nor can it roll back.
         # The command sent last step is now in flight; then predict over T_d, with the known
-        # resistance averaged over the path ahead (Simpson: here, half-way, at the end).
+        # resistance over the path ahead at the present speed (`LineResistance.path_means`).
         if v_mps <= still:
-            d_move = 0.0
+            d_move = d_move_s = 0.0
         elif known is not None and horizon > 0.0:
-            ahead = v_mps * horizon
-            d_move = d_hat + (4.0 * known.at(s_m + 0.5 * ahead, v_mps)
-                              + known.at(s_m + ahead, v_mps) - 5.0 * d_known) / 6.0
+            mean, weighted = known.path_means(s_m, v_mps * horizon, v_mps)
+            d_move, d_move_s = d_hat + mean - d_known, d_hat + weighted - d_known
         else:
-            d_move = d_hat
+            d_move = d_move_s = d_hat
         predictor = self._predictor
-        s_pred, v_pred = predictor.advance(u_prev, s_m, v_mps, d_move)
+        s_pred, v_pred = predictor.advance(u_prev, s_m, v_mps, d_move, d_move_s)
         if stop.engaged or ended or stop_m - s_pred <= engage_m:
             s_p, v_p = stop.target_state(s_m, v_mps, s_pred, v_pred,
                                          predictor.actuator_ahead_mps2 + d_move)
@@ -555,6 +554,37 @@ class LineResistance:
         v = v_mps
         static = self._static[k] + self._slope[k] * (s_m - self._starts[k])
         return static + self._r0 + (self._r1 + (self._r2 + self._quad[k]) * v) * v
+
+    def path_means(self, s_m: float, ahead_m: float, v_mps: float) -> tuple[float, float]:
+        """The resistance at speed `v_mps` over the path [s, s + ahead]: its mean, and its
+        mean weighted by the path left, 2 (ahead - x) / ahead^2 at x from s. At a constant
+        speed these are what it does over the prediction horizon to the speed and to the
+        position (the predictor's d and d_position); exact for this piecewise-linear table,
+        so the prediction moves continuously as a gradient change comes into its horizon."""
+        if not ahead_m > 1e-9:
+            here = self.at(s_m, v_mps)
+            return here, here
+        starts = self._starts
+        last = len(starts) - 1
+        k = bisect_right(starts, s_m) - 1
+        k = k if k > 0 else 0
+        speed_base = self._r0 + (self._r1 + self._r2 * v_mps) * v_mps
+        v2 = v_mps * v_mps
+        total = moment = 0.0  # int f dx and int (ahead - x) f dx over [0, ahead]
+        x0 = 0.0
+        while x0 < ahead_m:
+            x1 = ahead_m if k >= last else min(ahead_m, starts[k + 1] - s_m)
+            if x1 > x0:
+                # f(x) = alpha + slope x on this piece (x from s)
+                slope = self._slope[k]
+                alpha = (self._static[k] + slope * (s_m - starts[k]) + speed_base
+                         + self._quad[k] * v2)
+                d1, d2, d3 = x1 - x0, (x1 * x1 - x0 * x0) * 0.5, (x1 ** 3 - x0 ** 3) / 3.0
+                total += alpha * d1 + slope * d2
+                moment += alpha * (ahead_m * d1 - d2) + slope * (ahead_m * d2 - d3)
+            x0 = x1
+            k += 1
+        return total / ahead_m, 2.0 * moment / (ahead_m * ahead_m)
 
     def speed_part(self, s_m: float, v_mps: float) -> float:
         """at(s, v) - at(s, 0): the part of the resistance that grows with the speed."""

@@ -153,6 +153,31 @@ def test_the_known_resistance_is_read_as_the_references_cells_book_it():
         assert booked.at(float(x), 12.0) == pytest.approx(point.at(float(x), 12.0), abs=1e-12)
 
 
+def test_the_path_means_of_the_known_resistance_are_exact_and_continuous():
+    """The predictor's disturbance over the path ahead: the plain and the path-left weighted
+    mean of the known resistance, equal to a fine numerical integral (steps and a vertical
+    curve), and moving continuously as a gradient step comes into the path (a three-point
+    rule jumps there by a share of the step)."""
+    from metro_ato.control.smc import LineResistance
+    vehicle = load_train("ttobench:CN_Beijing_Subway")
+    stepped = load_interval("ttobench:CN_Songjiazhuang_Yizhuang", 2, 3)  # 894 m: -24 -> 0
+    for line in (stepped, stepped.with_vertical_curves(3000.0)):
+        known = LineResistance(TrainTables(vehicle, line))
+        for s0, ahead, v in ((870.0, 22.6, 18.8), (20.0, 6.8, 5.6), (1.0, 0.4, 1.0),
+                             (line.length_m - 5.0, 30.0, 3.0)):
+            x = (np.arange(200_000) + 0.5) * (ahead / 200_000)
+            f = np.array([known.at(s0 + xi, v) for xi in x])
+            mean, weighted = known.path_means(s0, ahead, v)
+            assert mean == pytest.approx(f.mean(), abs=1e-7)
+            assert weighted == pytest.approx(np.mean(2.0 * (ahead - x) / ahead * f), abs=1e-7)
+        assert known.path_means(100.0, 0.0, 10.0) == (known.at(100.0, 10.0),) * 2
+    known = LineResistance(TrainTables(vehicle, stepped))
+    step = abs(known.at(895.0, 18.8) - known.at(893.0, 18.8))
+    assert step > 0.2  # the 24 per mille step, m/s^2
+    means = np.array([known.path_means(s, 22.6, 18.8) for s in np.arange(860.0, 900.0, 0.01)])
+    assert np.abs(np.diff(means, axis=0)).max() < 1e-3 * step
+
+
 def test_a_reference_carries_its_profiles_cells():
     profile = _coasting_profile()
     ref = ReferenceTable.from_profile(profile, 0.01)

@@ -34,16 +34,16 @@ TUNED_DOB = DisturbanceObserverParams()
 # Per-controller results of the tuning procedure (metro_ato.control.tuning, docs/CONTROL.md;
 # regenerate with `python scripts/tune_controllers.py`). "preview_factor" scales the PID's
 # feed-forward preview with T_d + tau. All four were tuned on the training plans of
-# planning.headroom.plan_for_tracking, with the exact delay predictor and the step-mean
-# reference acceleration (2026-12-18).
+# planning.headroom.plan_for_tracking (the training set with its steep descents), with the
+# exact delay predictor and the step-mean reference acceleration (2026-12-18).
 TUNED: dict[str, dict[str, Any]] = {
-    "pid": {"kp_per_s": 0.6103, "ki_per_s2": 0.0057, "kd": 0.2193, "kx_per_s2": 0.1226,
-            "preview_factor": 0.999, "coast_dead_zone_mps2": 0.0299},
-    "stsmc": {"beta_per_s": 0.0503, "switching_gain_mps2": 0.3095, "boundary_layer": 0.0782,
-              "pq": (5, 3), "power_band_mps": 0.141, "coast_dead_zone_mps2": 0.0299},
-    "atsmc": {"beta_per_s": 0.5622, "switching_gain_mps2": 0.2463, "boundary_layer": 0.1664,
-              "pq": (9, 7), "power_band_mps": 0.1828, "coast_dead_zone_mps2": 0.0298,
-              "a_rate": 0.4928},
+    "pid": {"kp_per_s": 0.6395, "ki_per_s2": 0.0082, "kd": 0.1215, "kx_per_s2": 0.1182,
+            "preview_factor": 1.0009, "coast_dead_zone_mps2": 0.03},
+    "stsmc": {"beta_per_s": 0.05, "switching_gain_mps2": 0.3119, "boundary_layer": 0.0799,
+              "pq": (5, 3), "power_band_mps": 0.1414, "coast_dead_zone_mps2": 0.03},
+    "atsmc": {"beta_per_s": 0.4201, "switching_gain_mps2": 0.25, "boundary_layer": 0.1967,
+              "pq": (9, 7), "power_band_mps": 0.1866, "coast_dead_zone_mps2": 0.0297,
+              "a_rate": 0.5},
     "atsmc-dob": {"beta_per_s": 0.0564, "switching_gain_mps2": 0.2661, "boundary_layer": 0.2507,
                   "pq": (5, 3), "power_band_mps": 0.054, "coast_dead_zone_mps2": 0.0071,
                   "a_rate": 0.0187, "dob_filter_s": 1.5, "shape_lag": True,

@@ -60,16 +60,16 @@ def is_training(line_name: str, direction: str, section: int) -> bool:
 
 
 # name -> {parameter: (low, high, "log" | "lin") or a tuple of choices}
-_COAST = {"coast_dead_zone_mps2": (-0.01, 0.03, "lin")}  # < 0: no coasting logic
+_COAST = {"coast_dead_zone_mps2": (-0.01, 0.1, "lin")}  # < 0: no coasting logic
 SEARCH_SPACES: dict[str, dict[str, tuple]] = {
     "pid": {"kp_per_s": (0.1, 4.0, "log"), "ki_per_s2": (0.002, 1.0, "log"),
             "kd": (0.0, 1.0, "lin"), "kx_per_s2": (0.005, 1.0, "log"),
             "preview_factor": (0.0, 1.5, "lin"), **_COAST},
-    "stsmc": {"beta_per_s": (0.05, 2.0, "log"), "switching_gain_mps2": (0.05, 1.0, "log"),
+    "stsmc": {"beta_per_s": (0.01, 2.0, "log"), "switching_gain_mps2": (0.05, 1.0, "log"),
               "boundary_layer": (0.02, 1.0, "log"), "pq": ((7, 5), (5, 3), (9, 7), (11, 7)),
               "power_band_mps": (0.005, 0.2, "log"), **_COAST},
 }
-SEARCH_SPACES["atsmc"] = dict(SEARCH_SPACES["stsmc"], a_rate=(0.002, 0.5, "log"))
+SEARCH_SPACES["atsmc"] = dict(SEARCH_SPACES["stsmc"], a_rate=(0.002, 2.0, "log"))
 SEARCH_SPACES["atsmc-dob"] = dict(SEARCH_SPACES["atsmc"], dob_filter_s=(0.1, 1.5, "log"),
                                  shape_lag=(True, False), follow_line=(False, True))
 

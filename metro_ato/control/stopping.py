@@ -52,6 +52,7 @@ class PrecisionStopParams:
 
     def __post_init__(self) -> None:
         owner = "PrecisionStopParams"
+        require(isinstance(self.enabled, bool), "enabled", self.enabled, "True or False", owner)
         check_gain(owner, "engage_distance_m", self.engage_distance_m, strict=True)
         check_gain(owner, "speed_gain_per_s", self.speed_gain_per_s)
         check_gain(owner, "min_deceleration_mps2", self.min_deceleration_mps2, strict=True)

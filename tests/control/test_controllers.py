@@ -91,6 +91,9 @@ def test_nan_measurement_or_reference_brakes_and_reports(scenario, name):
                                     "finite number >= 0"),
     ({"boundary_layer": 0.0}, "boundary_layer = 0.0"),
     ({"adaptation_rates": (-0.1, 0.0, 0.0)}, r"adaptation_rates\[0\] = -0.1"),
+    ({"shape_lag": "no"}, "shape_lag = 'no' is not allowed: expected True or False"),
+    ({"follow_line": 1}, "follow_line = 1"), ({"adaptive": None}, "adaptive = None"),
+    ({"predict": 0.0}, "predict = 0.0"), ({"exact_delay": "False"}, "exact_delay = 'False'"),
 ])
 def test_bad_smc_parameters_are_rejected(kwargs, text):
     with pytest.raises(ParameterError, match=text):
@@ -100,6 +103,7 @@ def test_bad_smc_parameters_are_rejected(kwargs, text):
 @pytest.mark.parametrize("kwargs, text", [
     ({"kp_per_s": -1.0}, "kp_per_s = -1.0"), ({"ki_per_s2": math.nan}, "ki_per_s2"),
     ({"min_command_mps2": 0.5}, "min_command_mps2 = 0.5"),
+    ({"exact_delay": "yes"}, "exact_delay = 'yes' is not allowed: expected True or False"),
 ])
 def test_bad_pid_parameters_are_rejected(kwargs, text):
     with pytest.raises(ParameterError, match=text):

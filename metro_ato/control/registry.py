@@ -37,17 +37,17 @@ TUNED_DOB = DisturbanceObserverParams()
 # planning.headroom.plan_for_tracking (the training set with its steep descents), with the
 # exact delay predictor and the step-mean reference acceleration (2026-12-18).
 TUNED: dict[str, dict[str, Any]] = {
-    "pid": {"kp_per_s": 0.6395, "ki_per_s2": 0.0082, "kd": 0.1215, "kx_per_s2": 0.1182,
-            "preview_factor": 1.0009, "coast_dead_zone_mps2": 0.03},
-    "stsmc": {"beta_per_s": 0.05, "switching_gain_mps2": 0.3119, "boundary_layer": 0.0799,
-              "pq": (5, 3), "power_band_mps": 0.1414, "coast_dead_zone_mps2": 0.03},
-    "atsmc": {"beta_per_s": 0.4201, "switching_gain_mps2": 0.25, "boundary_layer": 0.1967,
-              "pq": (9, 7), "power_band_mps": 0.1866, "coast_dead_zone_mps2": 0.0297,
-              "a_rate": 0.5},
-    "atsmc-dob": {"beta_per_s": 0.0564, "switching_gain_mps2": 0.2661, "boundary_layer": 0.2507,
-                  "pq": (5, 3), "power_band_mps": 0.054, "coast_dead_zone_mps2": 0.0071,
-                  "a_rate": 0.0187, "dob_filter_s": 1.5, "shape_lag": True,
-                  "follow_line": False},
+    "pid": {"kp_per_s": 0.6416, "ki_per_s2": 0.0086, "kd": 0.13, "kx_per_s2": 0.1199,
+            "preview_factor": 1.002, "coast_dead_zone_mps2": 0.0354},
+    "stsmc": {"beta_per_s": 0.0568, "switching_gain_mps2": 0.4783, "boundary_layer": 0.1761,
+              "pq": (5, 3), "power_band_mps": 0.1747, "coast_dead_zone_mps2": 0.1},
+    "atsmc": {"beta_per_s": 0.0825, "switching_gain_mps2": 0.2333, "boundary_layer": 0.2199,
+              "pq": (7, 5), "power_band_mps": 0.0939, "coast_dead_zone_mps2": 0.1,
+              "a_rate": 0.373},
+    "atsmc-dob": {"beta_per_s": 0.0537, "switching_gain_mps2": 0.2732, "boundary_layer": 0.2555,
+                  "pq": (5, 3), "power_band_mps": 0.0543, "coast_dead_zone_mps2": 0.0071,
+                  "a_rate": 0.0179, "dob_filter_s": 1.5, "shape_lag": True,
+                  "follow_line": True},
 }
 STOP_SPEED_MPS = 10.0      # the precision stop's deceleration is what the train has below this
 HOLD_BRAKE_SHARE = 0.5     # the holding brake at the platform: this share of that deceleration

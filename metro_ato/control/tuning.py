@@ -60,7 +60,7 @@ def is_training(line_name: str, direction: str, section: int) -> bool:
 
 
 # name -> {parameter: (low, high, "log" | "lin") or a tuple of choices}
-_COAST = {"coast_dead_zone_mps2": (-0.01, 0.1, "lin")}  # < 0: no coasting logic
+_COAST = {"coast_dead_zone_mps2": (-0.01, 0.4, "lin")}  # < 0: no coasting logic
 SEARCH_SPACES: dict[str, dict[str, tuple]] = {
     "pid": {"kp_per_s": (0.1, 4.0, "log"), "ki_per_s2": (0.002, 1.0, "log"),
             "kd": (0.0, 1.0, "lin"), "kx_per_s2": (0.005, 1.0, "log"),

@@ -50,8 +50,8 @@ def job(args: tuple) -> list[dict]:
             ctrl = make_controller("atsmc-dob", d, lag, envelope=plant.nominal_tables)
             s = run_closed_loop(prof, ctrl, plant, limit=limits.safety).summary()
             row = {k: s[k] for k in list(TARGETS) + ["stopped"]}
-            row.update(line=line_name, direction=direction, section=sec, factor=f, delay=d, tr=tr, br=br,
-                       margin=margin, tmin=tmin, ref_jerk=rj, beyond=beyond)
+            row.update(line=line_name, direction=direction, section=sec, factor=f, delay=d,
+                       tr=tr, br=br, margin=margin, tmin=tmin, ref_jerk=rj, beyond=beyond)
             row["meets"] = meets(row)
             rows.append(row)
     return rows

@@ -4,10 +4,10 @@ and print the gains for metro_ato/control/registry.py TUNED.
 
 The training scenarios: every section of `TRAINING_SECTIONS` (in its direction) with its
 natural train, planned as the node graph plans a tracked trip and as
-scripts/bench_lines_tracking.py plans its evaluation sections (RR-ABC seed 1, headroom 1, 0.9, 0.2 m/s, then
-planning.headroom.plan_for_tracking: the traction share the trip time leaves and the comfort
-headroom) for each of `TRAINING_FACTORS` times the minimum running time of that problem.
-Same seed and budget for every controller; the current defaults are the first candidate.
+scripts/bench_lines_tracking.py plans its evaluation sections (RR-ABC seed 1, headroom 1, 0.9,
+0.2 m/s, then planning.headroom.plan_for_tracking: the traction share the trip time leaves and
+the comfort headroom) for each of `TRAINING_FACTORS` times the minimum running time of that
+problem. Same seed and budget for every controller; the current defaults are the first candidate.
 
     python scripts/tune_controllers.py                       # all four, 160 + 80 candidates
     python scripts/tune_controllers.py --controllers pid --budget 40 --refine 20 --jobs 1

@@ -136,7 +136,8 @@ class TerminalSlidingModeParams:
     # errors taken against the plan under the same mean ...
     shape_lag: bool = True
     # ... and, with shape_lag, against the speed by which the plan's force runs the train off
-    # the plan inside its cells (`line_speed_offsets`); the tuning did not choose it (CONTROL.md)
+    # the plan inside its cells (`line_speed_offsets`); both are choices of the tuning search
+    # (registry.TUNED holds what it chose)
     follow_line: bool = False
     stop: PrecisionStopParams = PrecisionStopParams()
 

@@ -37,15 +37,15 @@ TUNED_DOB = DisturbanceObserverParams()
 # planning.headroom.plan_for_tracking (the training set with its steep descents), with the
 # exact delay predictor and the step-mean reference acceleration (2026-12-18).
 TUNED: dict[str, dict[str, Any]] = {
-    "pid": {"kp_per_s": 0.6416, "ki_per_s2": 0.0086, "kd": 0.13, "kx_per_s2": 0.1199,
-            "preview_factor": 1.002, "coast_dead_zone_mps2": 0.0354},
-    "stsmc": {"beta_per_s": 0.0568, "switching_gain_mps2": 0.4783, "boundary_layer": 0.1761,
-              "pq": (5, 3), "power_band_mps": 0.1747, "coast_dead_zone_mps2": 0.1},
-    "atsmc": {"beta_per_s": 0.0825, "switching_gain_mps2": 0.2333, "boundary_layer": 0.2199,
-              "pq": (7, 5), "power_band_mps": 0.0939, "coast_dead_zone_mps2": 0.1,
-              "a_rate": 0.373},
-    "atsmc-dob": {"beta_per_s": 0.0537, "switching_gain_mps2": 0.2732, "boundary_layer": 0.2555,
-                  "pq": (5, 3), "power_band_mps": 0.0543, "coast_dead_zone_mps2": 0.0071,
+    "pid": {"kp_per_s": 0.6414, "ki_per_s2": 0.0086, "kd": 0.1319, "kx_per_s2": 0.1201,
+            "preview_factor": 1.0044, "coast_dead_zone_mps2": 0.0357},
+    "stsmc": {"beta_per_s": 0.0485, "switching_gain_mps2": 0.3104, "boundary_layer": 0.0519,
+              "pq": (5, 3), "power_band_mps": 0.1596, "coast_dead_zone_mps2": 0.3956},
+    "atsmc": {"beta_per_s": 0.1221, "switching_gain_mps2": 0.3714, "boundary_layer": 0.2893,
+              "pq": (9, 7), "power_band_mps": 0.1795, "coast_dead_zone_mps2": 0.2428,
+              "a_rate": 0.4366},
+    "atsmc-dob": {"beta_per_s": 0.0537, "switching_gain_mps2": 0.2735, "boundary_layer": 0.2556,
+                  "pq": (5, 3), "power_band_mps": 0.0544, "coast_dead_zone_mps2": 0.0072,
                   "a_rate": 0.0179, "dob_filter_s": 1.5, "shape_lag": True,
                   "follow_line": True},
 }

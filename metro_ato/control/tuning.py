@@ -4,12 +4,12 @@ Random search (log-uniform where a gain spans decades) over a controller's gains
 local (1+1) refinement around the best, each candidate scored on *training* scenarios: the
 sections of `TRAINING_SECTIONS` (every bundled train, a few sections of each of its short
 lines and one steep descent), planned as the node graph plans them for `TRAINING_FACTORS`
-times their minimum running time, tracked at the `TUNING_CASES` delay pairs (one with speed noise). None of them
-is an evaluation case: scripts/bench_lines_tracking.py evaluates on the other sections (the
-held-out set), at other trip-time factors and other delay pairs, and reports the training
-sections apart; Tables 8-9 (scripts/bench_tracking.py) use other trip times and pairs.
-The score is the mean over scenarios of the five indices of Table 9, each divided by its
-target,
+times their minimum running time, tracked at the `TUNING_CASES` delay pairs (one with speed
+noise). None of them is an evaluation case: scripts/bench_lines_tracking.py evaluates on the
+other sections and directions (the held-out set), at other trip-time factors and other delay
+pairs, and reports the training sections apart; Tables 8-9 (scripts/bench_tracking.py) use
+other trip times and pairs. The score is the mean over scenarios of the five indices of
+Table 9, each divided by its target,
 
     score = |T_err|/0.5 s + E_excess/1 % + jerk/0.04 m/s^3 + e_v/0.05 m/s + |stop|/0.1 m
 

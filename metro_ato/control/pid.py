@@ -78,8 +78,8 @@ class PIDParams:
                      "integral_limit_mps2"):
             check_gain(owner, name, getattr(self, name))
         check_gain(owner, "derivative_filter_s", self.derivative_filter_s, strict=True)
-        require(isinstance(self.exact_delay, bool), "exact_delay", self.exact_delay,
-                "True or False", owner)
+        exact = getattr(self, "exact_delay")  # untyped read: compiled, a typed one raises
+        require(isinstance(exact, bool), "exact_delay", exact, "True or False", owner)
         check_limits(owner, self.max_command_mps2, self.min_command_mps2)
         require(math.isfinite(self.dt_s) and 0 < self.dt_s <= 1, "dt_s", self.dt_s,
                 "a control step in (0, 1] s", owner)

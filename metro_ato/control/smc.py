@@ -574,21 +574,26 @@ class LineResistance:
         k = k if k > 0 else 0
         speed_base = self._r0 + (self._r1 + self._r2 * v_mps) * v_mps
         v2 = v_mps * v_mps
-        total = moment = 0.0  # int f dx and int (ahead - x) f dx over [0, ahead]
-        x0 = 0.0
-        while x0 < ahead_m:
-            x1 = ahead_m if k >= last else min(ahead_m, starts[k + 1] - s_m)
-            if x1 > x0:
-                # f(x) = alpha + slope x on this piece (x from s)
-                slope = self._slope[k]
-                alpha = (self._static[k] + slope * (s_m - starts[k]) + speed_base
+        inv_ahead = 1.0 / ahead_m
+        # In u = x / ahead (no powers that overflow for an absurd speed): the mean is
+        # int f du and the weighted mean 2 int (1 - u) f du, over u in [0, 1].
+        total = moment = 0.0
+        u0 = 0.0
+        while u0 < 1.0:
+            u1 = 1.0 if k >= last else min(1.0, (starts[k + 1] - s_m) * inv_ahead)
+            if u1 > u0:
+                # f(u) = alpha + slope u on this piece
+                slope = self._slope[k] * ahead_m
+                alpha = (self._static[k] + self._slope[k] * (s_m - starts[k]) + speed_base
                          + self._quad[k] * v2)
-                d1, d2, d3 = x1 - x0, (x1 * x1 - x0 * x0) * 0.5, (x1 ** 3 - x0 ** 3) / 3.0
+                d1 = u1 - u0
+                d2 = (u1 * u1 - u0 * u0) * 0.5
+                d3 = (u1 * u1 * u1 - u0 * u0 * u0) / 3.0
                 total += alpha * d1 + slope * d2
-                moment += alpha * (ahead_m * d1 - d2) + slope * (ahead_m * d2 - d3)
-            x0 = x1
+                moment += alpha * (d1 - d2) + slope * (d2 - d3)
+            u0 = u1
             k += 1
-        return total / ahead_m, 2.0 * moment / (ahead_m * ahead_m)
+        return total, 2.0 * moment
 
     def speed_part(self, s_m: float, v_mps: float) -> float:
         """at(s, v) - at(s, 0): the part of the resistance that grows with the speed."""

@@ -52,7 +52,8 @@ class PrecisionStopParams:
 
     def __post_init__(self) -> None:
         owner = "PrecisionStopParams"
-        require(isinstance(self.enabled, bool), "enabled", self.enabled, "True or False", owner)
+        enabled = getattr(self, "enabled")  # untyped read: compiled, a typed one raises
+        require(isinstance(enabled, bool), "enabled", enabled, "True or False", owner)
         check_gain(owner, "engage_distance_m", self.engage_distance_m, strict=True)
         check_gain(owner, "speed_gain_per_s", self.speed_gain_per_s)
         check_gain(owner, "min_deceleration_mps2", self.min_deceleration_mps2, strict=True)
@@ -62,7 +63,8 @@ class PrecisionStopParams:
                 "a deceleration >= min_deceleration_mps2", owner)
         check_gain(owner, "stop_tolerance_m", self.stop_tolerance_m)
         check_gain(owner, "timing_tolerance", self.timing_tolerance)
-        require(isinstance(self.enabled, bool), "enabled", self.enabled, "True or False", owner)
+        enabled = getattr(self, "enabled")  # untyped read: compiled, a typed one raises
+        require(isinstance(enabled, bool), "enabled", enabled, "True or False", owner)
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)

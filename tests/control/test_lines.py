@@ -171,6 +171,7 @@ def test_the_path_means_of_the_known_resistance_are_exact_and_continuous():
             assert mean == pytest.approx(f.mean(), abs=1e-7)
             assert weighted == pytest.approx(np.mean(2.0 * (ahead - x) / ahead * f), abs=1e-7)
         assert known.path_means(100.0, 0.0, 10.0) == (known.at(100.0, 10.0),) * 2
+        known.path_means(100.0, 1e300, 1e300)  # an absurd measurement: no OverflowError
     known = LineResistance(TrainTables(vehicle, stepped))
     step = abs(known.at(895.0, 18.8) - known.at(893.0, 18.8))
     assert step > 0.2  # the 24 per mille step, m/s^2

@@ -249,6 +249,14 @@ def check_gain(owner: str, name: str, value: float, strict: bool = False) -> Non
     require(ok, name, value, f"a finite number {'>' if strict else '>='} 0", owner)
 
 
+def check_flags(owner: str, params: object, *names: str) -> None:
+    """Each field of `names` on `params` is a bool. Read untyped (getattr): compiled, a typed
+    read of a value of another type raises TypeError before any check could name it."""
+    for name in names:
+        value = getattr(params, name)
+        require(isinstance(value, bool), name, value, "True or False", owner)
+
+
 def check_limits(owner: str, max_command_mps2: float, min_command_mps2: float) -> None:
     """ParameterError unless traction limit > 0 > braking limit (both finite)."""
     check_gain(owner, "max_command_mps2", max_command_mps2, strict=True)

@@ -35,6 +35,7 @@ from metro_ato.control.base import (
     Command,
     ReferenceTable,
     at_platform,
+    check_flags,
     check_gain,
     check_limits,
     CommandRange,
@@ -78,8 +79,7 @@ class PIDParams:
                      "integral_limit_mps2"):
             check_gain(owner, name, getattr(self, name))
         check_gain(owner, "derivative_filter_s", self.derivative_filter_s, strict=True)
-        exact = getattr(self, "exact_delay")  # untyped read: compiled, a typed one raises
-        require(isinstance(exact, bool), "exact_delay", exact, "True or False", owner)
+        check_flags(owner, self, "exact_delay")
         check_limits(owner, self.max_command_mps2, self.min_command_mps2)
         require(math.isfinite(self.dt_s) and 0 < self.dt_s <= 1, "dt_s", self.dt_s,
                 "a control step in (0, 1] s", owner)

@@ -88,6 +88,7 @@ from metro_ato.control.base import (
     ReferenceTable,
     at_platform,
     check_actuator,
+    check_flags,
     check_gain,
     Command,
     CommandRange,
@@ -154,9 +155,7 @@ class TerminalSlidingModeParams:
         check_gain(owner, "switching_gain_mps2", self.switching_gain_mps2)
         check_gain(owner, "boundary_layer", self.boundary_layer, strict=True)
         check_gain(owner, "power_band_mps", self.power_band_mps, strict=True)
-        for name in ("adaptive", "predict", "exact_delay", "shape_lag", "follow_line"):
-            require(isinstance(getattr(self, name), bool), name, getattr(self, name),
-                    "True or False", owner)
+        check_flags(owner, self, "adaptive", "predict", "exact_delay", "shape_lag", "follow_line")
         require(len(self.adaptation_rates) == 3, "adaptation_rates", self.adaptation_rates,
                 "three rates (l7, l8, l9)", owner)
         for i, rate in enumerate(self.adaptation_rates):

@@ -34,7 +34,7 @@ from dataclasses import dataclass
 
 from mypy_extensions import mypyc_attr
 
-from metro_ato.control.base import check_gain
+from metro_ato.control.base import check_flags, check_gain
 from metro_ato.errors import require
 
 
@@ -52,8 +52,7 @@ class PrecisionStopParams:
 
     def __post_init__(self) -> None:
         owner = "PrecisionStopParams"
-        enabled = getattr(self, "enabled")  # untyped read: compiled, a typed one raises
-        require(isinstance(enabled, bool), "enabled", enabled, "True or False", owner)
+        check_flags(owner, self, "enabled")
         check_gain(owner, "engage_distance_m", self.engage_distance_m, strict=True)
         check_gain(owner, "speed_gain_per_s", self.speed_gain_per_s)
         check_gain(owner, "min_deceleration_mps2", self.min_deceleration_mps2, strict=True)
@@ -63,8 +62,7 @@ class PrecisionStopParams:
                 "a deceleration >= min_deceleration_mps2", owner)
         check_gain(owner, "stop_tolerance_m", self.stop_tolerance_m)
         check_gain(owner, "timing_tolerance", self.timing_tolerance)
-        enabled = getattr(self, "enabled")  # untyped read: compiled, a typed one raises
-        require(isinstance(enabled, bool), "enabled", enabled, "True or False", owner)
+        check_flags(owner, self, "enabled")
 
 
 @mypyc_attr(serializable=True, allow_interpreted_subclasses=True)
